@@ -1,0 +1,258 @@
+//! Normal contact with adhesion hysteresis (paper §2.3; physics.md §2 "Adhesion hysteresis" and
+//! "Contact life").
+//!
+//! The paper uses Γa while the contact advances and Γr while it recedes. Two readings:
+//! - [`Hysteresis::Switch`] (paper mode): the force lies on the JKR curve of Γa while dα/dt > 0
+//!   and of Γr while dα/dt < 0 (the last branch is kept when dα/dt = 0). It jumps between the
+//!   curves at each reversal. Where the Γa curve has no root (α < −α_f(Γa)) the contact stays on
+//!   the Γr curve (our choice; the paper is silent).
+//! - [`Hysteresis::Pinned`] (improved mode): the contact radius is state; each step
+//!   `a ← clamp(a, a_JKR(α; Γa), a_JKR(α; Γr))` (lower bound 0 where the Γa curve has no root)
+//!   and `P = 2E*aα − (2/3)E*a³/R*`. The force is continuous and exactly JKR when Γa = Γr.
+//!
+//! Contact life (Thornton's rule): a contact forms when α reaches 0 and jumps onto the Γa
+//! curve; it breaks below −α_f(Γr) ([`Separation::AlphaF`], default) or, as LAMMPS does, below
+//! the approach where the receding curve reaches −Pc(Γr) ([`Separation::PullOffForce`]).
+//!
+//! Stored energy: `U_el(a, α) − w_s π a²` with `w_s` the current branch's `2Γ` in switch mode
+//! and `2Γa` in pinned mode (in which the loss is then `(2Γr − 2Γa)` per unit of area the edge
+//! recedes, never negative).
+
+use super::jkr;
+use super::{Hysteresis, Separation};
+use crate::material::PairConstants;
+
+/// Which JKR curve a switch-mode contact is on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Branch {
+    /// Advancing, Γa.
+    #[default]
+    Loading,
+    /// Receding, Γr.
+    Unloading,
+}
+
+/// Per-contact normal state.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NormalState {
+    pub in_contact: bool,
+    /// Contact radius, m (0 when not in contact).
+    pub a: f64,
+    pub branch: Branch,
+    /// Approach at the previous evaluation, m.
+    pub alpha_prev: f64,
+}
+
+/// What the normal law returns for one pair at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct NormalOutput {
+    /// Contact force, positive repulsive, N (0 when not in contact).
+    pub p: f64,
+    /// Contact radius, m.
+    pub a: f64,
+    /// Pull-off force the tangential law must use, N.
+    pub pc_eff: f64,
+    /// Stored normal energy, J.
+    pub energy: f64,
+    pub in_contact: bool,
+}
+
+/// Approach below which an existing contact breaks.
+pub fn break_approach(c: &PairConstants, separation: Separation) -> f64 {
+    match separation {
+        Separation::AlphaF => -c.alpha_f_r,
+        Separation::PullOffForce => {
+            if c.gamma_r > 0.0 {
+                jkr::pull_off_approach(c.r_star, c.e_star, c.w_r())
+            } else {
+                0.0
+            }
+        }
+    }
+}
+
+/// Advance the normal state of a pair to approach `alpha` and return the force.
+pub fn normal_force(
+    alpha: f64,
+    c: &PairConstants,
+    mode: Hysteresis,
+    separation: Separation,
+    s: &mut NormalState,
+) -> NormalOutput {
+    let (r, e) = (c.r_star, c.e_star);
+    if s.in_contact && alpha < break_approach(c, separation) {
+        *s = NormalState { alpha_prev: alpha, ..Default::default() };
+    } else if !s.in_contact && alpha >= 0.0 {
+        s.in_contact = true;
+        s.branch = Branch::Loading;
+        s.a = 0.0;
+    }
+    if !s.in_contact {
+        s.alpha_prev = alpha;
+        return NormalOutput::default();
+    }
+    let out = match mode {
+        Hysteresis::Switch => {
+            let want = if alpha > s.alpha_prev {
+                Branch::Loading
+            } else if alpha < s.alpha_prev {
+                Branch::Unloading
+            } else {
+                s.branch
+            };
+            let on_loading = want == Branch::Loading;
+            let root_a = if on_loading { jkr::stable_radius(alpha, r, e, c.w_a(), s.a) } else { None };
+            let (branch, a) = match root_a {
+                Some(a) => (Branch::Loading, a),
+                // Receding, or advancing where the Γa curve has no root: the Γr curve, which
+                // exists above the break approach.
+                None => (Branch::Unloading, jkr::stable_radius(alpha, r, e, c.w_r(), s.a).unwrap_or(0.0)),
+            };
+            s.branch = branch;
+            s.a = a;
+            let (w, pc) = match branch {
+                Branch::Loading => (c.w_a(), c.pc_a),
+                Branch::Unloading => (c.w_r(), c.pc_r),
+            };
+            NormalOutput {
+                p: jkr::force_at_fixed_radius(a, alpha, r, e),
+                a,
+                pc_eff: pc,
+                energy: jkr::elastic_energy(a, alpha, r, e) - w * std::f64::consts::PI * a * a,
+                in_contact: true,
+            }
+        }
+        Hysteresis::Pinned => {
+            let lo = jkr::stable_radius(alpha, r, e, c.w_a(), s.a).unwrap_or(0.0);
+            let hi = jkr::stable_radius(alpha, r, e, c.w_r(), s.a).unwrap_or(lo);
+            let a = s.a.clamp(lo, hi.max(lo));
+            s.a = a;
+            let g = jkr::energy_release_rate(a, alpha, r, e) / 2.0;
+            let gamma_eff = g.clamp(c.gamma_a, c.gamma_r);
+            NormalOutput {
+                p: jkr::force_at_fixed_radius(a, alpha, r, e),
+                a,
+                pc_eff: jkr::pull_off_force(gamma_eff, r),
+                energy: jkr::elastic_energy(a, alpha, r, e) - c.w_a() * std::f64::consts::PI * a * a,
+                in_contact: true,
+            }
+        }
+    };
+    s.alpha_prev = alpha;
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::material::{Material, MaterialPair};
+
+    fn constants(gamma_a: f64, gamma_r: f64) -> PairConstants {
+        let m = Material { gamma_a, gamma_r, ..Default::default() };
+        PairConstants::new(&MaterialPair::mix(&m, &m), 40e-6, 40e-6, 1.0, 1.0)
+    }
+
+    /// Drive α through a load–unload path and return (α, P) samples.
+    fn drive(c: &PairConstants, mode: Hysteresis, path: &[f64]) -> Vec<(f64, f64, bool)> {
+        let mut s = NormalState { alpha_prev: path[0], ..Default::default() };
+        path.iter()
+            .map(|&alpha| {
+                let o = normal_force(alpha, c, mode, Separation::AlphaF, &mut s);
+                (alpha, o.p, o.in_contact)
+            })
+            .collect()
+    }
+
+    fn load_unload_path(c: &PairConstants, n: usize) -> Vec<f64> {
+        let top = 5.0 * c.alpha_f_r;
+        let bottom = -1.2 * c.alpha_f_r;
+        let mut path: Vec<f64> = (0..n).map(|k| -0.5 * c.alpha_f_a + (top + 0.5 * c.alpha_f_a) * k as f64 / n as f64).collect();
+        path.extend((0..=2 * n).map(|k| top + (bottom - top) * k as f64 / (2 * n) as f64));
+        path
+    }
+
+    #[test]
+    fn both_hysteresis_modes_equal_single_gamma_jkr_when_gamma_a_equals_gamma_r() {
+        let c = constants(0.32, 0.32);
+        let path = load_unload_path(&c, 400);
+        let switch = drive(&c, Hysteresis::Switch, &path);
+        let pinned = drive(&c, Hysteresis::Pinned, &path);
+        for ((alpha, ps, cs), (_, pp, cp)) in switch.iter().zip(pinned.iter()) {
+            assert_eq!(cs, cp, "contact state differs at alpha = {alpha}");
+            if *cs {
+                let a = jkr::stable_radius(*alpha, c.r_star, c.e_star, c.w_a(), f64::NAN).unwrap();
+                let p = jkr::force_of_radius(a, c.r_star, c.e_star, c.w_a());
+                assert!((ps - p).abs() < 1e-9 * c.pc_a, "switch at {alpha}");
+                assert!((pp - p).abs() < 1e-9 * c.pc_a, "pinned at {alpha}");
+            }
+        }
+    }
+
+    /// Largest force change between consecutive samples while in contact.
+    fn max_jump(out: &[(f64, f64, bool)]) -> f64 {
+        out.windows(2).filter(|w| w[0].2 && w[1].2).map(|w| (w[1].1 - w[0].1).abs()).fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn pinned_force_is_continuous_in_alpha() {
+        let c = constants(0.32, 3.2);
+        // Continuity: the largest change per sample shrinks as the sampling is refined
+        // (a jump would stay of the same size). Switch mode, in contrast, jumps by ~Pc.
+        let coarse = max_jump(&drive(&c, Hysteresis::Pinned, &load_unload_path(&c, 2000)));
+        let fine = max_jump(&drive(&c, Hysteresis::Pinned, &load_unload_path(&c, 32000)));
+        assert!(fine < coarse / 3.0, "coarse {coarse}, fine {fine}");
+        // Near the fold P varies as sqrt(α + α_f), so the finest step still moves P by ~0.5%.
+        assert!(fine < 1e-2 * c.pc_r, "fine {}", fine / c.pc_r);
+        let sw = max_jump(&drive(&c, Hysteresis::Switch, &load_unload_path(&c, 32000)));
+        assert!(sw > 0.1 * c.pc_r);
+    }
+
+    #[test]
+    fn contact_forms_at_zero_approach_on_the_loading_curve_and_breaks_at_minus_alpha_f_r() {
+        let c = constants(0.32, 3.2);
+        for mode in [Hysteresis::Switch, Hysteresis::Pinned] {
+            let mut s = NormalState { alpha_prev: -1e-9, ..Default::default() };
+            let o = normal_force(-1e-12, &c, mode, Separation::AlphaF, &mut s);
+            assert!(!o.in_contact);
+            let o = normal_force(0.0, &c, mode, Separation::AlphaF, &mut s);
+            assert!(o.in_contact);
+            assert!((o.p / c.pc_a + 8.0 / 9.0).abs() < 1e-9, "{mode:?}: {}", o.p / c.pc_a);
+            // Load, then pull to just above and below −α_f(Γr).
+            normal_force(3.0 * c.alpha_f_r, &c, mode, Separation::AlphaF, &mut s);
+            // Near the fold P − P(−α_f) ∝ sqrt(α + α_f): at 1e-10 below, within ~1e-4.
+            let o = normal_force(-c.alpha_f_r * (1.0 - 1e-10), &c, mode, Separation::AlphaF, &mut s);
+            assert!(o.in_contact);
+            assert!((o.p / c.pc_r + 5.0 / 9.0).abs() < 1e-4, "{mode:?}: {}", o.p / c.pc_r);
+            let o = normal_force(-c.alpha_f_r * (1.0 + 1e-9), &c, mode, Separation::AlphaF, &mut s);
+            assert!(!o.in_contact);
+        }
+    }
+
+    #[test]
+    fn pull_off_separation_breaks_where_the_receding_force_is_minus_pc() {
+        let c = constants(0.32, 3.2);
+        let at = break_approach(&c, Separation::PullOffForce);
+        assert!((at / c.alpha_f_r + 0.480750).abs() < 1e-6);
+        let mut s = NormalState::default();
+        normal_force(0.0, &c, Hysteresis::Switch, Separation::PullOffForce, &mut s);
+        normal_force(c.alpha_f_r, &c, Hysteresis::Switch, Separation::PullOffForce, &mut s);
+        let o = normal_force(at * 0.999, &c, Hysteresis::Switch, Separation::PullOffForce, &mut s);
+        assert!(o.in_contact && (o.p / c.pc_r + 1.0).abs() < 1e-4);
+        let o = normal_force(at * 1.001, &c, Hysteresis::Switch, Separation::PullOffForce, &mut s);
+        assert!(!o.in_contact);
+    }
+
+    #[test]
+    fn zero_adhesion_gives_hertz() {
+        let c = constants(0.0, 0.0);
+        for mode in [Hysteresis::Switch, Hysteresis::Pinned] {
+            let mut s = NormalState::default();
+            let alpha: f64 = 1e-8;
+            let o = normal_force(alpha, &c, mode, Separation::AlphaF, &mut s);
+            let hertz = 4.0 / 3.0 * c.e_star * c.r_star.sqrt() * alpha.powf(1.5);
+            assert!(((o.p - hertz) / hertz).abs() < 1e-13);
+            let o = normal_force(-1e-15, &c, mode, Separation::AlphaF, &mut s);
+            assert!(!o.in_contact && o.p == 0.0);
+        }
+    }
+}

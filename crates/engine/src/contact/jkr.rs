@@ -1,0 +1,279 @@
+//! JKR normal contact (paper eqs. 5–7; physics.md §2), written in the contact radius `a`.
+//!
+//! With `w = 2Γ` (the paper's Γ is half the work of adhesion):
+//! - approach `α(a) = a²/R* − sqrt(2π w a / E*)`,
+//! - force on the JKR curve `P(a) = 4E*a³/(3R*) − sqrt(8π w E* a³)`,
+//! - force at fixed `a` (Hertz plus flat punch) `P = 2E*aα − (2/3)E*a³/R*`,
+//! - energy release rate at the edge `G(a, α) = E*(a²/R* − α)²/(2πa)`; equilibrium is `G = w`,
+//! - pull-off force `Pc = 3πΓR*`, largest tensile approach `α_f = (3Pc²/(16R*E*²))^(1/3)`.
+//!
+//! The elastic energy of a contact of radius `a` at approach `α` is
+//! `U_el = E*(aα² − (2/3)a³α/R* + a⁵/(5R*²))`: its α-derivative is the fixed-`a` force and its
+//! a-derivative is `2πa·G`, so `U_el − wπa²` is stationary exactly on the JKR curve.
+//! `w = 0` gives Hertz without any division by zero.
+
+use std::f64::consts::PI;
+
+/// Pull-off force `Pc = 3πΓR*`, N.
+#[inline]
+pub fn pull_off_force(gamma: f64, r_star: f64) -> f64 {
+    3.0 * PI * gamma * r_star
+}
+
+/// Largest tensile approach `α_f = (3Pc²/(16R*E*²))^(1/3)`, m (positive number).
+#[inline]
+pub fn alpha_f(pc: f64, r_star: f64, e_star: f64) -> f64 {
+    (3.0 * pc * pc / (16.0 * r_star * e_star * e_star)).cbrt()
+}
+
+/// Approach on the JKR curve at contact radius `a`.
+#[inline]
+pub fn approach_of_radius(a: f64, r: f64, e: f64, w: f64) -> f64 {
+    a * a / r - (2.0 * PI * w * a / e).sqrt()
+}
+
+/// Force on the JKR curve at contact radius `a` (positive repulsive).
+#[inline]
+pub fn force_of_radius(a: f64, r: f64, e: f64, w: f64) -> f64 {
+    4.0 * e * a.powi(3) / (3.0 * r) - (8.0 * PI * w * e * a.powi(3)).sqrt()
+}
+
+/// Force at fixed contact radius `a` and approach `α`: `P = 2E*aα − (2/3)E*a³/R*`.
+#[inline]
+pub fn force_at_fixed_radius(a: f64, alpha: f64, r: f64, e: f64) -> f64 {
+    2.0 * e * a * alpha - 2.0 / 3.0 * e * a.powi(3) / r
+}
+
+/// Energy release rate at the contact edge, `G = E*(a²/R* − α)²/(2πa)`, J/m².
+#[inline]
+pub fn energy_release_rate(a: f64, alpha: f64, r: f64, e: f64) -> f64 {
+    if a <= 0.0 {
+        return 0.0;
+    }
+    let d = a * a / r - alpha;
+    e * d * d / (2.0 * PI * a)
+}
+
+/// Elastic energy of a contact of radius `a` at approach `α`, J.
+#[inline]
+pub fn elastic_energy(a: f64, alpha: f64, r: f64, e: f64) -> f64 {
+    e * (a * alpha * alpha - 2.0 / 3.0 * a.powi(3) * alpha / r + a.powi(5) / (5.0 * r * r))
+}
+
+/// Contact radius at the fold of α(a), where `α = −α_f`: `a_m³ = πwR*²/(8E*)`.
+#[inline]
+pub fn fold_radius(r: f64, e: f64, w: f64) -> f64 {
+    (PI * w * r * r / (8.0 * e)).cbrt()
+}
+
+/// Approach at which the force on the curve reaches −Pc (the pull-off point under load
+/// control): `a³ = 3R*Pc/(4E*)`. It is −0.480750 α_f.
+pub fn pull_off_approach(r: f64, e: f64, w: f64) -> f64 {
+    let pc = 1.5 * PI * w * r;
+    let a = (3.0 * r * pc / (4.0 * e)).cbrt();
+    approach_of_radius(a, r, e, w)
+}
+
+/// The displacement-stable contact radius (the larger root of α(a) = α) for α ≥ −α_f;
+/// `None` below −α_f (no contact can exist there). `guess` (e.g. the last step's radius) only
+/// speeds up convergence; any value works.
+///
+/// Newton's method on `f(a) = a²/R* − c√a − α` (c = sqrt(2πw/E*)), which is increasing and
+/// convex on [a_m, ∞): iterates started right of the root decrease monotonically onto it.
+pub fn stable_radius(alpha: f64, r: f64, e: f64, w: f64, guess: f64) -> Option<f64> {
+    if w <= 0.0 {
+        return if alpha >= 0.0 { Some((r * alpha).sqrt()) } else { None };
+    }
+    let c = (2.0 * PI * w / e).sqrt();
+    let a_m = fold_radius(r, e, w);
+    let alpha_min = -3.0 * a_m * a_m / r;
+    if alpha <= alpha_min {
+        // Within rounding of the fold (α_f computed from Pc differs in the last bits) the
+        // root is the fold itself; below it there is none.
+        return if alpha >= alpha_min * (1.0 + 1e-12) { Some(a_m) } else { None };
+    }
+    let f = |a: f64| a * a / r - c * a.sqrt() - alpha;
+    let fp = |a: f64| 2.0 * a / r - 0.5 * c / a.sqrt();
+    // Start right of the root: the guess if it is, one Newton step from it if it is left of
+    // the root (convexity puts the step right of the root), else a doubling bracket.
+    let mut a = if guess.is_finite() && guess > a_m { guess } else { a_m * 2.0 };
+    let mut fa = f(a);
+    if fa < 0.0 {
+        let slope = fp(a);
+        let next = a - fa / slope;
+        if slope > 0.0 && next.is_finite() && next > a {
+            a = next;
+        }
+        fa = f(a);
+        while fa < 0.0 {
+            a *= 2.0;
+            fa = f(a);
+        }
+    }
+    for _ in 0..200 {
+        if fa <= 0.0 {
+            break;
+        }
+        let step = fa / fp(a);
+        let next = (a - step).max(a_m);
+        if !(next < a) {
+            break;
+        }
+        a = next;
+        fa = f(a);
+        if step <= 1e-16 * a {
+            break;
+        }
+    }
+    Some(a)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // A default-material pair of 40 µm spheres, Γ = 0.32 J/m².
+    const R: f64 = 20e-6;
+    const E: f64 = 3.868_862_1e10;
+    const W: f64 = 0.64;
+
+    fn pc() -> f64 {
+        pull_off_force(W / 2.0, R)
+    }
+    fn af() -> f64 {
+        alpha_f(pc(), R, E)
+    }
+    fn force(alpha: f64) -> f64 {
+        let a = stable_radius(alpha, R, E, W, f64::NAN).unwrap();
+        force_of_radius(a, R, E, W)
+    }
+    fn rel(a: f64, b: f64) -> f64 {
+        (a - b).abs() / b.abs()
+    }
+
+    /// Bisection on [a_m, hi] in exact-as-possible arithmetic: the reference root finder.
+    fn bracketed_root(alpha: f64) -> f64 {
+        let a_m = fold_radius(R, E, W);
+        let mut lo = a_m;
+        let mut hi = a_m * 2.0;
+        while approach_of_radius(hi, R, E, W) < alpha {
+            hi *= 2.0;
+        }
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if mid <= lo || mid >= hi {
+                break;
+            }
+            if approach_of_radius(mid, R, E, W) < alpha {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+        }
+        0.5 * (lo + hi)
+    }
+
+    #[test]
+    fn jkr_force_at_zero_approach_is_minus_eight_ninths_pc() {
+        assert!(rel(force(0.0), -8.0 / 9.0 * pc()) < 1e-9);
+    }
+
+    #[test]
+    fn jkr_pull_off_force_is_reached_at_minus_0_480750_alpha_f() {
+        let alpha = pull_off_approach(R, E, W);
+        assert!(rel(alpha / af(), -0.480750) < 1e-6, "{}", alpha / af());
+        assert!(rel(force(alpha), -pc()) < 1e-9);
+    }
+
+    #[test]
+    fn jkr_force_at_minus_alpha_f_is_minus_five_ninths_pc() {
+        assert!(rel(force(-af()), -5.0 / 9.0 * pc()) < 1e-9);
+        assert!(stable_radius(-af() * (1.0 + 1e-9), R, E, W, f64::NAN).is_none());
+    }
+
+    #[test]
+    fn jkr_force_vanishes_at_1_211414_alpha_f() {
+        // Zero force: 4E*a³/(3R) = sqrt(8πwE*a³) → a³ = 9πwR²/(2E*).
+        let a0 = (9.0 * PI * W * R * R / (2.0 * E)).cbrt();
+        let alpha0 = approach_of_radius(a0, R, E, W);
+        assert!(rel(alpha0 / af(), 1.211414) < 1e-6, "{}", alpha0 / af());
+        assert!(force(alpha0).abs() < 1e-9 * pc());
+    }
+
+    #[test]
+    fn fold_of_alpha_of_a_is_at_minus_alpha_f() {
+        let a_m = fold_radius(R, E, W);
+        assert!(rel(approach_of_radius(a_m, R, E, W), -af()) < 1e-12);
+    }
+
+    #[test]
+    fn jkr_tends_to_hertz_as_gamma_vanishes() {
+        let alpha: f64 = 1e-8;
+        let hertz = 4.0 / 3.0 * E * R.sqrt() * alpha.powf(1.5);
+        for w in [1e-6, 1e-9, 1e-12] {
+            let a = stable_radius(alpha, R, E, w, f64::NAN).unwrap();
+            let p = force_of_radius(a, R, E, w);
+            // Leading-order relative correction to Hertz: sqrt(2πwa/E*)/α.
+            let scale = (2.0 * PI * w * (R * alpha).sqrt() / E).sqrt() / alpha;
+            assert!(rel(p, hertz) < 10.0 * scale, "w = {w}: {} vs {scale}", rel(p, hertz));
+        }
+        let a = stable_radius(alpha, R, E, 0.0, f64::NAN).unwrap();
+        assert!(rel(force_of_radius(a, R, E, 0.0), hertz) < 1e-14);
+        assert_eq!(stable_radius(-1e-12, R, E, 0.0, 0.0), None);
+    }
+
+    #[test]
+    fn stable_radius_agrees_with_bracketed_root_finder() {
+        let af = af();
+        let n = 2000;
+        for k in 0..=n {
+            // log-spaced and linear points over [−α_f, 100 α_f], fold included exactly.
+            let alpha = -af + (101.0 * af) * (k as f64 / n as f64).powi(3);
+            let a = stable_radius(alpha, R, E, W, f64::NAN).unwrap();
+            let reference = if k == 0 { fold_radius(R, E, W) } else { bracketed_root(alpha) };
+            let tol = if k == 0 { 1e-15 } else { 1e-12 };
+            assert!(rel(a, reference) < tol, "alpha/af = {}: {} vs {}", alpha / af, a, reference);
+            // A warm start from any side gives the same root.
+            for guess in [a * 0.5, a * 0.999, a * 1.001, a * 3.0] {
+                let b = stable_radius(alpha, R, E, W, guess).unwrap();
+                assert!(rel(b, a) < 1e-12, "guess {guess}: {b} vs {a}");
+            }
+        }
+    }
+
+    #[test]
+    fn force_at_fixed_radius_equals_curve_force_on_the_curve() {
+        for alpha in [-0.9 * af(), -0.3 * af(), 0.0, 2.0 * af(), 50.0 * af()] {
+            let a = stable_radius(alpha, R, E, W, f64::NAN).unwrap();
+            assert!(
+                (force_at_fixed_radius(a, alpha, R, E) - force_of_radius(a, R, E, W)).abs() < 1e-9 * pc()
+            );
+            assert!(rel(energy_release_rate(a, alpha, R, E), W) < 1e-9);
+        }
+    }
+
+    #[test]
+    fn elastic_energy_derivatives_are_force_and_release_rate() {
+        let a = 1.3 * fold_radius(R, E, W);
+        let alpha = 0.4 * af();
+        let h = 1e-6 * af();
+        let dua = (elastic_energy(a, alpha + h, R, E) - elastic_energy(a, alpha - h, R, E)) / (2.0 * h);
+        assert!(rel(dua, force_at_fixed_radius(a, alpha, R, E)) < 1e-6);
+        let ha = 1e-6 * a;
+        let dub = (elastic_energy(a + ha, alpha, R, E) - elastic_energy(a - ha, alpha, R, E)) / (2.0 * ha);
+        assert!(rel(dub, 2.0 * PI * a * energy_release_rate(a, alpha, R, E)) < 1e-6);
+    }
+
+    #[test]
+    fn single_gamma_cycle_energy_is_0_935503_pc_alpha_f() {
+        // Loss = U(−α_f) − U(0) on the curve (jump in at α = 0, jump out at −α_f).
+        let u = |alpha: f64| {
+            let a = stable_radius(alpha, R, E, W, f64::NAN).unwrap();
+            elastic_energy(a, alpha, R, E) - W * PI * a * a
+        };
+        let loss = u(-af()) - u(0.0);
+        assert!(rel(loss / (pc() * af()), 0.935503) < 1e-6, "{}", loss / (pc() * af()));
+        let exact = 4.0 / 45.0 + 8.0 * 2f64.powf(2.0 / 3.0) / 15.0;
+        assert!(rel(loss / (pc() * af()), exact) < 1e-9);
+    }
+}

@@ -1,0 +1,220 @@
+//! Contact laws and their composition.
+//!
+//! Each law is a pure function in its own module: [`jkr`] (normal JKR curve), [`hysteresis`]
+//! (contact life and Γa/Γr branches), [`hamaker`] (attraction before contact),
+//! [`thornton_yin`] (adhesive friction), [`hertz_mindlin`] (the non-adhesive limit) and
+//! [`damping`] (optional viscous damping). [`ContactModel`] holds the slots as enums and
+//! [`interact`] evaluates one pair: the normal law's outputs (force, contact radius, effective
+//! Pc) are the tangential law's inputs.
+
+pub mod damping;
+pub mod hamaker;
+pub mod hertz_mindlin;
+pub mod hysteresis;
+pub mod jkr;
+pub mod thornton_yin;
+
+use crate::error::{require_non_negative, require_positive, EngineError};
+use crate::material::PairConstants;
+use crate::vec3::Vec3;
+use hysteresis::{NormalOutput, NormalState};
+use thornton_yin::{TangentialInput, TangentialState};
+
+/// Normal law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum NormalLaw {
+    /// JKR with adhesion hysteresis (the paper's model).
+    #[default]
+    Jkr,
+    /// Hertz without adhesion (Γa = Γr = 0 whatever the materials say).
+    Hertz,
+}
+
+/// How Γa and Γr are combined (physics.md §2).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Hysteresis {
+    /// Paper mode: Γa while dα/dt > 0, Γr while dα/dt < 0; the force jumps at reversals.
+    #[default]
+    Switch,
+    /// Improved mode: the contact radius is pinned between the two JKR curves.
+    Pinned,
+}
+
+/// When an existing contact breaks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Separation {
+    /// Below −α_f(Γr) (Thornton's rule, the paper's).
+    #[default]
+    AlphaF,
+    /// Where the receding force reaches −Pc(Γr), as LAMMPS does.
+    PullOffForce,
+}
+
+/// Form of the Hamaker attraction before contact.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum HamakerForm {
+    Off,
+    /// `F = −AR*/(12z²)`, the paper's.
+    #[default]
+    Paper,
+    /// `F = −AR*/(6z²)`, Derjaguin's sphere–sphere form.
+    Derjaguin,
+}
+
+/// Tangential law.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TangentialLaw {
+    #[default]
+    ThorntonYin,
+    /// No tangential force.
+    Off,
+}
+
+/// The composed contact model. Every field documents its unit and default.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactModel {
+    /// Normal law (default JKR).
+    pub normal: NormalLaw,
+    /// Hysteresis reading (default `Switch`, the paper's).
+    pub hysteresis: Hysteresis,
+    /// Separation rule (default `AlphaF`).
+    pub separation: Separation,
+    /// Hamaker form (default `Paper`).
+    pub hamaker: HamakerForm,
+    /// Gap cap of the Hamaker force z0, m (default 0.165e-9). Also sets A = 24π z0² Γa.
+    pub hamaker_z0: f64,
+    /// Range beyond which the Hamaker force is cut off, m (default 100e-9).
+    pub hamaker_range: f64,
+    /// Tangential law (default Thornton–Yin).
+    pub tangential: TangentialLaw,
+    /// Viscous normal damping ratio β, dimensionless (default 0: off).
+    pub damping_ratio: f64,
+}
+
+impl Default for ContactModel {
+    fn default() -> Self {
+        ContactModel {
+            normal: NormalLaw::Jkr,
+            hysteresis: Hysteresis::Switch,
+            separation: Separation::AlphaF,
+            hamaker: HamakerForm::Paper,
+            hamaker_z0: hamaker::DEFAULT_Z0,
+            hamaker_range: hamaker::DEFAULT_RANGE,
+            tangential: TangentialLaw::ThorntonYin,
+            damping_ratio: 0.0,
+        }
+    }
+}
+
+impl ContactModel {
+    pub fn validate(&self) -> Result<(), EngineError> {
+        require_positive("model.hamaker_z0", self.hamaker_z0)?;
+        require_positive("model.hamaker_range", self.hamaker_range)?;
+        if self.hamaker_range <= self.hamaker_z0 {
+            return Err(EngineError::invalid(
+                "model.hamaker_range",
+                format!("must exceed hamaker_z0 ({} m), got {} m", self.hamaker_z0, self.hamaker_range),
+            ));
+        }
+        require_non_negative("model.damping_ratio", self.damping_ratio)?;
+        Ok(())
+    }
+
+    /// The pair constants as this model sees them (Hertz drops adhesion).
+    pub fn effective(&self, c: &PairConstants) -> PairConstants {
+        match self.normal {
+            NormalLaw::Jkr => *c,
+            NormalLaw::Hertz => PairConstants {
+                gamma_a: 0.0,
+                gamma_r: 0.0,
+                pc_a: 0.0,
+                pc_r: 0.0,
+                alpha_f_a: 0.0,
+                alpha_f_r: 0.0,
+                ..*c
+            },
+        }
+    }
+
+    /// How far beyond touching (gap, m) a pair with these constants can still interact.
+    pub fn reach(&self, c: &PairConstants) -> f64 {
+        let c = self.effective(c);
+        let hamaker = if self.hamaker == HamakerForm::Off || c.gamma_a == 0.0 { 0.0 } else { self.hamaker_range };
+        c.alpha_f_r.max(hamaker)
+    }
+}
+
+/// Per-pair state carried across steps and neighbour rebuilds.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PairState {
+    pub normal: NormalState,
+    pub tangential: TangentialState,
+}
+
+/// Geometry of a pair at one instant.
+#[derive(Debug, Clone, Copy)]
+pub struct PairGeometry {
+    /// Unit normal from i to j.
+    pub n: Vec3,
+    /// Approach `R_i + R_j − d`, m.
+    pub alpha: f64,
+    /// Displacement of j's contact point relative to i's over the last step, m.
+    pub slip: Vec3,
+    /// Relative normal velocity, positive when separating, m/s.
+    pub v_n: f64,
+}
+
+/// Forces of one pair: scalars along the normal (positive repulsive; the force on i is
+/// `−P n`), the tangential force on i, and the stored energies.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct PairForces {
+    pub p_contact: f64,
+    pub p_hamaker: f64,
+    pub p_damping: f64,
+    pub tangential: Vec3,
+    pub a: f64,
+    pub energy_normal: f64,
+    pub energy_hamaker: f64,
+    pub energy_tangential: f64,
+    pub in_contact: bool,
+}
+
+/// Evaluate one pair: normal law, then Hamaker (out of contact), damping and tangential law.
+pub fn interact(model: &ContactModel, constants: &PairConstants, g: &PairGeometry, s: &mut PairState) -> PairForces {
+    let c = model.effective(constants);
+    let normal: NormalOutput = hysteresis::normal_force(g.alpha, &c, model.hysteresis, model.separation, &mut s.normal);
+    let mut out = PairForces {
+        p_contact: normal.p,
+        a: normal.a,
+        energy_normal: normal.energy,
+        in_contact: normal.in_contact,
+        ..Default::default()
+    };
+    if !normal.in_contact {
+        s.tangential = TangentialState::default();
+        if model.hamaker != HamakerForm::Off && c.gamma_a > 0.0 {
+            let a_h = hamaker::hamaker_constant(c.gamma_a, model.hamaker_z0);
+            let (f, u) = hamaker::hamaker(-g.alpha, a_h, c.r_star, model.hamaker_z0, model.hamaker_range, model.hamaker);
+            out.p_hamaker = f;
+            out.energy_hamaker = u;
+        }
+        return out;
+    }
+    out.p_damping = damping::damping_force(model.damping_ratio, c.m_star, c.e_star, normal.a, g.v_n);
+    if model.tangential == TangentialLaw::ThorntonYin && c.friction > 0.0 {
+        let x = TangentialInput {
+            n: g.n,
+            slip: g.slip,
+            p: normal.p,
+            pc: normal.pc_eff,
+            r_star: c.r_star,
+            e_star: c.e_star,
+            g_star: c.g_star,
+            friction: c.friction,
+        };
+        let t = thornton_yin::tangential_force(&x, &mut s.tangential);
+        out.tangential = t.force;
+        out.energy_tangential = t.energy;
+    }
+    out
+}

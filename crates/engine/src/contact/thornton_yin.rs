@@ -1,0 +1,250 @@
+//! Tangential force with adhesion: Thornton & Yin (paper eqs. 8–13; physics.md §4).
+//!
+//! - Peeling stage: Mindlin no-slip `T = 8G*aδ`, with the contact radius reduced by the
+//!   tangential load (Savkoor–Briggs)
+//!   `a³ = (3R*/(4E*)) [P + 2Pc + sqrt(4PPc + 4Pc² − T²E*/(4G*))]`, evaluated with the previous
+//!   step's T. At T = 0 this is the JKR radius.
+//! - Peeling completes when |T| reaches `T_c = 4 sqrt((PPc + Pc²) G*/E*)` (where that square
+//!   root vanishes); afterwards `a³ = 3R*(P + 2Pc)/(4E*)`.
+//! - Sliding limit `T_s = μ(P + 2Pc)` for P ≥ −0.3Pc, and
+//!   `T_s = μP'(1 − (P' − P)/(3P'))^(3/2)`, `P' = P + 2Pc + 2sqrt(PPc + Pc²)`, below.
+//!   |T| is capped at T_s in every stage; on sliding δ is rescaled so T stays on the limit.
+//! - δ is kept in the current tangent plane (rotated, magnitude kept, as the normal turns) and
+//!   rescaled whenever the stiffness radius changes, so that the stored force never jumps
+//!   (physics.md asks this when `a` shrinks; we do it for growth as well so that no spring
+//!   force is created without displacement).
+//!
+//! With Pc = 0 this is Hertz–Mindlin with Coulomb sliding at μP.
+
+use crate::vec3::{self, Vec3};
+
+/// Per-contact tangential state.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TangentialState {
+    /// Spring displacement in the tangent plane (of j relative to i at the contact point), m.
+    pub delta: Vec3,
+    /// Peeling complete.
+    pub peeled: bool,
+    /// |T| at the previous step, N.
+    pub t_prev: f64,
+    /// Stiffness radius at the previous step, m.
+    pub a_prev: f64,
+}
+
+/// Inputs of the tangential law at one contact.
+#[derive(Debug, Clone, Copy)]
+pub struct TangentialInput {
+    /// Unit normal from i to j.
+    pub n: Vec3,
+    /// Displacement increment of j's contact point relative to i's over the step, m.
+    pub slip: Vec3,
+    /// Normal force (positive repulsive), N.
+    pub p: f64,
+    /// Pull-off force of the current branch, N.
+    pub pc: f64,
+    pub r_star: f64,
+    pub e_star: f64,
+    pub g_star: f64,
+    pub friction: f64,
+}
+
+/// Tangential force on particle i (on j it is opposite) and the spring energy.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct TangentialOutput {
+    pub force: Vec3,
+    pub energy: f64,
+    pub sliding: bool,
+}
+
+/// Sliding limit T_s (paper eq. 12–13).
+#[inline]
+pub fn sliding_limit(p: f64, pc: f64, mu: f64) -> f64 {
+    if p >= -0.3 * pc {
+        mu * (p + 2.0 * pc).max(0.0)
+    } else {
+        let root = (p * pc + pc * pc).max(0.0).sqrt();
+        let pp = p + 2.0 * pc + 2.0 * root;
+        if pp <= 0.0 {
+            return 0.0;
+        }
+        mu * pp * (1.0 - (pp - p) / (3.0 * pp)).max(0.0).powf(1.5)
+    }
+}
+
+/// Critical tangential force at which peeling completes, `T_c = 4 sqrt((PPc + Pc²)G*/E*)`.
+#[inline]
+pub fn critical_force(p: f64, pc: f64, e_star: f64, g_star: f64) -> f64 {
+    4.0 * ((p * pc + pc * pc).max(0.0) * g_star / e_star).sqrt()
+}
+
+/// Savkoor–Briggs contact radius under tangential load `t`; `None` once the root vanishes.
+#[inline]
+pub fn peeling_radius(p: f64, pc: f64, t: f64, r: f64, e: f64, g: f64) -> Option<f64> {
+    let disc = 4.0 * p * pc + 4.0 * pc * pc - t * t * e / (4.0 * g);
+    if disc < 0.0 || (pc == 0.0 && t > 0.0) {
+        return None;
+    }
+    Some((3.0 * r / (4.0 * e) * (p + 2.0 * pc + disc.sqrt())).max(0.0).cbrt())
+}
+
+/// Contact radius after peeling, `a³ = 3R*(P + 2Pc)/(4E*)`.
+#[inline]
+pub fn peeled_radius(p: f64, pc: f64, r: f64, e: f64) -> f64 {
+    (3.0 * r * (p + 2.0 * pc) / (4.0 * e)).max(0.0).cbrt()
+}
+
+/// Advance the tangential state by one step and return the force on i.
+pub fn tangential_force(x: &TangentialInput, s: &mut TangentialState) -> TangentialOutput {
+    // Keep δ in the current tangent plane, with its magnitude.
+    let mag = vec3::norm(s.delta);
+    if mag > 0.0 {
+        let proj = vec3::axpy(s.delta, -vec3::dot(s.delta, x.n), x.n);
+        let pm = vec3::norm(proj);
+        s.delta = if pm > 0.0 { vec3::scale(proj, mag / pm) } else { vec3::ZERO };
+    }
+    if !s.peeled {
+        match peeling_radius(x.p, x.pc, s.t_prev, x.r_star, x.e_star, x.g_star) {
+            Some(_) => {}
+            None => s.peeled = true,
+        }
+    }
+    let a = if s.peeled {
+        peeled_radius(x.p, x.pc, x.r_star, x.e_star)
+    } else {
+        peeling_radius(x.p, x.pc, s.t_prev, x.r_star, x.e_star, x.g_star).unwrap_or(0.0)
+    };
+    if a <= 0.0 {
+        *s = TangentialState { peeled: s.peeled, ..Default::default() };
+        return TangentialOutput::default();
+    }
+    if s.a_prev > 0.0 {
+        s.delta = vec3::scale(s.delta, s.a_prev / a);
+    }
+    let ts = vec3::sub(x.slip, vec3::scale(x.n, vec3::dot(x.slip, x.n)));
+    s.delta = vec3::add(s.delta, ts);
+    let k = 8.0 * x.g_star * a;
+    let mut force = vec3::scale(s.delta, k);
+    let mut t = vec3::norm(force);
+    let limit = sliding_limit(x.p, x.pc, x.friction);
+    let sliding = t > limit;
+    if sliding {
+        let f = if t > 0.0 { limit / t } else { 0.0 };
+        force = vec3::scale(force, f);
+        s.delta = vec3::scale(s.delta, f);
+        t = limit;
+    }
+    if !s.peeled && t >= critical_force(x.p, x.pc, x.e_star, x.g_star) {
+        s.peeled = true;
+    }
+    s.t_prev = t;
+    s.a_prev = a;
+    TangentialOutput { force, energy: t * t / (2.0 * k), sliding }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const R: f64 = 20e-6;
+    const E: f64 = 3.868_862_1e10;
+    const G: f64 = 7.760_479e9;
+
+    fn pc() -> f64 {
+        3.0 * std::f64::consts::PI * 0.32 * R
+    }
+
+    #[test]
+    fn savkoor_briggs_radius_at_zero_tangential_load_is_the_jkr_radius() {
+        let w = 0.64;
+        let alpha = 3e-9;
+        let a = super::super::jkr::stable_radius(alpha, R, E, w, f64::NAN).unwrap();
+        let p = super::super::jkr::force_of_radius(a, R, E, w);
+        let b = peeling_radius(p, pc(), 0.0, R, E, G).unwrap();
+        assert!((b / a - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn peeling_root_vanishes_at_the_critical_force() {
+        let p = 0.5 * pc();
+        let tc = critical_force(p, pc(), E, G);
+        assert!(peeling_radius(p, pc(), tc * (1.0 - 1e-9), R, E, G).is_some());
+        assert!(peeling_radius(p, pc(), tc * (1.0 + 1e-9), R, E, G).is_none());
+        let a_peeled = peeled_radius(p, pc(), R, E);
+        let a_at_tc = peeling_radius(p, pc(), tc * (1.0 - 1e-12), R, E, G).unwrap();
+        assert!((a_at_tc / a_peeled - 1.0).abs() < 1e-4);
+    }
+
+    #[test]
+    fn sliding_limit_is_mu_p_plus_2pc_above_minus_0_3_pc() {
+        assert!((sliding_limit(0.4 * pc(), pc(), 0.3) - 0.3 * 2.4 * pc()).abs() < 1e-15);
+        // Below −0.3Pc the second form; it stays within 1% of the first at the junction.
+        let lo = sliding_limit(-0.3 * pc() - 1e-18, pc(), 0.3);
+        let hi = sliding_limit(-0.3 * pc(), pc(), 0.3);
+        assert!(((lo - hi) / hi).abs() < 0.01, "{lo} {hi}");
+        assert_eq!(sliding_limit(1.0, 0.0, 0.0), 0.0);
+    }
+
+    #[test]
+    fn tangential_force_is_mindlin_stiffness_times_displacement_before_sliding() {
+        let p = 2.0 * pc();
+        let x = TangentialInput {
+            n: [0.0, 1.0, 0.0],
+            slip: [1e-12, 0.0, 0.0],
+            p,
+            pc: pc(),
+            r_star: R,
+            e_star: E,
+            g_star: G,
+            friction: 0.3,
+        };
+        let mut s = TangentialState::default();
+        let out = tangential_force(&x, &mut s);
+        let a = peeling_radius(p, pc(), 0.0, R, E, G).unwrap();
+        assert!((out.force[0] / (8.0 * G * a * 1e-12) - 1.0).abs() < 1e-12);
+        assert!(!out.sliding);
+        assert_eq!(out.force[1], 0.0);
+    }
+
+    #[test]
+    fn sliding_caps_the_force_at_the_limit_and_rescales_the_spring() {
+        let p = 2.0 * pc();
+        let x = TangentialInput {
+            n: [0.0, 1.0, 0.0],
+            slip: [0.0, 0.0, 1e-6],
+            p,
+            pc: pc(),
+            r_star: R,
+            e_star: E,
+            g_star: G,
+            friction: 0.3,
+        };
+        let mut s = TangentialState::default();
+        let out = tangential_force(&x, &mut s);
+        let limit = sliding_limit(p, pc(), 0.3);
+        assert!(out.sliding);
+        assert!((vec3::norm(out.force) / limit - 1.0).abs() < 1e-12);
+        assert!(out.force[2] > 0.0);
+        // The stored spring then carries exactly the limit force.
+        let k = 8.0 * G * s.a_prev;
+        assert!((vec3::norm(s.delta) * k / limit - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn spring_is_rotated_into_the_new_tangent_plane_keeping_its_magnitude() {
+        let mut s = TangentialState { delta: [1e-10, 0.0, 0.0], peeled: true, t_prev: 0.0, a_prev: 0.0 };
+        let c = std::f64::consts::FRAC_1_SQRT_2;
+        let x = TangentialInput {
+            n: [c, c, 0.0],
+            slip: [0.0; 3],
+            p: pc(),
+            pc: 0.0,
+            r_star: R,
+            e_star: E,
+            g_star: G,
+            friction: 1e9,
+        };
+        tangential_force(&x, &mut s);
+        assert!(vec3::dot(s.delta, x.n).abs() < 1e-25);
+        assert!((vec3::norm(s.delta) / 1e-10 - 1.0).abs() < 1e-12);
+    }
+}

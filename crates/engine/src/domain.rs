@@ -1,0 +1,88 @@
+//! The simulation box: an axis-aligned domain periodic along any chosen axes.
+//!
+//! Displacements use the minimum-image convention along periodic axes; positions are wrapped
+//! into `[lo, hi)` there. Non-periodic axes are unbounded (particle walls confine the powder).
+
+use crate::error::{require_finite, EngineError};
+use crate::vec3::Vec3;
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Domain {
+    /// Lower corner, m.
+    pub lo: Vec3,
+    /// Upper corner, m (only used along periodic axes).
+    pub hi: Vec3,
+    pub periodic: [bool; 3],
+}
+
+impl Domain {
+    /// A domain with no periodic axis (an open space).
+    pub fn open() -> Self {
+        Domain { lo: [0.0; 3], hi: [0.0; 3], periodic: [false; 3] }
+    }
+
+    pub fn validate(&self) -> Result<(), EngineError> {
+        for k in 0..3 {
+            require_finite(&format!("domain.lo[{k}]"), self.lo[k])?;
+            require_finite(&format!("domain.hi[{k}]"), self.hi[k])?;
+            if self.periodic[k] && self.hi[k] <= self.lo[k] {
+                return Err(EngineError::invalid(
+                    format!("domain.hi[{k}]"),
+                    format!("a periodic axis needs hi > lo, got lo = {} m, hi = {} m", self.lo[k], self.hi[k]),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Box length along axis k, m.
+    #[inline]
+    pub fn length(&self, k: usize) -> f64 {
+        self.hi[k] - self.lo[k]
+    }
+
+    /// Minimum-image displacement `b − a`.
+    #[inline]
+    pub fn displacement(&self, a: Vec3, b: Vec3) -> Vec3 {
+        let mut d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+        for k in 0..3 {
+            if self.periodic[k] {
+                let l = self.hi[k] - self.lo[k];
+                d[k] -= l * (d[k] / l).round();
+            }
+        }
+        d
+    }
+
+    /// The position wrapped into the box along periodic axes.
+    #[inline]
+    pub fn wrap(&self, mut x: Vec3) -> Vec3 {
+        for k in 0..3 {
+            if self.periodic[k] {
+                let l = self.hi[k] - self.lo[k];
+                let t = x[k] - self.lo[k];
+                let mut w = t - l * (t / l).floor();
+                if w >= l {
+                    w -= l;
+                }
+                x[k] = self.lo[k] + w;
+            }
+        }
+        x
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn minimum_image_displacement_is_at_most_half_a_box() {
+        let d = Domain { lo: [0.0; 3], hi: [1.0, 1.0, 2.0], periodic: [true, false, true] };
+        let r = d.displacement([0.05, 0.0, 0.1], [0.95, 3.0, 1.9]);
+        assert!((r[0] + 0.1).abs() < 1e-15 && (r[1] - 3.0).abs() < 1e-15 && (r[2] + 0.2).abs() < 1e-15);
+        let w = d.wrap([-0.25, -5.0, 4.5]);
+        assert!((w[0] - 0.75).abs() < 1e-15 && w[1] == -5.0 && (w[2] - 0.5).abs() < 1e-15);
+        assert!(d.wrap([1.0, 0.0, 0.0])[0] == 0.0);
+    }
+}

@@ -1,0 +1,39 @@
+//! powderdamp engine: particle dynamics of adhesive spheres.
+//!
+//! The model is that of Severson, Keer, Ottino & Snurr, Powder Technology 191 (2009) 143–148:
+//! JKR adhesion with separate loading/unloading energy release rates (Γa, Γr), Hamaker
+//! attraction before contact and Thornton–Yin adhesive friction, integrated by velocity Verlet
+//! for 3D spheres with rotation, periodic boundaries and rigid particle walls.
+//!
+//! The crate knows no file formats and no Python. Layout:
+//! - [`contact`]: the contact laws as pure functions, composed by [`contact::ContactModel`];
+//! - [`material`]: material parameters and their mixing into pair constants;
+//! - [`particles`], [`groups`], [`domain`]: the state being integrated;
+//! - [`neighbours`], [`pairs`]: cell-list search and the per-pair state table;
+//! - [`forces`], [`integrator`], [`ledger`], [`observe`]: one time step and what it records;
+//! - [`system`]: the owner of all state, with `step` and `run`.
+
+pub mod contact;
+pub mod domain;
+pub mod error;
+pub mod forces;
+pub mod groups;
+pub mod integrator;
+pub mod ledger;
+pub mod material;
+pub mod neighbours;
+pub mod observe;
+pub mod pairs;
+pub mod particles;
+pub mod system;
+pub mod timestep;
+pub mod vec3;
+
+pub use contact::{ContactModel, HamakerForm, Hysteresis, Separation};
+pub use domain::Domain;
+pub use error::EngineError;
+pub use groups::{Motion, RigidGroup};
+pub use material::{Material, PairConstants};
+pub use observe::{Probe, Record};
+pub use particles::Particles;
+pub use system::{System, SystemConfig};

@@ -1,0 +1,425 @@
+//! The system: sole owner of all state (particles, groups, pair table, forces, ledger, clock),
+//! with `step` (state → state) and `run` (N steps, recording every k).
+//!
+//! Everything that determines the future is in plain fields, so that the state can be saved
+//! and restored exactly.
+
+use crate::contact::ContactModel;
+use crate::domain::Domain;
+use crate::error::{require_finite, require_positive, EngineError};
+use crate::forces::{self, ForceInputs, Forces};
+use crate::groups::{Motion, RigidGroup};
+use crate::integrator;
+use crate::ledger::Ledger;
+use crate::material::{sphere_mass, Material, MaterialTable, PairConstants};
+use crate::neighbours::NeighbourSearch;
+use crate::observe::{Probe, ProbeSample, Record};
+use crate::pairs::PairTable;
+use crate::particles::{Particles, FREE};
+use crate::vec3::{self, Vec3};
+
+/// Everything but the particles.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SystemConfig {
+    /// Materials, indexed by each particle's material index.
+    pub materials: Vec<Material>,
+    pub model: ContactModel,
+    pub domain: Domain,
+    /// Time step, s (the paper's: 2e-9).
+    pub dt: f64,
+    /// Gravitational acceleration on free particles, m/s² (default 0: none in the paper).
+    pub gravity: Vec3,
+    /// Verlet skin, m (default 0.1 × the smallest radius).
+    pub skin: Option<f64>,
+    /// Motion law of each rigid group.
+    pub groups: Vec<Motion>,
+}
+
+/// Initial particle data; `group[i]` is a group index or `None` for a free particle.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ParticleInput {
+    pub position: Vec<Vec3>,
+    pub velocity: Vec<Vec3>,
+    pub omega: Vec<Vec3>,
+    pub radius: Vec<f64>,
+    pub material: Vec<usize>,
+    pub group: Vec<Option<usize>>,
+}
+
+#[derive(Debug, Clone)]
+pub struct System {
+    pub config: SystemConfig,
+    pub particles: Particles,
+    pub groups: Vec<RigidGroup>,
+    pub pairs: PairTable,
+    pub constants: Vec<PairConstants>,
+    pub search: NeighbourSearch,
+    pub forces: Forces,
+    pub ledger: Ledger,
+    pub time: f64,
+    pub steps: u64,
+    materials: MaterialTable,
+    reach: f64,
+    prev_forces: Forces,
+    v0: Vec<Vec3>,
+    w0: Vec<Vec3>,
+    step_velocity: Vec<Vec3>,
+    key_scratch: Vec<[u32; 2]>,
+    state_scratch: Vec<crate::contact::PairState>,
+    bin_group_force: Vec<Vec3>,
+    bin_group_torque: Vec<Vec3>,
+    bin_virial: [[f64; 3]; 3],
+    bin_steps: u64,
+}
+
+fn check_vec(name: &str, i: usize, v: Vec3) -> Result<(), EngineError> {
+    for (k, x) in v.iter().enumerate() {
+        require_finite(&format!("{name}[{i}][{k}]"), *x)?;
+    }
+    Ok(())
+}
+
+impl System {
+    pub fn new(config: SystemConfig, input: ParticleInput) -> Result<Self, EngineError> {
+        require_positive("dt", config.dt)?;
+        if config.materials.is_empty() {
+            return Err(EngineError::invalid("materials", "at least one material is needed"));
+        }
+        for (k, m) in config.materials.iter().enumerate() {
+            m.validate(&format!("materials[{k}]"))?;
+        }
+        config.model.validate()?;
+        config.domain.validate()?;
+        for (k, g) in config.gravity.iter().enumerate() {
+            require_finite(&format!("gravity[{k}]"), *g)?;
+        }
+        for (k, m) in config.groups.iter().enumerate() {
+            m.validate(&format!("groups[{k}]"))?;
+        }
+        let n = input.position.len();
+        for (name, len) in [
+            ("velocity", input.velocity.len()),
+            ("omega", input.omega.len()),
+            ("radius", input.radius.len()),
+            ("material", input.material.len()),
+            ("group", input.group.len()),
+        ] {
+            if len != n {
+                return Err(EngineError::invalid(name, format!("has {len} entries for {n} particles")));
+            }
+        }
+        if n > u32::MAX as usize - 1 {
+            return Err(EngineError::invalid("position", "too many particles"));
+        }
+        let mut p = Particles::default();
+        for i in 0..n {
+            check_vec("position", i, input.position[i])?;
+            check_vec("velocity", i, input.velocity[i])?;
+            check_vec("omega", i, input.omega[i])?;
+            require_positive(&format!("radius[{i}]"), input.radius[i])?;
+            let m = input.material[i];
+            if m >= config.materials.len() {
+                return Err(EngineError::invalid(format!("material[{i}]"), format!("no material {m} (have {})", config.materials.len())));
+            }
+            if let Some(g) = input.group[i] {
+                if g >= config.groups.len() {
+                    return Err(EngineError::invalid(format!("group[{i}]"), format!("no group {g} (have {})", config.groups.len())));
+                }
+            }
+            let r = input.radius[i];
+            let mass = sphere_mass(config.materials[m].density, r);
+            let free = input.group[i].is_none();
+            p.position.push(config.domain.wrap(input.position[i]));
+            p.velocity.push(input.velocity[i]);
+            p.omega.push(input.omega[i]);
+            p.radius.push(r);
+            p.mass.push(mass);
+            p.inv_mass.push(if free { 1.0 / mass } else { 0.0 });
+            p.inv_inertia.push(if free { 1.0 / (0.4 * mass * r * r) } else { 0.0 });
+            p.material.push(m as u32);
+            p.group.push(input.group[i].map(|g| g as u32).unwrap_or(FREE));
+        }
+        let mut groups: Vec<RigidGroup> = config
+            .groups
+            .iter()
+            .map(|m| RigidGroup { motion: *m, members: Vec::new(), reference: Vec::new(), centroid: [0.0; 3] })
+            .collect();
+        for i in 0..n {
+            if let Some(g) = input.group[i] {
+                groups[g].members.push(i);
+                groups[g].reference.push(input.position[i]);
+            }
+        }
+        for g in groups.iter_mut() {
+            if !g.members.is_empty() {
+                let mut c = [0.0; 3];
+                for r in &g.reference {
+                    vec3::add_assign(&mut c, *r);
+                }
+                g.centroid = vec3::scale(c, 1.0 / g.members.len() as f64);
+            }
+        }
+        let materials = MaterialTable::new(&config.materials);
+        let r_min = p.radius.iter().cloned().fold(f64::INFINITY, f64::min);
+        let r_max = p.radius.iter().cloned().fold(0.0, f64::max);
+        let skin = config.skin.unwrap_or(0.1 * if r_min.is_finite() { r_min } else { 1.0 });
+        require_positive("skin", skin)?;
+        // Reach: the largest interaction gap of any pair of materials at the largest R*.
+        let mut reach: f64 = 0.0;
+        for (a, ma) in config.materials.iter().enumerate() {
+            let _ = ma;
+            for b in 0..config.materials.len() {
+                let mp = materials.get(a, b);
+                let c = PairConstants::new(mp, r_max, r_max, 1.0, 1.0);
+                reach = reach.max(config.model.reach(&c));
+            }
+        }
+        let search = NeighbourSearch::new(reach, skin);
+        let cutoff = search.list_cutoff(r_max);
+        for k in 0..3 {
+            if config.domain.periodic[k] && config.domain.length(k) < 2.0 * cutoff {
+                return Err(EngineError::invalid(
+                    format!("domain.hi[{k}]"),
+                    format!(
+                        "periodic length {} m must be at least twice the neighbour cutoff {} m (2 R_max + reach + skin)",
+                        config.domain.length(k),
+                        cutoff
+                    ),
+                ));
+            }
+        }
+        let mut forces = Forces::default();
+        forces.resize(n);
+        let mut sys = System {
+            particles: p,
+            groups,
+            pairs: PairTable::default(),
+            constants: Vec::new(),
+            search,
+            prev_forces: forces.clone(),
+            forces,
+            ledger: Ledger::default(),
+            time: 0.0,
+            steps: 0,
+            materials,
+            reach,
+            v0: vec![[0.0; 3]; n],
+            w0: vec![[0.0; 3]; n],
+            step_velocity: input.velocity.clone(),
+            key_scratch: Vec::new(),
+            state_scratch: Vec::new(),
+            bin_group_force: vec![[0.0; 3]; config.groups.len()],
+            bin_group_torque: vec![[0.0; 3]; config.groups.len()],
+            bin_virial: [[0.0; 3]; 3],
+            bin_steps: 0,
+            config,
+        };
+        let mut sv = std::mem::take(&mut sys.step_velocity);
+        integrator::move_groups(&mut sys.particles, &sys.groups, &sys.config.domain, 0.0, 0.0, &mut sv);
+        sys.step_velocity = sv;
+        sys.rebuild();
+        sys.compute_forces(0.0);
+        sys.ledger.start(&sys.particles, &sys.forces);
+        Ok(sys)
+    }
+
+    /// Largest gap at which a pair can interact, m.
+    pub fn reach(&self) -> f64 {
+        self.reach
+    }
+
+    /// Pair constants of particles i and j.
+    pub fn pair_constants(&self, i: usize, j: usize) -> PairConstants {
+        let p = &self.particles;
+        let m = self.materials.get(p.material[i] as usize, p.material[j] as usize);
+        PairConstants::new(m, p.radius[i], p.radius[j], p.inv_mass[i], p.inv_mass[j])
+    }
+
+    fn rebuild(&mut self) {
+        self.search.build(&self.particles, &self.config.domain, &mut self.key_scratch);
+        self.pairs.rekey(&mut self.key_scratch, &mut self.state_scratch);
+        self.constants.clear();
+        for k in 0..self.pairs.keys.len() {
+            let [i, j] = self.pairs.keys[k];
+            let c = self.pair_constants(i as usize, j as usize);
+            self.constants.push(c);
+        }
+    }
+
+    fn compute_forces(&mut self, slip_dt: f64) {
+        let inputs = ForceInputs {
+            particles: &self.particles,
+            step_velocity: &self.step_velocity,
+            domain: &self.config.domain,
+            model: &self.config.model,
+            constants: &self.constants,
+            reach: self.reach,
+            dt: slip_dt,
+        };
+        forces::compute(&inputs, &mut self.pairs, &mut self.forces);
+    }
+
+    /// Advance one time step.
+    pub fn step(&mut self) {
+        let dt = self.config.dt;
+        let gravity = self.config.gravity;
+        std::mem::swap(&mut self.forces, &mut self.prev_forces);
+        self.v0.copy_from_slice(&self.particles.velocity);
+        self.w0.copy_from_slice(&self.particles.omega);
+        integrator::half_kick(&mut self.particles, &self.prev_forces, gravity, dt);
+        integrator::drift(&mut self.particles, &self.config.domain, dt, &mut self.step_velocity);
+        let t1 = self.time + dt;
+        integrator::move_groups(&mut self.particles, &self.groups, &self.config.domain, self.time, t1, &mut self.step_velocity);
+        if self.search.needs_rebuild(&self.particles, &self.config.domain) {
+            self.rebuild();
+        }
+        self.compute_forces(dt);
+        integrator::half_kick(&mut self.particles, &self.forces, gravity, dt);
+        self.ledger.book_step(&self.particles, &self.v0, &self.w0, &self.prev_forces, &self.forces, gravity, dt);
+        self.time = t1;
+        self.steps += 1;
+        self.accumulate_bin();
+    }
+
+    fn accumulate_bin(&mut self) {
+        let p = &self.particles;
+        for (g, group) in self.groups.iter().enumerate() {
+            let c = vec3::add(group.centroid, group.motion.displacement(self.time));
+            let mut f = [0.0; 3];
+            let mut t = [0.0; 3];
+            for &i in &group.members {
+                let fi = self.forces.total(i);
+                vec3::add_assign(&mut f, fi);
+                let r = self.config.domain.displacement(c, p.position[i]);
+                vec3::add_assign(&mut t, vec3::add(vec3::cross(r, fi), self.forces.torque[i]));
+            }
+            vec3::add_assign(&mut self.bin_group_force[g], f);
+            vec3::add_assign(&mut self.bin_group_torque[g], t);
+        }
+        for a in 0..3 {
+            for b in 0..3 {
+                self.bin_virial[a][b] += self.forces.virial[a][b];
+            }
+        }
+        self.bin_steps += 1;
+    }
+
+    fn check_finite(&self) -> Result<(), EngineError> {
+        let l = &self.ledger;
+        if !(l.kinetic().is_finite() && l.stored().is_finite() && l.dissipated().is_finite()) {
+            return Err(EngineError::NonFinite { step: self.steps, time: self.time, what: "energy".into() });
+        }
+        if let Some(i) = self.particles.position.iter().position(|x| !vec3::is_finite(*x)) {
+            return Err(EngineError::NonFinite { step: self.steps, time: self.time, what: format!("position of particle {i}") });
+        }
+        Ok(())
+    }
+
+    /// Sample a probe pair now.
+    pub fn probe(&self, probe: Probe) -> ProbeSample {
+        let p = &self.particles;
+        let d = self.config.domain.displacement(p.position[probe.i], p.position[probe.j]);
+        let alpha = p.radius[probe.i] + p.radius[probe.j] - vec3::norm(d);
+        let mut s = ProbeSample { alpha, ..Default::default() };
+        if let Some(k) = self.pairs.find(probe.i as u32, probe.j as u32) {
+            let r = &self.forces.results[k];
+            if r.active {
+                let f = &r.forces;
+                s.normal_force = f.p_contact + f.p_hamaker + f.p_damping;
+                s.tangential_force = vec3::norm(f.tangential);
+                s.contact_radius = f.a;
+                s.in_contact = f.in_contact;
+            }
+        }
+        s
+    }
+
+    /// Append one row of observables to `rec` and reset the bin accumulators.
+    pub fn record_row(&mut self, probes: &[Probe], rec: &mut Record) {
+        let l = &self.ledger;
+        rec.n_groups = self.groups.len();
+        rec.n_probes = probes.len();
+        rec.step.push(self.steps);
+        rec.time.push(self.time);
+        rec.kinetic_translational.push(l.kinetic_translational);
+        rec.kinetic_rotational.push(l.kinetic_rotational);
+        rec.stored_normal.push(l.stored_normal);
+        rec.stored_hamaker.push(l.stored_hamaker);
+        rec.stored_tangential.push(l.stored_tangential);
+        rec.work_external.push(l.work_external);
+        rec.dissipated_normal.push(l.dissipated_normal);
+        rec.dissipated_hamaker.push(l.dissipated_hamaker);
+        rec.dissipated_friction.push(l.dissipated_friction);
+        rec.dissipated_damping.push(l.dissipated_damping);
+        rec.energy_residual.push(l.residual());
+        rec.n_contacts.push(self.forces.n_contacts as f64);
+        rec.n_contacts_free.push(self.forces.n_contacts_free as f64);
+        let norm = if self.bin_steps > 0 { 1.0 / self.bin_steps as f64 } else { 0.0 };
+        // A row taken before any step reports the instantaneous values.
+        if self.bin_steps == 0 {
+            self.accumulate_bin();
+            self.bin_steps = 0;
+        }
+        let norm = if norm == 0.0 { 1.0 } else { norm };
+        for g in 0..self.groups.len() {
+            rec.group_force.push(vec3::scale(self.bin_group_force[g], norm));
+            rec.group_torque.push(vec3::scale(self.bin_group_torque[g], norm));
+            rec.group_displacement.push(self.groups[g].motion.displacement(self.time));
+        }
+        let mut v = [0.0; 9];
+        for a in 0..3 {
+            for b in 0..3 {
+                v[3 * a + b] = self.bin_virial[a][b] * norm;
+            }
+        }
+        rec.virial.push(v);
+        let p = &self.particles;
+        let mut kt = [0.0; 9];
+        for i in 0..p.len() {
+            if p.inv_mass[i] > 0.0 {
+                for a in 0..3 {
+                    for b in 0..3 {
+                        kt[3 * a + b] += p.mass[i] * p.velocity[i][a] * p.velocity[i][b];
+                    }
+                }
+            }
+        }
+        rec.kinetic_tensor.push(kt);
+        for pr in probes {
+            rec.probes.push(self.probe(*pr));
+        }
+        self.bin_group_force.iter_mut().for_each(|f| *f = [0.0; 3]);
+        self.bin_group_torque.iter_mut().for_each(|f| *f = [0.0; 3]);
+        self.bin_virial = [[0.0; 3]; 3];
+        self.bin_steps = 0;
+    }
+
+    /// Validate probe pairs against the particle count.
+    pub fn check_probes(&self, probes: &[Probe]) -> Result<(), EngineError> {
+        for (k, pr) in probes.iter().enumerate() {
+            if pr.i >= self.particles.len() || pr.j >= self.particles.len() || pr.i == pr.j {
+                return Err(EngineError::invalid(format!("probes[{k}]"), format!("({}, {}) is not a pair of distinct particles", pr.i, pr.j)));
+            }
+        }
+        Ok(())
+    }
+
+    /// Run `n_steps`, appending a row to `rec` after every `record_every` steps.
+    pub fn run(&mut self, n_steps: u64, record_every: u64, probes: &[Probe], rec: &mut Record) -> Result<(), EngineError> {
+        if record_every == 0 {
+            return Err(EngineError::invalid("record_every", "must be >= 1"));
+        }
+        self.check_probes(probes)?;
+        for k in 1..=n_steps {
+            self.step();
+            if !self.ledger.kinetic().is_finite() {
+                return self.check_finite();
+            }
+            if k % record_every == 0 {
+                self.check_finite()?;
+                self.record_row(probes, rec);
+            }
+        }
+        self.check_finite()
+    }
+}
