@@ -1,1 +1,206 @@
+//! PyO3 binding of the powderdamp engine: the private module `powderdamp._core`.
+//!
+//! Numpy arrays in and out; configuration as plain dicts (validated again by the engine, whose
+//! errors name the parameter); engine errors map to `ParameterError` (a `ValueError`) and
+//! `SimulationError` (a `RuntimeError`). `System.run` releases the GIL.
 
+mod convert;
+
+use convert::{config_from_py, particles_from_py, record_to_dict};
+use numpy::{PyArray1, PyArray2};
+use powderdamp_engine::contact::jkr;
+use powderdamp_engine::{EngineError, Probe, Record};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+create_exception!(_core, ParameterError, PyValueError, "A parameter is out of its allowed range.");
+create_exception!(_core, SimulationError, PyRuntimeError, "The simulation could not go on.");
+
+pub(crate) fn to_py_err(e: EngineError) -> PyErr {
+    match e {
+        EngineError::InvalidParameter { .. } => ParameterError::new_err(e.to_string()),
+        EngineError::NonFinite { .. } => SimulationError::new_err(e.to_string()),
+    }
+}
+
+/// A particle system: particles, rigid groups, contact model and clock.
+#[pyclass(module = "powderdamp._core")]
+struct System {
+    inner: powderdamp_engine::System,
+}
+
+#[pymethods]
+impl System {
+    #[new]
+    #[pyo3(signature = (positions, radii, velocities, omegas, material_index, group_index, materials, groups, domain, model, dt, gravity, skin=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        positions: &Bound<'_, PyAny>,
+        radii: &Bound<'_, PyAny>,
+        velocities: &Bound<'_, PyAny>,
+        omegas: &Bound<'_, PyAny>,
+        material_index: &Bound<'_, PyAny>,
+        group_index: &Bound<'_, PyAny>,
+        materials: &Bound<'_, PyAny>,
+        groups: &Bound<'_, PyAny>,
+        domain: &Bound<'_, PyAny>,
+        model: &Bound<'_, PyAny>,
+        dt: f64,
+        gravity: [f64; 3],
+        skin: Option<f64>,
+    ) -> PyResult<Self> {
+        let config = config_from_py(materials, groups, domain, model, dt, gravity, skin)?;
+        let input = particles_from_py(positions, radii, velocities, omegas, material_index, group_index)?;
+        let inner = powderdamp_engine::System::new(config, input).map_err(to_py_err)?;
+        Ok(System { inner })
+    }
+
+    /// Run `n_steps` steps, recording a row after every `record_every`; returns a dict of
+    /// numpy arrays. `probes` lists pairs (i, j) whose contact history is recorded.
+    #[pyo3(signature = (n_steps, record_every, probes=Vec::new()))]
+    fn run<'py>(&mut self, py: Python<'py>, n_steps: u64, record_every: u64, probes: Vec<(usize, usize)>) -> PyResult<Bound<'py, PyDict>> {
+        let probes: Vec<Probe> = probes.into_iter().map(|(i, j)| Probe { i, j }).collect();
+        let mut rec = Record::default();
+        let inner = &mut self.inner;
+        let result = py.allow_threads(|| inner.run(n_steps, record_every, &probes, &mut rec));
+        result.map_err(to_py_err)?;
+        record_to_dict(py, &rec, self.inner.groups.len(), probes.len())
+    }
+
+    /// One row of observables for the current state (no step taken).
+    #[pyo3(signature = (probes=Vec::new()))]
+    fn sample<'py>(&mut self, py: Python<'py>, probes: Vec<(usize, usize)>) -> PyResult<Bound<'py, PyDict>> {
+        let probes: Vec<Probe> = probes.into_iter().map(|(i, j)| Probe { i, j }).collect();
+        self.inner.check_probes(&probes).map_err(to_py_err)?;
+        let mut rec = Record::default();
+        self.inner.record_row(&probes, &mut rec);
+        record_to_dict(py, &rec, self.inner.groups.len(), probes.len())
+    }
+
+    #[getter]
+    fn time(&self) -> f64 {
+        self.inner.time
+    }
+    #[getter]
+    fn steps(&self) -> u64 {
+        self.inner.steps
+    }
+    #[getter]
+    fn dt(&self) -> f64 {
+        self.inner.config.dt
+    }
+    #[getter]
+    fn n_particles(&self) -> usize {
+        self.inner.particles.len()
+    }
+    /// Candidate pairs in the neighbour list.
+    #[getter]
+    fn n_pairs(&self) -> usize {
+        self.inner.pairs.len()
+    }
+    #[getter]
+    fn neighbour_builds(&self) -> u64 {
+        self.inner.search.builds
+    }
+    /// Largest gap at which any pair interacts, m.
+    #[getter]
+    fn reach(&self) -> f64 {
+        self.inner.reach()
+    }
+    fn positions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        convert::vec3s(py, &self.inner.particles.position)
+    }
+    fn velocities<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        convert::vec3s(py, &self.inner.particles.velocity)
+    }
+    fn omegas<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        convert::vec3s(py, &self.inner.particles.omega)
+    }
+    fn radii<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.inner.particles.radius)
+    }
+    fn masses<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.inner.particles.mass)
+    }
+    /// Total force on each particle at the current step, N.
+    fn forces<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let f: Vec<[f64; 3]> = (0..self.inner.particles.len()).map(|i| self.inner.forces.total(i)).collect();
+        convert::vec3s(py, &f)
+    }
+    /// Tangential torque on each particle at the current step, N m.
+    fn torques<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        convert::vec3s(py, &self.inner.forces.torque)
+    }
+    /// The energy ledger now (J): cumulative accounts and the residual.
+    fn ledger<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        convert::ledger_to_dict(py, &self.inner.ledger)
+    }
+    /// Constants of the pair (i, j): R*, m*, E*, G*, Γa, Γr, μ, Pc and α_f of both branches.
+    fn pair_constants<'py>(&self, py: Python<'py>, i: usize, j: usize) -> PyResult<Bound<'py, PyDict>> {
+        let n = self.inner.particles.len();
+        if i >= n || j >= n {
+            return Err(ParameterError::new_err(format!("pair ({i}, {j}) out of range for {n} particles")));
+        }
+        convert::constants_to_dict(py, &self.inner.pair_constants(i, j))
+    }
+}
+
+/// Pull-off force `3πΓR*`, N.
+#[pyfunction]
+fn pull_off_force(gamma: f64, r_star: f64) -> f64 {
+    jkr::pull_off_force(gamma, r_star)
+}
+
+/// Largest tensile approach `α_f = (3Pc²/(16R*E*²))^(1/3)`, m.
+#[pyfunction]
+fn alpha_f(pc: f64, r_star: f64, e_star: f64) -> f64 {
+    jkr::alpha_f(pc, r_star, e_star)
+}
+
+/// Contact radius on the stable JKR branch at approach α (None below −α_f), m.
+#[pyfunction]
+fn jkr_contact_radius(alpha: f64, r_star: f64, e_star: f64, gamma: f64) -> Option<f64> {
+    jkr::stable_radius(alpha, r_star, e_star, 2.0 * gamma, f64::NAN)
+}
+
+/// Force on the stable JKR branch at approach α (None below −α_f), N, positive repulsive.
+#[pyfunction]
+fn jkr_force(alpha: f64, r_star: f64, e_star: f64, gamma: f64) -> Option<f64> {
+    let w = 2.0 * gamma;
+    jkr::stable_radius(alpha, r_star, e_star, w, f64::NAN).map(|a| jkr::force_of_radius(a, r_star, e_star, w))
+}
+
+/// Rayleigh time of a sphere, s.
+#[pyfunction]
+fn rayleigh_time(radius: f64, density: f64, shear: f64, poisson: f64) -> f64 {
+    powderdamp_engine::timestep::rayleigh_time(radius, density, shear, poisson)
+}
+
+/// The engine's default material (the paper's Table 1), as a dict of SI values.
+#[pyfunction]
+fn default_material<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    convert::material_to_dict(py, &powderdamp_engine::Material::default())
+}
+
+/// The engine's default contact model, as a dict.
+#[pyfunction]
+fn default_model<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    convert::model_to_dict(py, &powderdamp_engine::ContactModel::default())
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<System>()?;
+    m.add_function(wrap_pyfunction!(pull_off_force, m)?)?;
+    m.add_function(wrap_pyfunction!(alpha_f, m)?)?;
+    m.add_function(wrap_pyfunction!(jkr_contact_radius, m)?)?;
+    m.add_function(wrap_pyfunction!(jkr_force, m)?)?;
+    m.add_function(wrap_pyfunction!(rayleigh_time, m)?)?;
+    m.add_function(wrap_pyfunction!(default_material, m)?)?;
+    m.add_function(wrap_pyfunction!(default_model, m)?)?;
+    m.add("ParameterError", m.py().get_type::<ParameterError>())?;
+    m.add("SimulationError", m.py().get_type::<SimulationError>())?;
+    Ok(())
+}

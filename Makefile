@@ -1,0 +1,39 @@
+# powderdamp: `make run` (set up, then the default study) and `make test` (every test).
+# Both create .venv at the repository root with the package installed when it is missing.
+
+PYTHON  ?= python3
+VENV    := .venv
+PY      := $(VENV)/bin/python
+STAMP   := $(VENV)/.powderdamp-installed
+SOURCES := $(shell find crates python -name '*.rs' -o -name '*.py' -o -name '*.pyi' -o -name 'Cargo.toml' 2>/dev/null) pyproject.toml Cargo.toml Cargo.lock
+RUN_DIR ?= runs/default
+
+.PHONY: run test test-rust test-python validate bench clean
+
+$(VENV)/.deps: requirements.lock
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet --only-binary :all: -r requirements.lock
+	touch $@
+
+$(STAMP): $(VENV)/.deps $(SOURCES)
+	VIRTUAL_ENV=$(abspath $(VENV)) PATH=$(abspath $(VENV))/bin:$$PATH $(VENV)/bin/maturin develop --release --quiet --locked
+	touch $@
+
+run: $(STAMP)
+	$(VENV)/bin/powderdamp collide --out $(RUN_DIR)
+
+test: test-rust test-python
+
+test-rust:
+	cargo test --release --locked -p powderdamp-engine
+
+test-python: $(STAMP)
+	$(PY) -m pytest -q
+
+validate: $(STAMP)
+	cargo test --release --locked -p powderdamp-engine -- --include-ignored
+	$(PY) -m pytest -q -m validate
+
+clean:
+	rm -rf $(VENV) target runs

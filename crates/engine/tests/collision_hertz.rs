@@ -1,0 +1,62 @@
+//! Non-adhesive collisions against Hertz theory and the rigid-body result.
+
+mod common;
+use common::*;
+use powderdamp_engine::contact::hertz_mindlin;
+use powderdamp_engine::Material;
+
+#[test]
+fn hertz_head_on_collision_is_elastic_with_analytic_contact_time_and_overlap() {
+    let dt = 1e-10;
+    let v = 0.22;
+    let mut sys = pair(Material::default(), no_adhesion_model(), dt, v, 0.0, 1e-9);
+    let c = sys.pair_constants(0, 1);
+    let out = collide(&mut sys, 1_000_000);
+    assert!(!out.stuck);
+    let e = out.restitution();
+    assert!((e - 1.0).abs() < 1e-4, "restitution {e}");
+    let t_c = out.contact_steps as f64 * dt;
+    let t_theory = hertz_mindlin::contact_time(v, c.m_star, c.r_star, c.e_star);
+    assert!((t_c / t_theory - 1.0).abs() < 5e-3, "contact time {t_c} vs {t_theory}");
+    let a_theory = hertz_mindlin::max_approach(v, c.m_star, c.r_star, c.e_star);
+    assert!((out.max_alpha / a_theory - 1.0).abs() < 5e-3, "max approach {} vs {a_theory}", out.max_alpha);
+}
+
+#[test]
+fn hertz_contact_time_matches_analytic_for_unequal_spheres() {
+    let dt = 1e-10;
+    let v = 0.5;
+    let mut sys = pair_sized(Material::default(), no_adhesion_model(), dt, v, 0.0, 1e-9, 30e-6, 55e-6);
+    let c = sys.pair_constants(0, 1);
+    let out = collide(&mut sys, 1_000_000);
+    let t_theory = hertz_mindlin::contact_time(v, c.m_star, c.r_star, c.e_star);
+    assert!((out.contact_steps as f64 * dt / t_theory - 1.0).abs() < 5e-3);
+    assert!((out.restitution() - 1.0).abs() < 1e-4);
+}
+
+#[test]
+fn oblique_impact_in_gross_sliding_matches_the_rigid_body_result() {
+    // Gross sliding throughout needs tan θ > 3.5 μ (1 + e) = 2.1: take θ = 80°.
+    let dt = 1e-10;
+    let v = 0.22;
+    let theta = 80f64.to_radians();
+    let (vn, vt) = (v * theta.cos(), v * theta.sin());
+    let mat = Material::default();
+    let mut sys = pair(mat, no_adhesion_model(), dt, vn, vt, 1e-9);
+    let out = collide(&mut sys, 1_000_000);
+    let e = out.restitution();
+    let mu = mat.friction;
+    // Tangential impulse μ(1+e)m*vn: centre velocity drops by μ(1+e)vn; each sphere spins at
+    // R μ(1+e) m* vn / I = 1.25 μ (1+e) vn / R for equal spheres (m* = m/2, I = 0.4 m R²).
+    let et_theory = 1.0 - mu * (1.0 + e) * vn / vt;
+    let et = out.vt1 / vt;
+    assert!((et / et_theory - 1.0).abs() < 0.01, "tangential restitution {et} vs {et_theory}");
+    let spin_theory = 1.25 * mu * (1.0 + e) * vn / R;
+    for i in 0..2 {
+        let w = sys.particles.omega[i];
+        let spin = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
+        assert!((spin / spin_theory - 1.0).abs() < 0.01, "spin {spin} vs {spin_theory}");
+    }
+    // Both spheres spin the same way about z.
+    assert!(sys.particles.omega[0][2] * sys.particles.omega[1][2] > 0.0);
+}

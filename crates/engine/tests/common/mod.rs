@@ -1,0 +1,105 @@
+//! Shared set-ups of the engine's integration tests: a pair of spheres and its collision.
+#![allow(dead_code)]
+
+use powderdamp_engine::contact::{ContactModel, HamakerForm, NormalLaw};
+use powderdamp_engine::system::{ParticleInput, SystemConfig};
+use powderdamp_engine::{Domain, Material, Probe, System};
+
+pub const R: f64 = 40e-6;
+
+/// Two free spheres of radius `r1`, `r2` approaching along x with relative normal speed `vn`
+/// and relative tangential speed `vt` (along y), starting at gap `gap`.
+pub fn pair(material: Material, model: ContactModel, dt: f64, vn: f64, vt: f64, gap: f64) -> System {
+    pair_sized(material, model, dt, vn, vt, gap, R, R)
+}
+
+#[allow(clippy::too_many_arguments)]
+pub fn pair_sized(material: Material, model: ContactModel, dt: f64, vn: f64, vt: f64, gap: f64, r1: f64, r2: f64) -> System {
+    let config = SystemConfig {
+        materials: vec![material],
+        model,
+        domain: Domain::open(),
+        dt,
+        gravity: [0.0; 3],
+        skin: None,
+        groups: vec![],
+    };
+    let input = ParticleInput {
+        position: vec![[-(r1 + 0.5 * gap), 0.0, 0.0], [r2 + 0.5 * gap, 0.0, 0.0]],
+        velocity: vec![[0.5 * vn, 0.5 * vt, 0.0], [-0.5 * vn, -0.5 * vt, 0.0]],
+        omega: vec![[0.0; 3]; 2],
+        radius: vec![r1, r2],
+        material: vec![0, 0],
+        group: vec![None, None],
+    };
+    System::new(config, input).expect("valid pair")
+}
+
+pub fn no_adhesion_model() -> ContactModel {
+    ContactModel { normal: NormalLaw::Hertz, hamaker: HamakerForm::Off, ..Default::default() }
+}
+
+/// What a collision did.
+#[derive(Debug, Clone, Copy)]
+pub struct Outcome {
+    pub stuck: bool,
+    pub contact_steps: u64,
+    pub max_alpha: f64,
+    /// Relative normal velocity (positive separating) at the start and end.
+    pub vn0: f64,
+    pub vn1: f64,
+    /// Relative tangential speed of the centres at the start and end.
+    pub vt0: f64,
+    pub vt1: f64,
+}
+
+impl Outcome {
+    /// Normal restitution −v_n'/v_n.
+    pub fn restitution(&self) -> f64 {
+        -self.vn1 / self.vn0
+    }
+}
+
+fn relative(sys: &System) -> (f64, f64) {
+    let p = &sys.particles;
+    let d: Vec<f64> = (0..3).map(|k| p.position[1][k] - p.position[0][k]).collect();
+    let len = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    let n: Vec<f64> = d.iter().map(|x| x / len).collect();
+    let dv: Vec<f64> = (0..3).map(|k| p.velocity[1][k] - p.velocity[0][k]).collect();
+    let vn = dv[0] * n[0] + dv[1] * n[1] + dv[2] * n[2];
+    let t: Vec<f64> = (0..3).map(|k| dv[k] - vn * n[k]).collect();
+    (vn, (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt())
+}
+
+/// Step until the pair is apart beyond the interaction reach and separating, or has stayed in
+/// contact for `stick_steps` steps (stuck).
+pub fn collide(sys: &mut System, stick_steps: u64) -> Outcome {
+    let probe = Probe { i: 0, j: 1 };
+    let (vn0, vt0) = relative(sys);
+    let mut out = Outcome { stuck: false, contact_steps: 0, max_alpha: f64::NEG_INFINITY, vn0, vn1: 0.0, vt0, vt1: 0.0 };
+    let mut run = 0;
+    let reach = sys.reach();
+    for _ in 0..50_000_000u64 {
+        sys.step();
+        let s = sys.probe(probe);
+        if s.in_contact {
+            out.contact_steps += 1;
+            out.max_alpha = out.max_alpha.max(s.alpha);
+            run += 1;
+            if run > stick_steps {
+                out.stuck = true;
+                break;
+            }
+        } else {
+            run = 0;
+            let (vn, _) = relative(sys);
+            if -s.alpha > reach && vn > 0.0 && out.contact_steps > 0 {
+                break;
+            }
+        }
+    }
+    let (vn1, vt1) = relative(sys);
+    out.vn1 = vn1;
+    out.vt1 = vt1;
+    out
+}

@@ -1,0 +1,65 @@
+//! Bit-identical results for any number of threads.
+
+use powderdamp_engine::system::{ParticleInput, SystemConfig};
+use powderdamp_engine::{ContactModel, Domain, Material, System};
+
+/// A periodic cubic lattice of adhesive spheres with small deterministic random velocities,
+/// large enough that the pair loop runs in parallel.
+fn lattice(n: usize) -> System {
+    let r = 40e-6;
+    let spacing = 2.0 * r + 20e-9;
+    let l = n as f64 * spacing;
+    let mut s: u64 = 12345;
+    let mut next = || {
+        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let mut input = ParticleInput::default();
+    for i in 0..n {
+        for j in 0..n {
+            for k in 0..n {
+                input.position.push([i as f64 * spacing, j as f64 * spacing, k as f64 * spacing]);
+                input.velocity.push([0.5 * next(), 0.5 * next(), 0.5 * next()]);
+                input.omega.push([1e3 * next(), 1e3 * next(), 1e3 * next()]);
+                input.radius.push(r * (1.0 + 0.002 * next()));
+                input.material.push(0);
+                input.group.push(None);
+            }
+        }
+    }
+    let config = SystemConfig {
+        materials: vec![Material::default()],
+        model: ContactModel::default(),
+        domain: Domain { lo: [0.0; 3], hi: [l; 3], periodic: [true; 3] },
+        dt: 2e-9,
+        gravity: [0.0; 3],
+        skin: None,
+        groups: vec![],
+    };
+    System::new(config, input).unwrap()
+}
+
+fn run_with_threads(threads: usize) -> System {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let mut s = lattice(16);
+        for _ in 0..300 {
+            s.step();
+        }
+        s
+    })
+}
+
+#[test]
+fn results_are_bit_identical_for_any_number_of_threads() {
+    let one = run_with_threads(1);
+    assert!(one.pairs.len() >= powderdamp_engine::forces::PARALLEL_THRESHOLD, "the parallel path must run");
+    assert!(one.forces.n_contacts > 100, "contacts must form: {}", one.forces.n_contacts);
+    for threads in [2, 3] {
+        let other = run_with_threads(threads);
+        assert_eq!(one.particles.position, other.particles.position, "{threads} threads");
+        assert_eq!(one.particles.velocity, other.particles.velocity);
+        assert_eq!(one.particles.omega, other.particles.omega);
+        assert_eq!(one.ledger, other.ledger);
+    }
+}

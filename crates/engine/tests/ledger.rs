@@ -1,0 +1,55 @@
+//! The energy ledger closes: work = Δkinetic + Δstored + dissipated.
+
+mod common;
+use common::*;
+use powderdamp_engine::contact::{ContactModel, Hysteresis, Separation};
+use powderdamp_engine::Material;
+
+#[test]
+fn energy_ledger_closes_over_an_adhesive_oblique_collision() {
+    let dt = 1e-10;
+    for mode in [Hysteresis::Switch, Hysteresis::Pinned] {
+        for separation in [Separation::AlphaF, Separation::PullOffForce] {
+            for (v, angle) in [(0.22f64, 30f64), (1.0, 60.0)] {
+                let model = ContactModel { hysteresis: mode, separation, ..Default::default() };
+                let th = angle.to_radians();
+                let mut sys = pair(Material::default(), model, dt, v * th.cos(), v * th.sin(), 120e-9);
+                collide(&mut sys, 30_000);
+                let l = sys.ledger;
+                assert!(l.dissipated() > 0.0);
+                assert!(l.dissipated_friction > 0.0, "{mode:?}: friction must act at {angle} deg");
+                assert!(
+                    l.residual().abs() < 1e-6 * l.initial_kinetic,
+                    "{mode:?} {separation:?} V = {v}: residual {} of {}",
+                    l.residual(),
+                    l.initial_kinetic
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn elastic_collision_dissipates_nothing_but_integration_error() {
+    let mut sys = pair(Material::default(), no_adhesion_model(), 1e-10, 0.22, 0.0, 1e-9);
+    collide(&mut sys, 1_000_000);
+    let l = sys.ledger;
+    assert!(l.dissipated().abs() < 1e-5 * l.initial_kinetic, "{}", l.dissipated() / l.initial_kinetic);
+    assert!(l.residual().abs() < 1e-9 * l.initial_kinetic);
+}
+
+#[test]
+fn pinned_hysteresis_never_dissipates_negative_energy() {
+    let model = ContactModel { hysteresis: Hysteresis::Pinned, ..Default::default() };
+    let mut sys = pair(Material::default(), model, 1e-10, 0.22, 0.0, 120e-9);
+    let mut last = 0.0;
+    for _ in 0..40_000 {
+        sys.step();
+        let d = sys.ledger.dissipated_normal;
+        // The booked dissipation also carries the (oscillating, bounded) Verlet energy error of
+        // the elastic part, ~1e-8 of the kinetic energy per step here: allow 1e-6.
+        assert!(d >= last - 1e-6 * sys.ledger.initial_kinetic, "dissipation decreased: {last} -> {d}");
+        last = last.max(d);
+    }
+    assert!(last > 0.0);
+}

@@ -1,0 +1,25 @@
+"""powderdamp: particle dynamics of adhesive micro- and nano-powders.
+
+The model is that of Severson, Keer, Ottino & Snurr, Powder Technology 191 (2009): JKR
+adhesion with separate loading/unloading energy release rates, Hamaker attraction before
+contact and Thornton-Yin adhesive friction. The time stepping runs in a Rust engine
+(``powderdamp._core``); this package builds systems, runs studies and writes results.
+SI units throughout.
+"""
+
+from ._core import ParameterError, SimulationError
+from .config import ContactModel, Material
+from .system import Domain, System, constant_velocity, fixed, sinusoid
+
+__all__ = [
+    "ContactModel",
+    "Domain",
+    "Material",
+    "ParameterError",
+    "SimulationError",
+    "System",
+    "constant_velocity",
+    "fixed",
+    "sinusoid",
+]
+__version__ = "0.1.0"

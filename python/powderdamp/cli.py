@@ -1,0 +1,122 @@
+"""The ``powderdamp`` command line.
+
+Every study takes ``--json`` and then prints one machine-readable object (SI units) on
+standard output; figures and CSV files go to ``--out``.
+"""
+
+from __future__ import annotations
+
+import functools
+import sys
+import warnings
+
+import click
+
+from . import _core
+from .outputs import run_dir, to_json, write_csv, write_json
+
+
+def _friendly_errors(fn):
+    """Turn engine and parameter errors into a one-line message and exit status 2."""
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        try:
+            return fn(*args, **kwargs)
+        except (_core.ParameterError, ValueError) as e:
+            raise click.UsageError(str(e)) from None
+        except _core.SimulationError as e:
+            raise click.ClickException(str(e)) from None
+
+    return wrapper
+
+
+def _speeds(ctx, param, value):
+    if value is None:
+        return None
+    try:
+        speeds = [float(v) for v in value.split(",") if v.strip()]
+    except ValueError:
+        raise click.BadParameter(f"expected a comma-separated list of speeds in m/s, got '{value}'") from None
+    if not speeds:
+        raise click.BadParameter("give at least one speed")
+    return speeds
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="powderdamp")
+def main():
+    """powderdamp: particle dynamics of adhesive powders for powder dampers (SI units)."""
+
+
+@main.command()
+@click.option("--velocity", type=float, default=0.22, show_default=True, help="Relative approach speed V, m/s.")
+@click.option("--velocities", callback=_speeds, default=None, help="Several speeds V1,V2,... (m/s): one run each, plus a plot of restitution against speed.")
+@click.option("--angle", type=float, default=0.0, show_default=True, help="Impact angle from the line of centres, degrees, in [0, 90).")
+@click.option("--gamma-a", type=float, default=0.32, show_default=True, help="Energy release rate while the contact advances, Γa, J/m².")
+@click.option("--gamma-r", type=float, default=3.2, show_default=True, help="Energy release rate while the contact recedes, Γr ≥ Γa, J/m².")
+@click.option("--hysteresis", type=click.Choice(["switch", "pinned"]), default="switch", show_default=True, help="switch: the paper's Γa/Γr switch on the sign of dα/dt; pinned: contact edge pinned between the two JKR curves.")
+@click.option("--separation", type=click.Choice(["alpha_f", "pull_off_force"]), default="alpha_f", show_default=True, help="Break below −α_f(Γr) (paper) or where the force reaches −Pc (LAMMPS).")
+@click.option("--dt", type=float, default=2e-9, show_default=True, help="Time step, s.")
+@click.option("--out", "out", type=click.Path(file_okay=False), default="runs/collide", show_default=True, help="Output directory (CSV history, plots, result.json).")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object (a list for --velocities) instead of a table.")
+@_friendly_errors
+def collide(velocity, velocities, angle, gamma_a, gamma_r, hysteresis, separation, dt, out, as_json):
+    """Single collision of two identical spheres (the paper's Fig. 1).
+
+    Reports whether the pair stuck, normal and tangential restitution, rebound spin (rad/s),
+    maximum approach (m), contact duration (s) and the energy dissipated by mechanism (J);
+    writes the contact history (CSV) and the loop P/Pc against α/α_f (Pc, α_f of Γr).
+    """
+    from . import plots
+    from .collision import collide as run_collision
+
+    speeds = velocities or [velocity]
+    outdir = run_dir(out)
+    results = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for v in speeds:
+            r = run_collision(
+                velocity=v, angle=angle, gamma_a=gamma_a, gamma_r=gamma_r, hysteresis=hysteresis, separation=separation, dt=dt
+            )
+            results.append(r)
+            h = r.history
+            name = "history.csv" if len(speeds) == 1 else f"history_V{v:g}.csv"
+            write_csv(
+                outdir / name,
+                {
+                    "time_s": h["time"],
+                    "alpha_m": h["probe_alpha"][:, 0],
+                    "normal_force_N": h["probe_normal_force"][:, 0],
+                    "tangential_force_N": h["probe_tangential_force"][:, 0],
+                    "contact_radius_m": h["probe_contact_radius"][:, 0],
+                    "in_contact": h["probe_in_contact"][:, 0],
+                    "P_over_Pc": h["probe_normal_force"][:, 0] / r.pull_off_force,
+                    "alpha_over_alpha_f": h["probe_alpha"][:, 0] / r.alpha_f,
+                },
+            )
+    for w in {str(w.message) for w in caught}:
+        click.echo(f"warning: {w}", err=True)
+    c = results[0].constants
+    plots.force_approach_loop(outdir / "loop.png", results, gamma_a, gamma_r, c["r_star"], c["e_star"])
+    if len(results) > 1:
+        plots.restitution_vs_speed(outdir / "restitution.png", results)
+    summaries = [r.summary() for r in results]
+    payload = summaries if velocities else summaries[0]
+    write_json(outdir / "result.json", payload)
+    if as_json:
+        click.echo(to_json(payload))
+        return
+    click.echo(f"{'V (m/s)':>9} {'stuck':>6} {'e':>8} {'e_t':>8} {'spin (rad/s)':>13} {'α_max (m)':>11} {'t_c (s)':>10} {'dissipated (J)':>15} {'residual':>9}")
+    for s in summaries:
+        et = "-" if s["tangential_restitution"] is None else f"{s['tangential_restitution']:.4f}"
+        click.echo(
+            f"{s['velocity']:9.4g} {str(s['stuck']):>6} {s['restitution']:8.4f} {et:>8} {s['rebound_spin']:13.4g} "
+            f"{s['max_approach']:11.4g} {s['contact_duration']:10.4g} {s['dissipated']['total']:15.4g} {s['energy_residual']:9.1e}"
+        )
+    click.echo(f"wrote {outdir}/ (history CSV, loop.png{', restitution.png' if len(results) > 1 else ''}, result.json)")
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

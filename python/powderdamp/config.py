@@ -1,0 +1,66 @@
+"""Material and contact-model parameters (SI units), with the engine's defaults.
+
+Defaults come from the engine itself (``_core.default_material()``, ``_core.default_model()``)
+so that Python and Rust cannot disagree. Convention: Γ is the paper's energy release rate, the
+pull-off force is ``Pc = 3πΓR*`` and the work of adhesion is ``w = 2Γ`` (LAMMPS's JKR γ is per
+surface, its pull-off is 3πγR; EDEM-style codes quote 1.5πγR*).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from . import _core
+
+_MATERIAL = _core.default_material()
+_MODEL = _core.default_model()
+
+
+@dataclass(frozen=True)
+class Material:
+    """A particle material. Defaults: the paper's Table 1 (silica-like)."""
+
+    young: float = _MATERIAL["young"]
+    """Young's modulus E, Pa (68.95e9)."""
+    shear: float = _MATERIAL["shear"]
+    """Shear modulus G, Pa (25.92e9)."""
+    poisson: float = _MATERIAL["poisson"]
+    """Poisson's ratio, in (-1, 0.5) (0.33)."""
+    density: float = _MATERIAL["density"]
+    """Density, kg/m^3 (2700)."""
+    gamma_a: float = _MATERIAL["gamma_a"]
+    """Energy release rate while the contact advances, J/m^2 (0.32)."""
+    gamma_r: float = _MATERIAL["gamma_r"]
+    """Energy release rate while the contact recedes, J/m^2, >= gamma_a (3.2)."""
+    friction: float = _MATERIAL["friction"]
+    """Sliding friction coefficient (0.3)."""
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class ContactModel:
+    """The contact model's slots and parameters."""
+
+    normal: str = _MODEL["normal"]
+    """'jkr' (default) or 'hertz' (no adhesion whatever the material's Γ)."""
+    hysteresis: str = _MODEL["hysteresis"]
+    """'switch' (paper: Γa while approaching, Γr while receding) or 'pinned' (edge pinned
+    between the two JKR curves; continuous force)."""
+    separation: str = _MODEL["separation"]
+    """'alpha_f' (break below -α_f(Γr), default) or 'pull_off_force' (break where the receding
+    force reaches -Pc, as LAMMPS does)."""
+    hamaker: str = _MODEL["hamaker"]
+    """'paper' (F = -A R*/(12 z^2), default), 'derjaguin' (A R*/(6 z^2)) or 'off'."""
+    hamaker_z0: float = _MODEL["hamaker_z0"]
+    """Gap cap z0 of the Hamaker force, m (0.165e-9); A = 24π z0^2 Γa."""
+    hamaker_range: float = _MODEL["hamaker_range"]
+    """Cut-off gap of the Hamaker force, m (100e-9)."""
+    tangential: str = _MODEL["tangential"]
+    """'thornton_yin' (default) or 'off'."""
+    damping_ratio: float = _MODEL["damping_ratio"]
+    """Viscous normal damping ratio, dimensionless (0: off, as in the paper)."""
+
+    def to_dict(self) -> dict:
+        return asdict(self)

@@ -1,0 +1,58 @@
+"""Plots (matplotlib, Agg backend): written to files, never shown."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from . import _core  # noqa: E402
+
+
+def force_approach_loop(path: Path, results, gamma_a: float, gamma_r: float, r_star: float, e_star: float) -> Path:
+    """P/Pc against α/α_f (Pc, α_f of Γr) for each collision, with both JKR curves (Fig. 1)."""
+    pc = _core.pull_off_force(gamma_r, r_star)
+    af = _core.alpha_f(pc, r_star, e_star)
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    top = max(float(np.max(r.history["probe_alpha"][:, 0])) for r in results) / af
+    grid = np.linspace(-1.0, max(top, 1.5), 600) * af
+    for gamma, style, label in ((gamma_a, ":", "JKR, Γa"), (gamma_r, "--", "JKR, Γr")):
+        p = [_core.jkr_force(a, r_star, e_star, gamma) for a in grid]
+        ok = np.array([v is not None for v in p])
+        ax.plot(grid[ok] / af, np.array([v for v in p if v is not None]) / pc, style, color="grey", label=label)
+    for r in results:
+        h = r.history
+        m = (h["probe_in_contact"][:, 0] > 0) | (h["probe_normal_force"][:, 0] != 0)
+        ax.plot(h["probe_alpha"][m, 0] / af, h["probe_normal_force"][m, 0] / pc, lw=1.2, label=f"V = {r.velocity:g} m/s")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xlabel("α / α_f  (α_f of Γr)")
+    ax.set_ylabel("P / Pc  (Pc = 3πΓr R*)")
+    ax.set_title(f"Force–approach loop, Γa = {gamma_a:g}, Γr = {gamma_r:g} J/m²")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def restitution_vs_speed(path: Path, results, theory=None) -> Path:
+    """Normal restitution against impact speed; `theory` = (speeds, e) to overlay."""
+    fig, ax = plt.subplots(figsize=(5.5, 4))
+    v = [r.velocity for r in results]
+    e = [r.restitution for r in results]
+    ax.plot(v, e, "o-", label="simulation")
+    if theory is not None:
+        ax.plot(theory[0], theory[1], "--", color="grey", label="single-Γ JKR theory")
+    ax.set_xscale("log")
+    ax.set_xlabel("impact speed V (m/s)")
+    ax.set_ylabel("normal restitution e")
+    ax.set_ylim(-0.02, 1.02)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path

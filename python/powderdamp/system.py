@@ -1,0 +1,234 @@
+"""Build an engine system from numpy arrays and run it.
+
+A :class:`System` owns the particles (free spheres and members of rigid groups), the domain,
+the contact model and the clock. ``run`` asks the engine for N steps (the GIL is released) and
+returns the recorded observables as numpy arrays; see :meth:`System.run` for the keys.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass, field
+from typing import Iterable, Sequence
+
+import numpy as np
+
+from . import _core
+from .config import ContactModel, Material
+
+
+@dataclass(frozen=True)
+class Domain:
+    """Axis-aligned box; periodic along the axes flagged in ``periodic`` (minimum image).
+
+    ``lo``/``hi`` (m) are used only along periodic axes; others are unbounded.
+    """
+
+    lo: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    hi: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    periodic: tuple[bool, bool, bool] = (False, False, False)
+
+    def to_dict(self) -> dict:
+        return {"lo": list(self.lo), "hi": list(self.hi), "periodic": list(self.periodic)}
+
+
+def fixed() -> dict:
+    """Motion law of a group that does not move."""
+    return {"motion": "fixed"}
+
+
+def constant_velocity(velocity: Sequence[float]) -> dict:
+    """Motion law ``d(t) = v t``; ``velocity`` in m/s."""
+    return {"motion": "constant_velocity", "velocity": [float(v) for v in velocity]}
+
+
+def sinusoid(axis: int, amplitude: float, frequency: float) -> dict:
+    """Motion law ``d(t) = A sin(2π f t)`` along ``axis`` (0, 1, 2); A in m, f in Hz."""
+    return {"motion": "sinusoid", "axis": int(axis), "amplitude": float(amplitude), "frequency": float(frequency)}
+
+
+def _vec3s(name: str, a, n: int) -> np.ndarray:
+    if a is None:
+        return np.zeros((n, 3))
+    arr = np.ascontiguousarray(a, dtype=np.float64)
+    if arr.shape != (n, 3):
+        raise _core.ParameterError(f"`{name}` must have shape ({n}, 3), got {arr.shape}")
+    return arr
+
+
+class System:
+    """A particle system. All quantities SI.
+
+    Parameters
+    ----------
+    positions : (N, 3) m.   radii : (N,) m.
+    velocities, omegas : (N, 3) m/s and rad/s (default 0).
+    material_index : (N,) index into ``materials`` (default 0).
+    group_index : (N,) index into ``groups`` or -1 for a free particle (default all free).
+    materials : list of :class:`Material`.
+    groups : list of motion laws (:func:`fixed`, :func:`constant_velocity`, :func:`sinusoid`).
+    domain : :class:`Domain` (default: open space).
+    model : :class:`ContactModel`.
+    dt : time step, s (default 2e-9, the paper's).
+    gravity : m/s^2 on free particles (default none).
+    skin : Verlet skin of the neighbour list, m (default 0.1 x smallest radius).
+    """
+
+    def __init__(
+        self,
+        positions,
+        radii,
+        *,
+        velocities=None,
+        omegas=None,
+        material_index=None,
+        group_index=None,
+        materials: Sequence[Material] = (Material(),),
+        groups: Sequence[dict] = (),
+        domain: Domain = Domain(),
+        model: ContactModel = ContactModel(),
+        dt: float = 2e-9,
+        gravity: Sequence[float] = (0.0, 0.0, 0.0),
+        skin: float | None = None,
+    ):
+        pos = np.ascontiguousarray(positions, dtype=np.float64)
+        if pos.ndim != 2 or pos.shape[1] != 3:
+            raise _core.ParameterError(f"`positions` must have shape (N, 3), got {pos.shape}")
+        n = pos.shape[0]
+        rad = np.ascontiguousarray(radii, dtype=np.float64).reshape(-1)
+        if rad.shape != (n,):
+            raise _core.ParameterError(f"`radii` must have shape ({n},), got {rad.shape}")
+        mat = np.zeros(n, dtype=np.int64) if material_index is None else np.ascontiguousarray(material_index, dtype=np.int64)
+        grp = np.full(n, -1, dtype=np.int64) if group_index is None else np.ascontiguousarray(group_index, dtype=np.int64)
+        self.materials = list(materials)
+        self.model = model
+        self.domain = domain
+        self._inner = _core.System(
+            pos,
+            rad,
+            _vec3s("velocities", velocities, n),
+            _vec3s("omegas", omegas, n),
+            mat,
+            grp,
+            [m.to_dict() for m in self.materials],
+            [dict(g) for g in groups],
+            domain.to_dict(),
+            model.to_dict(),
+            float(dt),
+            [float(g) for g in gravity],
+            None if skin is None else float(skin),
+        )
+
+    # -- state ---------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulated time, s."""
+        return self._inner.time
+
+    @property
+    def steps(self) -> int:
+        return self._inner.steps
+
+    @property
+    def dt(self) -> float:
+        return self._inner.dt
+
+    @property
+    def n_particles(self) -> int:
+        return self._inner.n_particles
+
+    @property
+    def n_pairs(self) -> int:
+        """Candidate pairs in the neighbour list."""
+        return self._inner.n_pairs
+
+    @property
+    def reach(self) -> float:
+        """Largest gap at which any pair interacts (JKR neck, Hamaker range), m."""
+        return self._inner.reach
+
+    def positions(self) -> np.ndarray:
+        return self._inner.positions()
+
+    def velocities(self) -> np.ndarray:
+        return self._inner.velocities()
+
+    def omegas(self) -> np.ndarray:
+        return self._inner.omegas()
+
+    def radii(self) -> np.ndarray:
+        return self._inner.radii()
+
+    def masses(self) -> np.ndarray:
+        return self._inner.masses()
+
+    def forces(self) -> np.ndarray:
+        """Total force on each particle now, N."""
+        return self._inner.forces()
+
+    def torques(self) -> np.ndarray:
+        return self._inner.torques()
+
+    def ledger(self) -> dict:
+        """The energy ledger now, J (cumulative since the start, and the residual)."""
+        return self._inner.ledger()
+
+    def pair_constants(self, i: int, j: int) -> dict:
+        """R*, m*, E*, G*, Γa, Γr, μ, Pc and α_f of both branches for the pair (i, j)."""
+        return self._inner.pair_constants(i, j)
+
+    def sample(self, probes: Iterable[tuple[int, int]] = ()) -> dict:
+        """One row of observables for the current state (arrays of length 1)."""
+        return self._inner.sample(list(probes))
+
+    # -- running -------------------------------------------------------------------------
+    def run(
+        self,
+        n_steps: int,
+        record_every: int = 1,
+        probes: Iterable[tuple[int, int]] = (),
+        progress: bool = False,
+    ) -> dict:
+        """Run ``n_steps`` steps, recording a row after every ``record_every``.
+
+        Returns a dict of numpy arrays with one entry per row: ``step``, ``time`` (s);
+        energies in J: ``kinetic_translational``, ``kinetic_rotational``, ``stored_normal``,
+        ``stored_hamaker``, ``stored_tangential``, cumulative ``work_external``,
+        ``dissipated_normal``, ``dissipated_hamaker``, ``dissipated_friction``,
+        ``dissipated_damping`` and ``energy_residual``; ``n_contacts``, ``n_contacts_free``;
+        bin means over the last ``record_every`` steps of ``group_force`` and ``group_torque``
+        (rows, groups, 3; N and N m) and of the contact ``virial`` Σ d⊗f (rows, 3, 3; N m);
+        ``group_displacement`` (rows, groups, 3; m); ``kinetic_tensor`` Σ m v⊗v (rows, 3, 3;
+        J); probe histories ``probe_alpha`` (m), ``probe_normal_force`` (N, positive
+        repulsive), ``probe_tangential_force`` (N), ``probe_contact_radius`` (m),
+        ``probe_in_contact`` (0/1), each (rows, probes).
+        """
+        n_steps = int(n_steps)
+        record_every = int(record_every)
+        if n_steps < 0:
+            raise _core.ParameterError(f"`n_steps` must be >= 0, got {n_steps}")
+        if record_every < 1:
+            raise _core.ParameterError(f"`record_every` must be >= 1, got {record_every}")
+        probes = [(int(i), int(j)) for i, j in probes]
+        if not progress:
+            return self._inner.run(n_steps, record_every, probes)
+        from tqdm import tqdm
+
+        rows_per_chunk = max(1, n_steps // record_every // 100)
+        chunk = rows_per_chunk * record_every
+        parts = []
+        done = 0
+        with tqdm(total=n_steps, unit="step", file=sys.stderr, leave=False, mininterval=0.5) as bar:
+            while done < n_steps:
+                k = min(chunk, n_steps - done)
+                parts.append(self._inner.run(k, record_every, probes))
+                done += k
+                bar.update(k)
+        return concat_records(parts)
+
+
+def concat_records(parts: list[dict]) -> dict:
+    """Concatenate records of consecutive runs row-wise."""
+    if not parts:
+        raise ValueError("no records to concatenate")
+    return {k: np.concatenate([p[k] for p in parts], axis=0) for k in parts[0]}
