@@ -118,5 +118,98 @@ def collide(velocity, velocities, angle, gamma_a, gamma_r, hysteresis, separatio
     click.echo(f"wrote {outdir}/ (history CSV, loop.png{', restitution.png' if len(results) > 1 else ''}, result.json)")
 
 
+def _shear_options(fn):
+    opts = [
+        click.option("--solid-fraction", type=float, default=None, help="Target solid fraction (free-particle volume / volume between the wall planes) [0.5]."),
+        click.option("--gamma-a", type=float, default=None, help="Γa, J/m² [0.32]."),
+        click.option("--gamma-r", type=float, default=None, help="Γr, J/m² [3.2]."),
+        click.option("--hysteresis", type=click.Choice(["switch", "pinned"]), default=None, help="Hysteresis mode [switch]."),
+        click.option("--friction", type=float, default=None, help="Sliding friction coefficient μ [0.3]."),
+        click.option("--wall-speed", type=float, default=None, help="Speed of the top wall along x, m/s [0.1]."),
+        click.option("--gap", type=float, default=None, help="Distance between the wall planes, m [5e-4]."),
+        click.option("--teeth", type=int, default=None, help="Teeth per wall (0: smooth walls) [0]."),
+        click.option("--duration", type=float, default=None, help="Simulated time, s [2e-3]."),
+        click.option("--dt", type=float, default=None, help="Time step, s [2e-9]."),
+        click.option("--seed", type=int, default=None, help="Packing seed [0]."),
+    ]
+    for o in reversed(opts):
+        fn = o(fn)
+    return fn
+
+
+def _run_and_report(scenario, out, as_json):
+    from . import plots
+    from .shear import run_shear
+
+    outdir = run_dir(out)
+    (outdir / "scenario.toml").write_text(scenario.to_toml())
+    result = run_shear(scenario, progress=not as_json and sys.stderr.isatty())
+    write_csv(outdir / "timeseries.csv", {_SERIES_NAMES.get(k, k): v for k, v in result.series.items()})
+    t = result.series["time"]
+    plots.shear_stress(outdir / "shear_stress.png", t, result.series["shear_stress"], result.summary)
+    write_json(outdir / "result.json", result.summary)
+    if as_json:
+        click.echo(to_json(result.summary))
+        return
+    s = result.summary
+    steady = f"steady from {s['steady_from']:.3g} s" if s["steady"] else "NOT steady (mean over the second half)"
+    click.echo(f"shear stress  {s['shear_stress_mean']:.4g} ± {s['shear_stress_stderr']:.2g} Pa   ({steady})")
+    click.echo(f"normal stress {s['normal_stress_mean']:.4g} Pa;  bulk (Love–Weber) shear stress {s['bulk_shear_stress_mean']:.4g} ± {s['bulk_shear_stress_stderr']:.2g} Pa")
+    click.echo(f"solid fraction {s['solid_fraction']:.4f}, {s['n_particles']} free particles, {s['steps_per_second']:.4g} steps/s, {s['wall_clock']:.1f} s wall clock")
+    d = s["dissipated"]
+    click.echo(f"dissipated: normal {d['normal']:.3g} J, friction {d['friction']:.3g} J, hamaker {d['hamaker']:.3g} J; ledger residual {s['energy_residual']:.1e} of the wall work")
+    click.echo(f"wrote {outdir}/ (timeseries.csv, shear_stress.png, result.json, scenario.toml)")
+
+
+_SERIES_NAMES = {
+    "time": "time_s", "shear_stress": "shear_stress_Pa", "normal_stress": "normal_stress_Pa",
+    "bulk_shear_stress": "bulk_shear_stress_Pa", "top_force_x": "top_force_x_N", "top_force_y": "top_force_y_N",
+    "bottom_force_x": "bottom_force_x_N", "bottom_force_y": "bottom_force_y_N", "kinetic_energy": "kinetic_energy_J",
+    "work_external": "work_external_J", "dissipated_normal": "dissipated_normal_J", "dissipated_hamaker": "dissipated_hamaker_J",
+    "dissipated_friction": "dissipated_friction_J", "dissipated_damping": "dissipated_damping_J", "energy_residual": "energy_residual_J",
+}
+
+
+@main.command()
+@_shear_options
+@click.option("--out", type=click.Path(file_okay=False), default="runs/shear", show_default=True, help="Output directory.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@_friendly_errors
+def shear(solid_fraction, gamma_a, gamma_r, hysteresis, friction, wall_speed, gap, teeth, duration, dt, seed, out, as_json):
+    """Couette shear cell at constant volume (the paper's Figs. 2–6); defaults in brackets.
+
+    Prints the steady shear stress on the top wall with its standard error (block averaging),
+    writes the time series (CSV), a plot of τ(t) with the steady window, result.json and the
+    resolved scenario.toml.
+    """
+    from .scenario import ShearScenario, with_overrides
+
+    pick = lambda **kw: {k: v for k, v in kw.items() if v is not None}  # noqa: E731
+    scenario = with_overrides(
+        ShearScenario(),
+        cell=pick(wall_speed=wall_speed, gap=gap, teeth=teeth),
+        powder=pick(solid_fraction=solid_fraction, seed=seed),
+        material=pick(gamma_a=gamma_a, gamma_r=gamma_r, friction=friction),
+        contact=pick(hysteresis=hysteresis),
+        run=pick(duration=duration, dt=dt),
+    )
+    _run_and_report(scenario, out, as_json)
+
+
+@main.command("run")
+@click.argument("scenario_file", type=click.Path(dir_okay=False))
+@click.option("--out", type=click.Path(file_okay=False), default=None, help="Output directory [runs/<file name>].")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@_friendly_errors
+def run_file(scenario_file, out, as_json):
+    """Run a scenario file (TOML; see docs/scenarios.md)."""
+    from pathlib import Path
+
+    from .scenario import load
+
+    scenario = load(scenario_file)
+    _run_and_report(scenario, out or f"runs/{Path(scenario_file).stem}", as_json)
+
+
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

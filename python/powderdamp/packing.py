@@ -41,10 +41,11 @@ A force-biased ("Jodrey-Tory" style) collective rearrangement:
    geometrically towards 1 (``s - 1`` decreases by 0.1 % per iteration).
    While the outer system is over-full the pushes keep stirring the spheres
    and they rearrange into a dense, disordered configuration; the slow
-   contraction lets the *true* spheres become overlap free at a density well
+   contraction lets the *true* spheres become overlap free at a density
    above what a plain overlap-removal quench from random positions reaches
-   (a quench jams at about 0.61 in the default shear cell, this reaches
-   0.63).
+   (in the default shear cell, 6.25 diameters high, a quench jams between
+   0.60 and 0.62; this reaches 0.62 for every seed tried and 0.625 for most,
+   0.63 monodisperse).
 3. The iteration stops as soon as every pair overlap of the true spheres is
    below ``max_overlap`` of the smaller radius.  ``s`` never goes below
    ``1 + max_overlap / 4``.  If it sits at that floor for a while without
@@ -55,7 +56,7 @@ A force-biased ("Jodrey-Tory" style) collective rearrangement:
 
 Neighbour pairs come from :class:`scipy.spatial.cKDTree` with ``boxsize``
 periodic in ``x`` and ``z`` (``y`` is given a box larger than the gap plus the
-cut-off, so it never wraps), kept as a Verlet list with a skin of 0.4 mean
+cut-off, so it never wraps), kept as a Verlet list with a skin of 0.7 mean
 radii and rebuilt when some sphere has moved more than half the skin.
 Everything is vectorised with numpy; the pair list is sorted and forces are
 accumulated with ``numpy.bincount``, so the result depends only on the inputs
@@ -84,7 +85,7 @@ _CONTRACTION_RATE = 1.0e-3
 # Fraction of each pair's outer overlap each partner is moved per iteration.
 _STEP = 0.5
 # Verlet skin, in units of the mean radius.
-_SKIN = 0.4
+_SKIN = 0.7
 # Iterations at the floor of s without converging before re-inflating.
 _STALL_ITERATIONS = 1500
 # Inflation (s - 1) to re-inflate to, as a fraction of the initial one.
@@ -243,8 +244,9 @@ def _sorted_pairs(tree, cutoff):
     if pairs.size == 0:
         return np.empty((0, 2), dtype=np.intp)
     pairs = np.asarray(pairs, dtype=np.intp)
-    order = np.lexsort((pairs[:, 1], pairs[:, 0]))
-    return pairs[order]
+    # i < j for every pair: sort by the unique key i * n + j (fixed order)
+    key = pairs[:, 0].astype(np.int64) * tree.n + pairs[:, 1]
+    return pairs[np.argsort(key, kind="stable")]
 
 
 def _max_relative_overlap(p, r, lx, lz, y_lo, y_box):
@@ -378,7 +380,7 @@ def generate_packing(
     i = j = np.empty(0, dtype=np.intp)
     r_sum = r_min = np.empty(0)
     stalled = 0
-    worst = math.inf
+    worst = best = math.inf
     iterations = 0
     converged = n < 2
 
@@ -400,6 +402,7 @@ def generate_packing(
             worst = max(0.0, float(((r_sum - dist) / r_min).max()))
         else:
             worst = 0.0
+        best = min(best, worst)
         if progress is not None and iterations % _PROGRESS_EVERY == 0:
             progress(iterations, worst)
         if worst < accept:
@@ -436,8 +439,8 @@ def generate_packing(
     if not converged:
         raise ValueError(
             f"could not reach max_overlap={max_overlap:g} for solid_fraction={target:g} "
-            f"({n} spheres) within max_iterations={max_iterations}: largest overlap is "
-            f"{worst:.3g} of the smaller radius; lower solid_fraction or raise max_iterations"
+            f"({n} spheres) within max_iterations={max_iterations}: the largest overlap got down to "
+            f"{best:.3g} of the smaller radius only; lower solid_fraction or raise max_iterations"
         )
 
     # ---- output in the exact box -------------------------------------------

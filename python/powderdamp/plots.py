@@ -56,3 +56,22 @@ def restitution_vs_speed(path: Path, results, theory=None) -> Path:
     fig.savefig(path, dpi=130)
     plt.close(fig)
     return path
+
+
+def shear_stress(path: Path, t, tau, summary: dict) -> Path:
+    """τ(t) on the top wall, with the steady window and its mean ± standard error."""
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    ax.plot(np.asarray(t) * 1e3, tau, lw=0.8, color="C0", label="τ = −F_x / (L_x L_z)")
+    if summary.get("steady_from") is not None:
+        t0 = summary["steady_from"] * 1e3
+        ax.axvspan(t0, float(t[-1]) * 1e3, color="C1", alpha=0.12, label="steady window")
+    m, e = summary["shear_stress_mean"], summary["shear_stress_stderr"]
+    ax.axhline(m, color="C1", lw=1.2, label=f"mean {m:.3g} ± {e:.2g} Pa")
+    ax.set_xlabel("time (ms)")
+    ax.set_ylabel("shear stress on the top wall (Pa)")
+    ax.set_title(f"Shear cell, solid fraction {summary['solid_fraction']:.3f}")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path

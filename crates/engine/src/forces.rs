@@ -23,7 +23,7 @@ pub const DAMPING: usize = 3;
 pub const MECHANISMS: usize = 4;
 
 /// Pairs at or above this count are evaluated with rayon.
-pub const PARALLEL_THRESHOLD: usize = 4096;
+pub const PARALLEL_THRESHOLD: usize = 1024;
 
 /// Result of one pair, with the geometry needed to apply it.
 #[derive(Debug, Clone, Copy, Default)]

@@ -141,6 +141,9 @@ pub struct PairConstants {
     pub alpha_f_a: f64,
     /// Largest tensile approach on the receding branch, m.
     pub alpha_f_r: f64,
+    /// JKR curves of the advancing (Γa) and receding (Γr) branches.
+    pub curve_a: jkr::JkrCurve,
+    pub curve_r: jkr::JkrCurve,
 }
 
 impl PairConstants {
@@ -161,6 +164,8 @@ impl PairConstants {
             pc_r,
             alpha_f_a: jkr::alpha_f(pc_a, r_star, m.e_star),
             alpha_f_r: jkr::alpha_f(pc_r, r_star, m.e_star),
+            curve_a: jkr::JkrCurve::new(r_star, m.e_star, 2.0 * m.gamma_a),
+            curve_r: jkr::JkrCurve::new(r_star, m.e_star, 2.0 * m.gamma_r),
         }
     }
     /// Work of adhesion of the advancing branch, `w = 2Γa`, J/m².

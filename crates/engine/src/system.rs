@@ -423,3 +423,4 @@ impl System {
         self.check_finite()
     }
 }
+

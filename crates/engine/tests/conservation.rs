@@ -1,8 +1,7 @@
 //! Newton's third law, momentum conservation, frame invariance and exchange symmetry of free
 //! adhesive collisions with friction and spin.
 
-mod common;
-use common::*;
+
 use powderdamp_engine::system::{ParticleInput, SystemConfig};
 use powderdamp_engine::{ContactModel, Domain, Material, System};
 

@@ -101,12 +101,12 @@ pub fn normal_force(
                 s.branch
             };
             let on_loading = want == Branch::Loading;
-            let root_a = if on_loading { jkr::stable_radius(alpha, r, e, c.w_a(), s.a) } else { None };
+            let root_a = if on_loading { c.curve_a.stable_radius(alpha, s.a) } else { None };
             let (branch, a) = match root_a {
                 Some(a) => (Branch::Loading, a),
                 // Receding, or advancing where the Γa curve has no root: the Γr curve, which
                 // exists above the break approach.
-                None => (Branch::Unloading, jkr::stable_radius(alpha, r, e, c.w_r(), s.a).unwrap_or(0.0)),
+                None => (Branch::Unloading, c.curve_r.stable_radius(alpha, s.a).unwrap_or(0.0)),
             };
             s.branch = branch;
             s.a = a;
@@ -123,8 +123,8 @@ pub fn normal_force(
             }
         }
         Hysteresis::Pinned => {
-            let lo = jkr::stable_radius(alpha, r, e, c.w_a(), s.a).unwrap_or(0.0);
-            let hi = jkr::stable_radius(alpha, r, e, c.w_r(), s.a).unwrap_or(lo);
+            let lo = c.curve_a.stable_radius(alpha, s.a).unwrap_or(0.0);
+            let hi = c.curve_r.stable_radius(alpha, s.a).unwrap_or(lo);
             let a = s.a.clamp(lo, hi.max(lo));
             s.a = a;
             let g = jkr::energy_release_rate(a, alpha, r, e) / 2.0;

@@ -74,58 +74,116 @@ pub fn pull_off_approach(r: f64, e: f64, w: f64) -> f64 {
     approach_of_radius(a, r, e, w)
 }
 
-/// The displacement-stable contact radius (the larger root of α(a) = α) for α ≥ −α_f;
-/// `None` below −α_f (no contact can exist there). `guess` (e.g. the last step's radius) only
-/// speeds up convergence; any value works.
-///
-/// Newton's method on `f(a) = a²/R* − c√a − α` (c = sqrt(2πw/E*)), which is increasing and
-/// convex on [a_m, ∞): iterates started right of the root decrease monotonically onto it.
+/// A JKR curve of one pair and one Γ, with the constants of its root finder precomputed
+/// (built once per pair at neighbour rebuilds, so the hot loop needs no cube root).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JkrCurve {
+    pub r: f64,
+    pub e: f64,
+    /// Work of adhesion w = 2Γ, J/m².
+    pub w: f64,
+    /// sqrt(2πw/E*).
+    c: f64,
+    /// sqrt of the fold radius.
+    t_m: f64,
+    /// Approach at the fold, −α_f.
+    alpha_min: f64,
+}
+
+impl JkrCurve {
+    pub fn new(r: f64, e: f64, w: f64) -> Self {
+        if w <= 0.0 {
+            return JkrCurve { r, e, w: 0.0, c: 0.0, t_m: 0.0, alpha_min: 0.0 };
+        }
+        let a_m = fold_radius(r, e, w);
+        JkrCurve { r, e, w, c: (2.0 * PI * w / e).sqrt(), t_m: a_m.sqrt(), alpha_min: -3.0 * a_m * a_m / r }
+    }
+
+    /// Approach below which the curve has no contact, −α_f (0 without adhesion).
+    pub fn alpha_min(&self) -> f64 {
+        self.alpha_min
+    }
+
+    /// The displacement-stable contact radius (the larger root of α(a) = α) for α ≥ −α_f;
+    /// `None` below −α_f (no contact can exist there). `guess` (e.g. the last step's radius)
+    /// only speeds up convergence; any value works.
+    ///
+    /// Newton's method on the quartic `g(t) = t⁴/R* − ct − α` in `t = sqrt(a)`
+    /// (c = sqrt(2πw/E*)), which is increasing and convex for t ≥ t_m: iterates started right
+    /// of the root decrease monotonically onto it.
+    pub fn stable_radius(&self, alpha: f64, guess: f64) -> Option<f64> {
+        let (r, c) = (self.r, self.c);
+        if self.w <= 0.0 {
+            return if alpha >= 0.0 { Some((r * alpha).sqrt()) } else { None };
+        }
+        if alpha <= self.alpha_min {
+            // Within rounding of the fold (α_f computed from Pc differs in the last bits) the
+            // root is the fold itself; below it there is none.
+            return if alpha >= self.alpha_min * (1.0 + 1e-12) { Some(self.t_m * self.t_m) } else { None };
+        }
+        let t_m = self.t_m;
+        let g = |t: f64| t * t * t * t / r - c * t - alpha;
+        let gp = |t: f64| 4.0 * t * t * t / r - c;
+        // Start right of the root: the guess if it is, one Newton step from it if it is left
+        // of the root (convexity puts that step right of the root), else a doubling bracket.
+        let mut t = if guess.is_finite() && guess > t_m * t_m { guess.sqrt() } else { t_m * 1.5 };
+        let mut gt = g(t);
+        if gt < 0.0 {
+            let slope = gp(t);
+            let next = t - gt / slope;
+            if slope > 0.0 && next.is_finite() && next > t {
+                t = next;
+            }
+            gt = g(t);
+            while gt < 0.0 {
+                t *= 2.0;
+                gt = g(t);
+            }
+        }
+        for _ in 0..200 {
+            if gt <= 0.0 {
+                break;
+            }
+            let step = gt / gp(t);
+            let next = (t - step).max(t_m);
+            if !(next < t) {
+                break;
+            }
+            t = next;
+            gt = g(t);
+            if step <= 1e-16 * t {
+                break;
+            }
+        }
+        Some(t * t)
+    }
+}
+
+/// The displacement-stable contact radius at approach α (see [`JkrCurve::stable_radius`]).
 pub fn stable_radius(alpha: f64, r: f64, e: f64, w: f64, guess: f64) -> Option<f64> {
-    if w <= 0.0 {
-        return if alpha >= 0.0 { Some((r * alpha).sqrt()) } else { None };
+    JkrCurve::new(r, e, w).stable_radius(alpha, guess)
+}
+
+/// Cube root of `x ≥ 0` by Newton's method from a nearby `guess` (e.g. last step's value),
+/// to the last bits; falls back to `f64::cbrt` without a usable guess. Cheaper than `cbrt`
+/// when the guess is close, as it is from one step to the next.
+#[inline]
+pub fn cbrt_near(x: f64, guess: f64) -> f64 {
+    if x <= 0.0 {
+        return 0.0;
     }
-    let c = (2.0 * PI * w / e).sqrt();
-    let a_m = fold_radius(r, e, w);
-    let alpha_min = -3.0 * a_m * a_m / r;
-    if alpha <= alpha_min {
-        // Within rounding of the fold (α_f computed from Pc differs in the last bits) the
-        // root is the fold itself; below it there is none.
-        return if alpha >= alpha_min * (1.0 + 1e-12) { Some(a_m) } else { None };
+    if !(guess > 0.0 && guess.is_finite()) {
+        return x.cbrt();
     }
-    let f = |a: f64| a * a / r - c * a.sqrt() - alpha;
-    let fp = |a: f64| 2.0 * a / r - 0.5 * c / a.sqrt();
-    // Start right of the root: the guess if it is, one Newton step from it if it is left of
-    // the root (convexity puts the step right of the root), else a doubling bracket.
-    let mut a = if guess.is_finite() && guess > a_m { guess } else { a_m * 2.0 };
-    let mut fa = f(a);
-    if fa < 0.0 {
-        let slope = fp(a);
-        let next = a - fa / slope;
-        if slope > 0.0 && next.is_finite() && next > a {
-            a = next;
-        }
-        fa = f(a);
-        while fa < 0.0 {
-            a *= 2.0;
-            fa = f(a);
-        }
-    }
-    for _ in 0..200 {
-        if fa <= 0.0 {
-            break;
-        }
-        let step = fa / fp(a);
-        let next = (a - step).max(a_m);
-        if !(next < a) {
-            break;
+    let mut a = guess;
+    for _ in 0..8 {
+        let next = a - (a * a * a - x) / (3.0 * a * a);
+        if (next - a).abs() <= 1e-15 * next {
+            return next;
         }
         a = next;
-        fa = f(a);
-        if step <= 1e-16 * a {
-            break;
-        }
     }
-    Some(a)
+    x.cbrt()
 }
 
 #[cfg(test)]
@@ -239,6 +297,18 @@ mod tests {
                 assert!(rel(b, a) < 1e-12, "guess {guess}: {b} vs {a}");
             }
         }
+    }
+
+    #[test]
+    fn cube_root_from_a_guess_agrees_with_cbrt() {
+        for x in [1e-30, 3.7e-18, 1.0, 8.0, 5e12] {
+            for g in [0.5, 0.99, 1.0, 1.01, 2.0] {
+                let r = cbrt_near(x, g * x.cbrt());
+                assert!((r / x.cbrt() - 1.0).abs() < 4e-16, "{x} {g}");
+            }
+            assert_eq!(cbrt_near(x, f64::NAN), x.cbrt());
+        }
+        assert_eq!(cbrt_near(0.0, 1.0), 0.0);
     }
 
     #[test]

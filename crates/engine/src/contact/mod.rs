@@ -131,6 +131,8 @@ impl ContactModel {
                 pc_r: 0.0,
                 alpha_f_a: 0.0,
                 alpha_f_r: 0.0,
+                curve_a: jkr::JkrCurve::new(c.r_star, c.e_star, 0.0),
+                curve_r: jkr::JkrCurve::new(c.r_star, c.e_star, 0.0),
                 ..*c
             },
         }
@@ -207,6 +209,7 @@ pub fn interact(model: &ContactModel, constants: &PairConstants, g: &PairGeometr
             slip: g.slip,
             p: normal.p,
             pc: normal.pc_eff,
+            a_normal: normal.a,
             r_star: c.r_star,
             e_star: c.e_star,
             g_star: c.g_star,

@@ -42,6 +42,8 @@ pub struct TangentialInput {
     pub p: f64,
     /// Pull-off force of the current branch, N.
     pub pc: f64,
+    /// Contact radius of the normal law, m (a starting guess for the cube roots).
+    pub a_normal: f64,
     pub r_star: f64,
     pub e_star: f64,
     pub g_star: f64,
@@ -77,20 +79,33 @@ pub fn critical_force(p: f64, pc: f64, e_star: f64, g_star: f64) -> f64 {
     4.0 * ((p * pc + pc * pc).max(0.0) * g_star / e_star).sqrt()
 }
 
-/// Savkoor–Briggs contact radius under tangential load `t`; `None` once the root vanishes.
+/// Cube of the Savkoor–Briggs contact radius under tangential load `t`; `None` once the root
+/// vanishes (peeling complete).
 #[inline]
-pub fn peeling_radius(p: f64, pc: f64, t: f64, r: f64, e: f64, g: f64) -> Option<f64> {
+fn peeling_radius_cubed(p: f64, pc: f64, t: f64, r: f64, e: f64, g: f64) -> Option<f64> {
     let disc = 4.0 * p * pc + 4.0 * pc * pc - t * t * e / (4.0 * g);
     if disc < 0.0 || (pc == 0.0 && t > 0.0) {
         return None;
     }
-    Some((3.0 * r / (4.0 * e) * (p + 2.0 * pc + disc.sqrt())).max(0.0).cbrt())
+    Some((3.0 * r / (4.0 * e) * (p + 2.0 * pc + disc.sqrt())).max(0.0))
+}
+
+/// Savkoor–Briggs contact radius under tangential load `t`; `None` once the root vanishes.
+#[inline]
+pub fn peeling_radius(p: f64, pc: f64, t: f64, r: f64, e: f64, g: f64) -> Option<f64> {
+    peeling_radius_cubed(p, pc, t, r, e, g).map(f64::cbrt)
+}
+
+/// Cube of the contact radius after peeling, `a³ = 3R*(P + 2Pc)/(4E*)`.
+#[inline]
+fn peeled_radius_cubed(p: f64, pc: f64, r: f64, e: f64) -> f64 {
+    (3.0 * r * (p + 2.0 * pc) / (4.0 * e)).max(0.0)
 }
 
 /// Contact radius after peeling, `a³ = 3R*(P + 2Pc)/(4E*)`.
 #[inline]
 pub fn peeled_radius(p: f64, pc: f64, r: f64, e: f64) -> f64 {
-    (3.0 * r * (p + 2.0 * pc) / (4.0 * e)).max(0.0).cbrt()
+    peeled_radius_cubed(p, pc, r, e).cbrt()
 }
 
 /// Advance the tangential state by one step and return the force on i.
@@ -102,17 +117,13 @@ pub fn tangential_force(x: &TangentialInput, s: &mut TangentialState) -> Tangent
         let pm = vec3::norm(proj);
         s.delta = if pm > 0.0 { vec3::scale(proj, mag / pm) } else { vec3::ZERO };
     }
-    if !s.peeled {
-        match peeling_radius(x.p, x.pc, s.t_prev, x.r_star, x.e_star, x.g_star) {
-            Some(_) => {}
-            None => s.peeled = true,
-        }
+    let peeling = if s.peeled { None } else { peeling_radius_cubed(x.p, x.pc, s.t_prev, x.r_star, x.e_star, x.g_star) };
+    if peeling.is_none() {
+        s.peeled = true;
     }
-    let a = if s.peeled {
-        peeled_radius(x.p, x.pc, x.r_star, x.e_star)
-    } else {
-        peeling_radius(x.p, x.pc, s.t_prev, x.r_star, x.e_star, x.g_star).unwrap_or(0.0)
-    };
+    let a3 = peeling.unwrap_or_else(|| peeled_radius_cubed(x.p, x.pc, x.r_star, x.e_star));
+    let guess = if s.a_prev > 0.0 { s.a_prev } else { x.a_normal };
+    let a = super::jkr::cbrt_near(a3, guess);
     if a <= 0.0 {
         *s = TangentialState { peeled: s.peeled, ..Default::default() };
         return TangentialOutput::default();
@@ -192,6 +203,7 @@ mod tests {
             slip: [1e-12, 0.0, 0.0],
             p,
             pc: pc(),
+            a_normal: 0.0,
             r_star: R,
             e_star: E,
             g_star: G,
@@ -213,6 +225,7 @@ mod tests {
             slip: [0.0, 0.0, 1e-6],
             p,
             pc: pc(),
+            a_normal: 0.0,
             r_star: R,
             e_star: E,
             g_star: G,
@@ -238,6 +251,7 @@ mod tests {
             slip: [0.0; 3],
             p: pc(),
             pc: 0.0,
+            a_normal: 0.0,
             r_star: R,
             e_star: E,
             g_star: G,

@@ -1,0 +1,216 @@
+"""The Couette shear cell (the paper's Figs. 2–6).
+
+Geometry: two walls of ``n_x × n_z`` particles of radius ``R_w`` on a square lattice of
+spacing ``2R_w`` (box ``L_x = 2 n_x R_w`` by ``L_z = 2 n_z R_w``, periodic in x and z). Bottom
+wall centres at y = 0, top wall centres at ``y = 2R_w + gap``: ``gap`` is the distance between
+the planes tangent to the walls, between which the free particles are packed. The bottom wall
+is fixed; the top wall moves along x at ``wall_speed`` (constant volume). Optional teeth:
+``teeth`` columns of ``tooth_height`` wall particles standing out of each wall across the
+whole depth, evenly spaced along x, the top ones offset by half a spacing.
+
+Observed every bin of ``bin_steps`` steps (bin means): shear stress on the top wall
+``τ = −F_x/(L_x L_z)``, normal stress ``σ = F_y/(L_x L_z)`` (positive when the powder pushes the
+top wall up), the bottom-wall force, kinetic energy, coordination number, the energy ledger and
+the bulk stress by Love–Weber, ``τ_bulk = −(Σ_c d_y f_x + Σ m v_y v_x)/(L_x L_z H_c)`` over
+contacts and free particles, with ``H_c = 2R_w + gap`` between the wall-centre planes.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _core
+from .analysis import block_average, steady_state_start
+from .packing import SizeDistribution, generate_packing
+from .scenario import ShearScenario
+from .system import Domain, System, concat_records, constant_velocity, fixed
+
+BOTTOM, TOP = 0, 1
+
+
+@dataclass
+class Cell:
+    """Wall particles and box of a shear cell."""
+
+    lx: float
+    lz: float
+    y_lo: float
+    y_hi: float
+    wall_positions: np.ndarray
+    wall_radius: float
+    wall_group: np.ndarray
+    tooth_volume: float
+
+    @property
+    def area(self) -> float:
+        return self.lx * self.lz
+
+    @property
+    def centre_height(self) -> float:
+        """Distance between the wall-centre planes, m."""
+        return self.y_hi + self.wall_radius
+
+
+def build_cell(opts) -> Cell:
+    """Wall lattice (and teeth) of the cell described by ``CellOptions``."""
+    rw = opts.wall_radius
+    d = 2 * rw
+    lx, lz = opts.n_x * d, opts.n_z * d
+    xs = (np.arange(opts.n_x) + 0.5) * d
+    zs = (np.arange(opts.n_z) + 0.5) * d
+    y_top = 2 * rw + opts.gap
+    pos, grp = [], []
+    for y, g in ((0.0, BOTTOM), (y_top, TOP)):
+        for x in xs:
+            for z in zs:
+                pos.append((x, y, z))
+                grp.append(g)
+    n_tooth_particles = 0
+    if opts.teeth:
+        for g, sign, offset in ((BOTTOM, 1.0, 0.0), (TOP, -1.0, 0.5)):
+            base = 0.0 if g == BOTTOM else y_top
+            for k in range(opts.teeth):
+                ix = int(round((k + offset) * opts.n_x / opts.teeth)) % opts.n_x
+                for level in range(1, opts.tooth_height + 1):
+                    for z in zs:
+                        pos.append((xs[ix], base + sign * level * d, z))
+                        grp.append(g)
+                        n_tooth_particles += 1
+    return Cell(
+        lx=lx,
+        lz=lz,
+        y_lo=rw,
+        y_hi=rw + opts.gap,
+        wall_positions=np.array(pos, dtype=float),
+        wall_radius=rw,
+        wall_group=np.array(grp, dtype=np.int64),
+        tooth_volume=n_tooth_particles * 4 / 3 * math.pi * rw**3,
+    )
+
+
+def _remove_overlaps_with_teeth(cell: Cell, n_flat: int, pos, rad):
+    """Drop free particles that overlap tooth particles (minimum image in x and z)."""
+    teeth = cell.wall_positions[n_flat:]
+    if teeth.size == 0:
+        return pos, rad
+    d = pos[:, None, :] - teeth[None, :, :]
+    d[..., 0] -= cell.lx * np.round(d[..., 0] / cell.lx)
+    d[..., 2] -= cell.lz * np.round(d[..., 2] / cell.lz)
+    keep = (np.linalg.norm(d, axis=2) >= rad[:, None] + cell.wall_radius).all(axis=1)
+    return pos[keep], rad[keep]
+
+
+def build_system(s: ShearScenario):
+    """The engine system of a scenario, with the cell and the achieved solid fraction."""
+    cell = build_cell(s.cell)
+    p = s.powder
+    free_volume = cell.area * (cell.y_hi - cell.y_lo) - cell.tooth_volume
+    # With teeth, pack the slab at the fraction that leaves the target in the free volume.
+    slab_target = p.solid_fraction * free_volume / (cell.area * (cell.y_hi - cell.y_lo))
+    packing = generate_packing(
+        cell.lx, cell.lz, cell.y_lo, cell.y_hi, slab_target,
+        distribution=SizeDistribution(kind=p.distribution, mean_radius=p.mean_radius, width=p.width),
+        seed=p.seed,
+    )
+    n_flat = 2 * s.cell.n_x * s.cell.n_z
+    pos, rad = _remove_overlaps_with_teeth(cell, n_flat, packing.positions, packing.radii)
+    achieved = float(np.sum(4 / 3 * math.pi * rad**3) / free_volume)
+    n_wall = len(cell.wall_positions)
+    positions = np.vstack([cell.wall_positions, pos])
+    radii = np.concatenate([np.full(n_wall, cell.wall_radius), rad])
+    groups = np.concatenate([cell.wall_group, np.full(len(rad), -1)])
+    system = System(
+        positions,
+        radii,
+        group_index=groups,
+        groups=[fixed(), constant_velocity([s.cell.wall_speed, 0.0, 0.0])],
+        domain=Domain(lo=(0.0, 0.0, 0.0), hi=(cell.lx, 0.0, cell.lz), periodic=(True, False, True)),
+        materials=[s.material],
+        model=s.contact,
+        dt=s.run.dt,
+    )
+    return system, cell, achieved, packing
+
+
+@dataclass
+class ShearResult:
+    summary: dict
+    series: dict
+    steady_index: int | None
+
+
+def observe(rec: dict, cell: Cell, n_free: int) -> dict:
+    """Derived time series (SI) from the engine's records."""
+    a = cell.area
+    top = rec["group_force"][:, TOP, :]
+    bottom = rec["group_force"][:, BOTTOM, :]
+    v = cell.area * cell.centre_height
+    bulk = -(rec["virial"][:, 1, 0] + rec["kinetic_tensor"][:, 1, 0]) / v
+    return {
+        "time": rec["time"],
+        "shear_stress": -top[:, 0] / a,
+        "normal_stress": top[:, 1] / a,
+        "bulk_shear_stress": bulk,
+        "top_force_x": top[:, 0],
+        "top_force_y": top[:, 1],
+        "bottom_force_x": bottom[:, 0],
+        "bottom_force_y": bottom[:, 1],
+        "kinetic_energy": rec["kinetic_translational"] + rec["kinetic_rotational"],
+        "coordination": (rec["n_contacts"] + rec["n_contacts_free"]) / max(1, n_free),
+        "work_external": rec["work_external"],
+        "dissipated_normal": rec["dissipated_normal"],
+        "dissipated_hamaker": rec["dissipated_hamaker"],
+        "dissipated_friction": rec["dissipated_friction"],
+        "dissipated_damping": rec["dissipated_damping"],
+        "energy_residual": rec["energy_residual"],
+    }
+
+
+def run_shear(s: ShearScenario, progress: bool = False) -> ShearResult:
+    """Run a shear-cell scenario and analyse it."""
+    t0 = time.perf_counter()
+    system, cell, achieved, packing = build_system(s)
+    n_free = system.n_particles - len(cell.wall_positions)
+    n_steps = int(round(s.run.duration / s.run.dt))
+    bins = n_steps // s.run.bin_steps
+    t_run = time.perf_counter()
+    rec = system.run(bins * s.run.bin_steps, s.run.bin_steps, progress=progress)
+    run_seconds = time.perf_counter() - t_run
+    series = observe(rec, cell, n_free)
+    tau = series["shear_stress"]
+    i0 = steady_state_start(tau)
+    window = slice(i0 if i0 is not None else len(tau) // 2, None)
+    tau_mean, tau_err = block_average(tau[window])
+    sig_mean, _ = block_average(series["normal_stress"][window])
+    bulk_mean, bulk_err = block_average(series["bulk_shear_stress"][window])
+    led = system.ledger()
+    work = led["work_external"]
+    summary = {
+        "solid_fraction": achieved,
+        "n_particles": n_free,
+        "shear_stress_mean": tau_mean,
+        "shear_stress_stderr": tau_err,
+        "normal_stress_mean": sig_mean,
+        "steady_from": float(series["time"][i0]) if i0 is not None else None,
+        "steady": i0 is not None,
+        "bulk_shear_stress_mean": bulk_mean,
+        "bulk_shear_stress_stderr": bulk_err,
+        "dissipated": {
+            "normal": led["dissipated_normal"],
+            "hamaker": led["dissipated_hamaker"],
+            "friction": led["dissipated_friction"],
+            "damping": led["dissipated_damping"],
+            "total": led["dissipated_normal"] + led["dissipated_hamaker"] + led["dissipated_friction"] + led["dissipated_damping"],
+        },
+        "work_external": work,
+        "energy_residual": led["residual"] / work if work != 0 else led["residual"],
+        "duration": float(series["time"][-1]),
+        "packing_seconds": packing.seconds,
+        "wall_clock": time.perf_counter() - t0,
+        "steps_per_second": bins * s.run.bin_steps / run_seconds if run_seconds > 0 else None,
+    }
+    return ShearResult(summary=summary, series=series, steady_index=i0)

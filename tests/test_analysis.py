@@ -1,0 +1,45 @@
+"""Block averaging and steady-state detection on series with known answers."""
+
+import numpy as np
+
+from powderdamp.analysis import block_average, steady_state_start
+
+
+def ar1(n, phi, rng):
+    x = np.empty(n)
+    x[0] = rng.normal()
+    for k in range(1, n):
+        x[k] = phi * x[k - 1] + rng.normal()
+    return x
+
+
+def test_block_average_of_white_noise_gives_the_textbook_standard_error():
+    rng = np.random.default_rng(1)
+    x = rng.normal(3.0, 2.0, 4096)
+    mean, err = block_average(x)
+    assert abs(mean - 3.0) < 4 * 2.0 / 64
+    assert 0.8 * 2.0 / 64 < err < 1.3 * 2.0 / 64
+
+
+def test_block_average_grows_the_error_of_correlated_samples():
+    # AR(1) with φ = 0.9: the error of the mean is sqrt((1+φ)/(1−φ)) ≈ 4.36 times the naive one.
+    rng = np.random.default_rng(2)
+    x = ar1(2 ** 14, 0.9, rng)
+    naive = x.std(ddof=1) / np.sqrt(x.size)
+    _, err = block_average(x)
+    assert err > 3.0 * naive
+
+
+def test_steady_state_is_found_after_a_transient_and_not_in_a_ramp():
+    rng = np.random.default_rng(3)
+    t = np.arange(2000)
+    x = 5.0 * np.exp(-t / 150.0) + rng.normal(0, 0.3, t.size)
+    i0 = steady_state_start(x)
+    assert i0 is not None and 150 <= i0 <= 1000
+    assert steady_state_start(np.linspace(0, 10, 2000) + rng.normal(0, 0.3, 2000)) is None
+
+
+def test_growing_fluctuations_are_not_steady():
+    rng = np.random.default_rng(4)
+    x = rng.normal(0, 1, 2000) * np.exp(np.arange(2000) / 400.0)
+    assert steady_state_start(x) is None

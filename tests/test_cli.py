@@ -1,0 +1,49 @@
+"""The command line: JSON keys, files written, clear errors without tracebacks."""
+
+import json
+import subprocess
+import sys
+
+KEYS = {
+    "velocity", "stuck", "restitution", "tangential_restitution", "rebound_spin",
+    "max_approach", "contact_duration", "dissipated", "energy_residual",
+}
+
+
+def run_cli(*args):
+    return subprocess.run([sys.executable, "-m", "powderdamp", *args], capture_output=True, text=True, timeout=600)
+
+
+def test_collide_json_has_the_documented_keys_and_writes_history_and_plot(tmp_path):
+    p = run_cli("collide", "--json", "--out", str(tmp_path))
+    assert p.returncode == 0, p.stderr
+    obj = json.loads(p.stdout)
+    assert KEYS <= set(obj)
+    assert set(obj["dissipated"]) >= {"normal", "hamaker", "friction", "damping", "total"}
+    assert obj["stuck"] is True and obj["restitution"] == 0.0
+    assert (tmp_path / "history.csv").stat().st_size > 0
+    assert (tmp_path / "loop.png").stat().st_size > 0
+    header = (tmp_path / "history.csv").read_text().splitlines()[0]
+    assert "P_over_Pc" in header and "alpha_over_alpha_f" in header
+
+
+def test_collide_with_several_velocities_prints_a_list_and_plots_restitution(tmp_path):
+    p = run_cli("collide", "--velocities", "0.5,1.0", "--json", "--out", str(tmp_path))
+    assert p.returncode == 0, p.stderr
+    obj = json.loads(p.stdout)
+    assert isinstance(obj, list) and [o["velocity"] for o in obj] == [0.5, 1.0]
+    assert (tmp_path / "restitution.png").exists()
+
+
+def test_bad_option_gives_a_one_line_error_and_no_traceback(tmp_path):
+    for args, word in (
+        (["--velocity", "-1"], "velocity"),
+        (["--gamma-a", "1", "--gamma-r", "0.5"], "gamma_r"),
+        (["--dt", "0"], "dt"),
+        (["--velocities", "0.1,abc"], "velocities"),
+        (["--hysteresis", "sideways"], "hysteresis"),
+    ):
+        p = run_cli("collide", "--out", str(tmp_path), *args)
+        assert p.returncode == 2, (args, p.stderr)
+        assert "Traceback" not in p.stderr
+        assert word in p.stderr, (args, p.stderr)

@@ -1,0 +1,85 @@
+"""The Python API of the engine: building, running, reading back, and bad input."""
+
+import numpy as np
+import pytest
+
+from powderdamp import ContactModel, Domain, Material, ParameterError, System, constant_velocity, fixed
+
+
+def two_spheres(**kw):
+    return System([[-40.05e-6, 0, 0], [40.05e-6, 0, 0]], [40e-6, 40e-6], velocities=[[0.1, 0, 0], [-0.1, 0, 0]], **kw)
+
+
+def test_run_returns_one_row_per_record_interval_and_closes_the_ledger():
+    s = two_spheres(dt=1e-9)
+    rec = s.run(1000, record_every=10, probes=[(0, 1)])
+    assert rec["time"].shape == (100,)
+    assert rec["probe_alpha"].shape == (100, 1)
+    assert rec["group_force"].shape == (100, 0, 3)
+    assert rec["virial"].shape == (100, 3, 3)
+    assert np.isclose(rec["time"][-1], 1000 * 1e-9)
+    assert s.steps == 1000
+    led = s.ledger()
+    assert abs(led["residual"]) < 1e-9 * led["initial_kinetic"]
+    assert rec["probe_in_contact"].max() == 1.0
+
+
+def test_progress_run_gives_the_same_rows_as_a_plain_run():
+    a = two_spheres().run(500, 5)
+    b = two_spheres().run(500, 5, progress=True)
+    for k in a:
+        np.testing.assert_array_equal(a[k], b[k])
+
+
+def test_group_members_follow_their_motion_and_record_the_force_on_them():
+    # A free sphere resting on a fixed wall sphere below a wall sphere moving up into it.
+    s = System(
+        [[0, 0, 0], [0, 80.01e-6, 0], [0, 160.02e-6, 0]],
+        [40e-6] * 3,
+        group_index=[0, -1, 1],
+        groups=[fixed(), constant_velocity([0, -0.05, 0])],
+        dt=2e-9,
+    )
+    rec = s.run(2000, 100)
+    x = s.positions()
+    assert x[0, 1] == 0.0
+    assert np.isclose(x[2, 1], 160.02e-6 - 0.05 * s.time)
+    assert rec["group_force"].shape == (20, 2, 3)
+    # The free sphere is squeezed: the bottom wall is pushed down, the top one up.
+    assert rec["group_force"][-1, 0, 1] < 0 < rec["group_force"][-1, 1, 1]
+    led = s.ledger()
+    assert led["work_external"] > 0
+    assert abs(led["residual"]) < 1e-6 * led["work_external"]
+
+
+@pytest.mark.parametrize(
+    "kw, name",
+    [
+        ({"radii": [40e-6, 0.0]}, "radius"),
+        ({"radii": [40e-6, -1.0]}, "radius"),
+        ({"materials": [Material(young=-1.0)]}, "young"),
+        ({"materials": [Material(density=0.0)]}, "density"),
+        ({"materials": [Material(poisson=0.6)]}, "poisson"),
+        ({"materials": [Material(gamma_a=1.0, gamma_r=0.1)]}, "gamma_r"),
+        ({"model": ContactModel(hysteresis="sideways")}, "hysteresis"),
+        ({"dt": float("inf")}, "dt"),
+        ({"positions": [[0, 0, np.nan], [1e-4, 0, 0]]}, "position"),
+        ({"domain": Domain(hi=(1e-4, 1, 1), periodic=(True, False, False))}, "domain"),
+    ],
+)
+def test_bad_system_input_raises_parameter_error_naming_the_parameter(kw, name):
+    args = {"positions": [[0, 0, 0], [1e-4, 0, 0]], "radii": [40e-6, 40e-6]}
+    args.update(kw)
+    with pytest.raises(ParameterError, match=name):
+        System(args.pop("positions"), args.pop("radii"), **args)
+
+
+def test_unknown_model_key_is_rejected():
+    from powderdamp import _core
+
+    with pytest.raises(ParameterError, match="unknown key"):
+        _core.System(
+            np.zeros((1, 3)), np.ones(1) * 1e-5, np.zeros((1, 3)), np.zeros((1, 3)),
+            np.zeros(1, dtype=np.int64), np.full(1, -1, dtype=np.int64),
+            [{}], [], {}, {"hysterisis": "switch"}, 1e-9, [0, 0, 0],
+        )
