@@ -19,7 +19,7 @@ def test_collide_json_has_the_documented_keys_and_writes_history_and_plot(tmp_pa
     assert p.returncode == 0, p.stderr
     obj = json.loads(p.stdout)
     assert KEYS <= set(obj)
-    assert set(obj["dissipated"]) >= {"normal", "hamaker", "friction", "damping", "total"}
+    assert set(obj["dissipated"]) == {"hysteresis", "formation", "rupture", "friction", "damping", "total"}
     assert obj["stuck"] is True and obj["restitution"] == 0.0
     assert (tmp_path / "history.csv").stat().st_size > 0
     assert (tmp_path / "loop.png").stat().st_size > 0

@@ -15,7 +15,7 @@ def test_default_collision_with_hysteresis_sticks_and_reports_zero_restitution()
     r = collide(velocity=0.22)
     assert r.stuck is True
     assert r.restitution == 0.0
-    assert r.dissipated["normal"] > 0
+    assert r.dissipated["hysteresis"] > 0 and r.dissipated["formation"] > 0
     assert abs(r.energy_residual) < 1e-9
 
 
@@ -25,15 +25,26 @@ def test_single_gamma_restitution_matches_the_exact_cycle_energy():
     vs = math.sqrt(2 * CYCLE * c["pc_a"] * c["alpha_f_a"] / c["m_star"])
     assert not r.stuck
     assert r.restitution == pytest.approx(math.sqrt(1 - (vs / 0.1) ** 2), rel=5e-3)
-    # Energy lost = ½ m* V² (1 − e²) = CYCLE Pc α_f, booked as normal dissipation.
-    assert r.dissipated["normal"] == pytest.approx(CYCLE * c["pc_a"] * c["alpha_f_a"], rel=5e-3)
+    # Energy lost = ½ m* V² (1 − e²) = CYCLE Pc α_f: with one Γ all of it at the jump into
+    # contact, −U(α=0), and at rupture, U(−α_f); hysteresis only carries time-step error.
+    loss = CYCLE * c["pc_a"] * c["alpha_f_a"]
+    d = r.dissipated
+    assert d["formation"] + d["rupture"] == pytest.approx(loss, rel=5e-3)
+    assert abs(d["hysteresis"]) < 5e-3 * loss
+    assert d["total"] == pytest.approx(loss, rel=5e-3)
 
 
 def test_hamaker_attraction_adds_energy_before_contact():
     with_h = collide(velocity=0.1, gamma_a=0.32, gamma_r=0.32, dt=1e-10)
     without = collide(velocity=0.1, gamma_a=0.32, gamma_r=0.32, dt=1e-10, model=ContactModel(hamaker="off"))
     assert with_h.restitution > without.restitution
-    assert with_h.dissipated["hamaker"] < 0  # the jump into contact keeps what Hamaker gave
+    # The Hamaker energy gathered on the way in became kinetic energy: the jump into contact
+    # starts from the Hamaker well, U(z ≤ z0) between −k/z0 and −2k/z0 (k/z0 = 2π z0 Γa R*),
+    # and releases that much less.
+    c = with_h.constants
+    k_over_z0 = 2 * math.pi * 0.165e-9 * 0.32 * c["r_star"]
+    less = without.dissipated["formation"] - with_h.dissipated["formation"]
+    assert 0.99 * k_over_z0 < less < 2.01 * k_over_z0
 
 
 def test_oblique_collision_reports_tangential_restitution_and_spin():
@@ -50,7 +61,7 @@ def test_pinned_mode_dissipates_less_than_switch_mode_at_high_speed():
     sw = collide(velocity=1.0, hysteresis="switch", dt=2e-10)
     pn = collide(velocity=1.0, hysteresis="pinned", dt=2e-10)
     assert not sw.stuck and not pn.stuck
-    assert pn.dissipated["normal"] < sw.dissipated["normal"]
+    assert pn.dissipated["hysteresis"] < sw.dissipated["hysteresis"]
     assert pn.restitution > sw.restitution
     for r in (sw, pn):
         assert abs(r.energy_residual) < 1e-9

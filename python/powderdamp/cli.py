@@ -14,6 +14,7 @@ import click
 
 from . import _core
 from .outputs import run_dir, to_json, write_csv, write_json
+from .system import MECHANISMS
 
 
 def _friendly_errors(fn):
@@ -157,7 +158,8 @@ def _run_and_report(scenario, out, as_json):
     click.echo(f"normal stress {s['normal_stress_mean']:.4g} Pa;  bulk (Love–Weber) shear stress {s['bulk_shear_stress_mean']:.4g} ± {s['bulk_shear_stress_stderr']:.2g} Pa")
     click.echo(f"solid fraction {s['solid_fraction']:.4f}, {s['n_particles']} free particles, {s['steps_per_second']:.4g} steps/s, {s['wall_clock']:.1f} s wall clock")
     d = s["dissipated"]
-    click.echo(f"dissipated: normal {d['normal']:.3g} J, friction {d['friction']:.3g} J, hamaker {d['hamaker']:.3g} J; ledger residual {s['energy_residual']:.1e} of the wall work")
+    parts = ", ".join(f"{k} {v:.3g}" for k, v in d.items() if k != "total")
+    click.echo(f"dissipated (J): {parts}; ledger residual {s['energy_residual']:.1e} of the wall work")
     click.echo(f"wrote {outdir}/ (timeseries.csv, shear_stress.png, result.json, scenario.toml)")
 
 
@@ -165,8 +167,8 @@ _SERIES_NAMES = {
     "time": "time_s", "shear_stress": "shear_stress_Pa", "normal_stress": "normal_stress_Pa",
     "bulk_shear_stress": "bulk_shear_stress_Pa", "top_force_x": "top_force_x_N", "top_force_y": "top_force_y_N",
     "bottom_force_x": "bottom_force_x_N", "bottom_force_y": "bottom_force_y_N", "kinetic_energy": "kinetic_energy_J",
-    "work_external": "work_external_J", "dissipated_normal": "dissipated_normal_J", "dissipated_hamaker": "dissipated_hamaker_J",
-    "dissipated_friction": "dissipated_friction_J", "dissipated_damping": "dissipated_damping_J", "energy_residual": "energy_residual_J",
+    "work_external": "work_external_J", "energy_residual": "energy_residual_J",
+    **{f"dissipated_{m}": f"dissipated_{m}_J" for m in MECHANISMS},
 }
 
 

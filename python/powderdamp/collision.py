@@ -23,7 +23,7 @@ import numpy as np
 from . import _core
 from .config import ContactModel, Material
 from .guards import time_step_warnings
-from .system import System, concat_records
+from .system import System, concat_records, dissipation
 
 STICK_CONTACT_TIMES = 30.0
 """A pair still in contact after this many Hertz contact times is stuck."""
@@ -121,7 +121,7 @@ def collide(
     t_hertz = hertz_contact_time(vn, c["m_star"], c["r_star"], c["e_star"])
     stick_time = STICK_CONTACT_TIMES * t_hertz
     chunk = max(100, int(t_hertz / dt / 4))
-    chunk -= chunk % record_every
+    chunk = max(record_every, chunk - chunk % record_every)
     parts = [system.sample([(0, 1)])]
     contact_since = None
     stuck = False
@@ -161,13 +161,7 @@ def _result(system, history, velocity, angle, vn, vt, stuck, e0, c, record_every
     in_contact = history["probe_in_contact"][:, 0] > 0
     alpha = history["probe_alpha"][:, 0]
     ledger = system.ledger()
-    dissipated = {
-        "normal": ledger["dissipated_normal"],
-        "hamaker": ledger["dissipated_hamaker"],
-        "friction": ledger["dissipated_friction"],
-        "damping": ledger["dissipated_damping"],
-    }
-    dissipated["total"] = sum(dissipated.values())
+    dissipated = dissipation(ledger)
     return CollisionResult(
         velocity=float(velocity),
         angle=float(angle),

@@ -59,6 +59,10 @@ class ContactModel:
     """Cut-off gap of the Hamaker force, m (100e-9)."""
     tangential: str = _MODEL["tangential"]
     """'thornton_yin' (default) or 'off'."""
+    spring_rescale: str = _MODEL["spring_rescale"]
+    """How the tangential spring follows a change of contact radius: 'keep_force' (default,
+    physics.md: the force never jumps; can create spring energy when the radius shrinks) or
+    'passive' (rescaled only when the radius grows; never creates energy)."""
     damping_ratio: float = _MODEL["damping_ratio"]
     """Viscous normal damping ratio, dimensionless (0: off, as in the paper)."""
 

@@ -74,7 +74,7 @@ from typing import Callable, Optional
 import numpy as np
 from scipy.spatial import cKDTree
 
-__all__ = ["SizeDistribution", "Packing", "generate_packing"]
+__all__ = ["SizeDistribution", "Packing", "generate_packing", "obstacle_volume_in_slab"]
 
 _KINDS = ("monodisperse", "uniform", "lognormal")
 
@@ -94,6 +94,8 @@ _REINFLATE = 0.25
 _PROGRESS_EVERY = 100
 # Largest solid fraction accepted (random close packing).
 _MAX_FRACTION = 0.64
+# Rounds of re-drawing initial centres that fall inside an obstacle.
+_RESAMPLE_ROUNDS = 20
 
 
 def _is_real(x) -> bool:
@@ -184,10 +186,15 @@ class Packing:
 
     positions: np.ndarray  # (N, 3) float64, x in [0, lx), z in [0, lz)
     radii: np.ndarray  # (N,) float64
-    solid_fraction: float  # achieved: sum of sphere volumes / (lx * lz * (y_hi - y_lo))
-    max_overlap: float  # largest (r_i + r_j - d_ij) / min(r_i, r_j); 0 if none
+    solid_fraction: float  # achieved: sum of sphere volumes / free_volume
+    # largest (r_i + r_j - d_ij) / min(r_i, r_j) over free pairs and, with obstacles,
+    # (r_i + R_k - d_ik) / r_i over free-sphere/obstacle pairs; 0 if none
+    max_overlap: float
     iterations: int
     seconds: float  # wall-clock time of the generation
+    # lx * lz * (y_hi - y_lo) minus the obstacle volume inside the slab (always set
+    # by generate_packing; the default only keeps hand-made instances working)
+    free_volume: float = math.nan
 
 
 def _draw_radii(
@@ -212,6 +219,85 @@ def _draw_radii(
     if k >= 1 and abs(cum[k - 1] - want) <= abs(cum[k] - want):
         n = k
     return radii[:n].copy()
+
+
+def obstacle_volume_in_slab(positions, radii, y_lo: float, y_hi: float) -> np.ndarray:
+    """Volume (m^3) of each obstacle sphere that lies between the planes y_lo and y_hi.
+
+    ``positions`` is (M, 3) (only ``y`` is used) or the (M,) array of ``y``
+    centres, ``radii`` is (M,).  Exact: the sphere volume minus the spherical
+    caps below ``y_lo`` and above ``y_hi``, ``cap(h) = pi h^2 (3 R - h) / 3``
+    (the two caps are disjoint because ``y_lo < y_hi``).  A sphere wholly
+    outside the slab contributes 0, one wholly inside ``4/3 pi R^3``.
+    """
+    p = np.asarray(positions, dtype=np.float64)
+    y = p[:, 1] if p.ndim == 2 else p
+    big_r = np.asarray(radii, dtype=np.float64)
+    h_lo = np.clip(y_lo - (y - big_r), 0.0, 2.0 * big_r)  # cap below y_lo
+    h_hi = np.clip((y + big_r) - y_hi, 0.0, 2.0 * big_r)  # cap above y_hi
+    cap_lo = math.pi * h_lo**2 * (3.0 * big_r - h_lo) / 3.0
+    cap_hi = math.pi * h_hi**2 * (3.0 * big_r - h_hi) / 3.0
+    vol = 4.0 / 3.0 * math.pi * big_r**3 - cap_lo - cap_hi
+    outside = (y + big_r <= y_lo) | (y - big_r >= y_hi)
+    return np.where(outside, 0.0, np.maximum(vol, 0.0))
+
+
+def _check_obstacles(obstacles, lx, lz):
+    """Validate and copy ``obstacles``; None when there are none (M == 0)."""
+    if obstacles is None:
+        return None
+    if isinstance(obstacles, (str, bytes)) or not hasattr(obstacles, "__len__") or len(obstacles) != 2:
+        raise ValueError(
+            "obstacles must be None or a pair (positions (M, 3), radii (M,)), "
+            f"got {type(obstacles).__name__}"
+        )
+    try:
+        q = np.array(obstacles[0], dtype=np.float64)
+        big_r = np.array(obstacles[1], dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"obstacles must hold numeric arrays: {exc}") from None
+    if q.ndim != 2 or q.shape[1] != 3:
+        raise ValueError(f"obstacles positions must have shape (M, 3), got {q.shape}")
+    if big_r.shape != (q.shape[0],):
+        raise ValueError(
+            f"obstacles radii must have shape (M,) = ({q.shape[0]},), got {big_r.shape}"
+        )
+    if not np.all(np.isfinite(q)):
+        raise ValueError("obstacles positions must all be finite")
+    if not np.all(np.isfinite(big_r)) or not np.all(big_r > 0.0):
+        raise ValueError("obstacles radii must all be positive and finite")
+    if q.shape[0] == 0:
+        return None
+    return _wrap(q, lx, lz), big_r
+
+
+def _obstacle_tree(p, y_shift, lx, lz, y_box):
+    """Tree with y shifted by ``y_shift`` (shared by free spheres and obstacles)."""
+    q = _wrap(p.copy(), lx, lz)
+    q[:, 1] -= y_shift
+    return cKDTree(q, boxsize=[lx, y_box, lz])
+
+
+def _obstacle_pairs(free_tree, obs_tree, cutoff):
+    """(free index, obstacle index) pairs closer than cutoff, sorted (fixed order)."""
+    sdm = free_tree.sparse_distance_matrix(obs_tree, cutoff, output_type="ndarray")
+    if sdm.size == 0:
+        e = np.empty(0, dtype=np.intp)
+        return e, e.copy()
+    a = np.asarray(sdm["i"], dtype=np.intp)
+    b = np.asarray(sdm["j"], dtype=np.intp)
+    key = a.astype(np.int64) * obs_tree.n + b
+    order = np.argsort(key, kind="stable")
+    return a[order], b[order]
+
+
+def _obstacle_geometry(p, q, a, b, lx, lz):
+    """Minimum-image vectors from free sphere a to obstacle b and their lengths."""
+    d = q[b] - p[a]
+    d[:, 0] -= lx * np.round(d[:, 0] / lx)
+    d[:, 2] -= lz * np.round(d[:, 2] / lz)
+    dist = np.sqrt((d * d).sum(axis=1))
+    return d, dist
 
 
 def _pair_geometry(p, i, j, lx, lz):
@@ -273,6 +359,7 @@ def generate_packing(
     max_overlap: float = 1e-3,
     max_iterations: int = 20000,
     progress: Optional[Callable[[int, float], None]] = None,
+    obstacles: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> Packing:
     """Generate a random packing of free spheres in a shear-cell slab.
 
@@ -285,6 +372,11 @@ def generate_packing(
       max_overlap: largest allowed pair overlap / smaller radius of the pair.
       max_iterations: bound on the number of rearrangement iterations.
       progress: optional ``callable(iteration, max_overlap)`` called now and then.
+      obstacles: optional fixed spheres ``(positions (M, 3), radii (M,))`` (the
+        teeth of a toothed cell), x and z wrapped into the box, any y.  Free
+        spheres end up overlapping none of them by more than ``max_overlap``
+        times the free radius, and ``solid_fraction`` refers to the slab volume
+        minus the obstacle volume inside the slab.  None or M == 0: no obstacles.
 
     Returns a :class:`Packing`.  Raises ValueError naming the parameter for bad
     input, and ValueError if no packing within ``max_overlap`` was reached in
@@ -327,6 +419,7 @@ def generate_packing(
     max_iterations = int(max_iterations)
     if progress is not None and not callable(progress):
         raise ValueError("progress must be callable or None")
+    obs = _check_obstacles(obstacles, lx, lz)
 
     gap = y_hi - y_lo
 
@@ -351,8 +444,21 @@ def generate_packing(
     # ---- radii and N -----------------------------------------------------
     rng = np.random.default_rng(int(seed))
     volume = lx * lz * gap
+    if obs is not None:
+        obstacle_volume = float(np.sum(obstacle_volume_in_slab(obs[0], obs[1], y_lo, y_hi)))
+        if not obstacle_volume < volume:
+            raise ValueError(
+                f"obstacles fill the slab: their volume inside it, {obstacle_volume:.6g} m^3, "
+                f"is not less than lx * lz * (y_hi - y_lo) = {volume:.6g} m^3"
+            )
+        volume = volume - obstacle_volume
     r = _draw_radii(rng, distribution, volume, target)
     check_sizes(float(r.max()), "largest drawn")
+    if obs is not None and not 2.0 * (float(obs[1].max()) + float(r.max())) < min(lx, lz):
+        raise ValueError(
+            f"obstacles: largest obstacle radius {float(obs[1].max()):.6g} m plus largest "
+            f"drawn radius {float(r.max()):.6g} m must be less than min(lx, lz) / 2"
+        )
     n = len(r)
     achieved = float(np.sum(4.0 / 3.0 * math.pi * r**3)) / volume
 
@@ -373,6 +479,40 @@ def generate_packing(
     skin = _SKIN * r_mean
     y_box = 2.0 * gap + 4.0 * s_initial * r_max + 2.0 * skin  # y never wraps
     rate = _CONTRACTION_RATE
+
+    # ---- obstacles (fixed spheres) -----------------------------------------
+    has_obs = False
+    if obs is not None:
+        # Only obstacles an (inflated) free sphere can reach take part.
+        reach = (s_initial - 1.0) * r_max
+        near = (obs[0][:, 1] + obs[1] > y_lo - reach) & (obs[0][:, 1] - obs[1] < y_hi + reach)
+        q, big_r = obs[0][near], obs[1][near]
+        has_obs = len(big_r) > 0
+    if has_obs:
+        big_r_max = float(big_r.max())
+        o_off = big_r_max + s_initial * r_max + skin
+        o_shift = y_lo - o_off  # every shifted y is in (0, gap + 2 o_off)
+        o_box = 2.0 * gap + 4.0 * o_off  # larger than that plus the cut-off: never wraps
+        obs_tree = _obstacle_tree(q, o_shift, lx, lz, o_box)
+        # Re-draw (a few rounds) the centres that start inside an obstacle.
+        for _ in range(_RESAMPLE_ROUNDS):
+            oa, ob = _obstacle_pairs(
+                _obstacle_tree(p, o_shift, lx, lz, o_box), obs_tree, r_max + big_r_max
+            )
+            if oa.size == 0:
+                break
+            _, o_dist = _obstacle_geometry(p, q, oa, ob, lx, lz)
+            bad = np.unique(oa[o_dist < r[oa] + big_r[ob]])
+            if bad.size == 0:
+                break
+            k = bad.size
+            p[bad, 0] = rng.uniform(0.0, lx, k)
+            p[bad, 1] = lo[bad] + rng.uniform(0.0, 1.0, k) * (hi[bad] - lo[bad])
+            p[bad, 2] = rng.uniform(0.0, lz, k)
+            np.clip(p[:, 1], lo, hi, out=p[:, 1])
+            _wrap(p, lx, lz)
+        oa = ob = np.empty(0, dtype=np.intp)
+        o_r = o_big_r = np.empty(0)
     accept = max_overlap * (1.0 - 1e-6)  # margin for the final y nudge
 
     s = s_initial
@@ -395,6 +535,16 @@ def generate_packing(
             i, j = i[keep], j[keep]
             r_sum = r[i] + r[j]
             r_min = np.minimum(r[i], r[j])
+            if has_obs:
+                oa, ob = _obstacle_pairs(
+                    _obstacle_tree(p, o_shift, lx, lz, o_box),
+                    obs_tree,
+                    s * r_max + big_r_max + skin,
+                )
+                _, o_dist = _obstacle_geometry(p, q, oa, ob, lx, lz)
+                keep = o_dist < s * r[oa] + big_r[ob] + skin
+                oa, ob = oa[keep], ob[keep]
+                o_r, o_big_r = r[oa], big_r[ob]
             p_ref = p.copy()
 
         d, dist = _pair_geometry(p, i, j, lx, lz)
@@ -402,6 +552,10 @@ def generate_packing(
             worst = max(0.0, float(((r_sum - dist) / r_min).max()))
         else:
             worst = 0.0
+        if has_obs:
+            o_d, o_dist = _obstacle_geometry(p, q, oa, ob, lx, lz)
+            if len(o_dist):
+                worst = max(worst, float(((o_r + o_big_r - o_dist) / o_r).max()))
         best = min(best, worst)
         if progress is not None and iterations % _PROGRESS_EVERY == 0:
             progress(iterations, worst)
@@ -423,6 +577,21 @@ def generate_packing(
         for k in range(3):
             p[:, k] += np.bincount(jm, weights=push[:, k], minlength=n)
             p[:, k] -= np.bincount(im, weights=push[:, k], minlength=n)
+        if has_obs:
+            # Obstacles do not move: the free sphere takes the whole outer overlap.
+            o_outer = s * o_r + o_big_r - o_dist
+            om = o_outer > 0.0
+            if np.any(om):
+                am = oa[om]
+                o_dm = o_d[om]
+                o_distm = o_dist[om]
+                safe = o_distm > 0.0
+                unit = np.zeros_like(o_dm)
+                unit[:, 0] = 1.0  # arbitrary but fixed direction for coincident centres
+                unit[safe] = o_dm[safe] / o_distm[safe, None]
+                push = o_outer[om][:, None] * unit  # unit points at the obstacle
+                for k in range(3):
+                    p[:, k] -= np.bincount(am, weights=push[:, k], minlength=n)
         np.clip(p[:, 1], lo, hi, out=p[:, 1])
 
         iterations += 1
@@ -456,6 +625,13 @@ def generate_packing(
     p[:, 1] = np.minimum(np.maximum(p[:, 1], y_min), y_max)
 
     final = _max_relative_overlap(p, r, lx, lz, y_lo, y_box)
+    if has_obs:
+        oa, ob = _obstacle_pairs(
+            _obstacle_tree(p, o_shift, lx, lz, o_box), obs_tree, r_max + big_r_max
+        )
+        if oa.size:
+            _, o_dist = _obstacle_geometry(p, q, oa, ob, lx, lz)
+            final = max(final, float(((r[oa] + big_r[ob] - o_dist) / r[oa]).max()))
     if progress is not None:
         progress(iterations, final)
     return Packing(
@@ -465,4 +641,5 @@ def generate_packing(
         max_overlap=final,
         iterations=iterations,
         seconds=time.perf_counter() - t_start,
+        free_volume=volume,
     )

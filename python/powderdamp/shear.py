@@ -27,7 +27,7 @@ from . import _core
 from .analysis import block_average, steady_state_start
 from .packing import SizeDistribution, generate_packing
 from .scenario import ShearScenario
-from .system import Domain, System, concat_records, constant_velocity, fixed
+from .system import MECHANISMS, Domain, System, constant_velocity, dissipation, fixed
 
 BOTTOM, TOP = 0, 1
 
@@ -162,10 +162,7 @@ def observe(rec: dict, cell: Cell, n_free: int) -> dict:
         "kinetic_energy": rec["kinetic_translational"] + rec["kinetic_rotational"],
         "coordination": (rec["n_contacts"] + rec["n_contacts_free"]) / max(1, n_free),
         "work_external": rec["work_external"],
-        "dissipated_normal": rec["dissipated_normal"],
-        "dissipated_hamaker": rec["dissipated_hamaker"],
-        "dissipated_friction": rec["dissipated_friction"],
-        "dissipated_damping": rec["dissipated_damping"],
+        **{f"dissipated_{m}": rec[f"dissipated_{m}"] for m in MECHANISMS},
         "energy_residual": rec["energy_residual"],
     }
 
@@ -199,13 +196,7 @@ def run_shear(s: ShearScenario, progress: bool = False) -> ShearResult:
         "steady": i0 is not None,
         "bulk_shear_stress_mean": bulk_mean,
         "bulk_shear_stress_stderr": bulk_err,
-        "dissipated": {
-            "normal": led["dissipated_normal"],
-            "hamaker": led["dissipated_hamaker"],
-            "friction": led["dissipated_friction"],
-            "damping": led["dissipated_damping"],
-            "total": led["dissipated_normal"] + led["dissipated_hamaker"] + led["dissipated_friction"] + led["dissipated_damping"],
-        },
+        "dissipated": dissipation(led),
         "work_external": work,
         "energy_residual": led["residual"] / work if work != 0 else led["residual"],
         "duration": float(series["time"][-1]),

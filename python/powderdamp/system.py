@@ -194,7 +194,7 @@ class System:
         Returns a dict of numpy arrays with one entry per row: ``step``, ``time`` (s);
         energies in J: ``kinetic_translational``, ``kinetic_rotational``, ``stored_normal``,
         ``stored_hamaker``, ``stored_tangential``, cumulative ``work_external``,
-        ``dissipated_normal``, ``dissipated_hamaker``, ``dissipated_friction``,
+        ``dissipated_hysteresis``, ``dissipated_formation``, ``dissipated_rupture``, ``dissipated_friction``,
         ``dissipated_damping`` and ``energy_residual``; ``n_contacts``, ``n_contacts_free``;
         bin means over the last ``record_every`` steps of ``group_force`` and ``group_torque``
         (rows, groups, 3; N and N m) and of the contact ``virial`` Σ d⊗f (rows, 3, 3; N m);
@@ -225,6 +225,17 @@ class System:
                 done += k
                 bar.update(k)
         return concat_records(parts)
+
+
+MECHANISMS = ("hysteresis", "formation", "rupture", "friction", "damping")
+"""Dissipation mechanisms of the energy ledger (see docs/ledger.md)."""
+
+
+def dissipation(ledger: dict) -> dict:
+    """Energy dissipated by mechanism (J), with their ``total``, from a ledger or record row."""
+    d = {m: float(ledger[f"dissipated_{m}"]) for m in MECHANISMS}
+    d["total"] = sum(d.values())
+    return d
 
 
 def concat_records(parts: list[dict]) -> dict:

@@ -55,6 +55,9 @@ pub struct Forces {
     pub n_contacts_free: usize,
     /// Contact virial Σ d ⊗ f_j over interacting pairs with a free particle, N m.
     pub virial: [[f64; 3]; 3],
+    /// Energy released this step by contacts that formed and by contacts that broke, J.
+    pub formation_release: f64,
+    pub rupture_release: f64,
 }
 
 impl Forces {
@@ -100,6 +103,7 @@ fn evaluate_pair(x: &ForceInputs, key: [u32; 2], c: &PairConstants, s: &mut cont
     let alpha = p.radius[i] + p.radius[j] - dist;
     if -alpha > x.reach && !s.normal.in_contact {
         s.normal.alpha_prev = alpha;
+        s.energy_prev = 0.0;
         return PairResult::default();
     }
     let n = vec3::scale(d, 1.0 / dist);
@@ -139,13 +143,17 @@ pub fn compute(x: &ForceInputs, table: &mut PairTable, out: &mut Forces) {
     out.n_contacts = 0;
     out.n_contacts_free = 0;
     out.virial = [[0.0; 3]; 3];
+    out.formation_release = 0.0;
+    out.rupture_release = 0.0;
     let p = x.particles;
     for (key, r) in keys.iter().zip(out.results.iter()) {
+        let f = &r.forces;
+        out.formation_release += f.formation_release;
+        out.rupture_release += f.rupture_release;
         if !r.active {
             continue;
         }
         let (i, j) = (key[0] as usize, key[1] as usize);
-        let f = &r.forces;
         let parts = [(NORMAL, f.p_contact), (HAMAKER, f.p_hamaker), (DAMPING, f.p_damping)];
         let mut on_j = vec3::ZERO;
         for (k, pn) in parts {

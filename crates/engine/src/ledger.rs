@@ -11,8 +11,12 @@
 //! checks the bookkeeping. The time-step error of a conservative force (Hertz, Hamaker, JKR
 //! away from its jumps) shows up in that mechanism's dissipation, where it can be measured.
 //!
-//! Mechanisms: normal (JKR hysteresis including contact formation and rupture), Hamaker,
-//! friction (tangential slip, with the spring's stored energy), damping.
+//! Mechanisms: the normal forces (JKR and Hamaker together) dissipate at contact formation
+//! (the jump into contact releases the Hamaker and JKR surface energy), at rupture, and in
+//! between through adhesion hysteresis (switch-mode reversals, pinned-edge motion, and the
+//! time-step error of the normal forces); friction (tangential slip, with the spring's stored
+//! energy); damping. Formation and rupture are the stored energy a pair releases in the step
+//! its contact forms or breaks; hysteresis is the rest of the normal forces' dissipation.
 
 use crate::forces::{Forces, DAMPING, HAMAKER, MECHANISMS, NORMAL, TANGENTIAL};
 use crate::particles::Particles;
@@ -35,8 +39,9 @@ pub struct Ledger {
     /// Work done on the system by moving groups and gravity since the start.
     pub work_external: f64,
     /// Dissipated since the start, by mechanism.
-    pub dissipated_normal: f64,
-    pub dissipated_hamaker: f64,
+    pub dissipated_hysteresis: f64,
+    pub dissipated_formation: f64,
+    pub dissipated_rupture: f64,
     pub dissipated_friction: f64,
     pub dissipated_damping: f64,
 }
@@ -49,7 +54,7 @@ impl Ledger {
         self.stored_normal + self.stored_hamaker + self.stored_tangential
     }
     pub fn dissipated(&self) -> f64 {
-        self.dissipated_normal + self.dissipated_hamaker + self.dissipated_friction + self.dissipated_damping
+        self.dissipated_hysteresis + self.dissipated_formation + self.dissipated_rupture + self.dissipated_friction + self.dissipated_damping
     }
     /// `W_ext − ΔKE − ΔU − D`, J.
     pub fn residual(&self) -> f64 {
@@ -119,8 +124,10 @@ impl Ledger {
         self.stored_hamaker = now.stored[1];
         self.stored_tangential = now.stored[2];
         self.work_external += external;
-        self.dissipated_normal += -work[NORMAL] - du[0];
-        self.dissipated_hamaker += -work[HAMAKER] - du[1];
+        let normal = -(work[NORMAL] + work[HAMAKER]) - (du[0] + du[1]);
+        self.dissipated_formation += now.formation_release;
+        self.dissipated_rupture += now.rupture_release;
+        self.dissipated_hysteresis += normal - now.formation_release - now.rupture_release;
         self.dissipated_friction += -work[TANGENTIAL] - du[2];
         self.dissipated_damping += -work[DAMPING];
     }

@@ -347,8 +347,9 @@ impl System {
         rec.stored_hamaker.push(l.stored_hamaker);
         rec.stored_tangential.push(l.stored_tangential);
         rec.work_external.push(l.work_external);
-        rec.dissipated_normal.push(l.dissipated_normal);
-        rec.dissipated_hamaker.push(l.dissipated_hamaker);
+        rec.dissipated_hysteresis.push(l.dissipated_hysteresis);
+        rec.dissipated_formation.push(l.dissipated_formation);
+        rec.dissipated_rupture.push(l.dissipated_rupture);
         rec.dissipated_friction.push(l.dissipated_friction);
         rec.dissipated_damping.push(l.dissipated_damping);
         rec.energy_residual.push(l.residual());

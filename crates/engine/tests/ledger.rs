@@ -2,7 +2,7 @@
 
 mod common;
 use common::*;
-use powderdamp_engine::contact::{ContactModel, Hysteresis, Separation};
+use powderdamp_engine::contact::{ContactModel, HamakerForm, Hysteresis, Separation};
 use powderdamp_engine::Material;
 
 #[test]
@@ -40,12 +40,15 @@ fn elastic_collision_dissipates_nothing_but_integration_error() {
 
 #[test]
 fn pinned_hysteresis_never_dissipates_negative_energy() {
-    let model = ContactModel { hysteresis: Hysteresis::Pinned, ..Default::default() };
-    let mut sys = pair(Material::default(), model, 1e-10, 0.22, 0.0, 120e-9);
+    // Hamaker off: its steep force near z0 has a Verlet error of its own (~1e-6 of the
+    // kinetic energy here), which is not what this test is about.
+    let model = ContactModel { hysteresis: Hysteresis::Pinned, hamaker: HamakerForm::Off, ..Default::default() };
+    let mut sys = pair(Material::default(), model, 1e-10, 0.22, 0.0, 1e-9);
     let mut last = 0.0;
     for _ in 0..40_000 {
         sys.step();
-        let d = sys.ledger.dissipated_normal;
+        let l = sys.ledger;
+        let d = l.dissipated_hysteresis + l.dissipated_formation + l.dissipated_rupture;
         // The booked dissipation also carries the (oscillating, bounded) Verlet energy error of
         // the elastic part, ~1e-8 of the kinetic energy per step here: allow 1e-6.
         assert!(d >= last - 1e-6 * sys.ledger.initial_kinetic, "dissipation decreased: {last} -> {d}");

@@ -2,6 +2,7 @@
 
 use crate::ParameterError;
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2};
+use powderdamp_engine::contact::thornton_yin::SpringRescale;
 use powderdamp_engine::contact::{ContactModel, HamakerForm, Hysteresis, NormalLaw, Separation, TangentialLaw};
 use powderdamp_engine::ledger::Ledger;
 use powderdamp_engine::system::{ParticleInput, SystemConfig};
@@ -69,7 +70,7 @@ fn model_from_py(obj: &Bound<'_, PyAny>) -> PyResult<ContactModel> {
     let f = Fields::new(
         "model",
         obj,
-        &["normal", "hysteresis", "separation", "hamaker", "hamaker_z0", "hamaker_range", "tangential", "damping_ratio"],
+        &["normal", "hysteresis", "separation", "hamaker", "hamaker_z0", "hamaker_range", "tangential", "spring_rescale", "damping_ratio"],
     )?;
     let d = ContactModel::default();
     Ok(ContactModel {
@@ -88,6 +89,11 @@ fn model_from_py(obj: &Bound<'_, PyAny>) -> PyResult<ContactModel> {
         hamaker_z0: f.f64_or("hamaker_z0", d.hamaker_z0)?,
         hamaker_range: f.f64_or("hamaker_range", d.hamaker_range)?,
         tangential: f.choice("tangential", d.tangential, &[("thornton_yin", TangentialLaw::ThorntonYin), ("off", TangentialLaw::Off)])?,
+        spring_rescale: f.choice(
+            "spring_rescale",
+            d.spring_rescale,
+            &[("keep_force", SpringRescale::KeepForce), ("passive", SpringRescale::Passive)],
+        )?,
         damping_ratio: f.f64_or("damping_ratio", d.damping_ratio)?,
     })
 }
@@ -190,7 +196,7 @@ pub fn record_to_dict<'py>(py: Python<'py>, r: &Record, n_groups: usize, n_probe
     let d = PyDict::new(py);
     let rows = r.rows();
     d.set_item("step", PyArray1::from_slice(py, &r.step))?;
-    let scalars: [(&str, &Vec<f64>); 14] = [
+    let scalars: [(&str, &Vec<f64>); 15] = [
         ("time", &r.time),
         ("kinetic_translational", &r.kinetic_translational),
         ("kinetic_rotational", &r.kinetic_rotational),
@@ -198,8 +204,9 @@ pub fn record_to_dict<'py>(py: Python<'py>, r: &Record, n_groups: usize, n_probe
         ("stored_hamaker", &r.stored_hamaker),
         ("stored_tangential", &r.stored_tangential),
         ("work_external", &r.work_external),
-        ("dissipated_normal", &r.dissipated_normal),
-        ("dissipated_hamaker", &r.dissipated_hamaker),
+        ("dissipated_hysteresis", &r.dissipated_hysteresis),
+        ("dissipated_formation", &r.dissipated_formation),
+        ("dissipated_rupture", &r.dissipated_rupture),
         ("dissipated_friction", &r.dissipated_friction),
         ("dissipated_damping", &r.dissipated_damping),
         ("energy_residual", &r.energy_residual),
@@ -236,8 +243,9 @@ pub fn ledger_to_dict<'py>(py: Python<'py>, l: &Ledger) -> PyResult<Bound<'py, P
     d.set_item("initial_kinetic", l.initial_kinetic)?;
     d.set_item("initial_stored", l.initial_stored)?;
     d.set_item("work_external", l.work_external)?;
-    d.set_item("dissipated_normal", l.dissipated_normal)?;
-    d.set_item("dissipated_hamaker", l.dissipated_hamaker)?;
+    d.set_item("dissipated_hysteresis", l.dissipated_hysteresis)?;
+    d.set_item("dissipated_formation", l.dissipated_formation)?;
+    d.set_item("dissipated_rupture", l.dissipated_rupture)?;
     d.set_item("dissipated_friction", l.dissipated_friction)?;
     d.set_item("dissipated_damping", l.dissipated_damping)?;
     d.set_item("residual", l.residual())?;
@@ -292,6 +300,7 @@ pub fn model_to_dict<'py>(py: Python<'py>, m: &ContactModel) -> PyResult<Bound<'
     d.set_item("hamaker_z0", m.hamaker_z0)?;
     d.set_item("hamaker_range", m.hamaker_range)?;
     d.set_item("tangential", match m.tangential { TangentialLaw::ThorntonYin => "thornton_yin", TangentialLaw::Off => "off" })?;
+    d.set_item("spring_rescale", match m.spring_rescale { SpringRescale::KeepForce => "keep_force", SpringRescale::Passive => "passive" })?;
     d.set_item("damping_ratio", m.damping_ratio)?;
     Ok(d)
 }

@@ -18,7 +18,7 @@ use crate::error::{require_non_negative, require_positive, EngineError};
 use crate::material::PairConstants;
 use crate::vec3::Vec3;
 use hysteresis::{NormalOutput, NormalState};
-use thornton_yin::{TangentialInput, TangentialState};
+use thornton_yin::{SpringRescale, TangentialInput, TangentialState};
 
 /// Normal law.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -87,6 +87,9 @@ pub struct ContactModel {
     pub hamaker_range: f64,
     /// Tangential law (default Thornton–Yin).
     pub tangential: TangentialLaw,
+    /// How the tangential spring follows a change of contact radius (default `KeepForce`,
+    /// physics.md; `Passive` never creates spring energy).
+    pub spring_rescale: SpringRescale,
     /// Viscous normal damping ratio β, dimensionless (default 0: off).
     pub damping_ratio: f64,
 }
@@ -101,6 +104,7 @@ impl Default for ContactModel {
             hamaker_z0: hamaker::DEFAULT_Z0,
             hamaker_range: hamaker::DEFAULT_RANGE,
             tangential: TangentialLaw::ThorntonYin,
+            spring_rescale: SpringRescale::KeepForce,
             damping_ratio: 0.0,
         }
     }
@@ -151,6 +155,8 @@ impl ContactModel {
 pub struct PairState {
     pub normal: NormalState,
     pub tangential: TangentialState,
+    /// Normal + Hamaker energy stored in the pair at the last evaluation, J.
+    pub energy_prev: f64,
 }
 
 /// Geometry of a pair at one instant.
@@ -179,10 +185,29 @@ pub struct PairForces {
     pub energy_hamaker: f64,
     pub energy_tangential: f64,
     pub in_contact: bool,
+    /// Normal + Hamaker energy released when the contact formed this step (jump in), J.
+    pub formation_release: f64,
+    /// Normal + Hamaker energy released when the contact broke this step, J.
+    pub rupture_release: f64,
+}
+
+/// Evaluate one pair, and the energy released if its contact formed or broke.
+pub fn interact(model: &ContactModel, constants: &PairConstants, g: &PairGeometry, s: &mut PairState) -> PairForces {
+    let was_in_contact = s.normal.in_contact;
+    let mut out = evaluate(model, constants, g, s);
+    let energy = out.energy_normal + out.energy_hamaker;
+    let release = s.energy_prev - energy;
+    if out.in_contact && !was_in_contact {
+        out.formation_release = release;
+    } else if was_in_contact && !out.in_contact {
+        out.rupture_release = release;
+    }
+    s.energy_prev = energy;
+    out
 }
 
 /// Evaluate one pair: normal law, then Hamaker (out of contact), damping and tangential law.
-pub fn interact(model: &ContactModel, constants: &PairConstants, g: &PairGeometry, s: &mut PairState) -> PairForces {
+fn evaluate(model: &ContactModel, constants: &PairConstants, g: &PairGeometry, s: &mut PairState) -> PairForces {
     let c = model.effective(constants);
     let normal: NormalOutput = hysteresis::normal_force(g.alpha, &c, model.hysteresis, model.separation, &mut s.normal);
     let mut out = PairForces {
@@ -214,6 +239,7 @@ pub fn interact(model: &ContactModel, constants: &PairConstants, g: &PairGeometr
             e_star: c.e_star,
             g_star: c.g_star,
             friction: c.friction,
+            rescale: model.spring_rescale,
         };
         let t = thornton_yin::tangential_force(&x, &mut s.tangential);
         out.tangential = t.force;

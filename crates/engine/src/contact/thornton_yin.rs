@@ -9,10 +9,13 @@
 //! - Sliding limit `T_s = μ(P + 2Pc)` for P ≥ −0.3Pc, and
 //!   `T_s = μP'(1 − (P' − P)/(3P'))^(3/2)`, `P' = P + 2Pc + 2sqrt(PPc + Pc²)`, below.
 //!   |T| is capped at T_s in every stage; on sliding δ is rescaled so T stays on the limit.
-//! - δ is kept in the current tangent plane (rotated, magnitude kept, as the normal turns) and
-//!   rescaled whenever the stiffness radius changes, so that the stored force never jumps
-//!   (physics.md asks this when `a` shrinks; we do it for growth as well so that no spring
-//!   force is created without displacement).
+//! - δ is kept in the current tangent plane (rotated, magnitude kept, as the normal turns).
+//! - When the stiffness radius changes, δ is rescaled by [`SpringRescale`]:
+//!   `KeepForce` (physics.md, default) rescales it on every change so that T never jumps; this
+//!   keeps |T| when `a` shrinks, which raises the spring energy T²/(16G*a) without work, so a
+//!   load–shrink–unload–grow cycle creates energy (it shows as negative friction dissipation
+//!   in the ledger). `Passive` rescales only when `a` grows (T kept, energy falls) and keeps δ
+//!   when `a` shrinks (T ∝ a, energy falls): the spring never creates energy.
 //!
 //! With Pc = 0 this is Hertz–Mindlin with Coulomb sliding at μP.
 
@@ -48,6 +51,7 @@ pub struct TangentialInput {
     pub e_star: f64,
     pub g_star: f64,
     pub friction: f64,
+    pub rescale: SpringRescale,
 }
 
 /// Tangential force on particle i (on j it is opposite) and the spring energy.
@@ -58,7 +62,17 @@ pub struct TangentialOutput {
     pub sliding: bool,
 }
 
-/// Sliding limit T_s (paper eq. 12–13).
+/// How the spring displacement follows a change of the stiffness radius.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum SpringRescale {
+    /// Rescale δ on every change so the force never jumps (physics.md).
+    #[default]
+    KeepForce,
+    /// Rescale δ only when the radius grows: never creates spring energy.
+    Passive,
+}
+
+/// Sliding limit T_s (paper eqs. 11–13).
 #[inline]
 pub fn sliding_limit(p: f64, pc: f64, mu: f64) -> f64 {
     if p >= -0.3 * pc {
@@ -128,7 +142,7 @@ pub fn tangential_force(x: &TangentialInput, s: &mut TangentialState) -> Tangent
         *s = TangentialState { peeled: s.peeled, ..Default::default() };
         return TangentialOutput::default();
     }
-    if s.a_prev > 0.0 {
+    if s.a_prev > 0.0 && (a > s.a_prev || x.rescale == SpringRescale::KeepForce) {
         s.delta = vec3::scale(s.delta, s.a_prev / a);
     }
     let ts = vec3::sub(x.slip, vec3::scale(x.n, vec3::dot(x.slip, x.n)));
@@ -208,6 +222,7 @@ mod tests {
             e_star: E,
             g_star: G,
             friction: 0.3,
+            rescale: SpringRescale::KeepForce,
         };
         let mut s = TangentialState::default();
         let out = tangential_force(&x, &mut s);
@@ -230,6 +245,7 @@ mod tests {
             e_star: E,
             g_star: G,
             friction: 0.3,
+            rescale: SpringRescale::KeepForce,
         };
         let mut s = TangentialState::default();
         let out = tangential_force(&x, &mut s);
@@ -240,6 +256,47 @@ mod tests {
         // The stored spring then carries exactly the limit force.
         let k = 8.0 * G * s.a_prev;
         assert!((vec3::norm(s.delta) * k / limit - 1.0).abs() < 1e-12);
+    }
+
+    /// Net work done on the spring over a cycle: load tangentially at a large radius, shrink
+    /// the radius, unload by the same displacement, restore the radius. Work is Σ T·slip.
+    fn cycle_work(rescale: SpringRescale) -> f64 {
+        let mut s = TangentialState::default();
+        let step = |p: f64, slip: f64, s: &mut TangentialState| {
+            let x = TangentialInput {
+                n: [0.0, 1.0, 0.0],
+                slip: [slip, 0.0, 0.0],
+                p,
+                pc: 0.0,
+                a_normal: 0.0,
+                r_star: R,
+                e_star: E,
+                g_star: G,
+                friction: 10.0,
+                rescale,
+            };
+            tangential_force(&x, s).force[0] * slip
+        };
+        // Without adhesion the radius goes as P^(1/3): halve it by dividing P by 8.
+        let (hi, lo) = (4.0 * pc(), 0.5 * pc());
+        let mut work = 0.0;
+        for _ in 0..100 {
+            work += step(hi, 1e-11, &mut s);
+        }
+        step(lo, 0.0, &mut s);
+        for _ in 0..100 {
+            work += step(lo, -1e-11, &mut s);
+        }
+        step(hi, 0.0, &mut s);
+        work
+    }
+
+    #[test]
+    fn passive_spring_rescaling_never_returns_more_work_than_it_received() {
+        // Net work done on the spring over the cycle (energy put in minus energy got back).
+        assert!(cycle_work(SpringRescale::Passive) > 0.0);
+        // Keeping the force while the radius shrinks gives back more than was put in.
+        assert!(cycle_work(SpringRescale::KeepForce) < 0.0);
     }
 
     #[test]
@@ -256,6 +313,7 @@ mod tests {
             e_star: E,
             g_star: G,
             friction: 1e9,
+            rescale: SpringRescale::KeepForce,
         };
         tangential_force(&x, &mut s);
         assert!(vec3::dot(s.delta, x.n).abs() < 1e-25);

@@ -1,0 +1,151 @@
+"""The shear cell: geometry, scenario files, momentum and energy balances, determinism."""
+
+import json
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from powderdamp import ParameterError
+from powderdamp.analysis import block_average
+from powderdamp.scenario import ShearScenario, from_dict, load, with_overrides
+from powderdamp.shear import build_cell, build_system, run_shear
+
+SMALL = {
+    "schema": 1,
+    "study": "shear",
+    "cell": {"n_x": 8, "n_z": 4, "gap": 2.5e-4, "wall_speed": 1.0},
+    "powder": {"solid_fraction": 0.55, "seed": 1},
+    "run": {"duration": 6e-4, "bin_steps": 250},
+}
+
+
+@pytest.fixture(scope="module")
+def small_run():
+    return run_shear(from_dict(SMALL))
+
+
+def test_default_cell_is_20_by_4_wall_particles_of_50_um_spanning_2_by_0_4_mm():
+    c = build_cell(ShearScenario().cell)
+    assert c.wall_positions.shape == (160, 3)
+    assert math.isclose(c.lx, 2.0e-3) and math.isclose(c.lz, 0.4e-3)
+    assert math.isclose(c.y_hi - c.y_lo, 0.5e-3)
+    top = c.wall_positions[c.wall_group == 1]
+    assert np.allclose(top[:, 1] - c.wall_radius, c.y_hi)
+
+
+def test_teeth_stand_out_of_both_walls_and_no_free_particle_overlaps_them():
+    s = with_overrides(ShearScenario(), cell={"teeth": 2, "tooth_height": 2}, powder={"solid_fraction": 0.45})
+    system, cell, achieved, _ = build_system(s)
+    assert len(cell.wall_positions) == 160 + 2 * 2 * 2 * 4
+    n_wall = len(cell.wall_positions)
+    x = system.positions()
+    r = system.radii()
+    free, walls = x[n_wall:], x[:n_wall]
+    d = free[:, None, :] - walls[None, :, :]
+    d[..., 0] -= cell.lx * np.round(d[..., 0] / cell.lx)
+    d[..., 2] -= cell.lz * np.round(d[..., 2] / cell.lz)
+    gap = np.linalg.norm(d, axis=2) - r[n_wall:, None] - cell.wall_radius
+    assert gap.min() >= 0.0
+    assert abs(achieved - 0.45) < 0.02
+
+
+def test_scenario_round_trips_through_toml(tmp_path):
+    s = from_dict(SMALL)
+    p = tmp_path / "s.toml"
+    p.write_text(s.to_toml())
+    assert load(p) == s
+
+
+@pytest.mark.parametrize(
+    "edit, key",
+    [
+        (lambda d: d["cell"].update(gapp=1e-4), "cell.gapp"),
+        (lambda d: d["cell"].update(gap=-1e-4), "cell.gap"),
+        (lambda d: d["powder"].update(solid_fraction=0.7), "powder.solid_fraction"),
+        (lambda d: d["powder"].update(distribution="cubic"), "powder.distribution"),
+        (lambda d: d["run"].update(dt="fast"), "run.dt"),
+        (lambda d: d.update(material={"gamma_a": 2.0, "gamma_r": 1.0}), "material.gamma_r"),
+        (lambda d: d.update(piston={}), "piston"),
+        (lambda d: d.update(schema=2), "schema"),
+    ],
+)
+def test_bad_scenario_is_rejected_naming_the_key(edit, key):
+    d = json.loads(json.dumps(SMALL))
+    edit(d)
+    with pytest.raises(ParameterError, match=key.replace(".", r"\.")):
+        from_dict(d)
+
+
+def _window(res):
+    i0 = res.steady_index if res.steady_index is not None else len(res.series["time"]) // 2
+    return slice(i0, None)
+
+
+def test_wall_forces_cancel_on_average_in_the_sheared_steady_window(small_run):
+    w = _window(small_run)
+    total = small_run.series["top_force_x"][w] + small_run.series["bottom_force_x"][w]
+    mean, err = block_average(total)
+    _, top_err = block_average(small_run.series["top_force_x"][w])
+    top_mean = abs(np.mean(small_run.series["top_force_x"][w]))
+    assert top_mean > 3 * top_err, "the cell must be sheared for this test to mean anything"
+    assert abs(mean) <= 3 * max(err, 1e-3 * top_mean), (mean, err, top_mean)
+
+
+def test_wall_shear_stress_equals_the_bulk_love_weber_shear_stress(small_run):
+    s = small_run.summary
+    err = math.hypot(s["shear_stress_stderr"], s["bulk_shear_stress_stderr"])
+    assert s["shear_stress_mean"] > 0
+    assert abs(s["shear_stress_mean"] - s["bulk_shear_stress_mean"]) <= 3 * err, s
+
+
+def test_energy_ledger_closes_in_shear_cell(small_run):
+    s = small_run.summary
+    assert s["work_external"] > 0
+    assert abs(s["energy_residual"]) < 1e-3
+    assert s["dissipated"]["total"] > 0
+
+
+def _cli(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "powderdamp", *args], capture_output=True, text=True, timeout=900, env=env)
+
+
+def test_run_file_prints_the_documented_json_keys_and_writes_outputs(tmp_path):
+    p = tmp_path / "tiny.toml"
+    d = json.loads(json.dumps(SMALL))
+    d["run"]["duration"] = 2e-5
+    d["run"]["bin_steps"] = 100
+    p.write_text(from_dict(d).to_toml())
+    out = tmp_path / "out"
+    r = _cli("run", str(p), "--json", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    obj = json.loads(r.stdout)
+    for k in ("solid_fraction", "n_particles", "shear_stress_mean", "shear_stress_stderr", "normal_stress_mean",
+              "steady_from", "dissipated", "energy_residual", "wall_clock", "steps_per_second"):
+        assert k in obj
+    for f in ("timeseries.csv", "shear_stress.png", "result.json", "scenario.toml"):
+        assert (out / f).stat().st_size > 0
+    assert load(out / "scenario.toml") == from_dict(d)
+
+
+def test_bad_scenario_file_gives_a_clear_error_without_traceback(tmp_path):
+    p = tmp_path / "bad.toml"
+    p.write_text('schema = 1\nstudy = "shear"\n[cell]\ngap = "wide"\n')
+    r = _cli("run", str(p))
+    assert r.returncode == 2 and "cell.gap" in r.stderr and "Traceback" not in r.stderr
+    r = _cli("shear", "--solid-fraction", "0.9")
+    assert r.returncode == 2 and "solid_fraction" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_results_are_bit_identical_for_any_number_of_threads(tmp_path):
+    outs = []
+    for threads in ("1", "2"):
+        env = dict(os.environ, RAYON_NUM_THREADS=threads)
+        out = tmp_path / f"t{threads}"
+        r = _cli("shear", "--solid-fraction", "0.55", "--duration", "2e-5", "--json", "--out", str(out), env=env)
+        assert r.returncode == 0, r.stderr
+        outs.append((out / "timeseries.csv").read_bytes())
+    assert outs[0] == outs[1]
