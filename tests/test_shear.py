@@ -149,3 +149,25 @@ def test_results_are_bit_identical_for_any_number_of_threads(tmp_path):
         assert r.returncode == 0, r.stderr
         outs.append((out / "timeseries.csv").read_bytes())
     assert outs[0] == outs[1]
+
+
+def test_every_scenario_file_in_the_repository_is_valid():
+    from pathlib import Path
+
+    files = sorted((Path(__file__).resolve().parents[1] / "scenarios").glob("*.toml"))
+    assert len(files) >= 19
+    for f in files:
+        load(f)
+
+
+@pytest.mark.validate
+def test_paper_cell_reaches_a_steady_state_where_wall_and_bulk_stress_agree():
+    s = with_overrides(ShearScenario(), run={"duration": 0.02, "bin_steps": 2000})
+    res = run_shear(s)
+    summary = res.summary
+    assert summary["steady"], summary
+    err = math.hypot(summary["shear_stress_stderr"], summary["bulk_shear_stress_stderr"])
+    assert abs(summary["shear_stress_mean"] - summary["bulk_shear_stress_mean"]) <= 3 * err
+    w = _window(res)
+    mean, e = block_average(res.series["top_force_x"][w] + res.series["bottom_force_x"][w])
+    assert abs(mean) <= 3 * e

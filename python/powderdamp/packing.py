@@ -13,6 +13,14 @@ Target solid fractions from 0.30 up to 0.62 are supported; anything below
 0.64 is accepted and either succeeds or raises :class:`ValueError` after a
 bounded number of iterations.
 
+Optionally the slab holds fixed *obstacle* spheres (``obstacles=(positions,
+radii)``), e.g. the teeth of a toothed shear cell: columns of wall particles
+standing out of the walls into the slab.  Their ``x`` and ``z`` are wrapped
+into the box, ``y`` is free (an obstacle may lie partly or wholly outside the
+slab).  Obstacles never move, and no free sphere overlaps an obstacle by more
+than ``max_overlap`` times the *free sphere's* radius (minimum image in ``x``
+and ``z``).  Obstacles are assumed not to overlap each other.
+
 Solid fraction
 --------------
 ::
@@ -20,11 +28,20 @@ Solid fraction
     solid_fraction = sum_i (4/3) pi r_i**3 / (lx * lz * (y_hi - y_lo))
 
 i.e. the total free-sphere volume divided by the volume between the two wall
-planes.  The radii are drawn, in order, from
+planes.  With obstacles the denominator is the *free volume*::
+
+    free_volume = lx * lz * (y_hi - y_lo) - sum_k V_k
+    V_k = (4/3) pi R_k**3 - cap(h_lo,k) - cap(h_hi,k),  cap(h) = pi h**2 (3 R_k - h) / 3
+
+where ``V_k`` is the exact part of obstacle ``k`` between ``y_lo`` and
+``y_hi``: ``h_lo,k`` (``h_hi,k``) is the height of the spherical cap below
+``y_lo`` (above ``y_hi``), clipped to ``[0, 2 R_k]``
+(:func:`obstacle_volume_in_slab`).  ``Packing.free_volume`` reports the
+denominator used (``lx * lz * (y_hi - y_lo)`` without obstacles).  The radii are drawn, in order, from
 ``numpy.random.default_rng(seed)`` with :meth:`SizeDistribution.sample`, and
-``N`` is the prefix length whose total volume is closest to the target, so
-the achieved fraction is within half of one sphere's volume fraction of the
-target.
+``N`` is the prefix length whose total volume is closest to the target (times
+the free volume), so the achieved fraction is within half of one sphere's
+volume fraction of the target.
 
 Method
 ------
@@ -46,8 +63,14 @@ A force-biased ("Jodrey-Tory" style) collective rearrangement:
    (in the default shear cell, 6.25 diameters high, a quench jams between
    0.60 and 0.62; this reaches 0.62 for every seed tried and 0.625 for most,
    0.63 monodisperse).
+   Obstacles are immovable: a free sphere whose outer sphere (``s * r``)
+   overlaps an obstacle (radius ``R``, not inflated) is pushed by the *whole*
+   outer overlap, away from the obstacle centre, in the same Jacobi step.
+   Initial centres that fall inside an obstacle (``d < r + R``) are re-drawn
+   from the same generator, for up to 20 rounds, before the iteration starts.
 3. The iteration stops as soon as every pair overlap of the true spheres is
-   below ``max_overlap`` of the smaller radius.  ``s`` never goes below
+   below ``max_overlap`` of the smaller radius (and every free-sphere/obstacle
+   overlap below ``max_overlap`` of the free radius).  ``s`` never goes below
    ``1 + max_overlap / 4``.  If it sits at that floor for a while without
    converging (a locally jammed configuration), the outer spheres are
    re-inflated and contracted again at half the rate; the total number of
@@ -60,7 +83,12 @@ cut-off, so it never wraps), kept as a Verlet list with a skin of 0.7 mean
 radii and rebuilt when some sphere has moved more than half the skin.
 Everything is vectorised with numpy; the pair list is sorted and forces are
 accumulated with ``numpy.bincount``, so the result depends only on the inputs
-and the seed (no threads, no BLAS), bit for bit.
+and the seed (no threads, no BLAS), bit for bit.  Free-sphere/obstacle pairs
+come from a second :class:`scipy.spatial.cKDTree` query (the static obstacle
+tree against the free spheres, sorted by ``i * M + k``), on the same Verlet
+schedule; obstacles that no inflated free sphere can reach are left out.
+Without obstacles (``None`` or ``M == 0``) none of this runs and the result is
+bit-identical to the generator before obstacles were added.
 """
 
 from __future__ import annotations

@@ -13,6 +13,14 @@ import numpy as np  # noqa: E402
 from . import _core  # noqa: E402
 
 
+def _save(fig, ax, path: Path) -> Path:
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
 def force_approach_loop(path: Path, results, gamma_a: float, gamma_r: float, r_star: float, e_star: float) -> Path:
     """P/Pc against α/α_f (Pc, α_f of Γr) for each collision, with both JKR curves (Fig. 1)."""
     pc = _core.pull_off_force(gamma_r, r_star)
@@ -26,17 +34,14 @@ def force_approach_loop(path: Path, results, gamma_a: float, gamma_r: float, r_s
         ax.plot(grid[ok] / af, np.array([v for v in p if v is not None]) / pc, style, color="grey", label=label)
     for r in results:
         h = r.history
-        m = (h["probe_in_contact"][:, 0] > 0) | (h["probe_normal_force"][:, 0] != 0)
+        # contact and the Hamaker neck just before it (not the whole approach)
+        m = (h["probe_in_contact"][:, 0] > 0) | ((h["probe_normal_force"][:, 0] != 0) & (h["probe_alpha"][:, 0] > -1.5 * af))
         ax.plot(h["probe_alpha"][m, 0] / af, h["probe_normal_force"][m, 0] / pc, lw=1.2, label=f"V = {r.velocity:g} m/s")
     ax.axhline(0, color="k", lw=0.5)
     ax.set_xlabel("α / α_f  (α_f of Γr)")
     ax.set_ylabel("P / Pc  (Pc = 3πΓr R*)")
     ax.set_title(f"Force–approach loop, Γa = {gamma_a:g}, Γr = {gamma_r:g} J/m²")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return _save(fig, ax, path)
 
 
 def restitution_vs_speed(path: Path, results, theory=None) -> Path:
@@ -51,11 +56,7 @@ def restitution_vs_speed(path: Path, results, theory=None) -> Path:
     ax.set_xlabel("impact speed V (m/s)")
     ax.set_ylabel("normal restitution e")
     ax.set_ylim(-0.02, 1.02)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return _save(fig, ax, path)
 
 
 def shear_stress(path: Path, t, tau, summary: dict) -> Path:
@@ -70,8 +71,4 @@ def shear_stress(path: Path, t, tau, summary: dict) -> Path:
     ax.set_xlabel("time (ms)")
     ax.set_ylabel("shear stress on the top wall (Pa)")
     ax.set_title(f"Shear cell, solid fraction {summary['solid_fraction']:.3f}")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return _save(fig, ax, path)

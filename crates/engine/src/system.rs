@@ -241,7 +241,7 @@ impl System {
         self.constants.clear();
         for k in 0..self.pairs.keys.len() {
             let [i, j] = self.pairs.keys[k];
-            let c = self.pair_constants(i as usize, j as usize);
+            let c = self.config.model.effective(&self.pair_constants(i as usize, j as usize));
             self.constants.push(c);
         }
     }

@@ -6,16 +6,20 @@ use powderdamp_engine::{ContactModel, Domain, Material, Motion, System};
 const R: f64 = 40e-6;
 const L: f64 = 1e-3;
 
-fn pair_at(x0: f64) -> System {
-    let config = SystemConfig {
+/// Default material and model in a box periodic in x and z.
+fn config(groups: Vec<Motion>) -> SystemConfig {
+    SystemConfig {
         materials: vec![Material::default()],
         model: ContactModel::default(),
         domain: Domain { lo: [0.0; 3], hi: [L, 0.0, L], periodic: [true, false, true] },
         dt: 2e-9,
         gravity: [0.0; 3],
         skin: None,
-        groups: vec![],
-    };
+        groups,
+    }
+}
+
+fn pair_at(x0: f64) -> System {
     // Overlapping by 10 nm, tilted, with relative sliding so every force law acts.
     let d = [2.0 * R - 10e-9, 3e-6, -2e-6];
     let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
@@ -28,7 +32,7 @@ fn pair_at(x0: f64) -> System {
         material: vec![0, 0],
         group: vec![None, None],
     };
-    System::new(config, input).unwrap()
+    System::new(config(vec![]), input).unwrap()
 }
 
 #[test]
@@ -64,16 +68,7 @@ fn a_moving_wall_wraps_around_the_periodic_box_and_keeps_its_lattice() {
         input.group.push(Some(0));
     }
     let v = 5.0;
-    let config = SystemConfig {
-        materials: vec![Material::default()],
-        model: ContactModel::default(),
-        domain: Domain { lo: [0.0; 3], hi: [L, 0.0, L], periodic: [true, false, true] },
-        dt: 2e-9,
-        gravity: [0.0; 3],
-        skin: None,
-        groups: vec![Motion::ConstantVelocity { velocity: [v, 0.0, 0.0] }],
-    };
-    let mut s = System::new(config, input).unwrap();
+    let mut s = System::new(config(vec![Motion::ConstantVelocity { velocity: [v, 0.0, 0.0] }]), input).unwrap();
     let steps = 150_000; // the wall travels 1.5 L
     for _ in 0..steps {
         s.step();

@@ -177,8 +177,10 @@ pub fn cbrt_near(x: f64, guess: f64) -> f64 {
     }
     let mut a = guess;
     for _ in 0..8 {
-        let next = a - (a * a * a - x) / (3.0 * a * a);
-        if (next - a).abs() <= 1e-15 * next {
+        let step = (a * a * a - x) / (3.0 * a * a);
+        let next = a - step;
+        // The error after a Newton step is about step²/a: stop below the last bits.
+        if step * step <= 1e-17 * next * next {
             return next;
         }
         a = next;

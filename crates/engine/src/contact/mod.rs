@@ -191,7 +191,9 @@ pub struct PairForces {
     pub rupture_release: f64,
 }
 
-/// Evaluate one pair, and the energy released if its contact formed or broke.
+/// Evaluate one pair, and the energy released if its contact formed or broke. `constants`
+/// must be as the model sees them ([`ContactModel::effective`], applied once per pair when the
+/// pair table is built).
 pub fn interact(model: &ContactModel, constants: &PairConstants, g: &PairGeometry, s: &mut PairState) -> PairForces {
     let was_in_contact = s.normal.in_contact;
     let mut out = evaluate(model, constants, g, s);
@@ -207,9 +209,8 @@ pub fn interact(model: &ContactModel, constants: &PairConstants, g: &PairGeometr
 }
 
 /// Evaluate one pair: normal law, then Hamaker (out of contact), damping and tangential law.
-fn evaluate(model: &ContactModel, constants: &PairConstants, g: &PairGeometry, s: &mut PairState) -> PairForces {
-    let c = model.effective(constants);
-    let normal: NormalOutput = hysteresis::normal_force(g.alpha, &c, model.hysteresis, model.separation, &mut s.normal);
+fn evaluate(model: &ContactModel, c: &PairConstants, g: &PairGeometry, s: &mut PairState) -> PairForces {
+    let normal: NormalOutput = hysteresis::normal_force(g.alpha, c, model.hysteresis, model.separation, &mut s.normal);
     let mut out = PairForces {
         p_contact: normal.p,
         a: normal.a,

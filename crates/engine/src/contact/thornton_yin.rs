@@ -178,6 +178,11 @@ mod tests {
         3.0 * std::f64::consts::PI * 0.32 * R
     }
 
+    /// Input along normal y with the given load, pull-off force, slip and friction.
+    fn input(p: f64, pc: f64, slip: Vec3, friction: f64, rescale: SpringRescale) -> TangentialInput {
+        TangentialInput { n: [0.0, 1.0, 0.0], slip, p, pc, a_normal: 0.0, r_star: R, e_star: E, g_star: G, friction, rescale }
+    }
+
     #[test]
     fn savkoor_briggs_radius_at_zero_tangential_load_is_the_jkr_radius() {
         let w = 0.64;
@@ -212,18 +217,7 @@ mod tests {
     #[test]
     fn tangential_force_is_mindlin_stiffness_times_displacement_before_sliding() {
         let p = 2.0 * pc();
-        let x = TangentialInput {
-            n: [0.0, 1.0, 0.0],
-            slip: [1e-12, 0.0, 0.0],
-            p,
-            pc: pc(),
-            a_normal: 0.0,
-            r_star: R,
-            e_star: E,
-            g_star: G,
-            friction: 0.3,
-            rescale: SpringRescale::KeepForce,
-        };
+        let x = input(p, pc(), [1e-12, 0.0, 0.0], 0.3, SpringRescale::KeepForce);
         let mut s = TangentialState::default();
         let out = tangential_force(&x, &mut s);
         let a = peeling_radius(p, pc(), 0.0, R, E, G).unwrap();
@@ -235,18 +229,7 @@ mod tests {
     #[test]
     fn sliding_caps_the_force_at_the_limit_and_rescales_the_spring() {
         let p = 2.0 * pc();
-        let x = TangentialInput {
-            n: [0.0, 1.0, 0.0],
-            slip: [0.0, 0.0, 1e-6],
-            p,
-            pc: pc(),
-            a_normal: 0.0,
-            r_star: R,
-            e_star: E,
-            g_star: G,
-            friction: 0.3,
-            rescale: SpringRescale::KeepForce,
-        };
+        let x = input(p, pc(), [0.0, 0.0, 1e-6], 0.3, SpringRescale::KeepForce);
         let mut s = TangentialState::default();
         let out = tangential_force(&x, &mut s);
         let limit = sliding_limit(p, pc(), 0.3);
@@ -263,19 +246,7 @@ mod tests {
     fn cycle_work(rescale: SpringRescale) -> f64 {
         let mut s = TangentialState::default();
         let step = |p: f64, slip: f64, s: &mut TangentialState| {
-            let x = TangentialInput {
-                n: [0.0, 1.0, 0.0],
-                slip: [slip, 0.0, 0.0],
-                p,
-                pc: 0.0,
-                a_normal: 0.0,
-                r_star: R,
-                e_star: E,
-                g_star: G,
-                friction: 10.0,
-                rescale,
-            };
-            tangential_force(&x, s).force[0] * slip
+            tangential_force(&input(p, 0.0, [slip, 0.0, 0.0], 10.0, rescale), s).force[0] * slip
         };
         // Without adhesion the radius goes as P^(1/3): halve it by dividing P by 8.
         let (hi, lo) = (4.0 * pc(), 0.5 * pc());
