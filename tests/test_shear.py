@@ -23,6 +23,12 @@ SMALL = {
 }
 
 
+@pytest.mark.parametrize("target", [0.35, 0.45, 0.55, 0.60])
+def test_achieved_solid_fraction_of_the_cell_is_within_0_005_of_the_target(target):
+    _, _, achieved, _ = build_system(with_overrides(ShearScenario(), powder={"solid_fraction": target}))
+    assert abs(achieved - target) < 0.005
+
+
 @pytest.fixture(scope="module")
 def small_run():
     return run_shear(from_dict(SMALL))
@@ -38,6 +44,7 @@ def test_default_cell_is_20_by_4_wall_particles_of_50_um_spanning_2_by_0_4_mm():
 
 
 def test_teeth_stand_out_of_both_walls_and_no_free_particle_overlaps_them():
+    """Also: the achieved solid fraction counts the volume between the planes less the teeth."""
     s = with_overrides(ShearScenario(), cell={"teeth": 2, "tooth_height": 2}, powder={"solid_fraction": 0.45})
     system, cell, achieved, _ = build_system(s)
     assert len(cell.wall_positions) == 160 + 2 * 2 * 2 * 4
@@ -49,8 +56,11 @@ def test_teeth_stand_out_of_both_walls_and_no_free_particle_overlaps_them():
     d[..., 0] -= cell.lx * np.round(d[..., 0] / cell.lx)
     d[..., 2] -= cell.lz * np.round(d[..., 2] / cell.lz)
     gap = np.linalg.norm(d, axis=2) - r[n_wall:, None] - cell.wall_radius
-    assert gap.min() >= 0.0
-    assert abs(achieved - 0.45) < 0.02
+    # No overlap above 0.1 % of the smaller (free) radius, and free particles sit in the
+    # pockets of the walls (below the tangent planes).
+    assert (gap >= -1e-3 * r[n_wall:, None]).all()
+    assert (free[:, 1] - r[n_wall:] < cell.y_lo).any()
+    assert abs(achieved - 0.45) < 0.005
 
 
 def test_scenario_round_trips_through_toml(tmp_path):

@@ -6,7 +6,10 @@ wall centres at y = 0, top wall centres at ``y = 2R_w + gap``: ``gap`` is the di
 the planes tangent to the walls, between which the free particles are packed. The bottom wall
 is fixed; the top wall moves along x at ``wall_speed`` (constant volume). Optional teeth:
 ``teeth`` columns of ``tooth_height`` wall particles standing out of each wall across the
-whole depth, evenly spaced along x, the top ones offset by half a spacing.
+whole depth, evenly spaced along x, the top ones offset by half a spacing. The free particles
+are packed with every wall particle as an obstacle, so they also sit in the pockets of the
+bumpy walls; the solid fraction is their volume over the volume between the tangent planes less
+the part of the teeth inside it.
 
 Observed every bin of ``bin_steps`` steps (bin means): shear stress on the top wall
 ``τ = −F_x/(L_x L_z)``, normal stress ``σ = F_y/(L_x L_z)`` (positive when the powder pushes the
@@ -25,7 +28,7 @@ import numpy as np
 
 from . import _core
 from .analysis import block_average, steady_state_start
-from .packing import SizeDistribution, generate_packing
+from .packing import SizeDistribution, generate_packing, obstacle_volume_in_slab
 from .scenario import ShearScenario
 from .system import MECHANISMS, Domain, System, constant_velocity, dissipation, fixed
 
@@ -43,7 +46,6 @@ class Cell:
     wall_positions: np.ndarray
     wall_radius: float
     wall_group: np.ndarray
-    tooth_volume: float
 
     @property
     def area(self) -> float:
@@ -69,7 +71,6 @@ def build_cell(opts) -> Cell:
             for z in zs:
                 pos.append((x, y, z))
                 grp.append(g)
-    n_tooth_particles = 0
     if opts.teeth:
         for g, sign, offset in ((BOTTOM, 1.0, 0.0), (TOP, -1.0, 0.5)):
             base = 0.0 if g == BOTTOM else y_top
@@ -79,7 +80,6 @@ def build_cell(opts) -> Cell:
                     for z in zs:
                         pos.append((xs[ix], base + sign * level * d, z))
                         grp.append(g)
-                        n_tooth_particles += 1
     return Cell(
         lx=lx,
         lz=lz,
@@ -88,36 +88,27 @@ def build_cell(opts) -> Cell:
         wall_positions=np.array(pos, dtype=float),
         wall_radius=rw,
         wall_group=np.array(grp, dtype=np.int64),
-        tooth_volume=n_tooth_particles * 4 / 3 * math.pi * rw**3,
     )
-
-
-def _remove_overlaps_with_teeth(cell: Cell, n_flat: int, pos, rad):
-    """Drop free particles that overlap tooth particles (minimum image in x and z)."""
-    teeth = cell.wall_positions[n_flat:]
-    if teeth.size == 0:
-        return pos, rad
-    d = pos[:, None, :] - teeth[None, :, :]
-    d[..., 0] -= cell.lx * np.round(d[..., 0] / cell.lx)
-    d[..., 2] -= cell.lz * np.round(d[..., 2] / cell.lz)
-    keep = (np.linalg.norm(d, axis=2) >= rad[:, None] + cell.wall_radius).all(axis=1)
-    return pos[keep], rad[keep]
 
 
 def build_system(s: ShearScenario):
     """The engine system of a scenario, with the cell and the achieved solid fraction."""
     cell = build_cell(s.cell)
     p = s.powder
-    free_volume = cell.area * (cell.y_hi - cell.y_lo) - cell.tooth_volume
-    # With teeth, pack the slab at the fraction that leaves the target in the free volume.
-    slab_target = p.solid_fraction * free_volume / (cell.area * (cell.y_hi - cell.y_lo))
+    wall_radii = np.full(len(cell.wall_positions), cell.wall_radius)
+    # Free particles are packed between the wall-centre planes with every wall particle as an
+    # obstacle, so that they also fill the pockets of the bumpy walls; the solid fraction is
+    # counted against the volume between the tangent planes less the teeth inside it.
+    y_top = cell.y_hi + cell.wall_radius
+    packing_volume = cell.area * y_top - obstacle_volume_in_slab(cell.wall_positions, wall_radii, 0.0, y_top).sum()
+    free_volume = cell.area * (cell.y_hi - cell.y_lo) - obstacle_volume_in_slab(cell.wall_positions, wall_radii, cell.y_lo, cell.y_hi).sum()
     packing = generate_packing(
-        cell.lx, cell.lz, cell.y_lo, cell.y_hi, slab_target,
+        cell.lx, cell.lz, 0.0, y_top, p.solid_fraction * free_volume / packing_volume,
         distribution=SizeDistribution(kind=p.distribution, mean_radius=p.mean_radius, width=p.width),
         seed=p.seed,
+        obstacles=(cell.wall_positions, wall_radii),
     )
-    n_flat = 2 * s.cell.n_x * s.cell.n_z
-    pos, rad = _remove_overlaps_with_teeth(cell, n_flat, packing.positions, packing.radii)
+    pos, rad = packing.positions, packing.radii
     achieved = float(np.sum(4 / 3 * math.pi * rad**3) / free_volume)
     n_wall = len(cell.wall_positions)
     positions = np.vstack([cell.wall_positions, pos])
