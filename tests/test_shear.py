@@ -181,3 +181,13 @@ def test_paper_cell_reaches_a_steady_state_where_wall_and_bulk_stress_agree():
     w = _window(res)
     mean, e = block_average(res.series["top_force_x"][w] + res.series["bottom_force_x"][w])
     assert abs(mean) <= 3 * e
+
+
+def test_a_long_run_keeps_its_time_series_on_disk_as_it_goes(tmp_path):
+    d = json.loads(json.dumps(SMALL))
+    d["run"].update(duration=2e-5, bin_steps=20)
+    partial = tmp_path / "partial.csv"
+    res = run_shear(from_dict(d), partial=partial)
+    rows = partial.read_text().splitlines()
+    assert rows[0].startswith("time_s,shear_stress_Pa")
+    assert len(rows) - 1 == len(res.series["time"])

@@ -14,7 +14,6 @@ import click
 
 from . import _core
 from .outputs import run_dir, to_json, write_csv, write_json
-from .system import MECHANISMS
 
 
 def _friendly_errors(fn):
@@ -140,12 +139,18 @@ def _shear_options(fn):
 
 def _run_and_report(scenario, out, as_json):
     from . import plots
-    from .shear import run_shear
+    from .shear import run_shear, write_series
 
     outdir = run_dir(out)
     (outdir / "scenario.toml").write_text(scenario.to_toml())
-    result = run_shear(scenario, progress=not as_json and sys.stderr.isatty())
-    write_csv(outdir / "timeseries.csv", {_SERIES_NAMES.get(k, k): v for k, v in result.series.items()})
+    partial = outdir / "timeseries.partial.csv"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        result = run_shear(scenario, progress=not as_json and sys.stderr.isatty(), partial=partial)
+    for w in {str(w.message) for w in caught}:
+        click.echo(f"warning: {w}", err=True)
+    write_series(outdir / "timeseries.csv", result.series)
+    partial.unlink(missing_ok=True)
     t = result.series["time"]
     plots.shear_stress(outdir / "shear_stress.png", t, result.series["shear_stress"], result.summary)
     write_json(outdir / "result.json", result.summary)
@@ -161,15 +166,6 @@ def _run_and_report(scenario, out, as_json):
     parts = ", ".join(f"{k} {v:.3g}" for k, v in d.items() if k != "total")
     click.echo(f"dissipated (J): {parts}; ledger residual {s['energy_residual']:.1e} of the wall work")
     click.echo(f"wrote {outdir}/ (timeseries.csv, shear_stress.png, result.json, scenario.toml)")
-
-
-_SERIES_NAMES = {
-    "time": "time_s", "shear_stress": "shear_stress_Pa", "normal_stress": "normal_stress_Pa",
-    "bulk_shear_stress": "bulk_shear_stress_Pa", "top_force_x": "top_force_x_N", "top_force_y": "top_force_y_N",
-    "bottom_force_x": "bottom_force_x_N", "bottom_force_y": "bottom_force_y_N", "kinetic_energy": "kinetic_energy_J",
-    "work_external": "work_external_J", "energy_residual": "energy_residual_J",
-    **{f"dissipated_{m}": f"dissipated_{m}_J" for m in MECHANISMS},
-}
 
 
 @main.command()

@@ -22,7 +22,9 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -30,7 +32,9 @@ from . import _core
 from .analysis import block_average, steady_state_start
 from .packing import SizeDistribution, generate_packing, obstacle_volume_in_slab
 from .scenario import ShearScenario
-from .system import MECHANISMS, Domain, System, constant_velocity, dissipation, fixed
+from .guards import time_step_warnings
+from .outputs import write_csv
+from .system import MECHANISMS, Domain, System, concat_records, constant_velocity, dissipation, fixed
 
 BOTTOM, TOP = 0, 1
 
@@ -158,15 +162,44 @@ def observe(rec: dict, cell: Cell, n_free: int) -> dict:
     }
 
 
-def run_shear(s: ShearScenario, progress: bool = False) -> ShearResult:
-    """Run a shear-cell scenario and analyse it."""
+SERIES_COLUMNS = {
+    "time": "time_s", "shear_stress": "shear_stress_Pa", "normal_stress": "normal_stress_Pa",
+    "bulk_shear_stress": "bulk_shear_stress_Pa", "top_force_x": "top_force_x_N", "top_force_y": "top_force_y_N",
+    "bottom_force_x": "bottom_force_x_N", "bottom_force_y": "bottom_force_y_N", "kinetic_energy": "kinetic_energy_J",
+    "coordination": "coordination", "work_external": "work_external_J", "energy_residual": "energy_residual_J",
+    **{f"dissipated_{m}": f"dissipated_{m}_J" for m in MECHANISMS},
+}
+"""Column names (with units) of the time series CSV."""
+
+
+def write_series(path: Path, series: dict) -> Path:
+    """Write the time series as CSV with unit-bearing column names."""
+    return write_csv(path, {SERIES_COLUMNS[k]: v for k, v in series.items()})
+
+
+def run_shear(s: ShearScenario, progress: bool = False, partial: Path | None = None) -> ShearResult:
+    """Run a shear-cell scenario and analyse it. With ``partial``, the time series so far is
+    rewritten there after every chunk of the run, so a long run's data survive an interruption."""
     t0 = time.perf_counter()
     system, cell, achieved, packing = build_system(s)
     n_free = system.n_particles - len(cell.wall_positions)
+    if n_free >= 2:
+        # Typical impact speed: neighbours one diameter apart in the mean shear profile.
+        impact = abs(s.cell.wall_speed) * 2 * s.powder.mean_radius / s.cell.gap
+        first = len(cell.wall_positions)
+        alpha_f_a = system.pair_constants(first, first + 1)["alpha_f_a"]
+        for msg in time_step_warnings(s.run.dt, s.material, s.powder.mean_radius, impact, alpha_f_a):
+            warnings.warn(msg, stacklevel=2)
     n_steps = int(round(s.run.duration / s.run.dt))
     bins = n_steps // s.run.bin_steps
+    parts = []
+
+    def save_partial(rec):
+        parts.append(rec)
+        write_series(partial, observe(concat_records(parts), cell, n_free))
+
     t_run = time.perf_counter()
-    rec = system.run(bins * s.run.bin_steps, s.run.bin_steps, progress=progress)
+    rec = system.run(bins * s.run.bin_steps, s.run.bin_steps, progress=progress, on_chunk=save_partial if partial else None)
     run_seconds = time.perf_counter() - t_run
     series = observe(rec, cell, n_free)
     tau = series["shear_stress"]

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass, field
-from typing import Iterable, Sequence
+from typing import Callable, Iterable, Sequence
 
 import numpy as np
 
@@ -188,6 +188,7 @@ class System:
         record_every: int = 1,
         probes: Iterable[tuple[int, int]] = (),
         progress: bool = False,
+        on_chunk: Callable[[dict], None] | None = None,
     ) -> dict:
         """Run ``n_steps`` steps, recording a row after every ``record_every``.
 
@@ -202,6 +203,10 @@ class System:
         J); probe histories ``probe_alpha`` (m), ``probe_normal_force`` (N, positive
         repulsive), ``probe_tangential_force`` (N), ``probe_contact_radius`` (m),
         ``probe_in_contact`` (0/1), each (rows, probes).
+
+        With ``progress`` a progress bar goes to standard error; with ``on_chunk`` the run is
+        split into about 100 chunks and the callable receives each chunk's rows as they come
+        (to save partial results of long runs). Neither changes the result.
         """
         n_steps = int(n_steps)
         record_every = int(record_every)
@@ -210,7 +215,7 @@ class System:
         if record_every < 1:
             raise _core.ParameterError(f"`record_every` must be >= 1, got {record_every}")
         probes = [(int(i), int(j)) for i, j in probes]
-        if not progress:
+        if not progress and on_chunk is None:
             return self._inner.run(n_steps, record_every, probes)
         from tqdm import tqdm
 
@@ -218,10 +223,12 @@ class System:
         chunk = rows_per_chunk * record_every
         parts = []
         done = 0
-        with tqdm(total=n_steps, unit="step", file=sys.stderr, leave=False, mininterval=0.5) as bar:
+        with tqdm(total=n_steps, unit="step", file=sys.stderr, leave=False, mininterval=0.5, disable=not progress) as bar:
             while done < n_steps:
                 k = min(chunk, n_steps - done)
                 parts.append(self._inner.run(k, record_every, probes))
+                if on_chunk is not None:
+                    on_chunk(parts[-1])
                 done += k
                 bar.update(k)
         return concat_records(parts)
