@@ -80,6 +80,9 @@ def test_scenario_round_trips_through_toml(tmp_path):
         (lambda d: d["run"].update(dt="fast"), "run.dt"),
         (lambda d: d.update(material={"gamma_a": 2.0, "gamma_r": 1.0}), "material.gamma_r"),
         (lambda d: d.update(piston={}), "piston"),
+        (lambda d: d.update(contact={"hysteresis": "sideways"}), "contact.hysteresis"),
+        (lambda d: d.update(contact={"hamaker_range": 0.0}), "contact.hamaker_range"),
+        (lambda d: d["powder"].update(width=1.5), "powder.width"),
         (lambda d: d.update(schema=2), "schema"),
     ],
 )

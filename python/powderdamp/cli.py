@@ -6,6 +6,7 @@ standard output; figures and CSV files go to ``--out``.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import sys
 import warnings
@@ -29,6 +30,22 @@ def _friendly_errors(fn):
             raise click.ClickException(str(e)) from None
 
     return wrapper
+
+
+@contextlib.contextmanager
+def _warnings_to_stderr():
+    """Print each distinct warning once, on standard error, as soon as it is raised."""
+    seen = set()
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        if str(message) not in seen:
+            seen.add(str(message))
+            click.echo(f"warning: {message}", err=True)
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always")
+        warnings.showwarning = show
+        yield
 
 
 def _speeds(ctx, param, value):
@@ -74,8 +91,7 @@ def collide(velocity, velocities, angle, gamma_a, gamma_r, hysteresis, separatio
     speeds = velocities or [velocity]
     outdir = run_dir(out)
     results = []
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with _warnings_to_stderr():
         for v in speeds:
             r = run_collision(
                 velocity=v, angle=angle, gamma_a=gamma_a, gamma_r=gamma_r, hysteresis=hysteresis, separation=separation, dt=dt
@@ -96,8 +112,6 @@ def collide(velocity, velocities, angle, gamma_a, gamma_r, hysteresis, separatio
                     "alpha_over_alpha_f": h["probe_alpha"][:, 0] / r.alpha_f,
                 },
             )
-    for w in {str(w.message) for w in caught}:
-        click.echo(f"warning: {w}", err=True)
     c = results[0].constants
     plots.force_approach_loop(outdir / "loop.png", results, gamma_a, gamma_r, c["r_star"], c["e_star"])
     if len(results) > 1:
@@ -144,11 +158,8 @@ def _run_and_report(scenario, out, as_json):
     outdir = run_dir(out)
     (outdir / "scenario.toml").write_text(scenario.to_toml())
     partial = outdir / "timeseries.partial.csv"
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
+    with _warnings_to_stderr():
         result = run_shear(scenario, progress=not as_json and sys.stderr.isatty(), partial=partial)
-    for w in {str(w.message) for w in caught}:
-        click.echo(f"warning: {w}", err=True)
     write_series(outdir / "timeseries.csv", result.series)
     partial.unlink(missing_ok=True)
     t = result.series["time"]

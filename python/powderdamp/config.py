@@ -8,9 +8,12 @@ surface, its pull-off is 3πγR; EDEM-style codes quote 1.5πγR*).
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
+from typing import ClassVar
 
 from . import _core
+from ._core import ParameterError
 
 _MATERIAL = _core.default_material()
 _MODEL = _core.default_model()
@@ -65,6 +68,31 @@ class ContactModel:
     'passive' (rescaled only when the radius grows; never creates energy)."""
     damping_ratio: float = _MODEL["damping_ratio"]
     """Viscous normal damping ratio, dimensionless (0: off, as in the paper)."""
+
+    CHOICES: ClassVar[dict] = {
+        "normal": ("jkr", "hertz"),
+        "hysteresis": ("switch", "pinned"),
+        "separation": ("alpha_f", "pull_off_force"),
+        "hamaker": ("paper", "derjaguin", "off"),
+        "tangential": ("thornton_yin", "off"),
+        "spring_rescale": ("keep_force", "passive"),
+    }
+    """Allowed values of the choice fields (the engine checks them again)."""
+
+    def validate(self, prefix: str = "model") -> "ContactModel":
+        """Check choices and ranges, naming the key as ``prefix.key``."""
+        for k, allowed in self.CHOICES.items():
+            if getattr(self, k) not in allowed:
+                raise ParameterError(f"`{prefix}.{k}` must be one of {', '.join(allowed)}, got '{getattr(self, k)}'")
+        for k in ("hamaker_z0", "hamaker_range"):
+            v = getattr(self, k)
+            if not (math.isfinite(v) and v > 0):
+                raise ParameterError(f"`{prefix}.{k}` must be a finite length > 0 m, got {v}")
+        if not self.hamaker_range > self.hamaker_z0:
+            raise ParameterError(f"`{prefix}.hamaker_range` must exceed hamaker_z0")
+        if not (math.isfinite(self.damping_ratio) and self.damping_ratio >= 0):
+            raise ParameterError(f"`{prefix}.damping_ratio` must be >= 0, got {self.damping_ratio}")
+        return self
 
     def to_dict(self) -> dict:
         return asdict(self)

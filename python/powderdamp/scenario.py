@@ -12,7 +12,7 @@ Schema version 1::
     [powder]    solid_fraction, distribution, mean_radius (m), width, seed
     [material]  young (Pa), shear (Pa), poisson, density (kg/m^3), gamma_a, gamma_r (J/m^2), friction
     [contact]   normal, hysteresis, separation, hamaker, hamaker_z0 (m), hamaker_range (m),
-                tangential, damping_ratio
+                tangential, spring_rescale, damping_ratio
     [run]       duration (s), dt (s), bin_steps
 """
 
@@ -25,6 +25,7 @@ from pathlib import Path
 
 from ._core import ParameterError
 from .config import ContactModel, Material
+from .packing import SizeDistribution
 
 SCHEMA_VERSION = 1
 
@@ -86,8 +87,10 @@ class PowderOptions:
         if self.distribution not in ("monodisperse", "uniform", "lognormal"):
             raise ParameterError(f"`{p}.distribution` must be monodisperse, uniform or lognormal, got '{self.distribution}'")
         _positive(f"{p}.mean_radius", self.mean_radius)
-        if not (math.isfinite(self.width) and 0 <= self.width < 1):
-            raise ParameterError(f"`{p}.width` must lie in [0, 1), got {self.width}")
+        try:
+            SizeDistribution(kind=self.distribution, mean_radius=self.mean_radius, width=self.width)
+        except ValueError as e:  # the packing's own limits, e.g. width in [0, 1) when uniform
+            raise ParameterError(f"`{p}.width`: {e}") from None
         if self.seed < 0:
             raise ParameterError(f"`{p}.seed` must be >= 0, got {self.seed}")
 
@@ -134,6 +137,7 @@ class ShearScenario:
             )
         if not self.material.friction >= 0:
             raise ParameterError(f"`material.friction` must be >= 0, got {self.material.friction}")
+        self.contact.validate("contact")
         return self
 
     def to_toml(self) -> str:
