@@ -268,7 +268,7 @@ impl System {
         self.w0.copy_from_slice(&self.particles.omega);
         integrator::half_kick(&mut self.particles, &self.prev_forces, gravity, dt);
         integrator::drift(&mut self.particles, &self.config.domain, dt, &mut self.step_velocity);
-        let t1 = self.time + dt;
+        let t1 = (self.steps + 1) as f64 * dt;
         integrator::move_groups(&mut self.particles, &self.groups, &self.config.domain, self.time, t1, &mut self.step_velocity);
         if self.search.needs_rebuild(&self.particles, &self.config.domain) {
             self.rebuild();
