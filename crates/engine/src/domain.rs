@@ -42,13 +42,29 @@ impl Domain {
     }
 
     /// Minimum-image displacement `b − a`.
+    ///
+    /// For wrapped positions |d| < L and `d − L round(d/L)` is one conditional shift; the
+    /// general formula is kept for unwrapped input. Both give the same bits.
     #[inline]
     pub fn displacement(&self, a: Vec3, b: Vec3) -> Vec3 {
         let mut d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
         for k in 0..3 {
             if self.periodic[k] {
                 let l = self.hi[k] - self.lo[k];
-                d[k] -= l * (d[k] / l).round();
+                let h = 0.5 * l;
+                if d[k] >= h {
+                    if d[k] < l + h {
+                        d[k] -= l;
+                    } else {
+                        d[k] -= l * (d[k] / l).round();
+                    }
+                } else if d[k] <= -h {
+                    if d[k] > -(l + h) {
+                        d[k] += l;
+                    } else {
+                        d[k] -= l * (d[k] / l).round();
+                    }
+                }
             }
         }
         d
@@ -84,5 +100,25 @@ mod tests {
         let w = d.wrap([-0.25, -5.0, 4.5]);
         assert!((w[0] - 0.75).abs() < 1e-15 && w[1] == -5.0 && (w[2] - 0.5).abs() < 1e-15);
         assert!(d.wrap([1.0, 0.0, 0.0])[0] == 0.0);
+    }
+
+    #[test]
+    fn minimum_image_equals_the_rounding_formula_bit_for_bit() {
+        let d = Domain { lo: [0.0; 3], hi: [1.3e-3, 1.0, 0.4e-3], periodic: [true, false, true] };
+        let mut s: u64 = 99;
+        for _ in 0..100_000 {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            let u = (s >> 11) as f64 / (1u64 << 53) as f64;
+            let x = (u - 0.5) * 8e-3; // up to about 3 box lengths either way
+            let r = d.displacement([0.0; 3], [x, 0.0, x * 0.3]);
+            for (k, v) in [(0, x), (2, x * 0.3)] {
+                let l = d.length(k);
+                assert_eq!(r[k].to_bits(), (v - l * (v / l).round()).to_bits());
+            }
+        }
+        // Ties at half a box go the way `round` takes them (away from zero).
+        let l = d.length(0);
+        assert_eq!(d.displacement([0.0; 3], [0.5 * l, 0.0, 0.0])[0], 0.5 * l - l);
+        assert_eq!(d.displacement([0.0; 3], [-0.5 * l, 0.0, 0.0])[0], -0.5 * l + l);
     }
 }

@@ -83,7 +83,8 @@ pub fn sliding_limit(p: f64, pc: f64, mu: f64) -> f64 {
         if pp <= 0.0 {
             return 0.0;
         }
-        mu * pp * (1.0 - (pp - p) / (3.0 * pp)).max(0.0).powf(1.5)
+        let b = (1.0 - (pp - p) / (3.0 * pp)).max(0.0);
+        mu * pp * b * b.sqrt()
     }
 }
 
