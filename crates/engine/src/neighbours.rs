@@ -66,7 +66,7 @@ impl NeighbourSearch {
         let mut origin = [0.0; 3];
         let mut size = [0.0; 3];
         let mut cells = [1usize; 3];
-        let max_cells_per_axis = ((4 * n) as f64).cbrt().ceil().max(1.0) as usize * 4;
+        let mut extent = [0.0; 3];
         for k in 0..3 {
             let (lo, len) = if domain.periodic[k] {
                 (domain.lo[k], domain.length(k))
@@ -74,10 +74,19 @@ impl NeighbourSearch {
                 let (mn, mx) = p.position.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x[k]), b.max(x[k])));
                 (mn, (mx - mn).max(0.0))
             };
-            let c = ((len / cutoff).floor() as usize).clamp(1, max_cells_per_axis);
             origin[k] = lo;
-            cells[k] = c;
-            size[k] = if domain.periodic[k] { len / c as f64 } else { (len / c as f64).max(cutoff) };
+            extent[k] = len;
+            cells[k] = ((len / cutoff).floor().min(1e9) as usize).max(1);
+        }
+        // At most a few cells per particle, so a sparse wide box cannot exhaust memory.
+        let max_cells = 4 * n + 27;
+        while cells[0].saturating_mul(cells[1]).saturating_mul(cells[2]) > max_cells {
+            let k = (0..3).max_by_key(|&k| cells[k]).unwrap_or(0);
+            cells[k] = (cells[k] / 2).max(1);
+        }
+        for k in 0..3 {
+            let c = cells[k] as f64;
+            size[k] = if domain.periodic[k] { extent[k] / c } else { (extent[k] / c).max(cutoff) };
         }
         let n_cells = cells[0] * cells[1] * cells[2];
         let coord = |x: Vec3, k: usize| -> usize {
@@ -199,5 +208,21 @@ mod tests {
             assert_eq!(list, brute, "periodic = {periodic:?}");
             assert!(!list.is_empty());
         }
+    }
+
+    #[test]
+    fn a_sparse_wide_box_uses_a_bounded_number_of_cells_and_still_finds_every_pair() {
+        // Two close pairs a kilometre apart: a naive grid would need ~1e12 cells.
+        let mut p = Particles::default();
+        for x in [[0.0, 0.0, 0.0], [0.09, 0.0, 0.0], [1000.0, 5.0, 3.0], [1000.09, 5.0, 3.0]] {
+            p.position.push(x);
+            p.radius.push(0.05);
+            p.group.push(FREE);
+        }
+        let mut search = NeighbourSearch::new(0.0, 0.01);
+        let mut list = Vec::new();
+        search.build(&p, &Domain::open(), &mut list);
+        assert_eq!(list, vec![[0, 1], [2, 3]]);
+        assert!(search.cell_start.len() <= 4 * 4 + 27 + 1);
     }
 }

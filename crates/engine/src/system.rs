@@ -165,15 +165,10 @@ impl System {
         let skin = config.skin.unwrap_or(0.1 * if r_min.is_finite() { r_min } else { 1.0 });
         require_positive("skin", skin)?;
         // Reach: the largest interaction gap of any pair of materials at the largest R*.
-        let mut reach: f64 = 0.0;
-        for (a, ma) in config.materials.iter().enumerate() {
-            let _ = ma;
-            for b in 0..config.materials.len() {
-                let mp = materials.get(a, b);
-                let c = PairConstants::new(mp, r_max, r_max, 1.0, 1.0);
-                reach = reach.max(config.model.reach(&c));
-            }
-        }
+        let reach = materials
+            .iter()
+            .map(|mp| config.model.reach(&PairConstants::new(mp, r_max, r_max, 1.0, 1.0)))
+            .fold(0.0, f64::max);
         let search = NeighbourSearch::new(reach, skin);
         let cutoff = search.list_cutoff(r_max);
         for k in 0..3 {
@@ -355,13 +350,11 @@ impl System {
         rec.energy_residual.push(l.residual());
         rec.n_contacts.push(self.forces.n_contacts as f64);
         rec.n_contacts_free.push(self.forces.n_contacts_free as f64);
-        let norm = if self.bin_steps > 0 { 1.0 / self.bin_steps as f64 } else { 0.0 };
-        // A row taken before any step reports the instantaneous values.
+        // A row taken before any step of its bin reports the instantaneous values.
         if self.bin_steps == 0 {
             self.accumulate_bin();
-            self.bin_steps = 0;
         }
-        let norm = if norm == 0.0 { 1.0 } else { norm };
+        let norm = 1.0 / self.bin_steps as f64;
         for g in 0..self.groups.len() {
             rec.group_force.push(vec3::scale(self.bin_group_force[g], norm));
             rec.group_torque.push(vec3::scale(self.bin_group_torque[g], norm));
