@@ -7,7 +7,7 @@ stuck when it has stayed in contact for ``STICK_CONTACT_TIMES`` Hertz contact ti
 
 Reported (SI): ``stuck``; ``restitution`` e = −v_n'/v_n of the centres' relative normal
 velocity (0 when stuck); ``tangential_restitution`` = v_t'/v_t of the centres' relative
-tangential velocity (None for a head-on impact); ``rebound_spin`` |ω| of one sphere after
+tangential velocity, signed (negative if it reversed; None for a head-on impact); ``rebound_spin`` |ω| of one sphere after
 the impact, rad/s; ``max_approach`` α_max, m; ``contact_duration``, s; ``dissipated`` by
 mechanism, J; ``energy_residual``, the ledger residual relative to the initial kinetic energy.
 """
@@ -157,7 +157,9 @@ def _result(system, history, velocity, angle, vn, vt, stuck, e0, c, record_every
     n = (x[1] - x[0]) / np.linalg.norm(x[1] - x[0])
     dv = v[1] - v[0]
     vn_final = float(np.dot(dv, n))
-    vt_final = float(np.linalg.norm(dv - np.dot(dv, n) * n))
+    # Signed: along the initial relative tangential velocity of the centres (−y here, since
+    # sphere 1 moves at −vt/2 and sphere 0 at +vt/2), so a reversal shows as a negative ratio.
+    vt_final = float(-np.dot(dv - np.dot(dv, n) * n, [0.0, 1.0, 0.0]))
     in_contact = history["probe_in_contact"][:, 0] > 0
     alpha = history["probe_alpha"][:, 0]
     ledger = system.ledger()
