@@ -35,6 +35,21 @@ pub struct SystemConfig {
     pub groups: Vec<Motion>,
 }
 
+impl Default for SystemConfig {
+    /// The default material and model in open space, dt = 2 ns, no gravity, no groups.
+    fn default() -> Self {
+        SystemConfig {
+            materials: vec![Material::default()],
+            model: ContactModel::default(),
+            domain: Domain::open(),
+            dt: 2e-9,
+            gravity: [0.0; 3],
+            skin: None,
+            groups: vec![],
+        }
+    }
+}
+
 /// Initial particle data; `group[i]` is a group index or `None` for a free particle.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ParticleInput {

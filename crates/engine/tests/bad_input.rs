@@ -1,17 +1,12 @@
 //! Bad input gets an error naming the parameter, never a panic.
 
 use powderdamp_engine::system::{ParticleInput, SystemConfig};
-use powderdamp_engine::{ContactModel, Domain, EngineError, Material, Motion, System};
+use powderdamp_engine::{Domain, EngineError, Motion, System};
 
 fn config() -> SystemConfig {
     SystemConfig {
-        materials: vec![Material::default()],
-        model: ContactModel::default(),
-        domain: Domain::open(),
-        dt: 2e-9,
-        gravity: [0.0; 3],
-        skin: None,
         groups: vec![Motion::Fixed],
+        ..Default::default()
     }
 }
 

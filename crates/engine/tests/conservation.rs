@@ -3,7 +3,7 @@
 
 
 use powderdamp_engine::system::{ParticleInput, SystemConfig};
-use powderdamp_engine::{ContactModel, Domain, Material, System};
+use powderdamp_engine::System;
 
 type M3 = [[f64; 3]; 3];
 
@@ -36,13 +36,8 @@ fn impact(transform: &M3, swap: bool) -> System {
         radius.swap(0, 1);
     }
     let config = SystemConfig {
-        materials: vec![Material::default()],
-        model: ContactModel::default(),
-        domain: Domain::open(),
         dt: 1e-9,
-        gravity: [0.0; 3],
-        skin: None,
-        groups: vec![],
+        ..Default::default()
     };
     let input = ParticleInput {
         position: position.into_iter().map(|x| apply(transform, x)).collect(),

@@ -1,7 +1,7 @@
 //! Bit-identical results for any number of threads.
 
 use powderdamp_engine::system::{ParticleInput, SystemConfig};
-use powderdamp_engine::{ContactModel, Domain, Material, System};
+use powderdamp_engine::{Domain, System};
 
 /// A periodic cubic lattice of adhesive spheres with small deterministic random velocities,
 /// large enough that the pair loop runs in parallel.
@@ -28,13 +28,8 @@ fn lattice(n: usize) -> System {
         }
     }
     let config = SystemConfig {
-        materials: vec![Material::default()],
-        model: ContactModel::default(),
         domain: Domain { lo: [0.0; 3], hi: [l; 3], periodic: [true; 3] },
-        dt: 2e-9,
-        gravity: [0.0; 3],
-        skin: None,
-        groups: vec![],
+        ..Default::default()
     };
     System::new(config, input).unwrap()
 }

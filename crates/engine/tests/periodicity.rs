@@ -1,7 +1,7 @@
 //! Periodic boundaries: no force jump across the boundary; moving walls wrap.
 
 use powderdamp_engine::system::{ParticleInput, SystemConfig};
-use powderdamp_engine::{ContactModel, Domain, Material, Motion, System};
+use powderdamp_engine::{Domain, Motion, System};
 
 const R: f64 = 40e-6;
 const L: f64 = 1e-3;
@@ -9,13 +9,9 @@ const L: f64 = 1e-3;
 /// Default material and model in a box periodic in x and z.
 fn config(groups: Vec<Motion>) -> SystemConfig {
     SystemConfig {
-        materials: vec![Material::default()],
-        model: ContactModel::default(),
         domain: Domain { lo: [0.0; 3], hi: [L, 0.0, L], periodic: [true, false, true] },
-        dt: 2e-9,
-        gravity: [0.0; 3],
-        skin: None,
         groups,
+        ..Default::default()
     }
 }
 

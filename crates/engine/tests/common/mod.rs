@@ -3,7 +3,7 @@
 
 use powderdamp_engine::contact::{ContactModel, HamakerForm, NormalLaw};
 use powderdamp_engine::system::{ParticleInput, SystemConfig};
-use powderdamp_engine::{Domain, Material, Probe, System};
+use powderdamp_engine::{Material, Probe, System};
 
 pub const R: f64 = 40e-6;
 
@@ -15,15 +15,7 @@ pub fn pair(material: Material, model: ContactModel, dt: f64, vn: f64, vt: f64, 
 
 #[allow(clippy::too_many_arguments)]
 pub fn pair_sized(material: Material, model: ContactModel, dt: f64, vn: f64, vt: f64, gap: f64, r1: f64, r2: f64) -> System {
-    let config = SystemConfig {
-        materials: vec![material],
-        model,
-        domain: Domain::open(),
-        dt,
-        gravity: [0.0; 3],
-        skin: None,
-        groups: vec![],
-    };
+    let config = SystemConfig { materials: vec![material], model, dt, ..Default::default() };
     let input = ParticleInput {
         position: vec![[-(r1 + 0.5 * gap), 0.0, 0.0], [r2 + 0.5 * gap, 0.0, 0.0]],
         velocity: vec![[0.5 * vn, 0.5 * vt, 0.0], [-0.5 * vn, -0.5 * vt, 0.0]],
