@@ -60,3 +60,35 @@ fn oblique_impact_in_gross_sliding_matches_the_rigid_body_result() {
     // Both spheres spin the same way about z.
     assert!(sys.particles.omega[0][2] * sys.particles.omega[1][2] > 0.0);
 }
+
+#[test]
+fn sphere_bouncing_off_a_wall_particle_has_the_hertz_contact_time_of_infinite_wall_mass() {
+    use powderdamp_engine::system::{ParticleInput, SystemConfig};
+    use powderdamp_engine::{Motion, Probe, System};
+    let (rf, rw, v, dt) = (40e-6, 50e-6, 0.3, 1e-10);
+    let config = SystemConfig { model: no_adhesion_model(), dt, groups: vec![Motion::Fixed], ..Default::default() };
+    let input = ParticleInput {
+        position: vec![[0.0; 3], [rf + rw + 1e-9, 0.0, 0.0]],
+        velocity: vec![[0.0; 3], [-v, 0.0, 0.0]],
+        omega: vec![[0.0; 3]; 2],
+        radius: vec![rw, rf],
+        material: vec![0, 0],
+        group: vec![Some(0), None],
+    };
+    let mut s = System::new(config, input).unwrap();
+    let c = s.pair_constants(0, 1);
+    assert!((c.m_star / s.particles.mass[1] - 1.0).abs() < 1e-15, "m* of a wall pair is the free mass");
+    let mut steps = 0u64;
+    for _ in 0..200_000 {
+        s.step();
+        if s.probe(Probe { i: 0, j: 1 }).in_contact {
+            steps += 1;
+        } else if steps > 0 {
+            break;
+        }
+    }
+    let t = hertz_mindlin::contact_time(v, c.m_star, c.r_star, c.e_star);
+    assert!((steps as f64 * dt / t - 1.0).abs() < 5e-3);
+    assert!((s.particles.velocity[1][0] / v - 1.0).abs() < 1e-4, "rebounds at the impact speed");
+    assert_eq!(s.particles.position[0], [0.0; 3]);
+}

@@ -56,3 +56,34 @@ fn pinned_hysteresis_never_dissipates_negative_energy() {
     }
     assert!(last > 0.0);
 }
+
+/// A free sphere squeezed between a fixed wall sphere and a sinusoidally driven one, under
+/// gravity: every external account (moving group, gravity) must be booked.
+#[test]
+fn energy_ledger_closes_with_a_sinusoidally_driven_wall_and_gravity() {
+    use powderdamp_engine::system::{ParticleInput, SystemConfig};
+    use powderdamp_engine::{Motion, System};
+    let r = 40e-6;
+    let config = SystemConfig {
+        gravity: [0.0, -9.81e3, 0.0],
+        groups: vec![Motion::Fixed, Motion::Sinusoid { axis: 1, amplitude: 30e-9, frequency: 2e5 }],
+        ..Default::default()
+    };
+    let input = ParticleInput {
+        position: vec![[0.0, 0.0, 0.0], [1e-6, 2.0 * r - 5e-9, 0.0], [0.0, 4.0 * r - 10e-9, 0.0]],
+        velocity: vec![[0.0; 3]; 3],
+        omega: vec![[0.0; 3]; 3],
+        radius: vec![r; 3],
+        material: vec![0; 3],
+        group: vec![Some(0), None, Some(1)],
+    };
+    let mut s = System::new(config, input).unwrap();
+    let mut work_scale: f64 = 0.0;
+    for _ in 0..20_000 {
+        s.step();
+        work_scale = work_scale.max(s.ledger.work_external.abs());
+    }
+    let l = s.ledger;
+    assert!(work_scale > 0.0 && l.dissipated() > 0.0);
+    assert!(l.residual().abs() < 1e-9 * work_scale, "residual {} of {}", l.residual(), work_scale);
+}
