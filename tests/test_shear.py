@@ -75,6 +75,7 @@ def test_scenario_round_trips_through_toml(tmp_path):
     [
         (lambda d: d["cell"].update(gapp=1e-4), "cell.gapp"),
         (lambda d: d["cell"].update(gap=-1e-4), "cell.gap"),
+        (lambda d: d["cell"].update(gap=5e-5), "cell.gap"),
         (lambda d: d["powder"].update(solid_fraction=0.7), "powder.solid_fraction"),
         (lambda d: d["powder"].update(distribution="cubic"), "powder.distribution"),
         (lambda d: d["run"].update(dt="fast"), "run.dt"),

@@ -138,6 +138,13 @@ class ShearScenario:
         if not self.material.friction >= 0:
             raise ParameterError(f"`material.friction` must be >= 0, got {self.material.friction}")
         self.contact.validate("contact")
+        r_max = SizeDistribution(kind=self.powder.distribution, mean_radius=self.powder.mean_radius, width=self.powder.width).max_radius
+        if not math.isfinite(r_max):  # lognormal: its tail is left to the packing's own check
+            r_max = self.powder.mean_radius
+        if self.cell.gap < 2 * r_max:
+            raise ParameterError(
+                f"`cell.gap` = {self.cell.gap} m is narrower than the largest free particle (diameter {2 * r_max:.3g} m)"
+            )
         return self
 
     def to_toml(self) -> str:
