@@ -83,3 +83,22 @@ def test_unknown_model_key_is_rejected():
             np.zeros(1, dtype=np.int64), np.full(1, -1, dtype=np.int64),
             [{}], [], {}, {"hysterisis": "switch"}, 1e-9, [0, 0, 0],
         )
+
+
+def test_sampling_between_runs_does_not_change_the_recorded_rows():
+    def walls():
+        return System(
+            [[0, 0, 0], [0, 80.01e-6, 0], [0, 160.02e-6, 0]], [40e-6] * 3,
+            group_index=[0, -1, 1], groups=[fixed(), constant_velocity([0, -0.05, 0])],
+        )
+    a = walls()
+    ra = a.run(1000, 100)
+    b = walls()
+    parts = [b.run(550, 100)]
+    b.sample()
+    parts.append(b.run(450, 100))
+    from powderdamp.system import concat_records
+
+    rb = concat_records(parts)
+    np.testing.assert_array_equal(ra["group_force"], rb["group_force"])
+    np.testing.assert_array_equal(ra["time"], rb["time"])

@@ -190,7 +190,8 @@ class System:
         progress: bool = False,
         on_chunk: Callable[[dict], None] | None = None,
     ) -> dict:
-        """Run ``n_steps`` steps, recording a row after every ``record_every``.
+        """Run ``n_steps`` steps, recording a row whenever the total step count is a multiple
+        of ``record_every`` (consecutive runs record the rows of one long run).
 
         Returns a dict of numpy arrays with one entry per row: ``step``, ``time`` (s);
         energies in J: ``kinetic_translational``, ``kinetic_rotational``, ``stored_normal``,

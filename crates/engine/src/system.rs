@@ -81,10 +81,28 @@ pub struct System {
     step_velocity: Vec<Vec3>,
     key_scratch: Vec<[u32; 2]>,
     state_scratch: Vec<crate::contact::PairState>,
-    bin_group_force: Vec<Vec3>,
-    bin_group_torque: Vec<Vec3>,
-    bin_virial: [[f64; 3]; 3],
-    bin_steps: u64,
+    bin: Bin,
+}
+
+/// Sums over the steps of a recording bin.
+#[derive(Debug, Clone, Default)]
+struct Bin {
+    group_force: Vec<Vec3>,
+    group_torque: Vec<Vec3>,
+    virial: [[f64; 3]; 3],
+    steps: u64,
+}
+
+impl Bin {
+    fn new(groups: usize) -> Self {
+        Bin { group_force: vec![[0.0; 3]; groups], group_torque: vec![[0.0; 3]; groups], ..Default::default() }
+    }
+    fn clear(&mut self) {
+        self.group_force.iter_mut().for_each(|f| *f = [0.0; 3]);
+        self.group_torque.iter_mut().for_each(|f| *f = [0.0; 3]);
+        self.virial = [[0.0; 3]; 3];
+        self.steps = 0;
+    }
 }
 
 fn check_vec(name: &str, i: usize, v: Vec3) -> Result<(), EngineError> {
@@ -218,10 +236,7 @@ impl System {
             step_velocity: input.velocity.clone(),
             key_scratch: Vec::new(),
             state_scratch: Vec::new(),
-            bin_group_force: vec![[0.0; 3]; config.groups.len()],
-            bin_group_torque: vec![[0.0; 3]; config.groups.len()],
-            bin_virial: [[0.0; 3]; 3],
-            bin_steps: 0,
+            bin: Bin::new(config.groups.len()),
             config,
         };
         let mut sv = std::mem::take(&mut sys.step_velocity);
@@ -288,10 +303,13 @@ impl System {
         self.ledger.book_step(&self.particles, &self.v0, &self.w0, &self.prev_forces, &self.forces, gravity, dt);
         self.time = t1;
         self.steps += 1;
-        self.accumulate_bin();
+        let mut bin = std::mem::take(&mut self.bin);
+        self.add_to_bin(&mut bin);
+        self.bin = bin;
     }
 
-    fn accumulate_bin(&mut self) {
+    /// Add the current group forces, torques and contact virial to `bin`.
+    fn add_to_bin(&self, bin: &mut Bin) {
         let p = &self.particles;
         for (g, group) in self.groups.iter().enumerate() {
             let c = vec3::add(group.centroid, group.motion.displacement(self.time));
@@ -303,15 +321,15 @@ impl System {
                 let r = self.config.domain.displacement(c, p.position[i]);
                 vec3::add_assign(&mut t, vec3::add(vec3::cross(r, fi), self.forces.torque[i]));
             }
-            vec3::add_assign(&mut self.bin_group_force[g], f);
-            vec3::add_assign(&mut self.bin_group_torque[g], t);
+            vec3::add_assign(&mut bin.group_force[g], f);
+            vec3::add_assign(&mut bin.group_torque[g], t);
         }
         for a in 0..3 {
             for b in 0..3 {
-                self.bin_virial[a][b] += self.forces.virial[a][b];
+                bin.virial[a][b] += self.forces.virial[a][b];
             }
         }
-        self.bin_steps += 1;
+        bin.steps += 1;
     }
 
     fn check_finite(&self) -> Result<(), EngineError> {
@@ -344,8 +362,26 @@ impl System {
         s
     }
 
-    /// Append one row of observables to `rec` and reset the bin accumulators.
+    /// Append one row of observables to `rec` (bin means since the last row) and start a new
+    /// bin. A row taken before any step of its bin reports the instantaneous values.
     pub fn record_row(&mut self, probes: &[Probe], rec: &mut Record) {
+        let mut bin = std::mem::take(&mut self.bin);
+        if bin.steps == 0 {
+            self.add_to_bin(&mut bin);
+        }
+        self.push_row(probes, rec, &bin);
+        bin.clear();
+        self.bin = bin;
+    }
+
+    /// Append one row of instantaneous observables to `rec`; the state is not touched.
+    pub fn sample_row(&self, probes: &[Probe], rec: &mut Record) {
+        let mut bin = Bin::new(self.groups.len());
+        self.add_to_bin(&mut bin);
+        self.push_row(probes, rec, &bin);
+    }
+
+    fn push_row(&self, probes: &[Probe], rec: &mut Record, bin: &Bin) {
         let l = &self.ledger;
         rec.n_groups = self.groups.len();
         rec.n_probes = probes.len();
@@ -365,20 +401,16 @@ impl System {
         rec.energy_residual.push(l.residual());
         rec.n_contacts.push(self.forces.n_contacts as f64);
         rec.n_contacts_free.push(self.forces.n_contacts_free as f64);
-        // A row taken before any step of its bin reports the instantaneous values.
-        if self.bin_steps == 0 {
-            self.accumulate_bin();
-        }
-        let norm = 1.0 / self.bin_steps as f64;
+        let norm = 1.0 / bin.steps as f64;
         for g in 0..self.groups.len() {
-            rec.group_force.push(vec3::scale(self.bin_group_force[g], norm));
-            rec.group_torque.push(vec3::scale(self.bin_group_torque[g], norm));
+            rec.group_force.push(vec3::scale(bin.group_force[g], norm));
+            rec.group_torque.push(vec3::scale(bin.group_torque[g], norm));
             rec.group_displacement.push(self.groups[g].motion.displacement(self.time));
         }
         let mut v = [0.0; 9];
         for a in 0..3 {
             for b in 0..3 {
-                v[3 * a + b] = self.bin_virial[a][b] * norm;
+                v[3 * a + b] = bin.virial[a][b] * norm;
             }
         }
         rec.virial.push(v);
@@ -397,10 +429,6 @@ impl System {
         for pr in probes {
             rec.probes.push(self.probe(*pr));
         }
-        self.bin_group_force.iter_mut().for_each(|f| *f = [0.0; 3]);
-        self.bin_group_torque.iter_mut().for_each(|f| *f = [0.0; 3]);
-        self.bin_virial = [[0.0; 3]; 3];
-        self.bin_steps = 0;
     }
 
     /// Validate probe pairs against the particle count.
@@ -413,18 +441,19 @@ impl System {
         Ok(())
     }
 
-    /// Run `n_steps`, appending a row to `rec` after every `record_every` steps.
+    /// Run `n_steps`, appending a row to `rec` whenever the total step count is a multiple of
+    /// `record_every` (so consecutive runs record the same rows as one long run).
     pub fn run(&mut self, n_steps: u64, record_every: u64, probes: &[Probe], rec: &mut Record) -> Result<(), EngineError> {
         if record_every == 0 {
             return Err(EngineError::invalid("record_every", "must be >= 1"));
         }
         self.check_probes(probes)?;
-        for k in 1..=n_steps {
+        for _ in 0..n_steps {
             self.step();
             if !self.ledger.kinetic().is_finite() {
                 return self.check_finite();
             }
-            if k % record_every == 0 {
+            if self.steps % record_every == 0 {
                 self.check_finite()?;
                 self.record_row(probes, rec);
             }

@@ -69,13 +69,14 @@ impl System {
         record_to_dict(py, &rec, self.inner.groups.len(), probes.len())
     }
 
-    /// One row of observables for the current state (no step taken).
+    /// One row of instantaneous observables for the current state (no step taken; the state,
+    /// including the open recording bin, is not touched).
     #[pyo3(signature = (probes=Vec::new()))]
-    fn sample<'py>(&mut self, py: Python<'py>, probes: Vec<(usize, usize)>) -> PyResult<Bound<'py, PyDict>> {
+    fn sample<'py>(&self, py: Python<'py>, probes: Vec<(usize, usize)>) -> PyResult<Bound<'py, PyDict>> {
         let probes: Vec<Probe> = probes.into_iter().map(|(i, j)| Probe { i, j }).collect();
         self.inner.check_probes(&probes).map_err(to_py_err)?;
         let mut rec = Record::default();
-        self.inner.record_row(&probes, &mut rec);
+        self.inner.sample_row(&probes, &mut rec);
         record_to_dict(py, &rec, self.inner.groups.len(), probes.len())
     }
 
