@@ -22,7 +22,8 @@ pub const TANGENTIAL: usize = 2;
 pub const DAMPING: usize = 3;
 pub const MECHANISMS: usize = 4;
 
-/// Pairs at or above this count are evaluated with rayon.
+/// Pairs at or above this count are evaluated with rayon (when it has more than one thread;
+/// the serial and parallel paths give the same bits).
 pub const PARALLEL_THRESHOLD: usize = 1024;
 
 /// Result of one pair, with the geometry needed to apply it.
@@ -124,7 +125,7 @@ pub fn compute(x: &ForceInputs, table: &mut PairTable, out: &mut Forces) {
     let keys = &table.keys;
     let states = &mut table.states;
     out.results.resize(keys.len(), PairResult::default());
-    if keys.len() >= PARALLEL_THRESHOLD {
+    if keys.len() >= PARALLEL_THRESHOLD && rayon::current_num_threads() > 1 {
         keys.par_iter()
             .zip(states.par_iter_mut())
             .zip(x.constants.par_iter())

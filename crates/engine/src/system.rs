@@ -448,6 +448,12 @@ impl System {
             return Err(EngineError::invalid("record_every", "must be >= 1"));
         }
         self.check_probes(probes)?;
+        // Run the loop on a rayon worker, so that each step's parallel pair loop starts from
+        // inside the pool instead of handing work over from this thread every step.
+        rayon::scope(|_| self.run_steps(n_steps, record_every, probes, rec))
+    }
+
+    fn run_steps(&mut self, n_steps: u64, record_every: u64, probes: &[Probe], rec: &mut Record) -> Result<(), EngineError> {
         for _ in 0..n_steps {
             self.step();
             if !self.ledger.kinetic().is_finite() {
