@@ -5,6 +5,7 @@ import math
 import os
 import subprocess
 import sys
+import warnings
 
 import numpy as np
 import pytest
@@ -31,7 +32,11 @@ def test_achieved_solid_fraction_of_the_cell_is_within_0_005_of_the_target(targe
 
 @pytest.fixture(scope="module")
 def small_run():
-    return run_shear(from_dict(SMALL))
+    # A fast wall at dt = 2 ns: the time-step guard warns (α_f(Γa) under 10 steps); these
+    # tests are about balances that hold at any step.
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        return run_shear(from_dict(SMALL))
 
 
 def test_default_cell_is_20_by_4_wall_particles_of_50_um_spanning_2_by_0_4_mm():
@@ -187,6 +192,7 @@ def test_paper_cell_reaches_a_steady_state_where_wall_and_bulk_stress_agree():
     assert abs(mean) <= 3 * e
 
 
+@pytest.mark.filterwarnings("ignore:only")
 def test_a_long_run_keeps_its_time_series_on_disk_as_it_goes(tmp_path):
     d = json.loads(json.dumps(SMALL))
     d["run"].update(duration=2e-5, bin_steps=20)
