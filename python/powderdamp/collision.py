@@ -29,8 +29,6 @@ STICK_CONTACT_TIMES = 30.0
 """A pair still in contact after this many Hertz contact times is stuck."""
 MAX_STEPS = 20_000_000
 """Hard cap on the steps of one collision, so that no input can hang the study."""
-HERTZ_TIME_FACTOR = 2.943275184324704
-"""t_c = HERTZ_TIME_FACTOR α_max / V for a Hertz impact."""
 
 
 @dataclass
@@ -69,9 +67,8 @@ class CollisionResult:
 
 
 def hertz_contact_time(v: float, m_star: float, r_star: float, e_star: float) -> float:
-    """Duration of a head-on Hertz impact at normal speed v, s."""
-    alpha_max = (15.0 * m_star * v * v / (16.0 * e_star * math.sqrt(r_star))) ** 0.4
-    return HERTZ_TIME_FACTOR * alpha_max / v
+    """Duration of a head-on Hertz impact at normal speed v, s (the engine's formula)."""
+    return _core.hertz_contact_time(v, m_star, r_star, e_star)
 
 
 def _pair(radius, gap, vn, vt, material, model, dt):

@@ -173,6 +173,12 @@ fn jkr_force(alpha: f64, r_star: f64, e_star: f64, gamma: f64) -> Option<f64> {
     jkr::stable_radius(alpha, r_star, e_star, w, f64::NAN).map(|a| jkr::force_of_radius(a, r_star, e_star, w))
 }
 
+/// Duration of a head-on Hertz impact at normal speed v, s.
+#[pyfunction]
+fn hertz_contact_time(v: f64, m_star: f64, r_star: f64, e_star: f64) -> f64 {
+    powderdamp_engine::contact::hertz_mindlin::contact_time(v, m_star, r_star, e_star)
+}
+
 /// Rayleigh time of a sphere, s.
 #[pyfunction]
 fn rayleigh_time(radius: f64, density: f64, shear: f64, poisson: f64) -> f64 {
@@ -199,6 +205,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(jkr_contact_radius, m)?)?;
     m.add_function(wrap_pyfunction!(jkr_force, m)?)?;
     m.add_function(wrap_pyfunction!(rayleigh_time, m)?)?;
+    m.add_function(wrap_pyfunction!(hertz_contact_time, m)?)?;
     m.add_function(wrap_pyfunction!(default_material, m)?)?;
     m.add_function(wrap_pyfunction!(default_model, m)?)?;
     m.add("ParameterError", m.py().get_type::<ParameterError>())?;
