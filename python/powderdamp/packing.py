@@ -337,6 +337,15 @@ def _pair_geometry(p, i, j, lx, lz):
     return d, dist
 
 
+def _unit_vectors(d, dist):
+    """d / dist row by row; a fixed direction (+x) for coincident centres."""
+    safe = dist > 0.0
+    unit = np.zeros_like(d)
+    unit[:, 0] = 1.0
+    unit[safe] = d[safe] / dist[safe, None]
+    return unit
+
+
 def _wrap(p, lx, lz):
     """Wrap x into [0, lx) and z into [0, lz) in place."""
     for k, length in ((0, lx), (2, lz)):
@@ -596,11 +605,7 @@ def generate_packing(
         m = outer > 0.0
         im, jm = i[m], j[m]
         dm = d[m]
-        distm = dist[m]
-        safe = distm > 0.0
-        unit = np.zeros_like(dm)
-        unit[:, 0] = 1.0  # arbitrary but fixed direction for coincident centres
-        unit[safe] = dm[safe] / distm[safe, None]
+        unit = _unit_vectors(dm, dist[m])
         push = (_STEP * outer[m])[:, None] * unit
         for k in range(3):
             p[:, k] += np.bincount(jm, weights=push[:, k], minlength=n)
@@ -612,11 +617,7 @@ def generate_packing(
             if np.any(om):
                 am = oa[om]
                 o_dm = o_d[om]
-                o_distm = o_dist[om]
-                safe = o_distm > 0.0
-                unit = np.zeros_like(o_dm)
-                unit[:, 0] = 1.0  # arbitrary but fixed direction for coincident centres
-                unit[safe] = o_dm[safe] / o_distm[safe, None]
+                unit = _unit_vectors(o_dm, o_dist[om])
                 push = o_outer[om][:, None] * unit  # unit points at the obstacle
                 for k in range(3):
                     p[:, k] -= np.bincount(am, weights=push[:, k], minlength=n)
