@@ -15,9 +15,15 @@ use std::f64::consts::PI;
 pub enum Motion {
     Fixed,
     /// Constant velocity, m/s.
-    ConstantVelocity { velocity: Vec3 },
+    ConstantVelocity {
+        velocity: Vec3,
+    },
     /// `A sin(2π f t)` along `axis` (0 = x, 1 = y, 2 = z): amplitude m, frequency Hz.
-    Sinusoid { axis: usize, amplitude: f64, frequency: f64 },
+    Sinusoid {
+        axis: usize,
+        amplitude: f64,
+        frequency: f64,
+    },
 }
 
 impl Motion {
@@ -32,7 +38,10 @@ impl Motion {
             }
             Motion::Sinusoid { axis, amplitude, frequency } => {
                 if axis > 2 {
-                    return Err(EngineError::invalid(format!("{prefix}.axis"), format!("must be 0, 1 or 2, got {axis}")));
+                    return Err(EngineError::invalid(
+                        format!("{prefix}.axis"),
+                        format!("must be 0, 1 or 2, got {axis}"),
+                    ));
                 }
                 require_finite(&format!("{prefix}.amplitude"), amplitude)?;
                 require_non_negative(&format!("{prefix}.frequency"), frequency)

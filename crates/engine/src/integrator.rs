@@ -32,7 +32,14 @@ pub fn drift(p: &mut Particles, domain: &Domain, dt: f64, step_velocity: &mut [V
 }
 
 /// Place group members at time `t1` (coming from `t0`) with their exact velocity.
-pub fn move_groups(p: &mut Particles, groups: &[RigidGroup], domain: &Domain, t0: f64, t1: f64, step_velocity: &mut [Vec3]) {
+pub fn move_groups(
+    p: &mut Particles,
+    groups: &[RigidGroup],
+    domain: &Domain,
+    t0: f64,
+    t1: f64,
+    step_velocity: &mut [Vec3],
+) {
     for g in groups {
         let d1 = g.motion.displacement(t1);
         let d0 = g.motion.displacement(t0);

@@ -54,11 +54,18 @@ impl Ledger {
         self.stored_normal + self.stored_hamaker + self.stored_tangential
     }
     pub fn dissipated(&self) -> f64 {
-        self.dissipated_hysteresis + self.dissipated_formation + self.dissipated_rupture + self.dissipated_friction + self.dissipated_damping
+        self.dissipated_hysteresis
+            + self.dissipated_formation
+            + self.dissipated_rupture
+            + self.dissipated_friction
+            + self.dissipated_damping
     }
     /// `W_ext − ΔKE − ΔU − D`, J.
     pub fn residual(&self) -> f64 {
-        self.work_external - (self.kinetic() - self.initial_kinetic) - (self.stored() - self.initial_stored) - self.dissipated()
+        self.work_external
+            - (self.kinetic() - self.initial_kinetic)
+            - (self.stored() - self.initial_stored)
+            - self.dissipated()
     }
 
     /// Kinetic energies of the free particles.
@@ -91,7 +98,16 @@ impl Ledger {
 
     /// Book one step from the forces and velocities before (`prev`, `v0`, `w0`) and after it.
     #[allow(clippy::too_many_arguments)]
-    pub fn book_step(&mut self, p: &Particles, v0: &[Vec3], w0: &[Vec3], prev: &Forces, now: &Forces, gravity: Vec3, dt: f64) {
+    pub fn book_step(
+        &mut self,
+        p: &Particles,
+        v0: &[Vec3],
+        w0: &[Vec3],
+        prev: &Forces,
+        now: &Forces,
+        gravity: Vec3,
+        dt: f64,
+    ) {
         let mut work = [0.0; MECHANISMS];
         let mut external = 0.0;
         for i in 0..p.len() {

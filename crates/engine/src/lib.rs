@@ -25,6 +25,7 @@ pub mod neighbours;
 pub mod observe;
 pub mod pairs;
 pub mod particles;
+pub mod recording;
 pub mod system;
 pub mod timestep;
 pub mod vec3;

@@ -50,10 +50,7 @@ impl Material {
         require_positive(&name("shear"), self.shear)?;
         require_positive(&name("density"), self.density)?;
         if !(self.poisson.is_finite() && self.poisson > -1.0 && self.poisson < 0.5) {
-            return Err(EngineError::invalid(
-                name("poisson"),
-                format!("must lie in (-1, 0.5), got {}", self.poisson),
-            ));
+            return Err(EngineError::invalid(name("poisson"), format!("must lie in (-1, 0.5), got {}", self.poisson)));
         }
         require_non_negative(&name("gamma_a"), self.gamma_a)?;
         require_non_negative(&name("gamma_r"), self.gamma_r)?;

@@ -41,13 +41,10 @@ impl NeighbourSearch {
             return true;
         }
         let limit = 0.25 * self.skin * self.skin;
-        p.position
-            .iter()
-            .zip(self.reference.iter())
-            .any(|(x, r)| {
-                let d = domain.displacement(*r, *x);
-                vec3::dot(d, d) > limit
-            })
+        p.position.iter().zip(self.reference.iter()).any(|(x, r)| {
+            let d = domain.displacement(*r, *x);
+            vec3::dot(d, d) > limit
+        })
     }
 
     /// Build the sorted candidate list into `out`.
@@ -71,7 +68,8 @@ impl NeighbourSearch {
             let (lo, len) = if domain.periodic[k] {
                 (domain.lo[k], domain.length(k))
             } else {
-                let (mn, mx) = p.position.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x[k]), b.max(x[k])));
+                let (mn, mx) =
+                    p.position.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x[k]), b.max(x[k])));
                 (mn, (mx - mn).max(0.0))
             };
             origin[k] = lo;
@@ -99,7 +97,8 @@ impl NeighbourSearch {
         };
         // Counting sort of particles by cell.
         self.cell_of.clear();
-        self.cell_of.extend(p.position.iter().map(|x| (coord(*x, 0) * cells[1] + coord(*x, 1)) * cells[2] + coord(*x, 2)));
+        self.cell_of
+            .extend(p.position.iter().map(|x| (coord(*x, 0) * cells[1] + coord(*x, 1)) * cells[2] + coord(*x, 2)));
         self.cell_start.clear();
         self.cell_start.resize(n_cells + 1, 0);
         for &c in &self.cell_of {

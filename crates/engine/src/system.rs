@@ -13,9 +13,10 @@ use crate::integrator;
 use crate::ledger::Ledger;
 use crate::material::{sphere_mass, Material, MaterialTable, PairConstants};
 use crate::neighbours::NeighbourSearch;
-use crate::observe::{Probe, ProbeSample, Record};
+use crate::observe::{Probe, Record};
 use crate::pairs::PairTable;
 use crate::particles::{Particles, FREE};
+use crate::recording::Bin;
 use crate::vec3::{self, Vec3};
 
 /// Everything but the particles.
@@ -81,28 +82,7 @@ pub struct System {
     step_velocity: Vec<Vec3>,
     key_scratch: Vec<[u32; 2]>,
     state_scratch: Vec<crate::contact::PairState>,
-    bin: Bin,
-}
-
-/// Sums over the steps of a recording bin.
-#[derive(Debug, Clone, Default)]
-struct Bin {
-    group_force: Vec<Vec3>,
-    group_torque: Vec<Vec3>,
-    virial: [[f64; 3]; 3],
-    steps: u64,
-}
-
-impl Bin {
-    fn new(groups: usize) -> Self {
-        Bin { group_force: vec![[0.0; 3]; groups], group_torque: vec![[0.0; 3]; groups], ..Default::default() }
-    }
-    fn clear(&mut self) {
-        self.group_force.iter_mut().for_each(|f| *f = [0.0; 3]);
-        self.group_torque.iter_mut().for_each(|f| *f = [0.0; 3]);
-        self.virial = [[0.0; 3]; 3];
-        self.steps = 0;
-    }
+    pub(crate) bin: Bin,
 }
 
 fn check_vec(name: &str, i: usize, v: Vec3) -> Result<(), EngineError> {
@@ -152,11 +132,17 @@ impl System {
             require_positive(&format!("radius[{i}]"), input.radius[i])?;
             let m = input.material[i];
             if m >= config.materials.len() {
-                return Err(EngineError::invalid(format!("material[{i}]"), format!("no material {m} (have {})", config.materials.len())));
+                return Err(EngineError::invalid(
+                    format!("material[{i}]"),
+                    format!("no material {m} (have {})", config.materials.len()),
+                ));
             }
             if let Some(g) = input.group[i] {
                 if g >= config.groups.len() {
-                    return Err(EngineError::invalid(format!("group[{i}]"), format!("no group {g} (have {})", config.groups.len())));
+                    return Err(EngineError::invalid(
+                        format!("group[{i}]"),
+                        format!("no group {g} (have {})", config.groups.len()),
+                    ));
                 }
             }
             let r = input.radius[i];
@@ -294,7 +280,14 @@ impl System {
         integrator::half_kick(&mut self.particles, &self.prev_forces, gravity, dt);
         integrator::drift(&mut self.particles, &self.config.domain, dt, &mut self.step_velocity);
         let t1 = (self.steps + 1) as f64 * dt;
-        integrator::move_groups(&mut self.particles, &self.groups, &self.config.domain, self.time, t1, &mut self.step_velocity);
+        integrator::move_groups(
+            &mut self.particles,
+            &self.groups,
+            &self.config.domain,
+            self.time,
+            t1,
+            &mut self.step_velocity,
+        );
         if self.search.needs_rebuild(&self.particles, &self.config.domain) {
             self.rebuild();
         }
@@ -308,134 +301,29 @@ impl System {
         self.bin = bin;
     }
 
-    /// Add the current group forces, torques and contact virial to `bin`.
-    fn add_to_bin(&self, bin: &mut Bin) {
-        let p = &self.particles;
-        for (g, group) in self.groups.iter().enumerate() {
-            let c = vec3::add(group.centroid, group.motion.displacement(self.time));
-            let mut f = [0.0; 3];
-            let mut t = [0.0; 3];
-            for &i in &group.members {
-                let fi = self.forces.total(i);
-                vec3::add_assign(&mut f, fi);
-                let r = self.config.domain.displacement(c, p.position[i]);
-                vec3::add_assign(&mut t, vec3::add(vec3::cross(r, fi), self.forces.torque[i]));
-            }
-            vec3::add_assign(&mut bin.group_force[g], f);
-            vec3::add_assign(&mut bin.group_torque[g], t);
-        }
-        for a in 0..3 {
-            for b in 0..3 {
-                bin.virial[a][b] += self.forces.virial[a][b];
-            }
-        }
-        bin.steps += 1;
-    }
-
     fn check_finite(&self) -> Result<(), EngineError> {
         let l = &self.ledger;
         if !(l.kinetic().is_finite() && l.stored().is_finite() && l.dissipated().is_finite()) {
             return Err(EngineError::NonFinite { step: self.steps, time: self.time, what: "energy".into() });
         }
         if let Some(i) = self.particles.position.iter().position(|x| !vec3::is_finite(*x)) {
-            return Err(EngineError::NonFinite { step: self.steps, time: self.time, what: format!("position of particle {i}") });
+            return Err(EngineError::NonFinite {
+                step: self.steps,
+                time: self.time,
+                what: format!("position of particle {i}"),
+            });
         }
         Ok(())
-    }
-
-    /// Sample a probe pair now.
-    pub fn probe(&self, probe: Probe) -> ProbeSample {
-        let p = &self.particles;
-        let d = self.config.domain.displacement(p.position[probe.i], p.position[probe.j]);
-        let alpha = p.radius[probe.i] + p.radius[probe.j] - vec3::norm(d);
-        let mut s = ProbeSample { alpha, ..Default::default() };
-        if let Some(k) = self.pairs.find(probe.i as u32, probe.j as u32) {
-            let r = &self.forces.results[k];
-            if r.active {
-                let f = &r.forces;
-                s.normal_force = f.p_contact + f.p_hamaker + f.p_damping;
-                s.tangential_force = vec3::norm(f.tangential);
-                s.contact_radius = f.a;
-                s.in_contact = f.in_contact;
-            }
-        }
-        s
-    }
-
-    /// Append one row of observables to `rec` (bin means since the last row) and start a new
-    /// bin. A row taken before any step of its bin reports the instantaneous values.
-    pub fn record_row(&mut self, probes: &[Probe], rec: &mut Record) {
-        let mut bin = std::mem::take(&mut self.bin);
-        if bin.steps == 0 {
-            self.add_to_bin(&mut bin);
-        }
-        self.push_row(probes, rec, &bin);
-        bin.clear();
-        self.bin = bin;
-    }
-
-    /// Append one row of instantaneous observables to `rec`; the state is not touched.
-    pub fn sample_row(&self, probes: &[Probe], rec: &mut Record) {
-        let mut bin = Bin::new(self.groups.len());
-        self.add_to_bin(&mut bin);
-        self.push_row(probes, rec, &bin);
-    }
-
-    fn push_row(&self, probes: &[Probe], rec: &mut Record, bin: &Bin) {
-        let l = &self.ledger;
-        rec.n_groups = self.groups.len();
-        rec.n_probes = probes.len();
-        rec.step.push(self.steps);
-        rec.time.push(self.time);
-        rec.kinetic_translational.push(l.kinetic_translational);
-        rec.kinetic_rotational.push(l.kinetic_rotational);
-        rec.stored_normal.push(l.stored_normal);
-        rec.stored_hamaker.push(l.stored_hamaker);
-        rec.stored_tangential.push(l.stored_tangential);
-        rec.work_external.push(l.work_external);
-        rec.dissipated_hysteresis.push(l.dissipated_hysteresis);
-        rec.dissipated_formation.push(l.dissipated_formation);
-        rec.dissipated_rupture.push(l.dissipated_rupture);
-        rec.dissipated_friction.push(l.dissipated_friction);
-        rec.dissipated_damping.push(l.dissipated_damping);
-        rec.energy_residual.push(l.residual());
-        rec.n_contacts.push(self.forces.n_contacts as f64);
-        rec.n_contacts_free.push(self.forces.n_contacts_free as f64);
-        let norm = 1.0 / bin.steps as f64;
-        for g in 0..self.groups.len() {
-            rec.group_force.push(vec3::scale(bin.group_force[g], norm));
-            rec.group_torque.push(vec3::scale(bin.group_torque[g], norm));
-            rec.group_displacement.push(self.groups[g].motion.displacement(self.time));
-        }
-        let mut v = [0.0; 9];
-        for a in 0..3 {
-            for b in 0..3 {
-                v[3 * a + b] = bin.virial[a][b] * norm;
-            }
-        }
-        rec.virial.push(v);
-        let p = &self.particles;
-        let mut kt = [0.0; 9];
-        for i in 0..p.len() {
-            if p.inv_mass[i] > 0.0 {
-                for a in 0..3 {
-                    for b in 0..3 {
-                        kt[3 * a + b] += p.mass[i] * p.velocity[i][a] * p.velocity[i][b];
-                    }
-                }
-            }
-        }
-        rec.kinetic_tensor.push(kt);
-        for pr in probes {
-            rec.probes.push(self.probe(*pr));
-        }
     }
 
     /// Validate probe pairs against the particle count.
     pub fn check_probes(&self, probes: &[Probe]) -> Result<(), EngineError> {
         for (k, pr) in probes.iter().enumerate() {
             if pr.i >= self.particles.len() || pr.j >= self.particles.len() || pr.i == pr.j {
-                return Err(EngineError::invalid(format!("probes[{k}]"), format!("({}, {}) is not a pair of distinct particles", pr.i, pr.j)));
+                return Err(EngineError::invalid(
+                    format!("probes[{k}]"),
+                    format!("({}, {}) is not a pair of distinct particles", pr.i, pr.j),
+                ));
             }
         }
         Ok(())
@@ -443,7 +331,13 @@ impl System {
 
     /// Run `n_steps`, appending a row to `rec` whenever the total step count is a multiple of
     /// `record_every` (so consecutive runs record the same rows as one long run).
-    pub fn run(&mut self, n_steps: u64, record_every: u64, probes: &[Probe], rec: &mut Record) -> Result<(), EngineError> {
+    pub fn run(
+        &mut self,
+        n_steps: u64,
+        record_every: u64,
+        probes: &[Probe],
+        rec: &mut Record,
+    ) -> Result<(), EngineError> {
         if record_every == 0 {
             return Err(EngineError::invalid("record_every", "must be >= 1"));
         }
@@ -453,7 +347,13 @@ impl System {
         rayon::scope(|_| self.run_steps(n_steps, record_every, probes, rec))
     }
 
-    fn run_steps(&mut self, n_steps: u64, record_every: u64, probes: &[Probe], rec: &mut Record) -> Result<(), EngineError> {
+    fn run_steps(
+        &mut self,
+        n_steps: u64,
+        record_every: u64,
+        probes: &[Probe],
+        rec: &mut Record,
+    ) -> Result<(), EngineError> {
         for _ in 0..n_steps {
             self.step();
             if !self.ledger.kinetic().is_finite() {
@@ -467,4 +367,3 @@ impl System {
         self.check_finite()
     }
 }
-

@@ -4,10 +4,7 @@ use powderdamp_engine::system::{ParticleInput, SystemConfig};
 use powderdamp_engine::{Domain, EngineError, Motion, System};
 
 fn config() -> SystemConfig {
-    SystemConfig {
-        groups: vec![Motion::Fixed],
-        ..Default::default()
-    }
+    SystemConfig { groups: vec![Motion::Fixed], ..Default::default() }
 }
 
 fn input() -> ParticleInput {
@@ -75,13 +72,19 @@ fn bad_material_and_time_step_are_rejected_by_name() {
         (Box::new(|c| c.gravity[1] = f64::NAN), "gravity[1]"),
         (Box::new(|c| c.skin = Some(0.0)), "skin"),
         (Box::new(|c| c.groups[0] = Motion::Sinusoid { axis: 4, amplitude: 1e-6, frequency: 1.0 }), "groups[0].axis"),
-        (Box::new(|c| c.groups[0] = Motion::ConstantVelocity { velocity: [f64::NAN, 0.0, 0.0] }), "groups[0].velocity[0]"),
+        (
+            Box::new(|c| c.groups[0] = Motion::ConstantVelocity { velocity: [f64::NAN, 0.0, 0.0] }),
+            "groups[0].velocity[0]",
+        ),
         (Box::new(|c| c.materials.clear()), "materials"),
         (
             Box::new(|c| c.domain = Domain { lo: [0.0; 3], hi: [1e-4, 1.0, 1.0], periodic: [true, false, false] }),
             "domain.hi[0]",
         ),
-        (Box::new(|c| c.domain = Domain { lo: [0.0; 3], hi: [0.0; 3], periodic: [false, true, false] }), "domain.hi[1]"),
+        (
+            Box::new(|c| c.domain = Domain { lo: [0.0; 3], hi: [0.0; 3], periodic: [false, true, false] }),
+            "domain.hi[1]",
+        ),
     ];
     for (edit, name) in cases {
         let mut c = config();

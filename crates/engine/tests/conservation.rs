@@ -1,7 +1,6 @@
 //! Newton's third law, momentum conservation, frame invariance and exchange symmetry of free
 //! adhesive collisions with friction and spin.
 
-
 use powderdamp_engine::system::{ParticleInput, SystemConfig};
 use powderdamp_engine::System;
 
@@ -35,10 +34,7 @@ fn impact(transform: &M3, swap: bool) -> System {
         omega.swap(0, 1);
         radius.swap(0, 1);
     }
-    let config = SystemConfig {
-        dt: 1e-9,
-        ..Default::default()
-    };
+    let config = SystemConfig { dt: 1e-9, ..Default::default() };
     let input = ParticleInput {
         position: position.into_iter().map(|x| apply(transform, x)).collect(),
         velocity: velocity.into_iter().map(|x| apply(transform, x)).collect(),

@@ -27,10 +27,8 @@ fn lattice(n: usize) -> System {
             }
         }
     }
-    let config = SystemConfig {
-        domain: Domain { lo: [0.0; 3], hi: [l; 3], periodic: [true; 3] },
-        ..Default::default()
-    };
+    let config =
+        SystemConfig { domain: Domain { lo: [0.0; 3], hi: [l; 3], periodic: [true; 3] }, ..Default::default() };
     System::new(config, input).unwrap()
 }
 

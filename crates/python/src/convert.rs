@@ -70,12 +70,26 @@ fn model_from_py(obj: &Bound<'_, PyAny>) -> PyResult<ContactModel> {
     let f = Fields::new(
         "model",
         obj,
-        &["normal", "hysteresis", "separation", "hamaker", "hamaker_z0", "hamaker_range", "tangential", "spring_rescale", "damping_ratio"],
+        &[
+            "normal",
+            "hysteresis",
+            "separation",
+            "hamaker",
+            "hamaker_z0",
+            "hamaker_range",
+            "tangential",
+            "spring_rescale",
+            "damping_ratio",
+        ],
     )?;
     let d = ContactModel::default();
     Ok(ContactModel {
         normal: f.choice("normal", d.normal, &[("jkr", NormalLaw::Jkr), ("hertz", NormalLaw::Hertz)])?,
-        hysteresis: f.choice("hysteresis", d.hysteresis, &[("switch", Hysteresis::Switch), ("pinned", Hysteresis::Pinned)])?,
+        hysteresis: f.choice(
+            "hysteresis",
+            d.hysteresis,
+            &[("switch", Hysteresis::Switch), ("pinned", Hysteresis::Pinned)],
+        )?,
         separation: f.choice(
             "separation",
             d.separation,
@@ -88,7 +102,11 @@ fn model_from_py(obj: &Bound<'_, PyAny>) -> PyResult<ContactModel> {
         )?,
         hamaker_z0: f.f64_or("hamaker_z0", d.hamaker_z0)?,
         hamaker_range: f.f64_or("hamaker_range", d.hamaker_range)?,
-        tangential: f.choice("tangential", d.tangential, &[("thornton_yin", TangentialLaw::ThorntonYin), ("off", TangentialLaw::Off)])?,
+        tangential: f.choice(
+            "tangential",
+            d.tangential,
+            &[("thornton_yin", TangentialLaw::ThorntonYin), ("off", TangentialLaw::Off)],
+        )?,
         spring_rescale: f.choice(
             "spring_rescale",
             d.spring_rescale,
@@ -125,8 +143,11 @@ pub fn config_from_py(
     skin: Option<f64>,
 ) -> PyResult<SystemConfig> {
     let mats = materials.downcast::<PyList>().map_err(|_| err("`materials` must be a list of dicts".into()))?;
-    let materials: Vec<Material> =
-        mats.iter().enumerate().map(|(k, m)| material_from_py(&format!("materials[{k}]"), &m)).collect::<PyResult<_>>()?;
+    let materials: Vec<Material> = mats
+        .iter()
+        .enumerate()
+        .map(|(k, m)| material_from_py(&format!("materials[{k}]"), &m))
+        .collect::<PyResult<_>>()?;
     let grps = groups.downcast::<PyList>().map_err(|_| err("`groups` must be a list of dicts".into()))?;
     let groups: Vec<Motion> =
         grps.iter().enumerate().map(|(k, g)| motion_from_py(&format!("groups[{k}]"), &g)).collect::<PyResult<_>>()?;
@@ -140,7 +161,8 @@ pub fn config_from_py(
 }
 
 fn vec3_array(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Vec<[f64; 3]>> {
-    let a: PyReadonlyArray2<f64> = obj.extract().map_err(|_| err(format!("`{name}` must be a float64 array of shape (N, 3)")))?;
+    let a: PyReadonlyArray2<f64> =
+        obj.extract().map_err(|_| err(format!("`{name}` must be a float64 array of shape (N, 3)")))?;
     let v = a.as_array();
     if v.ncols() != 3 {
         return Err(err(format!("`{name}` must have shape (N, 3), got {:?}", v.shape())));
@@ -156,7 +178,8 @@ pub fn particles_from_py(
     material_index: &Bound<'_, PyAny>,
     group_index: &Bound<'_, PyAny>,
 ) -> PyResult<ParticleInput> {
-    let radius: PyReadonlyArray1<f64> = radii.extract().map_err(|_| err("`radii` must be a float64 array of shape (N,)".into()))?;
+    let radius: PyReadonlyArray1<f64> =
+        radii.extract().map_err(|_| err("`radii` must be a float64 array of shape (N,)".into()))?;
     let material: PyReadonlyArray1<i64> =
         material_index.extract().map_err(|_| err("`material_index` must be an int64 array of shape (N,)".into()))?;
     let group: PyReadonlyArray1<i64> =
@@ -165,7 +188,15 @@ pub fn particles_from_py(
         .as_array()
         .iter()
         .enumerate()
-        .map(|(i, &m)| if m < 0 { Err(err(format!("`material_index[{i}]` must be >= 0, got {m}"))) } else { Ok(m as usize) })
+        .map(
+            |(i, &m)| {
+                if m < 0 {
+                    Err(err(format!("`material_index[{i}]` must be >= 0, got {m}")))
+                } else {
+                    Ok(m as usize)
+                }
+            },
+        )
         .collect::<PyResult<_>>()?;
     Ok(ParticleInput {
         position: vec3_array("positions", positions)?,
@@ -192,7 +223,12 @@ fn tensors<'py>(py: Python<'py>, v: &[[f64; 9]]) -> Bound<'py, PyArray3<f64>> {
     PyArray1::from_vec(py, flat).reshape([v.len(), 3, 3]).expect("reshape to (rows, 3, 3)")
 }
 
-pub fn record_to_dict<'py>(py: Python<'py>, r: &Record, n_groups: usize, n_probes: usize) -> PyResult<Bound<'py, PyDict>> {
+pub fn record_to_dict<'py>(
+    py: Python<'py>,
+    r: &Record,
+    n_groups: usize,
+    n_probes: usize,
+) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
     let rows = r.rows();
     d.set_item("step", PyArray1::from_slice(py, &r.step))?;
@@ -290,17 +326,51 @@ pub fn material_to_dict<'py>(py: Python<'py>, m: &Material) -> PyResult<Bound<'p
 
 pub fn model_to_dict<'py>(py: Python<'py>, m: &ContactModel) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("normal", match m.normal { NormalLaw::Jkr => "jkr", NormalLaw::Hertz => "hertz" })?;
-    d.set_item("hysteresis", match m.hysteresis { Hysteresis::Switch => "switch", Hysteresis::Pinned => "pinned" })?;
-    d.set_item("separation", match m.separation { Separation::AlphaF => "alpha_f", Separation::PullOffForce => "pull_off_force" })?;
+    d.set_item(
+        "normal",
+        match m.normal {
+            NormalLaw::Jkr => "jkr",
+            NormalLaw::Hertz => "hertz",
+        },
+    )?;
+    d.set_item(
+        "hysteresis",
+        match m.hysteresis {
+            Hysteresis::Switch => "switch",
+            Hysteresis::Pinned => "pinned",
+        },
+    )?;
+    d.set_item(
+        "separation",
+        match m.separation {
+            Separation::AlphaF => "alpha_f",
+            Separation::PullOffForce => "pull_off_force",
+        },
+    )?;
     d.set_item(
         "hamaker",
-        match m.hamaker { HamakerForm::Off => "off", HamakerForm::Paper => "paper", HamakerForm::Derjaguin => "derjaguin" },
+        match m.hamaker {
+            HamakerForm::Off => "off",
+            HamakerForm::Paper => "paper",
+            HamakerForm::Derjaguin => "derjaguin",
+        },
     )?;
     d.set_item("hamaker_z0", m.hamaker_z0)?;
     d.set_item("hamaker_range", m.hamaker_range)?;
-    d.set_item("tangential", match m.tangential { TangentialLaw::ThorntonYin => "thornton_yin", TangentialLaw::Off => "off" })?;
-    d.set_item("spring_rescale", match m.spring_rescale { SpringRescale::KeepForce => "keep_force", SpringRescale::Passive => "passive" })?;
+    d.set_item(
+        "tangential",
+        match m.tangential {
+            TangentialLaw::ThorntonYin => "thornton_yin",
+            TangentialLaw::Off => "off",
+        },
+    )?;
+    d.set_item(
+        "spring_rescale",
+        match m.spring_rescale {
+            SpringRescale::KeepForce => "keep_force",
+            SpringRescale::Passive => "passive",
+        },
+    )?;
     d.set_item("damping_ratio", m.damping_ratio)?;
     Ok(d)
 }

@@ -60,7 +60,13 @@ impl System {
     /// Run `n_steps` steps, recording a row after every `record_every`; returns a dict of
     /// numpy arrays. `probes` lists pairs (i, j) whose contact history is recorded.
     #[pyo3(signature = (n_steps, record_every, probes=Vec::new()))]
-    fn run<'py>(&mut self, py: Python<'py>, n_steps: u64, record_every: u64, probes: Vec<(usize, usize)>) -> PyResult<Bound<'py, PyDict>> {
+    fn run<'py>(
+        &mut self,
+        py: Python<'py>,
+        n_steps: u64,
+        record_every: u64,
+        probes: Vec<(usize, usize)>,
+    ) -> PyResult<Bound<'py, PyDict>> {
         let probes: Vec<Probe> = probes.into_iter().map(|(i, j)| Probe { i, j }).collect();
         let mut rec = Record::default();
         let inner = &mut self.inner;

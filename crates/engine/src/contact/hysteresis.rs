@@ -166,7 +166,8 @@ mod tests {
     fn load_unload_path(c: &PairConstants, n: usize) -> Vec<f64> {
         let top = 5.0 * c.alpha_f_r;
         let bottom = -1.2 * c.alpha_f_r;
-        let mut path: Vec<f64> = (0..n).map(|k| -0.5 * c.alpha_f_a + (top + 0.5 * c.alpha_f_a) * k as f64 / n as f64).collect();
+        let mut path: Vec<f64> =
+            (0..n).map(|k| -0.5 * c.alpha_f_a + (top + 0.5 * c.alpha_f_a) * k as f64 / n as f64).collect();
         path.extend((0..=2 * n).map(|k| top + (bottom - top) * k as f64 / (2 * n) as f64));
         path
     }

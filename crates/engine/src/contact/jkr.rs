@@ -317,9 +317,7 @@ mod tests {
     fn force_at_fixed_radius_equals_curve_force_on_the_curve() {
         for alpha in [-0.9 * af(), -0.3 * af(), 0.0, 2.0 * af(), 50.0 * af()] {
             let a = stable_radius(alpha, R, E, W, f64::NAN).unwrap();
-            assert!(
-                (force_at_fixed_radius(a, alpha, R, E) - force_of_radius(a, R, E, W)).abs() < 1e-9 * pc()
-            );
+            assert!((force_at_fixed_radius(a, alpha, R, E) - force_of_radius(a, R, E, W)).abs() < 1e-9 * pc());
             assert!(rel(energy_release_rate(a, alpha, R, E), W) < 1e-9);
         }
     }

@@ -222,7 +222,8 @@ fn evaluate(model: &ContactModel, c: &PairConstants, g: &PairGeometry, s: &mut P
         s.tangential = TangentialState::default();
         if model.hamaker != HamakerForm::Off && c.gamma_a > 0.0 {
             let a_h = hamaker::hamaker_constant(c.gamma_a, model.hamaker_z0);
-            let (f, u) = hamaker::hamaker(-g.alpha, a_h, c.r_star, model.hamaker_z0, model.hamaker_range, model.hamaker);
+            let (f, u) =
+                hamaker::hamaker(-g.alpha, a_h, c.r_star, model.hamaker_z0, model.hamaker_range, model.hamaker);
             out.p_hamaker = f;
             out.energy_hamaker = u;
         }

@@ -181,7 +181,18 @@ mod tests {
 
     /// Input along normal y with the given load, pull-off force, slip and friction.
     fn input(p: f64, pc: f64, slip: Vec3, friction: f64, rescale: SpringRescale) -> TangentialInput {
-        TangentialInput { n: [0.0, 1.0, 0.0], slip, p, pc, a_normal: 0.0, r_star: R, e_star: E, g_star: G, friction, rescale }
+        TangentialInput {
+            n: [0.0, 1.0, 0.0],
+            slip,
+            p,
+            pc,
+            a_normal: 0.0,
+            r_star: R,
+            e_star: E,
+            g_star: G,
+            friction,
+            rescale,
+        }
     }
 
     #[test]

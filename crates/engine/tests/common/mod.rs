@@ -14,7 +14,16 @@ pub fn pair(material: Material, model: ContactModel, dt: f64, vn: f64, vt: f64, 
 }
 
 #[allow(clippy::too_many_arguments)]
-pub fn pair_sized(material: Material, model: ContactModel, dt: f64, vn: f64, vt: f64, gap: f64, r1: f64, r2: f64) -> System {
+pub fn pair_sized(
+    material: Material,
+    model: ContactModel,
+    dt: f64,
+    vn: f64,
+    vt: f64,
+    gap: f64,
+    r1: f64,
+    r2: f64,
+) -> System {
     let config = SystemConfig { materials: vec![material], model, dt, ..Default::default() };
     let input = ParticleInput {
         position: vec![[-(r1 + 0.5 * gap), 0.0, 0.0], [r2 + 0.5 * gap, 0.0, 0.0]],
@@ -68,7 +77,8 @@ fn relative(sys: &System) -> (f64, f64) {
 pub fn collide(sys: &mut System, stick_steps: u64) -> Outcome {
     let probe = Probe { i: 0, j: 1 };
     let (vn0, vt0) = relative(sys);
-    let mut out = Outcome { stuck: false, contact_steps: 0, max_alpha: f64::NEG_INFINITY, vn0, vn1: 0.0, vt0, vt1: 0.0 };
+    let mut out =
+        Outcome { stuck: false, contact_steps: 0, max_alpha: f64::NEG_INFINITY, vn0, vn1: 0.0, vt0, vt1: 0.0 };
     let mut run = 0;
     let reach = sys.reach();
     for _ in 0..50_000_000u64 {
