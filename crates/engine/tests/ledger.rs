@@ -87,3 +87,28 @@ fn energy_ledger_closes_with_a_sinusoidally_driven_wall_and_gravity() {
     assert!(work_scale > 0.0 && l.dissipated() > 0.0);
     assert!(l.residual().abs() < 1e-9 * work_scale, "residual {} of {}", l.residual(), work_scale);
 }
+
+#[test]
+fn a_free_sphere_falls_as_half_g_t_squared_and_its_energy_comes_from_gravity() {
+    use powderdamp_engine::system::{ParticleInput, SystemConfig};
+    use powderdamp_engine::System;
+    let g = -9.81;
+    let config = SystemConfig { gravity: [0.0, g, 0.0], dt: 1e-6, ..Default::default() };
+    let input = ParticleInput {
+        position: vec![[0.0; 3]],
+        velocity: vec![[0.0; 3]],
+        omega: vec![[0.0; 3]],
+        radius: vec![40e-6],
+        material: vec![0],
+        group: vec![None],
+    };
+    let mut s = System::new(config, input).unwrap();
+    for _ in 0..1000 {
+        s.step();
+    }
+    let t = s.time;
+    let y = s.particles.position[0][1];
+    assert!((y / (0.5 * g * t * t) - 1.0).abs() < 1e-12, "{y}");
+    let l = s.ledger;
+    assert!((l.work_external / l.kinetic() - 1.0).abs() < 1e-12);
+}
