@@ -92,3 +92,24 @@ fn sphere_bouncing_off_a_wall_particle_has_the_hertz_contact_time_of_infinite_wa
     assert!((s.particles.velocity[1][0] / v - 1.0).abs() < 1e-4, "rebounds at the impact speed");
     assert_eq!(s.particles.position[0], [0.0; 3]);
 }
+
+#[test]
+fn viscous_damping_on_the_hertz_stiffness_gives_a_restitution_independent_of_impact_speed() {
+    // The damping coefficient 2β sqrt(m* 2E*a) grows as α^(1/4) (Tsuji's form), which makes the
+    // restitution of a damped Hertz impact the same at every impact speed.
+    let model = powderdamp_engine::ContactModel { damping_ratio: 0.1, ..no_adhesion_model() };
+    let e: Vec<f64> = [0.02, 0.2, 2.0]
+        .iter()
+        .map(|&v| {
+            let mut sys = pair(Material::default(), model, 5e-11, v, 0.0, 1e-9);
+            let out = collide(&mut sys, 1_000_000);
+            assert!(!out.stuck);
+            assert!(sys.ledger.dissipated_damping > 0.0);
+            out.restitution()
+        })
+        .collect();
+    assert!(e[0] < 0.95, "damping must dissipate: {e:?}");
+    for x in &e[1..] {
+        assert!((x / e[0] - 1.0).abs() < 5e-3, "{e:?}");
+    }
+}
