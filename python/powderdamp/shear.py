@@ -28,7 +28,6 @@ from pathlib import Path
 
 import numpy as np
 
-from . import _core
 from .analysis import block_average, steady_state_start
 from .packing import SizeDistribution, generate_packing, obstacle_volume_in_slab
 from .scenario import ShearScenario

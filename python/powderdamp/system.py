@@ -8,7 +8,7 @@ returns the recorded observables as numpy arrays; see :meth:`System.run` for the
 from __future__ import annotations
 
 import sys
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Iterable, Sequence
 
 import numpy as np
