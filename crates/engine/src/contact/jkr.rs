@@ -164,9 +164,10 @@ pub fn stable_radius(alpha: f64, r: f64, e: f64, w: f64, guess: f64) -> Option<f
     JkrCurve::new(r, e, w).stable_radius(alpha, guess)
 }
 
-/// Cube root of `x ≥ 0` by Newton's method from a nearby `guess` (e.g. last step's value),
-/// to the last bits; falls back to `f64::cbrt` without a usable guess. Cheaper than `cbrt`
-/// when the guess is close, as it is from one step to the next.
+/// Cube root of `x ≥ 0` by Halley's method from a nearby `guess` (e.g. last step's value), to
+/// the last bits; falls back to `f64::cbrt` without a usable guess. Cheaper than `cbrt` when
+/// the guess is close, as it is from one step to the next: the relative error goes as
+/// ε → (2/3)ε³, so a step below 1e-6 leaves an error below 1e-18.
 #[inline]
 pub fn cbrt_near(x: f64, guess: f64) -> f64 {
     if x <= 0.0 {
@@ -177,13 +178,13 @@ pub fn cbrt_near(x: f64, guess: f64) -> f64 {
     }
     let mut a = guess;
     for _ in 0..8 {
-        let step = (a * a * a - x) / (3.0 * a * a);
-        let next = a - step;
-        // The error after a Newton step is about step²/a: stop below the last bits.
-        if step * step <= 1e-17 * next * next {
-            return next;
-        }
+        let a3 = a * a * a;
+        let next = a * (a3 + 2.0 * x) / (2.0 * a3 + x);
+        let step = next - a;
         a = next;
+        if step.abs() <= 1e-6 * a {
+            return a;
+        }
     }
     x.cbrt()
 }
