@@ -201,3 +201,15 @@ def test_a_long_run_keeps_its_time_series_on_disk_as_it_goes(tmp_path):
     rows = partial.read_text().splitlines()
     assert rows[0].startswith("time_s,shear_stress_Pa")
     assert len(rows) - 1 == len(res.series["time"])
+
+
+def test_tooth_spacing_places_teeth_that_many_columns_apart():
+    s = with_overrides(ShearScenario(), cell={"teeth": 3, "tooth_height": 1, "tooth_spacing": 4})
+    c = build_cell(s.cell)
+    teeth = c.wall_positions[160:]
+    bottom_x = np.unique(np.round(teeth[c.wall_group[160:] == 0][:, 0] / (2 * c.wall_radius) - 0.5))
+    assert list(bottom_x) == [0, 4, 8]
+    top_x = np.unique(np.round(teeth[c.wall_group[160:] == 1][:, 0] / (2 * c.wall_radius) - 0.5))
+    assert list(top_x) == [2, 6, 10]
+    with pytest.raises(ParameterError, match="tooth_spacing"):
+        with_overrides(ShearScenario(), cell={"teeth": 3, "tooth_spacing": 7})

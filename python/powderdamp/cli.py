@@ -142,6 +142,8 @@ def _shear_options(fn):
         click.option("--wall-speed", type=float, default=None, help="Speed of the top wall along x, m/s [0.1]."),
         click.option("--gap", type=float, default=None, help="Distance between the wall planes, m [5e-4]."),
         click.option("--teeth", type=int, default=None, help="Teeth per wall (0: smooth walls) [0]."),
+        click.option("--tooth-height", type=int, default=None, help="Height of a tooth, in wall particles [2]."),
+        click.option("--tooth-spacing", type=int, default=None, help="Columns of wall particles between teeth (0: spread evenly) [0]."),
         click.option("--duration", type=float, default=None, help="Simulated time, s [2e-3]."),
         click.option("--dt", type=float, default=None, help="Time step, s [2e-9]."),
         click.option("--seed", type=int, default=None, help="Packing seed [0]."),
@@ -184,7 +186,10 @@ def _run_and_report(scenario, out, as_json):
 @click.option("--out", type=click.Path(file_okay=False), default="runs/shear", show_default=True, help="Output directory.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @_friendly_errors
-def shear(solid_fraction, gamma_a, gamma_r, hysteresis, friction, wall_speed, gap, teeth, duration, dt, seed, out, as_json):
+def shear(
+    solid_fraction, gamma_a, gamma_r, hysteresis, friction, wall_speed, gap, teeth, tooth_height, tooth_spacing,
+    duration, dt, seed, out, as_json,
+):
     """Couette shear cell at constant volume (the paper's Figs. 2–6); defaults in brackets.
 
     Prints the steady shear stress on the top wall with its standard error (block averaging),
@@ -196,7 +201,7 @@ def shear(solid_fraction, gamma_a, gamma_r, hysteresis, friction, wall_speed, ga
     pick = lambda **kw: {k: v for k, v in kw.items() if v is not None}  # noqa: E731
     scenario = with_overrides(
         ShearScenario(),
-        cell=pick(wall_speed=wall_speed, gap=gap, teeth=teeth),
+        cell=pick(wall_speed=wall_speed, gap=gap, teeth=teeth, tooth_height=tooth_height, tooth_spacing=tooth_spacing),
         powder=pick(solid_fraction=solid_fraction, seed=seed),
         material=pick(gamma_a=gamma_a, gamma_r=gamma_r, friction=friction),
         contact=pick(hysteresis=hysteresis),

@@ -8,7 +8,8 @@ Schema version 1::
 
     schema = 1
     study = "shear"
-    [cell]      n_x, n_z, wall_radius (m), gap (m), wall_speed (m/s), teeth, tooth_height
+    [cell]      n_x, n_z, wall_radius (m), gap (m), wall_speed (m/s), teeth, tooth_height,
+                tooth_spacing
     [powder]    solid_fraction, distribution, mean_radius (m), width, seed
     [material]  young (Pa), shear (Pa), poisson, density (kg/m^3), gamma_a, gamma_r (J/m^2), friction
     [contact]   normal, hysteresis, separation, hamaker, hamaker_z0 (m), hamaker_range (m),
@@ -51,6 +52,9 @@ class CellOptions:
     """Teeth per wall (columns of wall particles standing out of the wall; 0: smooth)."""
     tooth_height: int = 2
     """Height of a tooth, in wall particles."""
+    tooth_spacing: int = 0
+    """Distance between neighbouring teeth, in wall-lattice columns (2 R_w each); 0 spreads the
+    teeth evenly over the box. The top wall's teeth are offset by half a spacing."""
 
     def validate(self, p="cell"):
         for k in ("n_x", "n_z"):
@@ -64,8 +68,12 @@ class CellOptions:
             raise ParameterError(f"`{p}.teeth` must lie in [0, n_x/2 = {self.n_x // 2}], got {self.teeth}")
         if self.tooth_height < 1:
             raise ParameterError(f"`{p}.tooth_height` must be >= 1, got {self.tooth_height}")
-        if self.teeth and 2 * self.tooth_height * 2 * self.wall_radius >= self.gap:
-            raise ParameterError(f"`{p}.tooth_height` too tall: opposite teeth would close the gap of {self.gap} m")
+        if self.tooth_spacing < 0 or self.teeth * self.tooth_spacing > self.n_x:
+            raise ParameterError(
+                f"`{p}.tooth_spacing` must lie in [0, n_x/teeth] columns, got {self.tooth_spacing} for {self.teeth} teeth in {self.n_x} columns"
+            )
+        if self.teeth and self.tooth_height * 2 * self.wall_radius >= self.gap:
+            raise ParameterError(f"`{p}.tooth_height` too tall: a tooth would reach across the gap of {self.gap} m")
 
 
 @dataclass(frozen=True)

@@ -6,7 +6,8 @@ wall centres at y = 0, top wall centres at ``y = 2R_w + gap``: ``gap`` is the di
 the planes tangent to the walls, between which the free particles are packed. The bottom wall
 is fixed; the top wall moves along x at ``wall_speed`` (constant volume). Optional teeth:
 ``teeth`` columns of ``tooth_height`` wall particles standing out of each wall across the
-whole depth, evenly spaced along x, the top ones offset by half a spacing. The free particles
+whole depth, ``tooth_spacing`` lattice columns apart (evenly spread when 0), the top ones
+offset by half a spacing. The free particles
 are packed with every wall particle as an obstacle, so they also sit in the pockets of the
 bumpy walls; the solid fraction is their volume over the volume between the tangent planes less
 the part of the teeth inside it.
@@ -77,8 +78,9 @@ def build_cell(opts) -> Cell:
     if opts.teeth:
         for g, sign, offset in ((BOTTOM, 1.0, 0.0), (TOP, -1.0, 0.5)):
             base = 0.0 if g == BOTTOM else y_top
+            spacing = opts.tooth_spacing or opts.n_x / opts.teeth
             for k in range(opts.teeth):
-                ix = int(round((k + offset) * opts.n_x / opts.teeth)) % opts.n_x
+                ix = int(round((k + offset) * spacing)) % opts.n_x
                 for level in range(1, opts.tooth_height + 1):
                     for z in zs:
                         pos.append((xs[ix], base + sign * level * d, z))
