@@ -102,3 +102,9 @@ def test_sampling_between_runs_does_not_change_the_recorded_rows():
     rb = concat_records(parts)
     np.testing.assert_array_equal(ra["group_force"], rb["group_force"])
     np.testing.assert_array_equal(ra["time"], rb["time"])
+
+
+def test_a_run_of_zero_steps_returns_no_rows_with_or_without_progress():
+    for progress in (False, True):
+        rec = two_spheres().run(0, 10, progress=progress)
+        assert rec["time"].shape == (0,)

@@ -216,7 +216,7 @@ class System:
         if record_every < 1:
             raise _core.ParameterError(f"`record_every` must be >= 1, got {record_every}")
         probes = [(int(i), int(j)) for i, j in probes]
-        if not progress and on_chunk is None:
+        if n_steps == 0 or (not progress and on_chunk is None):
             return self._inner.run(n_steps, record_every, probes)
         from tqdm import tqdm
 
