@@ -16,7 +16,15 @@ def test_default_collision_with_hysteresis_sticks_and_reports_zero_restitution()
     assert r.stuck is True
     assert r.restitution == 0.0
     assert r.dissipated["hysteresis"] > 0 and r.dissipated["formation"] > 0
-    assert abs(r.energy_residual) < 1e-9
+    # Losses are booked by the laws: the residual is the integration error, ~3e-4 at 2 ns.
+    assert abs(r.energy_residual) < 1e-3
+
+
+def test_default_collision_residual_at_0_1_ns_is_below_1e_4_and_the_bookkeeping_is_exact():
+    r = collide(velocity=0.22, dt=1e-10)
+    assert r.stuck
+    assert abs(r.energy_residual) <= 1e-4
+    assert abs(r.ledger["kinetic_identity_error"]) < 1e-9 * r.ledger["initial_kinetic"]
 
 
 def test_single_gamma_restitution_matches_the_exact_cycle_energy():
@@ -27,11 +35,13 @@ def test_single_gamma_restitution_matches_the_exact_cycle_energy():
     assert r.restitution == pytest.approx(math.sqrt(1 - (vs / 0.1) ** 2), rel=5e-3)
     # Energy lost = ½ m* V² (1 − e²) = CYCLE Pc α_f: with one Γ all of it at the jump into
     # contact, −U(α=0), and at rupture, U(−α_f); hysteresis only carries time-step error.
+    # Formation and rupture are booked at α = 0 and α = −α_f exactly, so their sum is the
+    # cycle loss to round-off; with one Γ there is no hysteresis loss at all.
     loss = CYCLE * c["pc_a"] * c["alpha_f_a"]
     d = r.dissipated
-    assert d["formation"] + d["rupture"] == pytest.approx(loss, rel=5e-3)
-    assert abs(d["hysteresis"]) < 5e-3 * loss
-    assert d["total"] == pytest.approx(loss, rel=5e-3)
+    assert d["formation"] + d["rupture"] == pytest.approx(loss, rel=1e-9)
+    assert d["hysteresis"] == 0.0
+    assert abs(r.energy_residual) < 1e-3
 
 
 def test_hamaker_attraction_adds_energy_before_contact():
@@ -39,12 +49,13 @@ def test_hamaker_attraction_adds_energy_before_contact():
     without = collide(velocity=0.1, gamma_a=0.32, gamma_r=0.32, dt=1e-10, model=ContactModel(hamaker="off"))
     assert with_h.restitution > without.restitution
     # The Hamaker energy gathered on the way in became kinetic energy: the jump into contact
-    # starts from the Hamaker well, U(z ≤ z0) between −k/z0 and −2k/z0 (k/z0 = 2π z0 Γa R*),
-    # and releases that much less.
+    # at zero gap starts from the bottom of the Hamaker well, U(0) = −k(2/z0 − 1/z_c)
+    # (k/z0 = 2π z0 Γa R*, z_c = 100 nm), and releases that much less.
     c = with_h.constants
-    k_over_z0 = 2 * math.pi * 0.165e-9 * 0.32 * c["r_star"]
+    z0, zc = 0.165e-9, 100e-9
+    k = 2 * math.pi * z0 * z0 * 0.32 * c["r_star"]
     less = without.dissipated["formation"] - with_h.dissipated["formation"]
-    assert 0.99 * k_over_z0 < less < 2.01 * k_over_z0
+    assert less == pytest.approx(k * (2 / z0 - 1 / zc), rel=1e-9)
 
 
 def test_oblique_collision_reports_tangential_restitution_and_spin():
@@ -64,7 +75,7 @@ def test_pinned_mode_dissipates_less_than_switch_mode_at_high_speed():
     assert pn.dissipated["hysteresis"] < sw.dissipated["hysteresis"]
     assert pn.restitution > sw.restitution
     for r in (sw, pn):
-        assert abs(r.energy_residual) < 1e-9
+        assert abs(r.energy_residual) < 1e-3
         assert r.max_approach > 0 and r.contact_duration > 0
 
 

@@ -20,7 +20,10 @@ def test_run_returns_one_row_per_record_interval_and_closes_the_ledger():
     assert np.isclose(rec["time"][-1], 1000 * 1e-9)
     assert s.steps == 1000
     led = s.ledger()
-    assert abs(led["residual"]) < 1e-9 * led["initial_kinetic"]
+    assert abs(led["kinetic_identity_error"]) < 1e-9 * led["initial_kinetic"]
+    assert abs(led["residual"]) < 1e-3 * led["initial_kinetic"]
+    parts = led["residual_normal"] + led["residual_tangential"] + led["residual_damping"]
+    assert parts + led["kinetic_identity_error"] == pytest.approx(led["residual"], rel=1e-9, abs=1e-25)
     assert rec["probe_in_contact"].max() == 1.0
 
 
@@ -49,7 +52,8 @@ def test_group_members_follow_their_motion_and_record_the_force_on_them():
     assert rec["group_force"][-1, 0, 1] < 0 < rec["group_force"][-1, 1, 1]
     led = s.ledger()
     assert led["work_external"] > 0
-    assert abs(led["residual"]) < 1e-6 * led["work_external"]
+    assert abs(led["kinetic_identity_error"]) < 1e-9 * led["work_external"]
+    assert abs(led["residual"]) < 1e-3 * led["work_external"]
 
 
 @pytest.mark.parametrize(

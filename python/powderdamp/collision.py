@@ -47,6 +47,7 @@ class CollisionResult:
     alpha_f: float
     constants: dict = field(repr=False, default_factory=dict)
     history: dict = field(repr=False, default_factory=dict)
+    ledger: dict = field(repr=False, default_factory=dict)
 
     def summary(self) -> dict:
         """The machine-readable result (stable keys, SI units)."""
@@ -176,4 +177,5 @@ def _result(system, history, velocity, angle, vn, vt, stuck, e0, c, record_every
         alpha_f=c["alpha_f_r"],
         constants=c,
         history=history,
+        ledger=ledger,
     )

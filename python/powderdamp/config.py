@@ -63,9 +63,13 @@ class ContactModel:
     tangential: str = _MODEL["tangential"]
     """'thornton_yin' (default) or 'off'."""
     spring_rescale: str = _MODEL["spring_rescale"]
-    """How the tangential spring follows a change of contact radius: 'keep_force' (default,
-    physics.md: the force never jumps; can create spring energy when the radius shrinks) or
-    'passive' (rescaled only when the radius grows; never creates energy)."""
+    """How the tangential spring follows a change of contact radius: 'passive' (default,
+    physics.md §4: T kept when the radius grows, scaled by a/a_prev when it shrinks; never
+    creates energy) or 'keep_force' (T always kept, as LAMMPS's mindlin/force; creates spring
+    energy when the radius shrinks, which the energy ledger shows in its residual)."""
+    reversal_band: float = _MODEL["reversal_band"]
+    """Switch-mode dead band, as a fraction of α_f(Γr), dimensionless, in [0, 1) (0.005): a
+    branch reverses only once α has moved this far past the last turning point."""
     damping_ratio: float = _MODEL["damping_ratio"]
     """Viscous normal damping ratio, dimensionless (0: off, as in the paper)."""
 
@@ -75,7 +79,7 @@ class ContactModel:
         "separation": ("alpha_f", "pull_off_force"),
         "hamaker": ("paper", "derjaguin", "off"),
         "tangential": ("thornton_yin", "off"),
-        "spring_rescale": ("keep_force", "passive"),
+        "spring_rescale": ("passive", "keep_force"),
     }
     """Allowed values of the choice fields (the engine checks them again)."""
 
@@ -90,6 +94,8 @@ class ContactModel:
                 raise ParameterError(f"`{prefix}.{k}` must be a finite length > 0 m, got {v}")
         if not self.hamaker_range > self.hamaker_z0:
             raise ParameterError(f"`{prefix}.hamaker_range` must exceed hamaker_z0")
+        if not (math.isfinite(self.reversal_band) and 0 <= self.reversal_band < 1):
+            raise ParameterError(f"`{prefix}.reversal_band` must lie in [0, 1) (a fraction of α_f(Γr)), got {self.reversal_band}")
         if not (math.isfinite(self.damping_ratio) and self.damping_ratio >= 0):
             raise ParameterError(f"`{prefix}.damping_ratio` must be >= 0, got {self.damping_ratio}")
         return self

@@ -7,7 +7,7 @@
 //! Forces are kept per mechanism (JKR normal, Hamaker, tangential, damping) so that the energy
 //! ledger can book the work of each.
 
-use crate::contact::{self, ContactModel, PairForces, PairGeometry};
+use crate::contact::{self, ContactModel, Losses, PairForces, PairGeometry};
 use crate::domain::Domain;
 use crate::material::PairConstants;
 use crate::pairs::PairTable;
@@ -56,9 +56,10 @@ pub struct Forces {
     pub n_contacts_free: usize,
     /// Contact virial Σ d ⊗ f_j over interacting pairs with a free particle, N m.
     pub virial: [[f64; 3]; 3],
-    /// Energy released this step by contacts that formed and by contacts that broke, J.
-    pub formation_release: f64,
-    pub rupture_release: f64,
+    /// Energy dissipated over the last step, summed over pairs, by mechanism, J.
+    pub losses: Losses,
+    /// Switch-mode branch reversals over the last step.
+    pub reversals: u64,
 }
 
 impl Forces {
@@ -104,7 +105,6 @@ fn evaluate_pair(x: &ForceInputs, key: [u32; 2], c: &PairConstants, s: &mut cont
     let alpha = p.radius[i] + p.radius[j] - dist;
     if -alpha > x.reach && !s.normal.in_contact {
         s.normal.alpha_prev = alpha;
-        s.energy_prev = 0.0;
         return PairResult::default();
     }
     let n = vec3::scale(d, 1.0 / dist);
@@ -114,7 +114,7 @@ fn evaluate_pair(x: &ForceInputs, key: [u32; 2], c: &PairConstants, s: &mut cont
     let dv = vec3::sub(vj, vi);
     let spin = vec3::add(vec3::scale(p.omega[i], arm_i), vec3::scale(p.omega[j], arm_j));
     let v_contact = vec3::sub(dv, vec3::cross(spin, n));
-    let g = PairGeometry { n, alpha, slip: vec3::scale(v_contact, x.dt), v_n: vec3::dot(dv, n) };
+    let g = PairGeometry { n, alpha, slip: vec3::scale(v_contact, x.dt), v_n: vec3::dot(dv, n), dt: x.dt };
     let forces = contact::interact(x.model, c, &g, s);
     let active = forces.in_contact || forces.p_hamaker != 0.0;
     PairResult { forces, n, d, arm_i, arm_j, active }
@@ -144,13 +144,13 @@ pub fn compute(x: &ForceInputs, table: &mut PairTable, out: &mut Forces) {
     out.n_contacts = 0;
     out.n_contacts_free = 0;
     out.virial = [[0.0; 3]; 3];
-    out.formation_release = 0.0;
-    out.rupture_release = 0.0;
+    out.losses = Losses::default();
+    out.reversals = 0;
     let p = x.particles;
     for (key, r) in keys.iter().zip(out.results.iter()) {
         let f = &r.forces;
-        out.formation_release += f.formation_release;
-        out.rupture_release += f.rupture_release;
+        out.losses.add(&f.losses);
+        out.reversals += f.reversals as u64;
         if !r.active {
             continue;
         }

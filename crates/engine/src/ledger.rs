@@ -1,22 +1,21 @@
-//! The energy ledger: work done on the system = Δkinetic + Δstored + dissipated, per step and
-//! cumulative, with dissipation split by mechanism.
+//! The energy ledger: work done on the system = Δkinetic + Δstored + dissipated, with the
+//! dissipation booked by mechanism where it happens.
 //!
-//! The work of every force over a step is booked with the discrete identity of velocity
-//! Verlet: for a particle, `ΔKE = dt · ½(F_n + F_{n+1}) · ½(v_n + v_{n+1})` exactly (and the
-//! same for torques and spins). Each mechanism k does work `W_k` on all particles (free and
-//! wall members, whose velocity is prescribed); the contact absorbs `−W_k`, of which `ΔU_k` is
-//! stored and the rest dissipated: `D_k = −W_k − ΔU_k`. Moving groups (and gravity) do the
-//! external work `W_ext`, the negative of what the contact forces do on the group members.
-//! Then `W_ext − ΔKE − ΔU − ΣD` vanishes up to round-off if no force is missed: the residual
-//! checks the bookkeeping. The time-step error of a conservative force (Hertz, Hamaker, JKR
-//! away from its jumps) shows up in that mechanism's dissipation, where it can be measured.
+//! Each loss is booked from the contact state by the law that causes it ([`crate::contact::Losses`]):
+//! reversal jumps and pinned-edge recession (hysteresis), the jumps into and out of contact
+//! (formation, rupture), frictional slip and spring rescaling (friction), viscous damping.
+//! Stored energy is computed from the state (`U_n`, `U_h`, `U_t`). The work of every force
+//! over a step is measured with the discrete identity of velocity Verlet: for a particle,
+//! `ΔKE = dt · ½(F_n + F_{n+1}) · ½(v_n + v_{n+1})` exactly (and the same for torques and
+//! spins); moving groups (and gravity) do the external work `W_ext`, the negative of what the
+//! contact forces do on the group members.
 //!
-//! Mechanisms: the normal forces (JKR and Hamaker together) dissipate at contact formation
-//! (the jump into contact releases the Hamaker and JKR surface energy), at rupture, and in
-//! between through adhesion hysteresis (switch-mode reversals, pinned-edge motion, and the
-//! time-step error of the normal forces); friction (tangential slip, with the spring's stored
-//! energy); damping. Formation and rupture are the stored energy a pair releases in the step
-//! its contact forms or breaks; hysteresis is the rest of the normal forces' dissipation.
+//! The residual `W_ext − ΔKE − ΔU − ΣD` is then the integration error: it vanishes only as
+//! dt → 0, and an element that creates or loses energy the laws do not book shows in it. Per
+//! mechanism family (normal = JKR + Hamaker, tangential, damping) the ledger also keeps the
+//! work the contact forces absorbed, `A_k = −W_k`, so that `A_k − ΔU_k − D_k` says where the
+//! residual comes from. The kinetic identity `Σ_free W − ΔKE` (work on the free particles
+//! minus their kinetic-energy change) is the bookkeeping check: it vanishes to round-off.
 
 use crate::forces::{Forces, DAMPING, HAMAKER, MECHANISMS, NORMAL, TANGENTIAL};
 use crate::particles::Particles;
@@ -33,9 +32,11 @@ pub struct Ledger {
     pub stored_normal: f64,
     pub stored_hamaker: f64,
     pub stored_tangential: f64,
-    /// Kinetic and stored energy at the start.
+    /// Kinetic and stored energy at the start (stored: total, normal + Hamaker, tangential).
     pub initial_kinetic: f64,
     pub initial_stored: f64,
+    pub initial_normal_hamaker: f64,
+    pub initial_tangential: f64,
     /// Work done on the system by moving groups and gravity since the start.
     pub work_external: f64,
     /// Dissipated since the start, by mechanism.
@@ -44,6 +45,15 @@ pub struct Ledger {
     pub dissipated_rupture: f64,
     pub dissipated_friction: f64,
     pub dissipated_damping: f64,
+    /// Work absorbed by the contact forces since the start (minus the work they did on all
+    /// particles): normal (JKR + Hamaker), tangential (forces and torques), damping.
+    pub absorbed_normal: f64,
+    pub absorbed_tangential: f64,
+    pub absorbed_damping: f64,
+    /// Work done on the free particles by every force (contacts and gravity) since the start.
+    pub work_on_free: f64,
+    /// Switch-mode branch reversals since the start.
+    pub branch_reversals: u64,
 }
 
 impl Ledger {
@@ -60,12 +70,31 @@ impl Ledger {
             + self.dissipated_friction
             + self.dissipated_damping
     }
-    /// `W_ext − ΔKE − ΔU − D`, J.
+    /// `W_ext − ΔKE − ΔU − D`, J: the integration error (plus any energy an element creates).
     pub fn residual(&self) -> f64 {
         self.work_external
             - (self.kinetic() - self.initial_kinetic)
             - (self.stored() - self.initial_stored)
             - self.dissipated()
+    }
+    /// Residual of the normal forces: `A_normal − Δ(U_n + U_h) − (hysteresis + formation + rupture)`, J.
+    pub fn residual_normal(&self) -> f64 {
+        self.absorbed_normal
+            - (self.stored_normal + self.stored_hamaker - self.initial_normal_hamaker)
+            - (self.dissipated_hysteresis + self.dissipated_formation + self.dissipated_rupture)
+    }
+    /// Residual of the tangential forces: `A_tangential − ΔU_t − friction`, J.
+    pub fn residual_tangential(&self) -> f64 {
+        self.absorbed_tangential - (self.stored_tangential - self.initial_tangential) - self.dissipated_friction
+    }
+    /// Residual of the damping forces: `A_damping − damping`, J.
+    pub fn residual_damping(&self) -> f64 {
+        self.absorbed_damping - self.dissipated_damping
+    }
+    /// Bookkeeping check `Σ_free W − ΔKE`, J: zero up to round-off by the Verlet identity.
+    /// The residual is the three mechanism residuals plus this.
+    pub fn kinetic_identity_error(&self) -> f64 {
+        self.work_on_free - (self.kinetic() - self.initial_kinetic)
     }
 
     /// Kinetic energies of the free particles.
@@ -92,6 +121,8 @@ impl Ledger {
             stored_tangential: f.stored[2],
             initial_kinetic: kt + kr,
             initial_stored: f.stored.iter().sum(),
+            initial_normal_hamaker: f.stored[0] + f.stored[1],
+            initial_tangential: f.stored[2],
             ..Default::default()
         };
     }
@@ -110,6 +141,7 @@ impl Ledger {
     ) {
         let mut work = [0.0; MECHANISMS];
         let mut external = 0.0;
+        let mut on_free = 0.0;
         for i in 0..p.len() {
             let vbar = vec3::scale(vec3::add(v0[i], p.velocity[i]), 0.5);
             let mut on_i = 0.0;
@@ -122,8 +154,11 @@ impl Ledger {
             if p.inv_mass[i] > 0.0 {
                 let wbar = vec3::scale(vec3::add(w0[i], p.omega[i]), 0.5);
                 let tbar = vec3::scale(vec3::add(prev.torque[i], now.torque[i]), 0.5);
-                work[TANGENTIAL] += dt * vec3::dot(tbar, wbar);
-                external += dt * p.mass[i] * vec3::dot(gravity, vbar);
+                let torque_work = dt * vec3::dot(tbar, wbar);
+                work[TANGENTIAL] += torque_work;
+                let gravity_work = dt * p.mass[i] * vec3::dot(gravity, vbar);
+                external += gravity_work;
+                on_free += on_i + torque_work + gravity_work;
             } else {
                 external -= on_i;
             }
@@ -131,20 +166,20 @@ impl Ledger {
         let (kt, kr) = Self::kinetic_of(p);
         self.kinetic_translational = kt;
         self.kinetic_rotational = kr;
-        let du = [
-            now.stored[0] - self.stored_normal,
-            now.stored[1] - self.stored_hamaker,
-            now.stored[2] - self.stored_tangential,
-        ];
         self.stored_normal = now.stored[0];
         self.stored_hamaker = now.stored[1];
         self.stored_tangential = now.stored[2];
         self.work_external += external;
-        let normal = -(work[NORMAL] + work[HAMAKER]) - (du[0] + du[1]);
-        self.dissipated_formation += now.formation_release;
-        self.dissipated_rupture += now.rupture_release;
-        self.dissipated_hysteresis += normal - now.formation_release - now.rupture_release;
-        self.dissipated_friction += -work[TANGENTIAL] - du[2];
-        self.dissipated_damping += -work[DAMPING];
+        self.work_on_free += on_free;
+        self.absorbed_normal -= work[NORMAL] + work[HAMAKER];
+        self.absorbed_tangential -= work[TANGENTIAL];
+        self.absorbed_damping -= work[DAMPING];
+        let d = &now.losses;
+        self.dissipated_hysteresis += d.hysteresis;
+        self.dissipated_formation += d.formation;
+        self.dissipated_rupture += d.rupture;
+        self.dissipated_friction += d.friction;
+        self.dissipated_damping += d.damping;
+        self.branch_reversals += now.reversals;
     }
 }

@@ -1,58 +1,109 @@
-//! The energy ledger closes: work = Δkinetic + Δstored + dissipated.
+//! The energy ledger closes: work = Δkinetic + Δstored + dissipated booked by the laws, up to
+//! the integration error, which shrinks with dt; an element that creates energy shows.
 
 mod common;
 use common::*;
-use powderdamp_engine::contact::{ContactModel, HamakerForm, Hysteresis, Separation};
+use powderdamp_engine::contact::thornton_yin::SpringRescale;
+use powderdamp_engine::contact::{ContactModel, Hysteresis, Separation};
+use powderdamp_engine::ledger::Ledger;
 use powderdamp_engine::Material;
 
+/// Residual and its parts relative to the initial kinetic energy after a collision.
+fn collision_residual(model: ContactModel, dt: f64, v: f64, angle: f64) -> (f64, Ledger) {
+    let th = angle.to_radians();
+    let mut sys = pair(Material::default(), model, dt, v * th.cos(), v * th.sin(), 120e-9);
+    collide(&mut sys, (3e-6 / dt) as u64);
+    (sys.ledger.residual() / sys.ledger.initial_kinetic, sys.ledger)
+}
+
 #[test]
-fn energy_ledger_closes_over_an_adhesive_oblique_collision() {
+fn energy_ledger_closes_over_an_adhesive_oblique_collision_to_its_integration_error() {
     let dt = 1e-10;
     for mode in [Hysteresis::Switch, Hysteresis::Pinned] {
         for separation in [Separation::AlphaF, Separation::PullOffForce] {
             for (v, angle) in [(0.22f64, 30f64), (1.0, 60.0)] {
                 let model = ContactModel { hysteresis: mode, separation, ..Default::default() };
-                let th = angle.to_radians();
-                let mut sys = pair(Material::default(), model, dt, v * th.cos(), v * th.sin(), 120e-9);
-                collide(&mut sys, 30_000);
-                let l = sys.ledger;
+                let (res, l) = collision_residual(model, dt, v, angle);
                 assert!(l.dissipated() > 0.0);
                 assert!(l.dissipated_friction > 0.0, "{mode:?}: friction must act at {angle} deg");
-                assert!(
-                    l.residual().abs() < 1e-6 * l.initial_kinetic,
-                    "{mode:?} {separation:?} V = {v}: residual {} of {}",
-                    l.residual(),
-                    l.initial_kinetic
-                );
+                // Losses are booked by the laws: the residual is the integration error (first
+                // order: the force jumps at formation and rupture, and the sliding cap).
+                assert!(res.abs() < 3e-4, "{mode:?} {separation:?} V = {v}: residual {res}");
+                // The bookkeeping itself (work on the free particles = their ΔKE) is exact.
+                assert!(l.kinetic_identity_error().abs() < 1e-9 * l.initial_kinetic);
             }
         }
     }
 }
 
 #[test]
-fn elastic_collision_dissipates_nothing_but_integration_error() {
+fn collision_residual_is_below_1e_4_at_0_1_ns_and_shrinks_with_the_time_step() {
+    for mode in [Hysteresis::Switch, Hysteresis::Pinned] {
+        let model = ContactModel { hysteresis: mode, ..Default::default() };
+        let r: Vec<f64> = [2e-10, 1e-10, 5e-11].iter().map(|&dt| collision_residual(model, dt, 1.0, 0.0).0.abs()).collect();
+        assert!(r[1] <= 1e-4, "{mode:?}: residual {} at 0.1 ns", r[1]);
+        assert!(r[1] < 0.8 * r[0] && r[2] < 0.8 * r[1], "{mode:?}: residuals {r:?} do not shrink with dt");
+    }
+    // Without adhesion nothing jumps: second order.
+    let r: Vec<f64> =
+        [2e-10, 1e-10].iter().map(|&dt| collision_residual(no_adhesion_model(), dt, 0.22, 0.0).0.abs()).collect();
+    assert!(r[1] < 0.35 * r[0] && r[1] < 1e-9, "Hertz residuals {r:?}");
+}
+
+#[test]
+fn a_spring_that_keeps_its_force_while_the_contact_shrinks_shows_in_the_residual() {
+    // The broken element: keep_force stores more energy than the spring can hold.
+    let passive = ContactModel::default();
+    let broken = ContactModel { spring_rescale: SpringRescale::KeepForce, ..Default::default() };
+    for mode in [Hysteresis::Switch, Hysteresis::Pinned] {
+        let (good, gl) = collision_residual(ContactModel { hysteresis: mode, ..passive }, 1e-10, 0.22, 30.0);
+        let (bad, bl) = collision_residual(ContactModel { hysteresis: mode, ..broken }, 1e-10, 0.22, 30.0);
+        assert!(good.abs() < 1e-4, "{mode:?}: passive residual {good}");
+        assert!(bad.abs() > 1e-3 && bad.abs() > 20.0 * good.abs(), "{mode:?}: keep_force residual {bad}");
+        // It is the tangential account that fails to close.
+        let t = bl.residual_tangential() / bl.initial_kinetic;
+        assert!((t - bad).abs() < 0.05 * bad.abs(), "{mode:?}: tangential residual {t} of {bad}");
+        assert!(gl.dissipated_friction > 0.0 && bl.dissipated_friction > 0.0);
+    }
+}
+
+#[test]
+fn friction_never_dissipates_negative_energy_in_any_step() {
+    for mode in [Hysteresis::Switch, Hysteresis::Pinned] {
+        let model = ContactModel { hysteresis: mode, ..Default::default() };
+        let th = 45f64.to_radians();
+        let mut sys = pair(Material::default(), model, 1e-10, 0.5 * th.cos(), 0.5 * th.sin(), 120e-9);
+        let mut last = 0.0;
+        for _ in 0..20_000 {
+            sys.step();
+            let f = sys.ledger.dissipated_friction;
+            assert!(f >= last, "{mode:?}: friction loss fell from {last} to {f}");
+            last = f;
+        }
+        assert!(last > 0.0);
+    }
+}
+
+#[test]
+fn elastic_collision_dissipates_nothing_and_its_residual_is_the_verlet_error() {
     let mut sys = pair(Material::default(), no_adhesion_model(), 1e-10, 0.22, 0.0, 1e-9);
     collide(&mut sys, 1_000_000);
     let l = sys.ledger;
-    assert!(l.dissipated().abs() < 1e-5 * l.initial_kinetic, "{}", l.dissipated() / l.initial_kinetic);
-    assert!(l.residual().abs() < 1e-9 * l.initial_kinetic);
+    assert!(l.dissipated() < 1e-12 * l.initial_kinetic, "{l:?}");
+    assert!(l.residual().abs() < 1e-9 * l.initial_kinetic, "{}", l.residual() / l.initial_kinetic);
 }
 
 #[test]
 fn pinned_hysteresis_never_dissipates_negative_energy() {
-    // Hamaker off: its steep force near z0 has a Verlet error of its own (~1e-6 of the
-    // kinetic energy here), which is not what this test is about.
-    let model = ContactModel { hysteresis: Hysteresis::Pinned, hamaker: HamakerForm::Off, ..Default::default() };
+    let model = ContactModel { hysteresis: Hysteresis::Pinned, ..Default::default() };
     let mut sys = pair(Material::default(), model, 1e-10, 0.22, 0.0, 1e-9);
     let mut last = 0.0;
     for _ in 0..40_000 {
         sys.step();
         let l = sys.ledger;
         let d = l.dissipated_hysteresis + l.dissipated_formation + l.dissipated_rupture;
-        // The booked dissipation also carries the (oscillating, bounded) Verlet energy error of
-        // the elastic part, ~1e-8 of the kinetic energy per step here: allow 1e-6.
-        assert!(d >= last - 1e-6 * sys.ledger.initial_kinetic, "dissipation decreased: {last} -> {d}");
-        last = last.max(d);
+        assert!(d >= last, "dissipation decreased: {last} -> {d}");
+        last = d;
     }
     assert!(last > 0.0);
 }
@@ -85,7 +136,8 @@ fn energy_ledger_closes_with_a_sinusoidally_driven_wall_and_gravity() {
     }
     let l = s.ledger;
     assert!(work_scale > 0.0 && l.dissipated() > 0.0);
-    assert!(l.residual().abs() < 1e-9 * work_scale, "residual {} of {}", l.residual(), work_scale);
+    assert!(l.kinetic_identity_error().abs() < 1e-9 * work_scale, "{}", l.kinetic_identity_error());
+    assert!(l.residual().abs() < 1e-3 * work_scale, "residual {} of {}", l.residual(), work_scale);
 }
 
 #[test]

@@ -79,6 +79,7 @@ fn model_from_py(obj: &Bound<'_, PyAny>) -> PyResult<ContactModel> {
             "hamaker_range",
             "tangential",
             "spring_rescale",
+            "reversal_band",
             "damping_ratio",
         ],
     )?;
@@ -112,6 +113,7 @@ fn model_from_py(obj: &Bound<'_, PyAny>) -> PyResult<ContactModel> {
             d.spring_rescale,
             &[("keep_force", SpringRescale::KeepForce), ("passive", SpringRescale::Passive)],
         )?,
+        reversal_band: f.f64_or("reversal_band", d.reversal_band)?,
         damping_ratio: f.f64_or("damping_ratio", d.damping_ratio)?,
     })
 }
@@ -284,7 +286,16 @@ pub fn ledger_to_dict<'py>(py: Python<'py>, l: &Ledger) -> PyResult<Bound<'py, P
     d.set_item("dissipated_rupture", l.dissipated_rupture)?;
     d.set_item("dissipated_friction", l.dissipated_friction)?;
     d.set_item("dissipated_damping", l.dissipated_damping)?;
+    d.set_item("absorbed_normal", l.absorbed_normal)?;
+    d.set_item("absorbed_tangential", l.absorbed_tangential)?;
+    d.set_item("absorbed_damping", l.absorbed_damping)?;
+    d.set_item("work_on_free", l.work_on_free)?;
+    d.set_item("branch_reversals", l.branch_reversals)?;
     d.set_item("residual", l.residual())?;
+    d.set_item("residual_normal", l.residual_normal())?;
+    d.set_item("residual_tangential", l.residual_tangential())?;
+    d.set_item("residual_damping", l.residual_damping())?;
+    d.set_item("kinetic_identity_error", l.kinetic_identity_error())?;
     Ok(d)
 }
 
@@ -371,6 +382,7 @@ pub fn model_to_dict<'py>(py: Python<'py>, m: &ContactModel) -> PyResult<Bound<'
             SpringRescale::Passive => "passive",
         },
     )?;
+    d.set_item("reversal_band", m.reversal_band)?;
     d.set_item("damping_ratio", m.damping_ratio)?;
     Ok(d)
 }

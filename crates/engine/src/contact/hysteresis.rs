@@ -1,11 +1,13 @@
 //! Normal contact with adhesion hysteresis (paper §2.3; physics.md §2 "Adhesion hysteresis" and
-//! "Contact life").
+//! "Contact life"), and the energy each step of it dissipates.
 //!
 //! The paper uses Γa while the contact advances and Γr while it recedes. Two readings:
-//! - [`Hysteresis::Switch`] (paper mode): the force lies on the JKR curve of Γa while dα/dt > 0
-//!   and of Γr while dα/dt < 0 (the last branch is kept when dα/dt = 0). It jumps between the
-//!   curves at each reversal. Where the Γa curve has no root (α < −α_f(Γa)) the contact stays on
-//!   the Γr curve (our choice; the paper is silent).
+//! - [`Hysteresis::Switch`] (paper mode): the force lies on the JKR curve of Γa while the
+//!   contact is loaded and of Γr while it is unloaded. The branch reverses only once α has
+//!   moved a dead band `δ = reversal_band · α_f(Γr)` past the last turning point (the extreme α
+//!   reached on the current branch), so a resting contact does not flip every step; inside the
+//!   band the contact stays on its curve, elastically. Where the Γa curve has no root
+//!   (α < −α_f(Γa)) the contact is on the Γr curve (our choice; the paper is silent).
 //! - [`Hysteresis::Pinned`] (improved mode): the contact radius is state; each step
 //!   `a ← clamp(a, a_JKR(α; Γa), a_JKR(α; Γr))` (lower bound 0 where the Γa curve has no root)
 //!   and `P = 2E*aα − (2/3)E*a³/R*`. The force is continuous and exactly JKR when Γa = Γr.
@@ -14,13 +16,25 @@
 //! curve; it breaks below −α_f(Γr) ([`Separation::AlphaF`], default) or, as LAMMPS does, below
 //! the approach where the receding curve reaches −Pc(Γr) ([`Separation::PullOffForce`]).
 //!
-//! Stored energy: `U_el(a, α) − w_s π a²` with `w_s` the current branch's `2Γ` in switch mode
-//! and `2Γa` in pinned mode (in which the loss is then `(2Γr − 2Γa)` per unit of area the edge
-//! recedes, never negative).
+//! Stored energy: `U = U_el(a, α) − w_s π a²` with `w_s` the current branch's `2Γ` in switch
+//! mode and `2Γa` in pinned mode.
+//!
+//! Losses are booked where they happen, from the contact state (never as work minus stored
+//! energy), so that the ledger's residual measures the integration error:
+//! - switch reversal, in the step in which α crosses `α_turn ∓ δ`: `U_old(ᾱ) − U_new(ᾱ)` at the
+//!   step's mid-approach `ᾱ = (α_prev + α)/2` (clamped to where both curves exist), where the
+//!   trapezoidal work of velocity Verlet places the jump, so that the jump adds no first-order
+//!   error of its own (positive loading → unloading, negative back);
+//! - pinned edge receding from `a` to `a' < a` along the Γr curve: `π(2Γr − 2Γa)(a² − a'²)`
+//!   (the edge advances only along the Γa curve, where `∂U/∂a = 0`: no loss);
+//! - formation: the law is followed from α = 0 and the event reports `U(α = 0)` on the Γa curve;
+//!   breaking: the law is followed to the break approach, and the event reports `U` there
+//!   (the caller adds the Hamaker energy on the other side of the jump).
 
-use super::jkr;
+use super::jkr::{self, JkrCurve};
 use super::{Hysteresis, Separation};
 use crate::material::PairConstants;
+use std::f64::consts::PI;
 
 /// Which JKR curve a switch-mode contact is on.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -41,6 +55,20 @@ pub struct NormalState {
     pub branch: Branch,
     /// Approach at the previous evaluation, m.
     pub alpha_prev: f64,
+    /// Switch mode: the extreme approach reached on the current branch (largest while
+    /// loading, smallest while unloading), m.
+    pub alpha_turn: f64,
+}
+
+/// A change of contact this evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Event {
+    #[default]
+    None,
+    /// The contact formed (α reached 0).
+    Formed,
+    /// The contact broke (α fell below the break approach).
+    Broke,
 }
 
 /// What the normal law returns for one pair at one instant.
@@ -55,6 +83,15 @@ pub struct NormalOutput {
     /// Stored normal energy, J.
     pub energy: f64,
     pub in_contact: bool,
+    /// Adhesion-hysteresis loss of this step (reversal jumps, pinned-edge recession), J.
+    pub loss_hysteresis: f64,
+    /// Switch-mode branch reversals this step.
+    pub reversals: u32,
+    pub event: Event,
+    /// Approach of the event: 0 when formed, the break approach when broken, m.
+    pub event_alpha: f64,
+    /// Stored normal energy at the event's approach, on the contact side of the jump, J.
+    pub event_energy: f64,
 }
 
 /// Approach below which an existing contact breaks.
@@ -71,61 +108,117 @@ pub fn break_approach(c: &PairConstants, separation: Separation) -> f64 {
     }
 }
 
-/// Advance the normal state of a pair to approach `alpha` and return the force.
+/// Stored energy `U_el(a, α) − wπa²` of a contact of radius `a`, J.
+#[inline]
+fn stored(a: f64, alpha: f64, w: f64, c: &PairConstants) -> f64 {
+    jkr::elastic_energy(a, alpha, c.r_star, c.e_star) - w * PI * a * a
+}
+
+/// Stored energy on a JKR curve at approach α (at the fold where α is at or below it), J.
+fn curve_energy(curve: &JkrCurve, alpha: f64, guess: f64, c: &PairConstants) -> f64 {
+    let alpha = alpha.max(curve.alpha_min());
+    let a = curve.stable_radius(alpha, guess).unwrap_or_else(|| jkr::fold_radius(curve.r, curve.e, curve.w));
+    stored(a, alpha, curve.w, c)
+}
+
+/// Advance the normal state of a pair to approach `alpha` and return the force. `band` is
+/// the switch-mode dead band δ, m.
 pub fn normal_force(
     alpha: f64,
     c: &PairConstants,
     mode: Hysteresis,
     separation: Separation,
+    band: f64,
     s: &mut NormalState,
 ) -> NormalOutput {
-    let (r, e) = (c.r_star, c.e_star);
-    if s.in_contact && alpha < break_approach(c, separation) {
+    if s.in_contact {
+        let brk = break_approach(c, separation);
+        if alpha >= brk {
+            return advance(alpha, c, mode, band, s);
+        }
+        // Follow the law down to the break approach, then let go of what is stored there.
+        let at = advance(brk, c, mode, band, s);
         *s = NormalState { alpha_prev: alpha, ..Default::default() };
-    } else if !s.in_contact && alpha >= 0.0 {
-        s.in_contact = true;
-        s.branch = Branch::Loading;
-        s.a = 0.0;
+        return NormalOutput {
+            loss_hysteresis: at.loss_hysteresis,
+            reversals: at.reversals,
+            event: Event::Broke,
+            event_alpha: brk,
+            event_energy: at.energy,
+            ..Default::default()
+        };
     }
-    if !s.in_contact {
+    if alpha < 0.0 {
         s.alpha_prev = alpha;
         return NormalOutput::default();
     }
+    // Form at α = 0 on the Γa curve, then follow the law to α.
+    *s = NormalState { in_contact: true, ..Default::default() };
+    let at_zero = advance(0.0, c, mode, band, s);
+    let out = advance(alpha, c, mode, band, s);
+    NormalOutput { event: Event::Formed, event_alpha: 0.0, event_energy: at_zero.energy, ..out }
+}
+
+/// Move an existing contact to approach `alpha`.
+fn advance(alpha: f64, c: &PairConstants, mode: Hysteresis, band: f64, s: &mut NormalState) -> NormalOutput {
+    let (r, e) = (c.r_star, c.e_star);
     let out = match mode {
         Hysteresis::Switch => {
-            let want = if alpha > s.alpha_prev {
-                Branch::Loading
-            } else if alpha < s.alpha_prev {
-                Branch::Unloading
+            let mut loss = 0.0;
+            let mut reversals = 0;
+            if s.branch == Branch::Loading {
+                s.alpha_turn = s.alpha_turn.max(alpha);
+                let on_loading =
+                    if alpha >= s.alpha_turn - band { c.curve_a.stable_radius(alpha, s.a) } else { None };
+                match on_loading {
+                    Some(a) => s.a = a,
+                    None => {
+                        // Unloaded past the band (or below the end of the Γa curve).
+                        let at = (0.5 * (s.alpha_prev + alpha)).max(c.curve_a.alpha_min());
+                        loss = curve_energy(&c.curve_a, at, s.a, c) - curve_energy(&c.curve_r, at, s.a, c);
+                        reversals = 1;
+                        s.branch = Branch::Unloading;
+                        s.alpha_turn = alpha;
+                        s.a = c.curve_r.stable_radius(alpha, s.a).unwrap_or(0.0);
+                    }
+                }
             } else {
-                s.branch
-            };
-            let on_loading = want == Branch::Loading;
-            let root_a = if on_loading { c.curve_a.stable_radius(alpha, s.a) } else { None };
-            let (branch, a) = match root_a {
-                Some(a) => (Branch::Loading, a),
-                // Receding, or advancing where the Γa curve has no root: the Γr curve, which
-                // exists above the break approach.
-                None => (Branch::Unloading, c.curve_r.stable_radius(alpha, s.a).unwrap_or(0.0)),
-            };
-            s.branch = branch;
-            s.a = a;
-            let (w, pc) = match branch {
+                s.alpha_turn = s.alpha_turn.min(alpha);
+                let reload = alpha > s.alpha_turn + band && alpha >= c.curve_a.alpha_min();
+                match if reload { c.curve_a.stable_radius(alpha, s.a) } else { None } {
+                    Some(a) => {
+                        let at = (0.5 * (s.alpha_prev + alpha)).max(c.curve_a.alpha_min());
+                        loss = curve_energy(&c.curve_r, at, s.a, c) - curve_energy(&c.curve_a, at, s.a, c);
+                        reversals = 1;
+                        s.branch = Branch::Loading;
+                        s.alpha_turn = alpha;
+                        s.a = a;
+                    }
+                    None => s.a = c.curve_r.stable_radius(alpha, s.a).unwrap_or(0.0),
+                }
+            }
+            let (w, pc) = match s.branch {
                 Branch::Loading => (c.w_a(), c.pc_a),
                 Branch::Unloading => (c.w_r(), c.pc_r),
             };
+            let a = s.a;
             NormalOutput {
                 p: jkr::force_at_fixed_radius(a, alpha, r, e),
                 a,
                 pc_eff: pc,
-                energy: jkr::elastic_energy(a, alpha, r, e) - w * std::f64::consts::PI * a * a,
+                energy: stored(a, alpha, w, c),
                 in_contact: true,
+                loss_hysteresis: loss,
+                reversals,
+                ..Default::default()
             }
         }
         Hysteresis::Pinned => {
             let lo = c.curve_a.stable_radius(alpha, s.a).unwrap_or(0.0);
             let hi = c.curve_r.stable_radius(alpha, s.a).unwrap_or(lo);
             let a = s.a.clamp(lo, hi.max(lo));
+            // The edge recedes only along the Γr curve, releasing 2Γr − 2Γa per unit area.
+            let loss = if a < s.a { PI * (c.w_r() - c.w_a()) * (s.a * s.a - a * a) } else { 0.0 };
             s.a = a;
             let g = jkr::energy_release_rate(a, alpha, r, e) / 2.0;
             let gamma_eff = g.clamp(c.gamma_a, c.gamma_r);
@@ -133,8 +226,10 @@ pub fn normal_force(
                 p: jkr::force_at_fixed_radius(a, alpha, r, e),
                 a,
                 pc_eff: jkr::pull_off_force(gamma_eff, r),
-                energy: jkr::elastic_energy(a, alpha, r, e) - c.w_a() * std::f64::consts::PI * a * a,
+                energy: stored(a, alpha, c.w_a(), c),
                 in_contact: true,
+                loss_hysteresis: loss,
+                ..Default::default()
             }
         }
     };
@@ -157,7 +252,7 @@ mod tests {
         let mut s = NormalState { alpha_prev: path[0], ..Default::default() };
         path.iter()
             .map(|&alpha| {
-                let o = normal_force(alpha, c, mode, Separation::AlphaF, &mut s);
+                let o = normal_force(alpha, c, mode, Separation::AlphaF, 0.0, &mut s);
                 (alpha, o.p, o.in_contact)
             })
             .collect()
@@ -213,18 +308,18 @@ mod tests {
         let c = constants(0.32, 3.2);
         for mode in [Hysteresis::Switch, Hysteresis::Pinned] {
             let mut s = NormalState { alpha_prev: -1e-9, ..Default::default() };
-            let o = normal_force(-1e-12, &c, mode, Separation::AlphaF, &mut s);
+            let o = normal_force(-1e-12, &c, mode, Separation::AlphaF, 0.0, &mut s);
             assert!(!o.in_contact);
-            let o = normal_force(0.0, &c, mode, Separation::AlphaF, &mut s);
+            let o = normal_force(0.0, &c, mode, Separation::AlphaF, 0.0, &mut s);
             assert!(o.in_contact);
             assert!((o.p / c.pc_a + 8.0 / 9.0).abs() < 1e-9, "{mode:?}: {}", o.p / c.pc_a);
             // Load, then pull to just above and below −α_f(Γr).
-            normal_force(3.0 * c.alpha_f_r, &c, mode, Separation::AlphaF, &mut s);
+            normal_force(3.0 * c.alpha_f_r, &c, mode, Separation::AlphaF, 0.0, &mut s);
             // Near the fold P − P(−α_f) ∝ sqrt(α + α_f): at 1e-10 below, within ~1e-4.
-            let o = normal_force(-c.alpha_f_r * (1.0 - 1e-10), &c, mode, Separation::AlphaF, &mut s);
+            let o = normal_force(-c.alpha_f_r * (1.0 - 1e-10), &c, mode, Separation::AlphaF, 0.0, &mut s);
             assert!(o.in_contact);
             assert!((o.p / c.pc_r + 5.0 / 9.0).abs() < 1e-4, "{mode:?}: {}", o.p / c.pc_r);
-            let o = normal_force(-c.alpha_f_r * (1.0 + 1e-9), &c, mode, Separation::AlphaF, &mut s);
+            let o = normal_force(-c.alpha_f_r * (1.0 + 1e-9), &c, mode, Separation::AlphaF, 0.0, &mut s);
             assert!(!o.in_contact);
         }
     }
@@ -235,11 +330,11 @@ mod tests {
         let at = break_approach(&c, Separation::PullOffForce);
         assert!((at / c.alpha_f_r + 0.480750).abs() < 1e-6);
         let mut s = NormalState::default();
-        normal_force(0.0, &c, Hysteresis::Switch, Separation::PullOffForce, &mut s);
-        normal_force(c.alpha_f_r, &c, Hysteresis::Switch, Separation::PullOffForce, &mut s);
-        let o = normal_force(at * 0.999, &c, Hysteresis::Switch, Separation::PullOffForce, &mut s);
+        normal_force(0.0, &c, Hysteresis::Switch, Separation::PullOffForce, 0.0, &mut s);
+        normal_force(c.alpha_f_r, &c, Hysteresis::Switch, Separation::PullOffForce, 0.0, &mut s);
+        let o = normal_force(at * 0.999, &c, Hysteresis::Switch, Separation::PullOffForce, 0.0, &mut s);
         assert!(o.in_contact && (o.p / c.pc_r + 1.0).abs() < 1e-4);
-        let o = normal_force(at * 1.001, &c, Hysteresis::Switch, Separation::PullOffForce, &mut s);
+        let o = normal_force(at * 1.001, &c, Hysteresis::Switch, Separation::PullOffForce, 0.0, &mut s);
         assert!(!o.in_contact);
     }
 
@@ -249,10 +344,10 @@ mod tests {
         for mode in [Hysteresis::Switch, Hysteresis::Pinned] {
             let mut s = NormalState::default();
             let alpha: f64 = 1e-8;
-            let o = normal_force(alpha, &c, mode, Separation::AlphaF, &mut s);
+            let o = normal_force(alpha, &c, mode, Separation::AlphaF, 0.0, &mut s);
             let hertz = 4.0 / 3.0 * c.e_star * c.r_star.sqrt() * alpha.powf(1.5);
             assert!(((o.p - hertz) / hertz).abs() < 1e-13);
-            let o = normal_force(-1e-15, &c, mode, Separation::AlphaF, &mut s);
+            let o = normal_force(-1e-15, &c, mode, Separation::AlphaF, 0.0, &mut s);
             assert!(!o.in_contact && o.p == 0.0);
         }
     }

@@ -17,7 +17,7 @@ pub mod thornton_yin;
 use crate::error::{require_non_negative, require_positive, EngineError};
 use crate::material::PairConstants;
 use crate::vec3::Vec3;
-use hysteresis::{NormalOutput, NormalState};
+use hysteresis::{Event, NormalOutput, NormalState};
 use thornton_yin::{SpringRescale, TangentialInput, TangentialState};
 
 /// Normal law.
@@ -70,6 +70,9 @@ pub enum TangentialLaw {
     Off,
 }
 
+/// Default switch-mode dead band, as a fraction of α_f(Γr) (docs/decisions.md).
+pub const DEFAULT_REVERSAL_BAND: f64 = 0.005;
+
 /// The composed contact model. Every field documents its unit and default.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ContactModel {
@@ -87,9 +90,12 @@ pub struct ContactModel {
     pub hamaker_range: f64,
     /// Tangential law (default Thornton–Yin).
     pub tangential: TangentialLaw,
-    /// How the tangential spring follows a change of contact radius (default `KeepForce`,
-    /// physics.md; `Passive` never creates spring energy).
+    /// How the tangential spring follows a change of contact radius (default `Passive`,
+    /// physics.md §4: never creates spring energy; `KeepForce` is LAMMPS's `mindlin/force`).
     pub spring_rescale: SpringRescale,
+    /// Switch-mode dead band: a branch reverses once α has moved this fraction of α_f(Γr)
+    /// past the last turning point, dimensionless (default 0.005; 0 reverses at every turn).
+    pub reversal_band: f64,
     /// Viscous normal damping ratio β, dimensionless (default 0: off).
     pub damping_ratio: f64,
 }
@@ -104,7 +110,8 @@ impl Default for ContactModel {
             hamaker_z0: hamaker::DEFAULT_Z0,
             hamaker_range: hamaker::DEFAULT_RANGE,
             tangential: TangentialLaw::ThorntonYin,
-            spring_rescale: SpringRescale::KeepForce,
+            spring_rescale: SpringRescale::Passive,
+            reversal_band: DEFAULT_REVERSAL_BAND,
             damping_ratio: 0.0,
         }
     }
@@ -121,6 +128,13 @@ impl ContactModel {
             ));
         }
         require_non_negative("model.damping_ratio", self.damping_ratio)?;
+        require_non_negative("model.reversal_band", self.reversal_band)?;
+        if self.reversal_band >= 1.0 {
+            return Err(EngineError::invalid(
+                "model.reversal_band",
+                format!("must be below 1 (a fraction of α_f(Γr)), got {}", self.reversal_band),
+            ));
+        }
         Ok(())
     }
 
@@ -155,8 +169,6 @@ impl ContactModel {
 pub struct PairState {
     pub normal: NormalState,
     pub tangential: TangentialState,
-    /// Normal + Hamaker energy stored in the pair at the last evaluation, J.
-    pub energy_prev: f64,
 }
 
 /// Geometry of a pair at one instant.
@@ -170,6 +182,34 @@ pub struct PairGeometry {
     pub slip: Vec3,
     /// Relative normal velocity, positive when separating, m/s.
     pub v_n: f64,
+    /// Duration of the step that led here, s (0 at the first evaluation).
+    pub dt: f64,
+}
+
+/// Energy dissipated by one pair (or summed over pairs) in one step, by mechanism, J. Each is
+/// booked where it happens (module docs of [`hysteresis`], [`thornton_yin`], [`damping`]).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Losses {
+    /// Switch-mode reversal jumps and pinned-edge recession.
+    pub hysteresis: f64,
+    /// The jump into contact at α = 0: Hamaker energy at zero gap minus the JKR energy there.
+    pub formation: f64,
+    /// The jump out of contact at the break approach: JKR energy there minus Hamaker energy.
+    pub rupture: f64,
+    /// Frictional slip, spring rescaling and the spring energy let go when a contact breaks.
+    pub friction: f64,
+    /// Viscous damping.
+    pub damping: f64,
+}
+
+impl Losses {
+    pub fn add(&mut self, o: &Losses) {
+        self.hysteresis += o.hysteresis;
+        self.formation += o.formation;
+        self.rupture += o.rupture;
+        self.friction += o.friction;
+        self.damping += o.damping;
+    }
 }
 
 /// Forces of one pair: scalars along the normal (positive repulsive; the force on i is
@@ -185,51 +225,54 @@ pub struct PairForces {
     pub energy_hamaker: f64,
     pub energy_tangential: f64,
     pub in_contact: bool,
-    /// Normal + Hamaker energy released when the contact formed this step (jump in), J.
-    pub formation_release: f64,
-    /// Normal + Hamaker energy released when the contact broke this step, J.
-    pub rupture_release: f64,
+    /// Energy this pair dissipated over the step, by mechanism.
+    pub losses: Losses,
+    /// Switch-mode branch reversals this step.
+    pub reversals: u32,
 }
 
-/// Evaluate one pair, and the energy released if its contact formed or broke. `constants`
-/// must be as the model sees them ([`ContactModel::effective`], applied once per pair when the
-/// pair table is built).
-pub fn interact(model: &ContactModel, constants: &PairConstants, g: &PairGeometry, s: &mut PairState) -> PairForces {
-    let was_in_contact = s.normal.in_contact;
-    let mut out = evaluate(model, constants, g, s);
-    let energy = out.energy_normal + out.energy_hamaker;
-    let release = s.energy_prev - energy;
-    if out.in_contact && !was_in_contact {
-        out.formation_release = release;
-    } else if was_in_contact && !out.in_contact {
-        out.rupture_release = release;
+/// Hamaker force and energy at gap `gap` (none when the model or Γa has none).
+#[inline]
+fn hamaker_at(model: &ContactModel, c: &PairConstants, gap: f64) -> (f64, f64) {
+    if model.hamaker == HamakerForm::Off || c.gamma_a <= 0.0 {
+        return (0.0, 0.0);
     }
-    s.energy_prev = energy;
-    out
+    let a_h = hamaker::hamaker_constant(c.gamma_a, model.hamaker_z0);
+    hamaker::hamaker(gap, a_h, c.r_star, model.hamaker_z0, model.hamaker_range, model.hamaker)
 }
 
-/// Evaluate one pair: normal law, then Hamaker (out of contact), damping and tangential law.
-fn evaluate(model: &ContactModel, c: &PairConstants, g: &PairGeometry, s: &mut PairState) -> PairForces {
-    let normal: NormalOutput = hysteresis::normal_force(g.alpha, c, model.hysteresis, model.separation, &mut s.normal);
+/// Evaluate one pair: normal law, then Hamaker (out of contact), damping and tangential law,
+/// with the energy each dissipated over the step. `constants` must be as the model sees them
+/// ([`ContactModel::effective`], applied once per pair when the pair table is built).
+pub fn interact(model: &ContactModel, c: &PairConstants, g: &PairGeometry, s: &mut PairState) -> PairForces {
+    let band = model.reversal_band * c.alpha_f_r;
+    let normal: NormalOutput =
+        hysteresis::normal_force(g.alpha, c, model.hysteresis, model.separation, band, &mut s.normal);
     let mut out = PairForces {
         p_contact: normal.p,
         a: normal.a,
         energy_normal: normal.energy,
         in_contact: normal.in_contact,
+        reversals: normal.reversals,
         ..Default::default()
     };
+    out.losses.hysteresis = normal.loss_hysteresis;
+    match normal.event {
+        Event::None => {}
+        Event::Formed => out.losses.formation = hamaker_at(model, c, 0.0).1 - normal.event_energy,
+        Event::Broke => {
+            out.losses.rupture = normal.event_energy - hamaker_at(model, c, -normal.event_alpha).1;
+            // The spring lets go of its energy with the contact.
+            out.losses.friction = s.tangential.energy(c.g_star);
+        }
+    }
     if !normal.in_contact {
         s.tangential = TangentialState::default();
-        if model.hamaker != HamakerForm::Off && c.gamma_a > 0.0 {
-            let a_h = hamaker::hamaker_constant(c.gamma_a, model.hamaker_z0);
-            let (f, u) =
-                hamaker::hamaker(-g.alpha, a_h, c.r_star, model.hamaker_z0, model.hamaker_range, model.hamaker);
-            out.p_hamaker = f;
-            out.energy_hamaker = u;
-        }
+        (out.p_hamaker, out.energy_hamaker) = hamaker_at(model, c, -g.alpha);
         return out;
     }
     out.p_damping = damping::damping_force(model.damping_ratio, c.m_star, c.e_star, normal.a, g.v_n);
+    out.losses.damping = -out.p_damping * g.v_n * g.dt;
     if model.tangential == TangentialLaw::ThorntonYin && c.friction > 0.0 {
         let x = TangentialInput {
             n: g.n,
@@ -246,6 +289,7 @@ fn evaluate(model: &ContactModel, c: &PairConstants, g: &PairGeometry, s: &mut P
         let t = thornton_yin::tangential_force(&x, &mut s.tangential);
         out.tangential = t.force;
         out.energy_tangential = t.energy;
+        out.losses.friction += t.loss;
     }
     out
 }

@@ -3,19 +3,25 @@
 //! - Peeling stage: Mindlin no-slip `T = 8G*aδ`, with the contact radius reduced by the
 //!   tangential load (Savkoor–Briggs)
 //!   `a³ = (3R*/(4E*)) [P + 2Pc + sqrt(4PPc + 4Pc² − T²E*/(4G*))]`, evaluated with the previous
-//!   step's T. At T = 0 this is the JKR radius.
+//!   step's T. At T = 0 this is the JKR radius, so it is computed from the contact's actual
+//!   radius `a_n` (the normal law's): `a³ = a_n³ − (3R*/(4E*))(√D − √(D − T²E*/(4G*)))`,
+//!   `D = 4PPc + 4Pc²`, with the Pc that belongs to `a_n`.
 //! - Peeling completes when |T| reaches `T_c = 4 sqrt((PPc + Pc²) G*/E*)` (where that square
-//!   root vanishes); afterwards `a³ = 3R*(P + 2Pc)/(4E*)`.
+//!   root vanishes); afterwards `a³ = 3R*(P + 2Pc)/(4E*) = a_n³ − (3R*/(4E*))√D`.
 //! - Sliding limit `T_s = μ(P + 2Pc)` for P ≥ −0.3Pc, and
 //!   `T_s = μP'(1 − (P' − P)/(3P'))^(3/2)`, `P' = P + 2Pc + 2sqrt(PPc + Pc²)`, below.
 //!   |T| is capped at T_s in every stage; on sliding δ is rescaled so T stays on the limit.
 //! - δ is kept in the current tangent plane (rotated, magnitude kept, as the normal turns).
-//! - When the stiffness radius changes, δ is rescaled by [`SpringRescale`]:
-//!   `KeepForce` (physics.md, default) rescales it on every change so that T never jumps; this
-//!   keeps |T| when `a` shrinks, which raises the spring energy T²/(16G*a) without work, so a
-//!   load–shrink–unload–grow cycle creates energy (it shows as negative friction dissipation
-//!   in the ledger). `Passive` rescales only when `a` grows (T kept, energy falls) and keeps δ
-//!   when `a` shrinks (T ∝ a, energy falls): the spring never creates energy.
+//! - When the stiffness radius changes, δ follows [`SpringRescale`]: `Passive` (default,
+//!   physics.md §4; Thornton et al. 2013 eq. 18, LAMMPS `mindlin_rescale/force`) keeps T when
+//!   `a` grows and scales it by a/a_prev when `a` shrinks (δ kept): the spring energy
+//!   T²/(16G*a) can only fall. `KeepForce` keeps T on every change (LAMMPS `mindlin/force`):
+//!   when `a` shrinks that raises the spring energy without work, i.e. it creates energy.
+//!
+//! Losses booked (friction): the sliding force times the slip the cap removes,
+//! `T_s (|T_trial| − T_s)/k`; the fall of the spring energy when δ is rescaled (a rise is not a
+//! loss, so an energy-creating rule shows in the ledger's residual); the spring energy let go
+//! when the contact ends.
 //!
 //! With Pc = 0 this is Hertz–Mindlin with Coulomb sliding at μP.
 
@@ -32,6 +38,18 @@ pub struct TangentialState {
     pub t_prev: f64,
     /// Stiffness radius at the previous step, m.
     pub a_prev: f64,
+}
+
+impl TangentialState {
+    /// Energy stored in the spring, `T²/(2·8G*a)`, J.
+    #[inline]
+    pub fn energy(&self, g_star: f64) -> f64 {
+        if self.a_prev > 0.0 {
+            self.t_prev * self.t_prev / (16.0 * g_star * self.a_prev)
+        } else {
+            0.0
+        }
+    }
 }
 
 /// Inputs of the tangential law at one contact.
@@ -60,15 +78,17 @@ pub struct TangentialOutput {
     pub force: Vec3,
     pub energy: f64,
     pub sliding: bool,
+    /// Energy dissipated this step (slip, rescaling), J.
+    pub loss: f64,
 }
 
 /// How the spring displacement follows a change of the stiffness radius.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum SpringRescale {
-    /// Rescale δ on every change so the force never jumps (physics.md).
-    #[default]
+    /// Keep T on every change (LAMMPS `mindlin/force`); creates energy when `a` shrinks.
     KeepForce,
-    /// Rescale δ only when the radius grows: never creates spring energy.
+    /// Keep T when the radius grows, δ when it shrinks: never creates spring energy.
+    #[default]
     Passive,
 }
 
@@ -94,77 +114,96 @@ pub fn critical_force(p: f64, pc: f64, e_star: f64, g_star: f64) -> f64 {
     4.0 * ((p * pc + pc * pc).max(0.0) * g_star / e_star).sqrt()
 }
 
-/// Cube of the Savkoor–Briggs contact radius under tangential load `t`; `None` once the root
-/// vanishes (peeling complete).
+/// `4PPc + 4Pc²`, the Savkoor–Briggs discriminant at T = 0.
 #[inline]
-fn peeling_radius_cubed(p: f64, pc: f64, t: f64, r: f64, e: f64, g: f64) -> Option<f64> {
-    let disc = 4.0 * p * pc + 4.0 * pc * pc - t * t * e / (4.0 * g);
-    if disc < 0.0 || (pc == 0.0 && t > 0.0) {
+fn discriminant(p: f64, pc: f64) -> f64 {
+    (4.0 * p * pc + 4.0 * pc * pc).max(0.0)
+}
+
+/// Cube of the Savkoor–Briggs contact radius under tangential load `t`, from the contact radius
+/// `a_n` at T = 0; `None` once the root vanishes (peeling complete).
+#[inline]
+fn peeling_radius_cubed(a_n: f64, p: f64, pc: f64, t: f64, r: f64, e: f64, g: f64) -> Option<f64> {
+    let d0 = discriminant(p, pc);
+    let d = d0 - t * t * e / (4.0 * g);
+    if d < 0.0 || (pc == 0.0 && t > 0.0) {
         return None;
     }
-    Some((3.0 * r / (4.0 * e) * (p + 2.0 * pc + disc.sqrt())).max(0.0))
+    Some((a_n * a_n * a_n - 3.0 * r / (4.0 * e) * (d0.sqrt() - d.sqrt())).max(0.0))
 }
 
-/// Savkoor–Briggs contact radius under tangential load `t`; `None` once the root vanishes.
+/// Savkoor–Briggs contact radius under tangential load `t`, `a³ = (3R*/(4E*))[P + 2Pc +
+/// sqrt(4PPc + 4Pc² − T²E*/(4G*))]`; `None` once the root vanishes.
 #[inline]
 pub fn peeling_radius(p: f64, pc: f64, t: f64, r: f64, e: f64, g: f64) -> Option<f64> {
-    peeling_radius_cubed(p, pc, t, r, e, g).map(f64::cbrt)
+    let d = discriminant(p, pc) - t * t * e / (4.0 * g);
+    if d < 0.0 || (pc == 0.0 && t > 0.0) {
+        return None;
+    }
+    Some((3.0 * r / (4.0 * e) * (p + 2.0 * pc + d.sqrt())).max(0.0).cbrt())
 }
 
-/// Cube of the contact radius after peeling, `a³ = 3R*(P + 2Pc)/(4E*)`.
+/// Cube of the contact radius after peeling, from the radius `a_n` at T = 0:
+/// `a³ = a_n³ − (3R*/(4E*))sqrt(4PPc + 4Pc²)`, which is `3R*(P + 2Pc)/(4E*)`.
 #[inline]
-fn peeled_radius_cubed(p: f64, pc: f64, r: f64, e: f64) -> f64 {
-    (3.0 * r * (p + 2.0 * pc) / (4.0 * e)).max(0.0)
+fn peeled_radius_cubed(a_n: f64, p: f64, pc: f64, r: f64, e: f64) -> f64 {
+    (a_n * a_n * a_n - 3.0 * r / (4.0 * e) * discriminant(p, pc).sqrt()).max(0.0)
 }
 
 /// Contact radius after peeling, `a³ = 3R*(P + 2Pc)/(4E*)`.
 #[inline]
 pub fn peeled_radius(p: f64, pc: f64, r: f64, e: f64) -> f64 {
-    peeled_radius_cubed(p, pc, r, e).cbrt()
+    (3.0 * r * (p + 2.0 * pc) / (4.0 * e)).max(0.0).cbrt()
 }
 
 /// Advance the tangential state by one step and return the force on i.
 pub fn tangential_force(x: &TangentialInput, s: &mut TangentialState) -> TangentialOutput {
-    // Keep δ in the current tangent plane, with its magnitude.
+    // Keep δ in the current tangent plane, with its magnitude (and so its energy).
     let mag = vec3::norm(s.delta);
     if mag > 0.0 {
         let proj = vec3::axpy(s.delta, -vec3::dot(s.delta, x.n), x.n);
         let pm = vec3::norm(proj);
         s.delta = if pm > 0.0 { vec3::scale(proj, mag / pm) } else { vec3::ZERO };
     }
-    let peeling = if s.peeled { None } else { peeling_radius_cubed(x.p, x.pc, s.t_prev, x.r_star, x.e_star, x.g_star) };
+    let (r, e, g) = (x.r_star, x.e_star, x.g_star);
+    let peeling =
+        if s.peeled { None } else { peeling_radius_cubed(x.a_normal, x.p, x.pc, s.t_prev, r, e, g) };
     if peeling.is_none() {
         s.peeled = true;
     }
-    let a3 = peeling.unwrap_or_else(|| peeled_radius_cubed(x.p, x.pc, x.r_star, x.e_star));
+    let a3 = peeling.unwrap_or_else(|| peeled_radius_cubed(x.a_normal, x.p, x.pc, r, e));
     let guess = if s.a_prev > 0.0 { s.a_prev } else { x.a_normal };
     let a = super::jkr::cbrt_near(a3, guess);
+    let before = 0.5 * 8.0 * g * s.a_prev * vec3::dot(s.delta, s.delta);
     if a <= 0.0 {
         *s = TangentialState { peeled: s.peeled, ..Default::default() };
-        return TangentialOutput::default();
+        return TangentialOutput { loss: before, ..Default::default() };
     }
     if s.a_prev > 0.0 && (a > s.a_prev || x.rescale == SpringRescale::KeepForce) {
         s.delta = vec3::scale(s.delta, s.a_prev / a);
     }
+    let k = 8.0 * g * a;
+    let after = 0.5 * k * vec3::dot(s.delta, s.delta);
+    let mut loss = (before - after).max(0.0);
     let ts = vec3::sub(x.slip, vec3::scale(x.n, vec3::dot(x.slip, x.n)));
     s.delta = vec3::add(s.delta, ts);
-    let k = 8.0 * x.g_star * a;
     let mut force = vec3::scale(s.delta, k);
     let mut t = vec3::norm(force);
     let limit = sliding_limit(x.p, x.pc, x.friction);
     let sliding = t > limit;
     if sliding {
+        loss += limit * (t - limit) / k;
         let f = if t > 0.0 { limit / t } else { 0.0 };
         force = vec3::scale(force, f);
         s.delta = vec3::scale(s.delta, f);
         t = limit;
     }
-    if !s.peeled && t >= critical_force(x.p, x.pc, x.e_star, x.g_star) {
+    if !s.peeled && t >= critical_force(x.p, x.pc, e, g) {
         s.peeled = true;
     }
     s.t_prev = t;
     s.a_prev = a;
-    TangentialOutput { force, energy: t * t / (2.0 * k), sliding }
+    TangentialOutput { force, energy: t * t / (2.0 * k), sliding, loss }
 }
 
 #[cfg(test)]
@@ -186,7 +225,7 @@ mod tests {
             slip,
             p,
             pc,
-            a_normal: 0.0,
+            a_normal: peeling_radius(p, pc, 0.0, R, E, G).unwrap(),
             r_star: R,
             e_star: E,
             g_star: G,
@@ -291,7 +330,7 @@ mod tests {
             slip: [0.0; 3],
             p: pc(),
             pc: 0.0,
-            a_normal: 0.0,
+            a_normal: peeling_radius(pc(), 0.0, 0.0, R, E, G).unwrap(),
             r_star: R,
             e_star: E,
             g_star: G,
