@@ -83,7 +83,8 @@ def collide(velocity, velocities, angle, gamma_a, gamma_r, hysteresis, separatio
 
     Reports whether the pair stuck, normal and tangential restitution, rebound spin (rad/s),
     maximum approach (m), contact duration (s) and the energy dissipated by mechanism (J);
-    writes the contact history (CSV) and the loop P/Pc against α/α_f (Pc, α_f of Γr).
+    writes the contact history (CSV) and the loop P/Pc against α/α_f (Pc, α_f of Γr; in µN
+    against nm without adhesion).
     """
     from . import plots
     from .collision import collide as run_collision
@@ -99,19 +100,18 @@ def collide(velocity, velocities, angle, gamma_a, gamma_r, hysteresis, separatio
             results.append(r)
             h = r.history
             name = "history.csv" if len(speeds) == 1 else f"history_V{v:g}.csv"
-            write_csv(
-                outdir / name,
-                {
-                    "time_s": h["time"],
-                    "alpha_m": h["probe_alpha"][:, 0],
-                    "normal_force_N": h["probe_normal_force"][:, 0],
-                    "tangential_force_N": h["probe_tangential_force"][:, 0],
-                    "contact_radius_m": h["probe_contact_radius"][:, 0],
-                    "in_contact": h["probe_in_contact"][:, 0],
-                    "P_over_Pc": h["probe_normal_force"][:, 0] / r.pull_off_force,
-                    "alpha_over_alpha_f": h["probe_alpha"][:, 0] / r.alpha_f,
-                },
-            )
+            columns = {
+                "time_s": h["time"],
+                "alpha_m": h["probe_alpha"][:, 0],
+                "normal_force_N": h["probe_normal_force"][:, 0],
+                "tangential_force_N": h["probe_tangential_force"][:, 0],
+                "contact_radius_m": h["probe_contact_radius"][:, 0],
+                "in_contact": h["probe_in_contact"][:, 0],
+            }
+            if r.pull_off_force > 0:  # normalised columns exist only with adhesion
+                columns["P_over_Pc"] = h["probe_normal_force"][:, 0] / r.pull_off_force
+                columns["alpha_over_alpha_f"] = h["probe_alpha"][:, 0] / r.alpha_f
+            write_csv(outdir / name, columns)
     c = results[0].constants
     plots.force_approach_loop(outdir / "loop.png", results, gamma_a, gamma_r, c["r_star"], c["e_star"])
     if len(results) > 1:

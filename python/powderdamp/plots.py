@@ -22,25 +22,40 @@ def _save(fig, ax, path: Path) -> Path:
 
 
 def force_approach_loop(path: Path, results, gamma_a: float, gamma_r: float, r_star: float, e_star: float) -> Path:
-    """P/Pc against α/α_f (Pc, α_f of Γr) for each collision, with both JKR curves (Fig. 1)."""
+    """P/Pc against α/α_f (Pc, α_f of Γr) for each collision, with both JKR curves (Fig. 1).
+
+    Without adhesion (Γr = 0: Pc = α_f = 0) the loop is drawn in physical units, P in µN
+    against α in nm, with the Hertz curve.
+    """
     pc = _core.pull_off_force(gamma_r, r_star)
     af = _core.alpha_f(pc, r_star, e_star)
+    adhesive = pc > 0 and af > 0
+    # Scales of the axes: normalised with adhesion, µN and nm without.
+    p_unit, a_unit = (pc, af) if adhesive else (1e-6, 1e-9)
     fig, ax = plt.subplots(figsize=(6, 4.5))
-    top = max(float(np.max(r.history["probe_alpha"][:, 0])) for r in results) / af
-    grid = np.linspace(-1.0, max(top, 1.5), 600) * af
-    for gamma, style, label in ((gamma_a, ":", "JKR, Γa"), (gamma_r, "--", "JKR, Γr")):
+    top = max(float(np.max(r.history["probe_alpha"][:, 0])) for r in results)
+    lo = -1.0 * af if adhesive else 0.0
+    grid = np.linspace(lo, max(top, 1.5 * af), 600)
+    curves = ((gamma_a, ":", "JKR, Γa"), (gamma_r, "--", "JKR, Γr")) if adhesive else ((0.0, "--", "Hertz"),)
+    for gamma, style, label in curves:
         p = [_core.jkr_force(a, r_star, e_star, gamma) for a in grid]
         ok = np.array([v is not None for v in p])
-        ax.plot(grid[ok] / af, np.array([v for v in p if v is not None]) / pc, style, color="grey", label=label)
+        ax.plot(grid[ok] / a_unit, np.array([v for v in p if v is not None]) / p_unit, style, color="grey", label=label)
     for r in results:
         h = r.history
         # contact and the Hamaker neck just before it (not the whole approach)
-        m = (h["probe_in_contact"][:, 0] > 0) | ((h["probe_normal_force"][:, 0] != 0) & (h["probe_alpha"][:, 0] > -1.5 * af))
-        ax.plot(h["probe_alpha"][m, 0] / af, h["probe_normal_force"][m, 0] / pc, lw=1.2, label=f"V = {r.velocity:g} m/s")
+        near = h["probe_alpha"][:, 0] > (-1.5 * af if adhesive else 0.0)
+        m = (h["probe_in_contact"][:, 0] > 0) | ((h["probe_normal_force"][:, 0] != 0) & near)
+        ax.plot(h["probe_alpha"][m, 0] / a_unit, h["probe_normal_force"][m, 0] / p_unit, lw=1.2, label=f"V = {r.velocity:g} m/s")
     ax.axhline(0, color="k", lw=0.5)
-    ax.set_xlabel("α / α_f  (α_f of Γr)")
-    ax.set_ylabel("P / Pc  (Pc = 3πΓr R*)")
-    ax.set_title(f"Force–approach loop, Γa = {gamma_a:g}, Γr = {gamma_r:g} J/m²")
+    if adhesive:
+        ax.set_xlabel("α / α_f  (α_f of Γr)")
+        ax.set_ylabel("P / Pc  (Pc = 3πΓr R*)")
+        ax.set_title(f"Force–approach loop, Γa = {gamma_a:g}, Γr = {gamma_r:g} J/m²")
+    else:
+        ax.set_xlabel("approach α (nm)")
+        ax.set_ylabel("normal force P (µN)")
+        ax.set_title("Force–approach curve without adhesion (Hertz)")
     return _save(fig, ax, path)
 
 

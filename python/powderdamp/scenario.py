@@ -13,7 +13,7 @@ Schema version 1::
     [powder]    solid_fraction, distribution, mean_radius (m), width, seed
     [material]  young (Pa), shear (Pa), poisson, density (kg/m^3), gamma_a, gamma_r (J/m^2), friction
     [contact]   normal, hysteresis, separation, hamaker, hamaker_z0 (m), hamaker_range (m),
-                tangential, spring_rescale, damping_ratio
+                tangential, spring_rescale, reversal_band, damping_ratio
     [run]       duration (s), dt (s), bin_steps
 """
 

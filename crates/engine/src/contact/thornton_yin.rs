@@ -18,10 +18,12 @@
 //!   T²/(16G*a) can only fall. `KeepForce` keeps T on every change (LAMMPS `mindlin/force`):
 //!   when `a` shrinks that raises the spring energy without work, i.e. it creates energy.
 //!
-//! Losses booked (friction): the sliding force times the slip the cap removes,
-//! `T_s (|T_trial| − T_s)/k`; the fall of the spring energy when δ is rescaled (a rise is not a
-//! loss, so an energy-creating rule shows in the ledger's residual); the spring energy let go
-//! when the contact ends.
+//! Losses booked (friction): the sliding force times the slip the cap removes from the step's
+//! slip increment, `T_s (|T_trial| − T_s)/k`; where the limit itself has fallen below the
+//! spring's force (a branch reversal, a drop of load), the whole spring energy above the limit,
+//! `(T² − T_s²)/(2k)`, as the spring slips back at once; the fall of the spring energy when δ is
+//! rescaled (a rise is not a loss, so an energy-creating rule shows in the ledger's residual);
+//! the spring energy let go when the contact ends.
 //!
 //! With Pc = 0 this is Hertz–Mindlin with Coulomb sliding at μP.
 
@@ -185,11 +187,19 @@ pub fn tangential_force(x: &TangentialInput, s: &mut TangentialState) -> Tangent
     let k = 8.0 * g * a;
     let after = 0.5 * k * vec3::dot(s.delta, s.delta);
     let mut loss = (before - after).max(0.0);
+    let limit = sliding_limit(x.p, x.pc, x.friction);
+    // Where the limit fell below the spring's force (a branch reversal, a drop of load), the
+    // spring slips back to the limit at once and all the energy above it is lost.
+    let t0 = k * vec3::norm(s.delta);
+    if t0 > limit {
+        s.delta = vec3::scale(s.delta, limit / t0);
+        let capped = 0.5 * limit * limit / k;
+        loss += after - capped;
+    }
     let ts = vec3::sub(x.slip, vec3::scale(x.n, vec3::dot(x.slip, x.n)));
     s.delta = vec3::add(s.delta, ts);
     let mut force = vec3::scale(s.delta, k);
     let mut t = vec3::norm(force);
-    let limit = sliding_limit(x.p, x.pc, x.friction);
     let sliding = t > limit;
     if sliding {
         loss += limit * (t - limit) / k;
