@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from powderdamp.analysis import block_average, steady_state_start
+from powderdamp.analysis import block_average, equilibration_start, steady_state_start, trend
 
 
 def ar1(n, phi, rng):
@@ -43,3 +43,35 @@ def test_growing_fluctuations_are_not_steady():
     rng = np.random.default_rng(4)
     x = rng.normal(0, 1, 2000) * np.exp(np.arange(2000) / 400.0)
     assert steady_state_start(x) is None
+
+
+def test_a_slowly_rising_series_is_not_steady_and_the_trend_says_so():
+    # The failure the trend test prevents: a stress still growing, by about its noise, over
+    # the window (the old half-means test called such runs steady).
+    rng = np.random.default_rng(5)
+    t = np.arange(2000)
+    x = 1.0 - np.exp(-t / 3000.0) + rng.normal(0, 0.05, t.size)
+    assert steady_state_start(x) is None
+    b, se = trend(x[1000:])
+    assert b > 2 * se
+
+
+def test_trend_error_of_correlated_noise_is_inflated_like_the_error_of_the_mean():
+    # AR(1), φ = 0.9: the slope's error must exceed the independent-sample error ~4×, so
+    # that correlated noise is not mistaken for a trend.
+    rng = np.random.default_rng(6)
+    x = ar1(2 ** 14, 0.9, rng)
+    i = np.arange(x.size) - (x.size - 1) / 2
+    naive = x.std() / np.sqrt(np.dot(i, i))
+    b, se = trend(x)
+    assert se > 3.0 * naive
+    assert abs(b) < 3 * se
+
+
+def test_our_steady_start_agrees_with_pymbar_detect_equilibration():
+    rng = np.random.default_rng(3)
+    t = np.arange(2000)
+    x = 5.0 * np.exp(-t / 150.0) + rng.normal(0, 0.3, t.size)
+    ours, theirs = steady_state_start(x), equilibration_start(x)
+    assert ours is not None and theirs is not None
+    assert abs(ours - theirs) < 0.1 * x.size

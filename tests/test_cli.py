@@ -47,3 +47,15 @@ def test_bad_option_gives_a_one_line_error_and_no_traceback(tmp_path):
         assert p.returncode == 2, (args, p.stderr)
         assert "Traceback" not in p.stderr
         assert word in p.stderr, (args, p.stderr)
+
+
+def test_collide_without_adhesion_plots_in_physical_units(tmp_path):
+    p = run_cli("collide", "--gamma-a", "0", "--gamma-r", "0", "--json", "--out", str(tmp_path))
+    assert p.returncode == 0, p.stderr
+    assert "Traceback" not in p.stderr and "divide" not in p.stderr
+    obj = json.loads(p.stdout)
+    assert obj["stuck"] is False and abs(obj["restitution"] - 1.0) < 1e-4
+    assert obj["dissipated"]["total"] < 1e-12
+    assert (tmp_path / "loop.png").stat().st_size > 0
+    header = (tmp_path / "history.csv").read_text().splitlines()[0]
+    assert "P_over_Pc" not in header and "normal_force_N" in header

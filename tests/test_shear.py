@@ -124,7 +124,9 @@ def test_wall_shear_stress_equals_the_bulk_love_weber_shear_stress(small_run):
 def test_energy_ledger_closes_in_shear_cell(small_run):
     s = small_run.summary
     assert s["work_external"] > 0
-    assert abs(s["energy_residual"]) < 1e-3
+    # The residual is the integration error (first order): a few percent of the wall work at
+    # dt = 2 ns with a 1 m/s wall; its convergence is tested below.
+    assert abs(s["energy_residual"]) < 0.05
     assert s["dissipated"]["total"] > 0
 
 
@@ -213,3 +215,30 @@ def test_tooth_spacing_places_teeth_that_many_columns_apart():
     assert list(top_x) == [2, 6, 10]
     with pytest.raises(ParameterError, match="tooth_spacing"):
         with_overrides(ShearScenario(), cell={"teeth": 3, "tooth_spacing": 7})
+
+
+@pytest.mark.parametrize("mode", ["switch", "pinned"])
+def test_shear_run_ledger_residual_is_the_integration_error_and_shrinks_with_dt(mode):
+    # 0.1 ms of a small fast cell at dt = 2, 1, 0.5 ns: the residual (reported, not asserted
+    # to round-off) falls about in proportion to dt (first order: the sliding cap and the
+    # force jumps at formation and rupture).
+    cell = {"schema": 1, "study": "shear", "cell": {"n_x": 6, "n_z": 3, "gap": 2e-4, "wall_speed": 1.0},
+            "powder": {"solid_fraction": 0.45, "seed": 1}, "contact": {"hysteresis": mode}}
+    res = []
+    for dt in (2e-9, 1e-9, 5e-10):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            r = run_shear(from_dict({**cell, "run": {"duration": 1e-4, "dt": dt, "bin_steps": 100}}))
+        assert r.summary["dissipated"]["friction"] > 0
+        res.append(abs(r.summary["energy_residual"]))
+    assert res[1] < 0.75 * res[0] and res[2] < 0.75 * res[1], res
+    assert res[2] < 1e-3
+
+
+def test_shear_without_adhesion_runs_and_books_only_friction():
+    s = {"schema": 1, "study": "shear", "cell": {"n_x": 6, "n_z": 3, "gap": 2e-4, "wall_speed": 1.0},
+         "powder": {"solid_fraction": 0.45, "seed": 1}, "material": {"gamma_a": 0.0, "gamma_r": 0.0},
+         "run": {"duration": 5e-5, "bin_steps": 100}}
+    d = run_shear(from_dict(s)).summary["dissipated"]
+    assert d["friction"] > 0
+    assert d["hysteresis"] == d["formation"] == d["rupture"] == 0.0

@@ -171,8 +171,11 @@ def _run_and_report(scenario, out, as_json):
         click.echo(to_json(result.summary))
         return
     s = result.summary
-    steady = f"steady from {s['steady_from']:.3g} s" if s["steady"] else "NOT steady (mean over the second half)"
+    trend = f"trend {s['shear_stress_trend']:.3g} ± {s['shear_stress_trend_stderr']:.2g} Pa/s"
+    steady = f"steady from {s['steady_from']:.3g} s, {trend}" if s["steady"] else f"NOT steady: mean over the second half, {trend}; run longer"
     click.echo(f"shear stress  {s['shear_stress_mean']:.4g} ± {s['shear_stress_stderr']:.2g} Pa   ({steady})")
+    if s["equilibration_from"] is not None:
+        click.echo(f"cross-check: pymbar detect_equilibration puts the start at {s['equilibration_from']:.3g} s")
     click.echo(f"normal stress {s['normal_stress_mean']:.4g} Pa;  bulk (Love–Weber) shear stress {s['bulk_shear_stress_mean']:.4g} ± {s['bulk_shear_stress_stderr']:.2g} Pa")
     click.echo(f"solid fraction {s['solid_fraction']:.4f}, {s['n_particles']} free particles, {s['steps_per_second']:.4g} steps/s, {s['wall_clock']:.1f} s wall clock")
     d = s["dissipated"]

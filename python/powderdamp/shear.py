@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .analysis import block_average, steady_state_start
+from .analysis import block_average, equilibration_start, steady_state_start, trend
 from .packing import SizeDistribution, generate_packing, obstacle_volume_in_slab
 from .scenario import ShearScenario
 from .guards import time_step_warnings
@@ -206,6 +206,9 @@ def run_shear(s: ShearScenario, progress: bool = False, partial: Path | None = N
     tau = series["shear_stress"]
     i0 = steady_state_start(tau)
     window = slice(i0 if i0 is not None else len(tau) // 2, None)
+    bin_time = s.run.bin_steps * s.run.dt
+    slope, slope_err = trend(tau[window])
+    j0 = equilibration_start(tau)
     tau_mean, tau_err = block_average(tau[window])
     sig_mean, _ = block_average(series["normal_stress"][window])
     bulk_mean, bulk_err = block_average(series["bulk_shear_stress"][window])
@@ -219,6 +222,9 @@ def run_shear(s: ShearScenario, progress: bool = False, partial: Path | None = N
         "normal_stress_mean": sig_mean,
         "steady_from": float(series["time"][i0]) if i0 is not None else None,
         "steady": i0 is not None,
+        "shear_stress_trend": slope / bin_time,
+        "shear_stress_trend_stderr": slope_err / bin_time,
+        "equilibration_from": float(series["time"][j0]) if j0 is not None else None,
         "bulk_shear_stress_mean": bulk_mean,
         "bulk_shear_stress_stderr": bulk_err,
         "dissipated": dissipation(led),
