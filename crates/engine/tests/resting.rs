@@ -130,3 +130,39 @@ fn a_switch_mode_contact_at_rest_on_its_branch_stays_there() {
     assert!(run(0.0) > 100, "without the band the contact should chatter");
     assert_eq!(run(ContactModel::default().reversal_band), 0);
 }
+
+#[test]
+fn the_dead_band_changes_the_papers_collision_restitution_by_less_than_1e_3() {
+    use powderdamp_engine::Probe;
+    // Head-on collisions of the paper's Fig. 1 material (Γr = 10 Γa) at dt = 0.1 ns: the
+    // band shifts the one reversal at maximum approach by δ, which must not show in e.
+    let restitution = |band: f64, v: f64| {
+        let model = ContactModel { reversal_band: band, ..Default::default() };
+        let config = SystemConfig { model, dt: 1e-10, ..Default::default() };
+        let x = R + 60e-9;
+        let input = ParticleInput {
+            position: vec![[-x, 0.0, 0.0], [x, 0.0, 0.0]],
+            velocity: vec![[0.5 * v, 0.0, 0.0], [-0.5 * v, 0.0, 0.0]],
+            omega: vec![[0.0; 3]; 2],
+            radius: vec![R, R],
+            material: vec![0, 0],
+            group: vec![None, None],
+        };
+        let mut s = System::new(config, input).unwrap();
+        let mut touched = false;
+        for _ in 0..200_000 {
+            s.step();
+            let p = s.probe(Probe { i: 0, j: 1 });
+            touched |= p.in_contact;
+            if touched && -p.alpha > s.reach() {
+                break;
+            }
+        }
+        (s.particles.velocity[1][0] - s.particles.velocity[0][0]) / v
+    };
+    for v in [0.5, 1.0, 2.0] {
+        let (paper, banded) = (restitution(0.0, v), restitution(ContactModel::default().reversal_band, v));
+        assert!(paper > 0.5, "V = {v}: e = {paper}");
+        assert!(((banded - paper) / paper).abs() < 1e-3, "V = {v}: e {paper} -> {banded}");
+    }
+}
