@@ -32,9 +32,8 @@ pub struct Ledger {
     pub stored_normal: f64,
     pub stored_hamaker: f64,
     pub stored_tangential: f64,
-    /// Kinetic and stored energy at the start (stored: total, normal + Hamaker, tangential).
+    /// Kinetic and stored energy at the start (stored: normal + Hamaker, tangential).
     pub initial_kinetic: f64,
-    pub initial_stored: f64,
     pub initial_normal_hamaker: f64,
     pub initial_tangential: f64,
     /// Work done on the system by moving groups and gravity since the start.
@@ -63,6 +62,10 @@ impl Ledger {
     pub fn stored(&self) -> f64 {
         self.stored_normal + self.stored_hamaker + self.stored_tangential
     }
+    /// Stored energy at the start, J.
+    pub fn initial_stored(&self) -> f64 {
+        self.initial_normal_hamaker + self.initial_tangential
+    }
     pub fn dissipated(&self) -> f64 {
         self.dissipated_hysteresis
             + self.dissipated_formation
@@ -74,7 +77,7 @@ impl Ledger {
     pub fn residual(&self) -> f64 {
         self.work_external
             - (self.kinetic() - self.initial_kinetic)
-            - (self.stored() - self.initial_stored)
+            - (self.stored() - self.initial_stored())
             - self.dissipated()
     }
     /// Residual of the normal forces: `A_normal − Δ(U_n + U_h) − (hysteresis + formation + rupture)`, J.
@@ -120,7 +123,6 @@ impl Ledger {
             stored_hamaker: f.stored[1],
             stored_tangential: f.stored[2],
             initial_kinetic: kt + kr,
-            initial_stored: f.stored.iter().sum(),
             initial_normal_hamaker: f.stored[0] + f.stored[1],
             initial_tangential: f.stored[2],
             ..Default::default()

@@ -279,7 +279,7 @@ pub fn ledger_to_dict<'py>(py: Python<'py>, l: &Ledger) -> PyResult<Bound<'py, P
     d.set_item("stored_hamaker", l.stored_hamaker)?;
     d.set_item("stored_tangential", l.stored_tangential)?;
     d.set_item("initial_kinetic", l.initial_kinetic)?;
-    d.set_item("initial_stored", l.initial_stored)?;
+    d.set_item("initial_stored", l.initial_stored())?;
     d.set_item("work_external", l.work_external)?;
     d.set_item("dissipated_hysteresis", l.dissipated_hysteresis)?;
     d.set_item("dissipated_formation", l.dissipated_formation)?;

@@ -43,14 +43,10 @@ pub struct TangentialState {
 }
 
 impl TangentialState {
-    /// Energy stored in the spring, `T²/(2·8G*a)`, J.
+    /// Energy stored in the spring, `½·8G*a_prev·|δ|²` (= T²/(16G*a)), J.
     #[inline]
     pub fn energy(&self, g_star: f64) -> f64 {
-        if self.a_prev > 0.0 {
-            self.t_prev * self.t_prev / (16.0 * g_star * self.a_prev)
-        } else {
-            0.0
-        }
+        4.0 * g_star * self.a_prev * vec3::dot(self.delta, self.delta)
     }
 }
 
@@ -176,7 +172,7 @@ pub fn tangential_force(x: &TangentialInput, s: &mut TangentialState) -> Tangent
     let a3 = peeling.unwrap_or_else(|| peeled_radius_cubed(x.a_normal, x.p, x.pc, r, e));
     let guess = if s.a_prev > 0.0 { s.a_prev } else { x.a_normal };
     let a = super::jkr::cbrt_near(a3, guess);
-    let before = 0.5 * 8.0 * g * s.a_prev * vec3::dot(s.delta, s.delta);
+    let before = s.energy(g);
     if a <= 0.0 {
         *s = TangentialState { peeled: s.peeled, ..Default::default() };
         return TangentialOutput { loss: before, ..Default::default() };
