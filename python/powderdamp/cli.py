@@ -213,6 +213,38 @@ def shear(
     _run_and_report(scenario, out, as_json)
 
 
+@main.command()
+@click.option("--packing", type=click.Path(dir_okay=False, exists=True), default=None, help="Packing CSV [bench/data/shear_cell_832.csv; a generated equivalent when absent].")
+@click.option("--steps", type=int, default=20000, show_default=True, help="Steps per timed run.")
+@click.option("--threads", type=int, default=1, show_default=True, help="Threads of the pair loop.")
+@click.option("--model", type=click.Choice(["one-gamma", "default"]), default="one-gamma", show_default=True, help="one-gamma: Γa = Γr = 0.32 J/m²; default: the default material (Γr = 3.2 J/m²) and model.")
+@click.option("--repeats", type=int, default=3, show_default=True, help="Timed runs; the median is reported.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@_friendly_errors
+def bench(packing, steps, threads, model, repeats, as_json):
+    """Time the reference shear cell (docs/performance.md): µs per step, particle-steps per
+    second, contacts per step, ns per contact and the split of the time by phase.
+
+    Each run starts from the packing without contact history, top wall at 0.1 m/s, dt = 2 ns.
+    """
+    from . import benchmark
+
+    path = packing or benchmark.default_packing()
+    if path is None:
+        click.echo("reference packing not found: timing a generated equivalent (unsettled)", err=True)
+        pk, label = benchmark.generated_packing(), "generated"
+    else:
+        pk, label = benchmark.read_packing(path), str(path)
+    r = benchmark.run_benchmark(pk, label, steps=steps, threads=threads, model=model, repeats=repeats)
+    if as_json:
+        click.echo(to_json(r.to_dict()))
+        return
+    click.echo(f"{label}: {r.particles} particles, model {model}, {threads} thread(s), {steps} steps x {repeats}")
+    click.echo(f"{r.us_per_step:.1f} µs/step (median; runs {', '.join(f'{u:.1f}' for u in r.us_per_step_runs)})")
+    click.echo(f"{r.particle_steps_per_second:.4g} particle-steps/s, {r.contacts_per_step:.0f} contacts/step, {r.ns_per_contact:.1f} ns/contact")
+    click.echo("split: " + ", ".join(f"{k} {100 * v:.0f}%" for k, v in r.split.items()))
+
+
 @main.command("run")
 @click.argument("scenario_file", type=click.Path(dir_okay=False))
 @click.option("--out", type=click.Path(file_okay=False), default=None, help="Output directory [runs/<file name>].")

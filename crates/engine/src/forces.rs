@@ -122,6 +122,12 @@ fn evaluate_pair(x: &ForceInputs, key: [u32; 2], c: &PairConstants, s: &mut cont
 
 /// Evaluate every pair and accumulate onto the particles (buffers are overwritten).
 pub fn compute(x: &ForceInputs, table: &mut PairTable, out: &mut Forces) {
+    evaluate(x, table, out);
+    accumulate(x.particles, &table.keys, out);
+}
+
+/// Evaluate every pair into `out.results`, advancing each pair's state.
+pub fn evaluate(x: &ForceInputs, table: &mut PairTable, out: &mut Forces) {
     let keys = &table.keys;
     let states = &mut table.states;
     out.results.resize(keys.len(), PairResult::default());
@@ -136,6 +142,10 @@ pub fn compute(x: &ForceInputs, table: &mut PairTable, out: &mut Forces) {
             *r = evaluate_pair(x, *k, c, s);
         }
     }
+}
+
+/// Sum the pair results onto the particles in the pair table's order (buffers overwritten).
+pub fn accumulate(p: &Particles, keys: &[[u32; 2]], out: &mut Forces) {
     for f in out.force.iter_mut() {
         f.iter_mut().for_each(|v| *v = vec3::ZERO);
     }
@@ -146,7 +156,6 @@ pub fn compute(x: &ForceInputs, table: &mut PairTable, out: &mut Forces) {
     out.virial = [[0.0; 3]; 3];
     out.losses = Losses::default();
     out.reversals = 0;
-    let p = x.particles;
     for (key, r) in keys.iter().zip(out.results.iter()) {
         let f = &r.forces;
         out.losses.add(&f.losses);

@@ -28,6 +28,7 @@ pub mod particles;
 pub mod recording;
 pub mod system;
 pub mod timestep;
+pub mod timing;
 pub mod vec3;
 
 pub use contact::{ContactModel, HamakerForm, Hysteresis, Separation};

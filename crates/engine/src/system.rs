@@ -17,6 +17,7 @@ use crate::observe::{Probe, Record};
 use crate::pairs::PairTable;
 use crate::particles::{Particles, FREE};
 use crate::recording::Bin;
+use crate::timing::{Lap, Phase, PhaseTimes};
 use crate::vec3::{self, Vec3};
 
 /// Everything but the particles.
@@ -74,6 +75,8 @@ pub struct System {
     pub ledger: Ledger,
     pub time: f64,
     pub steps: u64,
+    /// Time per phase of the steps taken while this is `Some` (benchmarks switch it on).
+    pub timing: Option<PhaseTimes>,
     materials: MaterialTable,
     reach: f64,
     prev_forces: Forces,
@@ -215,6 +218,7 @@ impl System {
             ledger: Ledger::default(),
             time: 0.0,
             steps: 0,
+            timing: None,
             materials,
             reach,
             v0: vec![[0.0; 3]; n],
@@ -229,7 +233,7 @@ impl System {
         integrator::move_groups(&mut sys.particles, &sys.groups, &sys.config.domain, 0.0, 0.0, &mut sv);
         sys.step_velocity = sv;
         sys.rebuild();
-        sys.compute_forces(0.0);
+        sys.compute_forces(0.0, &mut Lap::start(false));
         sys.ledger.start(&sys.particles, &sys.forces);
         Ok(sys)
     }
@@ -257,7 +261,8 @@ impl System {
         }
     }
 
-    fn compute_forces(&mut self, slip_dt: f64) {
+    /// Forces at the current positions with `slip_dt` the step that led here (0 at start).
+    fn compute_forces(&mut self, slip_dt: f64, lap: &mut Lap) {
         let inputs = ForceInputs {
             particles: &self.particles,
             step_velocity: &self.step_velocity,
@@ -267,11 +272,15 @@ impl System {
             reach: self.reach,
             dt: slip_dt,
         };
-        forces::compute(&inputs, &mut self.pairs, &mut self.forces);
+        forces::evaluate(&inputs, &mut self.pairs, &mut self.forces);
+        lap.book(&mut self.timing, Phase::PairForces);
+        forces::accumulate(&self.particles, &self.pairs.keys, &mut self.forces);
+        lap.book(&mut self.timing, Phase::Accumulation);
     }
 
     /// Advance one time step.
     pub fn step(&mut self) {
+        let mut lap = Lap::start(self.timing.is_some());
         let dt = self.config.dt;
         let gravity = self.config.gravity;
         std::mem::swap(&mut self.forces, &mut self.prev_forces);
@@ -288,17 +297,21 @@ impl System {
             t1,
             &mut self.step_velocity,
         );
+        lap.book(&mut self.timing, Phase::Integration);
         if self.search.needs_rebuild(&self.particles, &self.config.domain) {
             self.rebuild();
         }
-        self.compute_forces(dt);
+        lap.book(&mut self.timing, Phase::Neighbours);
+        self.compute_forces(dt, &mut lap);
         integrator::half_kick(&mut self.particles, &self.forces, gravity, dt);
+        lap.book(&mut self.timing, Phase::Integration);
         self.ledger.book_step(&self.particles, &self.v0, &self.w0, &self.prev_forces, &self.forces, gravity, dt);
         self.time = t1;
         self.steps += 1;
         let mut bin = std::mem::take(&mut self.bin);
         self.add_to_bin(&mut bin);
         self.bin = bin;
+        lap.book(&mut self.timing, Phase::Recording);
     }
 
     fn check_finite(&self) -> Result<(), EngineError> {
@@ -360,8 +373,10 @@ impl System {
                 return self.check_finite();
             }
             if self.steps % record_every == 0 {
+                let mut lap = Lap::start(self.timing.is_some());
                 self.check_finite()?;
                 self.record_row(probes, rec);
+                lap.book(&mut self.timing, Phase::Recording);
             }
         }
         self.check_finite()

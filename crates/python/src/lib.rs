@@ -29,6 +29,8 @@ pub(crate) fn to_py_err(e: EngineError) -> PyErr {
 #[pyclass(module = "powderdamp._core")]
 struct System {
     inner: powderdamp_engine::System,
+    /// Thread pool of `set_threads`, if one was asked for (else rayon's global pool).
+    pool: Option<std::sync::Arc<rayon::ThreadPool>>,
 }
 
 #[pymethods]
@@ -54,7 +56,45 @@ impl System {
         let config = config_from_py(materials, groups, domain, model, dt, gravity, skin)?;
         let input = particles_from_py(positions, radii, velocities, omegas, material_index, group_index)?;
         let inner = powderdamp_engine::System::new(config, input).map_err(to_py_err)?;
-        Ok(System { inner })
+        Ok(System { inner, pool: None })
+    }
+
+    /// Run on `threads` threads from now on (`None`: rayon's global pool, one per core).
+    /// Results are bit-identical for any thread count.
+    #[pyo3(signature = (threads=None))]
+    fn set_threads(&mut self, threads: Option<usize>) -> PyResult<()> {
+        self.pool = match threads {
+            None => None,
+            Some(0) => return Err(ParameterError::new_err("`threads` must be >= 1, got 0")),
+            Some(t) => Some(std::sync::Arc::new(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(t)
+                    .build()
+                    .map_err(|e| SimulationError::new_err(format!("cannot start {t} threads: {e}")))?,
+            )),
+        };
+        Ok(())
+    }
+
+    /// Threads the next run uses.
+    #[getter]
+    fn threads(&self) -> usize {
+        self.pool.as_ref().map(|p| p.current_num_threads()).unwrap_or_else(rayon::current_num_threads)
+    }
+
+    /// Switch the per-phase timing on (zeroed) or off.
+    fn set_timing(&mut self, on: bool) {
+        self.inner.timing = on.then(Default::default);
+    }
+
+    /// Seconds per phase since timing was switched on (`None` when off).
+    fn phase_times<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(t) = self.inner.timing else { return Ok(None) };
+        let d = PyDict::new(py);
+        for (name, s) in powderdamp_engine::timing::PHASE_NAMES.iter().zip(t.seconds) {
+            d.set_item(*name, s)?;
+        }
+        Ok(Some(d))
     }
 
     /// Run `n_steps` steps, recording a row after every `record_every`; returns a dict of
@@ -70,7 +110,11 @@ impl System {
         let probes: Vec<Probe> = probes.into_iter().map(|(i, j)| Probe { i, j }).collect();
         let mut rec = Record::default();
         let inner = &mut self.inner;
-        let result = py.allow_threads(|| inner.run(n_steps, record_every, &probes, &mut rec));
+        let pool = self.pool.clone();
+        let result = py.allow_threads(|| match pool {
+            Some(pool) => pool.install(|| inner.run(n_steps, record_every, &probes, &mut rec)),
+            None => inner.run(n_steps, record_every, &probes, &mut rec),
+        });
         result.map_err(to_py_err)?;
         record_to_dict(py, &rec, self.inner.groups.len(), probes.len())
     }

@@ -1,0 +1,213 @@
+"""The reference benchmark: the settled shear-cell packing of ``bench/data/shear_cell_832.csv``.
+
+Reference case (docs/performance.md): 672 free spheres between two 20 x 4 particle walls
+(832 particles), phi = 0.488; default material, top wall at 0.1 m/s along x, dt = 2 ns,
+starting without contact history. Two models:
+
+- ``one-gamma``: Gamma_a = Gamma_r = 0.32 J/m^2 (plain JKR), Thornton-Yin friction mu = 0.3;
+- ``default``: the default material (Gamma_r = 3.2 J/m^2) and the default contact model.
+
+``run_benchmark`` times the engine's own loop (``System.run``, GIL released, 20 recorded
+rows per run) and reports the time per step, its split by phase and the
+contacts per step.
+"""
+
+from __future__ import annotations
+
+import re
+import statistics
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import _core
+from .config import ContactModel, Material
+from .system import Domain, System, constant_velocity, fixed
+
+MODELS = ("one-gamma", "default")
+"""Names of the benchmark models (``--model``)."""
+
+WALL_SPEED = 0.1
+"""Speed of the top wall along x, m/s."""
+
+DT = 2e-9
+"""Time step, s."""
+
+PACKING_NAME = "shear_cell_832.csv"
+_GROUPS = {"wall_bottom": 0, "wall_top": 1, "free": -1}
+
+
+def default_packing() -> Path | None:
+    """The reference packing: the repository's copy, else ``../shared/bench``; None if absent."""
+    root = Path(__file__).resolve().parents[2]
+    for p in (root / "bench" / "data" / PACKING_NAME, root.parent / "shared" / "bench" / PACKING_NAME):
+        if p.is_file():
+            return p
+    return None
+
+
+@dataclass
+class PackingFile:
+    """A packing read from CSV: particles (SI) and the periodic box of its header."""
+
+    positions: np.ndarray
+    velocities: np.ndarray
+    omegas: np.ndarray
+    radii: np.ndarray
+    group_index: np.ndarray
+    domain: Domain
+
+
+def _box(header: str, path: Path) -> Domain:
+    lo, hi, periodic = [0.0] * 3, [0.0] * 3, [False] * 3
+    for k, axis in enumerate("xyz"):
+        m = re.search(rf"\b{axis} in \[\s*([^,\]]+),\s*([^\]]+)\]\s*(periodic)?", header)
+        if m:
+            lo[k], hi[k] = float(m.group(1)), float(m.group(2))
+            periodic[k] = m.group(3) is not None
+    if not any(periodic):
+        raise ValueError(f"{path}: the header gives no periodic axis ('x in [lo, hi] periodic')")
+    return Domain(lo=tuple(lo), hi=tuple(hi), periodic=tuple(periodic))
+
+
+def read_packing(path: str | Path) -> PackingFile:
+    """Read a packing CSV: ``#`` header lines (with the box), then columns ``id, group,
+    radius, density, x, y, z, vx, vy, vz, wx, wy, wz``; groups ``wall_bottom`` (fixed),
+    ``wall_top`` (moving) and ``free``."""
+    path = Path(path)
+    text = path.read_text()
+    header = "\n".join(ln for ln in text.splitlines() if ln.startswith("#"))
+    rows = [ln for ln in text.splitlines() if ln and not ln.startswith("#")]
+    names = rows[0].split(",")
+    need = ("group", "radius", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz")
+    missing = [c for c in need if c not in names]
+    if missing:
+        raise ValueError(f"{path}: missing columns {', '.join(missing)}")
+    cells = [r.split(",") for r in rows[1:]]
+    col = {n: k for k, n in enumerate(names)}
+    try:
+        group = np.array([_GROUPS[r[col["group"]]] for r in cells], dtype=np.int64)
+    except KeyError as e:
+        raise ValueError(f"{path}: unknown group {e} (expected one of {', '.join(_GROUPS)})") from None
+    num = lambda *c: np.array([[float(r[col[n]]) for n in c] for r in cells])  # noqa: E731
+    return PackingFile(
+        positions=num("x", "y", "z"),
+        velocities=num("vx", "vy", "vz"),
+        omegas=num("wx", "wy", "wz"),
+        radii=num("radius")[:, 0],
+        group_index=group,
+        domain=_box(header, path),
+    )
+
+
+def material_and_model(model: str) -> tuple[Material, ContactModel]:
+    """The benchmark's material and contact model for ``one-gamma`` or ``default``."""
+    if model == "one-gamma":
+        return Material(gamma_a=0.32, gamma_r=0.32, friction=0.3), ContactModel()
+    if model == "default":
+        return Material(), ContactModel()
+    raise _core.ParameterError(f"`--model` must be one of {', '.join(MODELS)}, got '{model}'")
+
+
+def generated_packing(seed: int = 0) -> PackingFile:
+    """An unsettled equivalent of the reference packing (same walls, gap and phi), for
+    machines without the file."""
+    from .scenario import CellOptions, PowderOptions, ShearScenario
+    from .shear import build_system
+
+    s = ShearScenario(cell=CellOptions(gap=4.67e-4), powder=PowderOptions(solid_fraction=0.488, seed=seed))
+    system, cell, _, packing = build_system(s)
+    return PackingFile(
+        positions=system.positions(),
+        velocities=np.zeros((system.n_particles, 3)),
+        omegas=np.zeros((system.n_particles, 3)),
+        radii=system.radii(),
+        group_index=np.concatenate([cell.wall_group, np.full(len(packing.radii), -1)]),
+        domain=system.domain,
+    )
+
+
+def build(packing: PackingFile, model: str = "one-gamma") -> System:
+    """The benchmark system on ``packing``: fresh contacts, bottom wall fixed, top wall moving."""
+    material, contact = material_and_model(model)
+    return System(
+        packing.positions,
+        packing.radii,
+        velocities=packing.velocities,
+        omegas=packing.omegas,
+        group_index=packing.group_index,
+        groups=[fixed(), constant_velocity([WALL_SPEED, 0.0, 0.0])],
+        domain=packing.domain,
+        materials=[material],
+        model=contact,
+        dt=DT,
+    )
+
+
+@dataclass
+class BenchResult:
+    """Medians over the repeats; ``split`` is the fraction of the step time in each phase."""
+
+    us_per_step: float
+    particle_steps_per_second: float
+    contacts_per_step: float
+    ns_per_contact: float
+    threads: int
+    model: str
+    split: dict
+    steps: int
+    repeats: int
+    particles: int
+    packing: str
+    us_per_step_runs: list
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def run_benchmark(
+    packing: PackingFile,
+    label: str,
+    steps: int = 20000,
+    threads: int = 1,
+    model: str = "one-gamma",
+    repeats: int = 3,
+) -> BenchResult:
+    """Time ``repeats`` runs of ``steps`` steps, each from the packing with no contact history."""
+    if steps < 1:
+        raise _core.ParameterError(f"`--steps` must be >= 1, got {steps}")
+    if threads < 1:
+        raise _core.ParameterError(f"`--threads` must be >= 1, got {threads}")
+    if repeats < 1:
+        raise _core.ParameterError(f"`--repeats` must be >= 1, got {repeats}")
+    per_step, contacts, splits = [], [], []
+    for _ in range(repeats):
+        s = build(packing, model)
+        s._inner.set_threads(threads)
+        s._inner.set_timing(True)
+        t0 = time.perf_counter()
+        rec = s.run(steps, record_every=max(1, steps // 20))
+        wall = time.perf_counter() - t0
+        contacts.append(float(np.mean(rec["n_contacts"])))  # sampled 20 times over the run
+        per_step.append(wall / steps)
+        times = s._inner.phase_times()
+        total = sum(times.values())
+        splits.append({k: v / total for k, v in times.items()})
+    us = statistics.median(per_step) * 1e6
+    c = statistics.median(contacts)
+    return BenchResult(
+        us_per_step=us,
+        particle_steps_per_second=packing.positions.shape[0] / (us * 1e-6),
+        contacts_per_step=c,
+        ns_per_contact=us * 1e3 / max(c, 1.0),
+        threads=threads,
+        model=model,
+        split={k: statistics.median(sp[k] for sp in splits) for k in splits[0]},
+        steps=steps,
+        repeats=repeats,
+        particles=int(packing.positions.shape[0]),
+        packing=label,
+        us_per_step_runs=[p * 1e6 for p in per_step],
+    )
