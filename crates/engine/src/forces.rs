@@ -39,12 +39,15 @@ pub struct PairResult {
     pub arm_j: f64,
     /// Whether the pair exerts any force.
     pub active: bool,
+    /// Out of reach and not in contact: no other field of the result is set (stale).
+    pub idle: bool,
 }
 
 /// Per-particle force buffers, per mechanism, and per-step totals.
 #[derive(Debug, Clone, Default)]
 pub struct Forces {
-    pub force: [Vec<Vec3>; MECHANISMS],
+    /// Force on each particle, by mechanism (index [`NORMAL`], ..., [`DAMPING`]), N.
+    pub force: Vec<[Vec3; MECHANISMS]>,
     /// Torque from tangential forces, N m.
     pub torque: Vec<Vec3>,
     pub results: Vec<PairResult>,
@@ -64,10 +67,8 @@ pub struct Forces {
 
 impl Forces {
     pub fn resize(&mut self, n: usize) {
-        for f in self.force.iter_mut() {
-            f.clear();
-            f.resize(n, vec3::ZERO);
-        }
+        self.force.clear();
+        self.force.resize(n, [vec3::ZERO; MECHANISMS]);
         self.torque.clear();
         self.torque.resize(n, vec3::ZERO);
     }
@@ -75,9 +76,10 @@ impl Forces {
     /// Total force on particle i, N.
     #[inline]
     pub fn total(&self, i: usize) -> Vec3 {
-        let mut f = self.force[0][i];
-        for k in 1..MECHANISMS {
-            vec3::add_assign(&mut f, self.force[k][i]);
+        let m = &self.force[i];
+        let mut f = m[0];
+        for v in &m[1..] {
+            vec3::add_assign(&mut f, *v);
         }
         f
     }
@@ -97,16 +99,21 @@ pub struct ForceInputs<'a> {
 }
 
 #[inline]
-fn evaluate_pair(x: &ForceInputs, key: [u32; 2], c: &PairConstants, s: &mut contact::PairState) -> PairResult {
+fn evaluate_pair(x: &ForceInputs, key: [u32; 2], c: &PairConstants, s: &mut contact::PairState, r: &mut PairResult) {
     let (i, j) = (key[0] as usize, key[1] as usize);
     let p = x.particles;
     let d = x.domain.displacement(p.position[i], p.position[j]);
-    let dist = vec3::norm(d);
-    let alpha = p.radius[i] + p.radius[j] - dist;
-    if -alpha > x.reach && !s.normal.in_contact {
-        s.normal.alpha_prev = alpha;
-        return PairResult::default();
+    let dist2 = vec3::dot(d, d);
+    let touch = p.radius[i] + p.radius[j];
+    // Fast path: a pair not in contact and beyond the reach exerts nothing (no square root).
+    let far = touch + x.reach;
+    if !s.normal.in_contact && dist2 > far * far {
+        r.active = false;
+        r.idle = true;
+        return;
     }
+    let dist = dist2.sqrt();
+    let alpha = touch - dist;
     let n = vec3::scale(d, 1.0 / dist);
     let arm_i = p.radius[i] - 0.5 * alpha;
     let arm_j = p.radius[j] - 0.5 * alpha;
@@ -117,7 +124,7 @@ fn evaluate_pair(x: &ForceInputs, key: [u32; 2], c: &PairConstants, s: &mut cont
     let g = PairGeometry { n, alpha, slip: vec3::scale(v_contact, x.dt), v_n: vec3::dot(dv, n), dt: x.dt };
     let forces = contact::interact(x.model, c, &g, s);
     let active = forces.in_contact || forces.p_hamaker != 0.0;
-    PairResult { forces, n, d, arm_i, arm_j, active }
+    *r = PairResult { forces, n, d, arm_i, arm_j, active, idle: false };
 }
 
 /// Evaluate every pair and accumulate onto the particles (buffers are overwritten).
@@ -136,19 +143,17 @@ pub fn evaluate(x: &ForceInputs, table: &mut PairTable, out: &mut Forces) {
             .zip(states.par_iter_mut())
             .zip(x.constants.par_iter())
             .zip(out.results.par_iter_mut())
-            .for_each(|(((k, s), c), r)| *r = evaluate_pair(x, *k, c, s));
+            .for_each(|(((k, s), c), r)| evaluate_pair(x, *k, c, s, r));
     } else {
         for (((k, s), c), r) in keys.iter().zip(states.iter_mut()).zip(x.constants.iter()).zip(out.results.iter_mut()) {
-            *r = evaluate_pair(x, *k, c, s);
+            evaluate_pair(x, *k, c, s, r);
         }
     }
 }
 
 /// Sum the pair results onto the particles in the pair table's order (buffers overwritten).
 pub fn accumulate(p: &Particles, keys: &[[u32; 2]], out: &mut Forces) {
-    for f in out.force.iter_mut() {
-        f.iter_mut().for_each(|v| *v = vec3::ZERO);
-    }
+    out.force.iter_mut().for_each(|m| *m = [vec3::ZERO; MECHANISMS]);
     out.torque.iter_mut().for_each(|v| *v = vec3::ZERO);
     out.stored = [0.0; 3];
     out.n_contacts = 0;
@@ -157,6 +162,9 @@ pub fn accumulate(p: &Particles, keys: &[[u32; 2]], out: &mut Forces) {
     out.losses = Losses::default();
     out.reversals = 0;
     for (key, r) in keys.iter().zip(out.results.iter()) {
+        if r.idle {
+            continue;
+        }
         let f = &r.forces;
         out.losses.add(&f.losses);
         out.reversals += f.reversals as u64;
@@ -169,15 +177,15 @@ pub fn accumulate(p: &Particles, keys: &[[u32; 2]], out: &mut Forces) {
         for (k, pn) in parts {
             if pn != 0.0 {
                 let fj = vec3::scale(r.n, pn);
-                vec3::sub_assign(&mut out.force[k][i], fj);
-                vec3::add_assign(&mut out.force[k][j], fj);
+                vec3::sub_assign(&mut out.force[i][k], fj);
+                vec3::add_assign(&mut out.force[j][k], fj);
                 vec3::add_assign(&mut on_j, fj);
             }
         }
         let t = f.tangential;
         if t != vec3::ZERO {
-            vec3::add_assign(&mut out.force[TANGENTIAL][i], t);
-            vec3::sub_assign(&mut out.force[TANGENTIAL][j], t);
+            vec3::add_assign(&mut out.force[i][TANGENTIAL], t);
+            vec3::sub_assign(&mut out.force[j][TANGENTIAL], t);
             vec3::sub_assign(&mut on_j, t);
             let nxt = vec3::cross(r.n, t);
             vec3::add_assign(&mut out.torque[i], vec3::scale(nxt, r.arm_i));

@@ -148,7 +148,7 @@ impl Ledger {
             let vbar = vec3::scale(vec3::add(v0[i], p.velocity[i]), 0.5);
             let mut on_i = 0.0;
             for (k, w) in work.iter_mut().enumerate() {
-                let fbar = vec3::scale(vec3::add(prev.force[k][i], now.force[k][i]), 0.5);
+                let fbar = vec3::scale(vec3::add(prev.force[i][k], now.force[i][k]), 0.5);
                 let dw = dt * vec3::dot(fbar, vbar);
                 *w += dw;
                 on_i += dw;
