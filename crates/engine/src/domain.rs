@@ -77,7 +77,15 @@ impl Domain {
             if self.periodic[k] {
                 let l = self.hi[k] - self.lo[k];
                 let t = x[k] - self.lo[k];
-                let mut w = t - l * (t / l).floor();
+                // Away from the box edges floor(t/l) is 0 (inside) or −1 (just below): the
+                // general formula's arithmetic without its division and floor.
+                let mut w = if t >= 0.0 && t < 0.999_999 * l {
+                    t
+                } else if t < 0.0 && t > -0.999_999 * l {
+                    t + l
+                } else {
+                    t - l * (t / l).floor()
+                };
                 if w >= l {
                     w -= l;
                 }
@@ -120,5 +128,33 @@ mod tests {
         let l = d.length(0);
         assert_eq!(d.displacement([0.0; 3], [0.5 * l, 0.0, 0.0])[0], 0.5 * l - l);
         assert_eq!(d.displacement([0.0; 3], [-0.5 * l, 0.0, 0.0])[0], -0.5 * l + l);
+    }
+
+    #[test]
+    fn wrap_equals_the_floor_formula_bit_for_bit() {
+        let d = Domain { lo: [-0.3e-3, 0.0, 0.1e-3], hi: [1.7e-3, 1.0, 0.5e-3], periodic: [true, false, true] };
+        let mut s: u64 = 7;
+        let l = d.length(0);
+        let mut xs: Vec<f64> = (0..100_000)
+            .map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let u = (s >> 11) as f64 / (1u64 << 53) as f64;
+                d.lo[0] + (u - 0.5) * 5.0 * l
+            })
+            .collect();
+        // The edges, where t/l rounds: one ulp either side of lo, hi and lo − l.
+        for e in [d.lo[0], d.hi[0], d.lo[0] - l, d.hi[0] + l] {
+            for k in -3i64..=3 {
+                xs.push(f64::from_bits((e.to_bits() as i64 + k) as u64));
+            }
+        }
+        for x in xs {
+            let t = x - d.lo[0];
+            let mut w = t - l * (t / l).floor();
+            if w >= l {
+                w -= l;
+            }
+            assert_eq!(d.wrap([x, 0.0, 0.2e-3])[0].to_bits(), (d.lo[0] + w).to_bits(), "x = {x:e}");
+        }
     }
 }

@@ -41,9 +41,14 @@ impl NeighbourSearch {
             return true;
         }
         let limit = 0.25 * self.skin * self.skin;
+        // The plain difference is the minimum image unless the particle crossed a periodic
+        // boundary; only a large plain difference needs the minimum image.
         p.position.iter().zip(self.reference.iter()).any(|(x, r)| {
-            let d = domain.displacement(*r, *x);
-            vec3::dot(d, d) > limit
+            let d = vec3::sub(*x, *r);
+            vec3::dot(d, d) > limit && {
+                let d = domain.displacement(*r, *x);
+                vec3::dot(d, d) > limit
+            }
         })
     }
 
