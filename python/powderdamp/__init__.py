@@ -7,6 +7,13 @@ contact and Thornton-Yin adhesive friction. The time stepping runs in a Rust eng
 SI units throughout.
 """
 
+import os as _os
+
+# The engine's own threads do the work; numpy's BLAS threads would only spin beside them
+# (measured: ~4 % of a 2-core machine). Set before numpy loads; a user's setting wins.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
+    _os.environ.setdefault(_var, "1")
+
 from ._core import ParameterError, SimulationError
 from .config import ContactModel, Material
 from .system import Domain, System, constant_velocity, fixed, sinusoid

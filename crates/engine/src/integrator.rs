@@ -8,6 +8,35 @@ use crate::groups::RigidGroup;
 use crate::particles::Particles;
 use crate::vec3::{self, Vec3};
 
+/// The first half of a velocity-Verlet step in one pass: remember each particle's velocities
+/// (for the ledger), half kick with `f` and drift (the arithmetic of [`half_kick`], then
+/// `x ← wrap(x + dt v)`).
+pub fn kick_drift(
+    p: &mut Particles,
+    f: &Forces,
+    gravity: Vec3,
+    dt: f64,
+    domain: &Domain,
+    v0: &mut [Vec3],
+    w0: &mut [Vec3],
+    step_velocity: &mut [Vec3],
+) {
+    let h = 0.5 * dt;
+    for i in 0..p.len() {
+        v0[i] = p.velocity[i];
+        w0[i] = p.omega[i];
+        let im = p.inv_mass[i];
+        if im > 0.0 {
+            let force = f.total(i);
+            let v = vec3::add(p.velocity[i], vec3::add(vec3::scale(force, h * im), vec3::scale(gravity, h)));
+            p.velocity[i] = v;
+            p.omega[i] = vec3::axpy(p.omega[i], h * p.inv_inertia[i], f.torque[i]);
+            p.position[i] = domain.wrap(vec3::axpy(p.position[i], dt, v));
+            step_velocity[i] = v;
+        }
+    }
+}
+
 /// Half kick of the free particles' velocities and spins with the forces `f`.
 pub fn half_kick(p: &mut Particles, f: &Forces, gravity: Vec3, dt: f64) {
     let h = 0.5 * dt;
@@ -17,16 +46,6 @@ pub fn half_kick(p: &mut Particles, f: &Forces, gravity: Vec3, dt: f64) {
             let force = f.total(i);
             p.velocity[i] = vec3::add(p.velocity[i], vec3::add(vec3::scale(force, h * im), vec3::scale(gravity, h)));
             p.omega[i] = vec3::axpy(p.omega[i], h * p.inv_inertia[i], f.torque[i]);
-        }
-    }
-}
-
-/// Drift of the free particles over dt; `step_velocity` receives the velocity used.
-pub fn drift(p: &mut Particles, domain: &Domain, dt: f64, step_velocity: &mut [Vec3]) {
-    for i in 0..p.len() {
-        if p.inv_mass[i] > 0.0 {
-            p.position[i] = domain.wrap(vec3::axpy(p.position[i], dt, p.velocity[i]));
-            step_velocity[i] = p.velocity[i];
         }
     }
 }

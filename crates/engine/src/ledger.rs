@@ -144,6 +144,7 @@ impl Ledger {
         let mut work = [0.0; MECHANISMS];
         let mut external = 0.0;
         let mut on_free = 0.0;
+        let (mut kt, mut kr) = (0.0, 0.0);
         for i in 0..p.len() {
             let vbar = vec3::scale(vec3::add(v0[i], p.velocity[i]), 0.5);
             let mut on_i = 0.0;
@@ -161,11 +162,13 @@ impl Ledger {
                 let gravity_work = dt * p.mass[i] * vec3::dot(gravity, vbar);
                 external += gravity_work;
                 on_free += on_i + torque_work + gravity_work;
+                kt += 0.5 * p.mass[i] * vec3::dot(p.velocity[i], p.velocity[i]);
+                kr += 0.5 / p.inv_inertia[i] * vec3::dot(p.omega[i], p.omega[i]);
             } else {
                 external -= on_i;
             }
         }
-        let (kt, kr) = Self::kinetic_of(p);
+        // Kinetic energies summed in the loop above, as `kinetic_of` sums them.
         self.kinetic_translational = kt;
         self.kinetic_rotational = kr;
         self.stored_normal = now.stored[0];

@@ -284,10 +284,16 @@ impl System {
         let dt = self.config.dt;
         let gravity = self.config.gravity;
         std::mem::swap(&mut self.forces, &mut self.prev_forces);
-        self.v0.copy_from_slice(&self.particles.velocity);
-        self.w0.copy_from_slice(&self.particles.omega);
-        integrator::half_kick(&mut self.particles, &self.prev_forces, gravity, dt);
-        integrator::drift(&mut self.particles, &self.config.domain, dt, &mut self.step_velocity);
+        integrator::kick_drift(
+            &mut self.particles,
+            &self.prev_forces,
+            gravity,
+            dt,
+            &self.config.domain,
+            &mut self.v0,
+            &mut self.w0,
+            &mut self.step_velocity,
+        );
         let t1 = (self.steps + 1) as f64 * dt;
         integrator::move_groups(
             &mut self.particles,

@@ -36,8 +36,8 @@ pub struct TangentialState {
     pub delta: Vec3,
     /// Peeling complete.
     pub peeled: bool,
-    /// |T| at the previous step, N.
-    pub t_prev: f64,
+    /// |T|² at the previous step, N².
+    pub t_prev_sq: f64,
     /// Stiffness radius at the previous step, m.
     pub a_prev: f64,
 }
@@ -118,16 +118,19 @@ fn discriminant(p: f64, pc: f64) -> f64 {
     (4.0 * p * pc + 4.0 * pc * pc).max(0.0)
 }
 
-/// Cube of the Savkoor–Briggs contact radius under tangential load `t`, from the contact radius
-/// `a_n` at T = 0; `None` once the root vanishes (peeling complete).
+/// Cube of the Savkoor–Briggs contact radius under the tangential load of square `t2`, from
+/// the contact radius `a_n` at T = 0; `None` once the root vanishes (peeling complete).
+/// `√D − √(D − x)` is written `x/(√D + √(D − x))`, exact to rounding as x → 0.
 #[inline]
-fn peeling_radius_cubed(a_n: f64, p: f64, pc: f64, t: f64, r: f64, e: f64, g: f64) -> Option<f64> {
+fn peeling_radius_cubed(a_n: f64, p: f64, pc: f64, t2: f64, r: f64, e: f64, g: f64) -> Option<f64> {
     let d0 = discriminant(p, pc);
-    let d = d0 - t * t * e / (4.0 * g);
-    if d < 0.0 || (pc == 0.0 && t > 0.0) {
+    let x = t2 * e / (4.0 * g);
+    let d = d0 - x;
+    if d < 0.0 || (pc == 0.0 && t2 > 0.0) {
         return None;
     }
-    Some((a_n * a_n * a_n - 3.0 * r / (4.0 * e) * (d0.sqrt() - d.sqrt())).max(0.0))
+    let drop = if x > 0.0 { x / (d0.sqrt() + d.sqrt()) } else { 0.0 };
+    Some((a_n * a_n * a_n - 3.0 * r / (4.0 * e) * drop).max(0.0))
 }
 
 /// Savkoor–Briggs contact radius under tangential load `t`, `a³ = (3R*/(4E*))[P + 2Pc +
@@ -155,17 +158,20 @@ pub fn peeled_radius(p: f64, pc: f64, r: f64, e: f64) -> f64 {
 }
 
 /// Advance the tangential state by one step and return the force on i.
+///
+/// Magnitudes are compared as squares, so that the common path (sticking, no cap) takes one
+/// square root (the turn into the tangent plane) and one cube root (the stiffness radius).
 pub fn tangential_force(x: &TangentialInput, s: &mut TangentialState) -> TangentialOutput {
     // Keep δ in the current tangent plane, with its magnitude (and so its energy).
-    let mag = vec3::norm(s.delta);
-    if mag > 0.0 {
+    let m2 = vec3::dot(s.delta, s.delta);
+    if m2 > 0.0 {
         let proj = vec3::axpy(s.delta, -vec3::dot(s.delta, x.n), x.n);
-        let pm = vec3::norm(proj);
-        s.delta = if pm > 0.0 { vec3::scale(proj, mag / pm) } else { vec3::ZERO };
+        let p2 = vec3::dot(proj, proj);
+        s.delta = if p2 > 0.0 { vec3::scale(proj, (m2 / p2).sqrt()) } else { vec3::ZERO };
     }
     let (r, e, g) = (x.r_star, x.e_star, x.g_star);
     let peeling =
-        if s.peeled { None } else { peeling_radius_cubed(x.a_normal, x.p, x.pc, s.t_prev, r, e, g) };
+        if s.peeled { None } else { peeling_radius_cubed(x.a_normal, x.p, x.pc, s.t_prev_sq, r, e, g) };
     if peeling.is_none() {
         s.peeled = true;
     }
@@ -186,30 +192,33 @@ pub fn tangential_force(x: &TangentialInput, s: &mut TangentialState) -> Tangent
     let limit = sliding_limit(x.p, x.pc, x.friction);
     // Where the limit fell below the spring's force (a branch reversal, a drop of load), the
     // spring slips back to the limit at once and all the energy above it is lost.
-    let t0 = k * vec3::norm(s.delta);
-    if t0 > limit {
-        s.delta = vec3::scale(s.delta, limit / t0);
-        let capped = 0.5 * limit * limit / k;
-        loss += after - capped;
+    let t0_sq = k * k * vec3::dot(s.delta, s.delta);
+    if t0_sq > limit * limit {
+        s.delta = vec3::scale(s.delta, limit / t0_sq.sqrt());
+        loss += after - 0.5 * limit * limit / k;
     }
     let ts = vec3::sub(x.slip, vec3::scale(x.n, vec3::dot(x.slip, x.n)));
     s.delta = vec3::add(s.delta, ts);
     let mut force = vec3::scale(s.delta, k);
-    let mut t = vec3::norm(force);
-    let sliding = t > limit;
+    let mut t_sq = vec3::dot(force, force);
+    let sliding = t_sq > limit * limit;
     if sliding {
+        let t = t_sq.sqrt();
         loss += limit * (t - limit) / k;
-        let f = if t > 0.0 { limit / t } else { 0.0 };
+        let f = limit / t;
         force = vec3::scale(force, f);
         s.delta = vec3::scale(s.delta, f);
-        t = limit;
+        t_sq = limit * limit;
     }
-    if !s.peeled && t >= critical_force(x.p, x.pc, e, g) {
-        s.peeled = true;
+    if !s.peeled {
+        let tc = critical_force(x.p, x.pc, e, g);
+        if t_sq >= tc * tc {
+            s.peeled = true;
+        }
     }
-    s.t_prev = t;
+    s.t_prev_sq = t_sq;
     s.a_prev = a;
-    TangentialOutput { force, energy: t * t / (2.0 * k), sliding, loss }
+    TangentialOutput { force, energy: 0.5 * t_sq / k, sliding, loss }
 }
 
 #[cfg(test)]
@@ -329,7 +338,7 @@ mod tests {
 
     #[test]
     fn spring_is_rotated_into_the_new_tangent_plane_keeping_its_magnitude() {
-        let mut s = TangentialState { delta: [1e-10, 0.0, 0.0], peeled: true, t_prev: 0.0, a_prev: 0.0 };
+        let mut s = TangentialState { delta: [1e-10, 0.0, 0.0], peeled: true, t_prev_sq: 0.0, a_prev: 0.0 };
         let c = std::f64::consts::FRAC_1_SQRT_2;
         let x = TangentialInput {
             n: [c, c, 0.0],
