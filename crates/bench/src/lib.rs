@@ -1,0 +1,51 @@
+//! Inputs of the Criterion benchmarks (`benches/kernels.rs`): a contact of the reference shear
+//! cell's size and a cloud of particles at its number density.
+//!
+//! The reference pair: two 40 µm spheres of the default material, Γa = 0.32 J/m² and
+//! Γr = 3.2 J/m², pressed to α = α_f(Γr) and then moved by a small fraction of α_f per call,
+//! as a contact moves from one 2 ns step to the next.
+
+use powderdamp_engine::contact::ContactModel;
+use powderdamp_engine::material::{Material, MaterialPair, PairConstants};
+use powderdamp_engine::particles::{Particles, FREE};
+
+/// Pair constants of two 40 µm spheres of the default material (Γa = 0.32, Γr = 3.2 J/m²).
+pub fn reference_constants() -> PairConstants {
+    let m = Material::default();
+    ContactModel::default().effective(&PairConstants::new(&MaterialPair::mix(&m, &m), 40e-6, 40e-6, 1.0, 1.0))
+}
+
+/// Approach of call `k` of a path oscillating about α_f(Γr) by ±1 % over 64 calls, m.
+pub fn approach_path(c: &PairConstants, k: usize) -> f64 {
+    let phase = (k % 64) as f64 / 64.0 * std::f64::consts::TAU;
+    c.alpha_f_r * (1.0 + 0.01 * phase.sin())
+}
+
+/// 832 spheres (radius 36–44 µm) jittered about a lattice in the reference cell's box
+/// (2.0 × 0.567 × 0.4 mm, periodic in x and z), deterministic.
+pub fn reference_cloud() -> (Particles, powderdamp_engine::Domain) {
+    let (lx, ly, lz) = (2.0e-3, 0.567e-3, 0.4e-3);
+    let (nx, ny, nz) = (26, 8, 4);
+    let mut p = Particles::default();
+    let mut s: u64 = 12345;
+    let mut next = || {
+        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    for i in 0..nx {
+        for j in 0..ny {
+            for k in 0..nz {
+                let jitter = |u: f64| (u - 0.5) * 10e-6;
+                p.position.push([
+                    (i as f64 + 0.5) * lx / nx as f64 + jitter(next()),
+                    (j as f64 + 0.5) * ly / ny as f64 + jitter(next()),
+                    (k as f64 + 0.5) * lz / nz as f64 + jitter(next()),
+                ]);
+                p.radius.push(36e-6 + 8e-6 * next());
+                p.group.push(FREE);
+            }
+        }
+    }
+    let domain = powderdamp_engine::Domain { lo: [0.0; 3], hi: [lx, ly, lz], periodic: [true, false, true] };
+    (p, domain)
+}
