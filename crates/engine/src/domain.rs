@@ -71,7 +71,7 @@ impl Domain {
     }
 
     /// The position wrapped into the box along periodic axes.
-    #[inline]
+    #[inline(always)]
     pub fn wrap(&self, mut x: Vec3) -> Vec3 {
         for k in 0..3 {
             if self.periodic[k] {

@@ -63,6 +63,9 @@ pub struct Forces {
     pub losses: Losses,
     /// Switch-mode branch reversals over the last step.
     pub reversals: u64,
+    /// Whether any pair exerted a force of each mechanism (a mechanism without is skipped by
+    /// the ledger: its work is exactly zero).
+    pub any: [bool; MECHANISMS],
 }
 
 impl Forces {
@@ -161,6 +164,7 @@ pub fn accumulate(p: &Particles, keys: &[[u32; 2]], out: &mut Forces) {
     out.virial = [[0.0; 3]; 3];
     out.losses = Losses::default();
     out.reversals = 0;
+    out.any = [false; MECHANISMS];
     for (key, r) in keys.iter().zip(out.results.iter()) {
         if r.idle {
             continue;
@@ -176,6 +180,7 @@ pub fn accumulate(p: &Particles, keys: &[[u32; 2]], out: &mut Forces) {
         let mut on_j = vec3::ZERO;
         for (k, pn) in parts {
             if pn != 0.0 {
+                out.any[k] = true;
                 let fj = vec3::scale(r.n, pn);
                 vec3::sub_assign(&mut out.force[i][k], fj);
                 vec3::add_assign(&mut out.force[j][k], fj);
@@ -184,6 +189,7 @@ pub fn accumulate(p: &Particles, keys: &[[u32; 2]], out: &mut Forces) {
         }
         let t = f.tangential;
         if t != vec3::ZERO {
+            out.any[TANGENTIAL] = true;
             vec3::add_assign(&mut out.force[i][TANGENTIAL], t);
             vec3::sub_assign(&mut out.force[j][TANGENTIAL], t);
             vec3::sub_assign(&mut on_j, t);

@@ -145,23 +145,44 @@ impl Ledger {
         let mut external = 0.0;
         let mut on_free = 0.0;
         let (mut kt, mut kr) = (0.0, 0.0);
+        // Mechanisms without any force at either end of the step do exactly zero work.
+        let mut mechanisms = [0usize; MECHANISMS];
+        let mut n_mech = 0;
+        for k in 0..MECHANISMS {
+            if prev.any[k] || now.any[k] {
+                mechanisms[n_mech] = k;
+                n_mech += 1;
+            }
+        }
+        let mechanisms = &mechanisms[..n_mech];
+        let torques = prev.any[TANGENTIAL] || now.any[TANGENTIAL];
         for i in 0..p.len() {
             let vbar = vec3::scale(vec3::add(v0[i], p.velocity[i]), 0.5);
             let mut on_i = 0.0;
-            for (k, w) in work.iter_mut().enumerate() {
+            for &k in mechanisms {
+                let w = &mut work[k];
                 let fbar = vec3::scale(vec3::add(prev.force[i][k], now.force[i][k]), 0.5);
                 let dw = dt * vec3::dot(fbar, vbar);
                 *w += dw;
                 on_i += dw;
             }
             if p.inv_mass[i] > 0.0 {
-                let wbar = vec3::scale(vec3::add(w0[i], p.omega[i]), 0.5);
-                let tbar = vec3::scale(vec3::add(prev.torque[i], now.torque[i]), 0.5);
-                let torque_work = dt * vec3::dot(tbar, wbar);
-                work[TANGENTIAL] += torque_work;
-                let gravity_work = dt * p.mass[i] * vec3::dot(gravity, vbar);
-                external += gravity_work;
-                on_free += on_i + torque_work + gravity_work;
+                // Torques come from tangential forces only; zero terms are skipped (adding
+                // ±0 changes no sum).
+                let mut on = on_i;
+                if torques {
+                    let wbar = vec3::scale(vec3::add(w0[i], p.omega[i]), 0.5);
+                    let tbar = vec3::scale(vec3::add(prev.torque[i], now.torque[i]), 0.5);
+                    let torque_work = dt * vec3::dot(tbar, wbar);
+                    work[TANGENTIAL] += torque_work;
+                    on += torque_work;
+                }
+                if gravity != vec3::ZERO {
+                    let gravity_work = dt * p.mass[i] * vec3::dot(gravity, vbar);
+                    external += gravity_work;
+                    on += gravity_work;
+                }
+                on_free += on;
                 kt += 0.5 * p.mass[i] * vec3::dot(p.velocity[i], p.velocity[i]);
                 kr += 0.5 / p.inv_inertia[i] * vec3::dot(p.omega[i], p.omega[i]);
             } else {
