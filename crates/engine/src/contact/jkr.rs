@@ -164,9 +164,9 @@ impl JkrCurve {
                 break;
             }
             t = next;
-            // Newton's error after this step is (g''/2g')·step² with g'' = 12t²/R*: below a
-            // tenth of an ulp the root is reached and the check of g(t) can be skipped.
-            if 6.0 * t * t * inv_r * step * step <= 1e-17 * t * slope {
+            // Newton's error after this step is (g''/2g')·step² with g'' = 12t²/R*: once it
+            // is below 1e-15 t (a few ulps) the root is reached and the check of g(t) skipped.
+            if 6.0 * t * t * inv_r * step * step <= 1e-15 * t * slope {
                 break;
             }
             gt = g(t);
@@ -183,10 +183,10 @@ pub fn stable_radius(alpha: f64, r: f64, e: f64, w: f64, guess: f64) -> Option<f
     JkrCurve::new(r, e, w).stable_radius(alpha, guess)
 }
 
-/// Cube root of `x ≥ 0` by Halley's method from a nearby `guess` (e.g. last step's value), to
-/// the last bits; falls back to `f64::cbrt` without a usable guess. Cheaper than `cbrt` when
-/// the guess is close, as it is from one step to the next: the relative error goes as
-/// ε → (2/3)ε³, so a step below 5e-6 leaves an error below 1e-16.
+/// Cube root of `x ≥ 0` from a nearby `guess` (e.g. last step's value), to the last bits; falls
+/// back to `f64::cbrt` without a usable guess. Within 1e-3 of the guess it sums the binomial
+/// series (one division); farther, Halley's method, whose relative error goes as ε → (2/3)ε³,
+/// so that a step below 5e-6 leaves an error below 1e-16.
 #[inline]
 pub fn cbrt_near(x: f64, guess: f64) -> f64 {
     if x <= 0.0 {
@@ -194,6 +194,12 @@ pub fn cbrt_near(x: f64, guess: f64) -> f64 {
     }
     if !(guess > 0.0 && guess.is_finite()) {
         return x.cbrt();
+    }
+    // Close to the guess, the binomial series (1 + e)^(1/3) = 1 + e/3 − e²/9 + 5e³/81 −
+    // 10e⁴/243 + …: for |e| < 1e-3 the first omitted term, (22/729)e⁵, is below 3.1e-17.
+    let e = x / (guess * guess * guess) - 1.0;
+    if e.abs() < 1e-3 {
+        return guess * (1.0 + e * (1.0 / 3.0 + e * (-1.0 / 9.0 + e * (5.0 / 81.0 + e * (-10.0 / 243.0)))));
     }
     let mut a = guess;
     for _ in 0..8 {
@@ -326,7 +332,7 @@ mod tests {
     #[test]
     fn cube_root_from_a_guess_agrees_with_cbrt() {
         for x in [1e-30, 3.7e-18, 1.0, 8.0, 5e12] {
-            for g in [0.5, 0.99, 1.0, 1.01, 2.0] {
+            for g in [0.5, 0.99, 0.9995, 0.99999, 1.0, 1.0001, 1.0009, 1.01, 2.0] {
                 let r = cbrt_near(x, g * x.cbrt());
                 assert!((r / x.cbrt() - 1.0).abs() < 4e-16, "{x} {g}");
             }

@@ -159,15 +159,23 @@ pub fn peeled_radius(p: f64, pc: f64, r: f64, e: f64) -> f64 {
 
 /// Advance the tangential state by one step and return the force on i.
 ///
-/// Magnitudes are compared as squares, so that the common path (sticking, no cap) takes one
-/// square root (the turn into the tangent plane) and one cube root (the stiffness radius).
+/// Magnitudes are compared as squares, so that the common path (sticking, no cap) takes no
+/// square root but the Savkoor–Briggs one and one cube root (the stiffness radius).
 pub fn tangential_force(x: &TangentialInput, s: &mut TangentialState) -> TangentialOutput {
     // Keep δ in the current tangent plane, with its magnitude (and so its energy).
+    // The factor back to |δ| is 1/sqrt(1 − q), q = (δ·n)²/|δ|²: for the small turns of one step
+    // (q < 1e-6) its series 1 + q/2 + 3q²/8 (next term 5q³/16 < 1e-18), else from |proj|².
     let m2 = vec3::dot(s.delta, s.delta);
-    if m2 > 0.0 {
-        let proj = vec3::axpy(s.delta, -vec3::dot(s.delta, x.n), x.n);
-        let p2 = vec3::dot(proj, proj);
-        s.delta = if p2 > 0.0 { vec3::scale(proj, (m2 / p2).sqrt()) } else { vec3::ZERO };
+    let dn = vec3::dot(s.delta, x.n);
+    if m2 > 0.0 && dn != 0.0 {
+        let proj = vec3::axpy(s.delta, -dn, x.n);
+        let q = dn * dn / m2;
+        s.delta = if q < 1e-6 {
+            vec3::scale(proj, 1.0 + q * (0.5 + 0.375 * q))
+        } else {
+            let p2 = vec3::dot(proj, proj);
+            if p2 > 0.0 { vec3::scale(proj, (m2 / p2).sqrt()) } else { vec3::ZERO }
+        };
     }
     let (r, e, g) = (x.r_star, x.e_star, x.g_star);
     let peeling =
@@ -218,7 +226,7 @@ pub fn tangential_force(x: &TangentialInput, s: &mut TangentialState) -> Tangent
     }
     s.t_prev_sq = t_sq;
     s.a_prev = a;
-    TangentialOutput { force, energy: 0.5 * t_sq / k, sliding, loss }
+    TangentialOutput { force, energy: 0.5 * k * vec3::dot(s.delta, s.delta), sliding, loss }
 }
 
 #[cfg(test)]
