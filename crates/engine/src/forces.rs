@@ -1,9 +1,10 @@
 //! Force evaluation: every candidate pair through [`contact::interact`], then a fixed-order
 //! accumulation onto particles.
 //!
-//! Pairs are evaluated independently (in parallel above a size threshold) into a per-pair
-//! result buffer; the results are then summed onto particles serially in the pair table's
-//! sorted order. The sum order never depends on the thread count, so neither do the bits.
+//! Pairs are evaluated independently, in fixed chunks (in parallel when rayon has more than one
+//! thread), into a per-pair result buffer, with the per-step totals summed per chunk and the
+//! chunks in order; each particle then gathers its pairs' results in ascending pair order
+//! (in parallel over particles). No sum order depends on the thread count, so no bit does.
 //! Forces are kept per mechanism (JKR normal, Hamaker, tangential, damping) so that the energy
 //! ledger can book the work of each.
 
@@ -12,8 +13,8 @@ use crate::domain::Domain;
 use crate::material::PairConstants;
 use crate::pairs::PairTable;
 use crate::particles::{Particles, FREE};
+use crate::chunks::{self, PAIR_CHUNK, PARTICLE_CHUNK};
 use crate::vec3::{self, Vec3};
-use rayon::prelude::*;
 
 /// Mechanism index of the per-particle force arrays.
 pub const NORMAL: usize = 0;
@@ -22,26 +23,35 @@ pub const TANGENTIAL: usize = 2;
 pub const DAMPING: usize = 3;
 pub const MECHANISMS: usize = 4;
 
-/// Pairs at or above this count are evaluated with rayon (when it has more than one thread;
-/// the serial and parallel paths give the same bits).
-pub const PARALLEL_THRESHOLD: usize = 1024;
+/// Pairs at or above this count make more than one chunk, so the pair loop can run in parallel
+/// (when rayon has more than one thread; every thread count gives the same bits).
+pub const PARALLEL_THRESHOLD: usize = 2 * PAIR_CHUNK;
 
-/// Result of one pair, with the geometry needed to apply it.
+/// What the gather needs of one pair (and what a probe reads), kept small: the pair loop and
+/// the gather may run on different cores, and every byte of it crosses between them.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct PairResult {
-    pub forces: PairForces,
+    /// Normal-direction forces by mechanism (JKR contact, Hamaker, damping), positive
+    /// repulsive (the force on i is `−P n`), N.
+    pub p: [f64; 3],
+    /// Tangential force on i, N.
+    pub tangential: Vec3,
     /// Unit normal from i to j.
     pub n: Vec3,
-    /// Branch vector from i to j (minimum image), m.
-    pub d: Vec3,
     /// Lever arms from each centre to the contact point, m.
     pub arm_i: f64,
     pub arm_j: f64,
+    /// Contact radius, m.
+    pub a: f64,
     /// Whether the pair exerts any force.
     pub active: bool,
+    pub in_contact: bool,
     /// Out of reach and not in contact: no other field of the result is set (stale).
     pub idle: bool,
 }
+
+/// Mechanism of each entry of [`PairResult::p`].
+const NORMAL_PARTS: [usize; 3] = [NORMAL, HAMAKER, DAMPING];
 
 /// Per-particle force buffers, per mechanism, and per-step totals.
 #[derive(Debug, Clone, Default)]
@@ -66,6 +76,8 @@ pub struct Forces {
     /// Whether any pair exerted a force of each mechanism (a mechanism without is skipped by
     /// the ledger: its work is exactly zero).
     pub any: [bool; MECHANISMS],
+    /// Per-chunk sums of the last evaluation (scratch).
+    partials: Vec<PairSums>,
 }
 
 impl Forces {
@@ -101,8 +113,16 @@ pub struct ForceInputs<'a> {
     pub dt: f64,
 }
 
+/// Evaluate one pair into `r` and add its totals to `sums`.
 #[inline]
-fn evaluate_pair(x: &ForceInputs, key: [u32; 2], c: &PairConstants, s: &mut contact::PairState, r: &mut PairResult) {
+fn evaluate_pair(
+    x: &ForceInputs,
+    key: [u32; 2],
+    c: &PairConstants,
+    s: &mut contact::PairState,
+    r: &mut PairResult,
+    sums: &mut PairSums,
+) {
     let (i, j) = (key[0] as usize, key[1] as usize);
     let p = x.particles;
     let d = x.domain.displacement(p.position[i], p.position[j]);
@@ -125,91 +145,159 @@ fn evaluate_pair(x: &ForceInputs, key: [u32; 2], c: &PairConstants, s: &mut cont
     let spin = vec3::add(vec3::scale(p.omega[i], arm_i), vec3::scale(p.omega[j], arm_j));
     let v_contact = vec3::sub(dv, vec3::cross(spin, n));
     let g = PairGeometry { n, alpha, slip: vec3::scale(v_contact, x.dt), v_n: vec3::dot(dv, n), dt: x.dt };
-    let forces = contact::interact(x.model, c, &g, s);
-    let active = forces.in_contact || forces.p_hamaker != 0.0;
-    *r = PairResult { forces, n, d, arm_i, arm_j, active, idle: false };
+    let f = contact::interact(x.model, c, &g, s);
+    let active = f.in_contact || f.p_hamaker != 0.0;
+    *r = PairResult {
+        p: [f.p_contact, f.p_hamaker, f.p_damping],
+        tangential: f.tangential,
+        n,
+        arm_i,
+        arm_j,
+        a: f.a,
+        active,
+        in_contact: f.in_contact,
+        idle: false,
+    };
+    sums.add_pair(p, key, &f, r, d);
 }
 
 /// Evaluate every pair and accumulate onto the particles (buffers are overwritten).
 pub fn compute(x: &ForceInputs, table: &mut PairTable, out: &mut Forces) {
     evaluate(x, table, out);
-    accumulate(x.particles, &table.keys, out);
+    accumulate(table, out);
 }
 
-/// Evaluate every pair into `out.results`, advancing each pair's state.
-pub fn evaluate(x: &ForceInputs, table: &mut PairTable, out: &mut Forces) {
-    let keys = &table.keys;
-    let states = &mut table.states;
-    out.results.resize(keys.len(), PairResult::default());
-    if keys.len() >= PARALLEL_THRESHOLD && rayon::current_num_threads() > 1 {
-        keys.par_iter()
-            .zip(states.par_iter_mut())
-            .zip(x.constants.par_iter())
-            .zip(out.results.par_iter_mut())
-            .for_each(|(((k, s), c), r)| evaluate_pair(x, *k, c, s, r));
-    } else {
-        for (((k, s), c), r) in keys.iter().zip(states.iter_mut()).zip(x.constants.iter()).zip(out.results.iter_mut()) {
-            evaluate_pair(x, *k, c, s, r);
-        }
-    }
+/// Per-step totals over a run of pairs, summed in pair order (and chunks in chunk order).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct PairSums {
+    pub stored: [f64; 3],
+    pub n_contacts: usize,
+    pub n_contacts_free: usize,
+    pub virial: [[f64; 3]; 3],
+    pub losses: Losses,
+    pub reversals: u64,
+    pub any: [bool; MECHANISMS],
 }
 
-/// Sum the pair results onto the particles in the pair table's order (buffers overwritten).
-pub fn accumulate(p: &Particles, keys: &[[u32; 2]], out: &mut Forces) {
-    out.force.iter_mut().for_each(|m| *m = [vec3::ZERO; MECHANISMS]);
-    out.torque.iter_mut().for_each(|v| *v = vec3::ZERO);
-    out.stored = [0.0; 3];
-    out.n_contacts = 0;
-    out.n_contacts_free = 0;
-    out.virial = [[0.0; 3]; 3];
-    out.losses = Losses::default();
-    out.reversals = 0;
-    out.any = [false; MECHANISMS];
-    for (key, r) in keys.iter().zip(out.results.iter()) {
-        if r.idle {
-            continue;
-        }
-        let f = &r.forces;
-        out.losses.add(&f.losses);
-        out.reversals += f.reversals as u64;
+impl PairSums {
+    /// Add the totals of one evaluated pair (`d`: branch vector from i to j, m).
+    #[inline]
+    fn add_pair(&mut self, p: &Particles, key: [u32; 2], f: &PairForces, r: &PairResult, d: Vec3) {
+        self.losses.add(&f.losses);
+        self.reversals += f.reversals as u64;
         if !r.active {
-            continue;
+            return;
         }
-        let (i, j) = (key[0] as usize, key[1] as usize);
-        let parts = [(NORMAL, f.p_contact), (HAMAKER, f.p_hamaker), (DAMPING, f.p_damping)];
         let mut on_j = vec3::ZERO;
-        for (k, pn) in parts {
+        for (&k, &pn) in NORMAL_PARTS.iter().zip(r.p.iter()) {
             if pn != 0.0 {
-                out.any[k] = true;
-                let fj = vec3::scale(r.n, pn);
-                vec3::sub_assign(&mut out.force[i][k], fj);
-                vec3::add_assign(&mut out.force[j][k], fj);
-                vec3::add_assign(&mut on_j, fj);
+                self.any[k] = true;
+                vec3::add_assign(&mut on_j, vec3::scale(r.n, pn));
             }
         }
-        let t = f.tangential;
-        if t != vec3::ZERO {
-            out.any[TANGENTIAL] = true;
-            vec3::add_assign(&mut out.force[i][TANGENTIAL], t);
-            vec3::sub_assign(&mut out.force[j][TANGENTIAL], t);
-            vec3::sub_assign(&mut on_j, t);
-            let nxt = vec3::cross(r.n, t);
-            vec3::add_assign(&mut out.torque[i], vec3::scale(nxt, r.arm_i));
-            vec3::add_assign(&mut out.torque[j], vec3::scale(nxt, r.arm_j));
+        if f.tangential != vec3::ZERO {
+            self.any[TANGENTIAL] = true;
+            vec3::sub_assign(&mut on_j, f.tangential);
         }
-        out.stored[0] += f.energy_normal;
-        out.stored[1] += f.energy_hamaker;
-        out.stored[2] += f.energy_tangential;
+        self.stored[0] += f.energy_normal;
+        self.stored[1] += f.energy_hamaker;
+        self.stored[2] += f.energy_tangential;
         if f.in_contact {
-            out.n_contacts += 1;
-            if p.group[i] == FREE && p.group[j] == FREE {
-                out.n_contacts_free += 1;
+            self.n_contacts += 1;
+            if p.group[key[0] as usize] == FREE && p.group[key[1] as usize] == FREE {
+                self.n_contacts_free += 1;
             }
         }
         for a in 0..3 {
             for b in 0..3 {
-                out.virial[a][b] += r.d[a] * on_j[b];
+                self.virial[a][b] += d[a] * on_j[b];
             }
         }
     }
+
+    fn add(&mut self, o: &PairSums) {
+        for k in 0..3 {
+            self.stored[k] += o.stored[k];
+        }
+        self.n_contacts += o.n_contacts;
+        self.n_contacts_free += o.n_contacts_free;
+        for a in 0..3 {
+            for b in 0..3 {
+                self.virial[a][b] += o.virial[a][b];
+            }
+        }
+        self.losses.add(&o.losses);
+        self.reversals += o.reversals;
+        for k in 0..MECHANISMS {
+            self.any[k] |= o.any[k];
+        }
+    }
+}
+
+/// Evaluate every pair into `out.results`, advancing each pair's state, and total the
+/// per-step sums (stored energies, contacts, virial, losses) in fixed chunks of pairs.
+pub fn evaluate(x: &ForceInputs, table: &mut PairTable, out: &mut Forces) {
+    let keys = &table.keys;
+    out.results.resize(keys.len(), PairResult::default());
+    let mut partials = std::mem::take(&mut out.partials);
+    chunks::for_each_chunk2(&mut table.states, &mut out.results, PAIR_CHUNK, &mut partials, |first, st, res, sums| {
+        for (k, (s, r)) in st.iter_mut().zip(res.iter_mut()).enumerate() {
+            let key = keys[first + k];
+            evaluate_pair(x, key, &x.constants[first + k], s, r, sums);
+        }
+    });
+    let mut total = PairSums::default();
+    for p in &partials {
+        total.add(p);
+    }
+    out.partials = partials;
+    out.stored = total.stored;
+    out.n_contacts = total.n_contacts;
+    out.n_contacts_free = total.n_contacts_free;
+    out.virial = total.virial;
+    out.losses = total.losses;
+    out.reversals = total.reversals;
+    out.any = total.any;
+}
+
+/// Gather the pair results onto each particle (buffers overwritten), in parallel over
+/// particles. Each particle adds its pairs in ascending pair order, as a serial loop over the
+/// pairs would: the bits do not depend on the thread count.
+pub fn accumulate(table: &PairTable, out: &mut Forces) {
+    let results = &out.results;
+    chunks::for_each_chunk_pair(&mut out.force, &mut out.torque, PARTICLE_CHUNK, |first, force, torque| {
+        for (k, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
+            let i = first + k;
+            *f = [vec3::ZERO; MECHANISMS];
+            *t = vec3::ZERO;
+            for &e in table.pairs_of(i) {
+                let r = &results[(e >> 1) as usize];
+                if !r.active {
+                    continue;
+                }
+                let second = e & 1 == 1;
+                for (&m, &pn) in NORMAL_PARTS.iter().zip(r.p.iter()) {
+                    if pn != 0.0 {
+                        let fj = vec3::scale(r.n, pn);
+                        if second {
+                            vec3::add_assign(&mut f[m], fj);
+                        } else {
+                            vec3::sub_assign(&mut f[m], fj);
+                        }
+                    }
+                }
+                let tf = r.tangential;
+                if tf != vec3::ZERO {
+                    let nxt = vec3::cross(r.n, tf);
+                    if second {
+                        vec3::sub_assign(&mut f[TANGENTIAL], tf);
+                        vec3::add_assign(t, vec3::scale(nxt, r.arm_j));
+                    } else {
+                        vec3::add_assign(&mut f[TANGENTIAL], tf);
+                        vec3::add_assign(t, vec3::scale(nxt, r.arm_i));
+                    }
+                }
+            }
+        }
+    });
 }

@@ -1,6 +1,10 @@
 //! The pair table: candidate pairs keyed by their sorted particle ids `(i < j)`, each with its
 //! contact state. States are carried across neighbour-list rebuilds by a merge of the two
 //! sorted key lists, so a contact never loses its history when the list is rebuilt.
+//!
+//! The table also lists, per particle, the pairs it belongs to in ascending pair order (a
+//! compressed sparse row index), so that forces can be gathered per particle in parallel in
+//! exactly the order a serial loop over the pairs would add them.
 
 use crate::contact::PairState;
 
@@ -10,6 +14,10 @@ pub struct PairTable {
     pub keys: Vec<[u32; 2]>,
     /// Contact state of each key.
     pub states: Vec<PairState>,
+    /// Pairs of particle `i`: `incidence[offsets[i]..offsets[i + 1]]`, ascending, each entry
+    /// `2k` (i is the pair's first particle) or `2k + 1` (its second).
+    pub offsets: Vec<u32>,
+    pub incidence: Vec<u32>,
 }
 
 impl PairTable {
@@ -45,6 +53,34 @@ impl PairTable {
         std::mem::swap(&mut self.keys, new_keys);
         std::mem::swap(&mut self.states, scratch);
     }
+
+    /// Rebuild the per-particle index for `n` particles (after [`PairTable::rekey`]).
+    pub fn index_particles(&mut self, n: usize) {
+        self.offsets.clear();
+        self.offsets.resize(n + 1, 0);
+        for key in &self.keys {
+            self.offsets[key[0] as usize + 1] += 1;
+            self.offsets[key[1] as usize + 1] += 1;
+        }
+        for i in 0..n {
+            self.offsets[i + 1] += self.offsets[i];
+        }
+        self.incidence.clear();
+        self.incidence.resize(2 * self.keys.len(), 0);
+        let mut fill: Vec<u32> = self.offsets[..n].to_vec();
+        for (k, key) in self.keys.iter().enumerate() {
+            for (side, &i) in key.iter().enumerate() {
+                self.incidence[fill[i as usize] as usize] = 2 * k as u32 + side as u32;
+                fill[i as usize] += 1;
+            }
+        }
+    }
+
+    /// Pair entries of particle `i` (see [`PairTable::incidence`]).
+    #[inline]
+    pub fn pairs_of(&self, i: usize) -> &[u32] {
+        &self.incidence[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+    }
 }
 
 #[cfg(test)]
@@ -67,5 +103,17 @@ mod tests {
         assert_eq!(t.states[2].normal.a, 9.0);
         assert_eq!(t.find(4, 3), Some(2));
         assert_eq!(t.find(0, 1), None);
+    }
+
+    #[test]
+    fn each_particle_lists_its_pairs_in_ascending_order_with_its_side() {
+        let mut t = PairTable::default();
+        t.rekey(&mut vec![[0, 2], [0, 3], [1, 2], [2, 3]], &mut Vec::new());
+        t.index_particles(5);
+        assert_eq!(t.pairs_of(0), &[0, 2]);
+        assert_eq!(t.pairs_of(1), &[4]);
+        assert_eq!(t.pairs_of(2), &[1, 5, 6]);
+        assert_eq!(t.pairs_of(3), &[3, 7]);
+        assert!(t.pairs_of(4).is_empty());
     }
 }

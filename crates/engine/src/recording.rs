@@ -60,11 +60,10 @@ impl System {
         if let Some(k) = self.pairs.find(probe.i as u32, probe.j as u32) {
             let r = &self.forces.results[k];
             if r.active {
-                let f = &r.forces;
-                s.normal_force = f.p_contact + f.p_hamaker + f.p_damping;
-                s.tangential_force = vec3::norm(f.tangential);
-                s.contact_radius = f.a;
-                s.in_contact = f.in_contact;
+                s.normal_force = r.p[0] + r.p[1] + r.p[2];
+                s.tangential_force = vec3::norm(r.tangential);
+                s.contact_radius = r.a;
+                s.in_contact = r.in_contact;
             }
         }
         s

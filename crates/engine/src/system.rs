@@ -253,6 +253,7 @@ impl System {
     fn rebuild(&mut self) {
         self.search.build(&self.particles, &self.config.domain, &mut self.key_scratch);
         self.pairs.rekey(&mut self.key_scratch, &mut self.state_scratch);
+        self.pairs.index_particles(self.particles.len());
         self.constants.clear();
         for k in 0..self.pairs.keys.len() {
             let [i, j] = self.pairs.keys[k];
@@ -274,7 +275,7 @@ impl System {
         };
         forces::evaluate(&inputs, &mut self.pairs, &mut self.forces);
         lap.book(&mut self.timing, Phase::PairForces);
-        forces::accumulate(&self.particles, &self.pairs.keys, &mut self.forces);
+        forces::accumulate(&self.pairs, &mut self.forces);
         lap.book(&mut self.timing, Phase::Accumulation);
     }
 
