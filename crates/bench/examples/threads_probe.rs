@@ -17,16 +17,16 @@ fn lattice(n: usize) -> System {
 fn main() {
     let n: usize = std::env::args().nth(1).map(|s| s.parse().unwrap()).unwrap_or(10);
     for threads in [1, 2, 1, 2] {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         let mut s = lattice(n);
-        let t = pool.install(|| {
+        s.threads = Some(threads);
+        let t = (|| {
             for _ in 0..200 { s.step(); }
             s.timing = Some(Default::default());
             let t0 = Instant::now();
             let mut rec = powderdamp_engine::Record::default();
             s.run(3000, 3000, &[], &mut rec).unwrap();
             t0.elapsed().as_secs_f64() / 3000.0
-        });
+        })();
         let ph: Vec<String> = s.timing.unwrap().seconds.iter().map(|x| format!("{:.1}", x / 3000.0 * 1e6)).collect();
         println!("{} particles, {} pairs, {} threads: {:.1} us/step; phases {:?}", s.particles.len(), s.pairs.len(), threads, t * 1e6, ph);
     }

@@ -1,86 +1,192 @@
 //! Deterministic data parallelism.
 //!
-//! Work is split into chunks of a fixed size that never depends on the thread count; chunks
-//! run on rayon's pool when it has more than one thread, and partial sums are combined in
-//! chunk order. Any thread count therefore does the same floating-point operations in the
-//! same order, and gives the same bits.
+//! Work is split into chunks of a fixed size that never depends on the thread count; partial
+//! sums are kept per chunk and combined in chunk order. Any thread count therefore does the
+//! same floating-point operations in the same order, and gives the same bits.
 //!
-//! Each thread takes one contiguous block of chunks (rayon splits no further than
-//! chunks/threads), so that a thread works on the same pairs and particles every step and
-//! their data stay in its core's cache: with adaptive splitting the blocks moved between cores
-//! from step to step and two threads were slower than one.
+//! When a [`Team`] is running (during [`crate::System::run`]), each thread takes one
+//! contiguous block of chunks, the same block every time; otherwise the chunks run in order
+//! on the calling thread. The data of a block are handed over as sub-slices ([`Split`]), so
+//! no two threads can touch the same element.
 
-use rayon::prelude::*;
+use crate::team::Team;
+use std::sync::Mutex;
 
 /// Pairs per chunk of the pair loop.
 pub const PAIR_CHUNK: usize = 64;
 /// Particles per chunk of the particle loops.
 pub const PARTICLE_CHUNK: usize = 128;
 
-/// Whether the current pool has more than one thread and the work more than one chunk.
+/// Whether `len` items in chunks of `chunk` would be split between threads now.
 #[inline]
 pub fn parallel(len: usize, chunk: usize) -> bool {
-    len > chunk && rayon::current_num_threads() > 1
+    len > chunk && Team::current(|t| t.is_some_and(|t| t.threads() > 1))
 }
 
-/// `f(first_index, chunk, partial)` on each `chunk`-sized piece of `items`, with one partial
-/// result per piece in `partials` (resized; combine them in order).
-pub fn for_each_chunk<T, P, F>(items: &mut [T], chunk: usize, partials: &mut Vec<P>, f: F)
-where
-    T: Send,
-    P: Send + Default + Clone,
-    F: Fn(usize, &mut [T], &mut P) + Sync + Send,
-{
-    partials.clear();
-    partials.resize(items.len().div_ceil(chunk), P::default());
-    if parallel(items.len(), chunk) {
-        let per_thread = (partials.len() / rayon::current_num_threads()).max(1);
-        items
-            .par_chunks_mut(chunk)
-            .zip(partials.par_iter_mut())
-            .enumerate()
-            .with_min_len(per_thread)
-            .for_each(|(c, (s, p))| f(c * chunk, s, p));
-    } else {
-        for (c, (s, p)) in items.chunks_mut(chunk).zip(partials.iter_mut()).enumerate() {
-            f(c * chunk, s, p);
-        }
+/// Data that can be cut in two at an item index: a slice of items, a [`PerChunk`] slice, or a
+/// tuple of those covering the same items.
+pub trait Split: Sized + Send {
+    fn split_at(self, mid: usize) -> (Self, Self);
+}
+
+impl<T: Send> Split for &mut [T] {
+    fn split_at(self, mid: usize) -> (Self, Self) {
+        self.split_at_mut(mid)
     }
 }
 
-/// `f(first_index, chunk_a, chunk_b, partial)` on matching pieces of two equally long slices.
-pub fn for_each_chunk2<A, B, P, F>(a: &mut [A], b: &mut [B], chunk: usize, partials: &mut Vec<P>, f: F)
-where
-    A: Send,
-    B: Send,
-    P: Send + Default + Clone,
-    F: Fn(usize, &mut [A], &mut [B], &mut P) + Sync + Send,
-{
-    debug_assert_eq!(a.len(), b.len());
-    partials.clear();
-    partials.resize(a.len().div_ceil(chunk), P::default());
-    if parallel(a.len(), chunk) {
-        let per_thread = (partials.len() / rayon::current_num_threads()).max(1);
-        a.par_chunks_mut(chunk)
-            .zip(b.par_chunks_mut(chunk))
-            .zip(partials.par_iter_mut())
-            .enumerate()
-            .with_min_len(per_thread)
-            .for_each(|(c, ((sa, sb), p))| f(c * chunk, sa, sb, p));
-    } else {
-        for (c, ((sa, sb), p)) in a.chunks_mut(chunk).zip(b.chunks_mut(chunk)).zip(partials.iter_mut()).enumerate() {
-            f(c * chunk, sa, sb, p);
-        }
+/// One entry per chunk of `chunk` items (partial sums), cut at chunk boundaries.
+pub struct PerChunk<'a, P>(pub &'a mut [P], pub usize);
+
+impl<P: Send> Split for PerChunk<'_, P> {
+    fn split_at(self, mid: usize) -> (Self, Self) {
+        let (a, b) = self.0.split_at_mut(mid.div_ceil(self.1).min(self.0.len()));
+        (PerChunk(a, self.1), PerChunk(b, self.1))
     }
 }
 
-/// `f(first_index, chunk_a, chunk_b)` on matching pieces of two equally long slices.
-pub fn for_each_chunk_pair<A, B, F>(a: &mut [A], b: &mut [B], chunk: usize, f: F)
+/// No data (a loop that only reads).
+impl Split for () {
+    fn split_at(self, _: usize) -> (Self, Self) {
+        ((), ())
+    }
+}
+
+macro_rules! split_tuple {
+    ($($t:ident $v:ident $w:ident),+) => {
+        impl<$($t: Split),+> Split for ($($t,)+) {
+            fn split_at(self, mid: usize) -> (Self, Self) {
+                let ($($v,)+) = self;
+                $(let $v = $v.split_at(mid);)+
+                (($($v.0,)+), ($($v.1,)+))
+            }
+        }
+    };
+}
+split_tuple!(A a a2, B b b2);
+split_tuple!(A a a2, B b b2, C c c2);
+split_tuple!(A a a2, B b b2, C c c2, D d d2);
+split_tuple!(A a a2, B b b2, C c c2, D d d2, E e e2);
+split_tuple!(A a a2, B b b2, C c c2, D d d2, E e e2, F f f2);
+
+/// Run `f(first, part)` over `len` items in chunks of `chunk`: `part` holds the data of items
+/// `first..` up to the end of a block of whole chunks (the whole range when serial). `f` must
+/// do the same arithmetic for an item whatever block it is in. Blocks have equal numbers of
+/// chunks.
+pub fn for_blocks<S, F>(data: S, len: usize, chunk: usize, f: F)
 where
-    A: Send,
-    B: Send,
-    F: Fn(usize, &mut [A], &mut [B]) + Sync + Send,
+    S: Split,
+    F: Fn(usize, S) + Sync,
 {
-    let mut none: Vec<()> = Vec::new(); // zero-sized partials: no allocation
-    for_each_chunk2(a, b, chunk, &mut none, |first, sa, sb, _| f(first, sa, sb));
+    for_blocks_weighted(data, len, chunk, &[], f)
+}
+
+/// [`for_blocks`] with blocks of about equal total `weights` (one per chunk, e.g. the cost of
+/// each chunk at the last step; empty: equal numbers of chunks). The weights place the block
+/// boundaries only, and so never change a result.
+pub fn for_blocks_weighted<S, F>(data: S, len: usize, chunk: usize, weights: &[f64], f: F)
+where
+    S: Split,
+    F: Fn(usize, S) + Sync,
+{
+    if !parallel(len, chunk) {
+        return f(0, data);
+    }
+    Team::current(|team| {
+        let team = team.expect("parallel() checked that a team runs");
+        let n = len.div_ceil(chunk);
+        let blocks = team.threads().min(n);
+        let ends = block_ends(n, blocks, weights);
+        // Each block is locked once, by the one thread that runs it.
+        let mut parts = Vec::with_capacity(blocks);
+        let mut rest = data;
+        let mut first = 0;
+        for &end_chunk in &ends {
+            let end = (end_chunk * chunk).min(len);
+            let (head, tail) = rest.split_at(end - first);
+            parts.push(Mutex::new(Some((first, head))));
+            rest = tail;
+            first = end;
+        }
+        team.run(&|b| {
+            let part = parts.get(b).and_then(|m| m.lock().unwrap_or_else(|e| e.into_inner()).take());
+            if let Some((first, data)) = part {
+                f(first, data);
+            }
+        });
+    })
+}
+
+/// End chunk of each of `blocks` blocks over `n` chunks: equal counts, or equal sums of
+/// `weights` when there is one per chunk (every block non-empty).
+fn block_ends(n: usize, blocks: usize, weights: &[f64]) -> Vec<usize> {
+    if weights.len() != n || weights.iter().sum::<f64>() <= 0.0 {
+        return (1..=blocks).map(|b| b * n / blocks).collect();
+    }
+    let total: f64 = weights.iter().sum();
+    let mut ends = Vec::with_capacity(blocks);
+    let mut sum = 0.0;
+    let mut c = 0;
+    for b in 1..blocks {
+        let target = total * b as f64 / blocks as f64;
+        // Leave at least one chunk for each remaining block.
+        while c < n - (blocks - b) && (sum + 0.5 * weights[c] < target || c < ends.last().copied().unwrap_or(0) + 1) {
+            sum += weights[c];
+            c += 1;
+        }
+        ends.push(c);
+    }
+    ends.push(n);
+    ends
+}
+
+/// Reset `partials` to one default entry per chunk of `chunk` among `len` items.
+pub fn reset_partials<P: Default + Clone>(partials: &mut Vec<P>, len: usize, chunk: usize) {
+    partials.clear();
+    partials.resize(len.div_ceil(chunk), P::default());
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::team::with_team;
+
+    #[test]
+    fn weighted_blocks_balance_the_weights_and_are_never_empty() {
+        assert_eq!(block_ends(10, 2, &[]), vec![5, 10]);
+        let w = [9.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0];
+        assert_eq!(block_ends(10, 2, &w), vec![1, 10]);
+        assert_eq!(block_ends(4, 3, &[0.0, 0.0, 0.0, 9.0]), vec![2, 3, 4]);
+        assert_eq!(block_ends(3, 3, &[5.0, 5.0, 5.0]), vec![1, 2, 3]);
+    }
+
+    #[test]
+    fn chunks_see_the_same_items_and_indices_with_any_team() {
+        let run = |threads: usize| {
+            with_team(threads, || {
+                let a: Vec<f64> = (0..1000).map(|i| i as f64).collect();
+                let mut b = vec![0.0; 1000];
+                let mut partials: Vec<f64> = Vec::new();
+                reset_partials(&mut partials, a.len(), 64);
+                for_blocks((&mut b[..], PerChunk(&mut partials[..], 64)), a.len(), 64, |first, (b, p)| {
+                    for (c, (bc, pc)) in b.chunks_mut(64).zip(p.0.iter_mut()).enumerate() {
+                        for (k, y) in bc.iter_mut().enumerate() {
+                            *y = a[first + 64 * c + k].sqrt();
+                            *pc += *y;
+                        }
+                    }
+                });
+                (b, partials)
+            })
+        };
+        let one = run(1);
+        assert_eq!(one.1.len(), 16);
+        assert_eq!(one.0[999], 999f64.sqrt());
+        for t in [2, 3, 7] {
+            let other = run(t);
+            let bad: Vec<usize> = (0..1000).filter(|&i| other.0[i] != one.0[i]).collect();
+            assert!(bad.is_empty(), "{t} threads: items {:?}", &bad[..bad.len().min(5)]);
+            assert_eq!(other.1, one.1, "{t} threads");
+        }
+    }
 }

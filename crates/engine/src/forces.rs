@@ -1,8 +1,8 @@
 //! Force evaluation: every candidate pair through [`contact::interact`], then a fixed-order
 //! accumulation onto particles.
 //!
-//! Pairs are evaluated independently, in fixed chunks (in parallel when rayon has more than one
-//! thread), into a per-pair result buffer, with the per-step totals summed per chunk and the
+//! Pairs are evaluated independently, in fixed chunks (in parallel during a run with more than
+//! one thread), into a per-pair result buffer, with the per-step totals summed per chunk and the
 //! chunks in order; each particle then gathers its pairs' results in ascending pair order
 //! (in parallel over particles). No sum order depends on the thread count, so no bit does.
 //! Forces are kept per mechanism (JKR normal, Hamaker, tangential, damping) so that the energy
@@ -13,7 +13,7 @@ use crate::domain::Domain;
 use crate::material::PairConstants;
 use crate::pairs::PairTable;
 use crate::particles::{Particles, FREE};
-use crate::chunks::{self, PAIR_CHUNK, PARTICLE_CHUNK};
+use crate::chunks::{self, PerChunk, PAIR_CHUNK, PARTICLE_CHUNK};
 use crate::vec3::{self, Vec3};
 
 /// Mechanism index of the per-particle force arrays.
@@ -24,7 +24,7 @@ pub const DAMPING: usize = 3;
 pub const MECHANISMS: usize = 4;
 
 /// Pairs at or above this count make more than one chunk, so the pair loop can run in parallel
-/// (when rayon has more than one thread; every thread count gives the same bits).
+/// (during a run with more than one thread; every thread count gives the same bits).
 pub const PARALLEL_THRESHOLD: usize = 2 * PAIR_CHUNK;
 
 /// What the gather needs of one pair (and what a probe reads), kept small: the pair loop and
@@ -78,6 +78,8 @@ pub struct Forces {
     pub any: [bool; MECHANISMS],
     /// Per-chunk sums of the last evaluation (scratch).
     partials: Vec<PairSums>,
+    /// Estimated cost of each chunk of pairs, from the last evaluation (balances the threads).
+    weights: Vec<f64>,
 }
 
 impl Forces {
@@ -91,13 +93,18 @@ impl Forces {
     /// Total force on particle i, N.
     #[inline]
     pub fn total(&self, i: usize) -> Vec3 {
-        let m = &self.force[i];
-        let mut f = m[0];
-        for v in &m[1..] {
-            vec3::add_assign(&mut f, *v);
-        }
-        f
+        total_of(&self.force[i])
     }
+}
+
+/// Sum of a particle's forces over the mechanisms, in mechanism order, N.
+#[inline]
+pub fn total_of(m: &[Vec3; MECHANISMS]) -> Vec3 {
+    let mut f = m[0];
+    for v in &m[1..] {
+        vec3::add_assign(&mut f, *v);
+    }
+    f
 }
 
 /// Inputs of one force evaluation, borrowed from the system.
@@ -170,6 +177,8 @@ pub fn compute(x: &ForceInputs, table: &mut PairTable, out: &mut Forces) {
 /// Per-step totals over a run of pairs, summed in pair order (and chunks in chunk order).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct PairSums {
+    /// Pairs within reach (evaluated through the contact laws).
+    pub evaluated: usize,
     pub stored: [f64; 3],
     pub n_contacts: usize,
     pub n_contacts_free: usize,
@@ -183,6 +192,7 @@ impl PairSums {
     /// Add the totals of one evaluated pair (`d`: branch vector from i to j, m).
     #[inline]
     fn add_pair(&mut self, p: &Particles, key: [u32; 2], f: &PairForces, r: &PairResult, d: Vec3) {
+        self.evaluated += 1;
         self.losses.add(&f.losses);
         self.reversals += f.reversals as u64;
         if !r.active {
@@ -216,6 +226,7 @@ impl PairSums {
     }
 
     fn add(&mut self, o: &PairSums) {
+        self.evaluated += o.evaluated;
         for k in 0..3 {
             self.stored[k] += o.stored[k];
         }
@@ -238,12 +249,24 @@ impl PairSums {
 /// per-step sums (stored energies, contacts, virial, losses) in fixed chunks of pairs.
 pub fn evaluate(x: &ForceInputs, table: &mut PairTable, out: &mut Forces) {
     let keys = &table.keys;
-    out.results.resize(keys.len(), PairResult::default());
+    let n = keys.len();
+    out.results.resize(n, PairResult::default());
     let mut partials = std::mem::take(&mut out.partials);
-    chunks::for_each_chunk2(&mut table.states, &mut out.results, PAIR_CHUNK, &mut partials, |first, st, res, sums| {
-        for (k, (s, r)) in st.iter_mut().zip(res.iter_mut()).enumerate() {
-            let key = keys[first + k];
-            evaluate_pair(x, key, &x.constants[first + k], s, r, sums);
+    // A pair within reach costs about 25 times one out of reach (Criterion, docs/performance.md).
+    out.weights.clear();
+    if partials.len() == n.div_ceil(PAIR_CHUNK) {
+        out.weights.extend(partials.iter().map(|p| PAIR_CHUNK as f64 + 25.0 * p.evaluated as f64));
+    }
+    chunks::reset_partials(&mut partials, n, PAIR_CHUNK);
+    let data = (&mut table.states[..], &mut out.results[..], PerChunk(&mut partials[..], PAIR_CHUNK));
+    chunks::for_blocks_weighted(data, n, PAIR_CHUNK, &out.weights, |first, (states, results, sums)| {
+        for (c, sums) in sums.0.iter_mut().enumerate() {
+            let lo = c * PAIR_CHUNK;
+            let hi = (lo + PAIR_CHUNK).min(states.len());
+            for k in lo..hi {
+                let g = first + k;
+                evaluate_pair(x, keys[g], &x.constants[g], &mut states[k], &mut results[k], sums);
+            }
         }
     });
     let mut total = PairSums::default();
@@ -264,40 +287,78 @@ pub fn evaluate(x: &ForceInputs, table: &mut PairTable, out: &mut Forces) {
 /// particles. Each particle adds its pairs in ascending pair order, as a serial loop over the
 /// pairs would: the bits do not depend on the thread count.
 pub fn accumulate(table: &PairTable, out: &mut Forces) {
+    if !chunks::parallel(out.force.len(), PARTICLE_CHUNK) {
+        return scatter(table, out);
+    }
     let results = &out.results;
-    chunks::for_each_chunk_pair(&mut out.force, &mut out.torque, PARTICLE_CHUNK, |first, force, torque| {
+    let n = out.force.len();
+    chunks::for_blocks((&mut out.force[..], &mut out.torque[..]), n, PARTICLE_CHUNK, |first, (force, torque)| {
         for (k, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
-            let i = first + k;
-            *f = [vec3::ZERO; MECHANISMS];
-            *t = vec3::ZERO;
-            for &e in table.pairs_of(i) {
-                let r = &results[(e >> 1) as usize];
-                if !r.active {
-                    continue;
-                }
-                let second = e & 1 == 1;
-                for (&m, &pn) in NORMAL_PARTS.iter().zip(r.p.iter()) {
-                    if pn != 0.0 {
-                        let fj = vec3::scale(r.n, pn);
-                        if second {
-                            vec3::add_assign(&mut f[m], fj);
-                        } else {
-                            vec3::sub_assign(&mut f[m], fj);
-                        }
-                    }
-                }
-                let tf = r.tangential;
-                if tf != vec3::ZERO {
-                    let nxt = vec3::cross(r.n, tf);
-                    if second {
-                        vec3::sub_assign(&mut f[TANGENTIAL], tf);
-                        vec3::add_assign(t, vec3::scale(nxt, r.arm_j));
-                    } else {
-                        vec3::add_assign(&mut f[TANGENTIAL], tf);
-                        vec3::add_assign(t, vec3::scale(nxt, r.arm_i));
-                    }
+            gather(first + k, table, results, f, t);
+        }
+    });
+}
+
+/// Force and torque on particle `i` from its pairs, added in ascending pair order.
+#[inline]
+pub fn gather(i: usize, table: &PairTable, results: &[PairResult], f: &mut [Vec3; MECHANISMS], t: &mut Vec3) {
+    *f = [vec3::ZERO; MECHANISMS];
+    *t = vec3::ZERO;
+    for &e in table.pairs_of(i) {
+        let r = &results[(e >> 1) as usize];
+        if !r.active {
+            continue;
+        }
+        let second = e & 1 == 1;
+        for (&m, &pn) in NORMAL_PARTS.iter().zip(r.p.iter()) {
+            if pn != 0.0 {
+                let fj = vec3::scale(r.n, pn);
+                if second {
+                    vec3::add_assign(&mut f[m], fj);
+                } else {
+                    vec3::sub_assign(&mut f[m], fj);
                 }
             }
         }
-    });
+        let tf = r.tangential;
+        if tf != vec3::ZERO {
+            let nxt = vec3::cross(r.n, tf);
+            if second {
+                vec3::sub_assign(&mut f[TANGENTIAL], tf);
+                vec3::add_assign(t, vec3::scale(nxt, r.arm_j));
+            } else {
+                vec3::add_assign(&mut f[TANGENTIAL], tf);
+                vec3::add_assign(t, vec3::scale(nxt, r.arm_i));
+            }
+        }
+    }
+}
+
+/// The serial form of [`accumulate`]: one pass over the pairs, adding each to both particles.
+/// Each particle receives its pairs' terms in ascending pair order, exactly as the gather adds
+/// them, so both give the same bits (tests/determinism.rs runs 1, 2 and 3 threads).
+pub fn scatter(table: &PairTable, out: &mut Forces) {
+    out.force.iter_mut().for_each(|f| *f = [vec3::ZERO; MECHANISMS]);
+    out.torque.iter_mut().for_each(|t| *t = vec3::ZERO);
+    for (key, r) in table.keys.iter().zip(out.results.iter()) {
+        if !r.active {
+            continue;
+        }
+        let (i, j) = (key[0] as usize, key[1] as usize);
+        for (&m, &pn) in NORMAL_PARTS.iter().zip(r.p.iter()) {
+            if pn != 0.0 {
+                let fj = vec3::scale(r.n, pn);
+                vec3::sub_assign(&mut out.force[i][m], fj);
+                vec3::add_assign(&mut out.force[j][m], fj);
+            }
+        }
+        let tf = r.tangential;
+        if tf != vec3::ZERO {
+            vec3::add_assign(&mut out.force[i][TANGENTIAL], tf);
+            vec3::sub_assign(&mut out.force[j][TANGENTIAL], tf);
+            let nxt = vec3::cross(r.n, tf);
+            vec3::add_assign(&mut out.torque[i], vec3::scale(nxt, r.arm_i));
+            vec3::add_assign(&mut out.torque[j], vec3::scale(nxt, r.arm_j));
+        }
+    }
 }

@@ -2,15 +2,22 @@
 //! `v_{n+½} = v_n + (dt/2m)F_n`, `x_{n+1} = x_n + dt v_{n+½}`, `v_{n+1} = v_{n+½} + (dt/2m)F_{n+1}`,
 //! and the same for `ω` with `I = (2/5)mR²`. Group members follow their motion law instead.
 
+use crate::chunks::{self, PARTICLE_CHUNK};
 use crate::domain::Domain;
 use crate::forces::Forces;
 use crate::groups::RigidGroup;
 use crate::particles::Particles;
 use crate::vec3::{self, Vec3};
 
+/// Velocity after a half kick of a free particle (`im` = 1/m) by `force`.
+#[inline]
+fn kicked(v: Vec3, force: Vec3, gravity: Vec3, h: f64, im: f64) -> Vec3 {
+    vec3::add(v, vec3::add(vec3::scale(force, h * im), vec3::scale(gravity, h)))
+}
+
 /// The first half of a velocity-Verlet step in one pass: remember each particle's velocities
-/// (for the ledger), half kick with `f` and drift (the arithmetic of [`half_kick`], then
-/// `x ← wrap(x + dt v)`).
+/// (for the ledger), half kick with `f` and drift (the arithmetic of [`kick_one`], then
+/// `x ← wrap(x + dt v)`). In parallel over blocks of particles during a run.
 pub fn kick_drift(
     p: &mut Particles,
     f: &Forces,
@@ -22,31 +29,33 @@ pub fn kick_drift(
     step_velocity: &mut [Vec3],
 ) {
     let h = 0.5 * dt;
-    for i in 0..p.len() {
-        v0[i] = p.velocity[i];
-        w0[i] = p.omega[i];
-        let im = p.inv_mass[i];
-        if im > 0.0 {
-            let force = f.total(i);
-            let v = vec3::add(p.velocity[i], vec3::add(vec3::scale(force, h * im), vec3::scale(gravity, h)));
-            p.velocity[i] = v;
-            p.omega[i] = vec3::axpy(p.omega[i], h * p.inv_inertia[i], f.torque[i]);
-            p.position[i] = domain.wrap(vec3::axpy(p.position[i], dt, v));
-            step_velocity[i] = v;
+    let n = p.len();
+    let (inv_mass, inv_inertia) = (&p.inv_mass, &p.inv_inertia);
+    let data = (&mut p.position[..], &mut p.velocity[..], &mut p.omega[..], v0, w0, step_velocity);
+    chunks::for_blocks(data, n, PARTICLE_CHUNK, |first, (x, v, w, v0, w0, sv)| {
+        for k in 0..x.len() {
+            let i = first + k;
+            v0[k] = v[k];
+            w0[k] = w[k];
+            let im = inv_mass[i];
+            if im > 0.0 {
+                let vk = kicked(v[k], f.total(i), gravity, h, im);
+                v[k] = vk;
+                w[k] = vec3::axpy(w[k], h * inv_inertia[i], f.torque[i]);
+                x[k] = domain.wrap(vec3::axpy(x[k], dt, vk));
+                sv[k] = vk;
+            }
         }
-    }
+    });
 }
 
-/// Half kick of the free particles' velocities and spins with the forces `f`.
-pub fn half_kick(p: &mut Particles, f: &Forces, gravity: Vec3, dt: f64) {
-    let h = 0.5 * dt;
-    for i in 0..p.len() {
-        let im = p.inv_mass[i];
-        if im > 0.0 {
-            let force = f.total(i);
-            p.velocity[i] = vec3::add(p.velocity[i], vec3::add(vec3::scale(force, h * im), vec3::scale(gravity, h)));
-            p.omega[i] = vec3::axpy(p.omega[i], h * p.inv_inertia[i], f.torque[i]);
-        }
+/// Half kick of one free particle's velocity and spin (`im` = 1/m, `ii` = 1/I) by its force
+/// and torque.
+#[inline]
+pub fn kick_one(v: &mut Vec3, w: &mut Vec3, force: Vec3, torque: Vec3, gravity: Vec3, h: f64, im: f64, ii: f64) {
+    if im > 0.0 {
+        *v = kicked(*v, force, gravity, h, im);
+        *w = vec3::axpy(*w, h * ii, torque);
     }
 }
 

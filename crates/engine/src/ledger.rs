@@ -129,67 +129,28 @@ impl Ledger {
         };
     }
 
-    /// Book one step from the forces and velocities before (`prev`, `v0`, `w0`) and after it.
-    #[allow(clippy::too_many_arguments)]
-    pub fn book_step(
-        &mut self,
-        p: &Particles,
-        v0: &[Vec3],
-        w0: &[Vec3],
-        prev: &Forces,
-        now: &Forces,
-        gravity: Vec3,
-        dt: f64,
-    ) {
-        let mut work = [0.0; MECHANISMS];
-        let mut external = 0.0;
-        let mut on_free = 0.0;
-        let (mut kt, mut kr) = (0.0, 0.0);
-        // Mechanisms without any force at either end of the step do exactly zero work.
-        let mut mechanisms = [0usize; MECHANISMS];
-        let mut n_mech = 0;
+    /// The mechanisms that did work over a step (a mechanism without any force at either end
+    /// does exactly zero work and is skipped), and whether any torque did.
+    pub fn working(prev: &Forces, now: &Forces) -> Working {
+        let mut w = Working { mechanisms: [0; MECHANISMS], n: 0, torques: prev.any[TANGENTIAL] || now.any[TANGENTIAL] };
         for k in 0..MECHANISMS {
             if prev.any[k] || now.any[k] {
-                mechanisms[n_mech] = k;
-                n_mech += 1;
+                w.mechanisms[w.n] = k;
+                w.n += 1;
             }
         }
-        let mechanisms = &mechanisms[..n_mech];
-        let torques = prev.any[TANGENTIAL] || now.any[TANGENTIAL];
-        for i in 0..p.len() {
-            let vbar = vec3::scale(vec3::add(v0[i], p.velocity[i]), 0.5);
-            let mut on_i = 0.0;
-            for &k in mechanisms {
-                let w = &mut work[k];
-                let fbar = vec3::scale(vec3::add(prev.force[i][k], now.force[i][k]), 0.5);
-                let dw = dt * vec3::dot(fbar, vbar);
-                *w += dw;
-                on_i += dw;
-            }
-            if p.inv_mass[i] > 0.0 {
-                // Torques come from tangential forces only; zero terms are skipped (adding
-                // ±0 changes no sum).
-                let mut on = on_i;
-                if torques {
-                    let wbar = vec3::scale(vec3::add(w0[i], p.omega[i]), 0.5);
-                    let tbar = vec3::scale(vec3::add(prev.torque[i], now.torque[i]), 0.5);
-                    let torque_work = dt * vec3::dot(tbar, wbar);
-                    work[TANGENTIAL] += torque_work;
-                    on += torque_work;
-                }
-                if gravity != vec3::ZERO {
-                    let gravity_work = dt * p.mass[i] * vec3::dot(gravity, vbar);
-                    external += gravity_work;
-                    on += gravity_work;
-                }
-                on_free += on;
-                kt += 0.5 * p.mass[i] * vec3::dot(p.velocity[i], p.velocity[i]);
-                kr += 0.5 / p.inv_inertia[i] * vec3::dot(p.omega[i], p.omega[i]);
-            } else {
-                external -= on_i;
-            }
+        w
+    }
+
+    /// Book one step (see the module docs) from the per-chunk sums of the particles
+    /// ([`StepSums::add_particle`], combined here in chunk order) and the pairs' losses.
+    pub fn book_step(&mut self, sums: &[StepSums], now: &Forces) {
+        let mut t = StepSums::default();
+        for s in sums {
+            t.add(s);
         }
-        // Kinetic energies summed in the loop above, as `kinetic_of` sums them.
+        let StepSums { work, external, on_free, kt, kr } = t;
+        // Kinetic energies summed with the work, as `kinetic_of` sums them.
         self.kinetic_translational = kt;
         self.kinetic_rotational = kr;
         self.stored_normal = now.stored[0];
@@ -208,4 +169,86 @@ impl Ledger {
         self.dissipated_damping += d.damping;
         self.branch_reversals += now.reversals;
     }
+}
+
+/// Sums of one step over a run of particles: work by mechanism, external work, work on the
+/// free particles and their kinetic energies, J.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StepSums {
+    pub(crate) work: [f64; MECHANISMS],
+    external: f64,
+    on_free: f64,
+    kt: f64,
+    kr: f64,
+}
+
+impl StepSums {
+    /// Add one particle's step: the trapezoidal work `dt ½(F_n + F_{n+1})·½(v_n + v_{n+1})` of
+    /// each working mechanism (and of the torques), gravity, and the kinetic energy.
+    #[inline]
+    pub fn add_particle(&mut self, s: &ParticleStep, w: &Working, gravity: Vec3, dt: f64) {
+        let vbar = vec3::scale(vec3::add(s.v0, s.v1), 0.5);
+        let mut on_i = 0.0;
+        for &k in &w.mechanisms[..w.n] {
+            let fbar = vec3::scale(vec3::add(s.f_prev[k], s.f_now[k]), 0.5);
+            let dw = dt * vec3::dot(fbar, vbar);
+            self.work[k] += dw;
+            on_i += dw;
+        }
+        if s.inv_mass > 0.0 {
+            // Torques come from tangential forces only; zero terms are skipped (adding ±0
+            // changes no sum).
+            let mut on = on_i;
+            if w.torques {
+                let wbar = vec3::scale(vec3::add(s.w0, s.w1), 0.5);
+                let tbar = vec3::scale(vec3::add(s.t_prev, s.t_now), 0.5);
+                let torque_work = dt * vec3::dot(tbar, wbar);
+                self.work[TANGENTIAL] += torque_work;
+                on += torque_work;
+            }
+            if gravity != vec3::ZERO {
+                let gravity_work = dt * s.mass * vec3::dot(gravity, vbar);
+                self.external += gravity_work;
+                on += gravity_work;
+            }
+            self.on_free += on;
+            self.kt += 0.5 * s.mass * vec3::dot(s.v1, s.v1);
+            self.kr += 0.5 / s.inv_inertia * vec3::dot(s.w1, s.w1);
+        } else {
+            self.external -= on_i;
+        }
+    }
+
+    fn add(&mut self, o: &StepSums) {
+        for k in 0..MECHANISMS {
+            self.work[k] += o.work[k];
+        }
+        self.external += o.external;
+        self.on_free += o.on_free;
+        self.kt += o.kt;
+        self.kr += o.kr;
+    }
+}
+
+/// What the ledger needs of one particle over one step.
+pub struct ParticleStep<'a> {
+    pub v0: Vec3,
+    pub v1: Vec3,
+    pub w0: Vec3,
+    pub w1: Vec3,
+    pub f_prev: &'a [Vec3; MECHANISMS],
+    pub f_now: &'a [Vec3; MECHANISMS],
+    pub t_prev: Vec3,
+    pub t_now: Vec3,
+    pub mass: f64,
+    pub inv_mass: f64,
+    pub inv_inertia: f64,
+}
+
+/// The mechanisms that did work over a step ([`Ledger::working`]).
+#[derive(Debug, Clone, Copy)]
+pub struct Working {
+    mechanisms: [usize; MECHANISMS],
+    n: usize,
+    torques: bool,
 }

@@ -28,6 +28,7 @@ pub mod pairs;
 pub mod particles;
 pub mod recording;
 pub mod system;
+pub mod team;
 pub mod timestep;
 pub mod timing;
 pub mod vec3;

@@ -10,13 +10,15 @@ use crate::error::{require_finite, require_positive, EngineError};
 use crate::forces::{self, ForceInputs, Forces};
 use crate::groups::{Motion, RigidGroup};
 use crate::integrator;
-use crate::ledger::Ledger;
+use crate::ledger::{Ledger, ParticleStep};
 use crate::material::{sphere_mass, Material, MaterialTable, PairConstants};
 use crate::neighbours::NeighbourSearch;
 use crate::observe::{Probe, Record};
 use crate::pairs::PairTable;
 use crate::particles::{Particles, FREE};
 use crate::recording::Bin;
+use crate::chunks::{self, PerChunk, PAIR_CHUNK, PARTICLE_CHUNK};
+use crate::team;
 use crate::timing::{Lap, Phase, PhaseTimes};
 use crate::vec3::{self, Vec3};
 
@@ -77,6 +79,8 @@ pub struct System {
     pub steps: u64,
     /// Time per phase of the steps taken while this is `Some` (benchmarks switch it on).
     pub timing: Option<PhaseTimes>,
+    /// Threads of `run` (`None`: one per core). Results are bit-identical for any count.
+    pub threads: Option<usize>,
     materials: MaterialTable,
     reach: f64,
     prev_forces: Forces,
@@ -85,6 +89,7 @@ pub struct System {
     step_velocity: Vec<Vec3>,
     key_scratch: Vec<[u32; 2]>,
     state_scratch: Vec<crate::contact::PairState>,
+    step_sums: Vec<crate::ledger::StepSums>,
     pub(crate) bin: Bin,
 }
 
@@ -219,6 +224,7 @@ impl System {
             time: 0.0,
             steps: 0,
             timing: None,
+            threads: None,
             materials,
             reach,
             v0: vec![[0.0; 3]; n],
@@ -226,6 +232,7 @@ impl System {
             step_velocity: input.velocity.clone(),
             key_scratch: Vec::new(),
             state_scratch: Vec::new(),
+            step_sums: Vec::new(),
             bin: Bin::new(config.groups.len()),
             config,
         };
@@ -309,16 +316,87 @@ impl System {
             self.rebuild();
         }
         lap.book(&mut self.timing, Phase::Neighbours);
-        self.compute_forces(dt, &mut lap);
-        integrator::half_kick(&mut self.particles, &self.forces, gravity, dt);
-        lap.book(&mut self.timing, Phase::Integration);
-        self.ledger.book_step(&self.particles, &self.v0, &self.w0, &self.prev_forces, &self.forces, gravity, dt);
+        let inputs = ForceInputs {
+            particles: &self.particles,
+            step_velocity: &self.step_velocity,
+            domain: &self.config.domain,
+            model: &self.config.model,
+            constants: &self.constants,
+            reach: self.reach,
+            dt,
+        };
+        forces::evaluate(&inputs, &mut self.pairs, &mut self.forces);
+        lap.book(&mut self.timing, Phase::PairForces);
+        self.finish_step(gravity, dt);
+        lap.book(&mut self.timing, Phase::Accumulation);
         self.time = t1;
         self.steps += 1;
         let mut bin = std::mem::take(&mut self.bin);
         self.add_to_bin(&mut bin);
         self.bin = bin;
         lap.book(&mut self.timing, Phase::Recording);
+    }
+
+    /// The end of a step, per particle in one pass over blocks of particles: the forces from
+    /// the pairs (gathered in parallel, else scattered beforehand, with the same bits), the
+    /// second half kick and the ledger's sums; then the ledger booking.
+    fn finish_step(&mut self, gravity: Vec3, dt: f64) {
+        let n = self.particles.len();
+        let gather = chunks::parallel(n, PARTICLE_CHUNK);
+        if !gather {
+            forces::scatter(&self.pairs, &mut self.forces);
+        }
+        let working = Ledger::working(&self.prev_forces, &self.forces);
+        let h = 0.5 * dt;
+        let mut sums = std::mem::take(&mut self.step_sums);
+        chunks::reset_partials(&mut sums, n, PARTICLE_CHUNK);
+        let p = &mut self.particles;
+        let (mass, inv_mass, inv_inertia) = (&p.mass, &p.inv_mass, &p.inv_inertia);
+        let (prev, table, v0, w0) = (&self.prev_forces, &self.pairs, &self.v0, &self.w0);
+        let results = &self.forces.results;
+        let data = (
+            &mut self.forces.force[..],
+            &mut self.forces.torque[..],
+            &mut p.velocity[..],
+            &mut p.omega[..],
+            PerChunk(&mut sums[..], PARTICLE_CHUNK),
+        );
+        chunks::for_blocks(data, n, PARTICLE_CHUNK, |first, (force, torque, v, w, sums)| {
+            for (c, sum) in sums.0.iter_mut().enumerate() {
+                for k in c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(force.len()) {
+                    let i = first + k;
+                    if gather {
+                        forces::gather(i, table, results, &mut force[k], &mut torque[k]);
+                    }
+                    integrator::kick_one(
+                        &mut v[k],
+                        &mut w[k],
+                        forces::total_of(&force[k]),
+                        torque[k],
+                        gravity,
+                        h,
+                        inv_mass[i],
+                        inv_inertia[i],
+                    );
+                    let step = ParticleStep {
+                        v0: v0[i],
+                        v1: v[k],
+                        w0: w0[i],
+                        w1: w[k],
+                        f_prev: &prev.force[i],
+                        f_now: &force[k],
+                        t_prev: prev.torque[i],
+                        t_now: torque[k],
+                        mass: mass[i],
+                        inv_mass: inv_mass[i],
+                        inv_inertia: inv_inertia[i],
+                    };
+                    sum.add_particle(&step, &working, gravity, dt);
+                }
+            }
+        });
+        self.ledger.book_step(&sums, &self.forces);
+        self.step_sums = sums;
     }
 
     fn check_finite(&self) -> Result<(), EngineError> {
@@ -362,9 +440,14 @@ impl System {
             return Err(EngineError::invalid("record_every", "must be >= 1"));
         }
         self.check_probes(probes)?;
-        // Run the loop on a rayon worker, so that each step's parallel pair loop starts from
-        // inside the pool instead of handing work over from this thread every step.
-        rayon::scope(|_| self.run_steps(n_steps, record_every, probes, rec))
+        // A team of spinning threads for the run's parallel phases (module `team`); a system
+        // too small to split runs on this thread alone.
+        let threads = if self.particles.len() > PARTICLE_CHUNK || self.pairs.len() > PAIR_CHUNK {
+            self.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        } else {
+            1
+        };
+        team::with_team(threads, || self.run_steps(n_steps, record_every, probes, rec))
     }
 
     fn run_steps(

@@ -33,14 +33,12 @@ fn lattice(n: usize) -> System {
 }
 
 fn run_with_threads(threads: usize) -> System {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-    pool.install(|| {
-        let mut s = lattice(16);
-        for _ in 0..300 {
-            s.step();
-        }
-        s
-    })
+    let mut s = lattice(15); // 3375 particles, 10125 pairs: neither a whole number of chunks
+    s.threads = Some(threads);
+    let mut rec = powderdamp_engine::Record::default();
+    s.run(150, 50, &[], &mut rec).unwrap();
+    s.run(150, 50, &[], &mut rec).unwrap();
+    s
 }
 
 #[test]
@@ -54,5 +52,6 @@ fn results_are_bit_identical_for_any_number_of_threads() {
         assert_eq!(one.particles.velocity, other.particles.velocity);
         assert_eq!(one.particles.omega, other.particles.omega);
         assert_eq!(one.ledger, other.ledger);
+        assert_eq!(one.forces.virial, other.forces.virial);
     }
 }

@@ -29,8 +29,6 @@ pub(crate) fn to_py_err(e: EngineError) -> PyErr {
 #[pyclass(module = "powderdamp._core")]
 struct System {
     inner: powderdamp_engine::System,
-    /// Thread pool of `set_threads`, if one was asked for (else rayon's global pool).
-    pool: Option<std::sync::Arc<rayon::ThreadPool>>,
 }
 
 #[pymethods]
@@ -56,30 +54,24 @@ impl System {
         let config = config_from_py(materials, groups, domain, model, dt, gravity, skin)?;
         let input = particles_from_py(positions, radii, velocities, omegas, material_index, group_index)?;
         let inner = powderdamp_engine::System::new(config, input).map_err(to_py_err)?;
-        Ok(System { inner, pool: None })
+        Ok(System { inner })
     }
 
-    /// Run on `threads` threads from now on (`None`: rayon's global pool, one per core).
-    /// Results are bit-identical for any thread count.
+    /// Run on `threads` threads from now on (`None`: one per core). Results are bit-identical
+    /// for any thread count.
     #[pyo3(signature = (threads=None))]
     fn set_threads(&mut self, threads: Option<usize>) -> PyResult<()> {
-        self.pool = match threads {
-            None => None,
-            Some(0) => return Err(ParameterError::new_err("`threads` must be >= 1, got 0")),
-            Some(t) => Some(std::sync::Arc::new(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(t)
-                    .build()
-                    .map_err(|e| SimulationError::new_err(format!("cannot start {t} threads: {e}")))?,
-            )),
-        };
+        if threads == Some(0) {
+            return Err(ParameterError::new_err("`threads` must be >= 1, got 0"));
+        }
+        self.inner.threads = threads;
         Ok(())
     }
 
-    /// Threads the next run uses.
+    /// Threads a run uses (a system of at most one chunk of pairs and particles runs on one).
     #[getter]
     fn threads(&self) -> usize {
-        self.pool.as_ref().map(|p| p.current_num_threads()).unwrap_or_else(rayon::current_num_threads)
+        self.inner.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
     }
 
     /// Switch the per-phase timing on (zeroed) or off.
@@ -110,11 +102,7 @@ impl System {
         let probes: Vec<Probe> = probes.into_iter().map(|(i, j)| Probe { i, j }).collect();
         let mut rec = Record::default();
         let inner = &mut self.inner;
-        let pool = self.pool.clone();
-        let result = py.allow_threads(|| match pool {
-            Some(pool) => pool.install(|| inner.run(n_steps, record_every, &probes, &mut rec)),
-            None => inner.run(n_steps, record_every, &probes, &mut rec),
-        });
+        let result = py.allow_threads(|| inner.run(n_steps, record_every, &probes, &mut rec));
         result.map_err(to_py_err)?;
         record_to_dict(py, &rec, self.inner.groups.len(), probes.len())
     }
