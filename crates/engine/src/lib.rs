@@ -24,6 +24,7 @@ pub mod ledger;
 pub mod material;
 pub mod neighbours;
 pub mod observe;
+pub mod order;
 pub mod pairs;
 pub mod particles;
 pub mod recording;

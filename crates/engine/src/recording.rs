@@ -51,7 +51,7 @@ impl System {
         bin.steps += 1;
     }
 
-    /// Sample a probe pair now.
+    /// Sample a probe pair now (storage indices, [`System::storage_index`]).
     pub fn probe(&self, probe: Probe) -> ProbeSample {
         let p = &self.particles;
         let d = self.config.domain.displacement(p.position[probe.i], p.position[probe.j]);
@@ -70,7 +70,7 @@ impl System {
     }
 
     /// Append one row of observables to `rec` (bin means since the last row) and start a new
-    /// bin. A row taken before any step of its bin reports the instantaneous values.
+    /// bin; `probes` in storage indices. A row taken before any step of its bin reports the instantaneous values.
     pub fn record_row(&mut self, probes: &[Probe], rec: &mut Record) {
         let mut bin = std::mem::take(&mut self.bin);
         if bin.steps == 0 {
@@ -85,7 +85,7 @@ impl System {
     pub fn sample_row(&self, probes: &[Probe], rec: &mut Record) {
         let mut bin = Bin::new(self.groups.len());
         self.add_to_bin(&mut bin);
-        self.push_row(probes, rec, &bin);
+        self.push_row(&self.stored_probes(probes), rec, &bin);
     }
 
     fn push_row(&self, probes: &[Probe], rec: &mut Record, bin: &Bin) {

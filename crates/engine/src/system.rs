@@ -87,6 +87,10 @@ pub struct System {
     v0: Vec<Vec3>,
     w0: Vec<Vec3>,
     step_velocity: Vec<Vec3>,
+    /// Storage order: `order[k]` is the input index of the particle stored at `k`; `rank`
+    /// is its inverse (module `order`).
+    order: Vec<u32>,
+    rank: Vec<u32>,
     key_scratch: Vec<[u32; 2]>,
     state_scratch: Vec<crate::contact::PairState>,
     step_sums: Vec<crate::ledger::StepSums>,
@@ -153,10 +157,19 @@ impl System {
                     ));
                 }
             }
+        }
+        // Storage order: by position (module `order`); indices in and out stay input indices.
+        let r_max_in = input.radius.iter().cloned().fold(0.0, f64::max);
+        let wrapped: Vec<Vec3> = input.position.iter().map(|x| config.domain.wrap(*x)).collect();
+        let order = crate::order::spatial_order(&wrapped, 2.2 * r_max_in);
+        let rank = crate::order::ranks(&order);
+        for &i in &order {
+            let i = i as usize;
+            let m = input.material[i];
             let r = input.radius[i];
             let mass = sphere_mass(config.materials[m].density, r);
             let free = input.group[i].is_none();
-            p.position.push(config.domain.wrap(input.position[i]));
+            p.position.push(wrapped[i]);
             p.velocity.push(input.velocity[i]);
             p.omega.push(input.omega[i]);
             p.radius.push(r);
@@ -171,10 +184,10 @@ impl System {
             .iter()
             .map(|m| RigidGroup { motion: *m, members: Vec::new(), reference: Vec::new(), centroid: [0.0; 3] })
             .collect();
-        for i in 0..n {
-            if let Some(g) = input.group[i] {
-                groups[g].members.push(i);
-                groups[g].reference.push(input.position[i]);
+        for (k, &i) in order.iter().enumerate() {
+            if let Some(g) = input.group[i as usize] {
+                groups[g].members.push(k);
+                groups[g].reference.push(input.position[i as usize]);
             }
         }
         for g in groups.iter_mut() {
@@ -229,7 +242,9 @@ impl System {
             reach,
             v0: vec![[0.0; 3]; n],
             w0: vec![[0.0; 3]; n],
-            step_velocity: input.velocity.clone(),
+            step_velocity: order.iter().map(|&i| input.velocity[i as usize]).collect(),
+            order,
+            rank,
             key_scratch: Vec::new(),
             state_scratch: Vec::new(),
             step_sums: Vec::new(),
@@ -250,8 +265,29 @@ impl System {
         self.reach
     }
 
-    /// Pair constants of particles i and j.
+    /// Pair constants of the particles of input indices i and j.
     pub fn pair_constants(&self, i: usize, j: usize) -> PairConstants {
+        self.constants_of(self.rank[i] as usize, self.rank[j] as usize)
+    }
+
+    /// Storage index of the particle of input index `i` (`particles`, `forces` and `groups`
+    /// are in storage order; see module `order`).
+    pub fn storage_index(&self, i: usize) -> usize {
+        self.rank[i] as usize
+    }
+
+    /// Input index of the particle stored at `k`.
+    pub fn input_index(&self, k: usize) -> usize {
+        self.order[k] as usize
+    }
+
+    /// A per-particle array in storage order, returned in input order.
+    pub fn in_input_order<T: Copy>(&self, v: &[T]) -> Vec<T> {
+        self.rank.iter().map(|&k| v[k as usize]).collect()
+    }
+
+    /// Pair constants of the particles stored at i and j.
+    fn constants_of(&self, i: usize, j: usize) -> PairConstants {
         let p = &self.particles;
         let m = self.materials.get(p.material[i] as usize, p.material[j] as usize);
         PairConstants::new(m, p.radius[i], p.radius[j], p.inv_mass[i], p.inv_mass[j])
@@ -264,7 +300,7 @@ impl System {
         self.constants.clear();
         for k in 0..self.pairs.keys.len() {
             let [i, j] = self.pairs.keys[k];
-            let c = self.config.model.effective(&self.pair_constants(i as usize, j as usize));
+            let c = self.config.model.effective(&self.constants_of(i as usize, j as usize));
             self.constants.push(c);
         }
     }
@@ -414,6 +450,11 @@ impl System {
         Ok(())
     }
 
+    /// Probes (given in input indices) in storage indices.
+    pub(crate) fn stored_probes(&self, probes: &[Probe]) -> Vec<Probe> {
+        probes.iter().map(|p| Probe { i: self.rank[p.i] as usize, j: self.rank[p.j] as usize }).collect()
+    }
+
     /// Validate probe pairs against the particle count.
     pub fn check_probes(&self, probes: &[Probe]) -> Result<(), EngineError> {
         for (k, pr) in probes.iter().enumerate() {
@@ -440,6 +481,8 @@ impl System {
             return Err(EngineError::invalid("record_every", "must be >= 1"));
         }
         self.check_probes(probes)?;
+        let probes = self.stored_probes(probes);
+        let probes = &probes[..];
         // A team of spinning threads for the run's parallel phases (module `team`); a system
         // too small to split runs on this thread alone.
         let threads = if self.particles.len() > PARTICLE_CHUNK || self.pairs.len() > PAIR_CHUNK {

@@ -149,28 +149,29 @@ impl System {
         self.inner.reach()
     }
     fn positions<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        convert::vec3s(py, &self.inner.particles.position)
+        convert::vec3s(py, &self.inner.in_input_order(&self.inner.particles.position))
     }
     fn velocities<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        convert::vec3s(py, &self.inner.particles.velocity)
+        convert::vec3s(py, &self.inner.in_input_order(&self.inner.particles.velocity))
     }
     fn omegas<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        convert::vec3s(py, &self.inner.particles.omega)
+        convert::vec3s(py, &self.inner.in_input_order(&self.inner.particles.omega))
     }
     fn radii<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, &self.inner.particles.radius)
+        PyArray1::from_slice(py, &self.inner.in_input_order(&self.inner.particles.radius))
     }
     fn masses<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
-        PyArray1::from_slice(py, &self.inner.particles.mass)
+        PyArray1::from_slice(py, &self.inner.in_input_order(&self.inner.particles.mass))
     }
     /// Total force on each particle at the current step, N.
     fn forces<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         let f: Vec<[f64; 3]> = (0..self.inner.particles.len()).map(|i| self.inner.forces.total(i)).collect();
+        let f = self.inner.in_input_order(&f);
         convert::vec3s(py, &f)
     }
     /// Tangential torque on each particle at the current step, N m.
     fn torques<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
-        convert::vec3s(py, &self.inner.forces.torque)
+        convert::vec3s(py, &self.inner.in_input_order(&self.inner.forces.torque))
     }
     /// The energy ledger now (J): cumulative accounts and the residual.
     fn ledger<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
