@@ -13,9 +13,12 @@ use crate::team::Team;
 use std::sync::Mutex;
 
 /// Pairs per chunk of the pair loop.
-pub const PAIR_CHUNK: usize = 64;
+pub const PAIR_CHUNK: usize = 32;
 /// Particles per chunk of the particle loops.
-pub const PARTICLE_CHUNK: usize = 128;
+pub const PARTICLE_CHUNK: usize = 32;
+/// A run uses more than one thread only for at least this many particles or pairs (below, the
+/// threads' synchronisation costs more than it saves).
+pub const MIN_PARALLEL: usize = 256;
 
 /// Whether `len` items in chunks of `chunk` would be split between threads now.
 #[inline]
@@ -45,6 +48,17 @@ impl<P: Send> Split for PerChunk<'_, P> {
     }
 }
 
+/// `.2` entries per chunk of `.1` items (e.g. one partial sum per group), cut at chunk
+/// boundaries.
+pub struct Strided<'a, P>(pub &'a mut [P], pub usize, pub usize);
+
+impl<P: Send> Split for Strided<'_, P> {
+    fn split_at(self, mid: usize) -> (Self, Self) {
+        let (a, b) = self.0.split_at_mut((mid.div_ceil(self.1) * self.2).min(self.0.len()));
+        (Strided(a, self.1, self.2), Strided(b, self.1, self.2))
+    }
+}
+
 /// No data (a loop that only reads).
 impl Split for () {
     fn split_at(self, _: usize) -> (Self, Self) {
@@ -71,20 +85,10 @@ split_tuple!(A a a2, B b b2, C c c2, D d d2, E e e2, F f f2);
 
 /// Run `f(first, part)` over `len` items in chunks of `chunk`: `part` holds the data of items
 /// `first..` up to the end of a block of whole chunks (the whole range when serial). `f` must
-/// do the same arithmetic for an item whatever block it is in. Blocks have equal numbers of
-/// chunks.
-pub fn for_blocks<S, F>(data: S, len: usize, chunk: usize, f: F)
-where
-    S: Split,
-    F: Fn(usize, S) + Sync,
-{
-    for_blocks_weighted(data, len, chunk, &[], f)
-}
-
-/// [`for_blocks`] with blocks of about equal total `weights` (one per chunk, e.g. the cost of
-/// each chunk at the last step; empty: equal numbers of chunks). The weights place the block
-/// boundaries only, and so never change a result.
-pub fn for_blocks_weighted<S, F>(data: S, len: usize, chunk: usize, weights: &[f64], f: F)
+/// do the same arithmetic for an item whatever block it is in. `ends` gives the end chunk of
+/// each block (one block per thread; empty: equal numbers of chunks). The blocks place work
+/// on threads only, and so never change a result.
+pub fn for_blocks<S, F>(data: S, len: usize, chunk: usize, ends: &[usize], f: F)
 where
     S: Split,
     F: Fn(usize, S) + Sync,
@@ -95,14 +99,19 @@ where
     Team::current(|team| {
         let team = team.expect("parallel() checked that a team runs");
         let n = len.div_ceil(chunk);
-        let blocks = team.threads().min(n);
-        let ends = block_ends(n, blocks, weights);
+        let equal: Vec<usize>;
+        let ends = if ends.len() == team.threads() && ends.last() == Some(&n) {
+            ends
+        } else {
+            equal = block_ends(n, team.threads().min(n), &[]);
+            &equal
+        };
         // Each block is locked once, by the one thread that runs it.
-        let mut parts = Vec::with_capacity(blocks);
+        let mut parts = Vec::with_capacity(ends.len());
         let mut rest = data;
         let mut first = 0;
-        for &end_chunk in &ends {
-            let end = (end_chunk * chunk).min(len);
+        for &end_chunk in ends {
+            let end = (end_chunk * chunk).clamp(first, len);
             let (head, tail) = rest.split_at(end - first);
             parts.push(Mutex::new(Some((first, head))));
             rest = tail;
@@ -119,7 +128,7 @@ where
 
 /// End chunk of each of `blocks` blocks over `n` chunks: equal counts, or equal sums of
 /// `weights` when there is one per chunk (every block non-empty).
-fn block_ends(n: usize, blocks: usize, weights: &[f64]) -> Vec<usize> {
+pub fn block_ends(n: usize, blocks: usize, weights: &[f64]) -> Vec<usize> {
     if weights.len() != n || weights.iter().sum::<f64>() <= 0.0 {
         return (1..=blocks).map(|b| b * n / blocks).collect();
     }
@@ -168,7 +177,7 @@ mod tests {
                 let mut b = vec![0.0; 1000];
                 let mut partials: Vec<f64> = Vec::new();
                 reset_partials(&mut partials, a.len(), 64);
-                for_blocks((&mut b[..], PerChunk(&mut partials[..], 64)), a.len(), 64, |first, (b, p)| {
+                for_blocks((&mut b[..], PerChunk(&mut partials[..], 64)), a.len(), 64, &[], |first, (b, p)| {
                     for (c, (bc, pc)) in b.chunks_mut(64).zip(p.0.iter_mut()).enumerate() {
                         for (k, y) in bc.iter_mut().enumerate() {
                             *y = a[first + 64 * c + k].sqrt();
@@ -187,6 +196,49 @@ mod tests {
             let bad: Vec<usize> = (0..1000).filter(|&i| other.0[i] != one.0[i]).collect();
             assert!(bad.is_empty(), "{t} threads: items {:?}", &bad[..bad.len().min(5)]);
             assert_eq!(other.1, one.1, "{t} threads");
+        }
+    }
+}
+
+/// Where each thread's work starts and ends: blocks of particle chunks, and the blocks of pair
+/// chunks whose pairs have their first particle in the same particle block (to the nearest
+/// pair chunk), so that a thread works on its own particles' data throughout a step.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Partition {
+    /// End particle chunk of each block.
+    pub particles: Vec<usize>,
+    /// End pair chunk of each block.
+    pub pairs: Vec<usize>,
+}
+
+impl Partition {
+    /// Blocks of about equal cost over `n` particles and the sorted pair `keys`, with
+    /// `pair_costs` the cost of each pair chunk at the last step (empty: by pair count).
+    pub fn balance(&mut self, blocks: usize, n: usize, keys: &[[u32; 2]], pair_costs: &[f64]) {
+        let (n_pc, n_kc) = (n.div_ceil(PARTICLE_CHUNK), keys.len().div_ceil(PAIR_CHUNK));
+        if blocks <= 1 || n_pc == 0 {
+            self.particles = vec![n_pc];
+            self.pairs = vec![n_kc];
+            return;
+        }
+        // Cost of a particle chunk: its particles plus the pairs whose first particle it holds.
+        let mut w = vec![PARTICLE_CHUNK as f64; n_pc];
+        for c in 0..n_kc {
+            let first = keys[c * PAIR_CHUNK][0] as usize / PARTICLE_CHUNK;
+            w[first.min(n_pc - 1)] += pair_costs.get(c).copied().unwrap_or(PAIR_CHUNK as f64);
+        }
+        self.particles = block_ends(n_pc, blocks.min(n_pc), &w);
+        self.pairs.clear();
+        for (b, &end) in self.particles.iter().enumerate() {
+            let at = if b + 1 == self.particles.len() {
+                n_kc
+            } else {
+                let p = end * PARTICLE_CHUNK;
+                let idx = keys.partition_point(|k| (k[0] as usize) < p);
+                ((idx + PAIR_CHUNK / 2) / PAIR_CHUNK).min(n_kc)
+            };
+            let prev = self.pairs.last().copied().unwrap_or(0);
+            self.pairs.push(at.max(prev));
         }
     }
 }

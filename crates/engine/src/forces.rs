@@ -78,8 +78,8 @@ pub struct Forces {
     pub any: [bool; MECHANISMS],
     /// Per-chunk sums of the last evaluation (scratch).
     partials: Vec<PairSums>,
-    /// Estimated cost of each chunk of pairs, from the last evaluation (balances the threads).
-    weights: Vec<f64>,
+    /// Estimated cost of each chunk of pairs at the last evaluation (places the threads' work).
+    pair_costs: Vec<f64>,
 }
 
 impl Forces {
@@ -88,6 +88,11 @@ impl Forces {
         self.force.resize(n, [vec3::ZERO; MECHANISMS]);
         self.torque.clear();
         self.torque.resize(n, vec3::ZERO);
+    }
+
+    /// Estimated cost of each chunk of pairs at the last evaluation.
+    pub fn pair_costs(&self) -> &[f64] {
+        &self.pair_costs
     }
 
     /// Total force on particle i, N.
@@ -170,7 +175,7 @@ fn evaluate_pair(
 
 /// Evaluate every pair and accumulate onto the particles (buffers are overwritten).
 pub fn compute(x: &ForceInputs, table: &mut PairTable, out: &mut Forces) {
-    evaluate(x, table, out);
+    evaluate(x, table, out, &[]);
     accumulate(table, out);
 }
 
@@ -246,20 +251,16 @@ impl PairSums {
 }
 
 /// Evaluate every pair into `out.results`, advancing each pair's state, and total the
-/// per-step sums (stored energies, contacts, virial, losses) in fixed chunks of pairs.
-pub fn evaluate(x: &ForceInputs, table: &mut PairTable, out: &mut Forces) {
+/// per-step sums (stored energies, contacts, virial, losses) in fixed chunks of pairs;
+/// `blocks` places the chunks on threads ([`chunks::for_blocks`]).
+pub fn evaluate(x: &ForceInputs, table: &mut PairTable, out: &mut Forces, blocks: &[usize]) {
     let keys = &table.keys;
     let n = keys.len();
     out.results.resize(n, PairResult::default());
     let mut partials = std::mem::take(&mut out.partials);
-    // A pair within reach costs about 25 times one out of reach (Criterion, docs/performance.md).
-    out.weights.clear();
-    if partials.len() == n.div_ceil(PAIR_CHUNK) {
-        out.weights.extend(partials.iter().map(|p| PAIR_CHUNK as f64 + 25.0 * p.evaluated as f64));
-    }
     chunks::reset_partials(&mut partials, n, PAIR_CHUNK);
     let data = (&mut table.states[..], &mut out.results[..], PerChunk(&mut partials[..], PAIR_CHUNK));
-    chunks::for_blocks_weighted(data, n, PAIR_CHUNK, &out.weights, |first, (states, results, sums)| {
+    chunks::for_blocks(data, n, PAIR_CHUNK, blocks, |first, (states, results, sums)| {
         for (c, sums) in sums.0.iter_mut().enumerate() {
             let lo = c * PAIR_CHUNK;
             let hi = (lo + PAIR_CHUNK).min(states.len());
@@ -273,6 +274,9 @@ pub fn evaluate(x: &ForceInputs, table: &mut PairTable, out: &mut Forces) {
     for p in &partials {
         total.add(p);
     }
+    // A pair within reach costs about 25 times one out of reach (Criterion, docs/performance.md).
+    out.pair_costs.clear();
+    out.pair_costs.extend(partials.iter().map(|p| PAIR_CHUNK as f64 + 25.0 * p.evaluated as f64));
     out.partials = partials;
     out.stored = total.stored;
     out.n_contacts = total.n_contacts;
@@ -292,7 +296,7 @@ pub fn accumulate(table: &PairTable, out: &mut Forces) {
     }
     let results = &out.results;
     let n = out.force.len();
-    chunks::for_blocks((&mut out.force[..], &mut out.torque[..]), n, PARTICLE_CHUNK, |first, (force, torque)| {
+    chunks::for_blocks((&mut out.force[..], &mut out.torque[..]), n, PARTICLE_CHUNK, &[], |first, (force, torque)| {
         for (k, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
             gather(first + k, table, results, f, t);
         }

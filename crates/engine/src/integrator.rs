@@ -16,8 +16,11 @@ fn kicked(v: Vec3, force: Vec3, gravity: Vec3, h: f64, im: f64) -> Vec3 {
 }
 
 /// The first half of a velocity-Verlet step in one pass: remember each particle's velocities
-/// (for the ledger), half kick with `f` and drift (the arithmetic of [`kick_one`], then
-/// `x ← wrap(x + dt v)`). In parallel over blocks of particles during a run.
+/// (for the ledger), half kick with `f` and drift the free particles (the arithmetic of
+/// [`kick_one`], then `x ← wrap(x + dt v)`), and place the group members (`groups[g]` for
+/// this step, `reference` the members' reference positions; as [`move_groups`]). In parallel
+/// over the `blocks` of particles during a run.
+#[allow(clippy::too_many_arguments)]
 pub fn kick_drift(
     p: &mut Particles,
     f: &Forces,
@@ -27,12 +30,15 @@ pub fn kick_drift(
     v0: &mut [Vec3],
     w0: &mut [Vec3],
     step_velocity: &mut [Vec3],
+    groups: &[GroupStep],
+    reference: &[Vec3],
+    blocks: &[usize],
 ) {
     let h = 0.5 * dt;
     let n = p.len();
-    let (inv_mass, inv_inertia) = (&p.inv_mass, &p.inv_inertia);
+    let (inv_mass, inv_inertia, group) = (&p.inv_mass, &p.inv_inertia, &p.group);
     let data = (&mut p.position[..], &mut p.velocity[..], &mut p.omega[..], v0, w0, step_velocity);
-    chunks::for_blocks(data, n, PARTICLE_CHUNK, |first, (x, v, w, v0, w0, sv)| {
+    chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, (x, v, w, v0, w0, sv)| {
         for k in 0..x.len() {
             let i = first + k;
             v0[k] = v[k];
@@ -44,6 +50,12 @@ pub fn kick_drift(
                 w[k] = vec3::axpy(w[k], h * inv_inertia[i], f.torque[i]);
                 x[k] = domain.wrap(vec3::axpy(x[k], dt, vk));
                 sv[k] = vk;
+            } else if let Some(g) = groups.get(group[i] as usize) {
+                // A group member goes where its group's motion puts it (as `move_groups`).
+                x[k] = domain.wrap(vec3::add(reference[i], g.d1));
+                v[k] = g.v;
+                w[k] = vec3::ZERO;
+                sv[k] = g.v_step;
             }
         }
     });
@@ -51,11 +63,30 @@ pub fn kick_drift(
 
 /// Half kick of one free particle's velocity and spin (`im` = 1/m, `ii` = 1/I) by its force
 /// and torque.
+#[allow(clippy::too_many_arguments)]
 #[inline]
 pub fn kick_one(v: &mut Vec3, w: &mut Vec3, force: Vec3, torque: Vec3, gravity: Vec3, h: f64, im: f64, ii: f64) {
     if im > 0.0 {
         *v = kicked(*v, force, gravity, h, im);
         *w = vec3::axpy(*w, h * ii, torque);
+    }
+}
+
+/// Where a group goes over a step from `t0` to `t1`: its displacement at `t1`, its exact
+/// velocity there and its mean velocity over the step (what the contact laws see).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct GroupStep {
+    pub d1: Vec3,
+    pub v: Vec3,
+    pub v_step: Vec3,
+}
+
+impl GroupStep {
+    pub fn new(g: &RigidGroup, t0: f64, t1: f64) -> Self {
+        let d1 = g.motion.displacement(t1);
+        let d0 = g.motion.displacement(t0);
+        let v_step = if t1 > t0 { vec3::scale(vec3::sub(d1, d0), 1.0 / (t1 - t0)) } else { g.motion.velocity(t1) };
+        GroupStep { d1, v: g.motion.velocity(t1), v_step }
     }
 }
 
@@ -69,15 +100,12 @@ pub fn move_groups(
     step_velocity: &mut [Vec3],
 ) {
     for g in groups {
-        let d1 = g.motion.displacement(t1);
-        let d0 = g.motion.displacement(t0);
-        let v_step = if t1 > t0 { vec3::scale(vec3::sub(d1, d0), 1.0 / (t1 - t0)) } else { g.motion.velocity(t1) };
-        let v = g.motion.velocity(t1);
+        let s = GroupStep::new(g, t0, t1);
         for (&i, r) in g.members.iter().zip(g.reference.iter()) {
-            p.position[i] = domain.wrap(vec3::add(*r, d1));
-            p.velocity[i] = v;
+            p.position[i] = domain.wrap(vec3::add(*r, s.d1));
+            p.velocity[i] = s.v;
             p.omega[i] = vec3::ZERO;
-            step_velocity[i] = v_step;
+            step_velocity[i] = s.v_step;
         }
     }
 }

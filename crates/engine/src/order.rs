@@ -12,7 +12,7 @@
 use crate::vec3::Vec3;
 
 /// Systems up to this many particles are stored in input order.
-pub const MIN_SORTED: usize = 2 * crate::chunks::PARTICLE_CHUNK;
+pub const MIN_SORTED: usize = 256;
 
 /// Storage order (`order[k]` = input index of the particle stored at k) of particles at
 /// `positions`, for cells of size `cell`.

@@ -1,7 +1,9 @@
 //! Recording: bins of group forces and contact virial summed over the steps of a row, and
 //! the rows of observables appended to a [`Record`].
 
+use crate::chunks::PARTICLE_CHUNK;
 use crate::observe::{Probe, ProbeSample, Record};
+use crate::particles::FREE;
 use crate::system::System;
 use crate::vec3::{self, Vec3};
 
@@ -18,6 +20,30 @@ impl Bin {
     pub(crate) fn new(groups: usize) -> Self {
         Bin { group_force: vec![[0.0; 3]; groups], group_torque: vec![[0.0; 3]; groups], ..Default::default() }
     }
+    /// Add one step: per-chunk group sums `partials` (chunk-major, `[force, torque]` per
+    /// group), combined in chunk order, and the virial.
+    pub(crate) fn add_step(&mut self, partials: &[[Vec3; 2]], virial: &[[f64; 3]; 3]) {
+        let n_groups = self.group_force.len();
+        let mut f = vec![vec3::ZERO; n_groups];
+        let mut t = vec![vec3::ZERO; n_groups];
+        for chunk in partials.chunks(n_groups.max(1)) {
+            for (g, s) in chunk.iter().enumerate() {
+                vec3::add_assign(&mut f[g], s[0]);
+                vec3::add_assign(&mut t[g], s[1]);
+            }
+        }
+        for g in 0..n_groups {
+            vec3::add_assign(&mut self.group_force[g], f[g]);
+            vec3::add_assign(&mut self.group_torque[g], t[g]);
+        }
+        for a in 0..3 {
+            for b in 0..3 {
+                self.virial[a][b] += virial[a][b];
+            }
+        }
+        self.steps += 1;
+    }
+
     pub(crate) fn clear(&mut self) {
         self.group_force.iter_mut().for_each(|f| *f = [0.0; 3]);
         self.group_torque.iter_mut().for_each(|f| *f = [0.0; 3]);
@@ -28,27 +54,29 @@ impl Bin {
 
 impl System {
     /// Add the current group forces, torques and contact virial to `bin`.
+    /// Add this step's group forces and torques and contact virial to the bin (the group sums
+    /// per chunk of particles, as the step computes them in parallel: [`member_terms`]).
     pub(crate) fn add_to_bin(&self, bin: &mut Bin) {
-        let p = &self.particles;
-        for (g, group) in self.groups.iter().enumerate() {
-            let c = vec3::add(group.centroid, group.motion.displacement(self.time));
-            let mut f = [0.0; 3];
-            let mut t = [0.0; 3];
-            for &i in &group.members {
-                let fi = self.forces.total(i);
-                vec3::add_assign(&mut f, fi);
-                let r = self.config.domain.displacement(c, p.position[i]);
-                vec3::add_assign(&mut t, vec3::add(vec3::cross(r, fi), self.forces.torque[i]));
-            }
-            vec3::add_assign(&mut bin.group_force[g], f);
-            vec3::add_assign(&mut bin.group_torque[g], t);
-        }
-        for a in 0..3 {
-            for b in 0..3 {
-                bin.virial[a][b] += self.forces.virial[a][b];
+        let n_groups = self.groups.len();
+        let n = self.particles.len();
+        let centres = self.group_centres(self.time);
+        let mut partials = vec![[vec3::ZERO; 2]; n.div_ceil(PARTICLE_CHUNK) * n_groups];
+        for i in 0..n {
+            let g = self.particles.group[i];
+            if g != FREE {
+                let (f, p) = (&self.forces, &self.particles);
+                let t = member_terms(f.total(i), f.torque[i], p.position[i], centres[g as usize], &self.config.domain);
+                let slot = &mut partials[i / PARTICLE_CHUNK * n_groups + g as usize];
+                vec3::add_assign(&mut slot[0], t[0]);
+                vec3::add_assign(&mut slot[1], t[1]);
             }
         }
-        bin.steps += 1;
+        bin.add_step(&partials, &self.forces.virial);
+    }
+
+    /// Centre of each group at time `t` (its reference centroid, displaced), m.
+    pub(crate) fn group_centres(&self, t: f64) -> Vec<Vec3> {
+        self.groups.iter().map(|g| vec3::add(g.centroid, g.motion.displacement(t))).collect()
     }
 
     /// Sample a probe pair now (storage indices, [`System::storage_index`]).
@@ -137,4 +165,12 @@ impl System {
             rec.probes.push(self.probe(*pr));
         }
     }
+}
+
+/// What a group member at `x` with total force `f` and contact torque `torque` adds to its
+/// group: `[force, torque about centre]`, N and N m.
+#[inline]
+pub(crate) fn member_terms(f: Vec3, torque: Vec3, x: Vec3, centre: Vec3, domain: &crate::domain::Domain) -> [Vec3; 2] {
+    let r = domain.displacement(centre, x);
+    [f, vec3::add(vec3::cross(r, f), torque)]
 }

@@ -9,7 +9,7 @@ use crate::domain::Domain;
 use crate::error::{require_finite, require_positive, EngineError};
 use crate::forces::{self, ForceInputs, Forces};
 use crate::groups::{Motion, RigidGroup};
-use crate::integrator;
+use crate::integrator::{self, GroupStep};
 use crate::ledger::{Ledger, ParticleStep};
 use crate::material::{sphere_mass, Material, MaterialTable, PairConstants};
 use crate::neighbours::NeighbourSearch;
@@ -17,7 +17,8 @@ use crate::observe::{Probe, Record};
 use crate::pairs::PairTable;
 use crate::particles::{Particles, FREE};
 use crate::recording::Bin;
-use crate::chunks::{self, PerChunk, PAIR_CHUNK, PARTICLE_CHUNK};
+use crate::chunks::{self, Partition, PerChunk, Strided, MIN_PARALLEL, PARTICLE_CHUNK};
+use crate::recording;
 use crate::team;
 use crate::timing::{Lap, Phase, PhaseTimes};
 use crate::vec3::{self, Vec3};
@@ -94,6 +95,13 @@ pub struct System {
     key_scratch: Vec<[u32; 2]>,
     state_scratch: Vec<crate::contact::PairState>,
     step_sums: Vec<crate::ledger::StepSums>,
+    /// Reference position of each group member (storage order; unused for free particles), m.
+    member_reference: Vec<Vec3>,
+    group_steps: Vec<GroupStep>,
+    group_sums: Vec<[Vec3; 2]>,
+    /// Each thread's particles and pairs (module `chunks`).
+    partition: Partition,
+    rebuild_flags: Vec<bool>,
     pub(crate) bin: Bin,
 }
 
@@ -184,10 +192,12 @@ impl System {
             .iter()
             .map(|m| RigidGroup { motion: *m, members: Vec::new(), reference: Vec::new(), centroid: [0.0; 3] })
             .collect();
+        let mut member_reference = vec![vec3::ZERO; n];
         for (k, &i) in order.iter().enumerate() {
             if let Some(g) = input.group[i as usize] {
                 groups[g].members.push(k);
                 groups[g].reference.push(input.position[i as usize]);
+                member_reference[k] = input.position[i as usize];
             }
         }
         for g in groups.iter_mut() {
@@ -248,6 +258,11 @@ impl System {
             key_scratch: Vec::new(),
             state_scratch: Vec::new(),
             step_sums: Vec::new(),
+            member_reference,
+            group_steps: Vec::new(),
+            group_sums: Vec::new(),
+            partition: Partition::default(),
+            rebuild_flags: Vec::new(),
             bin: Bin::new(config.groups.len()),
             config,
         };
@@ -316,7 +331,7 @@ impl System {
             reach: self.reach,
             dt: slip_dt,
         };
-        forces::evaluate(&inputs, &mut self.pairs, &mut self.forces);
+        forces::evaluate(&inputs, &mut self.pairs, &mut self.forces, &[]);
         lap.book(&mut self.timing, Phase::PairForces);
         forces::accumulate(&self.pairs, &mut self.forces);
         lap.book(&mut self.timing, Phase::Accumulation);
@@ -327,7 +342,12 @@ impl System {
         let mut lap = Lap::start(self.timing.is_some());
         let dt = self.config.dt;
         let gravity = self.config.gravity;
+        self.balance();
         std::mem::swap(&mut self.forces, &mut self.prev_forces);
+        let t1 = (self.steps + 1) as f64 * dt;
+        let time = self.time;
+        self.group_steps.clear();
+        self.group_steps.extend(self.groups.iter().map(|g| GroupStep::new(g, time, t1)));
         integrator::kick_drift(
             &mut self.particles,
             &self.prev_forces,
@@ -337,20 +357,17 @@ impl System {
             &mut self.v0,
             &mut self.w0,
             &mut self.step_velocity,
-        );
-        let t1 = (self.steps + 1) as f64 * dt;
-        integrator::move_groups(
-            &mut self.particles,
-            &self.groups,
-            &self.config.domain,
-            self.time,
-            t1,
-            &mut self.step_velocity,
+            &self.group_steps,
+            &self.member_reference,
+            &self.partition.particles,
         );
         lap.book(&mut self.timing, Phase::Integration);
-        if self.search.needs_rebuild(&self.particles, &self.config.domain) {
+        let mut flags = std::mem::take(&mut self.rebuild_flags);
+        if self.search.needs_rebuild(&self.particles, &self.config.domain, &self.partition.particles, &mut flags) {
             self.rebuild();
+            self.balance();
         }
+        self.rebuild_flags = flags;
         lap.book(&mut self.timing, Phase::Neighbours);
         let inputs = ForceInputs {
             particles: &self.particles,
@@ -361,22 +378,29 @@ impl System {
             reach: self.reach,
             dt,
         };
-        forces::evaluate(&inputs, &mut self.pairs, &mut self.forces);
+        forces::evaluate(&inputs, &mut self.pairs, &mut self.forces, &self.partition.pairs);
         lap.book(&mut self.timing, Phase::PairForces);
-        self.finish_step(gravity, dt);
+        self.finish_step(gravity, dt, t1);
         lap.book(&mut self.timing, Phase::Accumulation);
         self.time = t1;
         self.steps += 1;
-        let mut bin = std::mem::take(&mut self.bin);
-        self.add_to_bin(&mut bin);
-        self.bin = bin;
         lap.book(&mut self.timing, Phase::Recording);
+    }
+
+    /// Place each thread's particles and pairs for the coming step (during a run with more
+    /// than one thread; the placement never changes a result).
+    fn balance(&mut self) {
+        let threads = team::Team::current(|t| t.map_or(1, |t| t.threads()));
+        if threads > 1 {
+            let costs = self.forces.pair_costs();
+            self.partition.balance(threads, self.particles.len(), &self.pairs.keys, costs);
+        }
     }
 
     /// The end of a step, per particle in one pass over blocks of particles: the forces from
     /// the pairs (gathered in parallel, else scattered beforehand, with the same bits), the
     /// second half kick and the ledger's sums; then the ledger booking.
-    fn finish_step(&mut self, gravity: Vec3, dt: f64) {
+    fn finish_step(&mut self, gravity: Vec3, dt: f64, t1: f64) {
         let n = self.particles.len();
         let gather = chunks::parallel(n, PARTICLE_CHUNK);
         if !gather {
@@ -386,23 +410,40 @@ impl System {
         let h = 0.5 * dt;
         let mut sums = std::mem::take(&mut self.step_sums);
         chunks::reset_partials(&mut sums, n, PARTICLE_CHUNK);
+        let centres = &self.group_centres(t1);
         let p = &mut self.particles;
         let (mass, inv_mass, inv_inertia) = (&p.mass, &p.inv_mass, &p.inv_inertia);
         let (prev, table, v0, w0) = (&self.prev_forces, &self.pairs, &self.v0, &self.w0);
         let results = &self.forces.results;
+        let n_groups = self.groups.len();
+        let mut group_sums = std::mem::take(&mut self.group_sums);
+        group_sums.clear();
+        group_sums.resize(n.div_ceil(PARTICLE_CHUNK) * n_groups, [vec3::ZERO; 2]);
+        let (position, group, domain) = (&p.position, &p.group, &self.config.domain);
         let data = (
             &mut self.forces.force[..],
             &mut self.forces.torque[..],
             &mut p.velocity[..],
             &mut p.omega[..],
             PerChunk(&mut sums[..], PARTICLE_CHUNK),
+            Strided(&mut group_sums[..], PARTICLE_CHUNK, n_groups),
         );
-        chunks::for_blocks(data, n, PARTICLE_CHUNK, |first, (force, torque, v, w, sums)| {
+        let blocks = &self.partition.particles;
+        chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, (force, torque, v, w, sums, gsums)| {
             for (c, sum) in sums.0.iter_mut().enumerate() {
                 for k in c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(force.len()) {
                     let i = first + k;
                     if gather {
                         forces::gather(i, table, results, &mut force[k], &mut torque[k]);
+                    }
+                    if group[i] != FREE {
+                        // The recording bin's group sums, per chunk as `add_to_bin` makes them.
+                        let g = group[i] as usize;
+                        let f = forces::total_of(&force[k]);
+                        let t = recording::member_terms(f, torque[k], position[i], centres[g], domain);
+                        let slot = &mut gsums.0[c * n_groups + g];
+                        vec3::add_assign(&mut slot[0], t[0]);
+                        vec3::add_assign(&mut slot[1], t[1]);
                     }
                     integrator::kick_one(
                         &mut v[k],
@@ -433,6 +474,8 @@ impl System {
         });
         self.ledger.book_step(&sums, &self.forces);
         self.step_sums = sums;
+        self.bin.add_step(&group_sums, &self.forces.virial);
+        self.group_sums = group_sums;
     }
 
     fn check_finite(&self) -> Result<(), EngineError> {
@@ -485,7 +528,7 @@ impl System {
         let probes = &probes[..];
         // A team of spinning threads for the run's parallel phases (module `team`); a system
         // too small to split runs on this thread alone.
-        let threads = if self.particles.len() > PARTICLE_CHUNK || self.pairs.len() > PAIR_CHUNK {
+        let threads = if self.particles.len() >= MIN_PARALLEL || self.pairs.len() >= MIN_PARALLEL {
             self.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
         } else {
             1
