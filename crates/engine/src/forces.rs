@@ -5,7 +5,7 @@
 //! one thread), into a per-pair result buffer, with the per-step totals summed per chunk and the
 //! chunks in order; each particle then gathers its pairs' results in ascending pair order
 //! (in parallel over particles). No sum order depends on the thread count, so no bit does.
-//! Forces are kept per mechanism (JKR normal, Hamaker, tangential, damping) so that the energy
+//! Forces are kept per family (normal: JKR or Hamaker; tangential; damping) so that the energy
 //! ledger can book the work of each.
 
 use crate::contact::{self, ContactModel, Losses, PairForces, PairGeometry};
@@ -16,12 +16,13 @@ use crate::particles::{Particles, FREE};
 use crate::chunks::{self, PerChunk, PAIR_CHUNK, PARTICLE_CHUNK};
 use crate::vec3::{self, Vec3};
 
-/// Mechanism index of the per-particle force arrays.
+/// Family index of the per-particle force arrays: the normal force (JKR contact and Hamaker
+/// attraction: a pair has one or the other), the tangential force and viscous damping, which
+/// the energy ledger books apart.
 pub const NORMAL: usize = 0;
-pub const HAMAKER: usize = 1;
-pub const TANGENTIAL: usize = 2;
-pub const DAMPING: usize = 3;
-pub const MECHANISMS: usize = 4;
+pub const TANGENTIAL: usize = 1;
+pub const DAMPING: usize = 2;
+pub const MECHANISMS: usize = 3;
 
 /// Pairs at or above this count make more than one chunk, so the pair loop can run in parallel
 /// (during a run with more than one thread; every thread count gives the same bits).
@@ -31,9 +32,9 @@ pub const PARALLEL_THRESHOLD: usize = 2 * PAIR_CHUNK;
 /// the gather may run on different cores, and every byte of it crosses between them.
 #[derive(Debug, Clone, Copy, Default)]
 pub struct PairResult {
-    /// Normal-direction forces by mechanism (JKR contact, Hamaker, damping), positive
+    /// Normal-direction forces by family (JKR contact or Hamaker, damping), positive
     /// repulsive (the force on i is `−P n`), N.
-    pub p: [f64; 3],
+    pub p: [f64; 2],
     /// Tangential force on i, N.
     pub tangential: Vec3,
     /// Unit normal from i to j.
@@ -50,13 +51,13 @@ pub struct PairResult {
     pub idle: bool,
 }
 
-/// Mechanism of each entry of [`PairResult::p`].
-const NORMAL_PARTS: [usize; 3] = [NORMAL, HAMAKER, DAMPING];
+/// Family of each entry of [`PairResult::p`].
+const NORMAL_PARTS: [usize; 2] = [NORMAL, DAMPING];
 
-/// Per-particle force buffers, per mechanism, and per-step totals.
+/// Per-particle force buffers, per family, and per-step totals.
 #[derive(Debug, Clone, Default)]
 pub struct Forces {
-    /// Force on each particle, by mechanism (index [`NORMAL`], ..., [`DAMPING`]), N.
+    /// Force on each particle, by family ([`NORMAL`], [`TANGENTIAL`], [`DAMPING`]), N.
     pub force: Vec<[Vec3; MECHANISMS]>,
     /// Torque from tangential forces, N m.
     pub torque: Vec<Vec3>,
@@ -73,8 +74,8 @@ pub struct Forces {
     pub losses: Losses,
     /// Switch-mode branch reversals over the last step.
     pub reversals: u64,
-    /// Whether any pair exerted a force of each mechanism (a mechanism without is skipped by
-    /// the ledger: its work is exactly zero).
+    /// Whether any pair exerted a force of each family (a family without is skipped by the
+    /// ledger: its work is exactly zero).
     pub any: [bool; MECHANISMS],
     /// Per-chunk sums of the last evaluation (scratch).
     partials: Vec<PairSums>,
@@ -102,7 +103,7 @@ impl Forces {
     }
 }
 
-/// Sum of a particle's forces over the mechanisms, in mechanism order, N.
+/// Sum of a particle's forces over the families, in family order, N.
 #[inline]
 pub fn total_of(m: &[Vec3; MECHANISMS]) -> Vec3 {
     let mut f = m[0];
@@ -160,7 +161,9 @@ fn evaluate_pair(
     let f = contact::interact(x.model, c, &g, s);
     let active = f.in_contact || f.p_hamaker != 0.0;
     *r = PairResult {
-        p: [f.p_contact, f.p_hamaker, f.p_damping],
+        // In contact there is no Hamaker force and out of contact no contact force: the sum is
+        // the one that acts.
+        p: [f.p_contact + f.p_hamaker, f.p_damping],
         tangential: f.tangential,
         n,
         arm_i,

@@ -17,7 +17,7 @@
 //! residual comes from. The kinetic identity `Σ_free W − ΔKE` (work on the free particles
 //! minus their kinetic-energy change) is the bookkeeping check: it vanishes to round-off.
 
-use crate::forces::{Forces, DAMPING, HAMAKER, MECHANISMS, NORMAL, TANGENTIAL};
+use crate::forces::{Forces, DAMPING, MECHANISMS, NORMAL, TANGENTIAL};
 use crate::particles::Particles;
 use crate::vec3::{self, Vec3};
 
@@ -158,7 +158,7 @@ impl Ledger {
         self.stored_tangential = now.stored[2];
         self.work_external += external;
         self.work_on_free += on_free;
-        self.absorbed_normal -= work[NORMAL] + work[HAMAKER];
+        self.absorbed_normal -= work[NORMAL];
         self.absorbed_tangential -= work[TANGENTIAL];
         self.absorbed_damping -= work[DAMPING];
         let d = &now.losses;

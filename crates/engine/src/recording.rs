@@ -88,7 +88,7 @@ impl System {
         if let Some(k) = self.pairs.find(probe.i as u32, probe.j as u32) {
             let r = &self.forces.results[k];
             if r.active {
-                s.normal_force = r.p[0] + r.p[1] + r.p[2];
+                s.normal_force = r.p[0] + r.p[1];
                 s.tangential_force = vec3::norm(r.tangential);
                 s.contact_radius = r.a;
                 s.in_contact = r.in_contact;
