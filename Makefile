@@ -35,5 +35,11 @@ validate: $(STAMP)
 	cargo test --release --locked -p powderdamp-engine -- --include-ignored
 	$(PY) -m pytest -q -m validate
 
+# Speed (docs/performance.md): the reference shear cell, both models, 1 and 2 threads, then the
+# Criterion benchmarks of the contact kernels.
+bench: $(STAMP)
+	for m in one-gamma default; do for t in 1 2; do $(VENV)/bin/powderdamp bench --model $$m --threads $$t; done; done
+	cargo bench --locked -p powderdamp-bench
+
 clean:
 	rm -rf $(VENV) target runs

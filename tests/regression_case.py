@@ -29,7 +29,7 @@ def digest(a: np.ndarray) -> str:
 def observables(model: str, threads: int = 1) -> dict:
     """Hex floats of the final ledger and record, digests of the final state and series."""
     s = benchmark.build(benchmark.read_packing(benchmark.default_packing()), model)
-    s._inner.set_threads(threads)
+    s.set_threads(threads)
     rec = s.run(STEPS, RECORD_EVERY)
     out = {k: float(rec[k][-1]).hex() for k in LEDGER_KEYS}
     out["n_contacts"] = [int(c) for c in rec["n_contacts"]]

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from powderdamp import ParameterError
-from powderdamp.analysis import block_average
+from powderdamp.analysis import block_average, steady_state_start
 from powderdamp.scenario import ShearScenario, from_dict, load, with_overrides
-from powderdamp.shear import build_cell, build_system, run_shear
+from powderdamp.shear import build_cell, build_system, observe, run_shear
 
 SMALL = {
     "schema": 1,
@@ -182,16 +182,30 @@ def test_every_scenario_file_in_the_repository_is_valid():
 
 
 @pytest.mark.validate
-def test_paper_cell_reaches_a_steady_state_where_wall_and_bulk_stress_agree():
-    s = with_overrides(ShearScenario(), run={"duration": 0.02, "bin_steps": 2000})
-    res = run_shear(s)
-    summary = res.summary
-    assert summary["steady"], summary
-    err = math.hypot(summary["shear_stress_stderr"], summary["bulk_shear_stress_stderr"])
-    assert abs(summary["shear_stress_mean"] - summary["bulk_shear_stress_mean"]) <= 3 * err
-    w = _window(res)
-    mean, e = block_average(res.series["top_force_x"][w] + res.series["bottom_force_x"][w])
+def test_settled_reference_cell_reaches_a_steady_state_where_wall_and_bulk_stress_agree():
+    # The settled reference packing (bench/data, docs/performance.md) with the default material
+    # and model, top wall at 0.1 m/s, 5 ms (1.1 strain; about 8 minutes here): it is steady
+    # from about 1.3 ms (measured 10.1 ± 0.3 kPa). A loose packing would need tens of ms.
+    from powderdamp import benchmark
+    from powderdamp.scenario import CellOptions
+
+    system = benchmark.build(benchmark.read_packing(benchmark.default_packing()), "default")
+    cell = build_cell(CellOptions(gap=4.67e-4))
+    assert len(cell.wall_positions) == 160
+    rec = system.run(2_500_000, 2000)
+    series = observe(rec, cell, system.n_particles - 160)
+    tau = series["shear_stress"]
+    i0 = steady_state_start(tau)
+    assert i0 is not None and series["time"][i0] < 2.5e-3, "steady within the first half"
+    w = slice(i0, None)
+    tau_mean, tau_err = block_average(tau[w])
+    bulk_mean, bulk_err = block_average(series["bulk_shear_stress"][w])
+    assert tau_mean > 10 * tau_err > 0
+    assert abs(tau_mean - bulk_mean) <= 3 * math.hypot(tau_err, bulk_err)
+    mean, e = block_average(series["top_force_x"][w] + series["bottom_force_x"][w])
     assert abs(mean) <= 3 * e
+    led = system.ledger()
+    assert abs(led["residual"]) < 0.02 * led["work_external"]
 
 
 @pytest.mark.filterwarnings("ignore:only")

@@ -185,7 +185,7 @@ def run_benchmark(
     per_step, contacts, splits = [], [], []
     for _ in range(repeats):
         s = build(packing, model)
-        s._inner.set_threads(threads)
+        s.set_threads(threads)
         s._inner.set_timing(True)
         t0 = time.perf_counter()
         rec = s.run(steps, record_every=max(1, steps // 20))

@@ -181,6 +181,17 @@ class System:
         """One row of observables for the current state (arrays of length 1)."""
         return self._inner.sample(list(probes))
 
+    @property
+    def threads(self) -> int:
+        """Threads a run uses (default one per core; a system of fewer than 256 particles and
+        pairs runs on one). Results are bit-identical for any thread count."""
+        return self._inner.threads
+
+    def set_threads(self, threads: int | None) -> None:
+        """Run on ``threads`` threads from now on (``None``: one per core). While a run is in
+        progress its helper threads spin between the phases of a step (docs/performance.md)."""
+        self._inner.set_threads(None if threads is None else int(threads))
+
     # -- running -------------------------------------------------------------------------
     def run(
         self,

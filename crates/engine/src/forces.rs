@@ -8,12 +8,12 @@
 //! Forces are kept per family (normal: JKR or Hamaker; tangential; damping) so that the energy
 //! ledger can book the work of each.
 
+use crate::chunks::{self, PerChunk, PAIR_CHUNK, PARTICLE_CHUNK};
 use crate::contact::{self, ContactModel, Losses, PairForces, PairGeometry};
 use crate::domain::Domain;
 use crate::material::PairConstants;
 use crate::pairs::PairTable;
 use crate::particles::{Particles, FREE};
-use crate::chunks::{self, PerChunk, PAIR_CHUNK, PARTICLE_CHUNK};
 use crate::vec3::{self, Vec3};
 
 /// Family index of the per-particle force arrays: the normal force (JKR contact and Hamaker

@@ -4,6 +4,7 @@
 //! Everything that determines the future is in plain fields, so that the state can be saved
 //! and restored exactly.
 
+use crate::chunks::{self, Partition, PerChunk, Strided, MIN_PARALLEL, PARTICLE_CHUNK};
 use crate::contact::ContactModel;
 use crate::domain::Domain;
 use crate::error::{require_finite, require_positive, EngineError};
@@ -16,9 +17,8 @@ use crate::neighbours::NeighbourSearch;
 use crate::observe::{Probe, Record};
 use crate::pairs::PairTable;
 use crate::particles::{Particles, FREE};
-use crate::recording::Bin;
-use crate::chunks::{self, Partition, PerChunk, Strided, MIN_PARALLEL, PARTICLE_CHUNK};
 use crate::recording;
+use crate::recording::Bin;
 use crate::team;
 use crate::timing::{Lap, Phase, PhaseTimes};
 use crate::vec3::{self, Vec3};

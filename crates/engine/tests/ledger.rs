@@ -40,7 +40,8 @@ fn energy_ledger_closes_over_an_adhesive_oblique_collision_to_its_integration_er
 fn collision_residual_is_below_1e_4_at_0_1_ns_and_shrinks_with_the_time_step() {
     for mode in [Hysteresis::Switch, Hysteresis::Pinned] {
         let model = ContactModel { hysteresis: mode, ..Default::default() };
-        let r: Vec<f64> = [2e-10, 1e-10, 5e-11].iter().map(|&dt| collision_residual(model, dt, 1.0, 0.0).0.abs()).collect();
+        let r: Vec<f64> =
+            [2e-10, 1e-10, 5e-11].iter().map(|&dt| collision_residual(model, dt, 1.0, 0.0).0.abs()).collect();
         assert!(r[1] <= 1e-4, "{mode:?}: residual {} at 0.1 ns", r[1]);
         assert!(r[1] < 0.8 * r[0] && r[2] < 0.8 * r[1], "{mode:?}: residuals {r:?} do not shrink with dt");
     }

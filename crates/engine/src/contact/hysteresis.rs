@@ -168,8 +168,7 @@ fn advance(alpha: f64, c: &PairConstants, mode: Hysteresis, band: f64, s: &mut N
             let mut reversals = 0;
             if s.branch == Branch::Loading {
                 s.alpha_turn = s.alpha_turn.max(alpha);
-                let on_loading =
-                    if alpha >= s.alpha_turn - band { c.curve_a.stable_radius(alpha, s.a) } else { None };
+                let on_loading = if alpha >= s.alpha_turn - band { c.curve_a.stable_radius(alpha, s.a) } else { None };
                 match on_loading {
                     Some(a) => s.a = a,
                     None => {

@@ -174,12 +174,15 @@ pub fn tangential_force(x: &TangentialInput, s: &mut TangentialState) -> Tangent
             vec3::scale(proj, 1.0 + q * (0.5 + 0.375 * q))
         } else {
             let p2 = vec3::dot(proj, proj);
-            if p2 > 0.0 { vec3::scale(proj, (m2 / p2).sqrt()) } else { vec3::ZERO }
+            if p2 > 0.0 {
+                vec3::scale(proj, (m2 / p2).sqrt())
+            } else {
+                vec3::ZERO
+            }
         };
     }
     let (r, e, g) = (x.r_star, x.e_star, x.g_star);
-    let peeling =
-        if s.peeled { None } else { peeling_radius_cubed(x.a_normal, x.p, x.pc, s.t_prev_sq, r, e, g) };
+    let peeling = if s.peeled { None } else { peeling_radius_cubed(x.a_normal, x.p, x.pc, s.t_prev_sq, r, e, g) };
     if peeling.is_none() {
         s.peeled = true;
     }

@@ -1,0 +1,49 @@
+"""`powderdamp bench`: the keys scripts read, the reference packing reader, the fallback."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from powderdamp import benchmark
+
+KEYS = {"us_per_step", "particle_steps_per_second", "contacts_per_step", "ns_per_contact", "threads", "model", "split"}
+
+
+def test_bench_json_has_the_documented_keys_with_consistent_values():
+    r = subprocess.run(
+        [sys.executable, "-m", "powderdamp", "bench", "--steps", "200", "--repeats", "1", "--threads", "2", "--json"],
+        capture_output=True, text=True, check=True,
+    )
+    d = json.loads(r.stdout)
+    assert KEYS <= set(d)
+    assert d["threads"] == 2 and d["model"] == "one-gamma"
+    assert set(d["split"]) == {"neighbours", "pair_forces", "accumulation", "integration", "recording"}
+    assert abs(sum(d["split"].values()) - 1.0) < 1e-9
+    assert d["particle_steps_per_second"] == pytest.approx(832 / (d["us_per_step"] * 1e-6))
+    assert d["ns_per_contact"] == pytest.approx(d["us_per_step"] * 1e3 / d["contacts_per_step"])
+    assert 200 < d["contacts_per_step"] < 2000
+
+
+def test_bench_refuses_bad_options_with_a_usage_error():
+    for args in (["--steps", "0"], ["--threads", "0"], ["--model", "nope"]):
+        r = subprocess.run([sys.executable, "-m", "powderdamp", "bench", *args], capture_output=True, text=True)
+        assert r.returncode == 2, (args, r.stderr)
+
+
+def test_reference_packing_is_read_with_its_box_and_groups():
+    p = benchmark.read_packing(benchmark.default_packing())
+    assert p.positions.shape == (832, 3)
+    assert (p.group_index == 0).sum() == 80 and (p.group_index == 1).sum() == 80
+    assert p.domain.periodic == (True, False, True)
+    assert p.domain.hi[0] == pytest.approx(2.0e-3) and p.domain.hi[2] == pytest.approx(4.0e-4)
+    assert np.all(p.radii > 0)
+
+
+def test_a_packing_without_a_periodic_box_is_refused(tmp_path):
+    f = tmp_path / "p.csv"
+    f.write_text("# no box\nid,group,radius,density,x,y,z,vx,vy,vz,wx,wy,wz\n1,free,1e-5,2700,0,0,0,0,0,0,0,0,0\n")
+    with pytest.raises(ValueError, match="periodic"):
+        benchmark.read_packing(f)
