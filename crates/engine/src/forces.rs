@@ -62,21 +62,8 @@ pub struct Forces {
     /// Torque from tangential forces, N m.
     pub torque: Vec<Vec3>,
     pub results: Vec<PairResult>,
-    /// Stored energies: normal (JKR elastic + surface), Hamaker, tangential spring, J.
-    pub stored: [f64; 3],
-    /// Pairs in contact.
-    pub n_contacts: usize,
-    /// Pairs in contact with both particles free.
-    pub n_contacts_free: usize,
-    /// Contact virial Σ d ⊗ f_j over interacting pairs with a free particle, N m.
-    pub virial: [[f64; 3]; 3],
-    /// Energy dissipated over the last step, summed over pairs, by mechanism, J.
-    pub losses: Losses,
-    /// Switch-mode branch reversals over the last step.
-    pub reversals: u64,
-    /// Whether any pair exerted a force of each family (a family without is skipped by the
-    /// ledger: its work is exactly zero).
-    pub any: [bool; MECHANISMS],
+    /// Totals of the last evaluation over the pairs.
+    pub totals: PairSums,
     /// Per-chunk sums of the last evaluation (scratch).
     partials: Vec<PairSums>,
     /// Estimated cost of each chunk of pairs at the last evaluation (places the threads' work).
@@ -176,23 +163,25 @@ fn evaluate_pair(
     sums.add_pair(p, key, &f, r, d);
 }
 
-/// Evaluate every pair and accumulate onto the particles (buffers are overwritten).
-pub fn compute(x: &ForceInputs, table: &mut PairTable, out: &mut Forces) {
-    evaluate(x, table, out, &[]);
-    accumulate(table, out);
-}
-
 /// Per-step totals over a run of pairs, summed in pair order (and chunks in chunk order).
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct PairSums {
     /// Pairs within reach (evaluated through the contact laws).
     pub evaluated: usize,
+    /// Stored energies: normal (JKR elastic + surface), Hamaker, tangential spring, J.
     pub stored: [f64; 3],
+    /// Pairs in contact.
     pub n_contacts: usize,
+    /// Pairs in contact with both particles free.
     pub n_contacts_free: usize,
+    /// Contact virial Σ d ⊗ f_j over interacting pairs with a free particle, N m.
     pub virial: [[f64; 3]; 3],
+    /// Energy dissipated over the step, by mechanism, J.
     pub losses: Losses,
+    /// Switch-mode branch reversals over the step.
     pub reversals: u64,
+    /// Whether any pair exerted a force of each family (a family without is skipped by the
+    /// ledger: its work is exactly zero).
     pub any: [bool; MECHANISMS],
 }
 
@@ -281,13 +270,7 @@ pub fn evaluate(x: &ForceInputs, table: &mut PairTable, out: &mut Forces, blocks
     out.pair_costs.clear();
     out.pair_costs.extend(partials.iter().map(|p| PAIR_CHUNK as f64 + 25.0 * p.evaluated as f64));
     out.partials = partials;
-    out.stored = total.stored;
-    out.n_contacts = total.n_contacts;
-    out.n_contacts_free = total.n_contacts_free;
-    out.virial = total.virial;
-    out.losses = total.losses;
-    out.reversals = total.reversals;
-    out.any = total.any;
+    out.totals = total;
 }
 
 /// Gather the pair results onto each particle (buffers overwritten), in parallel over

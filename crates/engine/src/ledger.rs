@@ -119,12 +119,12 @@ impl Ledger {
         *self = Ledger {
             kinetic_translational: kt,
             kinetic_rotational: kr,
-            stored_normal: f.stored[0],
-            stored_hamaker: f.stored[1],
-            stored_tangential: f.stored[2],
+            stored_normal: f.totals.stored[0],
+            stored_hamaker: f.totals.stored[1],
+            stored_tangential: f.totals.stored[2],
             initial_kinetic: kt + kr,
-            initial_normal_hamaker: f.stored[0] + f.stored[1],
-            initial_tangential: f.stored[2],
+            initial_normal_hamaker: f.totals.stored[0] + f.totals.stored[1],
+            initial_tangential: f.totals.stored[2],
             ..Default::default()
         };
     }
@@ -132,9 +132,13 @@ impl Ledger {
     /// The mechanisms that did work over a step (a mechanism without any force at either end
     /// does exactly zero work and is skipped), and whether any torque did.
     pub fn working(prev: &Forces, now: &Forces) -> Working {
-        let mut w = Working { mechanisms: [0; MECHANISMS], n: 0, torques: prev.any[TANGENTIAL] || now.any[TANGENTIAL] };
+        let mut w = Working {
+            mechanisms: [0; MECHANISMS],
+            n: 0,
+            torques: prev.totals.any[TANGENTIAL] || now.totals.any[TANGENTIAL],
+        };
         for k in 0..MECHANISMS {
-            if prev.any[k] || now.any[k] {
+            if prev.totals.any[k] || now.totals.any[k] {
                 w.mechanisms[w.n] = k;
                 w.n += 1;
             }
@@ -153,21 +157,21 @@ impl Ledger {
         // Kinetic energies summed with the work, as `kinetic_of` sums them.
         self.kinetic_translational = kt;
         self.kinetic_rotational = kr;
-        self.stored_normal = now.stored[0];
-        self.stored_hamaker = now.stored[1];
-        self.stored_tangential = now.stored[2];
+        self.stored_normal = now.totals.stored[0];
+        self.stored_hamaker = now.totals.stored[1];
+        self.stored_tangential = now.totals.stored[2];
         self.work_external += external;
         self.work_on_free += on_free;
         self.absorbed_normal -= work[NORMAL];
         self.absorbed_tangential -= work[TANGENTIAL];
         self.absorbed_damping -= work[DAMPING];
-        let d = &now.losses;
+        let d = &now.totals.losses;
         self.dissipated_hysteresis += d.hysteresis;
         self.dissipated_formation += d.formation;
         self.dissipated_rupture += d.rupture;
         self.dissipated_friction += d.friction;
         self.dissipated_damping += d.damping;
-        self.branch_reversals += now.reversals;
+        self.branch_reversals += now.totals.reversals;
     }
 }
 

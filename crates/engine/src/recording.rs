@@ -71,7 +71,7 @@ impl System {
                 vec3::add_assign(&mut slot[1], t[1]);
             }
         }
-        bin.add_step(&partials, &self.forces.virial);
+        bin.add_step(&partials, &self.forces.totals.virial);
     }
 
     /// Centre of each group at time `t` (its reference centroid, displaced), m.
@@ -134,8 +134,8 @@ impl System {
         rec.dissipated_friction.push(l.dissipated_friction);
         rec.dissipated_damping.push(l.dissipated_damping);
         rec.energy_residual.push(l.residual());
-        rec.n_contacts.push(self.forces.n_contacts as f64);
-        rec.n_contacts_free.push(self.forces.n_contacts_free as f64);
+        rec.n_contacts.push(self.forces.totals.n_contacts as f64);
+        rec.n_contacts_free.push(self.forces.totals.n_contacts_free as f64);
         let norm = 1.0 / bin.steps as f64;
         for g in 0..self.groups.len() {
             rec.group_force.push(vec3::scale(bin.group_force[g], norm));

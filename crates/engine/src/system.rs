@@ -270,7 +270,8 @@ impl System {
         integrator::move_groups(&mut sys.particles, &sys.groups, &sys.config.domain, 0.0, 0.0, &mut sv);
         sys.step_velocity = sv;
         sys.rebuild();
-        sys.compute_forces(0.0, &mut Lap::start(false));
+        sys.evaluate_pairs(0.0);
+        forces::accumulate(&sys.pairs, &mut sys.forces);
         sys.ledger.start(&sys.particles, &sys.forces);
         Ok(sys)
     }
@@ -320,8 +321,9 @@ impl System {
         }
     }
 
-    /// Forces at the current positions with `slip_dt` the step that led here (0 at start).
-    fn compute_forces(&mut self, slip_dt: f64, lap: &mut Lap) {
+    /// Evaluate every pair at the current positions, with `slip_dt` the step that led here (0
+    /// at the start), on this step's blocks of pairs.
+    fn evaluate_pairs(&mut self, slip_dt: f64) {
         let inputs = ForceInputs {
             particles: &self.particles,
             step_velocity: &self.step_velocity,
@@ -331,10 +333,7 @@ impl System {
             reach: self.reach,
             dt: slip_dt,
         };
-        forces::evaluate(&inputs, &mut self.pairs, &mut self.forces, &[]);
-        lap.book(&mut self.timing, Phase::PairForces);
-        forces::accumulate(&self.pairs, &mut self.forces);
-        lap.book(&mut self.timing, Phase::Accumulation);
+        forces::evaluate(&inputs, &mut self.pairs, &mut self.forces, &self.partition.pairs);
     }
 
     /// Advance one time step.
@@ -369,16 +368,7 @@ impl System {
         }
         self.rebuild_flags = flags;
         lap.book(&mut self.timing, Phase::Neighbours);
-        let inputs = ForceInputs {
-            particles: &self.particles,
-            step_velocity: &self.step_velocity,
-            domain: &self.config.domain,
-            model: &self.config.model,
-            constants: &self.constants,
-            reach: self.reach,
-            dt,
-        };
-        forces::evaluate(&inputs, &mut self.pairs, &mut self.forces, &self.partition.pairs);
+        self.evaluate_pairs(dt);
         lap.book(&mut self.timing, Phase::PairForces);
         self.finish_step(gravity, dt, t1);
         lap.book(&mut self.timing, Phase::Accumulation);
@@ -474,7 +464,7 @@ impl System {
         });
         self.ledger.book_step(&sums, &self.forces);
         self.step_sums = sums;
-        self.bin.add_step(&group_sums, &self.forces.virial);
+        self.bin.add_step(&group_sums, &self.forces.totals.virial);
         self.group_sums = group_sums;
     }
 

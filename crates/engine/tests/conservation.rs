@@ -80,7 +80,7 @@ fn newtons_third_law_holds_for_every_contact_force() {
         let f1 = s.forces.total(1);
         let scale = norm(f0).max(1e-300);
         assert!(norm([f0[0] + f1[0], f0[1] + f1[1], f0[2] + f1[2]]) <= 1e-15 * scale);
-        if s.forces.n_contacts > 0 {
+        if s.forces.totals.n_contacts > 0 {
             in_contact += 1;
         }
     }
@@ -94,7 +94,7 @@ fn linear_and_angular_momentum_are_conserved_in_free_collisions() {
     let mut max_contacts = 0;
     for _ in 0..2000 {
         s.step();
-        max_contacts = max_contacts.max(s.forces.n_contacts);
+        max_contacts = max_contacts.max(s.forces.totals.n_contacts);
     }
     assert!(max_contacts > 0);
     let (l1, a1) = momenta(&s);

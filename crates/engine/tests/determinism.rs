@@ -45,13 +45,13 @@ fn run_with_threads(threads: usize) -> System {
 fn results_are_bit_identical_for_any_number_of_threads() {
     let one = run_with_threads(1);
     assert!(one.pairs.len() >= powderdamp_engine::forces::PARALLEL_THRESHOLD, "the parallel path must run");
-    assert!(one.forces.n_contacts > 100, "contacts must form: {}", one.forces.n_contacts);
+    assert!(one.forces.totals.n_contacts > 100, "contacts must form: {}", one.forces.totals.n_contacts);
     for threads in [2, 3] {
         let other = run_with_threads(threads);
         assert_eq!(one.particles.position, other.particles.position, "{threads} threads");
         assert_eq!(one.particles.velocity, other.particles.velocity);
         assert_eq!(one.particles.omega, other.particles.omega);
         assert_eq!(one.ledger, other.ledger);
-        assert_eq!(one.forces.virial, other.forces.virial);
+        assert_eq!(one.forces.totals.virial, other.forces.totals.virial);
     }
 }

@@ -47,7 +47,7 @@ fn a_pair_across_the_periodic_boundary_feels_the_same_force_as_inside() {
             }
         }
     }
-    assert!(inside.forces.n_contacts == across.forces.n_contacts);
+    assert!(inside.forces.totals.n_contacts == across.forces.totals.n_contacts);
 }
 
 #[test]

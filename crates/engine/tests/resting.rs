@@ -67,7 +67,7 @@ fn a_seated_sphere_under_a_sideways_load_below_the_sliding_limit_stays_put() {
         let (drift, s) = horizontal_drift(model, 0.25, 100_000);
         // Elastic tangential deflection only: T/(8G*a) is ~1 nm here.
         assert!(drift < 5e-9, "{mode:?}: drifted {drift} m");
-        assert_eq!(s.forces.n_contacts, 3, "{mode:?}: lost a contact");
+        assert_eq!(s.forces.totals.n_contacts, 3, "{mode:?}: lost a contact");
         assert!(s.ledger.dissipated_friction >= 0.0);
     }
 }
