@@ -47,3 +47,22 @@ def test_a_packing_without_a_periodic_box_is_refused(tmp_path):
     f.write_text("# no box\nid,group,radius,density,x,y,z,vx,vy,vz,wx,wy,wz\n1,free,1e-5,2700,0,0,0,0,0,0,0,0,0\n")
     with pytest.raises(ValueError, match="periodic"):
         benchmark.read_packing(f)
+
+
+def test_a_large_system_gives_and_takes_particles_in_input_order_though_stored_spatially():
+    p = benchmark.read_packing(benchmark.default_packing())
+    s = benchmark.build(p, "one-gamma")
+    assert np.array_equal(s.positions(), p.positions)
+    assert np.array_equal(s.radii(), p.radii)
+    assert np.array_equal(s.velocities()[p.group_index == -1], p.velocities[p.group_index == -1])
+    # A probe names input indices: two touching free spheres keep their contact history.
+    free = np.flatnonzero(p.group_index == -1)
+    d = np.linalg.norm(p.positions[free][:, None] - p.positions[free][None], axis=2)
+    np.fill_diagonal(d, np.inf)
+    gap = d - (p.radii[free][:, None] + p.radii[free][None])
+    a, b = np.unravel_index(np.argmin(gap), gap.shape)
+    i, j = int(free[a]), int(free[b])
+    rec = s.run(10, 10, probes=[(i, j)])
+    alpha = p.radii[i] + p.radii[j] - np.linalg.norm(s.positions()[i] - s.positions()[j])
+    assert rec["probe_alpha"][-1, 0] == pytest.approx(alpha, rel=1e-9, abs=1e-15)
+    assert s.pair_constants(i, j)["r_star"] == pytest.approx(p.radii[i] * p.radii[j] / (p.radii[i] + p.radii[j]))
