@@ -72,11 +72,12 @@ pub fn kick_one(v: &mut Vec3, w: &mut Vec3, force: Vec3, torque: Vec3, gravity: 
     }
 }
 
-/// Where a group goes over a step from `t0` to `t1`: its displacement at `t1`, its exact
-/// velocity there and its mean velocity over the step (what the contact laws see).
+/// Where a group goes over a step from `t0` to `t1`: its displacement and centre at `t1`, its
+/// exact velocity there and its mean velocity over the step (what the contact laws see).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct GroupStep {
     pub d1: Vec3,
+    pub centre: Vec3,
     pub v: Vec3,
     pub v_step: Vec3,
 }
@@ -86,7 +87,7 @@ impl GroupStep {
         let d1 = g.motion.displacement(t1);
         let d0 = g.motion.displacement(t0);
         let v_step = if t1 > t0 { vec3::scale(vec3::sub(d1, d0), 1.0 / (t1 - t0)) } else { g.motion.velocity(t1) };
-        GroupStep { d1, v: g.motion.velocity(t1), v_step }
+        GroupStep { d1, centre: vec3::add(g.centroid, d1), v: g.motion.velocity(t1), v_step }
     }
 }
 

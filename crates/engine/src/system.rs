@@ -370,7 +370,7 @@ impl System {
         lap.book(&mut self.timing, Phase::Neighbours);
         self.evaluate_pairs(dt);
         lap.book(&mut self.timing, Phase::PairForces);
-        self.finish_step(gravity, dt, t1);
+        self.finish_step(gravity, dt);
         lap.book(&mut self.timing, Phase::Accumulation);
         self.time = t1;
         self.steps += 1;
@@ -390,7 +390,7 @@ impl System {
     /// The end of a step, per particle in one pass over blocks of particles: the forces from
     /// the pairs (gathered in parallel, else scattered beforehand, with the same bits), the
     /// second half kick and the ledger's sums; then the ledger booking.
-    fn finish_step(&mut self, gravity: Vec3, dt: f64, t1: f64) {
+    fn finish_step(&mut self, gravity: Vec3, dt: f64) {
         let n = self.particles.len();
         let gather = chunks::parallel(n, PARTICLE_CHUNK);
         if !gather {
@@ -400,7 +400,6 @@ impl System {
         let h = 0.5 * dt;
         let mut sums = std::mem::take(&mut self.step_sums);
         chunks::reset_partials(&mut sums, n, PARTICLE_CHUNK);
-        let centres = &self.group_centres(t1);
         let p = &mut self.particles;
         let (mass, inv_mass, inv_inertia) = (&p.mass, &p.inv_mass, &p.inv_inertia);
         let (prev, table, v0, w0) = (&self.prev_forces, &self.pairs, &self.v0, &self.w0);
@@ -409,7 +408,7 @@ impl System {
         let mut group_sums = std::mem::take(&mut self.group_sums);
         group_sums.clear();
         group_sums.resize(n.div_ceil(PARTICLE_CHUNK) * n_groups, [vec3::ZERO; 2]);
-        let (position, group, domain) = (&p.position, &p.group, &self.config.domain);
+        let (position, group, domain, steps) = (&p.position, &p.group, &self.config.domain, &self.group_steps);
         let data = (
             &mut self.forces.force[..],
             &mut self.forces.torque[..],
@@ -426,11 +425,11 @@ impl System {
                     if gather {
                         forces::gather(i, table, results, &mut force[k], &mut torque[k]);
                     }
+                    let total = forces::total_of(&force[k]);
                     if group[i] != FREE {
                         // The recording bin's group sums, per chunk as `add_to_bin` makes them.
                         let g = group[i] as usize;
-                        let f = forces::total_of(&force[k]);
-                        let t = recording::member_terms(f, torque[k], position[i], centres[g], domain);
+                        let t = recording::member_terms(total, torque[k], position[i], steps[g].centre, domain);
                         let slot = &mut gsums.0[c * n_groups + g];
                         vec3::add_assign(&mut slot[0], t[0]);
                         vec3::add_assign(&mut slot[1], t[1]);
@@ -438,7 +437,7 @@ impl System {
                     integrator::kick_one(
                         &mut v[k],
                         &mut w[k],
-                        forces::total_of(&force[k]),
+                        total,
                         torque[k],
                         gravity,
                         h,
@@ -483,6 +482,16 @@ impl System {
         Ok(())
     }
 
+    /// Threads `run` uses: `threads` (default one per core), or one for a system of fewer than
+    /// [`MIN_PARALLEL`] particles and pairs.
+    pub fn run_threads(&self) -> usize {
+        if self.particles.len() >= MIN_PARALLEL || self.pairs.len() >= MIN_PARALLEL {
+            self.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        } else {
+            1
+        }
+    }
+
     /// Probes (given in input indices) in storage indices.
     pub(crate) fn stored_probes(&self, probes: &[Probe]) -> Vec<Probe> {
         probes.iter().map(|p| Probe { i: self.rank[p.i] as usize, j: self.rank[p.j] as usize }).collect()
@@ -518,12 +527,7 @@ impl System {
         let probes = &probes[..];
         // A team of spinning threads for the run's parallel phases (module `team`); a system
         // too small to split runs on this thread alone.
-        let threads = if self.particles.len() >= MIN_PARALLEL || self.pairs.len() >= MIN_PARALLEL {
-            self.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        } else {
-            1
-        };
-        team::with_team(threads, || self.run_steps(n_steps, record_every, probes, rec))
+        team::with_team(self.run_threads(), || self.run_steps(n_steps, record_every, probes, rec))
     }
 
     fn run_steps(

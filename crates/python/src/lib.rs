@@ -68,10 +68,10 @@ impl System {
         Ok(())
     }
 
-    /// Threads a run uses (a system of at most one chunk of pairs and particles runs on one).
+    /// Threads a run uses (a system of fewer than 256 particles and pairs runs on one).
     #[getter]
     fn threads(&self) -> usize {
-        self.inner.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        self.inner.run_threads()
     }
 
     /// Switch the per-phase timing on (zeroed) or off.
