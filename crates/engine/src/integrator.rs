@@ -83,11 +83,18 @@ pub struct GroupStep {
 }
 
 impl GroupStep {
+    /// A group's step from `t0` to `t1` (a dynamic group after its [`RigidGroup::kick_drift`]).
     pub fn new(g: &RigidGroup, t0: f64, t1: f64) -> Self {
-        let d1 = g.motion.displacement(t1);
-        let d0 = g.motion.displacement(t0);
-        let v_step = if t1 > t0 { vec3::scale(vec3::sub(d1, d0), 1.0 / (t1 - t0)) } else { g.motion.velocity(t1) };
-        GroupStep { d1, centre: vec3::add(g.centroid, d1), v: g.motion.velocity(t1), v_step }
+        let d1 = g.displacement(t1);
+        let (v, v_step) = if g.motion.is_dynamic() {
+            let (v_step, v_end) = g.step_velocities(t1 - t0);
+            (v_end, v_step)
+        } else {
+            let d0 = g.motion.displacement(t0);
+            let v_step = if t1 > t0 { vec3::scale(vec3::sub(d1, d0), 1.0 / (t1 - t0)) } else { g.motion.velocity(t1) };
+            (g.motion.velocity(t1), v_step)
+        };
+        GroupStep { d1, centre: vec3::add(g.centroid, d1), v, v_step }
     }
 }
 

@@ -51,6 +51,10 @@ pub struct Record {
     pub group_torque: Vec<Vec3>,
     /// Group displacement from its reference position at the row's time, m.
     pub group_displacement: Vec<Vec3>,
+    /// Group velocity at the row's time, m/s.
+    pub group_velocity: Vec<Vec3>,
+    /// Energy of a dynamic group's structure (mass and spring) at the row's time, `[row][group]`, J.
+    pub structure_energy: Vec<f64>,
     /// Mean over the bin of the contact virial Σ d ⊗ f_j, row-major 3×3 per row, N m.
     pub virial: Vec<[f64; 9]>,
     /// Kinetic tensor Σ m v ⊗ v of the free particles at the row's time, row-major, J.

@@ -20,21 +20,11 @@ impl Bin {
     pub(crate) fn new(groups: usize) -> Self {
         Bin { group_force: vec![[0.0; 3]; groups], group_torque: vec![[0.0; 3]; groups], ..Default::default() }
     }
-    /// Add one step: per-chunk group sums `partials` (chunk-major, `[force, torque]` per
-    /// group), combined in chunk order, and the virial.
-    pub(crate) fn add_step(&mut self, partials: &[[Vec3; 2]], virial: &[[f64; 3]; 3]) {
-        let n_groups = self.group_force.len();
-        let mut f = vec![vec3::ZERO; n_groups];
-        let mut t = vec![vec3::ZERO; n_groups];
-        for chunk in partials.chunks(n_groups.max(1)) {
-            for (g, s) in chunk.iter().enumerate() {
-                vec3::add_assign(&mut f[g], s[0]);
-                vec3::add_assign(&mut t[g], s[1]);
-            }
-        }
-        for g in 0..n_groups {
-            vec3::add_assign(&mut self.group_force[g], f[g]);
-            vec3::add_assign(&mut self.group_torque[g], t[g]);
+    /// Add one step: each group's `[force, torque]` ([`combine`]) and the virial.
+    pub(crate) fn add_step(&mut self, totals: &[[Vec3; 2]], virial: &[[f64; 3]; 3]) {
+        for (g, t) in totals.iter().enumerate() {
+            vec3::add_assign(&mut self.group_force[g], t[0]);
+            vec3::add_assign(&mut self.group_torque[g], t[1]);
         }
         for a in 0..3 {
             for b in 0..3 {
@@ -52,11 +42,28 @@ impl Bin {
     }
 }
 
+/// Each group's `[force, torque]` from per-chunk sums `partials` (chunk-major, `[force,
+/// torque]` per group), combined in chunk order.
+pub(crate) fn combine(partials: &[[Vec3; 2]], n_groups: usize) -> Vec<[Vec3; 2]> {
+    let mut totals = vec![[vec3::ZERO; 2]; n_groups];
+    for chunk in partials.chunks(n_groups.max(1)) {
+        for (g, s) in chunk.iter().enumerate() {
+            vec3::add_assign(&mut totals[g][0], s[0]);
+            vec3::add_assign(&mut totals[g][1], s[1]);
+        }
+    }
+    totals
+}
+
 impl System {
     /// Add the current group forces, torques and contact virial to `bin`.
-    /// Add this step's group forces and torques and contact virial to the bin (the group sums
-    /// per chunk of particles, as the step computes them in parallel: [`member_terms`]).
     pub(crate) fn add_to_bin(&self, bin: &mut Bin) {
+        bin.add_step(&self.group_totals(), &self.forces.totals.virial);
+    }
+
+    /// The force and torque of the free particles on each group now (the group sums per
+    /// chunk of particles, as the step computes them in parallel: [`member_terms`]).
+    pub(crate) fn group_totals(&self) -> Vec<[Vec3; 2]> {
         let n_groups = self.groups.len();
         let n = self.particles.len();
         let centres = self.group_centres(self.time);
@@ -71,12 +78,12 @@ impl System {
                 vec3::add_assign(&mut slot[1], t[1]);
             }
         }
-        bin.add_step(&partials, &self.forces.totals.virial);
+        combine(&partials, n_groups)
     }
 
     /// Centre of each group at time `t` (its reference centroid, displaced), m.
     pub(crate) fn group_centres(&self, t: f64) -> Vec<Vec3> {
-        self.groups.iter().map(|g| vec3::add(g.centroid, g.motion.displacement(t))).collect()
+        self.groups.iter().map(|g| vec3::add(g.centroid, g.displacement(t))).collect()
     }
 
     /// Sample a probe pair now (storage indices, [`System::storage_index`]).
@@ -140,7 +147,9 @@ impl System {
         for g in 0..self.groups.len() {
             rec.group_force.push(vec3::scale(bin.group_force[g], norm));
             rec.group_torque.push(vec3::scale(bin.group_torque[g], norm));
-            rec.group_displacement.push(self.groups[g].motion.displacement(self.time));
+            rec.group_displacement.push(self.groups[g].displacement(self.time));
+            rec.group_velocity.push(self.groups[g].velocity(self.time));
+            rec.structure_energy.push(self.groups[g].structure_energy());
         }
         let mut v = [0.0; 9];
         for a in 0..3 {

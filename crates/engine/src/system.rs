@@ -190,7 +190,7 @@ impl System {
         let mut groups: Vec<RigidGroup> = config
             .groups
             .iter()
-            .map(|m| RigidGroup { motion: *m, members: Vec::new(), reference: Vec::new(), centroid: [0.0; 3] })
+            .map(|m| RigidGroup::new(*m))
             .collect();
         let mut member_reference = vec![vec3::ZERO; n];
         for (k, &i) in order.iter().enumerate() {
@@ -272,6 +272,9 @@ impl System {
         sys.rebuild();
         sys.evaluate_pairs(0.0);
         forces::accumulate(&sys.pairs, &mut sys.forces);
+        for (g, t) in sys.group_totals().into_iter().enumerate() {
+            sys.groups[g].kick(t[0], 0.0);
+        }
         sys.ledger.start(&sys.particles, &sys.forces);
         Ok(sys)
     }
@@ -345,6 +348,9 @@ impl System {
         std::mem::swap(&mut self.forces, &mut self.prev_forces);
         let t1 = (self.steps + 1) as f64 * dt;
         let time = self.time;
+        for g in self.groups.iter_mut() {
+            g.kick_drift(time, dt);
+        }
         self.group_steps.clear();
         self.group_steps.extend(self.groups.iter().map(|g| GroupStep::new(g, time, t1)));
         integrator::kick_drift(
@@ -463,7 +469,11 @@ impl System {
         });
         self.ledger.book_step(&sums, &self.forces);
         self.step_sums = sums;
-        self.bin.add_step(&group_sums, &self.forces.totals.virial);
+        let totals = recording::combine(&group_sums, n_groups);
+        for (g, t) in self.groups.iter_mut().zip(&totals) {
+            g.kick(t[0], dt);
+        }
+        self.bin.add_step(&totals, &self.forces.totals.virial);
         self.group_sums = group_sums;
     }
 

@@ -118,7 +118,7 @@ fn energy_ledger_closes_with_a_sinusoidally_driven_wall_and_gravity() {
     let r = 40e-6;
     let config = SystemConfig {
         gravity: [0.0, -9.81e3, 0.0],
-        groups: vec![Motion::Fixed, Motion::Sinusoid { axis: 1, amplitude: 30e-9, frequency: 2e5 }],
+        groups: vec![Motion::Fixed, Motion::Sinusoid { axis: 1, amplitude: 30e-9, frequency: 2e5, start: 0.0 }],
         ..Default::default()
     };
     let input = ParticleInput {

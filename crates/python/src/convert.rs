@@ -9,6 +9,8 @@ use powderdamp_engine::system::{ParticleInput, SystemConfig};
 use powderdamp_engine::{Domain, Material, Motion, PairConstants, Record};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
+use std::str::FromStr;
+use strum::VariantNames;
 
 fn err(msg: String) -> PyErr {
     ParameterError::new_err(msg)
@@ -41,12 +43,12 @@ impl<'py> Fields<'py> {
     fn f64_or(&self, key: &str, default: f64) -> PyResult<f64> {
         Ok(self.get::<f64>(key)?.unwrap_or(default))
     }
-    fn choice<T: Copy>(&self, key: &str, default: T, options: &[(&str, T)]) -> PyResult<T> {
+    /// A choice slot: the engine's enum, named as the enum spells its variants (strum).
+    fn choice<T: Copy + FromStr + VariantNames>(&self, key: &str, default: T) -> PyResult<T> {
         match self.get::<String>(key)? {
             None => Ok(default),
-            Some(s) => options.iter().find(|(n, _)| *n == s).map(|(_, v)| *v).ok_or_else(|| {
-                let names: Vec<&str> = options.iter().map(|(n, _)| *n).collect();
-                err(format!("`{}.{key}` must be one of {}, got '{s}'", self.name, names.join(", ")))
+            Some(s) => T::from_str(&s).map_err(|_| {
+                err(format!("`{}.{key}` must be one of {}, got '{s}'", self.name, T::VARIANTS.join(", ")))
             }),
         }
     }
@@ -85,42 +87,41 @@ fn model_from_py(obj: &Bound<'_, PyAny>) -> PyResult<ContactModel> {
     )?;
     let d = ContactModel::default();
     Ok(ContactModel {
-        normal: f.choice("normal", d.normal, &[("jkr", NormalLaw::Jkr), ("hertz", NormalLaw::Hertz)])?,
-        hysteresis: f.choice(
-            "hysteresis",
-            d.hysteresis,
-            &[("switch", Hysteresis::Switch), ("pinned", Hysteresis::Pinned)],
-        )?,
-        separation: f.choice(
-            "separation",
-            d.separation,
-            &[("alpha_f", Separation::AlphaF), ("pull_off_force", Separation::PullOffForce)],
-        )?,
-        hamaker: f.choice(
-            "hamaker",
-            d.hamaker,
-            &[("off", HamakerForm::Off), ("paper", HamakerForm::Paper), ("derjaguin", HamakerForm::Derjaguin)],
-        )?,
+        normal: f.choice("normal", d.normal)?,
+        hysteresis: f.choice("hysteresis", d.hysteresis)?,
+        separation: f.choice("separation", d.separation)?,
+        hamaker: f.choice("hamaker", d.hamaker)?,
         hamaker_z0: f.f64_or("hamaker_z0", d.hamaker_z0)?,
         hamaker_range: f.f64_or("hamaker_range", d.hamaker_range)?,
-        tangential: f.choice(
-            "tangential",
-            d.tangential,
-            &[("thornton_yin", TangentialLaw::ThorntonYin), ("off", TangentialLaw::Off)],
-        )?,
-        spring_rescale: f.choice(
-            "spring_rescale",
-            d.spring_rescale,
-            &[("keep_force", SpringRescale::KeepForce), ("passive", SpringRescale::Passive)],
-        )?,
+        tangential: f.choice("tangential", d.tangential)?,
+        spring_rescale: f.choice("spring_rescale", d.spring_rescale)?,
         reversal_band: f.f64_or("reversal_band", d.reversal_band)?,
         damping_ratio: f.f64_or("damping_ratio", d.damping_ratio)?,
     })
 }
 
+/// The allowed names of each choice slot of the contact model, in the engine's order.
+pub fn model_choices<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("normal", NormalLaw::VARIANTS.to_vec())?;
+    d.set_item("hysteresis", Hysteresis::VARIANTS.to_vec())?;
+    d.set_item("separation", Separation::VARIANTS.to_vec())?;
+    d.set_item("hamaker", HamakerForm::VARIANTS.to_vec())?;
+    d.set_item("tangential", TangentialLaw::VARIANTS.to_vec())?;
+    d.set_item("spring_rescale", SpringRescale::VARIANTS.to_vec())?;
+    Ok(d)
+}
+
 fn motion_from_py(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Motion> {
-    let f = Fields::new(name, obj, &["motion", "velocity", "axis", "amplitude", "frequency"])?;
+    let f = Fields::new(
+        name,
+        obj,
+        &["motion", "velocity", "axis", "amplitude", "frequency", "start", "mass", "stiffness", "rest"],
+    )?;
     let kind: String = f.get("motion")?.unwrap_or_else(|| "fixed".to_string());
+    let required = |key: &str| -> PyResult<f64> {
+        f.get::<f64>(key)?.ok_or_else(|| err(format!("`{name}.{key}` is required")))
+    };
     match kind.as_str() {
         "fixed" => Ok(Motion::Fixed),
         "constant_velocity" => Ok(Motion::ConstantVelocity {
@@ -128,10 +129,21 @@ fn motion_from_py(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Motion> {
         }),
         "sinusoid" => Ok(Motion::Sinusoid {
             axis: f.get::<usize>("axis")?.unwrap_or(1),
-            amplitude: f.get::<f64>("amplitude")?.ok_or_else(|| err(format!("`{name}.amplitude` is required")))?,
-            frequency: f.get::<f64>("frequency")?.ok_or_else(|| err(format!("`{name}.frequency` is required")))?,
+            amplitude: required("amplitude")?,
+            frequency: required("frequency")?,
+            start: f.f64_or("start", 0.0)?,
         }),
-        other => Err(err(format!("`{name}.motion` must be one of fixed, constant_velocity, sinusoid, got '{other}'"))),
+        "spring" => Ok(Motion::Spring {
+            axis: f.get::<usize>("axis")?.unwrap_or(1),
+            mass: required("mass")?,
+            stiffness: required("stiffness")?,
+            rest: f.f64_or("rest", 0.0)?,
+            velocity: f.f64_or("velocity", 0.0)?,
+            start: f.f64_or("start", 0.0)?,
+        }),
+        other => Err(err(format!(
+            "`{name}.motion` must be one of fixed, constant_velocity, sinusoid, spring, got '{other}'"
+        ))),
     }
 }
 
@@ -257,6 +269,11 @@ pub fn record_to_dict<'py>(
     d.set_item("group_force", rows3(py, &r.group_force, rows, n_groups))?;
     d.set_item("group_torque", rows3(py, &r.group_torque, rows, n_groups))?;
     d.set_item("group_displacement", rows3(py, &r.group_displacement, rows, n_groups))?;
+    d.set_item("group_velocity", rows3(py, &r.group_velocity, rows, n_groups))?;
+    d.set_item(
+        "structure_energy",
+        PyArray1::from_slice(py, &r.structure_energy).reshape([rows, n_groups])?,
+    )?;
     d.set_item("virial", tensors(py, &r.virial))?;
     d.set_item("kinetic_tensor", tensors(py, &r.kinetic_tensor))?;
     let probe = |f: &dyn Fn(&powderdamp_engine::observe::ProbeSample) -> f64| -> PyResult<Bound<'py, PyArray2<f64>>> {
@@ -337,51 +354,14 @@ pub fn material_to_dict<'py>(py: Python<'py>, m: &Material) -> PyResult<Bound<'p
 
 pub fn model_to_dict<'py>(py: Python<'py>, m: &ContactModel) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item(
-        "normal",
-        match m.normal {
-            NormalLaw::Jkr => "jkr",
-            NormalLaw::Hertz => "hertz",
-        },
-    )?;
-    d.set_item(
-        "hysteresis",
-        match m.hysteresis {
-            Hysteresis::Switch => "switch",
-            Hysteresis::Pinned => "pinned",
-        },
-    )?;
-    d.set_item(
-        "separation",
-        match m.separation {
-            Separation::AlphaF => "alpha_f",
-            Separation::PullOffForce => "pull_off_force",
-        },
-    )?;
-    d.set_item(
-        "hamaker",
-        match m.hamaker {
-            HamakerForm::Off => "off",
-            HamakerForm::Paper => "paper",
-            HamakerForm::Derjaguin => "derjaguin",
-        },
-    )?;
+    d.set_item("normal", <&str>::from(m.normal))?;
+    d.set_item("hysteresis", <&str>::from(m.hysteresis))?;
+    d.set_item("separation", <&str>::from(m.separation))?;
+    d.set_item("hamaker", <&str>::from(m.hamaker))?;
     d.set_item("hamaker_z0", m.hamaker_z0)?;
     d.set_item("hamaker_range", m.hamaker_range)?;
-    d.set_item(
-        "tangential",
-        match m.tangential {
-            TangentialLaw::ThorntonYin => "thornton_yin",
-            TangentialLaw::Off => "off",
-        },
-    )?;
-    d.set_item(
-        "spring_rescale",
-        match m.spring_rescale {
-            SpringRescale::KeepForce => "keep_force",
-            SpringRescale::Passive => "passive",
-        },
-    )?;
+    d.set_item("tangential", <&str>::from(m.tangential))?;
+    d.set_item("spring_rescale", <&str>::from(m.spring_rescale))?;
     d.set_item("reversal_band", m.reversal_band)?;
     d.set_item("damping_ratio", m.damping_ratio)?;
     Ok(d)

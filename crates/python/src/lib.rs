@@ -236,6 +236,13 @@ fn default_model<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
     convert::model_to_dict(py, &powderdamp_engine::ContactModel::default())
 }
 
+/// The names of each choice slot of the contact model (`{slot: [names]}`), as the engine
+/// spells them.
+#[pyfunction]
+fn model_choices<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    convert::model_choices(py)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<System>()?;
@@ -247,6 +254,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(hertz_contact_time, m)?)?;
     m.add_function(wrap_pyfunction!(default_material, m)?)?;
     m.add_function(wrap_pyfunction!(default_model, m)?)?;
+    m.add_function(wrap_pyfunction!(model_choices, m)?)?;
     m.add("ParameterError", m.py().get_type::<ParameterError>())?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;
     Ok(())

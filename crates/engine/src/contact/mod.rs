@@ -21,7 +21,8 @@ use hysteresis::{Event, NormalOutput, NormalState};
 use thornton_yin::{SpringRescale, TangentialInput, TangentialState};
 
 /// Normal law.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[strum(serialize_all = "snake_case")]
 pub enum NormalLaw {
     /// JKR with adhesion hysteresis (the paper's model).
     #[default]
@@ -31,7 +32,8 @@ pub enum NormalLaw {
 }
 
 /// How Γa and Γr are combined (physics.md §2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[strum(serialize_all = "snake_case")]
 pub enum Hysteresis {
     /// Paper mode: Γa while dα/dt > 0, Γr while dα/dt < 0; the force jumps at reversals.
     #[default]
@@ -41,7 +43,8 @@ pub enum Hysteresis {
 }
 
 /// When an existing contact breaks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[strum(serialize_all = "snake_case")]
 pub enum Separation {
     /// Below −α_f(Γr) (Thornton's rule, the paper's).
     #[default]
@@ -51,7 +54,8 @@ pub enum Separation {
 }
 
 /// Form of the Hamaker attraction before contact.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[strum(serialize_all = "snake_case")]
 pub enum HamakerForm {
     Off,
     /// `F = −AR*/(12z²)`, the paper's.
@@ -62,7 +66,8 @@ pub enum HamakerForm {
 }
 
 /// Tangential law.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[strum(serialize_all = "snake_case")]
 pub enum TangentialLaw {
     #[default]
     ThorntonYin,
