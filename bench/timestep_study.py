@@ -10,9 +10,9 @@ steady shear stress ± error and residual of the shear run. Takes ~10 min on 2 c
 import warnings
 from dataclasses import replace
 
-from powderdamp.collision import collide
 from powderdamp.scenario import load
-from powderdamp.shear import run_shear
+from powderdamp.studies.collision import collide
+from powderdamp.studies.shear import run_shear
 
 DTS = (2e-9, 1e-9, 5e-10)
 

@@ -38,7 +38,7 @@ def test_collide_with_several_velocities_prints_a_list_and_plots_restitution(tmp
 def test_bad_option_gives_a_one_line_error_and_no_traceback(tmp_path):
     for args, word in (
         (["--velocity", "-1"], "velocity"),
-        (["--gamma-a", "1", "--gamma-r", "0.5"], "gamma_r"),
+        (["--gamma-a", "1", "--gamma-r", "0.5"], "--gamma-r"),
         (["--dt", "0"], "dt"),
         (["--velocities", "0.1,abc"], "velocities"),
         (["--hysteresis", "sideways"], "hysteresis"),

@@ -5,7 +5,7 @@ import math
 import pytest
 
 from powderdamp import ContactModel, ParameterError
-from powderdamp.collision import collide
+from powderdamp.studies.collision import collide
 
 CYCLE = 4 / 45 + 8 * 2 ** (2 / 3) / 15  # 0.935503: single-Γ energy loss / (Pc α_f)
 

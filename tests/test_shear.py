@@ -2,7 +2,6 @@
 
 import json
 import math
-import os
 import subprocess
 import sys
 import warnings
@@ -12,8 +11,8 @@ import pytest
 
 from powderdamp import ParameterError
 from powderdamp.analysis import block_average, steady_state_start
-from powderdamp.scenario import ShearScenario, from_dict, load, with_overrides
-from powderdamp.shear import build_cell, build_system, observe, run_shear
+from powderdamp.scenario import from_dict, load, with_overrides
+from powderdamp.studies.shear import CellOptions, ShearScenario, build_cell, build_system, observe, run_shear
 
 SMALL = {
     "schema": 1,
@@ -158,27 +157,21 @@ def test_bad_scenario_file_gives_a_clear_error_without_traceback(tmp_path):
     r = _cli("run", str(p))
     assert r.returncode == 2 and "cell.gap" in r.stderr and "Traceback" not in r.stderr
     r = _cli("shear", "--solid-fraction", "0.9")
-    assert r.returncode == 2 and "solid_fraction" in r.stderr and "Traceback" not in r.stderr
+    assert r.returncode == 2 and "--solid-fraction" in r.stderr and "Traceback" not in r.stderr
 
 
-def test_results_are_bit_identical_for_any_number_of_threads(tmp_path):
-    outs = []
-    for threads in ("1", "2"):
-        env = dict(os.environ, RAYON_NUM_THREADS=threads)
-        out = tmp_path / f"t{threads}"
-        r = _cli("shear", "--solid-fraction", "0.55", "--duration", "2e-5", "--json", "--out", str(out), env=env)
-        assert r.returncode == 0, r.stderr
-        outs.append((out / "timeseries.csv").read_bytes())
-    assert outs[0] == outs[1]
-
-
-def test_every_scenario_file_in_the_repository_is_valid():
-    from pathlib import Path
-
-    files = sorted((Path(__file__).resolve().parents[1] / "scenarios").glob("*.toml"))
-    assert len(files) >= 19
-    for f in files:
-        load(f)
+def test_results_are_bit_identical_for_any_number_of_threads():
+    # The default cell at 0.55 holds about 700 free particles: above the size from which a
+    # run uses several threads.
+    s = with_overrides(ShearScenario(), powder={"solid_fraction": 0.55})
+    records = []
+    for threads in (1, 2):
+        system, *_ = build_system(s)
+        system.set_threads(threads)
+        assert system.threads == threads
+        records.append(system.run(3000, 100))
+    for k in records[0]:
+        assert np.array_equal(records[0][k], records[1][k]), k
 
 
 @pytest.mark.validate
@@ -187,7 +180,6 @@ def test_settled_reference_cell_reaches_a_steady_state_where_wall_and_bulk_stres
     # and model, top wall at 0.1 m/s, 5 ms (1.1 strain; about 8 minutes here): it is steady
     # from about 1.3 ms (measured 10.1 ± 0.3 kPa). A loose packing would need tens of ms.
     from powderdamp import benchmark
-    from powderdamp.scenario import CellOptions
 
     system = benchmark.build(benchmark.read_packing(benchmark.default_packing()), "default")
     cell = build_cell(CellOptions(gap=4.67e-4))

@@ -16,7 +16,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
 
 from ._core import ParameterError, SimulationError
 from .config import ContactModel, Material
-from .system import Domain, System, constant_velocity, fixed, sinusoid
+from .system import Domain, System, constant_velocity, fixed, sinusoid, spring
 
 __all__ = [
     "ContactModel",
@@ -28,5 +28,6 @@ __all__ = [
     "constant_velocity",
     "fixed",
     "sinusoid",
+    "spring",
 ]
 __version__ = "0.1.0"

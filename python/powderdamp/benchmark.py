@@ -114,8 +114,8 @@ def material_and_model(model: str) -> tuple[Material, ContactModel]:
 def generated_packing(seed: int = 0) -> PackingFile:
     """An unsettled equivalent of the reference packing (same walls, gap and phi), for
     machines without the file."""
-    from .scenario import CellOptions, PowderOptions, ShearScenario
-    from .shear import build_system
+    from .studies.sections import PowderOptions
+    from .studies.shear import CellOptions, ShearScenario, build_system
 
     s = ShearScenario(cell=CellOptions(gap=4.67e-4), powder=PowderOptions(solid_fraction=0.488, seed=seed))
     system, cell, _, packing = build_system(s)

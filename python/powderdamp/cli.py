@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import inspect
 import sys
 import warnings
 
 import click
 
 from . import _core
-from .outputs import run_dir, to_json, write_csv, write_json
+from .outputs import run_dir, to_json, write_json
 
 
 def _friendly_errors(fn):
@@ -48,169 +49,60 @@ def _warnings_to_stderr():
         yield
 
 
-def _speeds(ctx, param, value):
-    if value is None:
-        return None
-    try:
-        speeds = [float(v) for v in value.split(",") if v.strip()]
-    except ValueError:
-        raise click.BadParameter(f"expected a comma-separated list of speeds in m/s, got '{value}'") from None
-    if not speeds:
-        raise click.BadParameter("give at least one speed")
-    return speeds
-
-
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="powderdamp")
 def main():
     """powderdamp: particle dynamics of adhesive powders for powder dampers (SI units)."""
 
 
-@main.command()
-@click.option("--velocity", type=float, default=0.22, show_default=True, help="Relative approach speed V, m/s.")
-@click.option("--velocities", callback=_speeds, default=None, help="Several speeds V1,V2,... (m/s): one run each, plus a plot of restitution against speed.")
-@click.option("--angle", type=float, default=0.0, show_default=True, help="Impact angle from the line of centres, degrees, in [0, 90).")
-@click.option("--gamma-a", type=float, default=0.32, show_default=True, help="Energy release rate while the contact advances, Γa, J/m².")
-@click.option("--gamma-r", type=float, default=3.2, show_default=True, help="Energy release rate while the contact recedes, Γr ≥ Γa, J/m².")
-@click.option("--hysteresis", type=click.Choice(["switch", "pinned"]), default="switch", show_default=True, help="switch: the paper's Γa/Γr switch on the sign of dα/dt; pinned: contact edge pinned between the two JKR curves.")
-@click.option("--separation", type=click.Choice(["alpha_f", "pull_off_force"]), default="alpha_f", show_default=True, help="Break below −α_f(Γr) (paper) or where the force reaches −Pc (LAMMPS).")
-@click.option("--dt", type=float, default=2e-9, show_default=True, help="Time step, s.")
-@click.option("--out", "out", type=click.Path(file_okay=False), default="runs/collide", show_default=True, help="Output directory (CSV history, plots, result.json).")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object (a list for --velocities) instead of a table.")
-@_friendly_errors
-def collide(velocity, velocities, angle, gamma_a, gamma_r, hysteresis, separation, dt, out, as_json):
-    """Single collision of two identical spheres (the paper's Fig. 1).
+def execute(study, scenario, out, as_json: bool, check: bool = False) -> None:
+    """Run a study's scenario into ``out``: the resolved scenario.toml, the study's files,
+    result.json; then the summary as JSON or as the study's report. With ``check``, print the
+    resolved scenario and stop (nothing is run or written)."""
+    from .studies import RunContext
 
-    Reports whether the pair stuck, normal and tangential restitution, rebound spin (rad/s),
-    maximum approach (m), contact duration (s) and the energy dissipated by mechanism (J);
-    writes the contact history (CSV) and the loop P/Pc against α/α_f (Pc, α_f of Γr; in µN
-    against nm without adhesion).
-    """
-    from . import plots
-    from .collision import collide as run_collision
-
-    speeds = velocities or [velocity]
-    outdir = run_dir(out)
-    results = []
-    with _warnings_to_stderr():
-        for v in speeds:
-            r = run_collision(
-                velocity=v, angle=angle, gamma_a=gamma_a, gamma_r=gamma_r, hysteresis=hysteresis, separation=separation, dt=dt
-            )
-            results.append(r)
-            h = r.history
-            name = "history.csv" if len(speeds) == 1 else f"history_V{v:g}.csv"
-            columns = {
-                "time_s": h["time"],
-                "alpha_m": h["probe_alpha"][:, 0],
-                "normal_force_N": h["probe_normal_force"][:, 0],
-                "tangential_force_N": h["probe_tangential_force"][:, 0],
-                "contact_radius_m": h["probe_contact_radius"][:, 0],
-                "in_contact": h["probe_in_contact"][:, 0],
-            }
-            if r.pull_off_force > 0:  # normalised columns exist only with adhesion
-                columns["P_over_Pc"] = h["probe_normal_force"][:, 0] / r.pull_off_force
-                columns["alpha_over_alpha_f"] = h["probe_alpha"][:, 0] / r.alpha_f
-            write_csv(outdir / name, columns)
-    c = results[0].constants
-    plots.force_approach_loop(outdir / "loop.png", results, gamma_a, gamma_r, c["r_star"], c["e_star"])
-    if len(results) > 1:
-        plots.restitution_vs_speed(outdir / "restitution.png", results)
-    summaries = [r.summary() for r in results]
-    payload = summaries if velocities else summaries[0]
-    write_json(outdir / "result.json", payload)
-    if as_json:
-        click.echo(to_json(payload))
+    if check:
+        click.echo(scenario.to_toml(), nl=False)
+        click.echo(f"# valid {study.name} scenario; would write to {out}", err=True)
         return
-    click.echo(f"{'V (m/s)':>9} {'stuck':>6} {'e':>8} {'e_t':>8} {'spin (rad/s)':>13} {'α_max (m)':>11} {'t_c (s)':>10} {'dissipated (J)':>15} {'residual':>9}")
-    for s in summaries:
-        et = "-" if s["tangential_restitution"] is None else f"{s['tangential_restitution']:.4f}"
-        click.echo(
-            f"{s['velocity']:9.4g} {str(s['stuck']):>6} {s['restitution']:8.4f} {et:>8} {s['rebound_spin']:13.4g} "
-            f"{s['max_approach']:11.4g} {s['contact_duration']:10.4g} {s['dissipated']['total']:15.4g} {s['energy_residual']:9.1e}"
-        )
-    click.echo(f"wrote {outdir}/ (history CSV, loop.png{', restitution.png' if len(results) > 1 else ''}, result.json)")
-
-
-def _shear_options(fn):
-    opts = [
-        click.option("--solid-fraction", type=float, default=None, help="Target solid fraction (free-particle volume / volume between the wall planes) [0.5]."),
-        click.option("--gamma-a", type=float, default=None, help="Γa, J/m² [0.32]."),
-        click.option("--gamma-r", type=float, default=None, help="Γr, J/m² [3.2]."),
-        click.option("--hysteresis", type=click.Choice(["switch", "pinned"]), default=None, help="Hysteresis mode [switch]."),
-        click.option("--friction", type=float, default=None, help="Sliding friction coefficient μ [0.3]."),
-        click.option("--wall-speed", type=float, default=None, help="Speed of the top wall along x, m/s [0.1]."),
-        click.option("--gap", type=float, default=None, help="Distance between the wall planes, m [5e-4]."),
-        click.option("--teeth", type=int, default=None, help="Teeth per wall (0: smooth walls) [0]."),
-        click.option("--tooth-height", type=int, default=None, help="Height of a tooth, in wall particles [2]."),
-        click.option("--tooth-spacing", type=int, default=None, help="Columns of wall particles between teeth (0: spread evenly) [0]."),
-        click.option("--duration", type=float, default=None, help="Simulated time, s [2e-3]."),
-        click.option("--dt", type=float, default=None, help="Time step, s [2e-9]."),
-        click.option("--seed", type=int, default=None, help="Packing seed [0]."),
-    ]
-    for o in reversed(opts):
-        fn = o(fn)
-    return fn
-
-
-def _run_and_report(scenario, out, as_json):
-    from . import plots
-    from .shear import run_shear, write_series
-
     outdir = run_dir(out)
     (outdir / "scenario.toml").write_text(scenario.to_toml())
-    partial = outdir / "timeseries.partial.csv"
     with _warnings_to_stderr():
-        result = run_shear(scenario, progress=not as_json and sys.stderr.isatty(), partial=partial)
-    write_series(outdir / "timeseries.csv", result.series)
-    partial.unlink(missing_ok=True)
-    t = result.series["time"]
-    plots.shear_stress(outdir / "shear_stress.png", t, result.series["shear_stress"], result.summary)
+        result = study.run(scenario, RunContext(outdir=outdir, progress=not as_json and sys.stderr.isatty()))
     write_json(outdir / "result.json", result.summary)
     if as_json:
         click.echo(to_json(result.summary))
         return
-    s = result.summary
-    trend = f"trend {s['shear_stress_trend']:.3g} ± {s['shear_stress_trend_stderr']:.2g} Pa/s"
-    steady = f"steady from {s['steady_from']:.3g} s, {trend}" if s["steady"] else f"NOT steady: mean over the second half, {trend}; run longer"
-    click.echo(f"shear stress  {s['shear_stress_mean']:.4g} ± {s['shear_stress_stderr']:.2g} Pa   ({steady})")
-    if s["equilibration_from"] is not None:
-        click.echo(f"cross-check: pymbar detect_equilibration puts the start at {s['equilibration_from']:.3g} s")
-    click.echo(f"normal stress {s['normal_stress_mean']:.4g} Pa;  bulk (Love–Weber) shear stress {s['bulk_shear_stress_mean']:.4g} ± {s['bulk_shear_stress_stderr']:.2g} Pa")
-    click.echo(f"solid fraction {s['solid_fraction']:.4f}, {s['n_particles']} free particles, {s['steps_per_second']:.4g} steps/s, {s['wall_clock']:.1f} s wall clock")
-    d = s["dissipated"]
-    parts = ", ".join(f"{k} {v:.3g}" for k, v in d.items() if k != "total")
-    click.echo(f"dissipated (J): {parts}; ledger residual {s['energy_residual']:.1e} of the wall work")
-    click.echo(f"wrote {outdir}/ (timeseries.csv, shear_stress.png, result.json, scenario.toml)")
+    for line in result.lines:
+        click.echo(line)
+    click.echo(f"wrote {outdir}/ ({', '.join([*result.files, 'result.json', 'scenario.toml'])})")
 
 
-@main.command()
-@_shear_options
-@click.option("--out", type=click.Path(file_okay=False), default="runs/shear", show_default=True, help="Output directory.")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
-@_friendly_errors
-def shear(
-    solid_fraction, gamma_a, gamma_r, hysteresis, friction, wall_speed, gap, teeth, tooth_height, tooth_spacing,
-    duration, dt, seed, out, as_json,
-):
-    """Couette shear cell at constant volume (the paper's Figs. 2–6); defaults in brackets.
+CHECK_HELP = "Validate the options, print the resolved scenario (TOML) and stop without running."
 
-    Prints the steady shear stress on the top wall with its standard error (block averaging),
-    writes the time series (CSV), a plot of τ(t) with the steady window, result.json and the
-    resolved scenario.toml.
-    """
-    from .scenario import ShearScenario, with_overrides
 
-    pick = lambda **kw: {k: v for k, v in kw.items() if v is not None}  # noqa: E731
-    scenario = with_overrides(
-        ShearScenario(),
-        cell=pick(wall_speed=wall_speed, gap=gap, teeth=teeth, tooth_height=tooth_height, tooth_spacing=tooth_spacing),
-        powder=pick(solid_fraction=solid_fraction, seed=seed),
-        material=pick(gamma_a=gamma_a, gamma_r=gamma_r, friction=friction),
-        contact=pick(hysteresis=hysteresis),
-        run=pick(duration=duration, dt=dt),
-    )
-    _run_and_report(scenario, out, as_json)
+def _study_command(study):
+    """The command of a study, its flags generated from its scenario model."""
+    from .cli_options import options, scenario_from_flags
+
+    def callback(out, as_json, check, **flags):
+        execute(study, scenario_from_flags(study, flags), out, as_json, check)
+
+    fn = _friendly_errors(callback)
+    fn = click.option("--check", is_flag=True, help=CHECK_HELP)(fn)
+    fn = click.option("--json", "as_json", is_flag=True, help="Print one JSON object (SI units).")(fn)
+    fn = click.option("--out", type=click.Path(file_okay=False), default=study.default_out, show_default=True, help="Output directory.")(fn)
+    for o in reversed(options(study)):
+        fn = o(fn)
+    text = inspect.cleandoc(study.help) + "\n\nEvery key of a scenario file has a flag; see `powderdamp schema` and docs/scenarios.md."
+    return click.command(study.command, help=text)(fn)
+
+
+def _register_studies():
+    from .studies import STUDIES
+
+    for study in STUDIES.values():
+        main.add_command(_study_command(study))
 
 
 @main.command()
@@ -249,16 +141,33 @@ def bench(packing, steps, threads, model, repeats, as_json):
 @click.argument("scenario_file", type=click.Path(dir_okay=False))
 @click.option("--out", type=click.Path(file_okay=False), default=None, help="Output directory [runs/<file name>].")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--check", is_flag=True, help=CHECK_HELP)
 @_friendly_errors
-def run_file(scenario_file, out, as_json):
-    """Run a scenario file (TOML; see docs/scenarios.md)."""
+def run_file(scenario_file, out, as_json, check):
+    """Run a scenario file (TOML; its `study` key picks the study; see docs/scenarios.md)."""
     from pathlib import Path
 
+    from . import studies
     from .scenario import load
 
     scenario = load(scenario_file)
-    _run_and_report(scenario, out or f"runs/{Path(scenario_file).stem}", as_json)
+    execute(studies.get(scenario.study), scenario, out or f"runs/{Path(scenario_file).stem}", as_json, check)
 
+
+@main.command("schema")
+@click.argument("study", required=False)
+@click.option("--markdown", is_flag=True, help="Markdown tables (as in docs/scenarios.md).")
+@_friendly_errors
+def schema(study, markdown):
+    """Print every scenario key of every study (or of STUDY): type, unit, default, allowed
+    values, command-line flag and meaning."""
+    from . import schema_doc, studies
+
+    chosen = [studies.get(study)] if study else list(studies.STUDIES.values())
+    click.echo("\n".join((schema_doc.markdown if markdown else schema_doc.text)(s) for s in chosen), nl=False)
+
+
+_register_studies()
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

@@ -1,104 +1,101 @@
 """Material and contact-model parameters (SI units), with the engine's defaults.
 
-Defaults come from the engine itself (``_core.default_material()``, ``_core.default_model()``)
-so that Python and Rust cannot disagree. Convention: Γ is the paper's energy release rate, the
-pull-off force is ``Pc = 3πΓR*`` and the work of adhesion is ``w = 2Γ`` (LAMMPS's JKR γ is per
-surface, its pull-off is 3πγR; EDEM-style codes quote 1.5πγR*).
+Defaults and choice names come from the engine itself (``_core.default_material()``,
+``_core.default_model()``, ``_core.model_choices()``) so that Python and Rust cannot disagree.
+Convention: Γ is the paper's energy release rate, the pull-off force is ``Pc = 3πΓR*`` and the
+work of adhesion is ``w = 2Γ`` (LAMMPS's JKR γ is per surface, its pull-off is 3πγR;
+EDEM-style codes quote 1.5πγR*).
 """
 
 from __future__ import annotations
 
-import math
-from dataclasses import asdict, dataclass
-from typing import ClassVar
+from typing import ClassVar, Literal
+
+from pydantic import ValidationInfo, field_validator, model_validator
 
 from . import _core
-from ._core import ParameterError
+from .options import FieldProblem, Section, option
 
 _MATERIAL = _core.default_material()
 _MODEL = _core.default_model()
+CHOICES: dict[str, tuple[str, ...]] = {k: tuple(v) for k, v in _core.model_choices().items()}
+"""Allowed names of each choice slot of the contact model, as the engine spells them."""
 
 
-@dataclass(frozen=True)
-class Material:
-    """A particle material. Defaults: the paper's Table 1 (silica-like)."""
+class Material(Section):
+    """A particle material (section ``[material]``). Defaults: the paper's Table 1 (silica-like)."""
 
-    young: float = _MATERIAL["young"]
-    """Young's modulus E, Pa (68.95e9)."""
-    shear: float = _MATERIAL["shear"]
-    """Shear modulus G, Pa (25.92e9)."""
-    poisson: float = _MATERIAL["poisson"]
-    """Poisson's ratio, in (-1, 0.5) (0.33)."""
-    density: float = _MATERIAL["density"]
-    """Density, kg/m^3 (2700)."""
-    gamma_a: float = _MATERIAL["gamma_a"]
-    """Energy release rate while the contact advances, J/m^2 (0.32)."""
-    gamma_r: float = _MATERIAL["gamma_r"]
-    """Energy release rate while the contact recedes, J/m^2, >= gamma_a (3.2)."""
-    friction: float = _MATERIAL["friction"]
-    """Sliding friction coefficient (0.3)."""
+    young: float = option(_MATERIAL["young"], "Pa", gt=0)
+    """Young's modulus E."""
+    shear: float = option(_MATERIAL["shear"], "Pa", gt=0)
+    """Shear modulus G."""
+    poisson: float = option(_MATERIAL["poisson"], "1", gt=-1, lt=0.5)
+    """Poisson's ratio ν."""
+    density: float = option(_MATERIAL["density"], "kg/m³", gt=0)
+    """Density ρ."""
+    gamma_a: float = option(_MATERIAL["gamma_a"], "J/m²", ge=0)
+    """Energy release rate Γa while the contact advances (loading); Pc = 3πΓR*."""
+    gamma_r: float = option(_MATERIAL["gamma_r"], "J/m²", ge=0)
+    """Energy release rate Γr while the contact recedes (unloading), ≥ gamma_a."""
+    friction: float = option(_MATERIAL["friction"], "1", ge=0)
+    """Sliding friction coefficient μ."""
 
-    def to_dict(self) -> dict:
-        return asdict(self)
+    @field_validator("gamma_r")
+    @classmethod
+    def _receding_at_least_advancing(cls, v: float, info: ValidationInfo) -> float:
+        a = info.data.get("gamma_a")
+        if a is not None and v < a:
+            raise ValueError(f"must be >= gamma_a ({a} J/m²), got {v}")
+        return v
 
 
-@dataclass(frozen=True)
-class ContactModel:
-    """The contact model's slots and parameters."""
+def _choice(slot: str):
+    return Literal[CHOICES[slot]]  # type: ignore[valid-type]
 
-    normal: str = _MODEL["normal"]
-    """'jkr' (default) or 'hertz' (no adhesion whatever the material's Γ)."""
-    hysteresis: str = _MODEL["hysteresis"]
-    """'switch' (paper: Γa while approaching, Γr while receding) or 'pinned' (edge pinned
-    between the two JKR curves; continuous force)."""
-    separation: str = _MODEL["separation"]
-    """'alpha_f' (break below -α_f(Γr), default) or 'pull_off_force' (break where the receding
-    force reaches -Pc, as LAMMPS does)."""
-    hamaker: str = _MODEL["hamaker"]
-    """'paper' (F = -A R*/(12 z^2), default), 'derjaguin' (A R*/(6 z^2)) or 'off'."""
-    hamaker_z0: float = _MODEL["hamaker_z0"]
-    """Gap cap z0 of the Hamaker force, m (0.165e-9); A = 24π z0^2 Γa."""
-    hamaker_range: float = _MODEL["hamaker_range"]
-    """Cut-off gap of the Hamaker force, m (100e-9)."""
-    tangential: str = _MODEL["tangential"]
-    """'thornton_yin' (default) or 'off'."""
-    spring_rescale: str = _MODEL["spring_rescale"]
-    """How the tangential spring follows a change of contact radius: 'passive' (default,
-    physics.md §4: T kept when the radius grows, scaled by a/a_prev when it shrinks; never
-    creates energy) or 'keep_force' (T always kept, as LAMMPS's mindlin/force; creates spring
-    energy when the radius shrinks, which the energy ledger shows in its residual)."""
-    reversal_band: float = _MODEL["reversal_band"]
-    """Switch-mode dead band, as a fraction of α_f(Γr), dimensionless, in [0, 1) (0.005): a
-    branch reverses only once α has moved this far past the last turning point."""
-    damping_ratio: float = _MODEL["damping_ratio"]
-    """Viscous normal damping ratio, dimensionless (0: off, as in the paper)."""
 
-    CHOICES: ClassVar[dict] = {
-        "normal": ("jkr", "hertz"),
-        "hysteresis": ("switch", "pinned"),
-        "separation": ("alpha_f", "pull_off_force"),
-        "hamaker": ("paper", "derjaguin", "off"),
-        "tangential": ("thornton_yin", "off"),
-        "spring_rescale": ("passive", "keep_force"),
-    }
-    """Allowed values of the choice fields (the engine checks them again)."""
+class ContactModel(Section):
+    """The contact model's slots and parameters (section ``[contact]``; models.md §11)."""
 
-    def validate(self, prefix: str = "model") -> "ContactModel":
-        """Check choices and ranges, naming the key as ``prefix.key``."""
-        for k, allowed in self.CHOICES.items():
-            if getattr(self, k) not in allowed:
-                raise ParameterError(f"`{prefix}.{k}` must be one of {', '.join(allowed)}, got '{getattr(self, k)}'")
-        for k in ("hamaker_z0", "hamaker_range"):
-            v = getattr(self, k)
-            if not (math.isfinite(v) and v > 0):
-                raise ParameterError(f"`{prefix}.{k}` must be a finite length > 0 m, got {v}")
-        if not self.hamaker_range > self.hamaker_z0:
-            raise ParameterError(f"`{prefix}.hamaker_range` must exceed hamaker_z0")
-        if not (math.isfinite(self.reversal_band) and 0 <= self.reversal_band < 1):
-            raise ParameterError(f"`{prefix}.reversal_band` must lie in [0, 1) (a fraction of α_f(Γr)), got {self.reversal_band}")
-        if not (math.isfinite(self.damping_ratio) and self.damping_ratio >= 0):
-            raise ParameterError(f"`{prefix}.damping_ratio` must be >= 0, got {self.damping_ratio}")
+    normal: _choice("normal") = option(_MODEL["normal"])
+    """Normal law: jkr (adhesive, the paper's) or hertz (no adhesion whatever the material's Γ)."""
+    hysteresis: _choice("hysteresis") = option(_MODEL["hysteresis"])
+    """switch: the paper's Γa while approaching, Γr while receding; pinned: contact edge pinned
+    between the two JKR curves (continuous force). JKR only."""
+    separation: _choice("separation") = option(_MODEL["separation"])
+    """When a contact breaks: alpha_f (below −α_f(Γr), the paper's) or pull_off_force (where the
+    receding force reaches −Pc, as LAMMPS does). JKR only."""
+    hamaker: _choice("hamaker") = option(_MODEL["hamaker"])
+    """Attraction before contact: paper (F = −A R*/(12 z²)), derjaguin (A R*/(6 z²)) or off."""
+    hamaker_z0: float = option(_MODEL["hamaker_z0"], "m", gt=0)
+    """Gap cap z0 of the Hamaker force; A = 24π z0² Γa."""
+    hamaker_range: float = option(_MODEL["hamaker_range"], "m", gt=0)
+    """Cut-off gap of the Hamaker force, > hamaker_z0."""
+    tangential: _choice("tangential") = option(_MODEL["tangential"])
+    """Tangential law: thornton_yin (adhesive friction) or off."""
+    spring_rescale: _choice("spring_rescale") = option(_MODEL["spring_rescale"])
+    """How the tangential spring follows a change of contact radius: passive (T kept when the
+    radius grows, scaled by a/a_prev when it shrinks; never creates energy) or keep_force (T
+    always kept, as LAMMPS's mindlin/force; creates energy, shown in the ledger's residual)."""
+    reversal_band: float = option(_MODEL["reversal_band"], "1", ge=0, lt=1)
+    """Switch-mode dead band, a fraction of α_f(Γr): a branch reverses only once α has moved
+    this far past the last turning point."""
+    damping_ratio: float = option(_MODEL["damping_ratio"], "1", ge=0)
+    """Viscous normal damping ratio (0: off, as in the paper)."""
+
+    CHOICES: ClassVar[dict] = CHOICES
+
+    @field_validator("hamaker_range")
+    @classmethod
+    def _range_beyond_cap(cls, v: float, info: ValidationInfo) -> float:
+        z0 = info.data.get("hamaker_z0")
+        if z0 is not None and not v > z0:
+            raise ValueError(f"must exceed hamaker_z0 ({z0} m), got {v}")
+        return v
+
+    @model_validator(mode="after")
+    def _meaningful_combination(self) -> "ContactModel":
+        if self.normal == "hertz":
+            for k in ("hysteresis", "separation"):
+                if getattr(self, k) != _MODEL[k]:
+                    raise FieldProblem(k, f"= '{getattr(self, k)}' means nothing with normal = 'hertz' (no adhesion): leave it at '{_MODEL[k]}' or use normal = 'jkr'")
         return self
-
-    def to_dict(self) -> dict:
-        return asdict(self)

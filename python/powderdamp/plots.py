@@ -87,3 +87,51 @@ def shear_stress(path: Path, t, tau, summary: dict) -> Path:
     ax.set_ylabel("shear stress on the top wall (Pa)")
     ax.set_title(f"Shear cell, solid fraction {summary['solid_fraction']:.3f}")
     return _save(fig, ax, path)
+
+
+def disc_motion(path: Path, series: dict, release_row: int) -> Path:
+    """Disc position and the force of the powder on it against time (the paper's Fig. 8)."""
+    t = np.asarray(series["time"]) * 1e3
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    ax.plot(t, np.asarray(series["disc_position"]) * 1e6, color="C0", lw=1.0, label="disc position")
+    ax.set_xlabel("time (ms)")
+    ax.set_ylabel("disc position (µm)", color="C0")
+    ax.axvline(t[release_row], color="0.6", lw=0.8, ls="--", label="end of settling")
+    ax2 = ax.twinx()
+    ax2.plot(t[1:], np.asarray(series["disc_force"])[1:] * 1e3, color="C3", lw=0.6, label="force of the powder on the disc")
+    ax2.set_ylabel("force on the disc (mN)", color="C3")
+    lines = ax.get_legend_handles_labels()
+    lines2 = ax2.get_legend_handles_labels()
+    ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], fontsize=8, loc="upper left")
+    fig.tight_layout()
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+    return path
+
+
+def force_loop(path: Path, series: dict, windows, disc_area: float, summary: dict) -> Path:
+    """Force per disc area against disc position for each cycle (the paper's Fig. 9); the
+    area of a loop is the energy the powder took over that cycle."""
+    y = np.asarray(series["disc_position"])
+    f = np.asarray(series["disc_force"])
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for k, (i0, i1) in enumerate(windows):
+        label = "first cycle" if k == 0 else f"cycle {k + 1}"
+        ax.plot(y[i0 + 1 : i1 + 1] * 1e6, f[i0 + 1 : i1 + 1] / disc_area, lw=0.8, alpha=0.5 if k == 0 else 1.0, label=label)
+    e = summary.get("energy_per_cycle_mean")
+    ax.set_title("Piston: force per disc area vs position" + (f" (E = {e:.3g} J/cycle)" if e is not None else ""))
+    ax.set_xlabel("disc position (µm)")
+    ax.set_ylabel("force of the powder per disc area (Pa)")
+    return _save(fig, ax, path)
+
+
+def free_decay(path: Path, series: dict, empty: dict, rest: float, summary: dict) -> Path:
+    """The free drive: the disc's displacement from the spring's rest position against time,
+    with and without powder."""
+    fig, ax = plt.subplots(figsize=(6.5, 4))
+    ax.plot(np.asarray(empty["time"]) * 1e3, (np.asarray(empty["disc_position"]) - rest) * 1e6, color="0.6", lw=0.8, label=f"without powder (ζ = {summary['damping_ratio_empty'] or 0:.2g})")
+    z = summary["damping_ratio"]
+    ax.plot(np.asarray(series["time"]) * 1e3, (np.asarray(series["disc_position"]) - rest) * 1e6, color="C0", lw=1.0, label="with powder" + (f" (ζ = {z:.3g})" if z is not None else ""))
+    ax.set_xlabel("time (ms)")
+    ax.set_ylabel("disc displacement from rest (µm)")
+    return _save(fig, ax, path)

@@ -42,9 +42,22 @@ def constant_velocity(velocity: Sequence[float]) -> dict:
     return {"motion": "constant_velocity", "velocity": [float(v) for v in velocity]}
 
 
-def sinusoid(axis: int, amplitude: float, frequency: float) -> dict:
-    """Motion law ``d(t) = A sin(2π f t)`` along ``axis`` (0, 1, 2); A in m, f in Hz."""
-    return {"motion": "sinusoid", "axis": int(axis), "amplitude": float(amplitude), "frequency": float(frequency)}
+def sinusoid(axis: int, amplitude: float, frequency: float, start: float = 0.0) -> dict:
+    """Motion law ``d(t) = A sin(2π f (t − start))`` along ``axis`` (0, 1, 2) after ``start``
+    (held before); A in m, f in Hz, start in s."""
+    return {"motion": "sinusoid", "axis": int(axis), "amplitude": float(amplitude), "frequency": float(frequency), "start": float(start)}
+
+
+def spring(axis: int, mass: float, stiffness: float, rest: float = 0.0, velocity: float = 0.0, start: float = 0.0) -> dict:
+    """A group integrated from its force: a rigid body of ``mass`` (kg) guided along ``axis``
+    on a spring of ``stiffness`` (N/m) whose rest position is at displacement ``rest`` (m);
+    held until ``start`` (s), then released with ``velocity`` (m/s). Its velocity and the
+    structure's energy ½Mv² + ½k(u − rest)² are recorded (``group_velocity``,
+    ``structure_energy``)."""
+    return {
+        "motion": "spring", "axis": int(axis), "mass": float(mass), "stiffness": float(stiffness),
+        "rest": float(rest), "velocity": float(velocity), "start": float(start),
+    }
 
 
 def _vec3s(name: str, a, n: int) -> np.ndarray:
@@ -66,7 +79,8 @@ class System:
     material_index : (N,) index into ``materials`` (default 0).
     group_index : (N,) index into ``groups`` or -1 for a free particle (default all free).
     materials : list of :class:`Material`.
-    groups : list of motion laws (:func:`fixed`, :func:`constant_velocity`, :func:`sinusoid`).
+    groups : list of motion laws (:func:`fixed`, :func:`constant_velocity`, :func:`sinusoid`,
+        :func:`spring`).
     domain : :class:`Domain` (default: open space).
     model : :class:`ContactModel`.
     dt : time step, s (default 2e-9, the paper's).
@@ -211,7 +225,8 @@ class System:
         ``dissipated_damping`` and ``energy_residual``; ``n_contacts``, ``n_contacts_free``;
         bin means over the last ``record_every`` steps of ``group_force`` and ``group_torque``
         (rows, groups, 3; N and N m) and of the contact ``virial`` Σ d⊗f (rows, 3, 3; N m);
-        ``group_displacement`` (rows, groups, 3; m); ``kinetic_tensor`` Σ m v⊗v (rows, 3, 3;
+        ``group_displacement`` and ``group_velocity`` (rows, groups, 3; m and m/s);
+        ``structure_energy`` of groups on springs (rows, groups; J); ``kinetic_tensor`` Σ m v⊗v (rows, 3, 3;
         J); probe histories ``probe_alpha`` (m), ``probe_normal_force`` (N, positive
         repulsive), ``probe_tangential_force`` (N), ``probe_contact_radius`` (m),
         ``probe_in_contact`` (0/1), each (rows, probes).

@@ -6,7 +6,8 @@
 //! as a contact moves from one 2 ns step to the next.
 
 use powderdamp_engine::contact::ContactModel;
-use powderdamp_engine::material::{Material, MaterialPair, PairConstants};
+use powderdamp_engine::contact::PairConstants;
+use powderdamp_engine::material::{Material, MaterialPair};
 use powderdamp_engine::particles::{Particles, FREE};
 
 /// Pair constants of two 40 µm spheres of the default material (Γa = 0.32, Γr = 3.2 J/m²).

@@ -11,7 +11,7 @@
 use crate::chunks::{self, PerChunk, PAIR_CHUNK, PARTICLE_CHUNK};
 use crate::contact::{self, ContactModel, Losses, PairForces, PairGeometry};
 use crate::domain::Domain;
-use crate::material::PairConstants;
+use crate::contact::PairConstants;
 use crate::pairs::PairTable;
 use crate::particles::{Particles, FREE};
 use crate::vec3::{self, Vec3};

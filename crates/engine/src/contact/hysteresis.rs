@@ -33,7 +33,7 @@
 
 use super::jkr::{self, JkrCurve};
 use super::{Hysteresis, Separation};
-use crate::material::PairConstants;
+use super::PairConstants;
 use std::f64::consts::PI;
 
 /// Which JKR curve a switch-mode contact is on.

@@ -7,6 +7,7 @@
 //! [`interact`] evaluates one pair: the normal law's outputs (force, contact radius, effective
 //! Pc) are the tangential law's inputs.
 
+pub mod constants;
 pub mod damping;
 pub mod hamaker;
 pub mod hertz_mindlin;
@@ -15,7 +16,7 @@ pub mod jkr;
 pub mod thornton_yin;
 
 use crate::error::{require_non_negative, require_positive, EngineError};
-use crate::material::PairConstants;
+pub use constants::PairConstants;
 use crate::vec3::Vec3;
 use hysteresis::{Event, NormalOutput, NormalState};
 use thornton_yin::{SpringRescale, TangentialInput, TangentialState};

@@ -12,7 +12,8 @@ use crate::forces::{self, ForceInputs, Forces};
 use crate::groups::{Motion, RigidGroup};
 use crate::integrator::{self, GroupStep};
 use crate::ledger::{Ledger, ParticleStep};
-use crate::material::{sphere_mass, Material, MaterialTable, PairConstants};
+use crate::contact::PairConstants;
+use crate::material::{sphere_mass, Material, MaterialTable};
 use crate::neighbours::NeighbourSearch;
 use crate::observe::{Probe, Record};
 use crate::pairs::PairTable;
@@ -22,6 +23,8 @@ use crate::recording::Bin;
 use crate::team;
 use crate::timing::{Lap, Phase, PhaseTimes};
 use crate::vec3::{self, Vec3};
+
+mod rows;
 
 /// Everything but the particles.
 #[derive(Debug, Clone, PartialEq)]

@@ -1,0 +1,50 @@
+"""What a study is: typed options, a run that writes its files, and a report.
+
+A study module defines its scenario model (a :class:`~powderdamp.options.Scenario` with its
+sections), a ``run(scenario, ctx) -> StudyResult`` that builds the system, runs it, writes its
+files into ``ctx.outdir`` and returns the machine-readable summary, and a ``STUDY`` object
+registered in :mod:`powderdamp.studies`. The command line and docs/scenarios.md are generated
+from the scenario model; see the README ("Adding a study").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from ..options import Scenario
+
+
+@dataclass
+class RunContext:
+    """Where and how a study runs: its output directory and whether to show progress."""
+
+    outdir: Path
+    progress: bool = False
+
+
+@dataclass
+class StudyResult:
+    """What a study returns: the JSON summary (stable keys, SI), the report lines for a
+    terminal, and the files it wrote (names relative to the output directory)."""
+
+    summary: dict | list
+    lines: list[str] = field(default_factory=list)
+    files: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class Study:
+    """A registered study: the scenario's ``study`` value, its command, options and run."""
+
+    name: str
+    command: str
+    scenario: type[Scenario]
+    run: Callable[[Scenario, RunContext], StudyResult]
+    help: str
+    default_out: str
+    cli_names: dict[str, str] = field(default_factory=dict)
+    """Command-line flags that differ from the field name: ``{"section.field": "--flag"}``."""
+    cli_skip: tuple[str, ...] = ()
+    """Fields without a flag (``"section.field"``): set them in a scenario file."""

@@ -1,0 +1,304 @@
+"""The single-collision study (the paper's Fig. 1).
+
+Two identical spheres of one material approach at relative speed V, at an angle θ from the
+line of centres (normal component V cos θ, tangential V sin θ), starting just beyond the reach
+of any interaction. The run ends when the pair has separated beyond that reach, or is declared
+stuck when it has stayed in contact for ``STICK_CONTACT_TIMES`` Hertz contact times.
+
+Reported (SI): ``stuck``; ``restitution`` e = −v_n'/v_n of the centres' relative normal
+velocity (0 when stuck); ``tangential_restitution`` = v_t'/v_t of the centres' relative
+tangential velocity, signed (negative if it reversed; None for a head-on impact); ``rebound_spin`` |ω| of one sphere after
+the impact, rad/s; ``max_approach`` α_max, m; ``contact_duration``, s; ``dissipated`` by
+mechanism, J; ``energy_residual``, the ledger residual relative to the initial kinetic energy.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from typing import Literal
+
+from pydantic import field_validator
+
+import numpy as np
+
+from .. import _core
+from ..config import ContactModel, Material
+from ..geometry import sphere_pair
+from ..guards import time_step_warnings
+from ..options import Scenario, Section, option, validate
+from ..outputs import write_csv
+from ..system import System, concat_records, dissipation
+from .base import RunContext, Study, StudyResult
+
+
+class CollisionOptions(Section):
+    """The impact (section ``[collision]``)."""
+
+    velocity: float = option(0.22, "m/s", gt=0)
+    """Relative approach speed V of the two spheres."""
+    velocities: list[float] | None = option(None, "m/s")
+    """Several speeds V1, V2, …: one run each, and a plot of restitution against speed
+    (replaces velocity)."""
+    angle: float = option(0.0, "degrees", ge=0, lt=90)
+    """Impact angle from the line of centres (normal component V cos θ, tangential V sin θ)."""
+    radius: float = option(40e-6, "m", gt=0)
+    """Radius of each sphere."""
+
+    @field_validator("velocities")
+    @classmethod
+    def _speeds(cls, v):
+        if v is not None:
+            if not v:
+                raise ValueError("give at least one speed")
+            bad = [x for x in v if not (math.isfinite(x) and x > 0)]
+            if bad:
+                raise ValueError(f"every speed must be a finite number > 0 m/s, got {bad[0]}")
+        return v
+
+    def speeds(self) -> list[float]:
+        return list(self.velocities) if self.velocities else [self.velocity]
+
+
+class CollisionRunOptions(Section):
+    """Time stepping of the collision (section ``[run]``)."""
+
+    dt: float = option(2e-9, "s", gt=0)
+    """Time step."""
+    record_every: int = option(1, "steps", ge=1)
+    """Steps per recorded row of the contact history."""
+
+
+class CollisionScenario(Scenario):
+    """A single collision: ``study = "collision"``."""
+
+    study: Literal["collision"] = "collision"
+    """The study."""
+    collision: CollisionOptions = CollisionOptions()
+    material: Material = Material()
+    contact: ContactModel = ContactModel()
+    run: CollisionRunOptions = CollisionRunOptions()
+
+
+_DEFAULT = CollisionScenario()
+
+STICK_CONTACT_TIMES = 30.0
+"""A pair still in contact after this many Hertz contact times is stuck."""
+MAX_STEPS = 20_000_000
+"""Hard cap on the steps of one collision, so that no input can hang the study."""
+
+
+@dataclass
+class CollisionResult:
+    velocity: float
+    angle: float
+    stuck: bool
+    restitution: float
+    tangential_restitution: float | None
+    rebound_spin: float
+    max_approach: float
+    contact_duration: float
+    dissipated: dict
+    energy_residual: float
+    pull_off_force: float
+    alpha_f: float
+    constants: dict = field(repr=False, default_factory=dict)
+    history: dict = field(repr=False, default_factory=dict)
+    ledger: dict = field(repr=False, default_factory=dict)
+
+    def summary(self) -> dict:
+        """The machine-readable result (stable keys, SI units)."""
+        return {
+            "velocity": self.velocity,
+            "angle": self.angle,
+            "stuck": self.stuck,
+            "restitution": self.restitution,
+            "tangential_restitution": self.tangential_restitution,
+            "rebound_spin": self.rebound_spin,
+            "max_approach": self.max_approach,
+            "contact_duration": self.contact_duration,
+            "dissipated": self.dissipated,
+            "energy_residual": self.energy_residual,
+            "pull_off_force": self.pull_off_force,
+            "alpha_f": self.alpha_f,
+        }
+
+
+def hertz_contact_time(v: float, m_star: float, r_star: float, e_star: float) -> float:
+    """Duration of a head-on Hertz impact at normal speed v, s (the engine's formula)."""
+    return _core.hertz_contact_time(v, m_star, r_star, e_star)
+
+
+def _pair(radius, gap, vn, vt, material, model, dt):
+    positions, velocities = sphere_pair(radius, gap, vn, vt)
+    return System(positions, [radius, radius], velocities=velocities, materials=[material], model=model, dt=dt)
+
+
+def collide(
+    velocity: float = _DEFAULT.collision.velocity,
+    angle: float = _DEFAULT.collision.angle,
+    gamma_a: float | None = None,
+    gamma_r: float | None = None,
+    hysteresis: str | None = None,
+    separation: str | None = None,
+    dt: float = _DEFAULT.run.dt,
+    radius: float = _DEFAULT.collision.radius,
+    material: Material | None = None,
+    model: ContactModel | None = None,
+    record_every: int = _DEFAULT.run.record_every,
+    warn: bool = True,
+) -> CollisionResult:
+    """Collide two identical spheres; see the module doc for what is reported. Γa, Γr, the
+    hysteresis and separation modes default to those of ``material`` and ``model`` (the
+    engine's defaults when not given)."""
+    if not (isinstance(velocity, (int, float)) and math.isfinite(velocity) and velocity > 0):
+        raise _core.ParameterError(f"`velocity` must be a finite speed > 0 m/s, got {velocity}")
+    if not (math.isfinite(angle) and 0.0 <= angle < 90.0):
+        raise _core.ParameterError(f"`angle` must lie in [0, 90) degrees, got {angle}")
+    material = material or Material()
+    model = model or ContactModel()
+    pick = lambda **kw: {k: v for k, v in kw.items() if v is not None}  # noqa: E731
+    material = validate(Material, {**material.model_dump(), **pick(gamma_a=gamma_a, gamma_r=gamma_r)})
+    model = validate(ContactModel, {**model.model_dump(), **pick(hysteresis=hysteresis, separation=separation)})
+    theta = math.radians(angle)
+    vn, vt = velocity * math.cos(theta), velocity * math.sin(theta)
+    probe = _pair(radius, 4.0 * radius, vn, vt, material, model, dt)
+    c = probe.pair_constants(0, 1)
+    if warn:
+        for msg in time_step_warnings(dt, material, radius, vn, c["alpha_f_a"]):
+            warnings.warn(msg, stacklevel=2)
+    reach = probe.reach
+    gap0 = 1.01 * reach + 2.0 * vn * dt + 1e-12
+    system = _pair(radius, gap0, vn, vt, material, model, dt)
+    e0 = system.ledger()["initial_kinetic"]
+    t_hertz = hertz_contact_time(vn, c["m_star"], c["r_star"], c["e_star"])
+    stick_time = STICK_CONTACT_TIMES * t_hertz
+    chunk = max(100, int(t_hertz / dt / 4))
+    chunk = max(record_every, chunk - chunk % record_every)
+    parts = [system.sample([(0, 1)])]
+    contact_since = None
+    stuck = False
+    while system.steps < MAX_STEPS:
+        rec = system.run(chunk, record_every, [(0, 1)])
+        parts.append(rec)
+        in_contact = rec["probe_in_contact"][:, 0] > 0
+        if in_contact[-1]:
+            breaks = np.flatnonzero(~in_contact)
+            if breaks.size:
+                contact_since = rec["time"][breaks[-1] + 1]
+            elif contact_since is None:
+                contact_since = rec["time"][0]
+            if system.time - contact_since > stick_time:
+                stuck = True
+                break
+            continue
+        contact_since = None
+        x = system.positions()
+        v = system.velocities()
+        d = x[1] - x[0]
+        gap = np.linalg.norm(d) - 2 * radius
+        separating = np.dot(v[1] - v[0], d) > 0
+        if gap > reach and separating:
+            break
+    history = concat_records(parts)
+    return _result(system, history, velocity, angle, vn, vt, stuck, e0, c, record_every)
+
+
+def _result(system, history, velocity, angle, vn, vt, stuck, e0, c, record_every) -> CollisionResult:
+    x = system.positions()
+    v = system.velocities()
+    n = (x[1] - x[0]) / np.linalg.norm(x[1] - x[0])
+    dv = v[1] - v[0]
+    vn_final = float(np.dot(dv, n))
+    # Signed: along the initial relative tangential velocity of the centres (−y here, since
+    # sphere 1 moves at −vt/2 and sphere 0 at +vt/2), so a reversal shows as a negative ratio.
+    vt_final = float(-np.dot(dv - np.dot(dv, n) * n, [0.0, 1.0, 0.0]))
+    in_contact = history["probe_in_contact"][:, 0] > 0
+    alpha = history["probe_alpha"][:, 0]
+    ledger = system.ledger()
+    dissipated = dissipation(ledger)
+    return CollisionResult(
+        velocity=float(velocity),
+        angle=float(angle),
+        stuck=bool(stuck),
+        restitution=0.0 if stuck else max(0.0, vn_final / vn),
+        tangential_restitution=None if (stuck or vt == 0.0) else vt_final / vt,
+        rebound_spin=float(np.linalg.norm(system.omegas()[0])),
+        max_approach=float(alpha[in_contact].max()) if in_contact.any() else float(alpha.max()),
+        contact_duration=float(in_contact[1:].sum() * record_every * system.dt),
+        dissipated=dissipated,
+        energy_residual=ledger["residual"] / e0,
+        pull_off_force=c["pc_r"],
+        alpha_f=c["alpha_f_r"],
+        constants=c,
+        history=history,
+        ledger=ledger,
+    )
+
+
+def history_columns(r: CollisionResult) -> dict:
+    """The contact history of a collision as CSV columns (unit-bearing names)."""
+    h = r.history
+    columns = {
+        "time_s": h["time"],
+        "alpha_m": h["probe_alpha"][:, 0],
+        "normal_force_N": h["probe_normal_force"][:, 0],
+        "tangential_force_N": h["probe_tangential_force"][:, 0],
+        "contact_radius_m": h["probe_contact_radius"][:, 0],
+        "in_contact": h["probe_in_contact"][:, 0],
+    }
+    if r.pull_off_force > 0:  # normalised columns exist only with adhesion
+        columns["P_over_Pc"] = h["probe_normal_force"][:, 0] / r.pull_off_force
+        columns["alpha_over_alpha_f"] = h["probe_alpha"][:, 0] / r.alpha_f
+    return columns
+
+
+def run(s: CollisionScenario, ctx: RunContext) -> StudyResult:
+    """One collision per speed; writes each contact history, the loop plot and (for several
+    speeds) restitution against speed."""
+    from .. import plots
+
+    speeds = s.collision.speeds()
+    results, files = [], []
+    for v in speeds:
+        r = collide(velocity=v, angle=s.collision.angle, dt=s.run.dt, radius=s.collision.radius, material=s.material, model=s.contact, record_every=s.run.record_every)
+        results.append(r)
+        name = "history.csv" if len(speeds) == 1 else f"history_V{v:g}.csv"
+        write_csv(ctx.outdir / name, history_columns(r))
+        files.append(name)
+    c = results[0].constants
+    plots.force_approach_loop(ctx.outdir / "loop.png", results, s.material.gamma_a, s.material.gamma_r, c["r_star"], c["e_star"])
+    files.append("loop.png")
+    if len(results) > 1:
+        plots.restitution_vs_speed(ctx.outdir / "restitution.png", results)
+        files.append("restitution.png")
+    summaries = [r.summary() for r in results]
+    return StudyResult(summaries if s.collision.velocities else summaries[0], report(summaries), files)
+
+
+def report(summaries: list[dict]) -> list[str]:
+    """A table of collision summaries."""
+    lines = [f"{'V (m/s)':>9} {'stuck':>6} {'e':>8} {'e_t':>8} {'spin (rad/s)':>13} {'α_max (m)':>11} {'t_c (s)':>10} {'dissipated (J)':>15} {'residual':>9}"]
+    for s in summaries:
+        et = "-" if s["tangential_restitution"] is None else f"{s['tangential_restitution']:.4f}"
+        lines.append(
+            f"{s['velocity']:9.4g} {str(s['stuck']):>6} {s['restitution']:8.4f} {et:>8} {s['rebound_spin']:13.4g} "
+            f"{s['max_approach']:11.4g} {s['contact_duration']:10.4g} {s['dissipated']['total']:15.4g} {s['energy_residual']:9.1e}"
+        )
+    return lines
+
+
+STUDY = Study(
+    name="collision",
+    command="collide",
+    scenario=CollisionScenario,
+    run=run,
+    help="""Single collision of two identical spheres (the paper's Fig. 1).
+
+    Reports whether the pair stuck, normal and tangential restitution, rebound spin (rad/s),
+    maximum approach (m), contact duration (s) and the energy dissipated by mechanism (J);
+    writes the contact history (CSV) and the loop P/Pc against α/α_f (Pc, α_f of Γr; in µN
+    against nm without adhesion).""",
+    default_out="runs/collide",
+)

@@ -1,0 +1,48 @@
+"""Sections shared by several studies: the powder of free particles."""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+from pydantic import model_validator
+
+from ..options import FieldProblem, Section, option
+from ..packing import SizeDistribution
+
+
+class PowderOptions(Section):
+    """Free particles (section ``[powder]``)."""
+
+    solid_fraction: float = option(0.5, "1", ge=0, lt=0.64)
+    """Target solid fraction: free-particle volume over the free volume of the cell (the
+    volume between the planes tangent to the walls less the wall particles inside it). The
+    packing supports 0.30–0.62; 0 leaves the cell empty."""
+    distribution: Literal["monodisperse", "uniform", "lognormal"] = option("uniform")
+    """Size distribution: monodisperse (all mean_radius), uniform (mean_radius·(1 ± width)) or
+    lognormal (σ of ln r = width)."""
+    mean_radius: float = option(40e-6, "m", gt=0)
+    """Mean radius of the free particles."""
+    width: float = option(0.1, "1", ge=0)
+    """Relative width of the size distribution ([0, 1) when uniform; ignored when monodisperse)."""
+    seed: int = option(0, "1", ge=0)
+    """Seed of the packing (same seed, same packing)."""
+
+    @model_validator(mode="after")
+    def _distribution_is_possible(self) -> "PowderOptions":
+        try:
+            self.size_distribution()
+        except ValueError as e:  # the packing's own limits, e.g. width in [0, 1) when uniform
+            raise FieldProblem("width", str(e).removeprefix("width ")) from None
+        return self
+
+    def size_distribution(self) -> SizeDistribution:
+        return SizeDistribution(kind=self.distribution, mean_radius=self.mean_radius, width=self.width)
+
+    def largest_radius(self) -> float:
+        """The largest radius the distribution draws (the mean for a lognormal's tail), m."""
+        r = self.size_distribution().max_radius
+        return r if math.isfinite(r) else self.mean_radius
+
+
+
