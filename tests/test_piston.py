@@ -18,7 +18,7 @@ SMALL = {
     "study": "piston",
     "cell": {"n_x": 4, "n_z": 4, "height": 6e-4},
     "disc": {"opening": 2e-4},
-    "motion": {"frequency": 2e4, "amplitude": 1e-5, "cycles": 3, "settle": 1e-5, "natural_frequency": 2e4, "initial_displacement": 1e-5},
+    "motion": {"frequency": 2e4, "amplitude": 1e-5, "cycles": 3, "settle": 1e-5, "settle_speed": 0.0, "natural_frequency": 2e4, "initial_displacement": 1e-5},
     "powder": {"solid_fraction": 0.5, "seed": 1},
     "run": {"bins_per_cycle": 200},
 }
@@ -133,3 +133,19 @@ def test_piston_command_prints_the_documented_keys_and_writes_its_plots(tmp_path
             assert (out / "decay.png").stat().st_size > 0
         for f in ("timeseries.csv", "disc_motion.png", "force_loop.png", "result.json", "scenario.toml"):
             assert (out / f).stat().st_size > 0
+
+
+@pytest.mark.validate
+def test_loop_area_and_ledger_dissipation_agree_to_the_integration_error_once_the_powder_is_periodic():
+    # The reduced unit at 5 kHz (peak 0.31 m/s), settled 0.2 ms, six cycles; about two minutes.
+    # Measured: after the transient of the first two cycles the loop area exceeds the ledger's
+    # dissipation by 1.0–1.6 % at dt = 2 ns and by 0.4–0.8 % at 1 ns: the difference is the
+    # integration residual (first order in dt), not a missing loss.
+    worst = {}
+    for dt in (2e-9, 1e-9):
+        s = scenario(motion={"frequency": 5e3, "amplitude": 1e-5, "settle": 2e-4, "settle_speed": 0.05, "cycles": 6}, powder={"seed": 0}, run={"dt": dt, "bins_per_cycle": 400})
+        out = analysed(s)[2]
+        worst[dt] = max(abs(c) for c in out["loop_area_vs_ledger"][2:])
+    assert worst[2e-9] < 0.02
+    assert worst[1e-9] < 0.01
+    assert worst[1e-9] < 0.75 * worst[2e-9]

@@ -80,8 +80,11 @@ class MotionOptions(Section):
     """Amplitude A of the prescribed motion."""
     cycles: int = option(4, "1", ge=2)
     """Cycles to run after settling (prescribed: of the drive; free: natural periods); the first is reported apart."""
-    settle: float = option(0.1e-3, "s", ge=0)
+    settle: float = option(0.5e-3, "s", ge=0)
     """Settling time before the disc moves (held at its place)."""
+    settle_speed: float = option(0.05, "m/s", ge=0)
+    """Speed of the free particles at the start of the settling, in random directions (zero
+    net momentum): they collide and stick into an adhesive network before the disc moves."""
     mass: float | None = option(None, "kg", gt=0)
     """Free drive: mass M of the disc and its structure (default: the disc particles' own mass)."""
     natural_frequency: float = option(700.0, "Hz", gt=0)
@@ -175,6 +178,16 @@ def steps_of(s: PistonScenario) -> tuple[int, int, int]:
     return int(round(s.motion.settle / s.run.dt / bin_steps)), bin_steps, max(1, int(round(per_cycle / bin_steps)))
 
 
+def settling_velocities(n: int, speed: float, seed: int) -> np.ndarray:
+    """``n`` velocities of magnitude ``speed`` in random directions (seeded), less their mean
+    so that the powder has no net momentum, m/s."""
+    if n == 0 or speed == 0:
+        return np.zeros((n, 3))
+    d = np.random.default_rng([seed, 1]).normal(size=(n, 3))
+    v = speed * d / np.linalg.norm(d, axis=1, keepdims=True)
+    return v - v.mean(axis=0) if n > 1 else v
+
+
 def build_system(s: PistonScenario, empty: bool = False):
     """The engine system: container, disc with its drive, and the powder (none if ``empty``)."""
     pc = build_cell(s)
@@ -190,9 +203,13 @@ def build_system(s: PistonScenario, empty: bool = False):
         k = mass * (2 * math.pi * m.natural_frequency) ** 2
         drive = spring(1, mass, k, rest=-m.initial_displacement, start=t_s)
     cell = pc.cell
+    n_wall = len(cell.wall_positions)
+    velocities = np.zeros((n_wall + len(packing.radii), 3))
+    velocities[n_wall:] = settling_velocities(len(packing.radii), m.settle_speed, s.powder.seed)
     system = System(
         np.vstack([cell.wall_positions, packing.positions]),
         np.concatenate([np.full(len(cell.wall_positions), cell.wall_radius), packing.radii]),
+        velocities=velocities,
         group_index=np.concatenate([cell.wall_group, np.full(len(packing.radii), -1)]),
         groups=[fixed(), fixed(), drive],
         domain=Domain(lo=(0.0, 0.0, 0.0), hi=(cell.lx, 0.0, cell.lz), periodic=(True, False, True)),
@@ -337,8 +354,10 @@ def simulate(s: PistonScenario, progress: bool = False, empty: bool = False) -> 
     t0 = time.perf_counter()
     system, pc, achieved, n_free = build_system(s, empty=empty)
     settle_rows, bin_steps, rows_per_cycle = steps_of(s)
-    cycles = s.motion.cycles + 1  # room for the quarter period before the first turning point (free: for the last)
-    rows = settle_rows + cycles * rows_per_cycle
+    if s.motion.drive == "prescribed":  # a quarter period to the first upper turning point
+        rows = settle_rows + int(round(rows_per_cycle / 4)) + s.motion.cycles * rows_per_cycle + 1
+    else:  # room for the last turning point of a damped, slower oscillation
+        rows = settle_rows + (s.motion.cycles + 1) * rows_per_cycle
     # Row i is the state after i·bin_steps steps (row 0 the start, row settle_rows the release).
     rec = concat_records([system.sample(), system.run(rows * bin_steps, bin_steps, progress=progress)])
     series = observe(rec)
