@@ -47,7 +47,7 @@ def test_choice_names_are_the_engines():
 def test_the_scenario_reference_in_the_docs_is_the_generated_one():
     text = (ROOT / "docs" / "scenarios.md").read_text()
     inside = text.split(schema_doc.BEGIN, 1)[1].split(schema_doc.END, 1)[0]
-    assert inside.strip() == schema_doc.all_markdown().strip(), "run: powderdamp schema --markdown, paste into docs/scenarios.md"
+    assert inside.strip() == schema_doc.all_markdown().strip(), "run: .venv/bin/python -m powderdamp.schema_doc docs/scenarios.md"
 
 
 def test_schema_command_lists_every_key_of_a_study():

@@ -95,3 +95,23 @@ def all_markdown() -> str:
     from .studies import STUDIES
 
     return "\n".join(markdown(s) for s in STUDIES.values())
+
+
+def update(path) -> bool:
+    """Rewrite the generated part of a Markdown file (between BEGIN and END); True if it changed."""
+    from pathlib import Path
+
+    p = Path(path)
+    text = p.read_text()
+    a, b = text.index(BEGIN), text.index(END) + len(END)
+    new = text[:a] + BEGIN + "\n\n" + all_markdown() + "\n" + END + text[b:]
+    if new != text:
+        p.write_text(new)
+    return new != text
+
+
+if __name__ == "__main__":  # python -m powderdamp.schema_doc docs/scenarios.md
+    import sys
+
+    for f in sys.argv[1:]:
+        print(f"{f}: {'updated' if update(f) else 'current'}")

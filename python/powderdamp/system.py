@@ -261,8 +261,8 @@ class System:
         return concat_records(parts)
 
 
-MECHANISMS = ("hysteresis", "formation", "rupture", "friction", "damping")
-"""Dissipation mechanisms of the energy ledger (see docs/ledger.md)."""
+MECHANISMS: tuple[str, ...] = tuple(_core.loss_mechanisms())
+"""Dissipation mechanisms of the energy ledger, as the engine names them (docs/ledger.md)."""
 
 
 def dissipation(ledger: dict) -> dict:

@@ -21,6 +21,10 @@ use crate::forces::{Forces, DAMPING, MECHANISMS, NORMAL, TANGENTIAL};
 use crate::particles::Particles;
 use crate::vec3::{self, Vec3};
 
+/// Names of the dissipation mechanisms, in the order of [`Ledger::losses`] (the ledger and the
+/// record name their accounts `dissipated_<name>`).
+pub const LOSS_MECHANISMS: [&str; 5] = ["hysteresis", "formation", "rupture", "friction", "damping"];
+
 /// Cumulative energy accounts since the start of the run, J.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Ledger {
@@ -56,6 +60,44 @@ pub struct Ledger {
 }
 
 impl Ledger {
+    /// The dissipated energy of each mechanism of [`LOSS_MECHANISMS`], J.
+    pub fn losses(&self) -> [f64; 5] {
+        [
+            self.dissipated_hysteresis,
+            self.dissipated_formation,
+            self.dissipated_rupture,
+            self.dissipated_friction,
+            self.dissipated_damping,
+        ]
+    }
+
+    /// Every account by name (the names of the Python ledger dict), J (reversals: a count).
+    pub fn accounts(&self) -> Vec<(String, f64)> {
+        let mut out: Vec<(String, f64)> = vec![
+            ("kinetic_translational".into(), self.kinetic_translational),
+            ("kinetic_rotational".into(), self.kinetic_rotational),
+            ("stored_normal".into(), self.stored_normal),
+            ("stored_hamaker".into(), self.stored_hamaker),
+            ("stored_tangential".into(), self.stored_tangential),
+            ("initial_kinetic".into(), self.initial_kinetic),
+            ("initial_stored".into(), self.initial_stored()),
+            ("work_external".into(), self.work_external),
+        ];
+        out.extend(LOSS_MECHANISMS.iter().zip(self.losses()).map(|(m, v)| (format!("dissipated_{m}"), v)));
+        out.extend([
+            ("absorbed_normal".into(), self.absorbed_normal),
+            ("absorbed_tangential".into(), self.absorbed_tangential),
+            ("absorbed_damping".into(), self.absorbed_damping),
+            ("work_on_free".into(), self.work_on_free),
+            ("residual".into(), self.residual()),
+            ("residual_normal".into(), self.residual_normal()),
+            ("residual_tangential".into(), self.residual_tangential()),
+            ("residual_damping".into(), self.residual_damping()),
+            ("kinetic_identity_error".into(), self.kinetic_identity_error()),
+        ]);
+        out
+    }
+
     pub fn kinetic(&self) -> f64 {
         self.kinetic_translational + self.kinetic_rotational
     }

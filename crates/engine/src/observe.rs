@@ -1,6 +1,7 @@
 //! Observables recorded during a run: scalar time series, the energy ledger, bin-averaged
 //! group forces and contact virial, and pair probes (the contact history of chosen pairs).
 
+use crate::ledger::LOSS_MECHANISMS;
 use crate::vec3::Vec3;
 
 /// A pair whose contact history is recorded.
@@ -66,5 +67,32 @@ pub struct Record {
 impl Record {
     pub fn rows(&self) -> usize {
         self.time.len()
+    }
+
+    /// The scalar columns by name (one value per row), the names the binding hands on.
+    pub fn scalar_columns(&self) -> Vec<(String, &[f64])> {
+        let mut out: Vec<(String, &[f64])> = vec![
+            ("time".into(), &self.time),
+            ("kinetic_translational".into(), &self.kinetic_translational),
+            ("kinetic_rotational".into(), &self.kinetic_rotational),
+            ("stored_normal".into(), &self.stored_normal),
+            ("stored_hamaker".into(), &self.stored_hamaker),
+            ("stored_tangential".into(), &self.stored_tangential),
+            ("work_external".into(), &self.work_external),
+        ];
+        let losses: [&[f64]; 5] = [
+            &self.dissipated_hysteresis,
+            &self.dissipated_formation,
+            &self.dissipated_rupture,
+            &self.dissipated_friction,
+            &self.dissipated_damping,
+        ];
+        out.extend(LOSS_MECHANISMS.iter().zip(losses).map(|(m, v)| (format!("dissipated_{m}"), v)));
+        out.extend([
+            ("energy_residual".into(), &self.energy_residual[..]),
+            ("n_contacts".into(), &self.n_contacts[..]),
+            ("n_contacts_free".into(), &self.n_contacts_free[..]),
+        ]);
+        out
     }
 }

@@ -246,25 +246,8 @@ pub fn record_to_dict<'py>(
     let d = PyDict::new(py);
     let rows = r.rows();
     d.set_item("step", PyArray1::from_slice(py, &r.step))?;
-    let scalars: [(&str, &Vec<f64>); 15] = [
-        ("time", &r.time),
-        ("kinetic_translational", &r.kinetic_translational),
-        ("kinetic_rotational", &r.kinetic_rotational),
-        ("stored_normal", &r.stored_normal),
-        ("stored_hamaker", &r.stored_hamaker),
-        ("stored_tangential", &r.stored_tangential),
-        ("work_external", &r.work_external),
-        ("dissipated_hysteresis", &r.dissipated_hysteresis),
-        ("dissipated_formation", &r.dissipated_formation),
-        ("dissipated_rupture", &r.dissipated_rupture),
-        ("dissipated_friction", &r.dissipated_friction),
-        ("dissipated_damping", &r.dissipated_damping),
-        ("energy_residual", &r.energy_residual),
-        ("n_contacts", &r.n_contacts),
-        ("n_contacts_free", &r.n_contacts_free),
-    ];
-    for (k, v) in scalars.iter() {
-        d.set_item(*k, PyArray1::from_slice(py, v))?;
+    for (k, v) in r.scalar_columns() {
+        d.set_item(k, PyArray1::from_slice(py, v))?;
     }
     d.set_item("group_force", rows3(py, &r.group_force, rows, n_groups))?;
     d.set_item("group_torque", rows3(py, &r.group_torque, rows, n_groups))?;
@@ -290,29 +273,10 @@ pub fn record_to_dict<'py>(
 
 pub fn ledger_to_dict<'py>(py: Python<'py>, l: &Ledger) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("kinetic_translational", l.kinetic_translational)?;
-    d.set_item("kinetic_rotational", l.kinetic_rotational)?;
-    d.set_item("stored_normal", l.stored_normal)?;
-    d.set_item("stored_hamaker", l.stored_hamaker)?;
-    d.set_item("stored_tangential", l.stored_tangential)?;
-    d.set_item("initial_kinetic", l.initial_kinetic)?;
-    d.set_item("initial_stored", l.initial_stored())?;
-    d.set_item("work_external", l.work_external)?;
-    d.set_item("dissipated_hysteresis", l.dissipated_hysteresis)?;
-    d.set_item("dissipated_formation", l.dissipated_formation)?;
-    d.set_item("dissipated_rupture", l.dissipated_rupture)?;
-    d.set_item("dissipated_friction", l.dissipated_friction)?;
-    d.set_item("dissipated_damping", l.dissipated_damping)?;
-    d.set_item("absorbed_normal", l.absorbed_normal)?;
-    d.set_item("absorbed_tangential", l.absorbed_tangential)?;
-    d.set_item("absorbed_damping", l.absorbed_damping)?;
-    d.set_item("work_on_free", l.work_on_free)?;
+    for (k, v) in l.accounts() {
+        d.set_item(k, v)?;
+    }
     d.set_item("branch_reversals", l.branch_reversals)?;
-    d.set_item("residual", l.residual())?;
-    d.set_item("residual_normal", l.residual_normal())?;
-    d.set_item("residual_tangential", l.residual_tangential())?;
-    d.set_item("residual_damping", l.residual_damping())?;
-    d.set_item("kinetic_identity_error", l.kinetic_identity_error())?;
     Ok(d)
 }
 

@@ -243,6 +243,12 @@ fn model_choices<'py>(py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
     convert::model_choices(py)
 }
 
+/// Names of the dissipation mechanisms of the ledger (`dissipated_<name>` in ledgers and records).
+#[pyfunction]
+fn loss_mechanisms() -> Vec<&'static str> {
+    powderdamp_engine::ledger::LOSS_MECHANISMS.to_vec()
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<System>()?;
@@ -255,6 +261,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_material, m)?)?;
     m.add_function(wrap_pyfunction!(default_model, m)?)?;
     m.add_function(wrap_pyfunction!(model_choices, m)?)?;
+    m.add_function(wrap_pyfunction!(loss_mechanisms, m)?)?;
     m.add("ParameterError", m.py().get_type::<ParameterError>())?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;
     Ok(())
