@@ -13,6 +13,8 @@ from powderdamp.studies import piston
 
 # A reduced unit: 0.4 mm × 0.4 mm × 0.6 mm, opening 0.2 mm, driven at 20 kHz (a cycle is 25 000
 # steps), 10 µm amplitude; about 160 free particles at φ = 0.5.
+pytestmark = pytest.mark.filterwarnings("ignore:only")  # the reduced unit resolves α_f(Γa) coarsely
+
 SMALL = {
     "schema": 1,
     "study": "piston",

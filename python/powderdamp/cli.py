@@ -55,18 +55,26 @@ def main():
     """powderdamp: particle dynamics of adhesive powders for powder dampers (SI units)."""
 
 
-def execute(study, scenario, out, as_json: bool, check: bool = False) -> None:
-    """Run a study's scenario into ``out``: the resolved scenario.toml, the study's files,
-    result.json; then the summary as JSON or as the study's report. With ``check``, print the
-    resolved scenario and stop (nothing is run or written)."""
+def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=None) -> None:
+    """Check a study's scenario before it runs (refusing what the time step cannot resolve;
+    ``name_of`` names a key as the user wrote it), print its diagnostics, then run it into
+    ``out``: the resolved scenario.toml, diagnostics.json, the study's files, result.json; then
+    the summary as JSON or as the study's report. With ``check``, print the resolved scenario
+    and the diagnostics and stop (nothing is run or written)."""
+    from . import preflight
     from .studies import RunContext
 
+    with _warnings_to_stderr():
+        diag = study.preflight(scenario, name_of or (lambda key: key))
+        for line in preflight.lines(diag):
+            click.echo(line, err=True)
     if check:
         click.echo(scenario.to_toml(), nl=False)
         click.echo(f"# valid {study.name} scenario; would write to {out}", err=True)
         return
     outdir = run_dir(out)
     (outdir / "scenario.toml").write_text(scenario.to_toml())
+    write_json(outdir / "diagnostics.json", diag)
     with _warnings_to_stderr():
         result = study.run(scenario, RunContext(outdir=outdir, progress=not as_json and sys.stderr.isatty()))
     write_json(outdir / "result.json", result.summary)
@@ -83,10 +91,12 @@ CHECK_HELP = "Validate the options, print the resolved scenario (TOML) and stop 
 
 def _study_command(study):
     """The command of a study, its flags generated from its scenario model."""
+    from .cli_options import flags as cli_flags
     from .cli_options import options, scenario_from_flags
 
     def callback(out, as_json, check, **flags):
-        execute(study, scenario_from_flags(study, flags), out, as_json, check)
+        by_key = {f"{sec}.{k}": flag for flag, (sec, k) in cli_flags(study).items()}
+        execute(study, scenario_from_flags(study, flags), out, as_json, check, name_of=lambda key: by_key.get(key, key))
 
     fn = _friendly_errors(callback)
     fn = click.option("--check", is_flag=True, help=CHECK_HELP)(fn)

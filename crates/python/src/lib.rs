@@ -218,6 +218,12 @@ fn hertz_contact_time(v: f64, m_star: f64, r_star: f64, e_star: f64) -> f64 {
     powderdamp_engine::contact::hertz_mindlin::contact_time(v, m_star, r_star, e_star)
 }
 
+/// Largest approach of a head-on Hertz impact at normal speed v, m.
+#[pyfunction]
+fn hertz_max_approach(v: f64, m_star: f64, r_star: f64, e_star: f64) -> f64 {
+    powderdamp_engine::contact::hertz_mindlin::max_approach(v, m_star, r_star, e_star)
+}
+
 /// Rayleigh time of a sphere, s.
 #[pyfunction]
 fn rayleigh_time(radius: f64, density: f64, shear: f64, poisson: f64) -> f64 {
@@ -258,6 +264,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(jkr_force, m)?)?;
     m.add_function(wrap_pyfunction!(rayleigh_time, m)?)?;
     m.add_function(wrap_pyfunction!(hertz_contact_time, m)?)?;
+    m.add_function(wrap_pyfunction!(hertz_max_approach, m)?)?;
     m.add_function(wrap_pyfunction!(default_material, m)?)?;
     m.add_function(wrap_pyfunction!(default_model, m)?)?;
     m.add_function(wrap_pyfunction!(model_choices, m)?)?;

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..options import Scenario
+from ..preflight import Characteristic  # noqa: F401 (annotation)
 
 
 @dataclass
@@ -48,3 +49,13 @@ class Study:
     """Command-line flags that differ from the field name: ``{"section.field": "--flag"}``."""
     cli_skip: tuple[str, ...] = ()
     """Fields without a flag (``"section.field"``): set them in a scenario file."""
+    characteristic: Callable[[Scenario], "Characteristic"] | None = None
+    """The radius and speed the time step must resolve (:mod:`powderdamp.preflight`)."""
+
+    def preflight(self, scenario: Scenario, name_of=lambda key: key) -> dict:
+        """Check the scenario before it runs (refusing what the step cannot resolve, warning
+        about what it resolves coarsely); the diagnostics."""
+        from ..preflight import run_checks
+
+        c = self.characteristic(scenario)
+        return run_checks(scenario.material, scenario.contact, scenario.run.dt, c, name_of)

@@ -26,7 +26,7 @@ import numpy as np
 from .. import _core
 from ..config import ContactModel, Material
 from ..geometry import sphere_pair
-from ..guards import time_step_warnings
+from ..preflight import Characteristic, run_checks
 from ..options import Scenario, Section, option, validate
 from ..outputs import write_csv
 from ..system import System, concat_records, dissipation
@@ -163,11 +163,10 @@ def collide(
     model = validate(ContactModel, {**model.model_dump(), **pick(hysteresis=hysteresis, separation=separation)})
     theta = math.radians(angle)
     vn, vt = velocity * math.cos(theta), velocity * math.sin(theta)
+    if warn:
+        run_checks(material, model, dt, Characteristic(radius=radius, speed=vn, speed_keys=("collision.velocity",)))
     probe = _pair(radius, 4.0 * radius, vn, vt, material, model, dt)
     c = probe.pair_constants(0, 1)
-    if warn:
-        for msg in time_step_warnings(dt, material, radius, vn, c["alpha_f_a"]):
-            warnings.warn(msg, stacklevel=2)
     reach = probe.reach
     gap0 = 1.01 * reach + 2.0 * vn * dt + 1e-12
     system = _pair(radius, gap0, vn, vt, material, model, dt)
@@ -237,6 +236,13 @@ def _result(system, history, velocity, angle, vn, vt, stuck, e0, c, record_every
     )
 
 
+def characteristic(s: CollisionScenario) -> Characteristic:
+    """The sphere radius and the fastest normal impact speed."""
+    key = "collision.velocities" if s.collision.velocities else "collision.velocity"
+    vn = max(s.collision.speeds()) * math.cos(math.radians(s.collision.angle))
+    return Characteristic(radius=s.collision.radius, speed=vn, speed_keys=(key,))
+
+
 def history_columns(r: CollisionResult) -> dict:
     """The contact history of a collision as CSV columns (unit-bearing names)."""
     h = r.history
@@ -301,4 +307,5 @@ STUDY = Study(
     writes the contact history (CSV) and the loop P/Pc against α/α_f (Pc, α_f of Γr; in µN
     against nm without adhesion).""",
     default_out="runs/collide",
+    characteristic=characteristic,
 )

@@ -40,6 +40,7 @@ from ..config import ContactModel, Material
 from ..geometry import Cell, layer, pack_free, perforated_plate
 from ..options import FieldProblem, Scenario, Section, option
 from ..outputs import write_csv
+from ..preflight import Characteristic, run_checks
 from ..system import MECHANISMS, Domain, System, concat_records, fixed, sinusoid, spring
 from .base import RunContext, Study, StudyResult
 from .sections import PowderOptions
@@ -131,6 +132,14 @@ class PistonScenario(Scenario):
     def period(self) -> float:
         m = self.motion
         return 1.0 / (m.frequency if m.drive == "prescribed" else m.natural_frequency)
+
+
+def characteristic(s: PistonScenario) -> Characteristic:
+    """The mean free radius and the disc's peak speed (2πfA, free drive 2πf_n X)."""
+    m = s.motion
+    if m.drive == "prescribed":
+        return Characteristic(s.powder.mean_radius, 2 * math.pi * m.frequency * m.amplitude, ("motion.frequency", "motion.amplitude"))
+    return Characteristic(s.powder.mean_radius, 2 * math.pi * m.natural_frequency * m.initial_displacement, ("motion.natural_frequency", "motion.initial_displacement"))
 
 
 def disc_layers(d: DiscOptions, wall_radius: float) -> int:
@@ -352,6 +361,7 @@ def analyse(s: PistonScenario, series: dict, settle_rows: int, rows_per_cycle: i
 def simulate(s: PistonScenario, progress: bool = False, empty: bool = False) -> tuple[dict, dict]:
     """Settle, drive and record; the time series and facts about the run."""
     t0 = time.perf_counter()
+    run_checks(s.material, s.contact, s.run.dt, characteristic(s))
     system, pc, achieved, n_free = build_system(s, empty=empty)
     settle_rows, bin_steps, rows_per_cycle = steps_of(s)
     if s.motion.drive == "prescribed":  # a quarter period to the first upper turning point
@@ -452,4 +462,5 @@ STUDY = Study(
     force per disc area against position (Fig. 9), result.json and scenario.toml.""",
     default_out="runs/piston",
     cli_names={"disc.thickness": "--disc-thickness", "cell.height": "--height"},
+    characteristic=characteristic,
 )

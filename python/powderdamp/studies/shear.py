@@ -35,7 +35,7 @@ from pydantic import model_validator
 from ..analysis import block_average, equilibration_start, steady_state_start, trend
 from ..config import ContactModel, Material
 from ..geometry import Cell, layer, pack_free, teeth
-from ..guards import time_step_warnings
+from ..preflight import Characteristic, run_checks
 from ..options import FieldProblem, Scenario, Section, option
 from ..outputs import write_csv
 from ..system import MECHANISMS, Domain, System, concat_records, constant_velocity, dissipation, fixed
@@ -111,6 +111,14 @@ class ShearScenario(Scenario):
         if self.cell.gap < 2 * r_max:
             raise FieldProblem("cell.gap", f"= {self.cell.gap} m is narrower than the largest free particle (diameter {2 * r_max:.3g} m)")
         return self
+
+
+def characteristic(s: ShearScenario) -> Characteristic:
+    """The mean free radius and the wall speed (particles meet the wall, its bumps and its
+    teeth at up to the wall speed); typical impacts at the speed of neighbours one diameter
+    apart in the mean shear profile, |wall_speed| · 2 mean_radius / gap."""
+    v = abs(s.cell.wall_speed)
+    return Characteristic(s.powder.mean_radius, v, ("cell.wall_speed",), impact_speed=v * 2 * s.powder.mean_radius / s.cell.gap)
 
 
 def build_cell(opts: CellOptions) -> Cell:
@@ -202,15 +210,9 @@ def run_shear(s: ShearScenario, progress: bool = False, partial: Path | None = N
     """Run a shear-cell scenario and analyse it. With ``partial``, the time series so far is
     rewritten there after every chunk of the run, so a long run's data survive an interruption."""
     t0 = time.perf_counter()
+    run_checks(s.material, s.contact, s.run.dt, characteristic(s))
     system, cell, achieved, packing = build_system(s)
     n_free = system.n_particles - len(cell.wall_positions)
-    if n_free >= 2:
-        # Typical impact speed: neighbours one diameter apart in the mean shear profile.
-        impact = abs(s.cell.wall_speed) * 2 * s.powder.mean_radius / s.cell.gap
-        first = len(cell.wall_positions)
-        alpha_f_a = system.pair_constants(first, first + 1)["alpha_f_a"]
-        for msg in time_step_warnings(s.run.dt, s.material, s.powder.mean_radius, impact, alpha_f_a):
-            warnings.warn(msg, stacklevel=2)
     n_steps = int(round(s.run.duration / s.run.dt))
     bins = n_steps // s.run.bin_steps
     parts = []
@@ -296,4 +298,5 @@ STUDY = Study(
     writes the time series (CSV), a plot of τ(t) with the steady window, result.json and the
     resolved scenario.toml.""",
     default_out="runs/shear",
+    characteristic=characteristic,
 )

@@ -1,0 +1,151 @@
+"""Checks before a run (physics.md §5): what the time step resolves, and whether the contact
+model applies, at the study's characteristic speed.
+
+For two free particles of the study's typical radius R (pair constants from the engine), at the
+characteristic speed v of the study (collision: the normal impact speed; shear: the wall speed;
+piston: the disc's peak speed):
+
+- Hertz contact time ``t_c(v)`` and largest approach ``α_max(v)`` of a head-on impact;
+- Rayleigh time ``T_R = πR sqrt(ρ/G)/(0.1631ν + 0.8766)``;
+- steps across α_f(Γa) at the typical impact speed (v unless the study says otherwise),
+  ``α_f(Γa)/(v dt)``;
+- Tabor parameter ``μ_T = (R* w²/(E*² z0³))^(1/3)`` with ``w = 2Γa`` and z0 the Hamaker gap
+  cap (JKR describes the contact for μ_T > 5; below it the adhesion is DMT-like);
+- Pc and α_f of both branches.
+
+Refused (a :class:`ParameterError` naming the key, with the largest safe value):
+fewer than ``MIN_STEPS_PER_CONTACT`` steps per Hertz contact time (``run.dt``); an impact whose
+Hertz overlap would exceed ``MAX_OVERLAP`` of R* (the speed's key); a travel per step beyond
+``MAX_TRAVEL`` of R (the speed's key). Warned: dt above 0.1 T_R, fewer than 10 steps across
+α_f(Γa), a Tabor parameter below 5.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from . import _core
+from ._core import ParameterError
+
+MIN_STEPS_PER_CONTACT = 10
+"""Fewest steps per Hertz contact time at the characteristic speed (refused below)."""
+MAX_OVERLAP = 0.1
+"""Largest Hertz overlap of an impact at the characteristic speed, as a fraction of R* (refused above)."""
+MAX_TRAVEL = 0.05
+"""Largest travel per step at the characteristic speed, as a fraction of the radius (refused above)."""
+RAYLEIGH_FRACTION = 0.1
+"""dt above this fraction of the Rayleigh time is warned about."""
+MIN_STEPS_ACROSS_ALPHA_F = 10
+"""Fewer steps across α_f(Γa) at the characteristic speed are warned about."""
+MIN_TABOR = 5.0
+"""JKR describes the contact above this Tabor parameter (warned below)."""
+
+
+@dataclass(frozen=True)
+class Characteristic:
+    """What a study's time step must resolve: the typical free-particle radius (m), the
+    characteristic speed (m/s) and the keys that set them (as ``section.field``)."""
+
+    radius: float
+    speed: float
+    speed_keys: tuple[str, ...]
+    dt_key: str = "run.dt"
+    impact_speed: float | None = None
+    """Typical impact speed for the α_f warning (default: ``speed``, the fastest)."""
+
+
+def diagnostics(material, model, dt: float, c: Characteristic) -> dict:
+    """The numbers of the module doc, SI, for ``material`` and ``model`` at ``c``."""
+    from .system import System
+
+    r = c.radius
+    pair = System([[0.0, 0.0, 0.0], [4 * r, 0.0, 0.0]], [r, r], materials=[material], model=model, dt=dt).pair_constants(0, 1)
+    v = abs(c.speed)
+    vi = abs(c.impact_speed) if c.impact_speed is not None else v
+    t_c = _core.hertz_contact_time(v, pair["m_star"], pair["r_star"], pair["e_star"]) if v > 0 else math.inf
+    a_max = _core.hertz_max_approach(v, pair["m_star"], pair["r_star"], pair["e_star"]) if v > 0 else 0.0
+    t_r = _core.rayleigh_time(r, material.density, material.shear, material.poisson)
+    w = 2 * material.gamma_a
+    adhesive = model.normal == "jkr" and w > 0
+    tabor = (pair["r_star"] * w * w / (pair["e_star"] ** 2 * model.hamaker_z0**3)) ** (1 / 3) if adhesive else None
+    return {
+        "dt": dt,
+        "characteristic_speed": v,
+        "radius": r,
+        "rayleigh_time": t_r,
+        "dt_over_rayleigh_time": dt / t_r,
+        "hertz_contact_time": t_c,
+        "steps_per_contact": t_c / dt,
+        "hertz_max_approach": a_max,
+        "overlap_over_r_star": a_max / pair["r_star"],
+        "travel_per_step_over_radius": v * dt / r,
+        "impact_speed": vi,
+        "steps_across_alpha_f_a": pair["alpha_f_a"] / (vi * dt) if vi > 0 and pair["alpha_f_a"] > 0 else None,
+        "tabor_parameter": tabor,
+        "pull_off_force_a": pair["pc_a"],
+        "pull_off_force_r": pair["pc_r"],
+        "alpha_f_a": pair["alpha_f_a"],
+        "alpha_f_r": pair["alpha_f_r"],
+    }
+
+
+def check(d: dict, c: Characteristic, name_of=lambda key: key) -> list[str]:
+    """Refuse what the step cannot resolve (:class:`ParameterError`, naming the key through
+    ``name_of``); return the warnings."""
+    speed = " × ".join(f"`{name_of(k)}`" for k in c.speed_keys)
+    v = d["characteristic_speed"]
+    if d["overlap_over_r_star"] > MAX_OVERLAP:
+        safe = v * (MAX_OVERLAP / d["overlap_over_r_star"]) ** 1.25
+        raise ParameterError(
+            f"{speed} gives a characteristic speed of {v:.3g} m/s, at which a Hertz impact would overlap "
+            f"{100 * d['overlap_over_r_star']:.3g} % of R* (at most {100 * MAX_OVERLAP:g} %): the contact model does not apply; "
+            f"keep the speed below {safe:.3g} m/s"
+        )
+    if d["travel_per_step_over_radius"] > MAX_TRAVEL:
+        raise ParameterError(
+            f"{speed}: at {v:.3g} m/s a particle travels {100 * d['travel_per_step_over_radius']:.3g} % of its radius per step "
+            f"(at most {100 * MAX_TRAVEL:g} %); use `{name_of(c.dt_key)}` <= {MAX_TRAVEL * d['radius'] / v:.3g} s or a lower speed"
+        )
+    if d["steps_per_contact"] < MIN_STEPS_PER_CONTACT:
+        raise ParameterError(
+            f"`{name_of(c.dt_key)}` = {d['dt']:.3g} s does not resolve the Hertz contact time {d['hertz_contact_time']:.3g} s "
+            f"at the characteristic speed {v:.3g} m/s ({d['steps_per_contact']:.3g} steps, at least {MIN_STEPS_PER_CONTACT} needed): "
+            f"use `{name_of(c.dt_key)}` <= {d['hertz_contact_time'] / MIN_STEPS_PER_CONTACT:.3g} s"
+        )
+    out = []
+    if d["dt_over_rayleigh_time"] > RAYLEIGH_FRACTION:
+        out.append(f"dt = {d['dt']:.3g} s exceeds {RAYLEIGH_FRACTION} x the Rayleigh time {d['rayleigh_time']:.3g} s")
+    n = d["steps_across_alpha_f_a"]
+    if n is not None and n < MIN_STEPS_ACROSS_ALPHA_F:
+        out.append(
+            f"only {n:.1f} steps resolve alpha_f(gamma_a) = {d['alpha_f_a']:.3g} m at {d['impact_speed']:.3g} m/s "
+            f"(fewer than {MIN_STEPS_ACROSS_ALPHA_F}); reduce dt"
+        )
+    if d["tabor_parameter"] is not None and d["tabor_parameter"] < MIN_TABOR:
+        out.append(f"Tabor parameter {d['tabor_parameter']:.3g} < {MIN_TABOR:g}: the adhesion is DMT-like and JKR may overstate the pull-off force")
+    return out
+
+
+def lines(d: dict) -> list[str]:
+    """A short report of the diagnostics for a terminal."""
+    def g(v):
+        return "–" if v is None else f"{v:.3g}"
+
+    return [
+        f"dt {g(d['dt'])} s: {g(d['dt_over_rayleigh_time'])} of the Rayleigh time, {g(d['steps_per_contact'])} steps per Hertz contact "
+        f"at the characteristic speed {g(d['characteristic_speed'])} m/s, {g(d['steps_across_alpha_f_a'])} steps across α_f(Γa) at {g(d['impact_speed'])} m/s",
+        f"Tabor parameter {g(d['tabor_parameter'])}; Pc {g(d['pull_off_force_a'])} / {g(d['pull_off_force_r'])} N and "
+        f"α_f {g(d['alpha_f_a'])} / {g(d['alpha_f_r'])} m (Γa / Γr branch)",
+    ]
+
+
+def run_checks(material, model, dt: float, c: Characteristic, name_of=lambda key: key) -> dict:
+    """Diagnose, refuse what cannot be resolved, warn (``warnings.warn``) about the coarse;
+    the diagnostics."""
+    import warnings
+
+    d = diagnostics(material, model, dt, c)
+    for msg in check(d, c, name_of):
+        warnings.warn(msg, stacklevel=3)
+    return d
