@@ -66,7 +66,8 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
 
     with _warnings_to_stderr():
         diag = study.preflight(scenario, name_of or (lambda key: key))
-        for line in preflight.lines(diag):
+        cost = study.estimate(scenario)
+        for line in [*preflight.lines(diag), preflight.cost_line(cost)]:
             click.echo(line, err=True)
     if check:
         click.echo(scenario.to_toml(), nl=False)
@@ -162,6 +163,30 @@ def run_file(scenario_file, out, as_json, check):
 
     scenario = load(scenario_file)
     execute(studies.get(scenario.study), scenario, out or f"runs/{Path(scenario_file).stem}", as_json, check)
+
+
+@main.command("check")
+@click.argument("scenario_file", type=click.Path(dir_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object: scenario, diagnostics, estimate.")
+@_friendly_errors
+def check_file(scenario_file, as_json):
+    """Validate a scenario file and print the resolved scenario with its derived quantities
+    (diagnostics of the time step and the contact model) and an estimate of particle count,
+    steps and run time; nothing is run."""
+    from . import preflight, studies
+    from .scenario import load
+
+    scenario = load(scenario_file)
+    study = studies.get(scenario.study)
+    with _warnings_to_stderr():
+        diag = study.preflight(scenario)
+    cost = study.estimate(scenario)
+    if as_json:
+        click.echo(to_json({"scenario": scenario.model_dump(by_alias=True), "diagnostics": diag, "estimate": cost}))
+        return
+    click.echo(scenario.to_toml())
+    for line in [*preflight.lines(diag), preflight.cost_line(cost)]:
+        click.echo(f"# {line}")
 
 
 @main.command("schema")

@@ -42,6 +42,40 @@ MIN_TABOR = 5.0
 """JKR describes the contact above this Tabor parameter (warned below)."""
 
 
+COST_PER_PARTICLE_STEP = 1.5e-7
+"""Wall-clock seconds per particle and step on the 2-core development machine (measured on the
+832-particle reference cell, default model: 123 µs/step, docs/performance.md)."""
+PACKING_SECONDS_PER_PARTICLE = 5e-3
+"""Wall-clock seconds of the packing per free particle there (the default piston: 1368 in 6.5 s)."""
+MAX_FREE_PARTICLES = 50_000
+"""Largest packing generated (refused above, with the estimate)."""
+
+
+def estimate(free_particles: int, wall_particles: int, steps: int) -> dict:
+    """What a run costs: particle counts, steps and the estimated wall-clock seconds here."""
+    n = free_particles + wall_particles
+    return {
+        "free_particles": int(free_particles),
+        "wall_particles": int(wall_particles),
+        "steps": int(steps),
+        "packing_seconds": PACKING_SECONDS_PER_PARTICLE * free_particles,
+        "run_seconds": COST_PER_PARTICLE_STEP * n * steps,
+    }
+
+
+def free_particles(volume: float, solid_fraction: float, distribution) -> int:
+    """Free particles of a packing at ``solid_fraction`` of ``volume`` (m³), refused beyond
+    :data:`MAX_FREE_PARTICLES` naming ``powder.solid_fraction`` and the size of the cell."""
+    n = int(round(solid_fraction * volume / distribution.mean_volume()))
+    if n > MAX_FREE_PARTICLES:
+        raise ParameterError(
+            f"the cell would hold about {n} free particles (more than {MAX_FREE_PARTICLES}): packing them would take about "
+            f"{PACKING_SECONDS_PER_PARTICLE * n / 60:.0f} min here and every step {COST_PER_PARTICLE_STEP * n * 1e3:.1f} ms; "
+            f"make the cell smaller (its lattice counts or height) or `powder.solid_fraction` lower"
+        )
+    return n
+
+
 @dataclass(frozen=True)
 class Characteristic:
     """What a study's time step must resolve: the typical free-particle radius (m), the
@@ -149,3 +183,11 @@ def run_checks(material, model, dt: float, c: Characteristic, name_of=lambda key
     for msg in check(d, c, name_of):
         warnings.warn(msg, stacklevel=3)
     return d
+
+
+def cost_line(e: dict) -> str:
+    """The estimate of a run for a terminal."""
+    return (
+        f"about {e['free_particles']} free and {e['wall_particles']} wall particles, {e['steps']:.3g} steps: "
+        f"packing ~{e['packing_seconds']:.0f} s, run ~{e['run_seconds'] / 60:.1f} min here (estimate)"
+    )

@@ -51,6 +51,9 @@ class Study:
     """Fields without a flag (``"section.field"``): set them in a scenario file."""
     characteristic: Callable[[Scenario], "Characteristic"] | None = None
     """The radius and speed the time step must resolve (:mod:`powderdamp.preflight`)."""
+    estimate: Callable[[Scenario], dict] | None = None
+    """Particle counts, steps and estimated wall clock of a run (:func:`preflight.estimate`);
+    refuses cells too large to pack."""
 
     def preflight(self, scenario: Scenario, name_of=lambda key: key) -> dict:
         """Check the scenario before it runs (refusing what the step cannot resolve, warning

@@ -87,6 +87,9 @@ STICK_CONTACT_TIMES = 30.0
 """A pair still in contact after this many Hertz contact times is stuck."""
 MAX_STEPS = 20_000_000
 """Hard cap on the steps of one collision, so that no input can hang the study."""
+MAX_ROWS = 200_000
+"""Most rows of contact history kept: beyond, the history is thinned by two (and recorded half
+as often), so memory is bounded whatever the run length."""
 
 
 @dataclass
@@ -171,17 +174,42 @@ def collide(
     gap0 = 1.01 * reach + 2.0 * vn * dt + 1e-12
     system = _pair(radius, gap0, vn, vt, material, model, dt)
     e0 = system.ledger()["initial_kinetic"]
+    if gap0 / (vn * dt) > MAX_STEPS:
+        raise _core.ParameterError(
+            f"`velocity` = {velocity} m/s is too slow: the spheres would need {gap0 / (vn * dt):.3g} steps to meet "
+            f"(at most {MAX_STEPS}); use a normal speed of at least {gap0 / (MAX_STEPS * dt):.3g} m/s or a larger `dt`"
+        )
     t_hertz = hertz_contact_time(vn, c["m_star"], c["r_star"], c["e_star"])
     stick_time = STICK_CONTACT_TIMES * t_hertz
     chunk = max(100, int(t_hertz / dt / 4))
     chunk = max(record_every, chunk - chunk % record_every)
     parts = [system.sample([(0, 1)])]
+    rows = 1
     contact_since = None
     stuck = False
-    while system.steps < MAX_STEPS:
+    contact_time = 0.0
+    max_alpha = {True: -math.inf, False: float(parts[0]["probe_alpha"][0, 0])}  # in contact, any row
+    while True:
+        if system.steps >= MAX_STEPS:
+            raise _core.SimulationError(
+                f"the collision at {velocity} m/s had not ended after {MAX_STEPS} steps ({system.time:.3g} s); "
+                f"the pair neither separated nor stayed in contact for {STICK_CONTACT_TIMES:g} contact times"
+            )
         rec = system.run(chunk, record_every, [(0, 1)])
-        parts.append(rec)
         in_contact = rec["probe_in_contact"][:, 0] > 0
+        contact_time += in_contact.sum() * record_every * dt
+        alpha = rec["probe_alpha"][:, 0]
+        max_alpha[False] = max(max_alpha[False], float(alpha.max()))
+        if in_contact.any():
+            max_alpha[True] = max(max_alpha[True], float(alpha[in_contact].max()))
+        parts.append(rec)
+        rows += len(rec["time"])
+        if rows > MAX_ROWS:  # thin the history: every other row, and record half as often
+            history = concat_records(parts)
+            parts = [{k: v[::2] for k, v in history.items()}]
+            rows = len(parts[0]["time"])
+            record_every *= 2
+            chunk = max(chunk, record_every) - max(chunk, record_every) % record_every
         if in_contact[-1]:
             breaks = np.flatnonzero(~in_contact)
             if breaks.size:
@@ -201,10 +229,11 @@ def collide(
         if gap > reach and separating:
             break
     history = concat_records(parts)
-    return _result(system, history, velocity, angle, vn, vt, stuck, e0, c, record_every)
+    touched = math.isfinite(max_alpha[True])
+    return _result(system, history, velocity, angle, vn, vt, stuck, e0, c, contact_time, max_alpha[touched])
 
 
-def _result(system, history, velocity, angle, vn, vt, stuck, e0, c, record_every) -> CollisionResult:
+def _result(system, history, velocity, angle, vn, vt, stuck, e0, c, contact_time, max_alpha) -> CollisionResult:
     x = system.positions()
     v = system.velocities()
     n = (x[1] - x[0]) / np.linalg.norm(x[1] - x[0])
@@ -213,8 +242,6 @@ def _result(system, history, velocity, angle, vn, vt, stuck, e0, c, record_every
     # Signed: along the initial relative tangential velocity of the centres (−y here, since
     # sphere 1 moves at −vt/2 and sphere 0 at +vt/2), so a reversal shows as a negative ratio.
     vt_final = float(-np.dot(dv - np.dot(dv, n) * n, [0.0, 1.0, 0.0]))
-    in_contact = history["probe_in_contact"][:, 0] > 0
-    alpha = history["probe_alpha"][:, 0]
     ledger = system.ledger()
     dissipated = dissipation(ledger)
     return CollisionResult(
@@ -224,8 +251,8 @@ def _result(system, history, velocity, angle, vn, vt, stuck, e0, c, record_every
         restitution=0.0 if stuck else max(0.0, vn_final / vn),
         tangential_restitution=None if (stuck or vt == 0.0) else vt_final / vt,
         rebound_spin=float(np.linalg.norm(system.omegas()[0])),
-        max_approach=float(alpha[in_contact].max()) if in_contact.any() else float(alpha.max()),
-        contact_duration=float(in_contact[1:].sum() * record_every * system.dt),
+        max_approach=max_alpha,
+        contact_duration=float(contact_time),
         dissipated=dissipated,
         energy_residual=ledger["residual"] / e0,
         pull_off_force=c["pc_r"],
@@ -241,6 +268,16 @@ def characteristic(s: CollisionScenario) -> Characteristic:
     key = "collision.velocities" if s.collision.velocities else "collision.velocity"
     vn = max(s.collision.speeds()) * math.cos(math.radians(s.collision.angle))
     return Characteristic(radius=s.collision.radius, speed=vn, speed_keys=(key,))
+
+
+def estimate(s: CollisionScenario) -> dict:
+    """Two particles; at most STICK_CONTACT_TIMES Hertz contact times per speed (a pair that
+    sticks), fewer steps when it rebounds."""
+    from ..preflight import diagnostics, estimate as preflight_estimate
+
+    d = diagnostics(s.material, s.contact, s.run.dt, characteristic(s))
+    steps = len(s.collision.speeds()) * min(MAX_STEPS, STICK_CONTACT_TIMES * d["steps_per_contact"])
+    return preflight_estimate(2, 0, int(steps))
 
 
 def history_columns(r: CollisionResult) -> dict:
@@ -308,4 +345,5 @@ STUDY = Study(
     against nm without adhesion).""",
     default_out="runs/collide",
     characteristic=characteristic,
+    estimate=estimate,
 )

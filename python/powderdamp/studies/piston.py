@@ -31,6 +31,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Literal
 
 import numpy as np
@@ -40,7 +41,9 @@ from ..config import ContactModel, Material
 from ..geometry import Cell, layer, pack_free, perforated_plate
 from ..options import FieldProblem, Scenario, Section, option
 from ..outputs import write_csv
-from ..preflight import Characteristic, run_checks
+from ..preflight import Characteristic, free_particles, run_checks
+from ..run_guard import RunGuard
+from ..preflight import estimate as preflight_estimate
 from ..system import MECHANISMS, Domain, System, concat_records, fixed, sinusoid, spring
 from .base import RunContext, Study, StudyResult
 from .sections import PowderOptions
@@ -140,6 +143,14 @@ def characteristic(s: PistonScenario) -> Characteristic:
     if m.drive == "prescribed":
         return Characteristic(s.powder.mean_radius, 2 * math.pi * m.frequency * m.amplitude, ("motion.frequency", "motion.amplitude"))
     return Characteristic(s.powder.mean_radius, 2 * math.pi * m.natural_frequency * m.initial_displacement, ("motion.natural_frequency", "motion.initial_displacement"))
+
+
+def estimate(s: PistonScenario) -> dict:
+    """Particle counts, steps and the estimated wall clock (:func:`preflight.estimate`)."""
+    pc = build_cell(s)
+    n = free_particles(pc.cell.free_volume, s.powder.solid_fraction, s.powder.size_distribution())
+    steps = s.motion.settle / s.run.dt + (s.motion.cycles + 1) * s.period() / s.run.dt
+    return preflight_estimate(n, len(pc.cell.wall_positions), int(steps))
 
 
 def disc_layers(d: DiscOptions, wall_radius: float) -> int:
@@ -257,6 +268,11 @@ SERIES_COLUMNS = {
 """Column names (with units) of the piston's time series CSV."""
 
 
+def write_series(path: Path, series: dict) -> Path:
+    """Write the piston's time series as CSV with unit-bearing column names."""
+    return write_csv(path, {SERIES_COLUMNS[k]: v for k, v in series.items()})
+
+
 def loop_work(series: dict, i0: int, i1: int) -> float:
     """Work of the disc on the powder between rows i0 and i1, −Σ F̄ Δy (bin-mean force of the
     powder on the disc times the disc's travel over the bin), J."""
@@ -358,8 +374,10 @@ def analyse(s: PistonScenario, series: dict, settle_rows: int, rows_per_cycle: i
     }
 
 
-def simulate(s: PistonScenario, progress: bool = False, empty: bool = False) -> tuple[dict, dict]:
-    """Settle, drive and record; the time series and facts about the run."""
+def simulate(s: PistonScenario, progress: bool = False, empty: bool = False, partial: Path | None = None) -> tuple[dict, dict]:
+    """Settle, drive and record; the time series and facts about the run. With ``partial``,
+    the time series so far is rewritten there after every chunk; the run guards
+    (:mod:`powderdamp.run_guard`) check every chunk."""
     t0 = time.perf_counter()
     run_checks(s.material, s.contact, s.run.dt, characteristic(s))
     system, pc, achieved, n_free = build_system(s, empty=empty)
@@ -369,7 +387,18 @@ def simulate(s: PistonScenario, progress: bool = False, empty: bool = False) -> 
     else:  # room for the last turning point of a damped, slower oscillation
         rows = settle_rows + (s.motion.cycles + 1) * rows_per_cycle
     # Row i is the state after i·bin_steps steps (row 0 the start, row settle_rows the release).
-    rec = concat_records([system.sample(), system.run(rows * bin_steps, bin_steps, progress=progress)])
+    parts = [system.sample()]
+    cell = pc.cell
+    guard = RunGuard(system, cell.lx, cell.lz, 0.0, cell.centre_height, np.arange(system.n_particles) >= len(cell.wall_positions))
+
+    def on_chunk(rec):
+        parts.append(rec)
+        if partial is not None:
+            write_series(partial, observe(concat_records(parts)))
+        guard(rec)
+
+    system.run(rows * bin_steps, bin_steps, progress=progress, on_chunk=on_chunk)
+    rec = concat_records(parts)
     series = observe(rec)
     facts = {
         "solid_fraction": achieved,
@@ -394,7 +423,8 @@ def run(s: PistonScenario, ctx: RunContext) -> StudyResult:
     from .. import plots
 
     t0 = time.perf_counter()
-    series, facts = simulate(s, progress=ctx.progress)
+    partial = ctx.outdir / "timeseries.partial.csv"
+    series, facts = simulate(s, progress=ctx.progress, partial=partial)
     summary = {
         "solid_fraction": facts["solid_fraction"],
         "n_particles": facts["n_particles"],
@@ -420,7 +450,8 @@ def run(s: PistonScenario, ctx: RunContext) -> StudyResult:
     led = facts["ledger"]
     summary["energy_residual"] = led["residual"] / led["work_external"] if led["work_external"] else led["residual"]
     summary["wall_clock"] = time.perf_counter() - t0
-    write_csv(ctx.outdir / "timeseries.csv", {SERIES_COLUMNS[k]: v for k, v in series.items()})
+    write_series(ctx.outdir / "timeseries.csv", series)
+    partial.unlink(missing_ok=True)
     r0 = facts["settle_rows"]
     plots.disc_motion(ctx.outdir / "disc_motion.png", series, r0)
     windows = cycle_windows(s, series, r0, facts["rows_per_cycle"])
@@ -463,4 +494,5 @@ STUDY = Study(
     default_out="runs/piston",
     cli_names={"disc.thickness": "--disc-thickness", "cell.height": "--height"},
     characteristic=characteristic,
+    estimate=estimate,
 )

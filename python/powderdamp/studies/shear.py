@@ -35,7 +35,9 @@ from pydantic import model_validator
 from ..analysis import block_average, equilibration_start, steady_state_start, trend
 from ..config import ContactModel, Material
 from ..geometry import Cell, layer, pack_free, teeth
-from ..preflight import Characteristic, run_checks
+from ..preflight import Characteristic, free_particles, run_checks
+from ..run_guard import RunGuard
+from ..preflight import estimate as preflight_estimate
 from ..options import FieldProblem, Scenario, Section, option
 from ..outputs import write_csv
 from ..system import MECHANISMS, Domain, System, concat_records, constant_velocity, dissipation, fixed
@@ -119,6 +121,13 @@ def characteristic(s: ShearScenario) -> Characteristic:
     apart in the mean shear profile, |wall_speed| · 2 mean_radius / gap."""
     v = abs(s.cell.wall_speed)
     return Characteristic(s.powder.mean_radius, v, ("cell.wall_speed",), impact_speed=v * 2 * s.powder.mean_radius / s.cell.gap)
+
+
+def estimate(s: ShearScenario) -> dict:
+    """Particle counts, steps and the estimated wall clock (:func:`preflight.estimate`)."""
+    cell = build_cell(s.cell)
+    n = free_particles(cell.free_volume, s.powder.solid_fraction, s.powder.size_distribution())
+    return preflight_estimate(n, len(cell.wall_positions), int(round(s.run.duration / s.run.dt)))
 
 
 def build_cell(opts: CellOptions) -> Cell:
@@ -208,7 +217,8 @@ def write_series(path: Path, series: dict) -> Path:
 
 def run_shear(s: ShearScenario, progress: bool = False, partial: Path | None = None) -> ShearResult:
     """Run a shear-cell scenario and analyse it. With ``partial``, the time series so far is
-    rewritten there after every chunk of the run, so a long run's data survive an interruption."""
+    rewritten there after every chunk of the run, so a long run's data survive an interruption;
+    the run guards (:mod:`powderdamp.run_guard`) check every chunk."""
     t0 = time.perf_counter()
     run_checks(s.material, s.contact, s.run.dt, characteristic(s))
     system, cell, achieved, packing = build_system(s)
@@ -216,13 +226,16 @@ def run_shear(s: ShearScenario, progress: bool = False, partial: Path | None = N
     n_steps = int(round(s.run.duration / s.run.dt))
     bins = n_steps // s.run.bin_steps
     parts = []
+    guard = RunGuard(system, cell.lx, cell.lz, 0.0, cell.centre_height, np.arange(system.n_particles) >= len(cell.wall_positions))
 
-    def save_partial(rec):
+    def on_chunk(rec):
         parts.append(rec)
-        write_series(partial, observe(concat_records(parts), cell, n_free))
+        if partial is not None:
+            write_series(partial, observe(concat_records(parts), cell, n_free))
+        guard(rec)
 
     t_run = time.perf_counter()
-    rec = system.run(bins * s.run.bin_steps, s.run.bin_steps, progress=progress, on_chunk=save_partial if partial else None)
+    rec = system.run(bins * s.run.bin_steps, s.run.bin_steps, progress=progress, on_chunk=on_chunk)
     run_seconds = time.perf_counter() - t_run
     series = observe(rec, cell, n_free)
     tau = series["shear_stress"]
@@ -299,4 +312,5 @@ STUDY = Study(
     resolved scenario.toml.""",
     default_out="runs/shear",
     characteristic=characteristic,
+    estimate=estimate,
 )

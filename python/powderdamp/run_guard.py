@@ -1,0 +1,113 @@
+"""Guards during a run: checks after every chunk of a cell's run that stop it with a message
+saying what went wrong, where, at which step, the likely cause and the fix.
+
+Checked (the engine itself stops on a non-finite state):
+- an overlap of two particles beyond ``MAX_OVERLAP`` of the smaller radius (spheres passing
+  through each other are the extreme case);
+- a free particle outside the walls (``y`` beyond the wall-centre planes by more than a radius);
+- a loss that must only grow and decreases: friction and damping always, hysteresis in pinned
+  mode (switch mode books a negative increment at each unloading → loading reversal, ledger.md;
+  formation and rupture are signed by definition);
+- the ledger's residual beyond ``MAX_RESIDUAL`` of the energy that went through the system.
+
+The study writes what was recorded before the guard is called, so a stopped run keeps its data.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ._core import SimulationError
+from .system import MECHANISMS
+
+MAX_OVERLAP = 0.25
+"""Largest overlap of a pair, as a fraction of the smaller radius (the contact laws assume
+small overlaps; a run at the paper's settings stays below 1 %)."""
+MAX_RESIDUAL = 0.1
+"""Largest |residual| of the ledger, as a fraction of the energy through the system (external
+work, dissipation and the initial energies); a sound run stays near 1 % at dt = 2 ns."""
+LOSS_TOLERANCE = 1e-12
+"""Round-off allowed in a cumulative loss, relative to the total dissipation."""
+
+
+class RunGuard:
+    """``on_chunk`` callable of :meth:`System.run` for a cell periodic in x and z between walls
+    whose centres lie at ``y_bottom`` and ``y_top``; ``free`` marks the free particles (input
+    order)."""
+
+    def __init__(self, system, lx: float, lz: float, y_bottom: float, y_top: float, free: np.ndarray):
+        self.system = system
+        self.lx, self.lz = lx, lz
+        self.y_bottom, self.y_top = y_bottom, y_top
+        self.free = np.asarray(free, dtype=bool)
+        self.radii = system.radii()
+        self.monotone = ("friction", "damping", *(("hysteresis",) if system.model.hysteresis == "pinned" else ()))
+        self.last = {m: 0.0 for m in self.monotone}
+
+    def __call__(self, rec: dict) -> None:
+        step = int(rec["step"][-1])
+        t = float(rec["time"][-1])
+        where = f"at step {step} (t = {t:.4g} s)"
+        self._losses(rec, where)
+        self._residual(rec, where)
+        x = self.system.positions()
+        self._escape(x, where)
+        self._overlap(x, where)
+
+    def _losses(self, rec, where):
+        total = sum(float(rec[f"dissipated_{m}"][-1]) for m in MECHANISMS)
+        tol = LOSS_TOLERANCE * max(abs(total), 1e-300)
+        for m in self.monotone:
+            series = np.concatenate([[self.last[m]], rec[f"dissipated_{m}"]])
+            if np.any(np.diff(series) < -tol):
+                raise SimulationError(
+                    f"the {m} loss decreased {where}: a dissipation that turns negative means the contact law "
+                    f"created energy; likely cause: a time step too large for the contacts (reduce dt), or "
+                    f"`contact.spring_rescale = \"keep_force\"`"
+                )
+            self.last[m] = float(series[-1])
+
+    def _residual(self, rec, where):
+        led = self.system.ledger()
+        scale = abs(led["work_external"]) + sum(abs(led[f"dissipated_{m}"]) for m in MECHANISMS) + abs(led["initial_kinetic"]) + abs(led["initial_stored"])
+        if scale > 0 and abs(led["residual"]) > MAX_RESIDUAL * scale:
+            raise SimulationError(
+                f"the energy ledger's residual reached {led['residual']:.3g} J, {100 * abs(led['residual']) / scale:.1f} % of the "
+                f"energy through the system, {where} (at most {100 * MAX_RESIDUAL:g} %): the integration is not resolving the "
+                f"contacts; reduce dt"
+            )
+
+    def _escape(self, x, where):
+        y = x[self.free, 1]
+        r = self.radii[self.free]
+        out = np.flatnonzero((y < self.y_bottom - r) | (y > self.y_top + r))
+        if out.size:
+            i = int(np.flatnonzero(self.free)[out[0]])
+            raise SimulationError(
+                f"free particle {i} escaped the walls {where} (y = {x[i, 1]:.4g} m, walls at {self.y_bottom:.4g} and "
+                f"{self.y_top:.4g} m): it passed between wall particles; likely cause: a time step too large for its "
+                f"speed (reduce dt) or walls of particles far smaller than the free ones"
+            )
+
+    def _overlap(self, x, where):
+        p = x.copy()
+        p[:, 0] %= self.lx
+        p[:, 2] %= self.lz
+        p[:, 1] -= p[:, 1].min()
+        box = [self.lx, p[:, 1].max() + 4 * self.radii.max() + 1.0, self.lz]
+        pairs = cKDTree(p, boxsize=box).query_pairs(2 * self.radii.max(), output_type="ndarray")
+        if len(pairs) == 0:
+            return
+        i, j = pairs[:, 0], pairs[:, 1]
+        d = p[j] - p[i]
+        d[:, 0] -= self.lx * np.round(d[:, 0] / self.lx)
+        d[:, 2] -= self.lz * np.round(d[:, 2] / self.lz)
+        overlap = (self.radii[i] + self.radii[j] - np.linalg.norm(d, axis=1)) / np.minimum(self.radii[i], self.radii[j])
+        k = int(np.argmax(overlap))
+        if overlap[k] > MAX_OVERLAP:
+            raise SimulationError(
+                f"particles {int(i[k])} and {int(j[k])} overlap by {100 * overlap[k]:.3g} % of the smaller radius {where} "
+                f"(at most {100 * MAX_OVERLAP:g} %): spheres passing through each other; likely cause: a time step too "
+                f"large for the impact speeds (reduce dt) or a wall speed too high"
+            )
