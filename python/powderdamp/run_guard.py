@@ -2,8 +2,9 @@
 saying what went wrong, where, at which step, the likely cause and the fix.
 
 Checked (the engine itself stops on a non-finite state):
-- an overlap of two particles beyond ``MAX_OVERLAP`` of the smaller radius (spheres passing
-  through each other are the extreme case);
+- an overlap of two particles beyond ``MAX_OVERLAP`` of the smaller radius at any step (the
+  engine keeps the largest since the last chunk; spheres passing through each other are the
+  extreme case);
 - a free particle outside the walls (``y`` beyond the wall-centre planes by more than a radius);
 - a loss that must only grow and decreases: friction and damping always, hysteresis in pinned
   mode (switch mode books a negative increment at each unloading → loading reversal, ledger.md;
@@ -16,7 +17,6 @@ The study writes what was recorded before the guard is called, so a stopped run 
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from ._core import SimulationError
 from .system import MECHANISMS
@@ -32,13 +32,12 @@ LOSS_TOLERANCE = 1e-12
 
 
 class RunGuard:
-    """``on_chunk`` callable of :meth:`System.run` for a cell periodic in x and z between walls
+    """``on_chunk`` callable of :meth:`System.run` for a cell between walls
     whose centres lie at ``y_bottom`` and ``y_top``; ``free`` marks the free particles (input
     order)."""
 
-    def __init__(self, system, lx: float, lz: float, y_bottom: float, y_top: float, free: np.ndarray):
+    def __init__(self, system, y_bottom: float, y_top: float, free: np.ndarray):
         self.system = system
-        self.lx, self.lz = lx, lz
         self.y_bottom, self.y_top = y_bottom, y_top
         self.free = np.asarray(free, dtype=bool)
         self.radii = system.radii()
@@ -49,20 +48,22 @@ class RunGuard:
         step = int(rec["step"][-1])
         t = float(rec["time"][-1])
         where = f"at step {step} (t = {t:.4g} s)"
+        # The most specific cause first: an overlap or an escape also ruins the energy books.
+        self._overlap(where)
+        self._escape(self.system.positions(), where)
         self._losses(rec, where)
         self._residual(rec, where)
-        x = self.system.positions()
-        self._escape(x, where)
-        self._overlap(x, where)
 
     def _losses(self, rec, where):
         total = sum(float(rec[f"dissipated_{m}"][-1]) for m in MECHANISMS)
         tol = LOSS_TOLERANCE * max(abs(total), 1e-300)
         for m in self.monotone:
             series = np.concatenate([[self.last[m]], rec[f"dissipated_{m}"]])
-            if np.any(np.diff(series) < -tol):
+            down = np.flatnonzero(np.diff(series) < -tol)
+            if down.size:
+                k = int(down[0])
                 raise SimulationError(
-                    f"the {m} loss decreased {where}: a dissipation that turns negative means the contact law "
+                    f"the {m} loss decreased at step {int(rec['step'][k])} (t = {float(rec['time'][k]):.4g} s): a dissipation that turns negative means the contact law "
                     f"created energy; likely cause: a time step too large for the contacts (reduce dt), or "
                     f"`contact.spring_rescale = \"keep_force\"`"
                 )
@@ -90,24 +91,11 @@ class RunGuard:
                 f"speed (reduce dt) or walls of particles far smaller than the free ones"
             )
 
-    def _overlap(self, x, where):
-        p = x.copy()
-        p[:, 0] %= self.lx
-        p[:, 2] %= self.lz
-        p[:, 1] -= p[:, 1].min()
-        box = [self.lx, p[:, 1].max() + 4 * self.radii.max() + 1.0, self.lz]
-        pairs = cKDTree(p, boxsize=box).query_pairs(2 * self.radii.max(), output_type="ndarray")
-        if len(pairs) == 0:
-            return
-        i, j = pairs[:, 0], pairs[:, 1]
-        d = p[j] - p[i]
-        d[:, 0] -= self.lx * np.round(d[:, 0] / self.lx)
-        d[:, 2] -= self.lz * np.round(d[:, 2] / self.lz)
-        overlap = (self.radii[i] + self.radii[j] - np.linalg.norm(d, axis=1)) / np.minimum(self.radii[i], self.radii[j])
-        k = int(np.argmax(overlap))
-        if overlap[k] > MAX_OVERLAP:
+    def _overlap(self, where):
+        ratio, i, j, step = self.system.take_worst_overlap()
+        if ratio > MAX_OVERLAP:
             raise SimulationError(
-                f"particles {int(i[k])} and {int(j[k])} overlap by {100 * overlap[k]:.3g} % of the smaller radius {where} "
+                f"particles {i} and {j} overlapped by {100 * ratio:.3g} % of the smaller radius at step {step} "
                 f"(at most {100 * MAX_OVERLAP:g} %): spheres passing through each other; likely cause: a time step too "
                 f"large for the impact speeds (reduce dt) or a wall speed too high"
             )

@@ -187,6 +187,11 @@ class System:
         """The energy ledger now, J (cumulative since the start, and the residual)."""
         return self._inner.ledger()
 
+    def take_worst_overlap(self) -> tuple[float, int, int, int]:
+        """The largest contact overlap since the last call (a fraction of the smaller radius),
+        its pair (i, j) and the step it happened at; then forget it (the run guards use it)."""
+        return self._inner.take_worst_overlap()
+
     def pair_constants(self, i: int, j: int) -> dict:
         """R*, m*, E*, G*, Γa, Γr, μ, Pc and α_f of both branches for the pair (i, j)."""
         return self._inner.pair_constants(i, j)

@@ -160,7 +160,7 @@ fn evaluate_pair(
         in_contact: f.in_contact,
         idle: false,
     };
-    sums.add_pair(p, key, &f, r, d);
+    sums.add_pair(p, key, &f, r, d, alpha);
 }
 
 /// Per-step totals over a run of pairs, summed in pair order (and chunks in chunk order).
@@ -183,12 +183,16 @@ pub struct PairSums {
     /// Whether any pair exerted a force of each family (a family without is skipped by the
     /// ledger: its work is exactly zero).
     pub any: [bool; MECHANISMS],
+    /// Largest overlap of a contact as a fraction of the smaller radius, and its pair
+    /// (storage indices; the first such pair in pair order), for the run guards.
+    pub max_overlap: f64,
+    pub max_overlap_pair: [u32; 2],
 }
 
 impl PairSums {
     /// Add the totals of one evaluated pair (`d`: branch vector from i to j, m).
     #[inline]
-    fn add_pair(&mut self, p: &Particles, key: [u32; 2], f: &PairForces, r: &PairResult, d: Vec3) {
+    fn add_pair(&mut self, p: &Particles, key: [u32; 2], f: &PairForces, r: &PairResult, d: Vec3, alpha: f64) {
         self.evaluated += 1;
         self.losses.add(&f.losses);
         self.reversals += f.reversals as u64;
@@ -210,6 +214,11 @@ impl PairSums {
         self.stored[1] += f.energy_hamaker;
         self.stored[2] += f.energy_tangential;
         if f.in_contact {
+            let overlap = alpha / p.radius[key[0] as usize].min(p.radius[key[1] as usize]);
+            if overlap > self.max_overlap {
+                self.max_overlap = overlap;
+                self.max_overlap_pair = key;
+            }
             self.n_contacts += 1;
             if p.group[key[0] as usize] == FREE && p.group[key[1] as usize] == FREE {
                 self.n_contacts_free += 1;
@@ -238,6 +247,10 @@ impl PairSums {
         self.reversals += o.reversals;
         for k in 0..MECHANISMS {
             self.any[k] |= o.any[k];
+        }
+        if o.max_overlap > self.max_overlap {
+            self.max_overlap = o.max_overlap;
+            self.max_overlap_pair = o.max_overlap_pair;
         }
     }
 }

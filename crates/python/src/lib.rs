@@ -143,6 +143,11 @@ impl System {
     fn neighbour_builds(&self) -> u64 {
         self.inner.search.builds
     }
+    /// The largest contact overlap since the last call, as a fraction of the smaller radius,
+    /// with its pair (input indices) and step: `(ratio, i, j, step)`; then forget it.
+    fn take_worst_overlap(&mut self) -> (f64, usize, usize, u64) {
+        self.inner.take_worst_overlap()
+    }
     /// Largest gap at which any pair interacts, m.
     #[getter]
     fn reach(&self) -> f64 {

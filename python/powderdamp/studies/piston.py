@@ -389,7 +389,7 @@ def simulate(s: PistonScenario, progress: bool = False, empty: bool = False, par
     # Row i is the state after i·bin_steps steps (row 0 the start, row settle_rows the release).
     parts = [system.sample()]
     cell = pc.cell
-    guard = RunGuard(system, cell.lx, cell.lz, 0.0, cell.centre_height, np.arange(system.n_particles) >= len(cell.wall_positions))
+    guard = RunGuard(system, 0.0, cell.centre_height, np.arange(system.n_particles) >= len(cell.wall_positions))
 
     def on_chunk(rec):
         parts.append(rec)

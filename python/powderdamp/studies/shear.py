@@ -226,7 +226,7 @@ def run_shear(s: ShearScenario, progress: bool = False, partial: Path | None = N
     n_steps = int(round(s.run.duration / s.run.dt))
     bins = n_steps // s.run.bin_steps
     parts = []
-    guard = RunGuard(system, cell.lx, cell.lz, 0.0, cell.centre_height, np.arange(system.n_particles) >= len(cell.wall_positions))
+    guard = RunGuard(system, 0.0, cell.centre_height, np.arange(system.n_particles) >= len(cell.wall_positions))
 
     def on_chunk(rec):
         parts.append(rec)

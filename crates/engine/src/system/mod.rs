@@ -85,6 +85,9 @@ pub struct System {
     pub timing: Option<PhaseTimes>,
     /// Threads of `run` (`None`: one per core). Results are bit-identical for any count.
     pub threads: Option<usize>,
+    /// The largest contact overlap (fraction of the smaller radius) since the run guards last
+    /// looked, its pair (storage indices) and step ([`System::take_worst_overlap`]).
+    worst_overlap: (f64, [u32; 2], u64),
     materials: MaterialTable,
     reach: f64,
     prev_forces: Forces,
@@ -251,6 +254,7 @@ impl System {
             steps: 0,
             timing: None,
             threads: None,
+            worst_overlap: (0.0, [0, 0], 0),
             materials,
             reach,
             v0: vec![[0.0; 3]; n],
@@ -280,6 +284,13 @@ impl System {
         }
         sys.ledger.start(&sys.particles, &sys.forces);
         Ok(sys)
+    }
+
+    /// The largest contact overlap since the last call, as a fraction of the smaller radius,
+    /// with its pair (input indices) and the step it happened at; then forget it.
+    pub fn take_worst_overlap(&mut self) -> (f64, usize, usize, u64) {
+        let (ratio, [i, j], step) = std::mem::replace(&mut self.worst_overlap, (0.0, [0, 0], 0));
+        (ratio, self.input_index(i as usize), self.input_index(j as usize), step)
     }
 
     /// Largest gap at which a pair can interact, m.
@@ -378,6 +389,9 @@ impl System {
         self.rebuild_flags = flags;
         lap.book(&mut self.timing, Phase::Neighbours);
         self.evaluate_pairs(dt);
+        if self.forces.totals.max_overlap > self.worst_overlap.0 {
+            self.worst_overlap = (self.forces.totals.max_overlap, self.forces.totals.max_overlap_pair, self.steps + 1);
+        }
         lap.book(&mut self.timing, Phase::PairForces);
         self.finish_step(gravity, dt);
         lap.book(&mut self.timing, Phase::Accumulation);

@@ -1,0 +1,116 @@
+"""Guards during a run: what cannot happen in a sound run stops it, with its data kept."""
+
+import subprocess
+import sys
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from powderdamp import ContactModel, Domain, SimulationError, System, fixed, run_guard
+from powderdamp.geometry import layer
+from powderdamp.scenario import from_dict
+from powderdamp.studies.shear import run_shear
+
+RW = 50e-6
+
+
+def cell_with(free_positions, free_radii, free_velocities, dt):
+    walls = np.vstack([layer(4, 4, RW, 0.0), layer(4, 4, RW, 6e-4)])
+    n = len(walls)
+    system = System(
+        np.vstack([walls, free_positions]),
+        np.concatenate([np.full(n, RW), free_radii]),
+        velocities=np.vstack([np.zeros((n, 3)), free_velocities]),
+        group_index=np.concatenate([np.zeros(n, dtype=int), np.full(len(free_radii), -1)]),
+        groups=[fixed()],
+        domain=Domain(hi=(4e-4, 0.0, 4e-4), periodic=(True, False, True)),
+        dt=dt,
+    )
+    guard = run_guard.RunGuard(system, 0.0, 6e-4, np.arange(system.n_particles) >= n)
+    return system, guard
+
+
+def test_spheres_driven_through_each_other_stop_the_run_naming_them():
+    # Two 40 µm spheres meeting at 300 m/s with a 0.1 µs step: they overlap by three quarters
+    # of a radius in one step, and fly apart in the next.
+    x = np.array([[1.5e-4, 3e-4, 2e-4], [2.3e-4 + 1e-6, 3e-4, 2e-4]])
+    v = np.array([[150.0, 0, 0], [-150.0, 0, 0]])
+    system, guard = cell_with(x, np.full(2, 40e-6), v, 1e-7)
+    with pytest.raises(SimulationError, match=r"particles 32 and 33 overlapped by [\d.]+ % of the smaller radius at step \d+ .*reduce dt"):
+        system.run(100, 10, on_chunk=guard)
+
+
+def test_a_particle_slipping_through_a_wall_stops_the_run():
+    # A 5 µm sphere over the pocket between four wall particles (a hole of 20.7 µm) falls
+    # through the bottom wall without touching it.
+    system, guard = cell_with(np.array([[1e-4, 1e-4, 1e-4]]), np.array([5e-6]), np.array([[0.0, -5.0, 0.0]]), 2e-9)
+    with pytest.raises(SimulationError, match=r"free particle 32 escaped the walls at step \d+"):
+        system.run(40_000, 100, on_chunk=guard)
+
+
+def fake(ledger, hysteresis="switch"):
+    return SimpleNamespace(
+        positions=lambda: np.array([[1e-4, 3e-4, 1e-4]]),
+        radii=lambda: np.array([4e-5]),
+        ledger=lambda: ledger,
+        take_worst_overlap=lambda: (0.0, 0, 0, 0),
+        model=ContactModel(hysteresis=hysteresis),
+    )
+
+
+LEDGER = {"work_external": 1e-9, "initial_kinetic": 0.0, "initial_stored": 0.0, "residual": 0.0,
+          **{f"dissipated_{m}": 0.0 for m in ("hysteresis", "formation", "rupture", "friction", "damping")}}
+
+
+def rows(**series):
+    n = len(next(iter(series.values())))
+    base = {f"dissipated_{m}": np.zeros(n) for m in ("hysteresis", "formation", "rupture", "friction", "damping")}
+    return {"step": np.arange(1, n + 1) * 100, "time": np.arange(1, n + 1) * 1e-7, **base, **series}
+
+
+def test_a_friction_loss_that_decreases_stops_the_run():
+    g = run_guard.RunGuard(fake(LEDGER), 0.0, 1e-3, np.array([True]))
+    g(rows(dissipated_friction=np.array([1e-12, 2e-12, 3e-12])))
+    with pytest.raises(SimulationError, match="the friction loss decreased at step 200"):
+        g(rows(dissipated_friction=np.array([3e-12, 2.5e-12, 4e-12])))
+
+
+def test_switch_mode_hysteresis_may_step_down_but_pinned_mode_may_not():
+    series = rows(dissipated_hysteresis=np.array([2e-12, 1e-12, 3e-12]))
+    run_guard.RunGuard(fake(LEDGER), 0.0, 1e-3, np.array([True]))(series)
+    with pytest.raises(SimulationError, match="hysteresis loss decreased"):
+        run_guard.RunGuard(fake(LEDGER, "pinned"), 0.0, 1e-3, np.array([True]))(series)
+
+
+def test_a_growing_ledger_residual_stops_the_run():
+    led = dict(LEDGER, residual=5e-10, dissipated_friction=1e-9)
+    with pytest.raises(SimulationError, match=r"residual reached 5e-10 J, 25.0 %"):
+        run_guard.RunGuard(fake(led), 0.0, 1e-3, np.array([True]))(rows(dissipated_friction=np.array([1e-9])))
+
+
+def test_a_stopped_shear_run_keeps_what_it_recorded(tmp_path, monkeypatch):
+    # Any overlap at all trips the guard here: the first chunk with a contact stops the run,
+    # after its rows were written.
+    monkeypatch.setattr(run_guard, "MAX_OVERLAP", 0.0)
+    s = from_dict({"schema": 1, "study": "shear", "cell": {"n_x": 8, "gap": 2.5e-4, "wall_speed": 1.0},
+                   "powder": {"solid_fraction": 0.55, "seed": 1}, "run": {"duration": 4e-5, "dt": 1e-9, "bin_steps": 100}})
+    partial = tmp_path / "partial.csv"
+    with pytest.warns(UserWarning), pytest.raises(SimulationError, match="overlap"):
+        run_shear(s, partial=partial)
+    lines = partial.read_text().splitlines()
+    assert lines[0].startswith("time_s,") and len(lines) > 1
+
+
+def test_a_stopped_run_exits_1_with_the_guards_message_and_no_traceback(tmp_path):
+    code = (
+        "import sys; from powderdamp import run_guard; run_guard.MAX_OVERLAP = 0.0; "
+        "from powderdamp.cli import main; sys.exit(main())"
+    )
+    r = subprocess.run([sys.executable, "-c", code, "shear", "--n-x", "8", "--gap", "2.5e-4", "--wall-speed", "1", "--dt", "1e-9",
+                        "--solid-fraction", "0.55", "--duration", "4e-5", "--bin-steps", "100", "--out", str(tmp_path)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 1 and "Traceback" not in r.stderr
+    assert "overlap" in r.stderr and "reduce dt" in r.stderr
+    assert (tmp_path / "timeseries.partial.csv").exists() and (tmp_path / "scenario.toml").exists()
+    assert not (tmp_path / "result.json").exists()
