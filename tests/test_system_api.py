@@ -112,3 +112,17 @@ def test_a_run_of_zero_steps_returns_no_rows_with_or_without_progress():
     for progress in (False, True):
         rec = two_spheres().run(0, 10, progress=progress)
         assert rec["time"].shape == (0,)
+
+
+@pytest.mark.parametrize("x, what", [(60e-6, "overlap by 50.000 %"), (0.0, "coincident or nested")])
+def test_overlapping_or_coincident_particles_are_refused_naming_them(x, what):
+    with pytest.raises(ParameterError, match=f"positions.*particles 0 and 1 .*{what}"):
+        System([[0, 0, 0], [x, 0, 0]], [40e-6, 40e-6])
+
+
+def test_unknown_group_and_bad_probe_are_refused_naming_them():
+    with pytest.raises(ParameterError, match="group"):
+        System([[0, 0, 0], [1e-4, 0, 0]], [40e-6, 40e-6], group_index=[0, 3], groups=[fixed()])
+    s = System([[0, 0, 0], [1e-4, 0, 0]], [40e-6, 40e-6])
+    with pytest.raises(ParameterError, match="probe"):
+        s.run(10, 1, probes=[(0, 5)])

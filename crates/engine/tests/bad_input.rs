@@ -95,19 +95,38 @@ fn bad_material_and_time_step_are_rejected_by_name() {
 
 #[test]
 fn a_blown_up_run_reports_a_simulation_error_not_garbage() {
-    // Two spheres overlapping by half a radius at a huge time step: the run must stop with an
-    // error (or stay finite), never return non-finite numbers silently.
+    // Two spheres driven into each other at a huge time step (a radius per step): the run must
+    // stop with an error (or stay finite), never return non-finite numbers silently.
     let mut c = config();
     c.dt = 1e-5;
     c.groups.clear();
     let mut i = input();
     i.group = vec![None, None];
-    i.position[1] = [60e-6, 0.0, 0.0];
+    i.position[1] = [81e-6, 0.0, 0.0];
+    i.velocity[1] = [-4.0, 0.0, 0.0];
     let mut s = System::new(c, i).unwrap();
     let mut rec = powderdamp_engine::Record::default();
     match s.run(2000, 10, &[], &mut rec) {
         Ok(()) => assert!(rec.kinetic_translational.iter().all(|k| k.is_finite())),
         Err(EngineError::NonFinite { .. }) => {}
         Err(e) => panic!("unexpected {e}"),
+    }
+}
+
+#[test]
+fn overlapping_or_coincident_initial_positions_are_refused_naming_the_pair() {
+    for (x, what) in [(60e-6, "overlap by 50.000 %"), (0.0, "coincident or nested")] {
+        let mut c = config();
+        c.groups.clear();
+        let mut i = input();
+        i.group = vec![None, None];
+        i.position[1] = [x, 0.0, 0.0];
+        match System::new(c, i) {
+            Err(EngineError::InvalidParameter { name, reason }) => {
+                assert_eq!(name, "positions");
+                assert!(reason.contains("particles 0 and 1") && reason.contains(what), "{reason}");
+            }
+            other => panic!("expected a refusal, got {:?}", other.map(|_| ())),
+        }
     }
 }

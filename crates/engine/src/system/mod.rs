@@ -69,6 +69,10 @@ pub struct ParticleInput {
     pub group: Vec<Option<usize>>,
 }
 
+/// Largest overlap of a pair in the initial positions, as a fraction of the smaller radius
+/// (a generated packing stays below 0.1 %, a settled one near 0.01 %).
+pub const MAX_INITIAL_OVERLAP: f64 = 0.05;
+
 #[derive(Debug, Clone)]
 pub struct System {
     pub config: SystemConfig,
@@ -278,6 +282,20 @@ impl System {
         sys.step_velocity = sv;
         sys.rebuild();
         sys.evaluate_pairs(0.0);
+        let (overlap, [a, b]) = (sys.forces.totals.max_overlap, sys.forces.totals.max_overlap_pair);
+        if overlap > MAX_INITIAL_OVERLAP {
+            let (i, j) = (sys.input_index(a as usize), sys.input_index(b as usize));
+            return Err(EngineError::invalid(
+                "positions",
+                format!(
+                    "particles {i} and {j} overlap by {:.3} % of the smaller radius at the start (at most {} %){}",
+                    100.0 * overlap,
+                    100.0 * MAX_INITIAL_OVERLAP,
+                    if overlap >= 1.0 { ": coincident or nested spheres" } else { "" }
+                ),
+            ));
+        }
+        sys.worst_overlap = (0.0, [0, 0], 0);
         forces::accumulate(&sys.pairs, &mut sys.forces);
         for (g, t) in sys.group_totals().into_iter().enumerate() {
             sys.groups[g].kick(t[0], 0.0);
