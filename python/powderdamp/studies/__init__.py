@@ -16,7 +16,7 @@ STUDIES: dict[str, Study] = {m.STUDY.name: m.STUDY for m in (collision, shear, p
 
 def get(name) -> Study:
     """The study of a scenario's ``study`` value, or a :class:`ParameterError` naming the choices."""
-    if name not in STUDIES:
+    if not isinstance(name, str) or name not in STUDIES:
         raise ParameterError(f"`study` must be one of {', '.join(repr(k) for k in STUDIES)}, got {name!r}")
     return STUDIES[name]
 
