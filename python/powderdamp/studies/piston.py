@@ -46,7 +46,7 @@ from ..run_guard import RunGuard
 from ..preflight import estimate as preflight_estimate
 from ..system import MECHANISMS, Domain, System, concat_records, fixed, sinusoid, spring
 from .base import RunContext, Study, StudyResult
-from .sections import PowderOptions
+from .sections import PowderOptions, check_box
 
 BOTTOM, TOP, DISC = 0, 1, 2
 
@@ -123,6 +123,7 @@ class PistonScenario(Scenario):
     def _geometry_fits(self) -> "PistonScenario":
         c, d, m = self.cell, self.disc, self.motion
         rw = c.wall_radius
+        check_box(c.n_x, c.n_z, rw, self.powder)
         side = min(c.n_x, c.n_z) * 2 * rw
         if d.opening > side - 2 * rw:
             raise FieldProblem("disc.opening", f"= {d.opening} m leaves no disc: at most {side - 2 * rw:.3g} m in this box")

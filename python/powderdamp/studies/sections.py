@@ -40,9 +40,28 @@ class PowderOptions(Section):
         return SizeDistribution(kind=self.distribution, mean_radius=self.mean_radius, width=self.width)
 
     def largest_radius(self) -> float:
-        """The largest radius the distribution draws (the mean for a lognormal's tail), m."""
+        """The largest radius the distribution draws, m (a lognormal's 3.5 σ point, drawn once
+        in about 4000 particles, for its unbounded tail)."""
         r = self.size_distribution().max_radius
-        return r if math.isfinite(r) else self.mean_radius
+        return r if math.isfinite(r) else self.mean_radius * math.exp(3.5 * self.width)
+
+
+def check_box(n_x: int, n_z: int, wall_radius: float, powder: PowderOptions) -> None:
+    """A periodic box of ``n × 2 wall_radius`` must hold the neighbour cutoff twice over
+    (``2(2R + reach + skin)``, R the largest radius, engine) and four of the largest free
+    particles (packing): refuse a shorter one naming ``cell.n_x`` or ``cell.n_z``."""
+    r = max(wall_radius, powder.largest_radius()) if powder.solid_fraction > 0 else wall_radius
+    need = 2 * (2 * r + 0.1 * min(wall_radius, powder.mean_radius) + 1e-6)
+    if powder.solid_fraction > 0:
+        need = max(need, 4 * powder.largest_radius() * 1.0001)
+    n_min = math.floor(need / (2 * wall_radius)) + 1
+    for key, n in (("n_x", n_x), ("n_z", n_z)):
+        if n < n_min:
+            raise FieldProblem(
+                f"cell.{key}",
+                f"= {n} gives a periodic length of {n * 2 * wall_radius:.3g} m, too short for particles of radius up to "
+                f"{r:.3g} m: at least {n_min}",
+            )
 
 
 

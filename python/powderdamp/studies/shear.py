@@ -42,7 +42,7 @@ from ..options import FieldProblem, Scenario, Section, option
 from ..outputs import write_csv
 from ..system import MECHANISMS, Domain, System, concat_records, constant_velocity, dissipation, fixed
 from .base import RunContext, Study, StudyResult
-from .sections import PowderOptions
+from .sections import PowderOptions, check_box
 
 BOTTOM, TOP = 0, 1
 
@@ -112,6 +112,7 @@ class ShearScenario(Scenario):
         r_max = self.powder.largest_radius()
         if self.cell.gap < 2 * r_max:
             raise FieldProblem("cell.gap", f"= {self.cell.gap} m is narrower than the largest free particle (diameter {2 * r_max:.3g} m)")
+        check_box(self.cell.n_x, self.cell.n_z, self.cell.wall_radius, self.powder)
         return self
 
 
