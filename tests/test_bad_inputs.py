@@ -54,4 +54,5 @@ def test_bad_scenario_file_is_refused_naming_the_key(path, expect, tmp_path):
 
 @pytest.mark.parametrize("args, expect", list(commands()))
 def test_bad_command_line_is_refused_naming_the_flag(args, expect, tmp_path):
-    _assert_refused(cli([*args, "--out", str(tmp_path / "out")] if args[0] in ("collide", "shear", "piston") else args, tmp_path), expect, tmp_path)
+    own_out = args[0] in ("collide", "shear", "piston") and "--out" not in args
+    _assert_refused(cli([*args, "--out", str(tmp_path / "out")] if own_out else args, tmp_path), expect, tmp_path)

@@ -11,6 +11,7 @@ import functools
 import inspect
 import sys
 import warnings
+from pathlib import Path
 
 import click
 
@@ -73,11 +74,22 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
         click.echo(scenario.to_toml(), nl=False)
         click.echo(f"# valid {study.name} scenario; would write to {out}", err=True)
         return
+    created = not Path(out).exists()
     outdir = run_dir(out)
-    (outdir / "scenario.toml").write_text(scenario.to_toml())
-    write_json(outdir / "diagnostics.json", diag)
-    with _warnings_to_stderr():
-        result = study.run(scenario, RunContext(outdir=outdir, progress=not as_json and sys.stderr.isatty()))
+    written = [outdir / "scenario.toml", outdir / "diagnostics.json"]
+    written[0].write_text(scenario.to_toml())
+    write_json(written[1], diag)
+    try:
+        with _warnings_to_stderr():
+            result = study.run(scenario, RunContext(outdir=outdir, progress=not as_json and sys.stderr.isatty()))
+    except (_core.ParameterError, ValueError):
+        # A bad input found only once the run started (e.g. a packing that cannot be made):
+        # leave nothing half-written behind.
+        for f in written:
+            f.unlink(missing_ok=True)
+        if created and not any(outdir.iterdir()):
+            outdir.rmdir()
+        raise
     write_json(outdir / "result.json", result.summary)
     if as_json:
         click.echo(to_json(result.summary))
@@ -156,8 +168,6 @@ def bench(packing, steps, threads, model, repeats, as_json):
 @_friendly_errors
 def run_file(scenario_file, out, as_json, check):
     """Run a scenario file (TOML; its `study` key picks the study; see docs/scenarios.md)."""
-    from pathlib import Path
-
     from . import studies
     from .scenario import load
 

@@ -10,9 +10,18 @@ import numpy as np
 
 
 def run_dir(path: str | Path) -> Path:
-    """Create (if needed) and return the output directory."""
+    """Create (if needed) and return the output directory; a path that cannot be one is a
+    :class:`ParameterError` naming ``--out``."""
+    from ._core import ParameterError
+
     p = Path(path)
-    p.mkdir(parents=True, exist_ok=True)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+        probe = p / ".powderdamp-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as e:
+        raise ParameterError(f"`--out` {p}: cannot write a run directory there ({e.strerror or e})") from None
     return p
 
 
