@@ -101,22 +101,39 @@ def sphere_pair(radius: float, gap: float, vn: float, vt: float) -> tuple[np.nda
     )
 
 
-def pack_free(cell: Cell, solid_fraction: float, distribution: SizeDistribution, seed: int) -> tuple[Packing, float]:
+def pack_free(cell: Cell, solid_fraction: float, distribution: SizeDistribution, seed: int, progress: bool = False) -> tuple[Packing, float]:
     """Free particles at ``solid_fraction`` of the cell's free volume, around every wall
     particle: the packing and the achieved solid fraction.
 
     They are packed between the wall-centre planes with every wall particle as an obstacle, so
     that they also fill the pockets of bumpy walls; the target is scaled from the free volume
-    to that packing volume."""
+    to that packing volume. With ``progress``, a bar on standard error shows the iterations
+    and the largest overlap left."""
     radii = np.full(len(cell.wall_positions), cell.wall_radius)
     if solid_fraction == 0:
         return Packing(np.zeros((0, 3)), np.zeros(0), 0.0, 0.0, 0, 0.0, cell.free_volume), 0.0
     y_top = cell.centre_height
     packing_volume = cell.area * y_top - obstacle_volume_in_slab(cell.wall_positions, radii, 0.0, y_top).sum()
     free_volume = cell.free_volume
-    packing = generate_packing(
-        cell.lx, cell.lz, 0.0, y_top, solid_fraction * free_volume / packing_volume,
-        distribution=distribution, seed=seed, obstacles=(cell.wall_positions, radii),
-    )
+    bar = None
+    if progress:
+        import sys
+
+        from tqdm import tqdm
+
+        bar = tqdm(desc="packing", unit="it", file=sys.stderr, leave=False, mininterval=0.5)
+
+    def report(iteration, overlap):
+        bar.update(iteration - bar.n)
+        bar.set_postfix_str(f"largest overlap {overlap:.2e}")
+
+    try:
+        packing = generate_packing(
+            cell.lx, cell.lz, 0.0, y_top, solid_fraction * free_volume / packing_volume,
+            distribution=distribution, seed=seed, obstacles=(cell.wall_positions, radii), progress=None if bar is None else report,
+        )
+    finally:
+        if bar is not None:
+            bar.close()
     achieved = float(np.sum(4 / 3 * math.pi * packing.radii**3) / free_volume)
     return packing, achieved

@@ -209,11 +209,11 @@ def settling_velocities(n: int, speed: float, seed: int) -> np.ndarray:
     return v - v.mean(axis=0) if n > 1 else v
 
 
-def build_system(s: PistonScenario, empty: bool = False):
+def build_system(s: PistonScenario, empty: bool = False, progress: bool = False):
     """The engine system: container, disc with its drive, and the powder (none if ``empty``)."""
     pc = build_cell(s)
     fraction = 0.0 if empty else s.powder.solid_fraction
-    packing, achieved = pack_free(pc.cell, fraction, s.powder.size_distribution(), s.powder.seed)
+    packing, achieved = pack_free(pc.cell, fraction, s.powder.size_distribution(), s.powder.seed, progress)
     settle_rows, bin_steps, _ = steps_of(s)
     t_s = settle_rows * bin_steps * s.run.dt
     m = s.motion
@@ -381,7 +381,7 @@ def simulate(s: PistonScenario, progress: bool = False, empty: bool = False, par
     (:mod:`powderdamp.run_guard`) check every chunk."""
     t0 = time.perf_counter()
     run_checks(s.material, s.contact, s.run.dt, characteristic(s))
-    system, pc, achieved, n_free = build_system(s, empty=empty)
+    system, pc, achieved, n_free = build_system(s, empty=empty, progress=progress)
     settle_rows, bin_steps, rows_per_cycle = steps_of(s)
     if s.motion.drive == "prescribed":  # a quarter period to the first upper turning point
         rows = settle_rows + int(round(rows_per_cycle / 4)) + s.motion.cycles * rows_per_cycle + 1

@@ -153,10 +153,10 @@ def build_cell(opts: CellOptions) -> Cell:
     )
 
 
-def build_system(s: ShearScenario):
+def build_system(s: ShearScenario, progress: bool = False):
     """The engine system of a scenario, with the cell, the achieved solid fraction and the packing."""
     cell = build_cell(s.cell)
-    packing, achieved = pack_free(cell, s.powder.solid_fraction, s.powder.size_distribution(), s.powder.seed)
+    packing, achieved = pack_free(cell, s.powder.solid_fraction, s.powder.size_distribution(), s.powder.seed, progress)
     system = System(
         np.vstack([cell.wall_positions, packing.positions]),
         np.concatenate([np.full(len(cell.wall_positions), cell.wall_radius), packing.radii]),
@@ -222,7 +222,7 @@ def run_shear(s: ShearScenario, progress: bool = False, partial: Path | None = N
     the run guards (:mod:`powderdamp.run_guard`) check every chunk."""
     t0 = time.perf_counter()
     run_checks(s.material, s.contact, s.run.dt, characteristic(s))
-    system, cell, achieved, packing = build_system(s)
+    system, cell, achieved, packing = build_system(s, progress)
     n_free = system.n_particles - len(cell.wall_positions)
     n_steps = int(round(s.run.duration / s.run.dt))
     bins = n_steps // s.run.bin_steps
