@@ -21,6 +21,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from ._core import ParameterError
 
 SCHEMA_VERSION = 1
+MAX_RUN_STEPS = 10**10
+"""Most steps of one run (about twelve days at 100 µs a step): a longer run is refused."""
 
 
 class FieldProblem(ValueError):
@@ -164,7 +166,7 @@ def parameter_error(e: ValidationError, model: type[BaseModel], name_of=None) ->
     if not loc:
         return ParameterError(_describe(err))
     text = _describe(err)
-    return ParameterError(f"`{key}` {text}" if text.startswith(("must", "=", "is ")) else f"`{key}`: {text}")
+    return ParameterError(f"`{key}` {text}" if text.startswith(("must", "=", "is ", "gives ")) else f"`{key}`: {text}")
 
 
 def validate(model: type[BaseModel], data: dict, name_of=None):

@@ -39,7 +39,7 @@ from pydantic import model_validator
 
 from ..config import ContactModel, Material
 from ..geometry import Cell, layer, pack_free, perforated_plate
-from ..options import FieldProblem, Scenario, Section, option
+from ..options import MAX_RUN_STEPS, FieldProblem, Scenario, Section, option
 from ..outputs import write_csv
 from ..preflight import Characteristic, free_particles, run_checks
 from ..run_guard import RunGuard
@@ -124,6 +124,10 @@ class PistonScenario(Scenario):
         c, d, m = self.cell, self.disc, self.motion
         rw = c.wall_radius
         check_box(c.n_x, c.n_z, rw, self.powder)
+        steps = (m.settle + (m.cycles + 1) * self.period()) / self.run.dt
+        if steps > MAX_RUN_STEPS:
+            key = "motion.frequency" if m.drive == "prescribed" else "motion.natural_frequency"
+            raise FieldProblem(key, f"gives a run of {steps:.3g} steps (settling and {m.cycles} cycles of {self.period():.3g} s at dt = {self.run.dt} s), more than {MAX_RUN_STEPS:.0e}: raise it or run fewer cycles")
         side = min(c.n_x, c.n_z) * 2 * rw
         if d.opening > side - 2 * rw:
             raise FieldProblem("disc.opening", f"= {d.opening} m leaves no disc: at most {side - 2 * rw:.3g} m in this box")

@@ -38,7 +38,7 @@ from ..geometry import Cell, layer, pack_free, teeth
 from ..preflight import Characteristic, free_particles, run_checks
 from ..run_guard import RunGuard
 from ..preflight import estimate as preflight_estimate
-from ..options import FieldProblem, Scenario, Section, option
+from ..options import MAX_RUN_STEPS, FieldProblem, Scenario, Section, option
 from ..outputs import write_csv
 from ..system import MECHANISMS, Domain, System, concat_records, constant_velocity, dissipation, fixed
 from .base import RunContext, Study, StudyResult
@@ -91,6 +91,8 @@ class ShearRunOptions(Section):
 
     @model_validator(mode="after")
     def _enough_bins(self) -> "ShearRunOptions":
+        if self.duration / self.dt > MAX_RUN_STEPS:
+            raise FieldProblem("duration", f"= {self.duration} s is {self.duration / self.dt:.3g} steps of {self.dt} s, more than {MAX_RUN_STEPS:.0e}: shorten it")
         if self.duration < 16 * self.bin_steps * self.dt:
             raise FieldProblem("duration", f"= {self.duration} s gives fewer than 16 rows of {self.bin_steps} steps: lengthen it or shorten bin_steps")
         return self
