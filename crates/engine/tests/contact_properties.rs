@@ -52,9 +52,9 @@ fn finite(f: &contact::PairForces) -> bool {
 }
 
 prop_compose! {
-    fn any_pair()(young in 1e8..1e12f64, poisson in -0.9..0.49f64, gamma_a in 0.0..10.0f64, ratio in 1.0..30.0f64,
-                  friction in 0.0..1.0f64, r1 in 1e-7..1e-3f64, r2 in 1e-7..1e-3f64) -> PairConstants {
-        constants(young, poisson, gamma_a, ratio, friction, r1, r2)
+    fn any_pair()(young_exp in 3.0..15.0f64, poisson in -0.99..0.499f64, gamma_a in prop_oneof![Just(0.0), 1e-6..1e3f64], ratio in 1.0..100.0f64,
+                  friction in 0.0..2.0f64, r1_exp in -9.0..-1.0f64, r2_exp in -9.0..-1.0f64) -> PairConstants {
+        constants(10f64.powf(young_exp), poisson, gamma_a, ratio, friction, 10f64.powf(r1_exp), 10f64.powf(r2_exp))
     }
 }
 
