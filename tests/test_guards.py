@@ -114,3 +114,14 @@ def test_a_stopped_run_exits_1_with_the_guards_message_and_no_traceback(tmp_path
     assert "overlap" in r.stderr and "reduce dt" in r.stderr
     assert (tmp_path / "timeseries.partial.csv").exists() and (tmp_path / "scenario.toml").exists()
     assert not (tmp_path / "result.json").exists()
+
+
+def test_a_collision_that_ends_with_more_energy_than_it_began_is_an_error_not_a_result():
+    # Stuck at 0.01 m/s in switch mode, the pair ends on the advancing branch after the
+    # model's upward force jump: −4.6e-13 J of "dissipation". Pinned mode books no such gain.
+    from powderdamp.studies.collision import collide
+
+    with pytest.raises(SimulationError, match="more energy than it started with.*--hysteresis pinned"):
+        collide(velocity=0.01, warn=False)
+    r = collide(velocity=0.01, hysteresis="pinned", warn=False)
+    assert r.stuck and r.dissipated["total"] > 0

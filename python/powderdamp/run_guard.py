@@ -27,6 +27,8 @@ small overlaps; a run at the paper's settings stays below 1 %)."""
 MAX_RESIDUAL = 0.1
 """Largest |residual| of the ledger, as a fraction of the energy through the system (external
 work, dissipation and the initial energies); a sound run stays near 1 % at dt = 2 ns."""
+NET_GAIN = 1e-3
+"""Largest negative total dissipation allowed, as a fraction of the external and initial energies."""
 LOSS_TOLERANCE = 1e-12
 """Round-off allowed in a cumulative loss, relative to the total dissipation."""
 
@@ -71,6 +73,14 @@ class RunGuard:
 
     def _residual(self, rec, where):
         led = self.system.ledger()
+        total = sum(led[f"dissipated_{m}"] for m in MECHANISMS)
+        work = abs(led["work_external"]) + abs(led["initial_kinetic"]) + abs(led["initial_stored"])
+        if total < -NET_GAIN * max(work, 1e-300):
+            raise SimulationError(
+                f"the total dissipation is negative ({total:.3g} J) {where}: the contacts gave out more energy than they "
+                f"took; likely cause: the switch model's upward force jumps at unloading → loading reversals with little "
+                f"driving; use `contact.hysteresis = \"pinned\"`"
+            )
         scale = abs(led["work_external"]) + sum(abs(led[f"dissipated_{m}"]) for m in MECHANISMS) + abs(led["initial_kinetic"]) + abs(led["initial_stored"])
         if scale > 0 and abs(led["residual"]) > MAX_RESIDUAL * scale:
             raise SimulationError(

@@ -87,6 +87,9 @@ STICK_CONTACT_TIMES = 30.0
 """A pair still in contact after this many Hertz contact times is stuck."""
 MAX_STEPS = 20_000_000
 """Hard cap on the steps of one collision, so that no input can hang the study."""
+NET_GAIN_TOLERANCE = 1e-6
+"""A collision may not end with more energy than it started with by more than this fraction of
+the larger of the impact energy and Pc·α_f (round-off and the integration error stay far below)."""
 MAX_ROWS = 200_000
 """Most rows of contact history kept: beyond, the history is thinned by two (and recorded half
 as often), so memory is bounded whatever the run length."""
@@ -229,6 +232,15 @@ def collide(
         if gap > reach and separating:
             break
     history = concat_records(parts)
+    total = dissipation(system.ledger())["total"]
+    scale = max(e0, c["pc_r"] * c["alpha_f_r"])
+    if total < -NET_GAIN_TOLERANCE * scale:
+        raise _core.SimulationError(
+            f"the collision at {velocity} m/s ended with {-total:.3g} J more energy than it started with "
+            f"({100 * -total / scale:.2g} % of the larger of the impact energy and Pc·α_f): the switch model's force jumps up "
+            f"at each unloading → loading reversal, and a pair stuck at this low impact energy ended on the advancing "
+            f"branch; the result is not physical: use the pinned reading (`--hysteresis pinned`, `contact.hysteresis = \"pinned\"`: a continuous force) or a higher speed"
+        )
     touched = math.isfinite(max_alpha[True])
     return _result(system, history, velocity, angle, vn, vt, stuck, e0, c, contact_time, max_alpha[touched])
 
