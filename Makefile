@@ -21,7 +21,7 @@ $(STAMP): $(VENV)/.deps $(SOURCES)
 	touch $@
 
 run: $(STAMP)
-	$(VENV)/bin/powderdamp run scenarios/quick.toml --out $(RUN_DIR)
+	$(VENV)/bin/powderdamp run scenarios/quick.toml --out $(RUN_DIR) --replace
 
 test: test-rust test-python
 

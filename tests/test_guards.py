@@ -10,6 +10,7 @@ import pytest
 from powderdamp import ContactModel, Domain, SimulationError, System, fixed, run_guard
 from powderdamp.geometry import layer
 from powderdamp.scenario import from_dict
+from powderdamp.series import read_series
 from powderdamp.studies.shear import run_shear
 
 RW = 50e-6
@@ -95,11 +96,11 @@ def test_a_stopped_shear_run_keeps_what_it_recorded(tmp_path, monkeypatch):
     monkeypatch.setattr(run_guard, "MAX_OVERLAP", 0.0)
     s = from_dict({"schema": 1, "study": "shear", "cell": {"n_x": 8, "gap": 2.5e-4, "wall_speed": 1.0},
                    "powder": {"solid_fraction": 0.55, "seed": 1}, "run": {"duration": 4e-5, "dt": 1e-9, "bin_steps": 100}})
-    partial = tmp_path / "partial.csv"
+    path = tmp_path / "timeseries.h5"
     with pytest.warns(UserWarning), pytest.raises(SimulationError, match="overlap"):
-        run_shear(s, partial=partial)
-    lines = partial.read_text().splitlines()
-    assert lines[0].startswith("time_s,") and len(lines) > 1
+        run_shear(s, series_file=path)
+    columns, attrs = read_series(path)
+    assert len(columns["time_s"]) > 0 and not attrs["complete"]
 
 
 def test_a_stopped_run_exits_1_with_the_guards_message_and_no_traceback(tmp_path):
@@ -112,7 +113,8 @@ def test_a_stopped_run_exits_1_with_the_guards_message_and_no_traceback(tmp_path
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 1 and "Traceback" not in r.stderr
     assert "overlap" in r.stderr and "reduce dt" in r.stderr
-    assert (tmp_path / "timeseries.partial.csv").exists() and (tmp_path / "scenario.toml").exists()
+    assert (tmp_path / "timeseries.h5").exists() and (tmp_path / "scenario.toml").exists()
+    assert not (tmp_path / ".powderdamp.lock").exists(), "a stopped run lets go of its directory"
     assert not (tmp_path / "result.json").exists()
 
 

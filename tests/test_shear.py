@@ -200,17 +200,6 @@ def test_settled_reference_cell_reaches_a_steady_state_where_wall_and_bulk_stres
     assert abs(led["residual"]) < 0.02 * led["work_external"]
 
 
-@pytest.mark.filterwarnings("ignore:only")
-def test_a_long_run_keeps_its_time_series_on_disk_as_it_goes(tmp_path):
-    d = json.loads(json.dumps(SMALL))
-    d["run"].update(duration=2e-5, bin_steps=20)
-    partial = tmp_path / "partial.csv"
-    res = run_shear(from_dict(d), partial=partial)
-    rows = partial.read_text().splitlines()
-    assert rows[0].startswith("time_s,shear_stress_Pa")
-    assert len(rows) - 1 == len(res.series["time"])
-
-
 def test_tooth_spacing_places_teeth_that_many_columns_apart():
     s = with_overrides(ShearScenario(), cell={"teeth": 3, "tooth_height": 1, "tooth_spacing": 4})
     c = build_cell(s.cell)

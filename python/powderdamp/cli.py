@@ -16,7 +16,7 @@ from pathlib import Path
 import click
 
 from . import _core
-from .outputs import run_dir, to_json, write_json
+from .outputs import to_json, write_json
 
 
 def _friendly_errors(fn):
@@ -56,10 +56,11 @@ def main():
     """powderdamp: particle dynamics of adhesive powders for powder dampers (SI units)."""
 
 
-def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=None) -> None:
+def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=None, replace: bool = False) -> None:
     """Check a study's scenario before it runs (refusing what the time step cannot resolve;
     ``name_of`` names a key as the user wrote it), print its diagnostics, then run it into
-    ``out``: the resolved scenario.toml, diagnostics.json, the study's files, result.json; then
+    ``out`` (a run directory, rundir.py; ``replace`` lets it replace an earlier run there whole):
+    the resolved scenario.toml, diagnostics.json, the study's files, result.json; then
     the summary as JSON or as the study's report. With ``check``, print the resolved scenario
     and the diagnostics and stop (nothing is run or written)."""
     from . import preflight
@@ -74,23 +75,23 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
         click.echo(scenario.to_toml(), nl=False)
         click.echo(f"# valid {study.name} scenario; would write to {out}", err=True)
         return
-    created = not Path(out).exists()
-    outdir = run_dir(out)
-    written = [outdir / "scenario.toml", outdir / "diagnostics.json"]
-    written[0].write_text(scenario.to_toml())
-    write_json(written[1], diag)
-    try:
-        with _warnings_to_stderr():
-            result = study.run(scenario, RunContext(outdir=outdir, progress=not as_json and sys.stderr.isatty()))
-    except (_core.ParameterError, ValueError):
-        # A bad input found only once the run started (e.g. a packing that cannot be made):
-        # leave nothing half-written behind.
-        for f in written:
-            f.unlink(missing_ok=True)
-        if created and not any(outdir.iterdir()):
-            outdir.rmdir()
-        raise
-    write_json(outdir / "result.json", result.summary)
+    from .rundir import RunDirectory, atomic_write
+    from .series import provenance
+
+    with RunDirectory(out, replace=replace) as rd:
+        outdir = rd.path
+        atomic_write(outdir / "scenario.toml", scenario.to_toml())
+        write_json(outdir / "diagnostics.json", diag)
+        ctx = RunContext(outdir=outdir, progress=not as_json and sys.stderr.isatty(), provenance=provenance(scenario))
+        try:
+            with _warnings_to_stderr():
+                result = study.run(scenario, ctx)
+        except (_core.ParameterError, ValueError):
+            # A bad input found only once the run started (e.g. a packing that cannot be made):
+            # leave nothing half-written behind.
+            rd.discard()
+            raise
+        write_json(outdir / "result.json", result.summary)
     if as_json:
         click.echo(to_json(result.summary))
         return
@@ -100,6 +101,7 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
 
 
 CHECK_HELP = "Validate the options, print the resolved scenario (TOML) and stop without running."
+REPLACE_HELP = "Replace an earlier run in the output directory, whole (without it, a directory that holds files is refused)."
 
 
 def _study_command(study):
@@ -107,11 +109,12 @@ def _study_command(study):
     from .cli_options import flags as cli_flags
     from .cli_options import options, scenario_from_flags
 
-    def callback(out, as_json, check, **flags):
+    def callback(out, as_json, check, replace, **flags):
         by_key = {f"{sec}.{k}": flag for flag, (sec, k) in cli_flags(study).items()}
-        execute(study, scenario_from_flags(study, flags), out, as_json, check, name_of=lambda key: by_key.get(key, key))
+        execute(study, scenario_from_flags(study, flags), out, as_json, check, name_of=lambda key: by_key.get(key, key), replace=replace)
 
     fn = _friendly_errors(callback)
+    fn = click.option("--replace", is_flag=True, help=REPLACE_HELP)(fn)
     fn = click.option("--check", is_flag=True, help=CHECK_HELP)(fn)
     fn = click.option("--json", "as_json", is_flag=True, help="Print one JSON object (SI units).")(fn)
     fn = click.option("--out", type=click.Path(file_okay=False), default=study.default_out, show_default=True, help="Output directory.")(fn)
@@ -165,14 +168,15 @@ def bench(packing, steps, threads, model, repeats, as_json):
 @click.option("--out", type=click.Path(file_okay=False), default=None, help="Output directory [runs/<file name>].")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--check", is_flag=True, help=CHECK_HELP)
+@click.option("--replace", is_flag=True, help=REPLACE_HELP)
 @_friendly_errors
-def run_file(scenario_file, out, as_json, check):
+def run_file(scenario_file, out, as_json, check, replace):
     """Run a scenario file (TOML; its `study` key picks the study; see docs/scenarios.md)."""
     from . import studies
     from .scenario import load
 
     scenario = load(scenario_file)
-    execute(studies.get(scenario.study), scenario, out or f"runs/{Path(scenario_file).stem}", as_json, check)
+    execute(studies.get(scenario.study), scenario, out or f"runs/{Path(scenario_file).stem}", as_json, check, replace=replace)
 
 
 @main.command("check")

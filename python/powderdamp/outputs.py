@@ -1,4 +1,4 @@
-"""Writing results: CSV time series and JSON summaries, into a run directory."""
+"""Writing results: CSV time series and JSON summaries, each atomically (rundir.atomic_write)."""
 
 from __future__ import annotations
 
@@ -8,29 +8,19 @@ from pathlib import Path
 
 import numpy as np
 
-
-def run_dir(path: str | Path) -> Path:
-    """Create (if needed) and return the output directory; a path that cannot be one is a
-    :class:`ParameterError` naming ``--out``."""
-    from ._core import ParameterError
-
-    p = Path(path)
-    try:
-        p.mkdir(parents=True, exist_ok=True)
-        probe = p / ".powderdamp-write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as e:
-        raise ParameterError(f"`--out` {p}: cannot write a run directory there ({e.strerror or e})") from None
-    return p
+from .rundir import atomic_write
 
 
 def write_csv(path: Path, columns: dict[str, np.ndarray]) -> Path:
-    """Write equal-length 1-D columns with a header line of their names (units in names)."""
+    """Write equal-length 1-D columns with a header line of their names (units in names),
+    atomically (a temporary name, then a rename)."""
+    import io
+
     names = list(columns)
     data = np.column_stack([np.asarray(columns[k], dtype=float) for k in names])
-    np.savetxt(path, data, delimiter=",", header=",".join(names), comments="", fmt="%.10e")
-    return path
+    buf = io.StringIO()
+    np.savetxt(buf, data, delimiter=",", header=",".join(names), comments="", fmt="%.10e")
+    return atomic_write(path, buf.getvalue())
 
 
 def _clean(obj):
@@ -54,5 +44,5 @@ def to_json(obj) -> str:
 
 
 def write_json(path: Path, obj) -> Path:
-    path.write_text(to_json(obj) + "\n")
-    return path
+    """Write ``obj`` as JSON, atomically."""
+    return atomic_write(path, to_json(obj) + "\n")

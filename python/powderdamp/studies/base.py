@@ -23,6 +23,8 @@ class RunContext:
 
     outdir: Path
     progress: bool = False
+    provenance: dict = field(default_factory=dict)
+    """Stored with the run's time series (:func:`powderdamp.series.provenance`)."""
 
 
 @dataclass

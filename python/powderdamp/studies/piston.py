@@ -43,6 +43,7 @@ from ..options import MAX_RUN_STEPS, FieldProblem, Scenario, Section, option
 from ..outputs import write_csv
 from ..preflight import Characteristic, free_particles, run_checks
 from ..run_guard import RunGuard
+from ..series import SeriesFile
 from ..preflight import estimate as preflight_estimate
 from ..system import MECHANISMS, Domain, System, concat_records, fixed, sinusoid, spring
 from .base import RunContext, Study, StudyResult
@@ -379,10 +380,10 @@ def analyse(s: PistonScenario, series: dict, settle_rows: int, rows_per_cycle: i
     }
 
 
-def simulate(s: PistonScenario, progress: bool = False, empty: bool = False, partial: Path | None = None) -> tuple[dict, dict]:
-    """Settle, drive and record; the time series and facts about the run. With ``partial``,
-    the time series so far is rewritten there after every chunk; the run guards
-    (:mod:`powderdamp.run_guard`) check every chunk."""
+def simulate(s: PistonScenario, progress: bool = False, empty: bool = False, series_file: Path | None = None, provenance: dict | None = None) -> tuple[dict, dict]:
+    """Settle, drive and record; the time series and facts about the run. With
+    ``series_file``, every chunk of the time series is appended there as it comes (HDF5,
+    :mod:`powderdamp.series`); the run guards (:mod:`powderdamp.run_guard`) check every chunk."""
     t0 = time.perf_counter()
     run_checks(s.material, s.contact, s.run.dt, characteristic(s))
     system, pc, achieved, n_free = build_system(s, empty=empty, progress=progress)
@@ -396,13 +397,21 @@ def simulate(s: PistonScenario, progress: bool = False, empty: bool = False, par
     cell = pc.cell
     guard = RunGuard(system, 0.0, cell.centre_height, np.arange(system.n_particles) >= len(cell.wall_positions))
 
+    out = SeriesFile(series_file, SERIES_COLUMNS, provenance) if series_file is not None else None
+    if out is not None:
+        out.append(observe(parts[0]))
+
     def on_chunk(rec):
         parts.append(rec)
-        if partial is not None:
-            write_series(partial, observe(concat_records(parts)))
+        if out is not None:
+            out.append(observe(rec))
         guard(rec)
 
-    system.run(rows * bin_steps, bin_steps, progress=progress, on_chunk=on_chunk)
+    try:
+        system.run(rows * bin_steps, bin_steps, progress=progress, on_chunk=on_chunk)
+    finally:
+        if out is not None:
+            out.close(complete=parts[-1]["step"][-1] == rows * bin_steps)
     rec = concat_records(parts)
     series = observe(rec)
     facts = {
@@ -428,15 +437,14 @@ def run(s: PistonScenario, ctx: RunContext) -> StudyResult:
     from .. import plots
 
     t0 = time.perf_counter()
-    partial = ctx.outdir / "timeseries.partial.csv"
-    series, facts = simulate(s, progress=ctx.progress, partial=partial)
+    series, facts = simulate(s, progress=ctx.progress, series_file=ctx.outdir / "timeseries.h5", provenance=ctx.provenance)
     summary = {
         "solid_fraction": facts["solid_fraction"],
         "n_particles": facts["n_particles"],
         "drive": s.motion.drive,
         **analyse(s, series, facts["settle_rows"], facts["rows_per_cycle"], facts),
     }
-    files = ["timeseries.csv", "disc_motion.png", "force_loop.png"]
+    files = ["timeseries.h5", "timeseries.csv", "disc_motion.png", "force_loop.png"]
     if s.motion.drive == "free":
         empty, _ = simulate(s, empty=True)
         rest = -s.motion.initial_displacement
@@ -456,7 +464,6 @@ def run(s: PistonScenario, ctx: RunContext) -> StudyResult:
     summary["energy_residual"] = led["residual"] / led["work_external"] if led["work_external"] else led["residual"]
     summary["wall_clock"] = time.perf_counter() - t0
     write_series(ctx.outdir / "timeseries.csv", series)
-    partial.unlink(missing_ok=True)
     r0 = facts["settle_rows"]
     plots.disc_motion(ctx.outdir / "disc_motion.png", series, r0)
     windows = cycle_windows(s, series, r0, facts["rows_per_cycle"])

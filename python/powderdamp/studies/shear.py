@@ -37,6 +37,7 @@ from ..config import ContactModel, Material
 from ..geometry import Cell, layer, pack_free, teeth
 from ..preflight import Characteristic, free_particles, run_checks
 from ..run_guard import RunGuard
+from ..series import SeriesFile
 from ..preflight import estimate as preflight_estimate
 from ..options import MAX_RUN_STEPS, FieldProblem, Scenario, Section, option
 from ..outputs import write_csv
@@ -218,10 +219,11 @@ def write_series(path: Path, series: dict) -> Path:
     return write_csv(path, {SERIES_COLUMNS[k]: v for k, v in series.items()})
 
 
-def run_shear(s: ShearScenario, progress: bool = False, partial: Path | None = None) -> ShearResult:
-    """Run a shear-cell scenario and analyse it. With ``partial``, the time series so far is
-    rewritten there after every chunk of the run, so a long run's data survive an interruption;
-    the run guards (:mod:`powderdamp.run_guard`) check every chunk."""
+def run_shear(s: ShearScenario, progress: bool = False, series_file: Path | None = None, provenance: dict | None = None) -> ShearResult:
+    """Run a shear-cell scenario and analyse it. With ``series_file``, every chunk of the time
+    series is appended there as it comes (HDF5, :mod:`powderdamp.series`, with ``provenance``),
+    so a long run's data survive an interruption; the run guards (:mod:`powderdamp.run_guard`)
+    check every chunk."""
     t0 = time.perf_counter()
     run_checks(s.material, s.contact, s.run.dt, characteristic(s))
     system, cell, achieved, packing = build_system(s, progress)
@@ -231,14 +233,20 @@ def run_shear(s: ShearScenario, progress: bool = False, partial: Path | None = N
     parts = []
     guard = RunGuard(system, 0.0, cell.centre_height, np.arange(system.n_particles) >= len(cell.wall_positions))
 
+    out = SeriesFile(series_file, SERIES_COLUMNS, provenance) if series_file is not None else None
+
     def on_chunk(rec):
         parts.append(rec)
-        if partial is not None:
-            write_series(partial, observe(concat_records(parts), cell, n_free))
+        if out is not None:
+            out.append(observe(rec, cell, n_free))
         guard(rec)
 
     t_run = time.perf_counter()
-    rec = system.run(bins * s.run.bin_steps, s.run.bin_steps, progress=progress, on_chunk=on_chunk)
+    try:
+        rec = system.run(bins * s.run.bin_steps, s.run.bin_steps, progress=progress, on_chunk=on_chunk)
+    finally:
+        if out is not None:
+            out.close(complete=len(parts) and parts[-1]["step"][-1] == bins * s.run.bin_steps)
     run_seconds = time.perf_counter() - t_run
     series = observe(rec, cell, n_free)
     tau = series["shear_stress"]
@@ -280,12 +288,10 @@ def run(s: ShearScenario, ctx: RunContext) -> StudyResult:
     """The shear study: run, then write the time series, the plot of τ(t) and the summary."""
     from .. import plots
 
-    partial = ctx.outdir / "timeseries.partial.csv"
-    result = run_shear(s, progress=ctx.progress, partial=partial)
+    result = run_shear(s, progress=ctx.progress, series_file=ctx.outdir / "timeseries.h5", provenance=ctx.provenance)
     write_series(ctx.outdir / "timeseries.csv", result.series)
-    partial.unlink(missing_ok=True)
     plots.shear_stress(ctx.outdir / "shear_stress.png", result.series["time"], result.series["shear_stress"], result.summary)
-    return StudyResult(result.summary, report(result.summary), ["timeseries.csv", "shear_stress.png"])
+    return StudyResult(result.summary, report(result.summary), ["timeseries.h5", "timeseries.csv", "shear_stress.png"])
 
 
 def report(s: dict) -> list[str]:

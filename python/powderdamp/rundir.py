@@ -1,0 +1,109 @@
+"""Run directories that never contradict themselves.
+
+A run owns its directory while it runs: a lock file (``.powderdamp.lock``, created exclusively,
+holding the process id, host and start time) makes a second run into it fail, naming the
+first. A directory that already holds files is refused unless the run is asked to replace it,
+and then the old contents go as a whole before anything new is written, so a directory never
+mixes two runs. Every file is written to a temporary name and renamed into place
+(:func:`atomic_write`): a reader, or an interrupted run, never sees half a file.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import socket
+import time
+from pathlib import Path
+
+from ._core import ParameterError
+
+LOCK = ".powderdamp.lock"
+
+
+def atomic_write(path: Path, data: str | bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary name in the same directory and a rename."""
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with open(tmp, "wb") as f:
+        f.write(data.encode() if isinstance(data, str) else data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    return path
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
+
+
+class RunDirectory:
+    """The directory of one run (a context manager holding its lock). ``replace``: remove what
+    an earlier run left there first; otherwise a directory with files in it is refused."""
+
+    def __init__(self, path: str | Path, replace: bool = False, flag: str = "--out"):
+        self.path = Path(path)
+        self.replace = replace
+        self.flag = flag
+        self.created = False
+
+    def _refuse(self, why: str):
+        raise ParameterError(f"`{self.flag}` {self.path}: {why}")
+
+    def _holder(self) -> dict | None:
+        lock = self.path / LOCK
+        try:
+            info = json.loads(lock.read_text())
+        except (OSError, ValueError):
+            return None
+        if info.get("host") == socket.gethostname() and not _alive(int(info.get("pid", 0))):
+            lock.unlink(missing_ok=True)  # a run that died without cleaning up
+            return None
+        return info
+
+    def __enter__(self) -> "RunDirectory":
+        if self.path.exists() and not self.path.is_dir():
+            self._refuse("is a file, not a directory")
+        holder = self._holder() if self.path.exists() else None
+        if holder is not None:
+            self._refuse(
+                f"in use by another run (process {holder.get('pid')} on {holder.get('host')}, started {holder.get('started')}): "
+                f"wait for it or choose another directory"
+            )
+        if self.path.exists() and any(self.path.iterdir()):
+            if not self.replace:
+                names = ", ".join(sorted(p.name for p in self.path.iterdir())[:4])
+                self._refuse(f"already holds a run ({names}, …): add --replace to replace it whole, or choose another directory")
+            for p in self.path.iterdir():
+                shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+        try:
+            self.created = not self.path.exists()
+            self.path.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.path / LOCK, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            self._refuse("another run took it a moment ago: choose another directory")
+        except OSError as e:
+            self._refuse(f"cannot write a run directory there ({e.strerror or e})")
+        info = {"pid": os.getpid(), "host": socket.gethostname(), "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+        with os.fdopen(fd, "w") as f:
+            json.dump(info, f)
+        return self
+
+    def __exit__(self, *exc) -> None:
+        (self.path / LOCK).unlink(missing_ok=True)
+
+    def discard(self) -> None:
+        """Remove what this run wrote (a bad input found only after it started)."""
+        for p in self.path.iterdir():
+            if p.name != LOCK:
+                shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+        (self.path / LOCK).unlink(missing_ok=True)
+        if self.created and not any(self.path.iterdir()):
+            self.path.rmdir()

@@ -1,0 +1,106 @@
+"""Time series appended as a run goes, in HDF5 (h5py), with the run's provenance.
+
+One resizable dataset per column (SI values; the column's unit in its ``unit`` attribute),
+appended after every chunk of a run and flushed, in single-writer/multiple-reader mode: the
+file is never rewritten, stays readable while the run goes (``h5py.File(path, "r",
+swmr=True)``) and keeps every chunk written before an interruption. The file's attributes hold
+the provenance: the resolved scenario (TOML), package version, git revision when available,
+seed, machine and start time. CSV stays available as an export (``timeseries.csv``).
+"""
+
+from __future__ import annotations
+
+import platform
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+
+def provenance(scenario) -> dict:
+    """What a run's files should say about where they came from."""
+    from . import __version__
+
+    rev = None
+    try:
+        r = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5, cwd=Path(__file__).parent)
+        if r.returncode == 0:
+            rev = r.stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        pass
+    seed = getattr(getattr(scenario, "powder", None), "seed", None)
+    return {
+        "scenario": scenario.to_toml(),
+        "study": scenario.study,
+        "version": __version__,
+        "git_revision": rev or "unknown",
+        "seed": -1 if seed is None else int(seed),
+        "machine": f"{socket.gethostname()} ({platform.machine()}, {platform.system()} {platform.release()}, Python {platform.python_version()})",
+        "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+
+
+def _unit(column: str) -> str:
+    """The unit in a unit-bearing column name (``shear_stress_Pa`` → ``Pa``)."""
+    for suffix in ("_m_per_s", "_Pa", "_N", "_J", "_m", "_s"):
+        if column.endswith(suffix):
+            return suffix[1:].replace("_per_", "/")
+    return "1"
+
+
+class SeriesFile:
+    """An append-only HDF5 time series; ``columns`` maps the series' keys to the dataset names
+    (unit-bearing, as the CSV's columns)."""
+
+    def __init__(self, path: Path, columns: dict[str, str], attrs: dict | None = None):
+        self.path = Path(path)
+        self.columns = columns
+        self.file = h5py.File(self.path, "w", libver="latest")
+        for key, name in columns.items():
+            ds = self.file.create_dataset(name, shape=(0,), maxshape=(None,), dtype="f8", chunks=(1024,))
+            ds.attrs["unit"] = _unit(name)
+        for k, v in (attrs or {}).items():
+            self.file.attrs[k] = v
+        self.file.attrs["complete"] = False
+        self.file.swmr_mode = True
+        self.rows = 0
+
+    def append(self, series: dict) -> None:
+        """Append the rows of ``series`` (every column, equal lengths) and flush."""
+        n = len(next(iter(series.values())))
+        for key, name in self.columns.items():
+            ds = self.file[name]
+            ds.resize((self.rows + n,))
+            ds[self.rows :] = np.asarray(series[key], dtype=float)
+            ds.flush()
+        self.rows += n
+        self.file.flush()
+
+    def close(self, complete: bool = False) -> None:
+        """Close the file; ``complete`` marks a run that ended normally."""
+        if self.file:
+            self.file.close()
+            self.file = None
+            if complete:  # no attribute can be added in SWMR mode: reopen to mark it
+                with h5py.File(self.path, "r+") as f:
+                    f.attrs["complete"] = True
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, *rest):
+        self.close(complete=exc_type is None)
+
+
+def read_series(path: Path) -> tuple[dict[str, np.ndarray], dict]:
+    """The columns (by dataset name) and the attributes of a series file, even one still being
+    written or left by an interrupted run: the rows every column holds (a run killed between
+    the columns of one append leaves some a chunk longer)."""
+    with h5py.File(path, "r", swmr=True) as f:
+        columns = {k: f[k][()] for k in f.keys()}
+        attrs = dict(f.attrs)
+    n = min((len(c) for c in columns.values()), default=0)
+    return {k: c[:n] for k, c in columns.items()}, attrs

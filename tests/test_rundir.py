@@ -1,0 +1,102 @@
+"""Run directories that never contradict themselves, and time series appended as a run goes."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from powderdamp import ParameterError
+from powderdamp.rundir import LOCK, RunDirectory, atomic_write
+from powderdamp.scenario import from_dict
+from powderdamp.series import read_series
+from powderdamp.studies.shear import SERIES_COLUMNS, run_shear
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = {"schema": 1, "study": "shear", "cell": {"n_x": 8, "n_z": 4, "gap": 2.5e-4, "wall_speed": 1.0},
+        "powder": {"solid_fraction": 0.55, "seed": 1}, "run": {"duration": 2e-5, "dt": 1e-9, "bin_steps": 100}}
+
+
+def cli(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "powderdamp", *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+
+
+def test_a_second_run_into_a_directory_is_refused_or_replaces_it_whole(tmp_path):
+    out = tmp_path / "run"
+    args = ["collide", "--velocity", "0.5", "--gamma-a", "0", "--gamma-r", "0", "--out", str(out)]
+    assert cli(*args).returncode == 0
+    (out / "mine.txt").write_text("a file of the user's")
+    r = cli(*args)
+    assert r.returncode == 2 and "already holds a run" in r.stderr and "--replace" in r.stderr
+    assert (out / "mine.txt").exists(), "a refused run touches nothing"
+    r = cli(*args, "--replace", "--velocity", "0.4")
+    assert r.returncode == 0, r.stderr
+    assert not (out / "mine.txt").exists(), "replaced whole"
+    assert json.loads((out / "result.json").read_text())["velocity"] == 0.4
+    assert "velocity = 0.4" in (out / "scenario.toml").read_text()
+    assert not (out / LOCK).exists()
+
+
+def test_a_directory_in_use_is_refused_naming_the_run_that_holds_it(tmp_path):
+    with RunDirectory(tmp_path / "busy"):
+        with pytest.raises(ParameterError, match=rf"in use by another run \(process {os.getpid()}"):
+            RunDirectory(tmp_path / "busy", replace=True).__enter__()
+    # A lock left by a process that no longer exists is stale: the directory is free again.
+    d = tmp_path / "stale"
+    d.mkdir()
+    (d / LOCK).write_text(json.dumps({"pid": 2**22 + 12345, "host": __import__("socket").gethostname(), "started": "then"}))
+    with RunDirectory(d):
+        pass
+
+
+def test_files_are_written_whole_or_not_at_all(tmp_path):
+    p = tmp_path / "f.json"
+    atomic_write(p, "old")
+    atomic_write(p, "new")
+    assert p.read_text() == "new" and [x.name for x in tmp_path.iterdir()] == ["f.json"]
+
+
+def test_the_time_series_is_appended_with_its_provenance_and_matches_the_csv(tmp_path):
+    r = cli("run", str(_scenario(tmp_path)), "--out", str(tmp_path / "out"))
+    assert r.returncode == 0, r.stderr
+    columns, attrs = read_series(tmp_path / "out" / "timeseries.h5")
+    assert attrs["complete"] and attrs["study"] == "shear" and attrs["seed"] == 1
+    assert attrs["version"] and attrs["machine"] and "study = \"shear\"" in attrs["scenario"]
+    assert len(attrs["git_revision"]) in (40, 7) or attrs["git_revision"] == "unknown"
+    csv = np.genfromtxt(tmp_path / "out" / "timeseries.csv", delimiter=",", names=True)
+    for name in SERIES_COLUMNS.values():
+        assert np.allclose(columns[name], csv[name], rtol=1e-9, atol=0), name
+
+
+def _scenario(tmp_path, **run):
+    d = json.loads(json.dumps(TINY))
+    d["run"].update(run)
+    p = tmp_path / "s.toml"
+    p.write_text(from_dict(d).to_toml())
+    return p
+
+
+def test_a_killed_run_leaves_a_readable_series_of_what_it_did(tmp_path):
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "powderdamp", "run", str(_scenario(tmp_path, duration=2e-3)), "--out", str(out)],
+                            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        try:
+            if len(read_series(out / "timeseries.h5")[0]["time_s"]) >= 200:
+                break
+        except (OSError, KeyError):
+            pass
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    columns, attrs = read_series(out / "timeseries.h5")
+    n = len(columns["time_s"])
+    assert n >= 200 and not attrs["complete"]
+    assert all(len(c) == n for c in columns.values())
+    assert np.all(np.diff(columns["time_s"]) > 0)
