@@ -6,7 +6,7 @@
 use crate::error::{require_finite, EngineError};
 use crate::vec3::Vec3;
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq)]
 pub struct Domain {
     /// Lower corner, m.
     pub lo: Vec3,

@@ -30,7 +30,7 @@ pub const PARALLEL_THRESHOLD: usize = 2 * PAIR_CHUNK;
 
 /// What the gather needs of one pair (and what a probe reads), kept small: the pair loop and
 /// the gather may run on different cores, and every byte of it crosses between them.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, Default)]
 pub struct PairResult {
     /// Normal-direction forces by family (JKR contact or Hamaker, damping), positive
     /// repulsive (the force on i is `−P n`), N.
@@ -55,7 +55,7 @@ pub struct PairResult {
 const NORMAL_PARTS: [usize; 2] = [NORMAL, DAMPING];
 
 /// Per-particle force buffers, per family, and per-step totals.
-#[derive(Debug, Clone, Default)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Default)]
 pub struct Forces {
     /// Force on each particle, by family ([`NORMAL`], [`TANGENTIAL`], [`DAMPING`]), N.
     pub force: Vec<[Vec3; MECHANISMS]>,
@@ -164,7 +164,7 @@ fn evaluate_pair(
 }
 
 /// Per-step totals over a run of pairs, summed in pair order (and chunks in chunk order).
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, Default, PartialEq)]
 pub struct PairSums {
     /// Pairs within reach (evaluated through the contact laws).
     pub evaluated: usize,

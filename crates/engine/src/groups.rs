@@ -21,7 +21,7 @@ use crate::error::{require_finite, require_non_negative, require_positive, Engin
 use crate::vec3::Vec3;
 use std::f64::consts::PI;
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq)]
 pub enum Motion {
     Fixed,
     /// Constant velocity, m/s.
@@ -124,7 +124,7 @@ impl Motion {
 
 /// State of a group integrated from its force (along its axis): displacement from the
 /// reference m, velocity m/s, the force of the last step N, and whether it is released.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Default)]
 pub struct DynamicState {
     pub displacement: f64,
     pub velocity: f64,
@@ -133,7 +133,7 @@ pub struct DynamicState {
 }
 
 /// A rigid group: its motion, members and reference positions (at t = 0, unwrapped).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, PartialEq)]
 pub struct RigidGroup {
     pub motion: Motion,
     pub members: Vec<usize>,

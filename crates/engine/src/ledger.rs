@@ -26,7 +26,7 @@ use crate::vec3::{self, Vec3};
 pub const LOSS_MECHANISMS: [&str; 5] = ["hysteresis", "formation", "rupture", "friction", "damping"];
 
 /// Cumulative energy accounts since the start of the run, J.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Default)]
 pub struct Ledger {
     /// Translational kinetic energy of the free particles now.
     pub kinetic_translational: f64,

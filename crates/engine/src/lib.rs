@@ -13,6 +13,7 @@
 //! - [`forces`], [`integrator`], [`ledger`], [`observe`]: one time step and what it records;
 //! - [`system`]: the owner of all state, with `step` and `run`.
 
+pub mod checkpoint;
 pub mod chunks;
 pub mod contact;
 pub mod domain;

@@ -10,7 +10,7 @@
 use crate::error::{require_non_negative, require_positive, EngineError};
 
 /// Material parameters, SI units. Defaults: the paper's Table 1 (silica-like).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq)]
 pub struct Material {
     /// Young's modulus E, Pa (default 68.95e9).
     pub young: f64,
@@ -66,7 +66,7 @@ impl Material {
 }
 
 /// Constants of a pair of materials that do not depend on the particle sizes.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq)]
 pub struct MaterialPair {
     pub e_star: f64,
     pub g_star: f64,
@@ -90,7 +90,7 @@ impl MaterialPair {
 }
 
 /// Mixed constants of every pair of materials, indexed `[i * n + j]`, built once.
-#[derive(Debug, Clone)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone)]
 pub struct MaterialTable {
     n: usize,
     pairs: Vec<MaterialPair>,

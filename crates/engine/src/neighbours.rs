@@ -11,7 +11,7 @@ use crate::domain::Domain;
 use crate::particles::{Particles, FREE};
 use crate::vec3::{self, Vec3};
 
-#[derive(Debug, Clone, Default)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Default)]
 pub struct NeighbourSearch {
     /// Largest interaction gap beyond touch, m.
     pub reach: f64,

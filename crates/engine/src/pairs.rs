@@ -8,7 +8,7 @@
 
 use crate::contact::PairState;
 
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Default, PartialEq)]
 pub struct PairTable {
     /// Sorted keys `[i, j]`, i < j.
     pub keys: Vec<[u32; 2]>,

@@ -8,7 +8,7 @@ use crate::vec3::Vec3;
 /// Marker of a free particle in [`Particles::group`].
 pub const FREE: u32 = u32::MAX;
 
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Default, PartialEq)]
 pub struct Particles {
     /// Positions, m (wrapped into the box along periodic axes).
     pub position: Vec<Vec3>,

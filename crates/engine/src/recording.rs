@@ -4,7 +4,7 @@
 use crate::vec3::{self, Vec3};
 
 /// Sums over the steps of a recording bin.
-#[derive(Debug, Clone, Default)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Default)]
 pub(crate) struct Bin {
     pub(crate) group_force: Vec<Vec3>,
     pub(crate) group_torque: Vec<Vec3>,

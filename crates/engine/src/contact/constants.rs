@@ -5,7 +5,7 @@ use super::jkr;
 use crate::material::MaterialPair;
 
 /// Every constant of one pair of particles, derived from the materials and the radii/masses.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq)]
 pub struct PairConstants {
     /// Effective radius R*, m.
     pub r_star: f64,

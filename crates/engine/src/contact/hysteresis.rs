@@ -37,7 +37,7 @@ use super::PairConstants;
 use std::f64::consts::PI;
 
 /// Which JKR curve a switch-mode contact is on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Branch {
     /// Advancing, Γa.
     #[default]
@@ -47,7 +47,7 @@ pub enum Branch {
 }
 
 /// Per-contact normal state.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Default)]
 pub struct NormalState {
     pub in_contact: bool,
     /// Contact radius, m (0 when not in contact).

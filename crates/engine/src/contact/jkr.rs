@@ -76,7 +76,7 @@ pub fn pull_off_approach(r: f64, e: f64, w: f64) -> f64 {
 
 /// A JKR curve of one pair and one Γ, with the constants of its root finder precomputed
 /// (built once per pair at neighbour rebuilds, so the hot loop needs no cube root).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Default)]
 pub struct JkrCurve {
     pub r: f64,
     pub e: f64,

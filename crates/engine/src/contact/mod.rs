@@ -22,7 +22,7 @@ use hysteresis::{Event, NormalOutput, NormalState};
 use thornton_yin::{SpringRescale, TangentialInput, TangentialState};
 
 /// Normal law.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
 #[strum(serialize_all = "snake_case")]
 pub enum NormalLaw {
     /// JKR with adhesion hysteresis (the paper's model).
@@ -33,7 +33,7 @@ pub enum NormalLaw {
 }
 
 /// How Γa and Γr are combined (physics.md §2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
 #[strum(serialize_all = "snake_case")]
 pub enum Hysteresis {
     /// Paper mode: Γa while dα/dt > 0, Γr while dα/dt < 0; the force jumps at reversals.
@@ -44,7 +44,7 @@ pub enum Hysteresis {
 }
 
 /// When an existing contact breaks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
 #[strum(serialize_all = "snake_case")]
 pub enum Separation {
     /// Below −α_f(Γr) (Thornton's rule, the paper's).
@@ -55,7 +55,7 @@ pub enum Separation {
 }
 
 /// Form of the Hamaker attraction before contact.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
 #[strum(serialize_all = "snake_case")]
 pub enum HamakerForm {
     Off,
@@ -67,7 +67,7 @@ pub enum HamakerForm {
 }
 
 /// Tangential law.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
 #[strum(serialize_all = "snake_case")]
 pub enum TangentialLaw {
     #[default]
@@ -80,7 +80,7 @@ pub enum TangentialLaw {
 pub const DEFAULT_REVERSAL_BAND: f64 = 0.005;
 
 /// The composed contact model. Every field documents its unit and default.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq)]
 pub struct ContactModel {
     /// Normal law (default JKR).
     pub normal: NormalLaw,
@@ -171,7 +171,7 @@ impl ContactModel {
 }
 
 /// Per-pair state carried across steps and neighbour rebuilds.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Default)]
 pub struct PairState {
     pub normal: NormalState,
     pub tangential: TangentialState,
@@ -194,7 +194,7 @@ pub struct PairGeometry {
 
 /// Energy dissipated by one pair (or summed over pairs) in one step, by mechanism, J. Each is
 /// booked where it happens (module docs of [`hysteresis`], [`thornton_yin`], [`damping`]).
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Default)]
 pub struct Losses {
     /// Switch-mode reversal jumps and pinned-edge recession.
     pub hysteresis: f64,

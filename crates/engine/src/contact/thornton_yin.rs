@@ -30,7 +30,7 @@
 use crate::vec3::{self, Vec3};
 
 /// Per-contact tangential state.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Default)]
 pub struct TangentialState {
     /// Spring displacement in the tangent plane (of j relative to i at the contact point), m.
     pub delta: Vec3,
@@ -81,7 +81,7 @@ pub struct TangentialOutput {
 }
 
 /// How the spring displacement follows a change of the stiffness radius.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
 #[strum(serialize_all = "snake_case")]
 pub enum SpringRescale {
     /// Keep T on every change (LAMMPS `mindlin/force`); creates energy when `a` shrinks.

@@ -27,7 +27,7 @@ use crate::vec3::{self, Vec3};
 mod rows;
 
 /// Everything but the particles.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, PartialEq)]
 pub struct SystemConfig {
     /// Materials, indexed by each particle's material index.
     pub materials: Vec<Material>,
@@ -73,7 +73,7 @@ pub struct ParticleInput {
 /// (a generated packing stays below 0.1 %, a settled one near 0.01 %).
 pub const MAX_INITIAL_OVERLAP: f64 = 0.05;
 
-#[derive(Debug, Clone)]
+#[derive(serde::Serialize, serde::Deserialize, Debug, Clone)]
 pub struct System {
     pub config: SystemConfig,
     pub particles: Particles,
@@ -86,6 +86,7 @@ pub struct System {
     pub time: f64,
     pub steps: u64,
     /// Time per phase of the steps taken while this is `Some` (benchmarks switch it on).
+    #[serde(skip)]
     pub timing: Option<PhaseTimes>,
     /// Threads of `run` (`None`: one per core). Results are bit-identical for any count.
     pub threads: Option<usize>,
@@ -102,15 +103,22 @@ pub struct System {
     /// is its inverse (module `order`).
     order: Vec<u32>,
     rank: Vec<u32>,
+    #[serde(skip)]
     key_scratch: Vec<[u32; 2]>,
+    #[serde(skip)]
     state_scratch: Vec<crate::contact::PairState>,
+    #[serde(skip)]
     step_sums: Vec<crate::ledger::StepSums>,
     /// Reference position of each group member (storage order; unused for free particles), m.
     member_reference: Vec<Vec3>,
+    #[serde(skip)]
     group_steps: Vec<GroupStep>,
+    #[serde(skip)]
     group_sums: Vec<[Vec3; 2]>,
     /// Each thread's particles and pairs (module `chunks`).
+    #[serde(skip)]
     partition: Partition,
+    #[serde(skip)]
     rebuild_flags: Vec<bool>,
     pub(crate) bin: Bin,
 }

@@ -1,0 +1,44 @@
+//! Checkpoints: the whole state of a [`System`] as bytes (serde, encoded by bincode), from
+//! which a run continues bit for bit as if it had never stopped.
+//!
+//! Saved: the configuration, particles (storage order and its inverse), groups with their
+//! motion phase and dynamic state, the pair table with every pair's history, the pair
+//! constants, the neighbour search (its reference positions, so rebuilds happen at the same
+//! steps), this step's and the last step's forces (the next half kick needs them), the ledger,
+//! the open recording bin, the clock and the run guards' watch. Not saved: scratch space and the
+//! per-thread partition, rebuilt on the next step (they never change a result).
+
+use crate::error::EngineError;
+use crate::system::System;
+
+/// Version of the checkpoint layout; a checkpoint of another version is refused.
+pub const FORMAT: u32 = 1;
+
+fn config() -> impl bincode::config::Config {
+    bincode::config::standard().with_fixed_int_encoding()
+}
+
+impl System {
+    /// The state as bytes (led by [`FORMAT`]).
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let mut out = bincode::serde::encode_to_vec(FORMAT, config()).expect("a u32 always encodes");
+        out.extend(bincode::serde::encode_to_vec(self, config()).expect("a system always encodes"));
+        out
+    }
+
+    /// A system from [`System::to_bytes`]; damaged or foreign bytes are an error.
+    pub fn from_bytes(bytes: &[u8]) -> Result<System, EngineError> {
+        let bad = |why: String| EngineError::invalid("checkpoint", why);
+        let (format, head): (u32, usize) =
+            bincode::serde::decode_from_slice(bytes, config()).map_err(|e| bad(format!("cannot be read: {e}")))?;
+        if format != FORMAT {
+            return Err(bad(format!("has layout version {format}, this engine reads {FORMAT}")));
+        }
+        let (system, used): (System, usize) =
+            bincode::serde::decode_from_slice(&bytes[head..], config()).map_err(|e| bad(format!("cannot be read: {e}")))?;
+        if head + used != bytes.len() {
+            return Err(bad(format!("has {} bytes after its end", bytes.len() - head - used)));
+        }
+        Ok(system)
+    }
+}
