@@ -126,3 +126,22 @@ def test_unknown_group_and_bad_probe_are_refused_naming_them():
     s = System([[0, 0, 0], [1e-4, 0, 0]], [40e-6, 40e-6])
     with pytest.raises(ParameterError, match="probe"):
         s.run(10, 1, probes=[(0, 5)])
+
+
+def test_a_pickled_system_continues_bit_for_bit():
+    import pickle
+
+    def pair():
+        return System([[0, 0, 0], [80.5e-6, 0, 0]], [40e-6, 40e-6], velocities=[[0.1, 0.02, 0], [-0.1, 0, 0]])
+
+    a, b = pair(), pair()
+    ra = a.run(4000, 100, probes=[(0, 1)])
+    b.run(2000, 100, probes=[(0, 1)])
+    c = pickle.loads(pickle.dumps(b))
+    rc = c.run(2000, 100, probes=[(0, 1)])
+    assert np.array_equal(a.positions(), c.positions()) and np.array_equal(a.velocities(), c.velocities())
+    assert a.ledger() == c.ledger()
+    for k in ra:
+        assert np.array_equal(ra[k][-len(rc[k]):], rc[k]), k
+    with pytest.raises(ParameterError, match="checkpoint"):
+        System.from_bytes(b.to_bytes()[:100])

@@ -12,6 +12,10 @@ class SimulationError(RuntimeError):
     """The simulation could not go on (e.g. it became non-finite)."""
 
 class System:
+    def to_bytes(self) -> bytes: ...
+    @staticmethod
+    def from_bytes(data: bytes) -> "System": ...
+    def take_worst_overlap(self) -> tuple[float, int, int, int]: ...
     def __init__(
         self,
         positions: npt.NDArray[np.float64],

@@ -133,6 +133,31 @@ class System:
             None if skin is None else float(skin),
         )
 
+    # -- checkpoints -----------------------------------------------------------------------
+    def to_bytes(self) -> bytes:
+        """The whole state (particles, groups and their motion, every pair's history, the
+        forces of the last step, the ledger, the open recording bin, the clock), from which a
+        run continues bit for bit (:meth:`from_bytes`)."""
+        return self._inner.to_bytes()
+
+    @classmethod
+    def from_bytes(cls, data: bytes, materials=(), model=None, domain=None) -> "System":
+        """A system from :meth:`to_bytes` (``materials``, ``model`` and ``domain`` are the
+        Python descriptions kept beside the engine's state)."""
+        s = cls.__new__(cls)
+        s._inner = _core.System.from_bytes(bytes(data))
+        s.materials = list(materials) or [Material()]
+        s.model = model or ContactModel()
+        s.domain = domain or Domain()
+        return s
+
+    def __getstate__(self) -> dict:
+        return {"state": self.to_bytes(), "materials": self.materials, "model": self.model, "domain": self.domain}
+
+    def __setstate__(self, d: dict) -> None:
+        self._inner = _core.System.from_bytes(d["state"])
+        self.materials, self.model, self.domain = d["materials"], d["model"], d["domain"]
+
     # -- state ---------------------------------------------------------------------------
     @property
     def time(self) -> float:

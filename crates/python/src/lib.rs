@@ -13,7 +13,7 @@ use powderdamp_engine::{EngineError, Probe, Record};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
 
 create_exception!(_core, ParameterError, PyValueError, "A parameter is out of its allowed range.");
 create_exception!(_core, SimulationError, PyRuntimeError, "The simulation could not go on.");
@@ -55,6 +55,17 @@ impl System {
         let input = particles_from_py(positions, radii, velocities, omegas, material_index, group_index)?;
         let inner = powderdamp_engine::System::new(config, input).map_err(to_py_err)?;
         Ok(System { inner })
+    }
+
+    /// The whole state as bytes (a checkpoint, engine module `checkpoint`).
+    fn to_bytes<'py>(&self, py: Python<'py>) -> Bound<'py, PyBytes> {
+        PyBytes::new(py, &self.inner.to_bytes())
+    }
+
+    /// A system from `to_bytes`; damaged or foreign bytes raise `ParameterError`.
+    #[staticmethod]
+    fn from_bytes(bytes: &[u8]) -> PyResult<Self> {
+        Ok(System { inner: powderdamp_engine::System::from_bytes(bytes).map_err(to_py_err)? })
     }
 
     /// Run on `threads` threads from now on (`None`: one per core). Results are bit-identical
