@@ -100,3 +100,54 @@ def test_a_killed_run_leaves_a_readable_series_of_what_it_did(tmp_path):
     assert n >= 200 and not attrs["complete"]
     assert all(len(c) == n for c in columns.values())
     assert np.all(np.diff(columns["time_s"]) > 0)
+
+
+def _stable(result: dict) -> dict:
+    return {k: v for k, v in result.items() if k not in ("wall_clock", "steps_per_second", "packing_seconds")}
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupted_run_resumes_bit_for_bit(tmp_path, sig):
+    scenario = _scenario(tmp_path, duration=1.2e-4, bin_steps=100)
+    straight = tmp_path / "straight"
+    assert cli("run", str(scenario), "--out", str(straight)).returncode == 0
+    out = tmp_path / "cut"
+    proc = subprocess.Popen([sys.executable, "-m", "powderdamp", "run", str(scenario), "--out", str(out)],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        try:
+            if len(read_series(out / "timeseries.h5")[0]["time_s"]) >= 400:
+                break
+        except (OSError, KeyError):
+            pass
+        time.sleep(0.05)
+    t = time.time()
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert time.time() - t < 5, "answered within the chunk under way"
+    assert proc.returncode == 130 and "powderdamp resume" in err and "Traceback" not in err, err
+    assert (out / "checkpoint.h5").exists() and not (out / "result.json").exists()
+    r = cli("resume", str(out), "--json")
+    assert r.returncode == 0, r.stderr
+    assert (out / "timeseries.csv").read_bytes() == (straight / "timeseries.csv").read_bytes()
+    assert _stable(json.loads(r.stdout)) == _stable(json.loads((straight / "result.json").read_text()))
+    assert not (out / "checkpoint.h5").exists()
+
+
+def test_a_damaged_checkpoint_falls_back_to_the_one_before(tmp_path):
+    from powderdamp import System
+    from powderdamp.runloop import read_checkpoint, write_checkpoint
+
+    s = System([[0, 0, 0], [1e-4, 0, 0]], [4e-5, 4e-5])
+    write_checkpoint(tmp_path, s, 0, {"a": 1})
+    s.run(10)
+    write_checkpoint(tmp_path, s, 3, {"a": 2})
+    data = bytearray((tmp_path / "checkpoint.h5").read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    (tmp_path / "checkpoint.h5").write_bytes(bytes(data))
+    state, steps, rows, facts = read_checkpoint(tmp_path)
+    assert steps == 0 and facts == {"a": 1}
+    (tmp_path / "checkpoint.prev.h5").unlink()
+    with pytest.raises(ParameterError, match="no sound checkpoint"):
+        read_checkpoint(tmp_path)

@@ -56,7 +56,7 @@ def main():
     """powderdamp: particle dynamics of adhesive powders for powder dampers (SI units)."""
 
 
-def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=None, replace: bool = False) -> None:
+def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=None, replace: bool = False, resume: bool = False) -> None:
     """Check a study's scenario before it runs (refusing what the time step cannot resolve;
     ``name_of`` names a key as the user wrote it), print its diagnostics, then run it into
     ``out`` (a run directory, rundir.py; ``replace`` lets it replace an earlier run there whole):
@@ -66,11 +66,12 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
     from . import preflight
     from .studies import RunContext
 
-    with _warnings_to_stderr():
-        diag = study.preflight(scenario, name_of or (lambda key: key))
-        cost = study.estimate(scenario)
-        for line in [*preflight.lines(diag), preflight.cost_line(cost)]:
-            click.echo(line, err=True)
+    if not resume:
+        with _warnings_to_stderr():
+            diag = study.preflight(scenario, name_of or (lambda key: key))
+            cost = study.estimate(scenario)
+            for line in [*preflight.lines(diag), preflight.cost_line(cost)]:
+                click.echo(line, err=True)
     if check:
         click.echo(scenario.to_toml(), nl=False)
         click.echo(f"# valid {study.name} scenario; would write to {out}", err=True)
@@ -78,20 +79,30 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
     from .rundir import RunDirectory, atomic_write
     from .series import provenance
 
-    with RunDirectory(out, replace=replace) as rd:
+    from .runloop import CHECKPOINT, PREVIOUS, Interrupted
+
+    with RunDirectory(out, replace=replace, resume=resume) as rd:
         outdir = rd.path
-        atomic_write(outdir / "scenario.toml", scenario.to_toml())
-        write_json(outdir / "diagnostics.json", diag)
-        ctx = RunContext(outdir=outdir, progress=not as_json and sys.stderr.isatty(), provenance=provenance(scenario))
+        if not resume:
+            atomic_write(outdir / "scenario.toml", scenario.to_toml())
+            write_json(outdir / "diagnostics.json", diag)
+        ctx = RunContext(outdir=outdir, progress=not as_json and sys.stderr.isatty(), provenance=provenance(scenario), resume=resume)
         try:
             with _warnings_to_stderr():
                 result = study.run(scenario, ctx)
+        except Interrupted as e:
+            click.echo(f"Interrupted: {e}", err=True)
+            raise SystemExit(130) from None
         except (_core.ParameterError, ValueError):
+            if resume:
+                raise
             # A bad input found only once the run started (e.g. a packing that cannot be made):
             # leave nothing half-written behind.
             rd.discard()
             raise
         write_json(outdir / "result.json", result.summary)
+        for name in (CHECKPOINT, PREVIOUS):  # a finished run needs no checkpoint
+            (outdir / name).unlink(missing_ok=True)
     if as_json:
         click.echo(to_json(result.summary))
         return
@@ -177,6 +188,23 @@ def run_file(scenario_file, out, as_json, check, replace):
 
     scenario = load(scenario_file)
     execute(studies.get(scenario.study), scenario, out or f"runs/{Path(scenario_file).stem}", as_json, check, replace=replace)
+
+
+@main.command("resume")
+@click.argument("run_dir", type=click.Path(file_okay=False))
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@_friendly_errors
+def resume_run(run_dir, as_json):
+    """Continue an interrupted run in RUN_DIR from its checkpoint (written every few minutes
+    and on SIGINT/SIGTERM); the result is bit for bit that of a run that never stopped."""
+    from . import studies
+    from .scenario import load
+
+    scenario = load(Path(run_dir) / "scenario.toml")
+    study = studies.get(scenario.study)
+    if not study.resumable:
+        raise _core.ParameterError(f"a {study.name} run cannot be resumed (it is short and keeps no checkpoint): run it again")
+    execute(study, scenario, run_dir, as_json, resume=True)
 
 
 @main.command("check")

@@ -48,9 +48,10 @@ class RunDirectory:
     """The directory of one run (a context manager holding its lock). ``replace``: remove what
     an earlier run left there first; otherwise a directory with files in it is refused."""
 
-    def __init__(self, path: str | Path, replace: bool = False, flag: str = "--out"):
+    def __init__(self, path: str | Path, replace: bool = False, flag: str = "--out", resume: bool = False):
         self.path = Path(path)
         self.replace = replace
+        self.resume = resume
         self.flag = flag
         self.created = False
 
@@ -77,7 +78,9 @@ class RunDirectory:
                 f"in use by another run (process {holder.get('pid')} on {holder.get('host')}, started {holder.get('started')}): "
                 f"wait for it or choose another directory"
             )
-        if self.path.exists() and any(self.path.iterdir()):
+        if self.resume and not (self.path / "scenario.toml").exists():
+            self._refuse("holds no run to resume (no scenario.toml)")
+        if self.path.exists() and any(self.path.iterdir()) and not self.resume:
             if not self.replace:
                 names = ", ".join(sorted(p.name for p in self.path.iterdir())[:4])
                 self._refuse(f"already holds a run ({names}, …): add --replace to replace it whole, or choose another directory")

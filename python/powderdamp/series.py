@@ -68,6 +68,28 @@ class SeriesFile:
         self.file.swmr_mode = True
         self.rows = 0
 
+    @classmethod
+    def reopen(cls, path: Path, columns: dict[str, str], rows: int) -> "SeriesFile":
+        """Reopen a series file to append after its first ``rows`` rows (a resumed run: rows
+        written after its checkpoint are dropped, the run writes them again)."""
+        self = cls.__new__(cls)
+        self.path, self.columns = Path(path), columns
+        self.file = h5py.File(self.path, "r+", libver="latest")
+        for name in columns.values():
+            self.file[name].resize((rows,))
+        self.file.attrs["complete"] = False
+        self.file.swmr_mode = True
+        self.rows = rows
+        return self
+
+    def read(self) -> dict[str, np.ndarray]:
+        """Every row written so far, by the series' keys (also once closed)."""
+        if self.file is None:
+            columns, _ = read_series(self.path)
+            return {key: columns[name][: self.rows] for key, name in self.columns.items()}
+        self.file.flush()
+        return {key: self.file[name][: self.rows] for key, name in self.columns.items()}
+
     def append(self, series: dict) -> None:
         """Append the rows of ``series`` (every column, equal lengths) and flush."""
         n = len(next(iter(series.values())))

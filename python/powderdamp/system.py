@@ -8,6 +8,7 @@ returns the recorded observables as numpy arrays; see :meth:`System.run` for the
 from __future__ import annotations
 
 import sys
+import time
 from dataclasses import dataclass
 from typing import Callable, Iterable, Sequence
 
@@ -15,6 +16,10 @@ import numpy as np
 
 from . import _core
 from .config import ContactModel, Material
+
+
+CHUNK_SECONDS = 0.5
+"""Longest wall-clock time of one chunk of a run with ``progress`` or ``on_chunk``, s."""
 
 
 @dataclass(frozen=True)
@@ -262,8 +267,9 @@ class System:
         ``probe_in_contact`` (0/1), each (rows, probes).
 
         With ``progress`` a progress bar goes to standard error; with ``on_chunk`` the run is
-        split into about 100 chunks and the callable receives each chunk's rows as they come
-        (to save partial results of long runs). Neither changes the result.
+        split into chunks (at least 100, each at most ``CHUNK_SECONDS`` of wall clock) and the
+        callable receives each chunk's rows as they come (to save partial results of long
+        runs, check guards, answer interruptions). Neither changes the result.
         """
         n_steps = int(n_steps)
         record_every = int(record_every)
@@ -276,18 +282,23 @@ class System:
             return self._inner.run(n_steps, record_every, probes)
         from tqdm import tqdm
 
-        rows_per_chunk = max(1, n_steps // record_every // 100)
-        chunk = rows_per_chunk * record_every
+        # About 100 chunks, each at most CHUNK_SECONDS of wall clock (so that an interruption
+        # is answered within about that); the chunking never changes a result.
+        most = max(1, n_steps // record_every // 100)
+        rows_per_chunk = 1
         parts = []
         done = 0
         with tqdm(total=n_steps, unit="step", file=sys.stderr, leave=False, mininterval=0.5, disable=not progress) as bar:
             while done < n_steps:
-                k = min(chunk, n_steps - done)
+                k = min(rows_per_chunk * record_every, n_steps - done)
+                t0 = time.perf_counter()
                 parts.append(self._inner.run(k, record_every, probes))
-                if on_chunk is not None:
-                    on_chunk(parts[-1])
+                elapsed = time.perf_counter() - t0
+                rows_per_chunk = max(1, min(most, 4 * rows_per_chunk, int(rows_per_chunk * CHUNK_SECONDS / max(elapsed, 1e-6))))
                 done += k
                 bar.update(k)
+                if on_chunk is not None:
+                    on_chunk(parts[-1])
         return concat_records(parts)
 
 

@@ -25,6 +25,8 @@ class RunContext:
     progress: bool = False
     provenance: dict = field(default_factory=dict)
     """Stored with the run's time series (:func:`powderdamp.series.provenance`)."""
+    resume: bool = False
+    """Continue the run in ``outdir`` from its checkpoint (:mod:`powderdamp.runloop`)."""
 
 
 @dataclass
@@ -53,6 +55,8 @@ class Study:
     """Fields without a flag (``"section.field"``): set them in a scenario file."""
     characteristic: Callable[[Scenario], "Characteristic"] | None = None
     """The radius and speed the time step must resolve (:mod:`powderdamp.preflight`)."""
+    resumable: bool = False
+    """Whether ``run`` checkpoints and can continue with ``RunContext.resume``."""
     estimate: Callable[[Scenario], dict] | None = None
     """Particle counts, steps and estimated wall clock of a run (:func:`preflight.estimate`);
     refuses cells too large to pack."""

@@ -37,6 +37,7 @@ from ..config import ContactModel, Material
 from ..geometry import Cell, layer, pack_free, teeth
 from ..preflight import Characteristic, free_particles, run_checks
 from ..run_guard import RunGuard
+from ..runloop import ChunkedRun, read_checkpoint
 from ..series import SeriesFile
 from ..preflight import estimate as preflight_estimate
 from ..options import MAX_RUN_STEPS, FieldProblem, Scenario, Section, option
@@ -219,36 +220,37 @@ def write_series(path: Path, series: dict) -> Path:
     return write_csv(path, {SERIES_COLUMNS[k]: v for k, v in series.items()})
 
 
-def run_shear(s: ShearScenario, progress: bool = False, series_file: Path | None = None, provenance: dict | None = None) -> ShearResult:
+def run_shear(s: ShearScenario, progress: bool = False, series_file: Path | None = None, provenance: dict | None = None,
+              outdir: Path | None = None, resume: bool = False) -> ShearResult:
     """Run a shear-cell scenario and analyse it. With ``series_file``, every chunk of the time
     series is appended there as it comes (HDF5, :mod:`powderdamp.series`, with ``provenance``),
     so a long run's data survive an interruption; the run guards (:mod:`powderdamp.run_guard`)
-    check every chunk."""
+    check every chunk. With ``outdir`` the run is checkpointed there (:mod:`powderdamp.runloop`)
+    and, with ``resume``, continues from its checkpoint."""
     t0 = time.perf_counter()
-    run_checks(s.material, s.contact, s.run.dt, characteristic(s))
-    system, cell, achieved, packing = build_system(s, progress)
-    n_free = system.n_particles - len(cell.wall_positions)
-    n_steps = int(round(s.run.duration / s.run.dt))
-    bins = n_steps // s.run.bin_steps
-    parts = []
-    guard = RunGuard(system, 0.0, cell.centre_height, np.arange(system.n_particles) >= len(cell.wall_positions))
-
-    out = SeriesFile(series_file, SERIES_COLUMNS, provenance) if series_file is not None else None
-
-    def on_chunk(rec):
-        parts.append(rec)
-        if out is not None:
-            out.append(observe(rec, cell, n_free))
-        guard(rec)
-
-    t_run = time.perf_counter()
+    cell = build_cell(s.cell)
+    n_wall = len(cell.wall_positions)
+    total = int(round(s.run.duration / s.run.dt)) // s.run.bin_steps * s.run.bin_steps
+    if resume:
+        state, _, rows, facts = read_checkpoint(outdir)
+        system = System.from_bytes(state, materials=[s.material], model=s.contact)
+        out = SeriesFile.reopen(series_file, SERIES_COLUMNS, rows)
+    else:
+        run_checks(s.material, s.contact, s.run.dt, characteristic(s))
+        system, cell, achieved, packing = build_system(s, progress)
+        facts = {"solid_fraction": achieved, "packing_seconds": packing.seconds}
+        out = SeriesFile(series_file, SERIES_COLUMNS, provenance) if series_file is not None else None
+    n_free = system.n_particles - n_wall
+    guard = RunGuard(system, 0.0, cell.centre_height, np.arange(system.n_particles) >= n_wall)
+    runner = ChunkedRun(system, total, s.run.bin_steps, lambda rec: observe(rec, cell, n_free), out, guard, outdir, facts)
+    steps_before, t_run = system.steps, time.perf_counter()
     try:
-        rec = system.run(bins * s.run.bin_steps, s.run.bin_steps, progress=progress, on_chunk=on_chunk)
+        runner.run(progress)
     finally:
         if out is not None:
-            out.close(complete=len(parts) and parts[-1]["step"][-1] == bins * s.run.bin_steps)
+            out.close(complete=system.steps == total)
     run_seconds = time.perf_counter() - t_run
-    series = observe(rec, cell, n_free)
+    series = runner.rows()
     tau = series["shear_stress"]
     i0 = steady_state_start(tau)
     window = slice(i0 if i0 is not None else len(tau) // 2, None)
@@ -261,7 +263,7 @@ def run_shear(s: ShearScenario, progress: bool = False, series_file: Path | None
     led = system.ledger()
     work = led["work_external"]
     summary = {
-        "solid_fraction": achieved,
+        "solid_fraction": facts["solid_fraction"],
         "n_particles": n_free,
         "shear_stress_mean": tau_mean,
         "shear_stress_stderr": tau_err,
@@ -277,9 +279,9 @@ def run_shear(s: ShearScenario, progress: bool = False, series_file: Path | None
         "work_external": work,
         "energy_residual": led["residual"] / work if work != 0 else led["residual"],
         "duration": float(series["time"][-1]),
-        "packing_seconds": packing.seconds,
-        "wall_clock": time.perf_counter() - t0,
-        "steps_per_second": bins * s.run.bin_steps / run_seconds if run_seconds > 0 else None,
+        "packing_seconds": facts["packing_seconds"],
+        "wall_clock": runner.before + time.perf_counter() - t0,
+        "steps_per_second": (system.steps - steps_before) / run_seconds if run_seconds > 0 else None,
     }
     return ShearResult(summary=summary, series=series, steady_index=i0)
 
@@ -288,7 +290,8 @@ def run(s: ShearScenario, ctx: RunContext) -> StudyResult:
     """The shear study: run, then write the time series, the plot of τ(t) and the summary."""
     from .. import plots
 
-    result = run_shear(s, progress=ctx.progress, series_file=ctx.outdir / "timeseries.h5", provenance=ctx.provenance)
+    result = run_shear(s, progress=ctx.progress, series_file=ctx.outdir / "timeseries.h5", provenance=ctx.provenance,
+                       outdir=ctx.outdir, resume=ctx.resume)
     write_series(ctx.outdir / "timeseries.csv", result.series)
     plots.shear_stress(ctx.outdir / "shear_stress.png", result.series["time"], result.series["shear_stress"], result.summary)
     return StudyResult(result.summary, report(result.summary), ["timeseries.h5", "timeseries.csv", "shear_stress.png"])
@@ -322,4 +325,5 @@ STUDY = Study(
     default_out="runs/shear",
     characteristic=characteristic,
     estimate=estimate,
+    resumable=True,
 )

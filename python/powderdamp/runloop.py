@@ -1,0 +1,144 @@
+"""The long part of a study's run, resumable: chunks of the engine's run appended to the time
+series file, checked by the guards, checkpointed every few minutes and when interrupted.
+
+A checkpoint (``checkpoint.h5``, h5py) holds the engine's whole state (``System.to_bytes``,
+with its SHA-256), the step reached, the rows of the time series written so far and the study's
+own facts (``attrs``). It is written to a temporary name and renamed; the one before is kept as
+``checkpoint.prev.h5`` and used when the newer is damaged. On SIGINT or SIGTERM the run stops at
+the end of the chunk under way (chunks last at most ``System.CHUNK_SECONDS``), writes a
+checkpoint and raises :class:`Interrupted`; ``powderdamp resume RUN_DIR`` continues it, bit for
+bit as if it had never stopped.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import time
+from contextlib import contextmanager
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from ._core import ParameterError
+from .series import SeriesFile
+
+CHECKPOINT = "checkpoint.h5"
+PREVIOUS = "checkpoint.prev.h5"
+CHECKPOINT_MINUTES = 10.0
+"""Wall-clock minutes between checkpoints of a long run."""
+
+
+class Interrupted(Exception):
+    """A run stopped by SIGINT or SIGTERM after writing its checkpoint."""
+
+
+@contextmanager
+def _signals(flag: dict):
+    def handler(signum, frame):
+        flag["signal"] = signum
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def write_checkpoint(outdir: Path, system, rows: int, attrs: dict) -> Path:
+    """Write the checkpoint of ``system`` (atomically, keeping the previous one)."""
+    state = system.to_bytes()
+    path, tmp = outdir / CHECKPOINT, outdir / f".{CHECKPOINT}.tmp"
+    with h5py.File(tmp, "w") as f:
+        f.create_dataset("state", data=np.frombuffer(state, dtype=np.uint8))
+        f.attrs["sha256"] = hashlib.sha256(state).hexdigest()
+        f.attrs["steps"] = system.steps
+        f.attrs["rows"] = rows
+        f.attrs["study"] = json.dumps(attrs)
+    with open(tmp, "rb") as fh:
+        os.fsync(fh.fileno())
+    if path.exists():
+        os.replace(path, outdir / PREVIOUS)
+    os.replace(tmp, path)
+    return path
+
+
+def read_checkpoint(outdir: Path) -> tuple[bytes, int, int, dict]:
+    """State bytes, steps, rows and study facts of the newest sound checkpoint in ``outdir``."""
+    problems = []
+    for name in (CHECKPOINT, PREVIOUS):
+        p = outdir / name
+        if not p.exists():
+            continue
+        try:
+            with h5py.File(p, "r") as f:
+                state = f["state"][()].tobytes()
+                if hashlib.sha256(state).hexdigest() != f.attrs["sha256"]:
+                    raise ValueError("its checksum does not match")
+                return state, int(f.attrs["steps"]), int(f.attrs["rows"]), json.loads(f.attrs["study"])
+        except (OSError, KeyError, ValueError) as e:
+            problems.append(f"{name}: {e}")
+    raise ParameterError(f"{outdir}: no sound checkpoint to resume from ({'; '.join(problems) or 'none written'})")
+
+
+class ChunkedRun:
+    """Run ``system`` to ``total_steps`` recording every ``record_every`` steps: each chunk's
+    rows go through ``observe`` into ``series`` (a :class:`SeriesFile`), then ``guard``;
+    checkpoints every ``CHECKPOINT_MINUTES`` and on SIGINT/SIGTERM into ``outdir`` (none when
+    ``outdir`` is None)."""
+
+    def __init__(self, system, total_steps: int, record_every: int, observe, series: SeriesFile | None, guard=None,
+                 outdir: Path | None = None, attrs: dict | None = None):
+        self.system, self.total, self.every = system, int(total_steps), int(record_every)
+        self.observe, self.series, self.guard = observe, series, guard
+        self.outdir, self.attrs = outdir, dict(attrs or {})
+        self.kept: list[dict] = []  # the observed rows, when there is no series file
+        self.started = time.perf_counter()
+        self.before = float(self.attrs.get("wall_clock", 0.0))
+
+    @property
+    def wall_clock(self) -> float:
+        """Wall-clock seconds of the run so far, earlier sessions of a resumed run included."""
+        return self.before + time.perf_counter() - self.started
+
+    def checkpoint(self) -> None:
+        if self.outdir is not None:
+            self.attrs["wall_clock"] = self.wall_clock
+            write_checkpoint(self.outdir, self.system, self.series.rows if self.series else 0, self.attrs)
+
+    def rows(self) -> dict:
+        """Every observed row of the run (from the series file when there is one)."""
+        if self.series is not None:
+            return self.series.read()
+        return {k: np.concatenate([p[k] for p in self.kept]) for k in self.kept[0]} if self.kept else {}
+
+    def run(self, progress: bool = False) -> None:
+        flag: dict = {}
+        last = time.monotonic()
+
+        def on_chunk(rec):
+            nonlocal last
+            if self.series is not None:
+                self.series.append(self.observe(rec))
+            else:
+                self.kept.append(self.observe(rec))
+            if self.guard is not None:
+                self.guard(rec)
+            if "signal" in flag:
+                self.checkpoint()
+                raise Interrupted(
+                    f"interrupted ({signal.Signals(flag['signal']).name}) at step {self.system.steps} of {self.total}; "
+                    f"checkpoint written: continue with `powderdamp resume {self.outdir}`"
+                )
+            if self.outdir is not None and time.monotonic() - last > 60 * CHECKPOINT_MINUTES:
+                self.checkpoint()
+                last = time.monotonic()
+
+        remaining = self.total - self.system.steps
+        with _signals(flag):
+            if remaining > 0:
+                self.system.run(remaining, self.every, progress=progress, on_chunk=on_chunk)
