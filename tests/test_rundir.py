@@ -106,9 +106,19 @@ def _stable(result: dict) -> dict:
     return {k: v for k, v in result.items() if k not in ("wall_clock", "steps_per_second", "packing_seconds")}
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_an_interrupted_run_resumes_bit_for_bit(tmp_path, sig):
-    scenario = _scenario(tmp_path, duration=1.2e-4, bin_steps=100)
+def test_a_study_without_checkpoints_says_so_on_resume(tmp_path):
+    out = tmp_path / "c"
+    assert cli("collide", "--velocity", "0.5", "--gamma-a", "0", "--gamma-r", "0", "--out", str(out)).returncode == 0
+    r = cli("resume", str(out))
+    assert r.returncode == 2 and "cannot be resumed" in r.stderr
+
+
+PISTON = {"schema": 1, "study": "piston", "cell": {"n_x": 4, "n_z": 4, "height": 6e-4}, "disc": {"opening": 2e-4},
+          "motion": {"frequency": 2e4, "amplitude": 1e-5, "cycles": 4, "settle": 1e-5, "settle_speed": 0.0},
+          "powder": {"solid_fraction": 0.45, "seed": 2}, "run": {"bins_per_cycle": 200}}
+
+
+def _interrupt_and_resume(tmp_path, scenario, sig, rows_at):
     straight = tmp_path / "straight"
     assert cli("run", str(scenario), "--out", str(straight)).returncode == 0
     out = tmp_path / "cut"
@@ -117,7 +127,7 @@ def test_an_interrupted_run_resumes_bit_for_bit(tmp_path, sig):
     deadline = time.time() + 120
     while time.time() < deadline:
         try:
-            if len(read_series(out / "timeseries.h5")[0]["time_s"]) >= 400:
+            if len(read_series(out / "timeseries.h5")[0]["time_s"]) >= rows_at:
                 break
         except (OSError, KeyError):
             pass
@@ -133,6 +143,17 @@ def test_an_interrupted_run_resumes_bit_for_bit(tmp_path, sig):
     assert (out / "timeseries.csv").read_bytes() == (straight / "timeseries.csv").read_bytes()
     assert _stable(json.loads(r.stdout)) == _stable(json.loads((straight / "result.json").read_text()))
     assert not (out / "checkpoint.h5").exists()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupted_shear_run_resumes_bit_for_bit(tmp_path, sig):
+    _interrupt_and_resume(tmp_path, _scenario(tmp_path, duration=1.2e-4, bin_steps=100), sig, 400)
+
+
+def test_an_interrupted_piston_run_resumes_bit_for_bit(tmp_path):
+    p = tmp_path / "piston.toml"
+    p.write_text(from_dict(PISTON).to_toml())
+    _interrupt_and_resume(tmp_path, p, signal.SIGINT, 300)
 
 
 def test_a_damaged_checkpoint_falls_back_to_the_one_before(tmp_path):

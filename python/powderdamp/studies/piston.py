@@ -43,9 +43,10 @@ from ..options import MAX_RUN_STEPS, FieldProblem, Scenario, Section, option
 from ..outputs import write_csv
 from ..preflight import Characteristic, free_particles, run_checks
 from ..run_guard import RunGuard
+from ..runloop import ChunkedRun, read_checkpoint
 from ..series import SeriesFile
 from ..preflight import estimate as preflight_estimate
-from ..system import MECHANISMS, Domain, System, concat_records, fixed, sinusoid, spring
+from ..system import MECHANISMS, Domain, System, fixed, sinusoid, spring
 from .base import RunContext, Study, StudyResult
 from .sections import PowderOptions, check_box
 
@@ -380,49 +381,51 @@ def analyse(s: PistonScenario, series: dict, settle_rows: int, rows_per_cycle: i
     }
 
 
-def simulate(s: PistonScenario, progress: bool = False, empty: bool = False, series_file: Path | None = None, provenance: dict | None = None) -> tuple[dict, dict]:
+def simulate(s: PistonScenario, progress: bool = False, empty: bool = False, series_file: Path | None = None,
+             provenance: dict | None = None, outdir: Path | None = None, resume: bool = False) -> tuple[dict, dict]:
     """Settle, drive and record; the time series and facts about the run. With
     ``series_file``, every chunk of the time series is appended there as it comes (HDF5,
-    :mod:`powderdamp.series`); the run guards (:mod:`powderdamp.run_guard`) check every chunk."""
+    :mod:`powderdamp.series`); the run guards (:mod:`powderdamp.run_guard`) check every chunk.
+    With ``outdir`` the run is checkpointed there (:mod:`powderdamp.runloop`) and, with
+    ``resume``, continues from its checkpoint."""
     t0 = time.perf_counter()
-    run_checks(s.material, s.contact, s.run.dt, characteristic(s))
-    system, pc, achieved, n_free = build_system(s, empty=empty, progress=progress)
+    pc = build_cell(s)
+    n_wall = len(pc.cell.wall_positions)
     settle_rows, bin_steps, rows_per_cycle = steps_of(s)
     if s.motion.drive == "prescribed":  # a quarter period to the first upper turning point
         rows = settle_rows + int(round(rows_per_cycle / 4)) + s.motion.cycles * rows_per_cycle + 1
     else:  # room for the last turning point of a damped, slower oscillation
         rows = settle_rows + (s.motion.cycles + 1) * rows_per_cycle
-    # Row i is the state after i·bin_steps steps (row 0 the start, row settle_rows the release).
-    parts = [system.sample()]
-    cell = pc.cell
-    guard = RunGuard(system, 0.0, cell.centre_height, np.arange(system.n_particles) >= len(cell.wall_positions))
-
-    out = SeriesFile(series_file, SERIES_COLUMNS, provenance) if series_file is not None else None
-    if out is not None:
-        out.append(observe(parts[0]))
-
-    def on_chunk(rec):
-        parts.append(rec)
-        if out is not None:
-            out.append(observe(rec))
-        guard(rec)
-
+    if resume:
+        state, _, written, facts = read_checkpoint(outdir)
+        system = System.from_bytes(state, materials=[s.material], model=s.contact)
+        out = SeriesFile.reopen(series_file, SERIES_COLUMNS, written)
+    else:
+        run_checks(s.material, s.contact, s.run.dt, characteristic(s))
+        system, pc, achieved, n_free = build_system(s, empty=empty, progress=progress)
+        facts = {"solid_fraction": achieved, "n_particles": n_free}
+        out = SeriesFile(series_file, SERIES_COLUMNS, provenance) if series_file is not None else None
+    guard = RunGuard(system, 0.0, pc.cell.centre_height, np.arange(system.n_particles) >= n_wall)
+    runner = ChunkedRun(system, rows * bin_steps, bin_steps, observe, out, guard, outdir, facts)
+    if not resume:  # row 0: the start (row i is the state after i·bin_steps steps; row settle_rows the release)
+        first = observe(system.sample())
+        out.append(first) if out is not None else runner.kept.append(first)
     try:
-        system.run(rows * bin_steps, bin_steps, progress=progress, on_chunk=on_chunk)
+        runner.run(progress)
     finally:
         if out is not None:
-            out.close(complete=parts[-1]["step"][-1] == rows * bin_steps)
-    rec = concat_records(parts)
-    series = observe(rec)
+            out.close(complete=system.steps == rows * bin_steps)
+    series = runner.rows()
     facts = {
-        "solid_fraction": achieved,
-        "n_particles": n_free,
+        "solid_fraction": runner.attrs["solid_fraction"],
+        "n_particles": runner.attrs["n_particles"],
+        "earlier_seconds": runner.before,
         "disc_area": pc.disc_area,
         "settle_rows": settle_rows,
         "rows_per_cycle": rows_per_cycle,
         "bin_steps": bin_steps,
         "ledger": system.ledger(),
-        "seconds": time.perf_counter() - t0,
+        "seconds": runner.before + time.perf_counter() - t0,
     }
     if s.motion.drive == "free":
         mass = disc_mass(s, pc)
@@ -437,7 +440,8 @@ def run(s: PistonScenario, ctx: RunContext) -> StudyResult:
     from .. import plots
 
     t0 = time.perf_counter()
-    series, facts = simulate(s, progress=ctx.progress, series_file=ctx.outdir / "timeseries.h5", provenance=ctx.provenance)
+    series, facts = simulate(s, progress=ctx.progress, series_file=ctx.outdir / "timeseries.h5", provenance=ctx.provenance,
+                             outdir=ctx.outdir, resume=ctx.resume)
     summary = {
         "solid_fraction": facts["solid_fraction"],
         "n_particles": facts["n_particles"],
@@ -462,7 +466,7 @@ def run(s: PistonScenario, ctx: RunContext) -> StudyResult:
         files.append("decay.png")
     led = facts["ledger"]
     summary["energy_residual"] = led["residual"] / led["work_external"] if led["work_external"] else led["residual"]
-    summary["wall_clock"] = time.perf_counter() - t0
+    summary["wall_clock"] = facts["earlier_seconds"] + time.perf_counter() - t0
     write_series(ctx.outdir / "timeseries.csv", series)
     r0 = facts["settle_rows"]
     plots.disc_motion(ctx.outdir / "disc_motion.png", series, r0)
@@ -506,5 +510,6 @@ STUDY = Study(
     default_out="runs/piston",
     cli_names={"disc.thickness": "--disc-thickness", "cell.height": "--height"},
     characteristic=characteristic,
+    resumable=True,
     estimate=estimate,
 )
