@@ -121,7 +121,7 @@ def test_piston_command_prints_the_documented_keys_and_writes_its_plots(tmp_path
             "--cycles", "2", "--settle", "0", "--solid-fraction", "0.4", "--bins-per-cycle", "100"]
     for drive in ("prescribed", "free"):
         out = tmp_path / drive
-        extra = ["--drive", "free", "--natural-frequency", "4e4", "--initial-displacement", "5e-6"] if drive == "free" else []
+        extra = ["--drive", "free", "--natural-frequency", "4e4", "--initial-displacement", "5e-6", "--mass", "1e-6"] if drive == "free" else []
         r = subprocess.run([sys.executable, "-m", "powderdamp", "piston", *args, *extra, "--json", "--out", str(out)], capture_output=True, text=True, timeout=600)
         assert r.returncode == 0, r.stderr
         obj = json.loads(r.stdout)
@@ -131,7 +131,8 @@ def test_piston_command_prints_the_documented_keys_and_writes_its_plots(tmp_path
         if drive == "free":
             for k in ("log_decrement", "damping_ratio", "damping_ratio_empty"):
                 assert k in obj, k
-            assert abs(obj["damping_ratio_empty"]) < 1e-3
+            assert abs(obj["damping_ratio_empty"]) < 1e-4
+            assert obj["damping_ratio"] > 100 * abs(obj["damping_ratio_empty"]), "the powder damps the structure"
             assert (out / "decay.png").stat().st_size > 0
         for f in ("timeseries.csv", "disc_motion.png", "force_loop.png", "result.json", "scenario.toml"):
             assert (out / f).stat().st_size > 0

@@ -118,6 +118,8 @@ def force_loop(path: Path, series: dict, windows, disc_area: float, summary: dic
     for k, (i0, i1) in enumerate(windows):
         label = "first cycle" if k == 0 else f"cycle {k + 1}"
         ax.plot(y[i0 + 1 : i1 + 1] * 1e6, f[i0 + 1 : i1 + 1] / disc_area, lw=0.8, alpha=0.5 if k == 0 else 1.0, label=label)
+    if not windows:  # no complete cycle (a free disc stopped at once): the path it took
+        ax.plot(y[1:] * 1e6, f[1:] / disc_area, lw=0.8, label="whole run")
     e = summary.get("energy_per_cycle_mean")
     ax.set_title("Piston: force per disc area vs position" + (f" (E = {e:.3g} J/cycle)" if e is not None else ""))
     ax.set_xlabel("disc position (µm)")

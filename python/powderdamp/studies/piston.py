@@ -91,8 +91,10 @@ class MotionOptions(Section):
     settle_speed: float = option(0.05, "m/s", ge=0)
     """Speed of the free particles at the start of the settling, in random directions (zero
     net momentum): they collide and stick into an adhesive network before the disc moves."""
-    mass: float | None = option(None, "kg", gt=0)
-    """Free drive: mass M of the disc and its structure (default: the disc particles' own mass)."""
+    mass: float = option(1e-3, "kg", gt=0)
+    """Free drive: mass M of the disc and the structure it damps (a gram: heavy against the
+    powder's resisting force of tens of mN, so that it rings down over a few cycles; the disc
+    particles alone weigh 0.07 mg and are stopped at once)."""
     natural_frequency: float = option(700.0, "Hz", gt=0)
     """Free drive: natural frequency f_n of the structure without powder (k = M (2π f_n)²)."""
     initial_displacement: float = option(25e-6, "m", gt=0)
@@ -190,11 +192,8 @@ def build_cell(s: PistonScenario) -> PistonCell:
 
 
 def disc_mass(s: PistonScenario, pc: PistonCell) -> float:
-    """Mass of the free drive's structure: the option, else the disc particles' own mass, kg."""
-    if s.motion.mass is not None:
-        return s.motion.mass
-    n = int(np.sum(pc.cell.wall_group == DISC))
-    return n * 4 / 3 * math.pi * s.cell.wall_radius**3 * s.material.density
+    """Mass of the free drive's structure, kg."""
+    return s.motion.mass
 
 
 def steps_of(s: PistonScenario) -> tuple[int, int, int]:
@@ -489,6 +488,8 @@ def report(s: dict) -> list[str]:
     ]
     if s["drive"] == "free":
         lines.append(f"free decay: log decrement {g(s['log_decrement'])}, damping ratio {g(s['damping_ratio'])} (without powder {g(s['damping_ratio_empty'])})")
+        if s["log_decrement"] is None:
+            lines.append("no oscillation: the disc came to rest without a second turning point (overdamped by the powder); a heavier or stiffer structure rings down")
     d = s["dissipated"]
     lines.append("dissipated per cycle (J): " + ", ".join(f"{k} {v:.3g}" for k, v in d.items() if k != "total"))
     lines.append(f"solid fraction {s['solid_fraction']:.4f}, {s['n_particles']} free particles, ledger residual {s['energy_residual']:.1e} of the disc's work, {s['wall_clock']:.1f} s wall clock")
