@@ -115,7 +115,7 @@ def test_a_study_without_checkpoints_says_so_on_resume(tmp_path):
 
 PISTON = {"schema": 1, "study": "piston", "cell": {"n_x": 4, "n_z": 4, "height": 6e-4}, "disc": {"opening": 2e-4},
           "motion": {"frequency": 2e4, "amplitude": 1e-5, "cycles": 4, "settle": 1e-5, "settle_speed": 0.0},
-          "powder": {"solid_fraction": 0.45, "seed": 2}, "run": {"bins_per_cycle": 200}}
+          "powder": {"solid_fraction": 0.45, "seed": 2}, "run": {"bins_per_cycle": 200}, "output": {"trajectory_every": 5000}}
 
 
 def _interrupt_and_resume(tmp_path, scenario, sig, rows_at):
@@ -143,6 +143,12 @@ def _interrupt_and_resume(tmp_path, scenario, sig, rows_at):
     assert (out / "timeseries.csv").read_bytes() == (straight / "timeseries.csv").read_bytes()
     assert _stable(json.loads(r.stdout)) == _stable(json.loads((straight / "result.json").read_text()))
     assert not (out / "checkpoint.h5").exists()
+    if (straight / "trajectory.lammpstrj").exists():
+        assert (out / "trajectory.lammpstrj").read_bytes() == (straight / "trajectory.lammpstrj").read_bytes()
+        assert (out / "trajectory.pvd").read_bytes() == (straight / "trajectory.pvd").read_bytes()
+        for f in (straight / "frames").iterdir():
+            assert (out / "frames" / f.name).read_bytes() == f.read_bytes(), f.name
+        assert len(list((out / "frames").iterdir())) == len(list((straight / "frames").iterdir()))
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])

@@ -92,11 +92,14 @@ class ChunkedRun:
     ``outdir`` is None)."""
 
     def __init__(self, system, total_steps: int, record_every: int, observe, series: SeriesFile | None, guard=None,
-                 outdir: Path | None = None, attrs: dict | None = None):
+                 outdir: Path | None = None, attrs: dict | None = None, frames=None, frame_every: int = 0):
         self.system, self.total, self.every = system, int(total_steps), int(record_every)
         self.observe, self.series, self.guard = observe, series, guard
         self.outdir, self.attrs = outdir, dict(attrs or {})
         self.kept: list[dict] = []  # the observed rows, when there is no series file
+        # Trajectory frames (trajectory.Trajectory) every whole number of rows.
+        self.frames = frames if frame_every > 0 else None
+        self.frame_every = max(1, round(frame_every / self.every)) * self.every if frame_every > 0 else 0
         self.started = time.perf_counter()
         self.before = float(self.attrs.get("wall_clock", 0.0))
 
@@ -138,7 +141,13 @@ class ChunkedRun:
                 self.checkpoint()
                 last = time.monotonic()
 
-        remaining = self.total - self.system.steps
         with _signals(flag):
-            if remaining > 0:
-                self.system.run(remaining, self.every, progress=progress, on_chunk=on_chunk)
+            if self.frames is not None and self.system.steps % self.frame_every == 0 and self.system.steps not in self.frames.steps:
+                self.frames.write(self.system)  # the first frame (or one an interruption cut off)
+            while self.system.steps < self.total:
+                end = self.total
+                if self.frames is not None:
+                    end = min(end, (self.system.steps // self.frame_every + 1) * self.frame_every)
+                self.system.run(end - self.system.steps, self.every, progress=progress, on_chunk=on_chunk)
+                if self.frames is not None and self.system.steps % self.frame_every == 0:
+                    self.frames.write(self.system)

@@ -210,6 +210,12 @@ class System:
         """Total force on each particle now, N."""
         return self._inner.forces()
 
+    def contacts(self) -> dict:
+        """The contacts now: ``i``, ``j`` (particle indices, i < j), ``normal_force`` (N,
+        positive repulsive) and ``tangential_force`` (N, magnitude)."""
+        i, j, p, t = self._inner.contacts()
+        return {"i": i, "j": j, "normal_force": p, "tangential_force": t}
+
     def torques(self) -> np.ndarray:
         return self._inner.torques()
 

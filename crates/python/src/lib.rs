@@ -185,6 +185,23 @@ impl System {
         let f = self.inner.in_input_order(&f);
         convert::vec3s(py, &f)
     }
+    /// The contacts now: particle indices `i`, `j` (input order, i < j, int64), normal force
+    /// (positive repulsive, N) and magnitude of the tangential force (N) of each.
+    fn contacts<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+        let s = &self.inner;
+        let (mut i, mut j, mut p, mut t) = (vec![], vec![], vec![], vec![]);
+        for (k, key) in s.pairs.keys.iter().enumerate() {
+            let r = &s.forces.results[k];
+            if r.in_contact && !r.idle {
+                let (a, b) = (s.input_index(key[0] as usize) as i64, s.input_index(key[1] as usize) as i64);
+                i.push(a.min(b));
+                j.push(a.max(b));
+                p.push(r.p[0] + r.p[1]);
+                t.push((r.tangential[0].powi(2) + r.tangential[1].powi(2) + r.tangential[2].powi(2)).sqrt());
+            }
+        }
+        (PyArray1::from_vec(py, i), PyArray1::from_vec(py, j), PyArray1::from_vec(py, p), PyArray1::from_vec(py, t))
+    }
     /// Tangential torque on each particle at the current step, N m.
     fn torques<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
         convert::vec3s(py, &self.inner.in_input_order(&self.inner.forces.torque))

@@ -45,10 +45,11 @@ from ..preflight import Characteristic, free_particles, run_checks
 from ..run_guard import RunGuard
 from ..runloop import ChunkedRun, read_checkpoint
 from ..series import SeriesFile
+from ..trajectory import Trajectory
 from ..preflight import estimate as preflight_estimate
 from ..system import MECHANISMS, Domain, System, fixed, sinusoid, spring
 from .base import RunContext, Study, StudyResult
-from .sections import PowderOptions, check_box
+from .sections import OutputOptions, PowderOptions, check_box
 
 BOTTOM, TOP, DISC = 0, 1, 2
 
@@ -122,6 +123,7 @@ class PistonScenario(Scenario):
     material: Material = Material()
     contact: ContactModel = ContactModel()
     run: PistonRunOptions = PistonRunOptions()
+    output: OutputOptions = OutputOptions()
 
     @model_validator(mode="after")
     def _geometry_fits(self) -> "PistonScenario":
@@ -405,7 +407,14 @@ def simulate(s: PistonScenario, progress: bool = False, empty: bool = False, ser
         facts = {"solid_fraction": achieved, "n_particles": n_free}
         out = SeriesFile(series_file, SERIES_COLUMNS, provenance) if series_file is not None else None
     guard = RunGuard(system, 0.0, pc.cell.centre_height, np.arange(system.n_particles) >= n_wall)
-    runner = ChunkedRun(system, rows * bin_steps, bin_steps, observe, out, guard, outdir, facts)
+    frames = None
+    if outdir is not None and s.output.trajectory_every and not empty:
+        box = ((0.0, pc.cell.lx), (0.0, pc.cell.centre_height), (0.0, pc.cell.lz))
+        group = np.concatenate([pc.cell.wall_group, np.full(system.n_particles - n_wall, -1)])
+        frames = Trajectory(outdir, group, box, s.output.contact_network)
+        if resume:
+            frames.resume(system.steps)
+    runner = ChunkedRun(system, rows * bin_steps, bin_steps, observe, out, guard, outdir, facts, frames, s.output.trajectory_every)
     if not resume:  # row 0: the start (row i is the state after i·bin_steps steps; row settle_rows the release)
         first = observe(system.sample())
         out.append(first) if out is not None else runner.kept.append(first)

@@ -46,6 +46,16 @@ class PowderOptions(Section):
         return r if math.isfinite(r) else self.mean_radius * math.exp(3.5 * self.width)
 
 
+class OutputOptions(Section):
+    """What a run writes besides its time series (section ``[output]``; rundirs.md)."""
+
+    trajectory_every: int = option(0, "steps", ge=0)
+    """Steps between trajectory frames for ParaView (frames/*.vtp, trajectory.pvd) and OVITO
+    (trajectory.lammpstrj), rounded to whole recorded rows; 0 writes none."""
+    contact_network: bool = option(False)
+    """Add the contacts to the ParaView frames, as lines carrying normal and tangential force."""
+
+
 def check_box(n_x: int, n_z: int, wall_radius: float, powder: PowderOptions) -> None:
     """A periodic box of ``n × 2 wall_radius`` must hold the neighbour cutoff twice over
     (``2(2R + reach + skin)``, R the largest radius, engine) and four of the largest free

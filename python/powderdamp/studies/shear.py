@@ -39,12 +39,13 @@ from ..preflight import Characteristic, free_particles, run_checks
 from ..run_guard import RunGuard
 from ..runloop import ChunkedRun, read_checkpoint
 from ..series import SeriesFile
+from ..trajectory import Trajectory
 from ..preflight import estimate as preflight_estimate
 from ..options import MAX_RUN_STEPS, FieldProblem, Scenario, Section, option
 from ..outputs import write_csv
 from ..system import MECHANISMS, Domain, System, concat_records, constant_velocity, dissipation, fixed
 from .base import RunContext, Study, StudyResult
-from .sections import PowderOptions, check_box
+from .sections import OutputOptions, PowderOptions, check_box
 
 BOTTOM, TOP = 0, 1
 
@@ -110,6 +111,7 @@ class ShearScenario(Scenario):
     material: Material = Material()
     contact: ContactModel = ContactModel()
     run: ShearRunOptions = ShearRunOptions()
+    output: OutputOptions = OutputOptions()
 
     @model_validator(mode="after")
     def _particles_fit(self) -> "ShearScenario":
@@ -242,7 +244,15 @@ def run_shear(s: ShearScenario, progress: bool = False, series_file: Path | None
         out = SeriesFile(series_file, SERIES_COLUMNS, provenance) if series_file is not None else None
     n_free = system.n_particles - n_wall
     guard = RunGuard(system, 0.0, cell.centre_height, np.arange(system.n_particles) >= n_wall)
-    runner = ChunkedRun(system, total, s.run.bin_steps, lambda rec: observe(rec, cell, n_free), out, guard, outdir, facts)
+    frames = None
+    if outdir is not None and s.output.trajectory_every:
+        box = ((0.0, cell.lx), (0.0, cell.centre_height), (0.0, cell.lz))
+        group = np.concatenate([cell.wall_group, np.full(n_free, -1)])
+        frames = Trajectory(outdir, group, box, s.output.contact_network)
+        if resume:
+            frames.resume(system.steps)
+    runner = ChunkedRun(system, total, s.run.bin_steps, lambda rec: observe(rec, cell, n_free), out, guard, outdir, facts,
+                        frames, s.output.trajectory_every)
     steps_before, t_run = system.steps, time.perf_counter()
     try:
         runner.run(progress)

@@ -1,0 +1,122 @@
+"""Trajectories for ParaView and OVITO: frames of the particles every N steps.
+
+- ``frames/frame_<step>.vtp``: VTK XML PolyData (ASCII), one vertex per particle with point
+  data ``radius`` (m), ``velocity`` (m/s), ``angular_velocity`` (rad/s), ``group`` (−1 free)
+  and ``coordination`` (contacts per particle); with the contact network, one line per contact
+  with cell data ``normal_force`` and ``tangential_force`` (N). ``trajectory.pvd`` indexes the
+  frames by time (s) for ParaView; it is rewritten atomically after each frame.
+- ``trajectory.lammpstrj``: a LAMMPS-style text dump (appended) that OVITO reads: per frame
+  ``ITEM: TIMESTEP``, ``ITEM: NUMBER OF ATOMS``, ``ITEM: BOX BOUNDS pp ff pp`` (x, y, z),
+  ``ITEM: ATOMS id type x y z radius vx vy vz omegax omegay omegaz`` (id from 1, type = group
+  + 2: 1 for free particles). SI units throughout.
+
+Every file is written with the standard library; the tests read them back with
+``xml.etree`` and line by line.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from .rundir import atomic_write
+
+
+def _array(name: str, values: np.ndarray, components: int = 1, kind: str = "Float64") -> str:
+    flat = " ".join(repr(float(v)) if kind == "Float64" else str(int(v)) for v in np.asarray(values).ravel())
+    return f'<DataArray type="{kind}" Name={quoteattr(name)} NumberOfComponents="{components}" format="ascii">{flat}</DataArray>'
+
+
+class Trajectory:
+    """Frames of one run in ``outdir`` (see the module doc); ``contact_network`` adds the
+    contacts as lines."""
+
+    def __init__(self, outdir: Path, group: np.ndarray, box: tuple[tuple[float, float], ...], contact_network: bool = False):
+        self.outdir = Path(outdir)
+        self.frames_dir = self.outdir / "frames"
+        self.frames_dir.mkdir(exist_ok=True)
+        self.group = np.asarray(group, dtype=np.int64)
+        self.box = box
+        self.contact_network = contact_network
+        self.index: list[tuple[float, str]] = []
+        self.steps: list[int] = []
+
+    def resume(self, step: int) -> None:
+        """Continue the frames of an interrupted run from its checkpoint at ``step``: frames
+        written after it are dropped (the run writes them again)."""
+        import xml.etree.ElementTree as ET
+
+        pvd = self.outdir / "trajectory.pvd"
+        if pvd.exists():
+            for ds in ET.parse(pvd).getroot().iter("DataSet"):
+                k = int(Path(ds.get("file")).stem.removeprefix("frame_"))
+                if k <= step:
+                    self.index.append((float(ds.get("timestep")), ds.get("file")))
+                    self.steps.append(k)
+                else:
+                    (self.outdir / ds.get("file")).unlink(missing_ok=True)
+            atomic_write(pvd, self._pvd())
+        dump = self.outdir / "trajectory.lammpstrj"
+        if dump.exists():
+            kept, keep = [], True
+            lines = dump.read_text().splitlines(keepends=True)
+            for n, line in enumerate(lines):
+                if line.startswith("ITEM: TIMESTEP"):
+                    keep = int(lines[n + 1]) <= step
+                if keep:
+                    kept.append(line)
+            atomic_write(dump, "".join(kept))
+
+    def write(self, system) -> Path:
+        """Write the current state of ``system`` as the next frame."""
+        x, r = system.positions(), system.radii()
+        v, w = system.velocities(), system.omegas()
+        c = system.contacts()
+        n = len(r)
+        coordination = np.bincount(np.concatenate([c["i"], c["j"]]), minlength=n)
+        step, t = system.steps, system.time
+        name = f"frame_{step:012d}.vtp"
+        lines = ""
+        n_lines = 0
+        if self.contact_network:
+            n_lines = len(c["i"])
+            connectivity = np.column_stack([c["i"], c["j"]])
+            lines = (
+                "<Lines>" + _array("connectivity", connectivity, kind="Int64") + _array("offsets", 2 * np.arange(1, n_lines + 1), kind="Int64")
+                + "</Lines><CellData>" + _array("normal_force", np.concatenate([np.zeros(n), c["normal_force"]]))
+                + _array("tangential_force", np.concatenate([np.zeros(n), c["tangential_force"]])) + "</CellData>"
+            )
+        xml = (
+            '<?xml version="1.0"?>\n<VTKFile type="PolyData" version="0.1" byte_order="LittleEndian">'
+            f'<PolyData><Piece NumberOfPoints="{n}" NumberOfVerts="{n}" NumberOfLines="{n_lines}" NumberOfStrips="0" NumberOfPolys="0">'
+            "<Points>" + _array("positions", x, 3) + "</Points>"
+            "<Verts>" + _array("connectivity", np.arange(n), kind="Int64") + _array("offsets", np.arange(1, n + 1), kind="Int64") + "</Verts>"
+            + lines
+            + "<PointData>" + _array("radius", r) + _array("velocity", v, 3) + _array("angular_velocity", w, 3)
+            + _array("group", self.group, kind="Int64") + _array("coordination", coordination, kind="Int64") + "</PointData>"
+            "</Piece></PolyData></VTKFile>\n"
+        )
+        path = atomic_write(self.frames_dir / name, xml)
+        self.index.append((t, f"frames/{name}"))
+        self.steps.append(step)
+        atomic_write(self.outdir / "trajectory.pvd", self._pvd())
+        self._dump(step, x, r, v, w)
+        return path
+
+    def _pvd(self) -> str:
+        rows = "".join(f'<DataSet timestep="{t!r}" group="" part="0" file={quoteattr(f)}/>' for t, f in self.index)
+        return f'<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1"><Collection>{rows}</Collection></VTKFile>\n'
+
+    def _dump(self, step, x, r, v, w) -> None:
+        bounds = "\n".join(f"{float(lo)!r} {float(hi)!r}" for lo, hi in self.box)
+        head = (
+            f"ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n{len(r)}\nITEM: BOX BOUNDS pp ff pp\n{bounds}\n"
+            "ITEM: ATOMS id type x y z radius vx vy vz omegax omegay omegaz\n"
+        )
+        table = np.column_stack([x, r, v, w]).tolist()
+        rows = "".join(f"{k + 1} {self.group[k] + 2} " + " ".join(repr(c) for c in row) + "\n" for k, row in enumerate(table))
+        with open(self.outdir / "trajectory.lammpstrj", "a") as f:
+            f.write(head + rows)
+            f.flush()

@@ -1,0 +1,70 @@
+"""Trajectories for ParaView and OVITO, read back by independent readers (the VTK XML with the
+standard library's xml.etree, the LAMMPS dump line by line) against the system's state."""
+
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+from powderdamp import Domain, System, fixed
+from powderdamp.geometry import layer
+from powderdamp.trajectory import Trajectory
+
+
+def values(piece, tag, name):
+    for a in piece.iter("DataArray"):
+        if a.get("Name") == name and (tag is None or a in list(piece.find(tag))):
+            return np.array(a.text.split(), dtype=float).reshape(-1, int(a.get("NumberOfComponents")))
+    raise KeyError(name)
+
+
+def a_cell():
+    walls = layer(4, 4, 50e-6, 0.0)
+    free = np.array([[0.5e-4, 9e-5 - 3e-9, 0.5e-4], [1.5e-4, 9.2e-5 - 3e-9, 1.5e-4]])  # resting on two wall particles
+    n = len(walls)
+    return System(np.vstack([walls, free]), np.concatenate([np.full(n, 50e-6), [40e-6, 42e-6]]),
+                  velocities=np.vstack([np.zeros((n, 3)), [[1e-3, -1e-3, 0.0], [0.0, -1e-3, 1e-3]]]),
+                  group_index=np.concatenate([np.zeros(n, dtype=int), [-1, -1]]), groups=[fixed()],
+                  domain=Domain(hi=(4e-4, 0.0, 4e-4), periodic=(True, False, True)))
+
+
+def test_frames_and_dump_hold_the_state(tmp_path):
+    s = a_cell()
+    s.run(300)
+    group = np.concatenate([np.zeros(16, dtype=int), [-1, -1]])
+    t = Trajectory(tmp_path, group, ((0, 4e-4), (0, 3e-4), (0, 4e-4)), contact_network=True)
+    t.write(s)
+    c = s.contacts()
+    assert len(c["i"]) >= 1, "the free spheres touch the wall"
+    root = ET.parse(tmp_path / t.index[0][1]).getroot()
+    piece = root.find("PolyData/Piece")
+    assert int(piece.get("NumberOfPoints")) == 18 and int(piece.get("NumberOfLines")) == len(c["i"])
+    assert np.array_equal(values(piece, "Points", "positions"), s.positions())
+    assert np.array_equal(values(piece, "PointData", "velocity"), s.velocities())
+    assert np.array_equal(values(piece, "PointData", "radius")[:, 0], s.radii())
+    coordination = values(piece, "PointData", "coordination")[:, 0]
+    assert coordination.sum() == 2 * len(c["i"])
+    assert np.array_equal(values(piece, "CellData", "normal_force")[18:, 0], c["normal_force"])
+    lines = values(piece, "Lines", "connectivity").reshape(-1, 2)
+    assert np.array_equal(lines[:, 0], c["i"]) and np.array_equal(lines[:, 1], c["j"])
+    pvd = ET.parse(tmp_path / "trajectory.pvd").getroot()
+    assert [float(d.get("timestep")) for d in pvd.iter("DataSet")] == [s.time]
+    dump = (tmp_path / "trajectory.lammpstrj").read_text().splitlines()
+    assert dump[0] == "ITEM: TIMESTEP" and int(dump[1]) == 300 and int(dump[3]) == 18
+    assert dump[8].split()[2:] == ["id", "type", "x", "y", "z", "radius", "vx", "vy", "vz", "omegax", "omegay", "omegaz"]
+    atoms = np.array([line.split() for line in dump[9:]], dtype=float)
+    assert np.array_equal(atoms[:, 2:5], s.positions()) and list(atoms[16:, 1]) == [1, 1]
+
+
+def test_a_resumed_trajectory_drops_the_frames_after_its_checkpoint(tmp_path):
+    s = a_cell()
+    t = Trajectory(tmp_path, np.zeros(18, dtype=int), ((0, 1), (0, 1), (0, 1)))
+    for _ in range(3):
+        t.write(s)
+        s.run(100)
+    again = Trajectory(tmp_path, np.zeros(18, dtype=int), ((0, 1), (0, 1), (0, 1)))
+    again.resume(100)
+    assert again.steps == [0, 100]
+    assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == ["frame_000000000000.vtp", "frame_000000000100.vtp"]
+    dump = (tmp_path / "trajectory.lammpstrj").read_text().splitlines()
+    assert [int(dump[k + 1]) for k, line in enumerate(dump) if line == "ITEM: TIMESTEP"] == [0, 100]
