@@ -1,6 +1,7 @@
 """Trajectories for ParaView and OVITO, read back by independent readers (the VTK XML with the
 standard library's xml.etree, the LAMMPS dump line by line) against the system's state."""
 
+import json
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -68,3 +69,23 @@ def test_a_resumed_trajectory_drops_the_frames_after_its_checkpoint(tmp_path):
     assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == ["frame_000000000000.vtp", "frame_000000000100.vtp"]
     dump = (tmp_path / "trajectory.lammpstrj").read_text().splitlines()
     assert [int(dump[k + 1]) for k, line in enumerate(dump) if line == "ITEM: TIMESTEP"] == [0, 100]
+
+
+def test_every_cell_run_writes_a_final_state_and_a_snapshot_and_the_command_draws_any_frame(tmp_path):
+    import subprocess
+    import sys
+
+    out = tmp_path / "run"
+    args = ["shear", "--n-x", "8", "--gap", "2.5e-4", "--wall-speed", "0.5", "--solid-fraction", "0.5", "--duration", "2e-5",
+            "--dt", "1e-9", "--bin-steps", "100", "--out", str(out)]
+    run = lambda *a: subprocess.run([sys.executable, "-m", "powderdamp", *a], capture_output=True, text=True, timeout=300)  # noqa: E731
+    assert run(*args).returncode == 0
+    assert (out / "snapshot.png").stat().st_size > 10_000
+    from powderdamp.snapshot import read_frame
+
+    final = read_frame(out / "final.vtp")
+    assert len(final["radius"]) == 64 + json.loads((out / "result.json").read_text())["n_particles"] and "contacts" in final
+    r = run("snapshot", str(out), "--color", "coordination")
+    assert r.returncode == 0 and (out / "snapshot_final_coordination.png").exists()
+    r = run("snapshot", str(out), "--step", "100")
+    assert r.returncode == 2 and "--trajectory-every" in r.stderr

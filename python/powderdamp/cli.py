@@ -207,6 +207,24 @@ def resume_run(run_dir, as_json):
     execute(study, scenario, run_dir, as_json, resume=True)
 
 
+@main.command("snapshot")
+@click.argument("run_dir", type=click.Path(file_okay=False, exists=True))
+@click.option("--step", type=int, default=None, help="Draw the frame nearest this step (needs --trajectory-every); default: the end of the run.")
+@click.option("--color", "colour", type=click.Choice(["speed", "group", "coordination", "force"]), default="speed", show_default=True, help="What the colour of a free particle shows.")
+@click.option("--out", "out", type=click.Path(dir_okay=False), default=None, help="PNG to write [RUN_DIR/snapshot_<step>_<color>.png].")
+@_friendly_errors
+def snapshot_cmd(run_dir, step, colour, out):
+    """Render a PNG of the particles of a run: shaded spheres seen along −z, depth sorted,
+    walls and disc in grey."""
+    from . import snapshot
+
+    frame = snapshot.frame_of(Path(run_dir), step)
+    name = frame.stem.removeprefix("frame_").lstrip("0") or ("end" if frame.name == "final.vtp" else "0")
+    path = Path(out) if out else Path(run_dir) / f"snapshot_{name}_{colour}.png"
+    snapshot.render(snapshot.read_frame(frame), path, colour, f"{run_dir}: {frame.name}, coloured by {colour}")
+    click.echo(f"wrote {path}")
+
+
 @main.command("check")
 @click.argument("scenario_file", type=click.Path(dir_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object: scenario, diagnostics, estimate.")

@@ -99,6 +99,7 @@ class ChunkedRun:
         self.kept: list[dict] = []  # the observed rows, when there is no series file
         # Trajectory frames (trajectory.Trajectory) every whole number of rows.
         self.frames = frames if frame_every > 0 else None
+        self.final = frames  # writes final.vtp at the end (snapshot.py draws it)
         self.frame_every = max(1, round(frame_every / self.every)) * self.every if frame_every > 0 else 0
         self.started = time.perf_counter()
         self.before = float(self.attrs.get("wall_clock", 0.0))
@@ -151,3 +152,5 @@ class ChunkedRun:
                 self.system.run(end - self.system.steps, self.every, progress=progress, on_chunk=on_chunk)
                 if self.frames is not None and self.system.steps % self.frame_every == 0:
                     self.frames.write(self.system)
+            if self.final is not None:
+                self.final.write_final(self.system)

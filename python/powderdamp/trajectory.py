@@ -36,7 +36,6 @@ class Trajectory:
     def __init__(self, outdir: Path, group: np.ndarray, box: tuple[tuple[float, float], ...], contact_network: bool = False):
         self.outdir = Path(outdir)
         self.frames_dir = self.outdir / "frames"
-        self.frames_dir.mkdir(exist_ok=True)
         self.group = np.asarray(group, dtype=np.int64)
         self.box = box
         self.contact_network = contact_network
@@ -69,18 +68,33 @@ class Trajectory:
                     kept.append(line)
             atomic_write(dump, "".join(kept))
 
+    def write_final(self, system) -> Path:
+        """Write the state at the end of the run as ``final.vtp`` (with the contact network)."""
+        return atomic_write(self.outdir / "final.vtp", self._vtp(system, contacts=True))
+
     def write(self, system) -> Path:
         """Write the current state of ``system`` as the next frame."""
+        step, t = system.steps, system.time
+        name = f"frame_{step:012d}.vtp"
+        self.frames_dir.mkdir(exist_ok=True)
+        path = atomic_write(self.frames_dir / name, self._vtp(system, self.contact_network))
+        self.index.append((t, f"frames/{name}"))
+        self.steps.append(step)
+        atomic_write(self.outdir / "trajectory.pvd", self._pvd())
+        x, r = system.positions(), system.radii()
+        self._dump(step, x, r, system.velocities(), system.omegas())
+        return path
+
+    def _vtp(self, system, contacts: bool) -> str:
+        """The VTK XML PolyData text of the state of ``system``."""
         x, r = system.positions(), system.radii()
         v, w = system.velocities(), system.omegas()
         c = system.contacts()
         n = len(r)
         coordination = np.bincount(np.concatenate([c["i"], c["j"]]), minlength=n)
-        step, t = system.steps, system.time
-        name = f"frame_{step:012d}.vtp"
         lines = ""
         n_lines = 0
-        if self.contact_network:
+        if contacts:
             n_lines = len(c["i"])
             connectivity = np.column_stack([c["i"], c["j"]])
             lines = (
@@ -98,12 +112,7 @@ class Trajectory:
             + _array("group", self.group, kind="Int64") + _array("coordination", coordination, kind="Int64") + "</PointData>"
             "</Piece></PolyData></VTKFile>\n"
         )
-        path = atomic_write(self.frames_dir / name, xml)
-        self.index.append((t, f"frames/{name}"))
-        self.steps.append(step)
-        atomic_write(self.outdir / "trajectory.pvd", self._pvd())
-        self._dump(step, x, r, v, w)
-        return path
+        return xml
 
     def _pvd(self) -> str:
         rows = "".join(f'<DataSet timestep="{t!r}" group="" part="0" file={quoteattr(f)}/>' for t, f in self.index)

@@ -408,7 +408,7 @@ def simulate(s: PistonScenario, progress: bool = False, empty: bool = False, ser
         out = SeriesFile(series_file, SERIES_COLUMNS, provenance) if series_file is not None else None
     guard = RunGuard(system, 0.0, pc.cell.centre_height, np.arange(system.n_particles) >= n_wall)
     frames = None
-    if outdir is not None and s.output.trajectory_every and not empty:
+    if outdir is not None and not empty:
         box = ((0.0, pc.cell.lx), (0.0, pc.cell.centre_height), (0.0, pc.cell.lz))
         group = np.concatenate([pc.cell.wall_group, np.full(system.n_particles - n_wall, -1)])
         frames = Trajectory(outdir, group, box, s.output.contact_network)
@@ -445,7 +445,7 @@ def simulate(s: PistonScenario, progress: bool = False, empty: bool = False, ser
 def run(s: PistonScenario, ctx: RunContext) -> StudyResult:
     """The piston study: settle, drive, analyse; writes the time series, Figs. 8 and 9 (and
     the decay with and without powder for the free drive)."""
-    from .. import plots
+    from .. import plots, snapshot
 
     t0 = time.perf_counter()
     series, facts = simulate(s, progress=ctx.progress, series_file=ctx.outdir / "timeseries.h5", provenance=ctx.provenance,
@@ -456,7 +456,8 @@ def run(s: PistonScenario, ctx: RunContext) -> StudyResult:
         "drive": s.motion.drive,
         **analyse(s, series, facts["settle_rows"], facts["rows_per_cycle"], facts),
     }
-    files = ["timeseries.h5", "timeseries.csv", "disc_motion.png", "force_loop.png"]
+    files = ["timeseries.h5", "timeseries.csv", "disc_motion.png", "force_loop.png", "final.vtp", "snapshot.png"]
+    snapshot.render(snapshot.read_frame(ctx.outdir / "final.vtp"), ctx.outdir / "snapshot.png", "speed", "Piston unit at the end of the run, coloured by speed")
     if s.motion.drive == "free":
         empty, _ = simulate(s, empty=True)
         rest = -s.motion.initial_displacement

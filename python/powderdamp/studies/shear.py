@@ -245,7 +245,7 @@ def run_shear(s: ShearScenario, progress: bool = False, series_file: Path | None
     n_free = system.n_particles - n_wall
     guard = RunGuard(system, 0.0, cell.centre_height, np.arange(system.n_particles) >= n_wall)
     frames = None
-    if outdir is not None and s.output.trajectory_every:
+    if outdir is not None:
         box = ((0.0, cell.lx), (0.0, cell.centre_height), (0.0, cell.lz))
         group = np.concatenate([cell.wall_group, np.full(n_free, -1)])
         frames = Trajectory(outdir, group, box, s.output.contact_network)
@@ -298,13 +298,15 @@ def run_shear(s: ShearScenario, progress: bool = False, series_file: Path | None
 
 def run(s: ShearScenario, ctx: RunContext) -> StudyResult:
     """The shear study: run, then write the time series, the plot of τ(t) and the summary."""
-    from .. import plots
+    from .. import plots, snapshot
 
     result = run_shear(s, progress=ctx.progress, series_file=ctx.outdir / "timeseries.h5", provenance=ctx.provenance,
                        outdir=ctx.outdir, resume=ctx.resume)
     write_series(ctx.outdir / "timeseries.csv", result.series)
     plots.shear_stress(ctx.outdir / "shear_stress.png", result.series["time"], result.series["shear_stress"], result.summary)
-    return StudyResult(result.summary, report(result.summary), ["timeseries.h5", "timeseries.csv", "shear_stress.png"])
+    snapshot.render(snapshot.read_frame(ctx.outdir / "final.vtp"), ctx.outdir / "snapshot.png", "speed",
+                    f"Shear cell at t = {result.summary['duration']:.3g} s, coloured by speed")
+    return StudyResult(result.summary, report(result.summary), ["timeseries.h5", "timeseries.csv", "shear_stress.png", "final.vtp", "snapshot.png"])
 
 
 def report(s: dict) -> list[str]:
