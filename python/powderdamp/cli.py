@@ -56,7 +56,8 @@ def main():
     """powderdamp: particle dynamics of adhesive powders for powder dampers (SI units)."""
 
 
-def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=None, replace: bool = False, resume: bool = False) -> None:
+def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=None, replace: bool = False, resume: bool = False,
+            quiet: bool = False) -> None:
     """Check a study's scenario before it runs (refusing what the time step cannot resolve;
     ``name_of`` names a key as the user wrote it), print its diagnostics, then run it into
     ``out`` (a run directory, rundir.py; ``replace`` lets it replace an earlier run there whole):
@@ -86,7 +87,8 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
         if not resume:
             atomic_write(outdir / "scenario.toml", scenario.to_toml())
             write_json(outdir / "diagnostics.json", diag)
-        ctx = RunContext(outdir=outdir, progress=not as_json and sys.stderr.isatty(), provenance=provenance(scenario), resume=resume)
+        progress = not (as_json or quiet) and sys.stderr.isatty()
+        ctx = RunContext(outdir=outdir, progress=progress, provenance=provenance(scenario), resume=resume)
         try:
             with _warnings_to_stderr():
                 result = study.run(scenario, ctx)
@@ -112,6 +114,7 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
 
 
 CHECK_HELP = "Validate the options, print the resolved scenario (TOML) and stop without running."
+QUIET_HELP = "No progress bar (there is none either when standard error is not a terminal)."
 REPLACE_HELP = "Replace an earlier run in the output directory, whole (without it, a directory that holds files is refused)."
 
 
@@ -120,11 +123,13 @@ def _study_command(study):
     from .cli_options import flags as cli_flags
     from .cli_options import options, scenario_from_flags
 
-    def callback(out, as_json, check, replace, **flags):
+    def callback(out, as_json, check, replace, quiet, **flags):
         by_key = {f"{sec}.{k}": flag for flag, (sec, k) in cli_flags(study).items()}
-        execute(study, scenario_from_flags(study, flags), out, as_json, check, name_of=lambda key: by_key.get(key, key), replace=replace)
+        execute(study, scenario_from_flags(study, flags), out, as_json, check, name_of=lambda key: by_key.get(key, key),
+                replace=replace, quiet=quiet)
 
     fn = _friendly_errors(callback)
+    fn = click.option("--quiet", is_flag=True, help=QUIET_HELP)(fn)
     fn = click.option("--replace", is_flag=True, help=REPLACE_HELP)(fn)
     fn = click.option("--check", is_flag=True, help=CHECK_HELP)(fn)
     fn = click.option("--json", "as_json", is_flag=True, help="Print one JSON object (SI units).")(fn)
@@ -180,21 +185,23 @@ def bench(packing, steps, threads, model, repeats, as_json):
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--check", is_flag=True, help=CHECK_HELP)
 @click.option("--replace", is_flag=True, help=REPLACE_HELP)
+@click.option("--quiet", is_flag=True, help=QUIET_HELP)
 @_friendly_errors
-def run_file(scenario_file, out, as_json, check, replace):
+def run_file(scenario_file, out, as_json, check, replace, quiet):
     """Run a scenario file (TOML; its `study` key picks the study; see docs/scenarios.md)."""
     from . import studies
     from .scenario import load
 
     scenario = load(scenario_file)
-    execute(studies.get(scenario.study), scenario, out or f"runs/{Path(scenario_file).stem}", as_json, check, replace=replace)
+    execute(studies.get(scenario.study), scenario, out or f"runs/{Path(scenario_file).stem}", as_json, check, replace=replace, quiet=quiet)
 
 
 @main.command("resume")
 @click.argument("run_dir", type=click.Path(file_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--quiet", is_flag=True, help=QUIET_HELP)
 @_friendly_errors
-def resume_run(run_dir, as_json):
+def resume_run(run_dir, as_json, quiet):
     """Continue an interrupted run in RUN_DIR from its checkpoint (written every few minutes
     and on SIGINT/SIGTERM); the result is bit for bit that of a run that never stopped."""
     from . import studies
@@ -204,7 +211,7 @@ def resume_run(run_dir, as_json):
     study = studies.get(scenario.study)
     if not study.resumable:
         raise _core.ParameterError(f"a {study.name} run cannot be resumed (it is short and keeps no checkpoint): run it again")
-    execute(study, scenario, run_dir, as_json, resume=True)
+    execute(study, scenario, run_dir, as_json, resume=True, quiet=quiet)
 
 
 @main.command("snapshot")

@@ -92,11 +92,12 @@ class ChunkedRun:
     ``outdir`` is None)."""
 
     def __init__(self, system, total_steps: int, record_every: int, observe, series: SeriesFile | None, guard=None,
-                 outdir: Path | None = None, attrs: dict | None = None, frames=None, frame_every: int = 0):
+                 outdir: Path | None = None, attrs: dict | None = None, frames=None, frame_every: int = 0, status=None):
         self.system, self.total, self.every = system, int(total_steps), int(record_every)
         self.observe, self.series, self.guard = observe, series, guard
         self.outdir, self.attrs = outdir, dict(attrs or {})
         self.kept: list[dict] = []  # the observed rows, when there is no series file
+        self.status = status  # observed rows → the live value shown beside the progress bar
         # Trajectory frames (trajectory.Trajectory) every whole number of rows.
         self.frames = frames if frame_every > 0 else None
         self.final = frames  # writes final.vtp at the end (snapshot.py draws it)
@@ -126,10 +127,11 @@ class ChunkedRun:
 
         def on_chunk(rec):
             nonlocal last
+            rows = self.observe(rec)
             if self.series is not None:
-                self.series.append(self.observe(rec))
+                self.series.append(rows)
             else:
-                self.kept.append(self.observe(rec))
+                self.kept.append(rows)
             if self.guard is not None:
                 self.guard(rec)
             if "signal" in flag:
@@ -141,6 +143,7 @@ class ChunkedRun:
             if self.outdir is not None and time.monotonic() - last > 60 * CHECKPOINT_MINUTES:
                 self.checkpoint()
                 last = time.monotonic()
+            return self.status(rows) if self.status is not None else None
 
         with _signals(flag):
             if self.frames is not None and self.system.steps % self.frame_every == 0 and self.system.steps not in self.frames.steps:

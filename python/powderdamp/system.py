@@ -275,7 +275,8 @@ class System:
         With ``progress`` a progress bar goes to standard error; with ``on_chunk`` the run is
         split into chunks (at least 100, each at most ``CHUNK_SECONDS`` of wall clock) and the
         callable receives each chunk's rows as they come (to save partial results of long
-        runs, check guards, answer interruptions). Neither changes the result.
+        runs, check guards, answer interruptions); a string it returns is shown beside the
+        progress bar (the live value of the main observable). Neither changes the result.
         """
         n_steps = int(n_steps)
         record_every = int(record_every)
@@ -304,7 +305,9 @@ class System:
                 done += k
                 bar.update(k)
                 if on_chunk is not None:
-                    on_chunk(parts[-1])
+                    status = on_chunk(parts[-1])
+                    if isinstance(status, str):
+                        bar.set_postfix_str(status, refresh=False)
         return concat_records(parts)
 
 

@@ -252,7 +252,7 @@ def run_shear(s: ShearScenario, progress: bool = False, series_file: Path | None
         if resume:
             frames.resume(system.steps)
     runner = ChunkedRun(system, total, s.run.bin_steps, lambda rec: observe(rec, cell, n_free), out, guard, outdir, facts,
-                        frames, s.output.trajectory_every)
+                        frames, s.output.trajectory_every, status=lambda rows: f"τ {rows['shear_stress'][-1]:.3g} Pa")
     steps_before, t_run = system.steps, time.perf_counter()
     try:
         runner.run(progress)
