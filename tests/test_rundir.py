@@ -81,25 +81,32 @@ def _scenario(tmp_path, **run):
     return p
 
 
-def test_a_killed_run_leaves_a_readable_series_of_what_it_did(tmp_path):
+def test_a_run_killed_with_sigkill_leaves_readable_data_and_a_checkpoint_that_resumes_it_bit_for_bit(tmp_path):
+    scenario = _scenario(tmp_path, duration=6e-5, bin_steps=100)
+    straight = tmp_path / "straight"
+    assert cli("run", str(scenario), "--out", str(straight)).returncode == 0
     out = tmp_path / "out"
-    proc = subprocess.Popen([sys.executable, "-m", "powderdamp", "run", str(_scenario(tmp_path, duration=2e-3)), "--out", str(out)],
+    proc = subprocess.Popen([sys.executable, "-m", "powderdamp", "run", str(scenario), "--out", str(out)],
                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
     while time.time() < deadline:
         try:
-            if len(read_series(out / "timeseries.h5")[0]["time_s"]) >= 200:
+            if len(read_series(out / "timeseries.h5")[0]["time_s"]) >= 150:
                 break
         except (OSError, KeyError):
             pass
-        time.sleep(0.2)
+        time.sleep(0.02)
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     columns, attrs = read_series(out / "timeseries.h5")
     n = len(columns["time_s"])
-    assert n >= 200 and not attrs["complete"]
+    assert n >= 150 and not attrs["complete"]
     assert all(len(c) == n for c in columns.values())
     assert np.all(np.diff(columns["time_s"]) > 0)
+    assert (out / "checkpoint.h5").exists(), "a checkpoint from the start of the run"
+    r = cli("resume", str(out))  # the dead run's lock is stale
+    assert r.returncode == 0, r.stderr
+    assert (out / "timeseries.csv").read_bytes() == (straight / "timeseries.csv").read_bytes()
 
 
 def _stable(result: dict) -> dict:
@@ -114,8 +121,8 @@ def test_a_study_without_checkpoints_says_so_on_resume(tmp_path):
 
 
 PISTON = {"schema": 1, "study": "piston", "cell": {"n_x": 4, "n_z": 4, "height": 6e-4}, "disc": {"opening": 2e-4},
-          "motion": {"frequency": 2e4, "amplitude": 1e-5, "cycles": 4, "settle": 1e-5, "settle_speed": 0.0},
-          "powder": {"solid_fraction": 0.45, "seed": 2}, "run": {"bins_per_cycle": 200}, "output": {"trajectory_every": 5000}}
+          "motion": {"frequency": 4e4, "amplitude": 5e-6, "cycles": 2, "settle": 5e-6, "settle_speed": 0.0},
+          "powder": {"solid_fraction": 0.45, "seed": 2}, "run": {"bins_per_cycle": 100}, "output": {"trajectory_every": 2500}}
 
 
 def _interrupt_and_resume(tmp_path, scenario, sig, rows_at):
@@ -151,15 +158,14 @@ def _interrupt_and_resume(tmp_path, scenario, sig, rows_at):
         assert len(list((out / "frames").iterdir())) == len(list((straight / "frames").iterdir()))
 
 
-@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
-def test_an_interrupted_shear_run_resumes_bit_for_bit(tmp_path, sig):
-    _interrupt_and_resume(tmp_path, _scenario(tmp_path, duration=1.2e-4, bin_steps=100), sig, 400)
+def test_a_shear_run_stopped_by_sigterm_resumes_bit_for_bit(tmp_path):
+    _interrupt_and_resume(tmp_path, _scenario(tmp_path, duration=6e-5, bin_steps=100), signal.SIGTERM, 250)
 
 
-def test_an_interrupted_piston_run_resumes_bit_for_bit(tmp_path):
+def test_a_piston_run_stopped_by_sigint_resumes_bit_for_bit_with_its_trajectory(tmp_path):
     p = tmp_path / "piston.toml"
     p.write_text(from_dict(PISTON).to_toml())
-    _interrupt_and_resume(tmp_path, p, signal.SIGINT, 300)
+    _interrupt_and_resume(tmp_path, p, signal.SIGINT, 120)
 
 
 def test_a_damaged_checkpoint_falls_back_to_the_one_before(tmp_path):

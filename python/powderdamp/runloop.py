@@ -146,6 +146,8 @@ class ChunkedRun:
             return self.status(rows) if self.status is not None else None
 
         with _signals(flag):
+            if self.outdir is not None and not (self.outdir / CHECKPOINT).exists():
+                self.checkpoint()  # from the start on, a kill at any moment leaves one to resume from
             if self.frames is not None and self.system.steps % self.frame_every == 0 and self.system.steps not in self.frames.steps:
                 self.frames.write(self.system)  # the first frame (or one an interruption cut off)
             while self.system.steps < self.total:

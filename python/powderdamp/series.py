@@ -10,6 +10,7 @@ seed, machine and start time. CSV stays available as an export (``timeseries.csv
 
 from __future__ import annotations
 
+import os
 import platform
 import socket
 import subprocess
@@ -70,16 +71,17 @@ class SeriesFile:
 
     @classmethod
     def reopen(cls, path: Path, columns: dict[str, str], rows: int) -> "SeriesFile":
-        """Reopen a series file to append after its first ``rows`` rows (a resumed run: rows
-        written after its checkpoint are dropped, the run writes them again)."""
-        self = cls.__new__(cls)
-        self.path, self.columns = Path(path), columns
-        self.file = h5py.File(self.path, "r+", libver="latest")
-        for name in columns.values():
-            self.file[name].resize((rows,))
-        self.file.attrs["complete"] = False
-        self.file.swmr_mode = True
-        self.rows = rows
+        """Continue a series file after its first ``rows`` rows (a resumed run: rows written
+        after its checkpoint are dropped, the run writes them again). The rows kept are copied
+        into a fresh file that replaces the old one: a file left open by a killed writer keeps
+        HDF5's in-use flags and could not be written again."""
+        path = Path(path)
+        old, attrs = read_series(path)
+        tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+        self = cls(tmp, columns, {k: v for k, v in attrs.items() if k != "complete"})
+        self.append({key: old[name][:rows] for key, name in columns.items()})
+        os.replace(tmp, path)
+        self.path = path
         return self
 
     def read(self) -> dict[str, np.ndarray]:
