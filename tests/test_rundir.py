@@ -68,6 +68,9 @@ def test_the_time_series_is_appended_with_its_provenance_and_matches_the_csv(tmp
     assert attrs["complete"] and attrs["study"] == "shear" and attrs["seed"] == 1
     assert attrs["version"] and attrs["machine"] and "study = \"shear\"" in attrs["scenario"]
     assert len(attrs["git_revision"]) in (40, 7) or attrs["git_revision"] == "unknown"
+    r = cli("report", str(tmp_path / "out"), "--json")
+    assert r.returncode == 0, r.stderr
+    assert _stable(json.loads(r.stdout)) == {**_stable(json.loads((tmp_path / "out" / "result.json").read_text())), "complete": True}
     csv = np.genfromtxt(tmp_path / "out" / "timeseries.csv", delimiter=",", names=True)
     for name in SERIES_COLUMNS.values():
         assert np.allclose(columns[name], csv[name], rtol=1e-9, atol=0), name
@@ -104,6 +107,11 @@ def test_a_run_killed_with_sigkill_leaves_readable_data_and_a_checkpoint_that_re
     assert all(len(c) == n for c in columns.values())
     assert np.all(np.diff(columns["time_s"]) > 0)
     assert (out / "checkpoint.h5").exists(), "a checkpoint from the start of the run"
+    r = cli("report", str(out), "--json")  # the plots and summary of what the killed run did
+    assert r.returncode == 0, r.stderr
+    partial = json.loads(r.stdout)
+    assert partial["complete"] is False and partial["duration"] == pytest.approx(columns["time_s"][-1])
+    assert (out / "shear_stress.png").exists()
     r = cli("resume", str(out))  # the dead run's lock is stale
     assert r.returncode == 0, r.stderr
     assert (out / "timeseries.csv").read_bytes() == (straight / "timeseries.csv").read_bytes()

@@ -214,6 +214,41 @@ def resume_run(run_dir, as_json, quiet):
     execute(study, scenario, run_dir, as_json, resume=True, quiet=quiet)
 
 
+@main.command("report")
+@click.argument("run_dir", type=click.Path(file_okay=False, exists=True))
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@_friendly_errors
+def report_cmd(run_dir, as_json):
+    """Re-make the plots and the summary of a run from its files: finished, interrupted or
+    partial (the rows written so far). Writes report.json beside result.json."""
+    from . import studies
+    from .scenario import load
+    from .series import read_series
+
+    run_dir = Path(run_dir)
+    scenario = load(run_dir / "scenario.toml")
+    study = studies.get(scenario.study)
+    if study.report is None or not (run_dir / "timeseries.h5").exists():
+        raise _core.ParameterError(f"{run_dir}: no time series to report on (a {study.name} run keeps its results in result.json)")
+    columns, attrs = read_series(run_dir / "timeseries.h5")
+    names = {v: k for k, v in study.report_columns.items()}
+    series = {names[k]: v for k, v in columns.items() if k in names}
+    if len(series.get("time", [])) < 2:
+        raise _core.ParameterError(f"{run_dir}: the time series holds fewer than two rows")
+    with _warnings_to_stderr():
+        result = study.report(scenario, run_dir, series, {"solid_fraction": float(attrs["solid_fraction"]), "n_particles": int(attrs["n_particles"])})
+    result.summary["complete"] = bool(attrs.get("complete", False))
+    write_json(run_dir / "report.json", result.summary)
+    if as_json:
+        click.echo(to_json(result.summary))
+        return
+    if not result.summary["complete"]:
+        click.echo(f"(partial run: {len(series['time'])} rows, up to t = {series['time'][-1]:.4g} s)")
+    for line in result.lines:
+        click.echo(line)
+    click.echo(f"wrote {run_dir}/ ({', '.join([*result.files, 'report.json'])})")
+
+
 @main.command("snapshot")
 @click.argument("run_dir", type=click.Path(file_okay=False, exists=True))
 @click.option("--step", type=int, default=None, help="Draw the frame nearest this step (needs --trajectory-every); default: the end of the run.")

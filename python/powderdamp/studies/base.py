@@ -55,6 +55,11 @@ class Study:
     """Fields without a flag (``"section.field"``): set them in a scenario file."""
     characteristic: Callable[[Scenario], "Characteristic"] | None = None
     """The radius and speed the time step must resolve (:mod:`powderdamp.preflight`)."""
+    report: Callable | None = None
+    """``report(scenario, outdir, series, facts) -> StudyResult``: the plots and summary re-made
+    from a run's time series file (``powderdamp report``)."""
+    report_columns: dict = field(default_factory=dict)
+    """The time series' keys → the columns of its file (for ``report``)."""
     resumable: bool = False
     """Whether ``run`` checkpoints and can continue with ``RunContext.resume``."""
     estimate: Callable[[Scenario], dict] | None = None

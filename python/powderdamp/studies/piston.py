@@ -28,6 +28,7 @@ the logarithmic decrement of the turning points, ``δ = ln(x_0/x_N)/N``, the dam
 
 from __future__ import annotations
 
+import json
 import math
 import time
 from dataclasses import dataclass
@@ -405,7 +406,7 @@ def simulate(s: PistonScenario, progress: bool = False, empty: bool = False, ser
         run_checks(s.material, s.contact, s.run.dt, characteristic(s))
         system, pc, achieved, n_free = build_system(s, empty=empty, progress=progress)
         facts = {"solid_fraction": achieved, "n_particles": n_free}
-        out = SeriesFile(series_file, SERIES_COLUMNS, provenance) if series_file is not None else None
+        out = SeriesFile(series_file, SERIES_COLUMNS, {**(provenance or {}), **facts}) if series_file is not None else None
     guard = RunGuard(system, 0.0, pc.cell.centre_height, np.arange(system.n_particles) >= n_wall)
     frames = None
     if outdir is not None and not empty:
@@ -485,6 +486,30 @@ def run(s: PistonScenario, ctx: RunContext) -> StudyResult:
     return StudyResult(summary, report(summary), files)
 
 
+def report_run(s: PistonScenario, outdir: Path, series: dict, facts: dict) -> StudyResult:
+    """Re-make the plots and the summary of a piston run from its files (``powderdamp report``);
+    the free drive's comparison without powder is taken from result.json when there is one."""
+    from .. import plots
+
+    settle_rows, bin_steps, rows_per_cycle = steps_of(s)
+    pc = build_cell(s)
+    extra = {"stiffness": s.motion.mass * (2 * math.pi * s.motion.natural_frequency) ** 2} if s.motion.drive == "free" else {}
+    summary = {"solid_fraction": facts["solid_fraction"], "n_particles": facts["n_particles"], "drive": s.motion.drive,
+               **analyse(s, series, settle_rows, rows_per_cycle, extra)}
+    if s.motion.drive == "free":
+        rest = -s.motion.initial_displacement
+        delta = log_decrement(series["disc_position"], rest, turning_points(series["disc_position"], settle_rows)[: s.motion.cycles + 1])
+        old = outdir / "result.json"
+        empty = json.loads(old.read_text()).get("damping_ratio_empty") if old.exists() else None
+        summary.update(log_decrement=delta, damping_ratio=damping_ratio(delta), damping_ratio_empty=empty)
+    work, residual = float(series["work_external"][-1]), float(series["energy_residual"][-1])
+    summary["energy_residual"] = residual / work if work else residual
+    summary["wall_clock"] = None
+    plots.disc_motion(outdir / "disc_motion.png", series, settle_rows)
+    plots.force_loop(outdir / "force_loop.png", series, cycle_windows(s, series, settle_rows, rows_per_cycle), pc.disc_area, summary)
+    return StudyResult(summary, report(summary), ["disc_motion.png", "force_loop.png"])
+
+
 def report(s: dict) -> list[str]:
     """Terminal lines of a piston summary."""
     def g(v, fmt=".4g"):
@@ -503,7 +528,7 @@ def report(s: dict) -> list[str]:
             lines.append("no oscillation: the disc came to rest without a second turning point (overdamped by the powder); a heavier or stiffer structure rings down")
     d = s["dissipated"]
     lines.append("dissipated per cycle (J): " + ", ".join(f"{k} {v:.3g}" for k, v in d.items() if k != "total"))
-    lines.append(f"solid fraction {s['solid_fraction']:.4f}, {s['n_particles']} free particles, ledger residual {s['energy_residual']:.1e} of the disc's work, {s['wall_clock']:.1f} s wall clock")
+    lines.append(f"solid fraction {s['solid_fraction']:.4f}, {s['n_particles']} free particles, ledger residual {s['energy_residual']:.1e} of the disc's work, {g(s['wall_clock'], '.1f')} s wall clock")
     return lines
 
 
@@ -523,5 +548,7 @@ STUDY = Study(
     cli_names={"disc.thickness": "--disc-thickness", "cell.height": "--height"},
     characteristic=characteristic,
     resumable=True,
+    report=report_run,
+    report_columns=SERIES_COLUMNS,
     estimate=estimate,
 )

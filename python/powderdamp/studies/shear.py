@@ -241,7 +241,8 @@ def run_shear(s: ShearScenario, progress: bool = False, series_file: Path | None
         run_checks(s.material, s.contact, s.run.dt, characteristic(s))
         system, cell, achieved, packing = build_system(s, progress)
         facts = {"solid_fraction": achieved, "packing_seconds": packing.seconds}
-        out = SeriesFile(series_file, SERIES_COLUMNS, provenance) if series_file is not None else None
+        n_free = system.n_particles - n_wall
+        out = SeriesFile(series_file, SERIES_COLUMNS, {**(provenance or {}), **facts, "n_particles": n_free}) if series_file is not None else None
     n_free = system.n_particles - n_wall
     guard = RunGuard(system, 0.0, cell.centre_height, np.arange(system.n_particles) >= n_wall)
     frames = None
@@ -261,6 +262,17 @@ def run_shear(s: ShearScenario, progress: bool = False, series_file: Path | None
             out.close(complete=system.steps == total)
     run_seconds = time.perf_counter() - t_run
     series = runner.rows()
+    summary, i0 = summarise(s, series, {**facts, "n_particles": n_free})
+    summary["packing_seconds"] = facts["packing_seconds"]
+    summary["wall_clock"] = runner.before + time.perf_counter() - t0
+    summary["steps_per_second"] = (system.steps - steps_before) / run_seconds if run_seconds > 0 else None
+    return ShearResult(summary=summary, series=series, steady_index=i0)
+
+
+def summarise(s: ShearScenario, series: dict, facts: dict) -> tuple[dict, int | None]:
+    """The summary of a shear run from its time series (the ledger from its last row) and
+    facts (``solid_fraction``, ``n_particles``), and the first row of the steady window; a
+    finished, interrupted or partial run alike."""
     tau = series["shear_stress"]
     i0 = steady_state_start(tau)
     window = slice(i0 if i0 is not None else len(tau) // 2, None)
@@ -270,11 +282,11 @@ def run_shear(s: ShearScenario, progress: bool = False, series_file: Path | None
     tau_mean, tau_err = block_average(tau[window])
     sig_mean, _ = block_average(series["normal_stress"][window])
     bulk_mean, bulk_err = block_average(series["bulk_shear_stress"][window])
-    led = system.ledger()
-    work = led["work_external"]
+    led = {k: float(series[k][-1]) for k in series if k.startswith("dissipated_")}
+    work, residual = float(series["work_external"][-1]), float(series["energy_residual"][-1])
     summary = {
         "solid_fraction": facts["solid_fraction"],
-        "n_particles": n_free,
+        "n_particles": facts["n_particles"],
         "shear_stress_mean": tau_mean,
         "shear_stress_stderr": tau_err,
         "normal_stress_mean": sig_mean,
@@ -287,13 +299,19 @@ def run_shear(s: ShearScenario, progress: bool = False, series_file: Path | None
         "bulk_shear_stress_stderr": bulk_err,
         "dissipated": dissipation(led),
         "work_external": work,
-        "energy_residual": led["residual"] / work if work != 0 else led["residual"],
+        "energy_residual": residual / work if work != 0 else residual,
         "duration": float(series["time"][-1]),
-        "packing_seconds": facts["packing_seconds"],
-        "wall_clock": runner.before + time.perf_counter() - t0,
-        "steps_per_second": (system.steps - steps_before) / run_seconds if run_seconds > 0 else None,
     }
-    return ShearResult(summary=summary, series=series, steady_index=i0)
+    return summary, i0
+
+
+def report_run(s: ShearScenario, outdir: Path, series: dict, facts: dict) -> StudyResult:
+    """Re-make the plot and the summary of a shear run from its files (``powderdamp report``)."""
+    from .. import plots
+
+    summary, _ = summarise(s, series, facts)
+    plots.shear_stress(outdir / "shear_stress.png", series["time"], series["shear_stress"], summary)
+    return StudyResult(summary, report(summary), ["shear_stress.png"])
 
 
 def run(s: ShearScenario, ctx: RunContext) -> StudyResult:
@@ -317,7 +335,8 @@ def report(s: dict) -> list[str]:
     if s["equilibration_from"] is not None:
         lines.append(f"cross-check: pymbar detect_equilibration puts the start at {s['equilibration_from']:.3g} s")
     lines.append(f"normal stress {s['normal_stress_mean']:.4g} Pa;  bulk (Love–Weber) shear stress {s['bulk_shear_stress_mean']:.4g} ± {s['bulk_shear_stress_stderr']:.2g} Pa")
-    lines.append(f"solid fraction {s['solid_fraction']:.4f}, {s['n_particles']} free particles, {s['steps_per_second']:.4g} steps/s, {s['wall_clock']:.1f} s wall clock")
+    speed = "" if s.get("steps_per_second") is None else f", {s['steps_per_second']:.4g} steps/s, {s['wall_clock']:.1f} s wall clock"
+    lines.append(f"solid fraction {s['solid_fraction']:.4f}, {s['n_particles']} free particles{speed}")
     d = s["dissipated"]
     parts = ", ".join(f"{k} {v:.3g}" for k, v in d.items() if k != "total")
     lines.append(f"dissipated (J): {parts}; ledger residual {s['energy_residual']:.1e} of the wall work")
@@ -338,4 +357,6 @@ STUDY = Study(
     characteristic=characteristic,
     estimate=estimate,
     resumable=True,
+    report=report_run,
+    report_columns=SERIES_COLUMNS,
 )
