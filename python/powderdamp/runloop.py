@@ -92,12 +92,14 @@ class ChunkedRun:
     ``outdir`` is None)."""
 
     def __init__(self, system, total_steps: int, record_every: int, observe, series: SeriesFile | None, guard=None,
-                 outdir: Path | None = None, attrs: dict | None = None, frames=None, frame_every: int = 0, status=None):
+                 outdir: Path | None = None, attrs: dict | None = None, frames=None, frame_every: int = 0, status=None,
+                 checkpoint_minutes: float = CHECKPOINT_MINUTES):
         self.system, self.total, self.every = system, int(total_steps), int(record_every)
         self.observe, self.series, self.guard = observe, series, guard
         self.outdir, self.attrs = outdir, dict(attrs or {})
         self.kept: list[dict] = []  # the observed rows, when there is no series file
         self.status = status  # observed rows → the live value shown beside the progress bar
+        self.checkpoint_minutes = checkpoint_minutes
         # Trajectory frames (trajectory.Trajectory) every whole number of rows.
         self.frames = frames if frame_every > 0 else None
         self.final = frames  # writes final.vtp at the end (snapshot.py draws it)
@@ -140,7 +142,7 @@ class ChunkedRun:
                     f"interrupted ({signal.Signals(flag['signal']).name}) at step {self.system.steps} of {self.total}; "
                     f"checkpoint written: continue with `powderdamp resume {self.outdir}`"
                 )
-            if self.outdir is not None and time.monotonic() - last > 60 * CHECKPOINT_MINUTES:
+            if self.outdir is not None and time.monotonic() - last > 60 * self.checkpoint_minutes:
                 self.checkpoint()
                 last = time.monotonic()
             return self.status(rows) if self.status is not None else None

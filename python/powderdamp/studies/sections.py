@@ -54,6 +54,9 @@ class OutputOptions(Section):
     (trajectory.lammpstrj), rounded to whole recorded rows; 0 writes none."""
     contact_network: bool = option(False)
     """Add the contacts to the ParaView frames, as lines carrying normal and tangential force."""
+    checkpoint_minutes: float = option(10.0, "min", gt=0)
+    """Wall-clock minutes between checkpoints (besides the one at the start and the one on
+    SIGINT/SIGTERM; docs/rundirs.md)."""
 
 
 def check_box(n_x: int, n_z: int, wall_radius: float, powder: PowderOptions) -> None:
