@@ -15,7 +15,6 @@ mechanism, J; ``energy_residual``, the ledger residual relative to the initial k
 from __future__ import annotations
 
 import math
-import warnings
 from dataclasses import dataclass, field
 from typing import Literal
 

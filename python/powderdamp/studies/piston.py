@@ -43,12 +43,12 @@ from ..geometry import Cell, layer, pack_free, perforated_plate
 from ..options import MAX_RUN_STEPS, FieldProblem, Scenario, Section, option
 from ..outputs import write_csv
 from ..preflight import Characteristic, free_particles, run_checks
+from ..preflight import estimate as preflight_estimate
 from ..run_guard import RunGuard
 from ..runloop import ChunkedRun, read_checkpoint
 from ..series import SeriesFile
-from ..trajectory import Trajectory
-from ..preflight import estimate as preflight_estimate
 from ..system import MECHANISMS, Domain, System, fixed, sinusoid, spring
+from ..trajectory import Trajectory
 from .base import RunContext, Study, StudyResult
 from .sections import OutputOptions, PowderOptions, check_box
 

@@ -21,13 +21,10 @@ contacts and free particles, with ``H_c = 2R_w + gap`` between the wall-centre p
 
 from __future__ import annotations
 
-import math
-import sys
 import time
-import warnings
 from dataclasses import dataclass
-from typing import Literal
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from pydantic import model_validator
@@ -35,15 +32,15 @@ from pydantic import model_validator
 from ..analysis import block_average, equilibration_start, steady_state_start, trend
 from ..config import ContactModel, Material
 from ..geometry import Cell, layer, pack_free, teeth
+from ..options import MAX_RUN_STEPS, FieldProblem, Scenario, Section, option
+from ..outputs import write_csv
 from ..preflight import Characteristic, free_particles, run_checks
+from ..preflight import estimate as preflight_estimate
 from ..run_guard import RunGuard
 from ..runloop import ChunkedRun, read_checkpoint
 from ..series import SeriesFile
+from ..system import MECHANISMS, Domain, System, constant_velocity, dissipation, fixed
 from ..trajectory import Trajectory
-from ..preflight import estimate as preflight_estimate
-from ..options import MAX_RUN_STEPS, FieldProblem, Scenario, Section, option
-from ..outputs import write_csv
-from ..system import MECHANISMS, Domain, System, concat_records, constant_velocity, dissipation, fixed
 from .base import RunContext, Study, StudyResult
 from .sections import OutputOptions, PowderOptions, check_box
 
