@@ -9,6 +9,7 @@ scenario's default, so each default is written once, in the model.
 
 from __future__ import annotations
 
+import types
 import typing
 from typing import Literal
 
@@ -20,7 +21,7 @@ from .options import Scenario, Section, field_unit
 def _base(annotation):
     """The type inside ``X | None``."""
     args = [a for a in typing.get_args(annotation) if a is not type(None)]
-    if typing.get_origin(annotation) in (typing.Union, getattr(__import__("types"), "UnionType", None)) and len(args) == 1:
+    if typing.get_origin(annotation) in (typing.Union, types.UnionType) and len(args) == 1:
         return args[0]
     return annotation
 

@@ -194,9 +194,9 @@ def build_cell(s: PistonScenario) -> PistonCell:
     return PistonCell(cell=cell, disc_area=lx * lz - math.pi * 0.25 * d.opening**2, y0=y0)
 
 
-def disc_mass(s: PistonScenario, pc: PistonCell) -> float:
-    """Mass of the free drive's structure, kg."""
-    return s.motion.mass
+def spring_stiffness(s: PistonScenario) -> float:
+    """Stiffness of the free drive's spring, k = M (2π f_n)², N/m."""
+    return s.motion.mass * (2 * math.pi * s.motion.natural_frequency) ** 2
 
 
 def steps_of(s: PistonScenario) -> tuple[int, int, int]:
@@ -228,9 +228,7 @@ def build_system(s: PistonScenario, empty: bool = False, progress: bool = False)
     if m.drive == "prescribed":
         drive = sinusoid(1, m.amplitude, m.frequency, start=t_s)
     else:
-        mass = disc_mass(s, pc)
-        k = mass * (2 * math.pi * m.natural_frequency) ** 2
-        drive = spring(1, mass, k, rest=-m.initial_displacement, start=t_s)
+        drive = spring(1, m.mass, spring_stiffness(s), rest=-m.initial_displacement, start=t_s)
     cell = pc.cell
     n_wall = len(cell.wall_positions)
     velocities = np.zeros((n_wall + len(packing.radii), 3))
@@ -439,9 +437,8 @@ def simulate(s: PistonScenario, progress: bool = False, empty: bool = False, ser
         "seconds": runner.before + time.perf_counter() - t0,
     }
     if s.motion.drive == "free":
-        mass = disc_mass(s, pc)
-        facts["mass"] = mass
-        facts["stiffness"] = mass * (2 * math.pi * s.motion.natural_frequency) ** 2
+        facts["mass"] = s.motion.mass
+        facts["stiffness"] = spring_stiffness(s)
     return series, facts
 
 
@@ -494,7 +491,7 @@ def report_run(s: PistonScenario, outdir: Path, series: dict, facts: dict) -> St
 
     settle_rows, bin_steps, rows_per_cycle = steps_of(s)
     pc = build_cell(s)
-    extra = {"stiffness": s.motion.mass * (2 * math.pi * s.motion.natural_frequency) ** 2} if s.motion.drive == "free" else {}
+    extra = {"stiffness": spring_stiffness(s)} if s.motion.drive == "free" else {}
     summary = {"solid_fraction": facts["solid_fraction"], "n_particles": facts["n_particles"], "drive": s.motion.drive,
                **analyse(s, series, settle_rows, rows_per_cycle, extra)}
     if s.motion.drive == "free":

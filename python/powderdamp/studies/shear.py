@@ -238,8 +238,8 @@ def run_shear(s: ShearScenario, progress: bool = False, series_file: Path | None
         run_checks(s.material, s.contact, s.run.dt, characteristic(s))
         system, cell, achieved, packing = build_system(s, progress)
         facts = {"solid_fraction": achieved, "packing_seconds": packing.seconds}
-        n_free = system.n_particles - n_wall
-        out = SeriesFile(series_file, SERIES_COLUMNS, {**(provenance or {}), **facts, "n_particles": n_free}) if series_file is not None else None
+        attrs = {**(provenance or {}), **facts, "n_particles": system.n_particles - n_wall}
+        out = SeriesFile(series_file, SERIES_COLUMNS, attrs) if series_file is not None else None
     n_free = system.n_particles - n_wall
     guard = RunGuard(system, 0.0, cell.centre_height, np.arange(system.n_particles) >= n_wall)
     frames = None
