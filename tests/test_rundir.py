@@ -121,11 +121,28 @@ def _stable(result: dict) -> dict:
     return {k: v for k, v in result.items() if k not in ("wall_clock", "steps_per_second", "packing_seconds")}
 
 
-def test_a_study_without_checkpoints_says_so_on_resume(tmp_path):
-    out = tmp_path / "c"
-    assert cli("collide", "--velocity", "0.5", "--gamma-a", "0", "--gamma-r", "0", "--out", str(out)).returncode == 0
-    r = cli("resume", str(out))
-    assert r.returncode == 2 and "cannot be resumed" in r.stderr
+def test_a_collision_run_interrupted_between_speeds_resumes_with_the_ones_left(tmp_path):
+    args = ["collide", "--velocities", "0.3,0.4,0.5", "--dt", "5e-11", "--json"]
+    straight = cli(*args, "--out", str(tmp_path / "straight"))
+    assert straight.returncode == 0, straight.stderr
+    out = tmp_path / "cut"
+    proc = subprocess.Popen([sys.executable, "-m", "powderdamp", *args, "--out", str(out)], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not (out / "collision_0.partial.h5").exists():
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "powderdamp resume" in err and "Traceback" not in err, err
+    kept = sorted(p.name for p in out.glob("collision_*.partial.h5"))
+    assert kept and "collision_2.partial.h5" not in kept and not (out / "result.json").exists()
+    r = cli("resume", str(out), "--json")
+    assert r.returncode == 0, r.stderr
+    assert r.stderr.count("kept from the interrupted run") == len(kept), r.stderr
+    assert json.loads(r.stdout) == json.loads(straight.stdout)
+    for name in ("history_V0.3.csv", "history_V0.4.csv", "history_V0.5.csv"):
+        assert (out / name).read_bytes() == (tmp_path / "straight" / name).read_bytes(), name
+    assert not list(out.glob("*.partial.h5")), "a finished run keeps no partial collisions"
 
 
 PISTON = {"schema": 1, "study": "piston", "cell": {"n_x": 4, "n_z": 4, "height": 6e-4}, "disc": {"opening": 2e-4},
@@ -192,3 +209,20 @@ def test_a_damaged_checkpoint_falls_back_to_the_one_before(tmp_path):
     (tmp_path / "checkpoint.prev.h5").unlink()
     with pytest.raises(ParameterError, match="no sound checkpoint"):
         read_checkpoint(tmp_path)
+
+
+def test_checkpoints_every_n_steps_land_on_whole_rows_and_leave_the_run_unchanged(tmp_path, monkeypatch):
+    from powderdamp import runloop
+
+    written = []
+    real = runloop.write_checkpoint
+    monkeypatch.setattr(runloop, "write_checkpoint", lambda outdir, system, rows, attrs: written.append(system.steps) or real(outdir, system, rows, attrs))
+    plain = run_shear(from_dict(TINY))
+    d = json.loads(json.dumps(TINY))
+    d["output"] = {"checkpoint_every": 640}  # 6.4 rows of 100 steps → every 600 steps
+    (tmp_path / "cp").mkdir()
+    cut = run_shear(from_dict(d), series_file=tmp_path / "cp" / "timeseries.h5", outdir=tmp_path / "cp")
+    total = int(round(TINY["run"]["duration"] / TINY["run"]["dt"]))
+    assert written == list(range(0, total, 600)), "one at the start, then every 600 steps, none at the very end"
+    for k, v in plain.series.items():
+        assert np.array_equal(v, cut.series[k]), k

@@ -37,7 +37,10 @@ class Interrupted(Exception):
 
 
 @contextmanager
-def _signals(flag: dict):
+def stop_signals(flag: dict):
+    """Within the block, SIGINT and SIGTERM set ``flag["signal"]`` instead of stopping the
+    process: the run stops where it can keep what it did."""
+
     def handler(signum, frame):
         flag["signal"] = signum
 
@@ -85,15 +88,21 @@ def read_checkpoint(outdir: Path) -> tuple[bytes, int, int, dict]:
     raise ParameterError(f"{outdir}: no sound checkpoint to resume from ({'; '.join(problems) or 'none written'})")
 
 
+def _whole_rows(steps: int, every: int) -> int:
+    """``steps`` rounded to a whole number (≥ 1) of rows of ``every`` steps; 0 stays 0."""
+    return max(1, round(steps / every)) * every if steps > 0 else 0
+
+
 class ChunkedRun:
     """Run ``system`` to ``total_steps`` recording every ``record_every`` steps: each chunk's
     rows go through ``observe`` into ``series`` (a :class:`SeriesFile`), then ``guard``;
-    checkpoints every ``CHECKPOINT_MINUTES`` and on SIGINT/SIGTERM into ``outdir`` (none when
+    checkpoints every ``checkpoint_minutes`` of wall clock, every ``checkpoint_every`` steps
+    (rounded to whole rows; 0: none by steps) and on SIGINT/SIGTERM into ``outdir`` (none when
     ``outdir`` is None)."""
 
     def __init__(self, system, total_steps: int, record_every: int, observe, series: SeriesFile | None, guard=None,
                  outdir: Path | None = None, attrs: dict | None = None, frames=None, frame_every: int = 0, status=None,
-                 checkpoint_minutes: float = CHECKPOINT_MINUTES):
+                 checkpoint_minutes: float = CHECKPOINT_MINUTES, checkpoint_every: int = 0):
         self.system, self.total, self.every = system, int(total_steps), int(record_every)
         self.observe, self.series, self.guard = observe, series, guard
         self.outdir, self.attrs = outdir, dict(attrs or {})
@@ -103,7 +112,8 @@ class ChunkedRun:
         # Trajectory frames (trajectory.Trajectory) every whole number of rows.
         self.frames = frames if frame_every > 0 else None
         self.final = frames  # writes final.vtp at the end (snapshot.py draws it)
-        self.frame_every = max(1, round(frame_every / self.every)) * self.every if frame_every > 0 else 0
+        self.frame_every = _whole_rows(frame_every, self.every) if self.frames is not None else 0
+        self.checkpoint_every = _whole_rows(checkpoint_every, self.every) if outdir is not None else 0
         self.started = time.perf_counter()
         self.before = float(self.attrs.get("wall_clock", 0.0))
 
@@ -147,17 +157,20 @@ class ChunkedRun:
                 last = time.monotonic()
             return self.status(rows) if self.status is not None else None
 
-        with _signals(flag):
+        with stop_signals(flag):
             if self.outdir is not None and not (self.outdir / CHECKPOINT).exists():
                 self.checkpoint()  # from the start on, a kill at any moment leaves one to resume from
             if self.frames is not None and self.system.steps % self.frame_every == 0 and self.system.steps not in self.frames.steps:
                 self.frames.write(self.system)  # the first frame (or one an interruption cut off)
             while self.system.steps < self.total:
                 end = self.total
-                if self.frames is not None:
-                    end = min(end, (self.system.steps // self.frame_every + 1) * self.frame_every)
+                for period in (self.frame_every, self.checkpoint_every):  # stop at the next frame or checkpoint
+                    if period:
+                        end = min(end, (self.system.steps // period + 1) * period)
                 self.system.run(end - self.system.steps, self.every, progress=progress, on_chunk=on_chunk)
                 if self.frames is not None and self.system.steps % self.frame_every == 0:
                     self.frames.write(self.system)
+                if self.checkpoint_every and self.system.steps % self.checkpoint_every == 0 and self.system.steps < self.total:
+                    self.checkpoint()
             if self.final is not None:
                 self.final.write_final(self.system)

@@ -14,7 +14,11 @@ mechanism, J; ``energy_residual``, the ledger residual relative to the initial k
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import signal
+import sys
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -28,6 +32,7 @@ from ..geometry import sphere_pair
 from ..preflight import Characteristic, run_checks
 from ..options import Scenario, Section, option, validate
 from ..outputs import write_csv
+from ..runloop import Interrupted, stop_signals
 from ..system import System, concat_records, dissipation
 from .base import RunContext, Study, StudyResult
 
@@ -153,10 +158,12 @@ def collide(
     model: ContactModel | None = None,
     record_every: int = _DEFAULT.run.record_every,
     warn: bool = True,
+    stop=None,
 ) -> CollisionResult:
     """Collide two identical spheres; see the module doc for what is reported. Γa, Γr, the
     hysteresis and separation modes default to those of ``material`` and ``model`` (the
-    engine's defaults when not given)."""
+    engine's defaults when not given). ``stop()``, called after every chunk, ends the
+    collision (raising :class:`~powderdamp.runloop.Interrupted`) when it returns a message."""
     if not (isinstance(velocity, (int, float)) and math.isfinite(velocity) and velocity > 0):
         raise _core.ParameterError(f"`velocity` must be a finite speed > 0 m/s, got {velocity}")
     if not (math.isfinite(angle) and 0.0 <= angle < 90.0):
@@ -198,6 +205,8 @@ def collide(
                 f"the pair neither separated nor stayed in contact for {STICK_CONTACT_TIMES:g} contact times"
             )
         rec = system.run(chunk, record_every, [(0, 1)])
+        if stop is not None and (why := stop()):
+            raise Interrupted(why)
         in_contact = rec["probe_in_contact"][:, 0] > 0
         contact_time += in_contact.sum() * record_every * dt
         alpha = rec["probe_alpha"][:, 0]
@@ -308,16 +317,64 @@ def history_columns(r: CollisionResult) -> dict:
     return columns
 
 
+def _done_file(outdir, i: int):
+    return outdir / f"collision_{i}.partial.h5"
+
+
+def _save_done(path, r: CollisionResult) -> None:
+    """Keep a finished collision of a run (its summary, constants and history), atomically."""
+    import h5py
+
+    tmp = path.with_name(f".{path.name}.tmp")
+    with h5py.File(tmp, "w") as f:
+        f.attrs["summary"] = json.dumps(r.summary())
+        f.attrs["constants"] = json.dumps(r.constants)
+        for k, v in r.history.items():
+            f.create_dataset(f"history/{k}", data=v)
+    os.replace(tmp, path)
+
+
+def _load_done(path) -> CollisionResult | None:
+    """A collision kept by ``_save_done``, or None when there is none (or it is unreadable)."""
+    import h5py
+
+    try:
+        with h5py.File(path, "r") as f:
+            history = {k: f["history"][k][()] for k in f["history"]}
+            return CollisionResult(**json.loads(f.attrs["summary"]), constants=json.loads(f.attrs["constants"]), history=history)
+    except (OSError, KeyError, ValueError, TypeError):
+        return None
+
+
 def run(s: CollisionScenario, ctx: RunContext) -> StudyResult:
     """One collision per speed; writes each contact history, the loop plot and (for several
-    speeds) restitution against speed."""
+    speeds) restitution against speed. Each finished collision is kept in the run directory
+    until the last ends, so an interrupted run (SIGINT/SIGTERM, or killed) resumes with the
+    speeds it had not finished; a collision is deterministic, so the result is that of a run
+    that never stopped."""
     from .. import plots
 
     speeds = s.collision.speeds()
     results, files = [], []
-    for v in speeds:
-        r = collide(velocity=v, angle=s.collision.angle, dt=s.run.dt, radius=s.collision.radius, material=s.material, model=s.contact, record_every=s.run.record_every)
-        results.append(r)
+    flag: dict = {}
+
+    def stop():
+        if "signal" in flag:
+            return (f"interrupted ({signal.Signals(flag['signal']).name}) at speed {len(results) + 1} of {len(speeds)}; "
+                    f"the finished ones are kept: continue with `powderdamp resume {ctx.outdir}`")
+        return None
+
+    with stop_signals(flag):
+        for i, v in enumerate(speeds):
+            r = _load_done(_done_file(ctx.outdir, i)) if ctx.resume else None
+            if r is None:
+                r = collide(velocity=v, angle=s.collision.angle, dt=s.run.dt, radius=s.collision.radius, material=s.material,
+                            model=s.contact, record_every=s.run.record_every, stop=stop)
+                _save_done(_done_file(ctx.outdir, i), r)
+            else:
+                print(f"speed {i + 1} of {len(speeds)} ({v:g} m/s): kept from the interrupted run", file=sys.stderr)
+            results.append(r)
+    for v, r in zip(speeds, results):
         name = "history.csv" if len(speeds) == 1 else f"history_V{v:g}.csv"
         write_csv(ctx.outdir / name, history_columns(r))
         files.append(name)
@@ -327,6 +384,8 @@ def run(s: CollisionScenario, ctx: RunContext) -> StudyResult:
     if len(results) > 1:
         plots.restitution_vs_speed(ctx.outdir / "restitution.png", results)
         files.append("restitution.png")
+    for i in range(len(speeds)):
+        _done_file(ctx.outdir, i).unlink(missing_ok=True)
     summaries = [r.summary() for r in results]
     return StudyResult(summaries if s.collision.velocities else summaries[0], report(summaries), files)
 
@@ -357,4 +416,5 @@ STUDY = Study(
     default_out="runs/collide",
     characteristic=characteristic,
     estimate=estimate,
+    resumable=True,
 )

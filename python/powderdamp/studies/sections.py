@@ -57,6 +57,9 @@ class OutputOptions(Section):
     checkpoint_minutes: float = option(10.0, "min", gt=0)
     """Wall-clock minutes between checkpoints (besides the one at the start and the one on
     SIGINT/SIGTERM; docs/rundirs.md)."""
+    checkpoint_every: int = option(0, "steps", ge=0)
+    """Steps between checkpoints, rounded to whole recorded rows, besides those by the clock;
+    0 writes none by steps."""
 
 
 def check_box(n_x: int, n_z: int, wall_radius: float, powder: PowderOptions) -> None:
