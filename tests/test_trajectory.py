@@ -89,3 +89,21 @@ def test_every_cell_run_writes_a_final_state_and_a_snapshot_and_the_command_draw
     assert r.returncode == 0 and (out / "snapshot_final_coordination.png").exists()
     r = run("snapshot", str(out), "--step", "100")
     assert r.returncode == 2 and "--trajectory-every" in r.stderr
+
+
+def test_a_collision_writes_frames_every_n_steps_and_its_final_state(tmp_path):
+    from powderdamp.studies.base import RunContext
+    from powderdamp.scenario import from_dict
+    from powderdamp.studies.collision import run
+
+    s = from_dict({"schema": 1, "study": "collision", "collision": {"velocity": 0.5}, "output": {"trajectory_every": 1000}})
+    r = run(s, RunContext(outdir=tmp_path))
+    steps = [int(Path(d.get("file")).stem.removeprefix("frame_")) for d in ET.parse(tmp_path / "trajectory.pvd").getroot().iter("DataSet")]
+    assert steps and steps == list(range(0, 1000 * len(steps), 1000)), steps
+    dump = (tmp_path / "trajectory.lammpstrj").read_text().splitlines()
+    assert dump.count("ITEM: TIMESTEP") == len(steps) and dump[4] == "ITEM: BOX BOUNDS ff ff ff"
+    final = ET.parse(tmp_path / "final.vtp").getroot().find("PolyData/Piece")
+    x = values(final, "Points", "positions")
+    gap = np.linalg.norm(x[1] - x[0]) - 2 * s.collision.radius
+    assert gap > 0 and r.summary["restitution"] > 0, "the final state is after the rebound"
+    assert (tmp_path / "snapshot.png").stat().st_size > 1000

@@ -3,7 +3,7 @@ coloured by speed, group, coordination number or the largest contact force on ea
 the disc in greys with a dark rim, so that they stand apart from the powder.
 
 Reads a frame written by the run (``frames/frame_<step>.vtp``, or ``final.vtp``, which every
-shear and piston run writes at its end) with the standard library's XML parser.
+run writes at its end) with the standard library's XML parser.
 """
 
 from __future__ import annotations
@@ -84,7 +84,8 @@ def render(frame: dict, path: Path, colour: str = "speed", title: str = "") -> P
     colours[~free, :3] = np.array([0.55, 0.55, 0.6]) if colour != "group" else colours[~free, :3]
     colours[:, :3] *= shade[:, None]
     edges = np.where(free[:, None], np.array([[0.1, 0.1, 0.1, 0.4]]), np.array([[0.0, 0.0, 0.0, 1.0]]))
-    fig, ax = plt.subplots(figsize=(7, 7 * np.ptp(x[:, 1] + r) / max(np.ptp(x[:, 0] + r), 1e-30) * 0.9 + 1))
+    extent = (x[:, :2] + r[:, None]).max(axis=0) - (x[:, :2] - r[:, None]).min(axis=0)  # of the spheres, x and y
+    fig, ax = plt.subplots(figsize=(7, 7 * extent[1] / max(extent[0], 1e-30) * 0.9 + 1.5))
     coll = EllipseCollection(2 * r[order], 2 * r[order], np.zeros(len(r)), units="xy", offsets=x[order][:, :2],
                              offset_transform=ax.transData, facecolors=colours[order], edgecolors=edges[order], linewidths=0.4)
     ax.add_collection(coll)

@@ -6,7 +6,8 @@
   with cell data ``normal_force`` and ``tangential_force`` (N). ``trajectory.pvd`` indexes the
   frames by time (s) for ParaView; it is rewritten atomically after each frame.
 - ``trajectory.lammpstrj``: a LAMMPS-style text dump (appended) that OVITO reads: per frame
-  ``ITEM: TIMESTEP``, ``ITEM: NUMBER OF ATOMS``, ``ITEM: BOX BOUNDS pp ff pp`` (x, y, z),
+  ``ITEM: TIMESTEP``, ``ITEM: NUMBER OF ATOMS``, ``ITEM: BOX BOUNDS pp ff pp`` (x, y, z; the
+  cells are periodic in x and z; ``ff ff ff`` for a collision),
   ``ITEM: ATOMS id type x y z radius vx vy vz omegax omegay omegaz`` (id from 1, type = group
   + 2: 1 for free particles). SI units throughout.
 
@@ -33,8 +34,10 @@ class Trajectory:
     """Frames of one run in ``outdir`` (see the module doc); ``contact_network`` adds the
     contacts as lines."""
 
-    def __init__(self, outdir: Path, group: np.ndarray, box: tuple[tuple[float, float], ...], contact_network: bool = False):
+    def __init__(self, outdir: Path, group: np.ndarray, box: tuple[tuple[float, float], ...], contact_network: bool = False,
+                 boundary: str = "pp ff pp"):
         self.outdir = Path(outdir)
+        self.boundary = boundary
         self.frames_dir = self.outdir / "frames"
         self.group = np.asarray(group, dtype=np.int64)
         self.box = box
@@ -121,7 +124,7 @@ class Trajectory:
     def _dump(self, step, x, r, v, w) -> None:
         bounds = "\n".join(f"{float(lo)!r} {float(hi)!r}" for lo, hi in self.box)
         head = (
-            f"ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n{len(r)}\nITEM: BOX BOUNDS pp ff pp\n{bounds}\n"
+            f"ITEM: TIMESTEP\n{step}\nITEM: NUMBER OF ATOMS\n{len(r)}\nITEM: BOX BOUNDS {self.boundary}\n{bounds}\n"
             "ITEM: ATOMS id type x y z radius vx vy vz omegax omegay omegaz\n"
         )
         table = np.column_stack([x, r, v, w]).tolist()

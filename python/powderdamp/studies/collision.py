@@ -35,6 +35,7 @@ from ..outputs import write_csv
 from ..runloop import Interrupted, stop_signals
 from ..system import System, concat_records, dissipation
 from .base import RunContext, Study, StudyResult
+from .sections import TrajectoryOptions
 
 
 class CollisionOptions(Section):
@@ -83,6 +84,7 @@ class CollisionScenario(Scenario):
     material: Material = Material()
     contact: ContactModel = ContactModel()
     run: CollisionRunOptions = CollisionRunOptions()
+    output: TrajectoryOptions = TrajectoryOptions()
 
 
 _DEFAULT = CollisionScenario()
@@ -159,11 +161,15 @@ def collide(
     record_every: int = _DEFAULT.run.record_every,
     warn: bool = True,
     stop=None,
+    frames=None,
+    frame_every: int = 0,
 ) -> CollisionResult:
     """Collide two identical spheres; see the module doc for what is reported. Γa, Γr, the
     hysteresis and separation modes default to those of ``material`` and ``model`` (the
     engine's defaults when not given). ``stop()``, called after every chunk, ends the
-    collision (raising :class:`~powderdamp.runloop.Interrupted`) when it returns a message."""
+    collision (raising :class:`~powderdamp.runloop.Interrupted`) when it returns a message.
+    ``frames`` (a :class:`~powderdamp.trajectory.Trajectory`) receives a frame every
+    ``frame_every`` steps (none when 0) and the final state."""
     if not (isinstance(velocity, (int, float)) and math.isfinite(velocity) and velocity > 0):
         raise _core.ParameterError(f"`velocity` must be a finite speed > 0 m/s, got {velocity}")
     if not (math.isfinite(angle) and 0.0 <= angle < 90.0):
@@ -198,13 +204,19 @@ def collide(
     stuck = False
     contact_time = 0.0
     max_alpha = {True: -math.inf, False: float(parts[0]["probe_alpha"][0, 0])}  # in contact, any row
+    frame_every = frame_every if frames is not None else 0
+    if frame_every:
+        frames.write(system)
     while True:
         if system.steps >= MAX_STEPS:
             raise _core.SimulationError(
                 f"the collision at {velocity} m/s had not ended after {MAX_STEPS} steps ({system.time:.3g} s); "
                 f"the pair neither separated nor stayed in contact for {STICK_CONTACT_TIMES:g} contact times"
             )
-        rec = system.run(chunk, record_every, [(0, 1)])
+        n = chunk if not frame_every else min(chunk, frame_every - system.steps % frame_every)
+        rec = system.run(n, record_every, [(0, 1)])
+        if frame_every and system.steps % frame_every == 0:
+            frames.write(system)
         if stop is not None and (why := stop()):
             raise Interrupted(why)
         in_contact = rec["probe_in_contact"][:, 0] > 0
@@ -240,6 +252,8 @@ def collide(
         if gap > reach and separating:
             break
     history = concat_records(parts)
+    if frames is not None:
+        frames.write_final(system)
     total = dissipation(system.ledger())["total"]
     scale = max(e0, c["pc_r"] * c["alpha_f_r"])
     if total < -NET_GAIN_TOLERANCE * scale:
@@ -346,13 +360,26 @@ def _load_done(path) -> CollisionResult | None:
         return None
 
 
+def _trajectory(s: CollisionScenario, outdir):
+    """The trajectory writer of one collision into ``outdir`` (made afresh: frames of an
+    interrupted attempt are dropped), its box the pair's starting extent padded by R."""
+    from ..trajectory import Trajectory
+
+    outdir.mkdir(exist_ok=True)
+    r = s.collision.radius
+    box = ((-3 * r, 3 * r), (-2 * r, 2 * r), (-2 * r, 2 * r))
+    frames = Trajectory(outdir, np.full(2, -1), box, s.output.contact_network, boundary="ff ff ff")
+    frames.resume(-1)
+    return frames
+
+
 def run(s: CollisionScenario, ctx: RunContext) -> StudyResult:
     """One collision per speed; writes each contact history, the loop plot and (for several
     speeds) restitution against speed. Each finished collision is kept in the run directory
     until the last ends, so an interrupted run (SIGINT/SIGTERM, or killed) resumes with the
     speeds it had not finished; a collision is deterministic, so the result is that of a run
     that never stopped."""
-    from .. import plots
+    from .. import plots, snapshot
 
     speeds = s.collision.speeds()
     results, files = [], []
@@ -368,8 +395,10 @@ def run(s: CollisionScenario, ctx: RunContext) -> StudyResult:
         for i, v in enumerate(speeds):
             r = _load_done(_done_file(ctx.outdir, i)) if ctx.resume else None
             if r is None:
+                frames = _trajectory(s, ctx.outdir if len(speeds) == 1 else ctx.outdir / f"V{v:g}")
                 r = collide(velocity=v, angle=s.collision.angle, dt=s.run.dt, radius=s.collision.radius, material=s.material,
-                            model=s.contact, record_every=s.run.record_every, stop=stop)
+                            model=s.contact, record_every=s.run.record_every, stop=stop, frames=frames,
+                            frame_every=s.output.trajectory_every)
                 _save_done(_done_file(ctx.outdir, i), r)
             else:
                 print(f"speed {i + 1} of {len(speeds)} ({v:g} m/s): kept from the interrupted run", file=sys.stderr)
@@ -378,6 +407,10 @@ def run(s: CollisionScenario, ctx: RunContext) -> StudyResult:
         name = "history.csv" if len(speeds) == 1 else f"history_V{v:g}.csv"
         write_csv(ctx.outdir / name, history_columns(r))
         files.append(name)
+    for v in speeds:
+        d = ctx.outdir if len(speeds) == 1 else ctx.outdir / f"V{v:g}"
+        snapshot.render(snapshot.read_frame(d / "final.vtp"), d / "snapshot.png", "speed", f"The pair after the collision at {v:g} m/s")
+    files += ["final.vtp", "snapshot.png"] if len(speeds) == 1 else [f"V{v:g}/" for v in speeds]
     c = results[0].constants
     plots.force_approach_loop(ctx.outdir / "loop.png", results, s.material.gamma_a, s.material.gamma_r, c["r_star"], c["e_star"])
     files.append("loop.png")

@@ -46,14 +46,18 @@ class PowderOptions(Section):
         return r if math.isfinite(r) else self.mean_radius * math.exp(3.5 * self.width)
 
 
-class OutputOptions(Section):
-    """What a run writes besides its time series (section ``[output]``; rundirs.md)."""
+class TrajectoryOptions(Section):
+    """Trajectories of a run (section ``[output]``; rundirs.md)."""
 
     trajectory_every: int = option(0, "steps", ge=0)
     """Steps between trajectory frames for ParaView (frames/*.vtp, trajectory.pvd) and OVITO
     (trajectory.lammpstrj), rounded to whole recorded rows; 0 writes none."""
     contact_network: bool = option(False)
     """Add the contacts to the ParaView frames, as lines carrying normal and tangential force."""
+
+
+class OutputOptions(TrajectoryOptions):
+    """What a run writes besides its time series (section ``[output]``; rundirs.md)."""
     checkpoint_minutes: float = option(10.0, "min", gt=0)
     """Wall-clock minutes between checkpoints (besides the one at the start and the one on
     SIGINT/SIGTERM; docs/rundirs.md)."""
