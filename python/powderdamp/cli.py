@@ -65,7 +65,6 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
     the summary as JSON or as the study's report. With ``check``, print the resolved scenario
     and the diagnostics and stop (nothing is run or written)."""
     from . import preflight
-    from .studies import RunContext
 
     if not resume:
         with _warnings_to_stderr():
@@ -77,34 +76,16 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
         click.echo(scenario.to_toml(), nl=False)
         click.echo(f"# valid {study.name} scenario; would write to {out}", err=True)
         return
-    from .rundir import RunDirectory, atomic_write
-    from .series import provenance
+    from .execution import run_in_directory
+    from .runloop import Interrupted
 
-    from .runloop import CHECKPOINT, PREVIOUS, Interrupted
-
-    with RunDirectory(out, replace=replace, resume=resume) as rd:
-        outdir = rd.path
-        if not resume:
-            atomic_write(outdir / "scenario.toml", scenario.to_toml())
-            write_json(outdir / "diagnostics.json", diag)
-        progress = not (as_json or quiet) and sys.stderr.isatty()
-        ctx = RunContext(outdir=outdir, progress=progress, provenance=provenance(scenario), resume=resume)
-        try:
-            with _warnings_to_stderr():
-                result = study.run(scenario, ctx)
-        except Interrupted as e:
-            click.echo(f"Interrupted: {e}", err=True)
-            raise SystemExit(130) from None
-        except (_core.ParameterError, ValueError):
-            if resume:
-                raise
-            # A bad input found only once the run started (e.g. a packing that cannot be made):
-            # leave nothing half-written behind.
-            rd.discard()
-            raise
-        write_json(outdir / "result.json", result.summary)
-        for name in (CHECKPOINT, PREVIOUS):  # a finished run needs no checkpoint
-            (outdir / name).unlink(missing_ok=True)
+    progress = not (as_json or quiet) and sys.stderr.isatty()
+    try:
+        with _warnings_to_stderr():
+            result, outdir = run_in_directory(study, scenario, out, None if resume else diag, replace, resume, progress)
+    except Interrupted as e:
+        click.echo(f"Interrupted: {e}", err=True)
+        raise SystemExit(130) from None
     if as_json:
         click.echo(to_json(result.summary))
         return
@@ -308,3 +289,50 @@ _register_studies()
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
+
+
+SCHEDULER_HELP = "Address of a running dask scheduler (tcp://host:8786; docs/sweeps.md) [a LocalCluster on this machine]."
+WORKERS_HELP = "Worker processes of the LocalCluster, one thread each [one per core]."
+
+
+@main.command("sweep")
+@click.argument("scenario_file", type=click.Path(dir_okay=False))
+@click.option("--vary", "vary", multiple=True, metavar="KEY=V1,V2,…", help="A scenario key and its values (repeatable; adds to the file's [sweep.vary]).")
+@click.option("--repeats", type=int, default=None, help="Runs per point with seeds powder.seed + 0, 1, … [the file's, else 1].")
+@click.option("--scheduler", default=None, help=SCHEDULER_HELP)
+@click.option("--workers", type=click.IntRange(min=1), default=None, help=WORKERS_HELP)
+@click.option("--out", type=click.Path(file_okay=False), default=None, help="Sweep directory [runs/sweep-<file name>].")
+@click.option("--quick", is_flag=True, help="Apply the file's [sweep.quick] overrides (a short run).")
+@click.option("--check", is_flag=True, help="List the points and stop (nothing is run).")
+@click.option("--replace", is_flag=True, help="Replace a different sweep in the directory, whole.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--quiet", is_flag=True, help=QUIET_HELP)
+@_friendly_errors
+def sweep_cmd(scenario_file, vary, repeats, scheduler, workers, out, quick, check, replace, as_json, quiet):
+    """Run a grid of SCENARIO_FILE's runs (any study) on dask.distributed: one run directory per
+    point under OUT/points/, results.csv (one row per point and repeat) and a plot of the output
+    against the first varied key with error bars. Run again, it skips finished points and
+    resumes interrupted ones; a failed point is recorded and the others go on (docs/sweeps.md)."""
+    from . import sweep
+
+    s = sweep.load(scenario_file, list(vary), repeats, quick)
+    out = Path(out or f"runs/sweep-{Path(scenario_file).stem}")
+    if check:
+        for p in s.points:
+            click.echo(f"{p.name}: " + ", ".join(f"{k} = {v}" for k, v in p.values.items()))
+        click.echo(f"# {len(s.points)} runs of the {s.base.study} study; would write to {out}", err=True)
+        return
+    progress = not (as_json or quiet) and sys.stderr.isatty()
+    r = sweep.run(s, out, scheduler=scheduler, workers=workers, replace=replace, progress=progress)
+    if as_json:
+        click.echo(to_json(r.summary(out)))
+        return
+    for row in r.rows:
+        value = row.get(s.output)
+        shown = f"{value:.4g}" if isinstance(value, float) else str(value)
+        click.echo(f"{row['name']}: {row['status']}" + (f"  {s.output} = {shown}" if row["status"] == "done" else f"  {row['error']}"))
+    c = r.counts
+    click.echo(f"{c['done']} of {c['points']} points done ({c['reused']} from an earlier run, {c['resumed']} resumed), {c['failed']} failed; "
+               f"wrote {out}/ ({', '.join(r.files)})")
+    if c["failed"]:
+        raise SystemExit(1)

@@ -13,8 +13,9 @@ import numpy as np  # noqa: E402
 from . import _core  # noqa: E402
 
 
-def _save(fig, ax, path: Path) -> Path:
-    ax.legend(fontsize=8)
+def _save(fig, ax, path: Path, legend: bool = True) -> Path:
+    if legend:
+        ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
@@ -137,3 +138,38 @@ def free_decay(path: Path, series: dict, empty: dict, rest: float, summary: dict
     ax.set_xlabel("time (ms)")
     ax.set_ylabel("disc displacement from rest (µm)")
     return _save(fig, ax, path)
+
+
+def errorbar_plot(path: Path, series, xkey: str, ykey: str, log_x: bool = False, log_y: bool = False, title: str = "") -> Path:
+    """``series`` (sweep.Series: label, x, y, err) as points with error bars joined by lines."""
+    fig, ax = plt.subplots(figsize=(6, 4.5))
+    for s in series:
+        ax.errorbar(s.x, s.y, yerr=s.err, fmt="o-", capsize=3, label=s.label or None)
+    if log_x:
+        ax.set_xscale("log")
+    if log_y:
+        ax.set_yscale("log")
+    ax.set_xlabel(xkey)
+    ax.set_ylabel(ykey)
+    if title:
+        ax.set_title(title)
+    return _save(fig, ax, path, legend=any(s.label for s in series))
+
+
+def mechanism_plot(path: Path, x, stress, stress_err, by_mechanism: dict, xlabel: str, ylabel: str, mech_label: str,
+                   log_x: bool = False, title: str = "") -> Path:
+    """The main output (left) and the dissipation split by mechanism (right) against x."""
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4.3))
+    a.errorbar(x, stress, yerr=stress_err, fmt="o-", capsize=3, color="k")
+    a.set_xlabel(xlabel)
+    a.set_ylabel(ylabel)
+    for name, values in by_mechanism.items():
+        b.plot(x, values, "o-", label=name)
+    b.set_xlabel(xlabel)
+    b.set_ylabel(mech_label)
+    for ax in (a, b):
+        if log_x:
+            ax.set_xscale("log")
+    if title:
+        fig.suptitle(title)
+    return _save(fig, b, path)

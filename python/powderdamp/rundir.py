@@ -48,8 +48,10 @@ class RunDirectory:
     """The directory of one run (a context manager holding its lock). ``replace``: remove what
     an earlier run left there first; otherwise a directory with files in it is refused."""
 
-    def __init__(self, path: str | Path, replace: bool = False, flag: str = "--out", resume: bool = False):
+    def __init__(self, path: str | Path, replace: bool = False, flag: str = "--out", resume: bool = False,
+                 marker: str = "scenario.toml"):
         self.path = Path(path)
+        self.marker = marker  # the file a run to resume must have left (a sweep: sweep.toml)
         self.replace = replace
         self.resume = resume
         self.flag = flag
@@ -78,8 +80,8 @@ class RunDirectory:
                 f"in use by another run (process {holder.get('pid')} on {holder.get('host')}, started {holder.get('started')}): "
                 f"wait for it or choose another directory"
             )
-        if self.resume and not (self.path / "scenario.toml").exists():
-            self._refuse("holds no run to resume (no scenario.toml)")
+        if self.resume and not (self.path / self.marker).exists():
+            self._refuse(f"holds no run to resume (no {self.marker})")
         if self.path.exists() and any(self.path.iterdir()) and not self.resume:
             if not self.replace:
                 names = ", ".join(sorted(p.name for p in self.path.iterdir())[:4])

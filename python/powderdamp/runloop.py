@@ -16,6 +16,7 @@ import hashlib
 import json
 import os
 import signal
+import threading
 import time
 from contextlib import contextmanager
 from pathlib import Path
@@ -39,10 +40,15 @@ class Interrupted(Exception):
 @contextmanager
 def stop_signals(flag: dict):
     """Within the block, SIGINT and SIGTERM set ``flag["signal"]`` instead of stopping the
-    process: the run stops where it can keep what it did."""
+    process: the run stops where it can keep what it did. Outside the main thread (a task of
+    a sweep's worker, sweep.py) signals cannot be caught and are left to the process."""
 
     def handler(signum, frame):
         flag["signal"] = signum
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
 
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:

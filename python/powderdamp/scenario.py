@@ -34,11 +34,11 @@ def from_dict(data: dict) -> Scenario:
     return validate(study.scenario, data)
 
 
-def load(path: str | Path) -> Scenario:
-    """Read and validate a scenario file."""
+def read_toml(path: str | Path) -> dict:
+    """The parsed TOML of a scenario file, with errors a user can act on."""
     p = Path(path)
     try:
-        data = tomllib.loads(p.read_text())
+        return tomllib.loads(p.read_text())
     except FileNotFoundError:
         raise ParameterError(f"scenario file not found: {p}") from None
     except IsADirectoryError:
@@ -47,6 +47,13 @@ def load(path: str | Path) -> Scenario:
         raise ParameterError(f"{p}: not a text file") from None
     except tomllib.TOMLDecodeError as e:
         raise ParameterError(f"{p}: not valid TOML: {e}") from None
+
+
+def load(path: str | Path) -> Scenario:
+    """Read and validate a scenario file (a sweep's file is refused: ``powderdamp sweep``)."""
+    data = read_toml(path)
+    if isinstance(data, dict) and "sweep" in data:
+        raise ParameterError(f"{path} defines a sweep (its [sweep] table): run it with `powderdamp sweep {path}`")
     return from_dict(data)
 
 

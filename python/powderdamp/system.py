@@ -7,6 +7,8 @@ returns the recorded observables as numpy arrays; see :meth:`System.run` for the
 
 from __future__ import annotations
 
+import os
+
 import sys
 import time
 from dataclasses import dataclass
@@ -74,6 +76,19 @@ def _vec3s(name: str, a, n: int) -> np.ndarray:
     return arr
 
 
+THREADS_VARIABLE = "POWDERDAMP_THREADS"
+"""Environment variable: threads of every system made in this process (default one per core;
+a sweep's workers set 1, sweep.py). Results are bit-identical for any thread count."""
+
+
+def _threads_from_environment(inner) -> None:
+    value = os.environ.get(THREADS_VARIABLE, "").strip()
+    if value:
+        if not value.isdigit() or int(value) < 1:
+            raise _core.ParameterError(f"{THREADS_VARIABLE} must be a whole number >= 1, got {value!r}")
+        inner.set_threads(int(value))
+
+
 class System:
     """A particle system. All quantities SI.
 
@@ -137,6 +152,7 @@ class System:
             [float(g) for g in gravity],
             None if skin is None else float(skin),
         )
+        _threads_from_environment(self._inner)
 
     # -- checkpoints -----------------------------------------------------------------------
     def to_bytes(self) -> bytes:
@@ -151,6 +167,7 @@ class System:
         Python descriptions kept beside the engine's state)."""
         s = cls.__new__(cls)
         s._inner = _core.System.from_bytes(bytes(data))
+        _threads_from_environment(s._inner)
         s.materials = list(materials) or [Material()]
         s.model = model or ContactModel()
         s.domain = domain or Domain()
@@ -161,6 +178,7 @@ class System:
 
     def __setstate__(self, d: dict) -> None:
         self._inner = _core.System.from_bytes(d["state"])
+        _threads_from_environment(self._inner)
         self.materials, self.model, self.domain = d["materials"], d["model"], d["domain"]
 
     # -- state ---------------------------------------------------------------------------

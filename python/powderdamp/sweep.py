@@ -1,0 +1,458 @@
+"""Parameter sweeps: a grid of runs of one study, executed as tasks on dask.distributed.
+
+A sweep is a scenario (any study) and the keys to vary: ``--vary KEY=V1,V2,…`` on the command
+line or a ``[sweep]`` table in the scenario file (:class:`SweepOptions`). The grid is the
+product of the varied values, each run ``repeats`` times with the seed ``powder.seed + r``.
+Every point is a run directory of its own under ``OUT/points/`` (rundir.py), so a sweep run
+again skips the finished points (``result.json``), resumes the interrupted ones from their
+checkpoints (execution.can_resume) and runs the rest. A point that fails is recorded with its
+error (``error.json`` in its directory, a row of the table) and the others go on.
+
+Outputs in ``OUT``: ``sweep.toml`` (the base scenario and the resolved ``[sweep]`` table; a
+second, different sweep into the same directory is refused), ``results.csv`` (one row per
+point and repeat: the varied values, the status, every scalar of the point's summary; nested
+keys dotted, ``dissipated.friction``), ``results.json`` and a plot of the chosen output
+against the first varied key, one line per combination of the others, with error bars: the
+spread of the repeats (standard error of their mean) when there are several, otherwise the
+run's own error key (e.g. ``shear_stress_stderr``). docs/sweeps.md.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import itertools
+import json
+import math
+import os
+import re
+import time
+import traceback
+import warnings
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
+
+from . import _core
+from .options import Scenario, validate
+from .outputs import to_json, write_json
+from .rundir import RunDirectory, atomic_write
+
+SWEEP_FILE = "sweep.toml"
+POINTS = "points"
+Value = bool | int | float | str
+
+
+class SweepOptions(BaseModel):
+    """The ``[sweep]`` table of a scenario file (all optional; the command line adds to it)."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    vary: dict[str, list[Value]] = Field(default_factory=dict)
+    """Dotted scenario key → the values it takes (``"powder.solid_fraction" = [0.4, 0.5]``)."""
+    repeats: int = Field(1, ge=1)
+    """Runs of each point, seeds ``powder.seed + 0, 1, …`` (studies with a packing only)."""
+    output: str | None = None
+    """Summary key plotted and judged (dotted for nested keys); default: the study's main one."""
+    error: str | None = None
+    """Summary key of a run's own error bar; default: the study's (``shear_stress_stderr``)."""
+    log_x: bool = False
+    log_y: bool = False
+    quick: dict[str, Value] = Field(default_factory=dict)
+    """Dotted scenario key → value, applied to every point with ``--quick`` (a short run)."""
+    title: str = ""
+
+
+MAIN_OUTPUT = {"shear": ("shear_stress_mean", "shear_stress_stderr"), "piston": ("energy_per_cycle_mean", "energy_per_cycle_stderr"),
+               "collision": ("restitution", None)}
+"""Each study's main observable and its error key (a study missing here names none)."""
+SEED_KEY = "powder.seed"
+
+
+@dataclass
+class Point:
+    """One run of the grid."""
+
+    index: int
+    values: dict[str, Any]
+    repeat: int
+    name: str
+    scenario: Scenario
+
+
+@dataclass
+class Sweep:
+    """A resolved sweep: its base scenario, options and points."""
+
+    base: Scenario
+    options: SweepOptions
+    points: list[Point] = field(default_factory=list)
+
+    @property
+    def output(self) -> str:
+        return self.options.output or MAIN_OUTPUT.get(self.base.study, ("",))[0]
+
+    @property
+    def error(self) -> str | None:
+        return self.options.error if self.options.output else (self.options.error or MAIN_OUTPUT.get(self.base.study, ("", None))[1])
+
+    def definition(self) -> str:
+        """The TOML of the sweep (the base scenario and its [sweep] table), stored in the
+        sweep directory: a rerun into it must define the same sweep."""
+        table = ["[sweep]", f"repeats = {self.options.repeats}", f"log_x = {str(self.options.log_x).lower()}",
+                 f"log_y = {str(self.options.log_y).lower()}", f"output = {json.dumps(self.output)}", f"title = {json.dumps(self.options.title)}"]
+        if self.error:
+            table.append(f"error = {json.dumps(self.error)}")
+        table.append("[sweep.vary]")
+        table += [f"{json.dumps(k)} = {json.dumps(v)}" for k, v in self.options.vary.items()]
+        return self.base.to_toml() + "\n" + "\n".join(table) + "\n"
+
+
+def parse_vary(text: str) -> tuple[str, list[Value]]:
+    """``KEY=V1,V2,…`` → the key and its values (numbers, true/false, or text)."""
+    key, sep, values = text.partition("=")
+    key = key.strip()
+    if not sep or not key or not values.strip():
+        raise _core.ParameterError(f"`--vary {text}`: write KEY=V1,V2,… (e.g. --vary powder.solid_fraction=0.4,0.5)")
+    out = []
+    for v in values.split(","):
+        v = v.strip()
+        try:
+            out.append(_literal(v))
+        except ValueError:
+            raise _core.ParameterError(f"`--vary {text}`: an empty value") from None
+    return key, out
+
+
+def _literal(v: str) -> Value:
+    if not v:
+        raise ValueError(v)
+    if v in ("true", "false"):
+        return v == "true"
+    try:
+        return int(v)
+    except ValueError:
+        pass
+    try:
+        return float(v)
+    except ValueError:
+        return v
+
+
+def _field_type(scenario_cls, key: str):
+    """The annotation of a dotted key of a scenario model, or None when it has none."""
+    cls = scenario_cls
+    annotation = None
+    for part in key.split("."):
+        fields = getattr(cls, "model_fields", {})
+        if part not in fields:
+            return None
+        annotation = fields[part].annotation
+        cls = annotation
+    return annotation
+
+
+def _set(data: dict, key: str, value) -> None:
+    *sections, last = key.split(".")
+    d = data
+    for s in sections:
+        d = d.setdefault(s, {})
+        if not isinstance(d, dict):
+            raise _core.ParameterError(f"`{key}`: {s} is not a section")
+    d[last] = value
+
+
+def _coerce(scenario_cls, key: str, value):
+    """Whole numbers given for a real-valued key become reals (``1`` for ``material.gamma_r``)."""
+    if _field_type(scenario_cls, key) is float and type(value) is int:
+        return float(value)
+    return value
+
+
+def _slug(key: str, value) -> str:
+    text = f"{key.split('.')[-1]}-{value:g}" if isinstance(value, float) else f"{key.split('.')[-1]}-{value}"
+    return re.sub(r"[^A-Za-z0-9._-]", "_", text)
+
+
+def build(base: Scenario, options: SweepOptions, quick: bool = False) -> Sweep:
+    """The points of a sweep, each scenario validated (a bad key or value is refused before
+    anything runs, naming the key)."""
+    from . import studies
+
+    cls = type(base)
+    data = base.model_dump(by_alias=True)
+    if quick:
+        for k, v in options.quick.items():
+            _set(data, k, _coerce(cls, k, v))
+        base = validate(cls, data, name_of=lambda loc: "sweep.quick: " + ".".join(map(str, loc)))
+        data = base.model_dump(by_alias=True)
+    for k, values in options.vary.items():
+        if not values:
+            raise _core.ParameterError(f"`sweep.vary` {k}: give at least one value")
+        if _field_type(cls, k) is None:
+            raise _core.ParameterError(f"`--vary {k}`: not a key of a {base.study} scenario (see `powderdamp schema {base.study}`)")
+    if options.repeats > 1 and _field_type(cls, SEED_KEY) is None:
+        raise _core.ParameterError(f"`--repeats {options.repeats}`: a {base.study} run has no seed (it is deterministic): use 1")
+    if SEED_KEY in options.vary and options.repeats > 1:
+        raise _core.ParameterError(f"`--repeats` draws the seeds itself: do not also vary {SEED_KEY}")
+    study = studies.get(base.study)
+    sweep = Sweep(base=base, options=options)
+    keys = list(options.vary)
+    grid = list(itertools.product(*(options.vary[k] for k in keys))) if keys else [()]
+    seed0 = data.get("powder", {}).get("seed", 0)
+    for i, combo in enumerate(grid):
+        for r in range(options.repeats):
+            d = json.loads(json.dumps(data))
+            values = {k: _coerce(cls, k, v) for k, v in zip(keys, combo)}
+            for k, v in values.items():
+                _set(d, k, v)
+            if options.repeats > 1:
+                _set(d, SEED_KEY, seed0 + r)
+            scenario = validate(cls, d, name_of=lambda loc: ".".join(map(str, loc)))
+            _preflight(study, scenario, values)
+            name = "_".join([f"{i:03d}", *(_slug(k, v) for k, v in values.items())] + ([f"r{r}"] if options.repeats > 1 else []))
+            sweep.points.append(Point(index=i, values=values, repeat=r, name=name, scenario=scenario))
+    return sweep
+
+
+def _preflight(study, scenario, values: dict) -> None:
+    """Refuse, before anything runs, a point whose time step cannot resolve its contacts."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            study.preflight(scenario)
+        except _core.ParameterError as e:
+            at = ", ".join(f"{k} = {v}" for k, v in values.items()) or "the base scenario"
+            raise _core.ParameterError(f"the point {at}: {e}") from None
+
+
+def load(path: str | Path, vary: list[str] = (), repeats: int | None = None, quick: bool = False) -> Sweep:
+    """A sweep from a scenario file (its ``[sweep]`` table, if any) and the command line's
+    ``--vary`` (added to the file's, or replacing a key it also names) and ``--repeats``."""
+    from .scenario import from_dict, read_toml
+
+    data = read_toml(path)
+    table = data.pop("sweep", {})
+    if not isinstance(table, dict):
+        raise _core.ParameterError(f"{path}: `sweep` must be a table")
+    options = validate(SweepOptions, table, name_of=lambda loc: "sweep." + ".".join(map(str, loc)))
+    more = dict(parse_vary(v) for v in vary)
+    options = options.model_copy(update={"vary": {**options.vary, **more}, **({"repeats": repeats} if repeats else {})})
+    if options.repeats < 1:
+        raise _core.ParameterError(f"`--repeats` must be >= 1, got {options.repeats}")
+    return build(from_dict(data), options, quick)
+
+
+# -- running -------------------------------------------------------------------------------
+
+def run_point(scenario_toml: str, outdir: str) -> dict:
+    """Run one point into ``outdir`` (a task on a worker): reuse a finished run, resume an
+    interrupted one, else run it afresh. Never raises: a failure is returned and kept in
+    ``error.json``."""
+    from .execution import can_resume, run_in_directory
+    from .scenario import from_dict, tomllib
+    from .system import THREADS_VARIABLE
+    from . import studies
+
+    os.environ.setdefault(THREADS_VARIABLE, "1")  # one worker process per core, one thread each
+    out = Path(outdir)
+    t0 = time.perf_counter()
+    if (out / "result.json").exists():
+        return {"status": "done", "reused": True, "summary": json.loads((out / "result.json").read_text()), "seconds": 0.0}
+    try:
+        scenario = from_dict(tomllib.loads(scenario_toml))
+        study = studies.get(scenario.study)
+        resume = can_resume(out)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            diagnostics = None if resume else study.preflight(scenario)
+            result, _ = run_in_directory(study, scenario, out, diagnostics, replace=not resume, resume=resume)
+        return {"status": "done", "reused": False, "resumed": resume, "summary": json.loads(to_json(result.summary)),
+                "seconds": time.perf_counter() - t0}
+    except Exception as e:  # noqa: BLE001 - a failed point is recorded, the others go on
+        message = f"{type(e).__name__}: {e}"
+        out.mkdir(parents=True, exist_ok=True)
+        write_json(out / "error.json", {"error": message, "traceback": traceback.format_exc()})
+        return {"status": "failed", "error": message, "seconds": time.perf_counter() - t0}
+
+
+def _client(scheduler: str | None, workers: int | None):
+    """A dask client: on the cluster at ``scheduler``, or a LocalCluster of ``workers``
+    single-threaded worker processes (default one per core)."""
+    import logging
+
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        try:
+            return Client(scheduler, timeout="20s"), None
+        except (OSError, TimeoutError) as e:
+            raise _core.ParameterError(f"`--scheduler {scheduler}`: no dask scheduler answered ({e})") from None
+    n = workers or os.cpu_count() or 1
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                           silence_logs=logging.ERROR, env={"POWDERDAMP_THREADS": "1"})
+    return Client(cluster), cluster
+
+
+@dataclass
+class SweepRun:
+    """What a sweep did: its rows (one per point and repeat), the files it wrote and counts."""
+
+    rows: list[dict]
+    files: list[str]
+    counts: dict
+
+    def summary(self, out: Path) -> dict:
+        return {"out": str(out), **self.counts, "table": "results.csv", "plot": self.files[-1] if self.files else None, "results": self.rows}
+
+
+def run(sweep: Sweep, out: str | Path, scheduler: str | None = None, workers: int | None = None, replace: bool = False,
+        progress: bool = False) -> SweepRun:
+    """Run ``sweep`` into ``out`` on dask (see the module doc)."""
+    from distributed import as_completed
+
+    out = Path(out)
+    definition = sweep.definition()
+    stored = out / SWEEP_FILE
+    same = stored.exists() and stored.read_text() == definition
+    if stored.exists() and not same and not replace:
+        raise _core.ParameterError(f"`--out` {out}: holds a different sweep ({SWEEP_FILE} differs): add --replace to replace it whole, "
+                                   f"or choose another directory")
+    rows: dict[str, dict] = {}
+    with RunDirectory(out, replace=replace and not same, resume=same, flag="--out", marker=SWEEP_FILE):
+        atomic_write(stored, definition)
+        (out / POINTS).mkdir(exist_ok=True)
+        client, cluster = _client(scheduler, workers)
+        bar = None
+        try:
+            futures = {client.submit(run_point, p.scenario.to_toml(), str((out / POINTS / p.name).resolve()), pure=False, key=f"point-{p.name}-{os.getpid()}-{time.time_ns()}"): p
+                       for p in sweep.points}
+            if progress:
+                from tqdm import tqdm
+
+                bar = tqdm(total=len(futures), desc="points", unit="run", dynamic_ncols=True)
+            for fut in as_completed(futures):
+                p = futures[fut]
+                try:
+                    outcome = fut.result()
+                except Exception as e:  # noqa: BLE001 - a worker lost: the point failed
+                    outcome = {"status": "failed", "error": f"{type(e).__name__}: {e}"}
+                rows[p.name] = _row(sweep, p, outcome)
+                _write_table(out, sweep, rows)
+                if bar is not None:
+                    bar.update(1)
+                    bar.set_postfix_str(f"{sum(r['status'] == 'failed' for r in rows.values())} failed")
+        finally:
+            if bar is not None:
+                bar.close()
+            client.close()
+            if cluster is not None:
+                cluster.close()
+        ordered = [rows[p.name] for p in sweep.points]
+        files = ["results.csv", "results.json"]
+        plot = plot_sweep(out, sweep, ordered)
+        if plot:
+            files.append(plot)
+    counts = {"points": len(ordered), "done": sum(r["status"] == "done" for r in ordered),
+              "failed": sum(r["status"] == "failed" for r in ordered), "reused": sum(bool(r.get("reused")) for r in ordered),
+              "resumed": sum(bool(r.get("resumed")) for r in ordered)}
+    return SweepRun(rows=ordered, files=files, counts=counts)
+
+
+def _flatten(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        elif isinstance(v, (bool, int, float, str)) or v is None:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _row(sweep: Sweep, p: Point, outcome: dict) -> dict:
+    row = {"point": p.index, "name": p.name, **p.values, "repeat": p.repeat}
+    if sweep.options.repeats > 1:
+        row[SEED_KEY] = p.scenario.powder.seed
+    row.update(status=outcome["status"], error=outcome.get("error", ""), reused=bool(outcome.get("reused")),
+               resumed=bool(outcome.get("resumed")), seconds=outcome.get("seconds"))
+    summary = outcome.get("summary")
+    if isinstance(summary, dict):
+        row.update(_flatten(summary))
+    return row
+
+
+def _write_table(out: Path, sweep: Sweep, rows: dict[str, dict]) -> None:
+    """results.csv and results.json, rewritten whole (atomically) as each point ends, in grid order."""
+    ordered = [rows[p.name] for p in sweep.points if p.name in rows]
+    columns: list[str] = []
+    for r in ordered:
+        columns += [k for k in r if k not in columns]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=columns)
+    w.writeheader()
+    for r in ordered:
+        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in columns})
+    atomic_write(out / "results.csv", buf.getvalue())
+    atomic_write(out / "results.json", to_json(ordered) + "\n")
+
+
+# -- reading the results --------------------------------------------------------------------
+
+@dataclass
+class Series:
+    """The output against the first varied key for one combination of the other varied keys:
+    the mean of the repeats and its error bar at each x."""
+
+    label: str
+    x: np.ndarray
+    y: np.ndarray
+    err: np.ndarray
+    n: np.ndarray
+
+
+def aggregate(sweep: Sweep, rows: list[dict], output: str | None = None, error: str | None = None) -> list[Series]:
+    """Group the finished rows: mean over repeats, error bar = standard error of the repeats'
+    mean when there are several, else the run's own error key (0 when it has none)."""
+    output = output or sweep.output
+    error = error if output != sweep.output or error else sweep.error
+    keys = list(sweep.options.vary)
+    xkey, others = (keys[0], keys[1:]) if keys else (None, [])
+    groups: dict[tuple, dict] = {}
+    for r in rows:
+        if r["status"] != "done" or not isinstance(r.get(output), (int, float)) or isinstance(r.get(output), bool):
+            continue
+        g = groups.setdefault(tuple(r[k] for k in others), {})
+        g.setdefault(r[xkey] if xkey else 0, []).append(r)
+    series = []
+    for combo, byx in groups.items():
+        xs = sorted(byx)
+        y, e, n = [], [], []
+        for x in xs:
+            vals = np.array([float(r[output]) for r in byx[x]])
+            y.append(vals.mean())
+            n.append(len(vals))
+            if len(vals) > 1:
+                e.append(vals.std(ddof=1) / math.sqrt(len(vals)))
+            else:
+                own = byx[x][0].get(error) if error else None
+                e.append(float(own) if isinstance(own, (int, float)) and own is not None and math.isfinite(own) else 0.0)
+        label = ", ".join(f"{k.split('.')[-1]} = {v}" for k, v in zip(others, combo))
+        series.append(Series(label, np.array(xs, dtype=float), np.array(y), np.array(e), np.array(n)))
+    return series
+
+
+def plot_sweep(out: Path, sweep: Sweep, rows: list[dict], output: str | None = None, name: str | None = None) -> str | None:
+    """The chosen output against the first varied key, with error bars; the file's name."""
+    from .plots import errorbar_plot
+
+    output = output or sweep.output
+    series = aggregate(sweep, rows, output)
+    keys = list(sweep.options.vary)
+    if not keys or not series:
+        return None
+    name = name or f"{output.replace('.', '_')}.png"
+    errorbar_plot(out / name, series, keys[0], output, sweep.options.log_x, sweep.options.log_y, sweep.options.title)
+    return name
