@@ -211,22 +211,22 @@ def build(base: Scenario, options: SweepOptions, quick: bool = False) -> Sweep:
                 _set(d, k, v)
             if options.repeats > 1:
                 _set(d, SEED_KEY, seed0 + r)
-            scenario = validate(cls, d, name_of=lambda loc: ".".join(map(str, loc)))
-            _preflight(study, scenario, values)
+            try:
+                scenario = validate(cls, d, name_of=lambda loc: ".".join(map(str, loc)))
+                _preflight(study, scenario)
+            except _core.ParameterError as e:
+                at = ", ".join(f"{k} = {v}" for k, v in values.items()) or "the base scenario"
+                raise _core.ParameterError(f"the point {at}: {e}") from None
             name = "_".join([f"{i:03d}", *(_slug(k, v) for k, v in values.items())] + ([f"r{r}"] if options.repeats > 1 else []))
             sweep.points.append(Point(index=i, values=values, repeat=r, name=name, scenario=scenario))
     return sweep
 
 
-def _preflight(study, scenario, values: dict) -> None:
+def _preflight(study, scenario) -> None:
     """Refuse, before anything runs, a point whose time step cannot resolve its contacts."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        try:
-            study.preflight(scenario)
-        except _core.ParameterError as e:
-            at = ", ".join(f"{k} = {v}" for k, v in values.items()) or "the base scenario"
-            raise _core.ParameterError(f"the point {at}: {e}") from None
+        study.preflight(scenario)
 
 
 def load(path: str | Path, vary: list[str] = (), repeats: int | None = None, quick: bool = False) -> Sweep:

@@ -1,0 +1,118 @@
+"""Parameter sweeps on dask.distributed (sweep.py): the grid, bit-identity with the points run
+one by one, a killed sweep finishing only its missing points, failures recorded."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from powderdamp import ParameterError
+from powderdamp import sweep as sw
+from powderdamp.scenario import from_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+SHEAR = {"schema": 1, "study": "shear", "cell": {"n_x": 8, "n_z": 4, "gap": 2.5e-4, "wall_speed": 1.0},
+         "powder": {"solid_fraction": 0.5, "seed": 1}, "run": {"duration": 2e-5, "dt": 1e-9, "bin_steps": 100}}
+SLOW_COLLISION = "schema = 1\nstudy = \"collision\"\n[run]\ndt = 5e-12\n"
+
+
+def cli(*args, timeout=600):
+    return subprocess.run([sys.executable, "-m", "powderdamp", *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+
+
+def _file(tmp_path, text: str, name="s.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+def _stable(result: dict) -> dict:
+    return {k: v for k, v in result.items() if k not in ("wall_clock", "steps_per_second", "packing_seconds")}
+
+
+def test_the_grid_is_the_product_of_the_varied_values_with_seeds_for_repeats(tmp_path):
+    base = from_dict(SHEAR).to_toml()
+    table = '\n[sweep]\nrepeats = 2\nquick = { "run.duration" = 1e-5 }\n[sweep.vary]\n"material.gamma_r" = [1, 3.2]\n'
+    s = sw.load(_file(tmp_path, base + table), ["powder.solid_fraction=0.45,0.5"], quick=True)
+    assert len(s.points) == 2 * 2 * 2
+    assert [(p.values["material.gamma_r"], p.values["powder.solid_fraction"], p.scenario.powder.seed) for p in s.points[:4]] == [
+        (1.0, 0.45, 1), (1.0, 0.45, 2), (1.0, 0.5, 1), (1.0, 0.5, 2)]
+    assert all(type(p.scenario.material.gamma_r) is float and p.scenario.run.duration == 1e-5 for p in s.points)
+    assert len({p.name for p in s.points}) == len(s.points)
+    assert s.output == "shear_stress_mean" and s.error == "shear_stress_stderr"
+    with pytest.raises(ParameterError, match="not a key of a shear scenario"):
+        sw.load(_file(tmp_path, base), ["powder.solidfraction=0.4"])
+    with pytest.raises(ParameterError, match="powder.solid_fraction"):
+        sw.load(_file(tmp_path, base), ["powder.solid_fraction=0.4,0.9"])
+    with pytest.raises(ParameterError, match="KEY=V1"):
+        sw.load(_file(tmp_path, base), ["powder.solid_fraction"])
+    with pytest.raises(ParameterError, match="the point .*run.dt = 1e-06"):
+        sw.load(_file(tmp_path, base), ["run.dt=1e-9,1e-6"])
+    with pytest.raises(ParameterError, match="no seed"):
+        sw.load(_file(tmp_path, "schema = 1\nstudy = \"collision\"\n"), [], repeats=3)
+    with pytest.raises(ParameterError, match="powderdamp sweep"):
+        __import__("powderdamp.scenario").scenario.load(_file(tmp_path, base + table))
+
+
+def test_a_sweep_on_two_workers_gives_the_points_run_one_by_one_bit_for_bit(tmp_path):
+    f = _file(tmp_path, from_dict(SHEAR).to_toml())
+    out = tmp_path / "sweep"
+    r = cli("sweep", str(f), "--vary", "powder.solid_fraction=0.45,0.55", "--vary", "cell.wall_speed=0.5,1", "--workers", "2",
+            "--out", str(out), "--json")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["points"] == 4 and summary["done"] == 4 and summary["failed"] == 0
+    rows = list(csv.DictReader(open(out / "results.csv")))
+    assert [row["status"] for row in rows] == ["done"] * 4
+    for row in rows:
+        point = out / "points" / row["name"]
+        alone = tmp_path / f"alone-{row['name']}"
+        one = cli("run", str(point / "scenario.toml"), "--out", str(alone), "--json")
+        assert one.returncode == 0, one.stderr
+        assert (alone / "timeseries.csv").read_bytes() == (point / "timeseries.csv").read_bytes(), row["name"]
+        assert _stable(json.loads(one.stdout)) == _stable(json.loads((point / "result.json").read_text()))
+        assert float(row["shear_stress_mean"]) == json.loads(one.stdout)["shear_stress_mean"]
+    assert (out / "shear_stress_mean.png").stat().st_size > 1000
+
+
+def test_a_killed_sweep_run_again_finishes_only_the_missing_points(tmp_path):
+    f = _file(tmp_path, SLOW_COLLISION)
+    out = tmp_path / "sweep"
+    args = [sys.executable, "-m", "powderdamp", "sweep", str(f), "--vary", "collision.velocity=0.3,0.4,0.5,0.6,0.7,0.8",
+            "--workers", "2", "--out", str(out), "--quiet"]
+    proc = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(list(out.glob("points/*/result.json"))) < 2:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # the sweep and its workers, at once
+    proc.wait()
+    finished = {p.parent.name: p.stat().st_mtime_ns for p in out.glob("points/*/result.json")}
+    assert 2 <= len(finished) < 6, "killed part way"
+    r = cli("sweep", str(f), "--vary", "collision.velocity=0.3,0.4,0.5,0.6,0.7,0.8", "--workers", "2", "--out", str(out), "--json")
+    assert r.returncode == 0, r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["done"] == 6 and summary["reused"] == len(finished)
+    for name, mtime in finished.items():
+        assert (out / "points" / name / "result.json").stat().st_mtime_ns == mtime, f"{name} was run again"
+    straight = cli("sweep", str(f), "--vary", "collision.velocity=0.3,0.4,0.5,0.6,0.7,0.8", "--workers", "2",
+                   "--out", str(tmp_path / "straight"), "--json")
+    assert [x["restitution"] for x in json.loads(straight.stdout)["results"]] == [x["restitution"] for x in summary["results"]]
+
+
+def test_a_point_that_fails_is_recorded_and_the_others_finish(tmp_path):
+    f = _file(tmp_path, "schema = 1\nstudy = \"collision\"\n")
+    out = tmp_path / "sweep"
+    r = cli("sweep", str(f), "--vary", "collision.velocity=0.5,1e-6,1", "--workers", "2", "--out", str(out))
+    assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr
+    rows = list(csv.DictReader(open(out / "results.csv")))
+    assert [row["status"] for row in rows] == ["done", "failed", "done"]
+    assert "too slow" in rows[1]["error"] and rows[0]["restitution"] and rows[2]["restitution"]
+    assert "too slow" in json.loads((out / "points" / rows[1]["name"] / "error.json").read_text())["error"]
+    again = cli("sweep", str(f), "--vary", "collision.velocity=0.5,2e-6", "--out", str(out))
+    assert again.returncode == 2 and "different sweep" in again.stderr
