@@ -312,54 +312,75 @@ class SweepRun:
 def run(sweep: Sweep, out: str | Path, scheduler: str | None = None, workers: int | None = None, replace: bool = False,
         progress: bool = False) -> SweepRun:
     """Run ``sweep`` into ``out`` on dask (see the module doc)."""
-    from distributed import as_completed
+    return run_many([(sweep, Path(out))], scheduler, workers, replace, progress)[0]
 
-    out = Path(out)
+
+def _claim(stack, sweep: Sweep, out: Path, replace: bool) -> None:
+    """Take the sweep directory ``out`` (locked for the run; a different sweep there refused)."""
     definition = sweep.definition()
     stored = out / SWEEP_FILE
     same = stored.exists() and stored.read_text() == definition
     if stored.exists() and not same and not replace:
         raise _core.ParameterError(f"`--out` {out}: holds a different sweep ({SWEEP_FILE} differs): add --replace to replace it whole, "
                                    f"or choose another directory")
-    rows: dict[str, dict] = {}
-    with RunDirectory(out, replace=replace and not same, resume=same, flag="--out", marker=SWEEP_FILE):
-        atomic_write(stored, definition)
-        (out / POINTS).mkdir(exist_ok=True)
+    stack.enter_context(RunDirectory(out, replace=replace and not same, resume=same, flag="--out", marker=SWEEP_FILE))
+    atomic_write(stored, definition)
+    (out / POINTS).mkdir(exist_ok=True)
+
+
+def run_many(jobs: list[tuple[Sweep, Path]], scheduler: str | None = None, workers: int | None = None, replace: bool = False,
+             progress: bool = False) -> list[SweepRun]:
+    """Run several sweeps (each into its own directory) as one pool of tasks on one cluster,
+    so that no worker waits for a small sweep to end."""
+    from contextlib import ExitStack
+
+    from distributed import as_completed
+
+    rows: list[dict[str, dict]] = [{} for _ in jobs]
+    with ExitStack() as stack:
+        for sweep, out in jobs:
+            _claim(stack, sweep, Path(out), replace)
         client, cluster = _client(scheduler, workers)
         bar = None
         try:
-            futures = {client.submit(run_point, p.scenario.to_toml(), str((out / POINTS / p.name).resolve()), pure=False, key=f"point-{p.name}-{os.getpid()}-{time.time_ns()}"): p
-                       for p in sweep.points}
+            futures = {}
+            for j, (sweep, out) in enumerate(jobs):
+                for p in sweep.points:
+                    target = str((Path(out) / POINTS / p.name).resolve())
+                    futures[client.submit(run_point, p.scenario.to_toml(), target, pure=False, key=f"point-{p.name}-{time.time_ns()}")] = (j, p)
             if progress:
                 from tqdm import tqdm
 
                 bar = tqdm(total=len(futures), desc="points", unit="run", dynamic_ncols=True)
             for fut in as_completed(futures):
-                p = futures[fut]
+                j, p = futures[fut]
                 try:
                     outcome = fut.result()
                 except Exception as e:  # noqa: BLE001 - a worker lost: the point failed
                     outcome = {"status": "failed", "error": f"{type(e).__name__}: {e}"}
-                rows[p.name] = _row(sweep, p, outcome)
-                _write_table(out, sweep, rows)
+                rows[j][p.name] = _row(jobs[j][0], p, outcome)
+                _write_table(Path(jobs[j][1]), jobs[j][0], rows[j])
                 if bar is not None:
                     bar.update(1)
-                    bar.set_postfix_str(f"{sum(r['status'] == 'failed' for r in rows.values())} failed")
+                    bar.set_postfix_str(f"{sum(r['status'] == 'failed' for g in rows for r in g.values())} failed")
         finally:
             if bar is not None:
                 bar.close()
             client.close()
             if cluster is not None:
                 cluster.close()
-        ordered = [rows[p.name] for p in sweep.points]
-        files = ["results.csv", "results.json"]
-        plot = plot_sweep(out, sweep, ordered)
-        if plot:
-            files.append(plot)
-    counts = {"points": len(ordered), "done": sum(r["status"] == "done" for r in ordered),
-              "failed": sum(r["status"] == "failed" for r in ordered), "reused": sum(bool(r.get("reused")) for r in ordered),
-              "resumed": sum(bool(r.get("resumed")) for r in ordered)}
-    return SweepRun(rows=ordered, files=files, counts=counts)
+        results = []
+        for j, (sweep, out) in enumerate(jobs):
+            ordered = [rows[j][p.name] for p in sweep.points]
+            files = ["results.csv", "results.json"]
+            plot = plot_sweep(Path(out), sweep, ordered)
+            if plot:
+                files.append(plot)
+            counts = {"points": len(ordered), "done": sum(r["status"] == "done" for r in ordered),
+                      "failed": sum(r["status"] == "failed" for r in ordered), "reused": sum(bool(r.get("reused")) for r in ordered),
+                      "resumed": sum(bool(r.get("resumed")) for r in ordered)}
+            results.append(SweepRun(rows=ordered, files=files, counts=counts))
+    return results
 
 
 def _flatten(d: dict, prefix: str = "") -> dict:
