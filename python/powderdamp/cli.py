@@ -336,3 +336,33 @@ def sweep_cmd(scenario_file, vary, repeats, scheduler, workers, out, quick, chec
                f"wrote {out}/ ({', '.join(r.files)})")
     if c["failed"]:
         raise SystemExit(1)
+
+
+@main.command("reproduce")
+@click.argument("figures", nargs=-1, required=True)
+@click.option("--quick", is_flag=True, help="Small cells and short runs: every figure in minutes (the sweep files' [sweep.quick]).")
+@click.option("--scheduler", default=None, help=SCHEDULER_HELP)
+@click.option("--workers", type=click.IntRange(min=1), default=None, help=WORKERS_HELP)
+@click.option("--out", type=click.Path(file_okay=False), default=None, help="Output directory [runs/reproduce, runs/reproduce-quick with --quick].")
+@click.option("--replace", is_flag=True, help="Replace different sweeps in the output directory, whole.")
+@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@click.option("--quiet", is_flag=True, help=QUIET_HELP)
+@_friendly_errors
+def reproduce_cmd(figures, quick, scheduler, workers, out, replace, as_json, quiet):
+    """Reproduce the paper's figures: FIGURES is any of fig1 fig3 fig4 fig5 fig6 fig8 fig9 fig10,
+    or all. Runs their sweeps (scenarios/fig*.toml) on dask, writes each figure's plot,
+    judges the paper's trend from our data with error bars and writes REPRODUCTION.md
+    (docs/reproduction.md). Run again, it reuses finished points."""
+    from . import reproduce
+
+    out = Path(out or ("runs/reproduce-quick" if quick else "runs/reproduce"))
+    progress = not (as_json or quiet) and sys.stderr.isatty()
+    report = reproduce.reproduce(list(figures), out, quick=quick, scheduler=scheduler, workers=workers, progress=progress, replace=replace)
+    if as_json:
+        click.echo(to_json(reproduce.summary(report)))
+    else:
+        for name, f in report["figures"].items():
+            click.echo(f"{name}: {'shown' if f['shown'] else 'NOT shown'} — {f['statistic']}")
+        click.echo(f"wrote {out}/REPRODUCTION.md ({report['elapsed_seconds'] / 60:.1f} min)")
+    if any(f["failed"] for f in report["figures"].values()):
+        raise SystemExit(1)

@@ -97,7 +97,13 @@ class Sweep:
 
     @property
     def error(self) -> str | None:
-        return self.options.error if self.options.output else (self.options.error or MAIN_OUTPUT.get(self.base.study, ("", None))[1])
+        main, err = MAIN_OUTPUT.get(self.base.study, ("", None))
+        return self.options.error or (err if self.output == main else None)
+
+    def identity(self) -> str:
+        """What decides the runs (the base scenario, the varied values, the repeats), not how
+        they are plotted: a rerun into a sweep directory must have the same."""
+        return json.dumps([self.base.to_toml(), self.options.vary, self.options.repeats])
 
     def definition(self) -> str:
         """The TOML of the sweep (the base scenario and its [sweep] table), stored in the
@@ -319,9 +325,12 @@ def _claim(stack, sweep: Sweep, out: Path, replace: bool) -> None:
     """Take the sweep directory ``out`` (locked for the run; a different sweep there refused)."""
     definition = sweep.definition()
     stored = out / SWEEP_FILE
-    same = stored.exists() and stored.read_text() == definition
+    try:
+        same = stored.exists() and load(stored).identity() == sweep.identity()
+    except _core.ParameterError:
+        same = False  # a file that no longer loads is a different sweep
     if stored.exists() and not same and not replace:
-        raise _core.ParameterError(f"`--out` {out}: holds a different sweep ({SWEEP_FILE} differs): add --replace to replace it whole, "
+        raise _core.ParameterError(f"`--out` {out}: holds a different sweep (its {SWEEP_FILE} runs other points): add --replace to replace it whole, "
                                    f"or choose another directory")
     stack.enter_context(RunDirectory(out, replace=replace and not same, resume=same, flag="--out", marker=SWEEP_FILE))
     atomic_write(stored, definition)
