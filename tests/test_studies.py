@@ -58,9 +58,16 @@ def test_schema_command_lists_every_key_of_a_study():
 
 
 def test_every_scenario_file_in_the_repository_is_valid():
+    from powderdamp import sweep
+
     files = sorted((ROOT / "scenarios").glob("*.toml"))
-    assert len(files) >= 22
-    seen = {load(f).study for f in files}
+    assert len(files) >= 10
+    seen = set()
+    for f in files:
+        if "[sweep" in f.read_text():  # a figure's sweep: its points, full and quick, are valid
+            seen |= {sweep.load(f, quick=q).base.study for q in (False, True)}
+        else:
+            seen.add(load(f).study)
     assert seen == {"collision", "shear", "piston"}
 
 
@@ -108,6 +115,6 @@ def test_collision_scenario_file_runs_through_the_registry(tmp_path):
 
 
 def test_check_validates_without_running(tmp_path):
-    r = cli("run", str(ROOT / "scenarios" / "fig3_solid_fraction_0.50.toml"), "--check", "--out", str(tmp_path / "o"))
+    r = cli("run", str(ROOT / "scenarios" / "quick.toml"), "--check", "--out", str(tmp_path / "o"))
     assert r.returncode == 0, r.stderr
     assert 'study = "shear"' in r.stdout and not (tmp_path / "o").exists()

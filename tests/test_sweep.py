@@ -116,3 +116,26 @@ def test_a_point_that_fails_is_recorded_and_the_others_finish(tmp_path):
     assert "too slow" in json.loads((out / "points" / rows[1]["name"] / "error.json").read_text())["error"]
     again = cli("sweep", str(f), "--vary", "collision.velocity=0.5,2e-6", "--out", str(out))
     assert again.returncode == 2 and "different sweep" in again.stderr
+
+
+def test_a_sweep_runs_on_an_existing_scheduler(tmp_path):
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    dask = Path(sys.executable).with_name("dask")
+    procs = [subprocess.Popen([str(dask), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        procs.append(subprocess.Popen([str(dask), "worker", address, "--nthreads", "1", "--nworkers", "1", "--no-dashboard"],
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        f = _file(tmp_path, "schema = 1\nstudy = \"collision\"\n")
+        r = cli("sweep", str(f), "--vary", "collision.velocity=0.5,1", "--scheduler", address, "--out", str(tmp_path / "s"), "--json")
+        assert r.returncode == 0, r.stderr
+        assert [x["status"] for x in json.loads(r.stdout)["results"]] == ["done", "done"]
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+            p.wait(timeout=30)

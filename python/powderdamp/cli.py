@@ -313,7 +313,7 @@ def sweep_cmd(scenario_file, vary, repeats, scheduler, workers, out, quick, chec
     point under OUT/points/, results.csv (one row per point and repeat) and a plot of the output
     against the first varied key with error bars. Run again, it skips finished points and
     resumes interrupted ones; a failed point is recorded and the others go on (docs/sweeps.md)."""
-    from . import sweep
+    from . import sweep, sweep_run
 
     s = sweep.load(scenario_file, list(vary), repeats, quick)
     out = Path(out or f"runs/sweep-{Path(scenario_file).stem}")
@@ -323,7 +323,7 @@ def sweep_cmd(scenario_file, vary, repeats, scheduler, workers, out, quick, chec
         click.echo(f"# {len(s.points)} runs of the {s.base.study} study; would write to {out}", err=True)
         return
     progress = not (as_json or quiet) and sys.stderr.isatty()
-    r = sweep.run(s, out, scheduler=scheduler, workers=workers, replace=replace, progress=progress)
+    r = sweep_run.run(s, out, scheduler=scheduler, workers=workers, replace=replace, progress=progress)
     if as_json:
         click.echo(to_json(r.summary(out)))
         return
@@ -345,10 +345,11 @@ def sweep_cmd(scenario_file, vary, repeats, scheduler, workers, out, quick, chec
 @click.option("--workers", type=click.IntRange(min=1), default=None, help=WORKERS_HELP)
 @click.option("--out", type=click.Path(file_okay=False), default=None, help="Output directory [runs/reproduce, runs/reproduce-quick with --quick].")
 @click.option("--replace", is_flag=True, help="Replace different sweeps in the output directory, whole.")
+@click.option("--check", is_flag=True, help="List the figures' runs and stop (nothing is run).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--quiet", is_flag=True, help=QUIET_HELP)
 @_friendly_errors
-def reproduce_cmd(figures, quick, scheduler, workers, out, replace, as_json, quiet):
+def reproduce_cmd(figures, quick, scheduler, workers, out, replace, check, as_json, quiet):
     """Reproduce the paper's figures: FIGURES is any of fig1 fig3 fig4 fig5 fig6 fig8 fig9 fig10,
     or all. Runs their sweeps (scenarios/fig*.toml) on dask, writes each figure's plot,
     judges the paper's trend from our data with error bars and writes REPRODUCTION.md
@@ -356,6 +357,12 @@ def reproduce_cmd(figures, quick, scheduler, workers, out, replace, as_json, qui
     from . import reproduce
 
     out = Path(out or ("runs/reproduce-quick" if quick else "runs/reproduce"))
+    if check:
+        for name in reproduce.names(list(figures)):
+            s = reproduce.load_figure(reproduce.FIGURES[name], quick)
+            click.echo(f"{name}: {len(s.points)} run(s) of the {s.base.study} study ({reproduce.FIGURES[name].file}); {reproduce.run_length(s)}")
+        click.echo(f"# would write to {out}", err=True)
+        return
     progress = not (as_json or quiet) and sys.stderr.isatty()
     report = reproduce.reproduce(list(figures), out, quick=quick, scheduler=scheduler, workers=workers, progress=progress, replace=replace)
     if as_json:

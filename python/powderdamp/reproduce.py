@@ -145,7 +145,7 @@ def load_figure(fig: Figure, quick: bool):
 def reproduce(asked: list[str], out: str | Path, quick: bool = False, scheduler: str | None = None, workers: int | None = None,
               progress: bool = False, replace: bool = False) -> dict:
     """Run the figures ``asked`` into ``out`` and write the report; the machine-readable summary."""
-    from . import sweep
+    from . import sweep, sweep_run
 
     out = Path(out)
     figs = [FIGURES[n] for n in names(asked)]
@@ -155,7 +155,7 @@ def reproduce(asked: list[str], out: str | Path, quick: bool = False, scheduler:
     sweeps = {f: sweep.load(SCENARIOS / f, quick=quick) for f in files}
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    runs = sweep.run_many([(sweeps[f], out / Path(f).stem) for f in files], scheduler, workers, replace, progress)
+    runs = sweep_run.run_many([(sweeps[f], out / Path(f).stem) for f in files], scheduler, workers, replace, progress)
     elapsed = time.perf_counter() - t0
     by_file = dict(zip(files, runs))
     report = {"quick": quick, "elapsed_seconds": elapsed, "figures": {}}
@@ -221,7 +221,7 @@ def _paper_point(s) -> int:
     return 0
 
 
-def _run_length(s) -> str:
+def run_length(s) -> str:
     sc = s.base
     if sc.study == "shear":
         return f"{sc.run.duration:g} s at dt = {sc.run.dt:g} s ({round(sc.run.duration / sc.run.dt):.3g} steps), wall {sc.cell.wall_speed:g} m/s, cell {sc.cell.n_x} × {sc.cell.n_z} wall particles, gap {sc.cell.gap:g} m"
@@ -229,6 +229,25 @@ def _run_length(s) -> str:
         m = sc.motion
         return f"{m.cycles} cycles at {m.frequency:g} Hz, amplitude {m.amplitude:g} m, dt = {sc.run.dt:g} s, cell {sc.cell.n_x} × {sc.cell.n_z}, hysteresis {sc.contact.hysteresis}"
     return f"until the pair separates or sticks, dt = {sc.run.dt:g} s"
+
+
+def _num(v) -> str:
+    return f"{v:.4g}" if isinstance(v, float) else ("–" if v is None else str(v))
+
+
+def _table(f: dict, s, rows: list[dict]) -> list[str]:
+    """The points of a figure: the varied value, the output and its error bar, and per study
+    what says whether the point is sound (shear: where its steady window starts; collision:
+    whether the pair stuck)."""
+    extra = {"shear": ("steady_from", "steady from (s)"), "collision": ("stuck", "stuck")}.get(s.base.study)
+    head = [f["key"], f["output"], "error bar", *([extra[1]] if extra else [])]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        cells = [_num(r[f["key"]]), _num(r[f["output"]]), _num(r.get(s.error)) if s.error else "–"]
+        if extra:
+            cells.append(_num(r.get(extra[0])))
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines
 
 
 def write_report(out: Path, report: dict, sweeps: dict) -> None:
@@ -252,16 +271,10 @@ def write_report(out: Path, report: dict, sweeps: dict) -> None:
         rows = [r for r in f["rows"] if r["status"] == "done"]
         secs = sum(r.get("seconds") or 0.0 for r in rows)
         lines += ["", f"## {name}", "", f"*Paper:* {f['paper']}", "",
-                  f"*Runs:* {f['points']} point(s) of the {s.base.study} study (`scenarios/{FIGURES[name].file}`), {_run_length(s)}; "
+                  f"*Runs:* {f['points']} point(s) of the {s.base.study} study (`scenarios/{FIGURES[name].file}`), {run_length(s)}; "
                   f"{secs / 60:.1f} min of worker time" + (f"; **{f['failed']} failed**" if f["failed"] else "") + ".", ""]
         if f["key"]:
-            lines += [f"| {f['key']} | {f['output']} | error bar | " + (
-                "steady from (s) |" if s.base.study == "shear" else "|"), "|---|---|---|" + ("---|" if s.base.study == "shear" else "")]
-            for r in rows:
-                steady = f" {r.get('steady_from')} |" if s.base.study == "shear" else ""
-                err = r.get(s.error) if s.error else None
-                lines.append(f"| {r[f['key']]:g} | {r[f['output']]:.4g} | {err:.2g} |{steady}" if isinstance(err, float) else
-                             f"| {r[f['key']]} | {r[f['output']]:.4g} | – |{steady}")
+            lines += _table(f, s, rows)
         elif rows:
             r = rows[0]
             lines.append(f"{f['output']} = {r[f['output']]:.4g}" + (f" ± {r.get(s.error):.2g}" if s.error and isinstance(r.get(s.error), float) else ""))
