@@ -167,6 +167,7 @@ def mechanism_plot(path: Path, x, stress, stress_err, by_mechanism: dict, xlabel
         b.plot(x, values, "o-", label=name)
     b.set_xlabel(xlabel)
     b.set_ylabel(mech_label)
+    b.set_yscale("log", nonpositive="mask")  # the mechanisms span decades; a zero (no hysteresis at Γa = Γr) is left out
     for ax in (a, b):
         if log_x:
             ax.set_xscale("log")

@@ -47,8 +47,11 @@ class Figure:
     trend: str
     paper: str
     copy: str = ""
-    """A plot of a point's own run directory to publish as the figure (first point)."""
+    """A plot of the paper's point's own run directory to publish as the figure."""
     mechanisms: bool = False
+    point: tuple[str, float] | None = None
+    """The paper's own point of the sweep (key, value): the figure drawn from its run, and the
+    point a ``positive`` trend is judged on."""
 
 
 FIGURES: dict[str, Figure] = {
@@ -56,17 +59,19 @@ FIGURES: dict[str, Figure] = {
     for f in (
         Figure("fig1", "fig1_collision.toml", "increasing",
                "The area of the force–approach loop, the energy dissipated, grows with the impact speed; slow pairs hit and stick.",
-               copy="loop.png"),
+               copy="loop.png", point=("collision.velocity", 0.22)),
         Figure("fig3", "fig3_solid_fraction.toml", "increasing", "Shear stress grows with the solid fraction, by up to several orders of magnitude."),
         Figure("fig4", "fig4_gamma_r.toml", "increasing", "Shear stress grows with Γr at fixed Γa."),
         Figure("fig5", "fig5_gamma_a.toml", "maximum",
                "Shear stress against Γa at fixed Γr passes through a maximum: friction rising with Γa against adhesion-hysteresis loss falling.",
                mechanisms=True),
         Figure("fig6", "fig6_teeth.toml", "above_first", "Teeth on the walls hinder the flow and raise the shear force."),
-        Figure("fig8", "fig8_9_piston.toml", "positive", "The disc force follows the sinusoidal motion at 700 Hz, out of phase with the position.",
-               copy="disc_motion.png"),
-        Figure("fig9", "fig8_9_piston.toml", "positive", "Force per area against disc position makes a loop; its area is the energy dissipated per cycle.",
-               copy="force_loop.png"),
+        Figure("fig8", "fig10_piston_solid_fraction.toml", "positive",
+               "The disc force follows the sinusoidal motion at 700 Hz, out of phase with the position.",
+               copy="disc_motion.png", point=("powder.solid_fraction", 0.5)),
+        Figure("fig9", "fig10_piston_solid_fraction.toml", "positive",
+               "Force per area against disc position makes a loop; its area is the energy dissipated per cycle.",
+               copy="force_loop.png", point=("powder.solid_fraction", 0.5)),
         Figure("fig10", "fig10_piston_solid_fraction.toml", "increasing",
                "Energy dissipated per cycle grows with the solid fraction from 0.35 to 0.55 (700 Hz).", mechanisms=True),
     )
@@ -172,6 +177,8 @@ def _figure(out: Path, fig: Figure, s, run) -> dict:
     rows = run.rows
     if fig.name == "fig1":  # the loop of a pair that sticks never closes: judge the rebounds
         rows = [r for r in rows if r["status"] == "done" and not r.get("stuck")]
+    if fig.trend == "positive" and fig.point:  # judged on the paper's own point
+        rows = [r for r in rows if r.get(fig.point[0]) == fig.point[1]]
     series = sweep.aggregate(s, rows)
     keys = list(s.options.vary)
     x = series[0].x if series else np.array([])
@@ -185,11 +192,12 @@ def _figure(out: Path, fig: Figure, s, run) -> dict:
         v = Verdict(v.shown and bool(slow) and not fast, f"rebounds: {v.statistic}; stuck at {done[0]['collision.velocity']:g} m/s: {slow}, at {done[-1]['collision.velocity']:g} m/s: {fast}")
     plot = None
     if fig.copy and done:
-        src = out / Path(fig.file).stem / sweep.POINTS / done[min(len(done) - 1, _paper_point(s))]["name"] / fig.copy
+        own = [r for r in done if fig.point and r.get(fig.point[0]) == fig.point[1]] or done
+        src = out / Path(fig.file).stem / sweep.POINTS / own[0]["name"] / fig.copy
         if src.exists():
             plot = f"{fig.name}.png"
             shutil.copyfile(src, out / plot)
-    if fig.name == "fig1" or (plot is None and keys and series):
+    if fig.trend != "positive" and keys and series:
         name = f"{fig.name}.png" if plot is None else f"{fig.name}_{s.output.replace('.', '_')}.png"
         sweep.plot_sweep(out, s, run.rows, name=name)
         extra.append(name)
@@ -210,15 +218,8 @@ def _figure(out: Path, fig: Figure, s, run) -> dict:
         mech = None
     return {"paper": fig.paper, "trend": fig.trend, "shown": v.shown, "statistic": v.statistic, "key": keys[0] if keys else None,
             "output": s.output, "x": list(x), "y": list(y), "err": list(e), "plot": plot, "plots": extra, "mechanisms": mech,
-            "points": run.counts["points"], "failed": run.counts["failed"], "sweep": Path(fig.file).stem, "rows": run.rows}
-
-
-def _paper_point(s) -> int:
-    """The index of the point at the paper's own value (Fig. 1: 0.22 m/s), else 0."""
-    for i, p in enumerate(s.points):
-        if p.values.get("collision.velocity") == 0.22:
-            return i
-    return 0
+            "points": run.counts["points"], "failed": run.counts["failed"], "sweep": Path(fig.file).stem,
+            "rows": rows if fig.trend == "positive" else run.rows}
 
 
 def run_length(s) -> str:
@@ -269,9 +270,9 @@ def write_report(out: Path, report: dict, sweeps: dict) -> None:
     for name, f in figs.items():
         s = sweeps[FIGURES[name].file]
         rows = [r for r in f["rows"] if r["status"] == "done"]
-        secs = sum(r.get("seconds") or 0.0 for r in rows)
+        secs = sum(r.get("wall_clock") or r.get("seconds") or 0.0 for r in rows)  # a reused point: its own run's
         lines += ["", f"## {name}", "", f"*Paper:* {f['paper']}", "",
-                  f"*Runs:* {f['points']} point(s) of the {s.base.study} study (`scenarios/{FIGURES[name].file}`), {run_length(s)}; "
+                  f"*Runs:* {len(f['rows'])} point(s) of the {s.base.study} study (`scenarios/{FIGURES[name].file}`), {run_length(s)}; "
                   f"{secs / 60:.1f} min of worker time" + (f"; **{f['failed']} failed**" if f["failed"] else "") + ".", ""]
         if f["key"]:
             lines += _table(f, s, rows)

@@ -67,7 +67,7 @@ def _client(scheduler: str | None, workers: int | None):
         except (OSError, TimeoutError) as e:
             raise _core.ParameterError(f"`--scheduler {scheduler}`: no dask scheduler answered ({e})") from None
     n = workers or os.cpu_count() or 1
-    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+    cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                            silence_logs=logging.ERROR, env={"POWDERDAMP_THREADS": "1"})
     return Client(cluster), cluster
 
