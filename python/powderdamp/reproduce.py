@@ -210,7 +210,7 @@ def _figure(out: Path, fig: Figure, s, run) -> dict:
         split = {m: vals for m, vals in split.items() if any(abs(val) > 0 for val in vals)}
         name = f"{fig.name}_mechanisms.png"
         plots.mechanism_plot(out / name, xs, [r[s.output] for r in done], [r.get(s.error, 0.0) or 0.0 for r in done], split,
-                             keys[0], s.output, "dissipated power by mechanism (W)" if per_time else "dissipated per cycle by mechanism (J)",
+                             sweep.axis_label(type(s.base), keys[0]), sweep.axis_label(type(s.base), s.output), "dissipated power by mechanism (W)" if per_time else "dissipated per cycle by mechanism (J)",
                              s.options.log_x, f"{fig.name}: what dissipates")
         extra.append(name)
         mech = {m: vals for m, vals in split.items()}

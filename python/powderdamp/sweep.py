@@ -155,6 +155,25 @@ def _field_type(scenario_cls, key: str):
     return annotation
 
 
+OUTPUT_UNITS = {"shear_stress_mean": "Pa", "shear_stress_stderr": "Pa", "bulk_shear_stress_mean": "Pa", "normal_stress_mean": "Pa",
+                "energy_per_cycle_mean": "J", "energy_first_cycle": "J", "equivalent_damping": "N s/m", "max_approach": "m",
+                "contact_duration": "s", "rebound_spin": "rad/s"}
+"""Units of summary keys a sweep may plot (``dissipated.*`` are J; the rest are ratios)."""
+
+
+def axis_label(scenario_cls, key: str) -> str:
+    """``key (unit)`` for a scenario key (its unit from the options) or a summary key."""
+    from .options import field_unit
+
+    *path, name = key.split(".")
+    cls = _field_type(scenario_cls, ".".join(path)) if path else scenario_cls
+    if name in getattr(cls, "model_fields", {}):
+        u = field_unit(cls, name)
+    else:
+        u = "J" if key.startswith("dissipated.") else OUTPUT_UNITS.get(key, "1")
+    return key if u == "1" else f"{key} ({u})"
+
+
 def _set(data: dict, key: str, value) -> None:
     *sections, last = key.split(".")
     d = data
@@ -301,5 +320,7 @@ def plot_sweep(out: Path, sweep: Sweep, rows: list[dict], output: str | None = N
     if not keys or not series:
         return None
     name = name or f"{output.replace('.', '_')}.png"
-    errorbar_plot(out / name, series, keys[0], output, sweep.options.log_x, sweep.options.log_y, sweep.options.title)
+    cls = type(sweep.base)
+    errorbar_plot(out / name, series, axis_label(cls, keys[0]), axis_label(cls, output), sweep.options.log_x, sweep.options.log_y,
+                  sweep.options.title)
     return name
