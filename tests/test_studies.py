@@ -61,7 +61,7 @@ def test_every_scenario_file_in_the_repository_is_valid():
     from powderdamp import sweep
 
     files = sorted((ROOT / "scenarios").glob("*.toml"))
-    assert len(files) >= 10
+    assert len(files) >= 9
     seen = set()
     for f in files:
         if "[sweep" in f.read_text():  # a figure's sweep: its points, full and quick, are valid

@@ -291,6 +291,25 @@ if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
 
 
+@contextlib.contextmanager
+def _sweep_interrupts(again: str):
+    """Ctrl-C (or SIGTERM) stops a sweep and its workers; say what is kept and how to go on."""
+    import signal
+
+    def terminate(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, terminate)
+    try:
+        yield
+    except KeyboardInterrupt:
+        click.echo(f"Interrupted: finished points are kept and running ones resume from their checkpoints; run {again} again to go on",
+                   err=True)
+        raise SystemExit(130) from None
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
 SCHEDULER_HELP = "Address of a running dask scheduler (tcp://host:8786; docs/sweeps.md) [a LocalCluster on this machine]."
 WORKERS_HELP = "Worker processes of the LocalCluster, one thread each [one per core]."
 
@@ -323,7 +342,8 @@ def sweep_cmd(scenario_file, vary, repeats, scheduler, workers, out, quick, chec
         click.echo(f"# {len(s.points)} runs of the {s.base.study} study; would write to {out}", err=True)
         return
     progress = not (as_json or quiet) and sys.stderr.isatty()
-    r = sweep_run.run(s, out, scheduler=scheduler, workers=workers, replace=replace, progress=progress)
+    with _sweep_interrupts(f"powderdamp sweep {scenario_file} … --out {out}"):
+        r = sweep_run.run(s, out, scheduler=scheduler, workers=workers, replace=replace, progress=progress)
     if as_json:
         click.echo(to_json(r.summary(out)))
         return
@@ -364,7 +384,8 @@ def reproduce_cmd(figures, quick, scheduler, workers, out, replace, check, as_js
         click.echo(f"# would write to {out}", err=True)
         return
     progress = not (as_json or quiet) and sys.stderr.isatty()
-    report = reproduce.reproduce(list(figures), out, quick=quick, scheduler=scheduler, workers=workers, progress=progress, replace=replace)
+    with _sweep_interrupts("the same command"):
+        report = reproduce.reproduce(list(figures), out, quick=quick, scheduler=scheduler, workers=workers, progress=progress, replace=replace)
     if as_json:
         click.echo(to_json(reproduce.summary(report)))
     else:
