@@ -46,7 +46,7 @@ def test_the_grid_is_the_product_of_the_varied_values_with_seeds_for_repeats(tmp
     assert all(type(p.scenario.material.gamma_r) is float and p.scenario.run.duration == 1e-5 for p in s.points)
     assert len({p.name for p in s.points}) == len(s.points)
     assert s.output == "shear_stress_mean" and s.error == "shear_stress_stderr"
-    with pytest.raises(ParameterError, match="not a key of a shear scenario"):
+    with pytest.raises(ParameterError, match="not a key of a shear scenario .did you mean `powder.solid_fraction`"):
         sw.load(_file(tmp_path, base), ["powder.solidfraction=0.4"])
     with pytest.raises(ParameterError, match="powder.solid_fraction"):
         sw.load(_file(tmp_path, base), ["powder.solid_fraction=0.4,0.9"])

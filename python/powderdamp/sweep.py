@@ -212,7 +212,12 @@ def build(base: Scenario, options: SweepOptions, quick: bool = False) -> Sweep:
         if not values:
             raise _core.ParameterError(f"`sweep.vary` {k}: give at least one value")
         if _field_type(cls, k) is None:
-            raise _core.ParameterError(f"`--vary {k}`: not a key of a {base.study} scenario (see `powderdamp schema {base.study}`)")
+            import difflib
+
+            keys = [f"{sec}.{name}" for sec, f in cls.model_fields.items() for name in getattr(f.annotation, "model_fields", {})]
+            close = difflib.get_close_matches(k, keys, n=1)
+            hint = f"did you mean `{close[0]}`? " if close else ""
+            raise _core.ParameterError(f"`--vary {k}`: not a key of a {base.study} scenario ({hint}see `powderdamp schema {base.study}`)")
     if options.repeats > 1 and _field_type(cls, SEED_KEY) is None:
         raise _core.ParameterError(f"`--repeats {options.repeats}`: a {base.study} run has no seed (it is deterministic): use 1")
     if SEED_KEY in options.vary and options.repeats > 1:
