@@ -261,7 +261,8 @@ def write_report(out: Path, report: dict, sweeps: dict) -> None:
     lines = ["# Reproduction of Severson, Keer, Ottino & Snurr (Powder Technology 2009)", "",
              f"Made by `powderdamp reproduce {' '.join(figs)}{' --quick' if report['quick'] else ''}` "
              f"(powderdamp {prov.get('version')}, git {prov.get('git_revision')}, {platform.machine()} {platform.system()}, "
-             f"{time.strftime('%Y-%m-%d')}); {report['elapsed_seconds'] / 60:.1f} min wall clock in all. "
+             f"{time.strftime('%Y-%m-%d')}); {report['elapsed_seconds'] / 60:.1f} min wall clock for this pass (points finished by an earlier pass are "
+             f"reused; each figure states its runs' worker time). "
              + ("**Quick runs** (`--quick`: small cells, short runs; sweep files' `[sweep.quick]`): the trends, not the paper's numbers." if report["quick"] else
                 "Runs as defined in the sweep files."), "",
              "| Figure | The paper states | Our data | Shown |", "|---|---|---|---|"]
