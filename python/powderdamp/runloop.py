@@ -99,6 +99,16 @@ def _whole_rows(steps: int, every: int) -> int:
     return max(1, round(steps / every)) * every if steps > 0 else 0
 
 
+def resume_from(outdir: Path, series_file: Path | None, columns: dict, material, model):
+    """The system, the reopened time series file (its rows after the checkpoint's dropped) and
+    the study's facts of the interrupted run in ``outdir``."""
+    from .system import System
+
+    state, _, rows, facts = read_checkpoint(outdir)
+    system = System.from_bytes(state, materials=[material], model=model)
+    return system, SeriesFile.reopen(series_file, columns, rows), facts
+
+
 class ChunkedRun:
     """Run ``system`` to ``total_steps`` recording every ``record_every`` steps: each chunk's
     rows go through ``observe`` into ``series`` (a :class:`SeriesFile`), then ``guard``;

@@ -45,7 +45,7 @@ from ..outputs import write_csv
 from ..preflight import Characteristic, free_particles, run_checks
 from ..preflight import estimate as preflight_estimate
 from ..run_guard import RunGuard
-from ..runloop import ChunkedRun, read_checkpoint
+from ..runloop import ChunkedRun, resume_from
 from ..series import SeriesFile
 from ..system import MECHANISMS, Domain, System, fixed, sinusoid, spring
 from ..trajectory import Trajectory
@@ -397,9 +397,7 @@ def simulate(s: PistonScenario, progress: bool = False, empty: bool = False, ser
     else:  # room for the last turning point of a damped, slower oscillation
         rows = settle_rows + (s.motion.cycles + 1) * rows_per_cycle
     if resume:
-        state, _, written, facts = read_checkpoint(outdir)
-        system = System.from_bytes(state, materials=[s.material], model=s.contact)
-        out = SeriesFile.reopen(series_file, SERIES_COLUMNS, written)
+        system, out, facts = resume_from(outdir, series_file, SERIES_COLUMNS, s.material, s.contact)
     else:
         run_checks(s.material, s.contact, s.run.dt, characteristic(s))
         system, pc, achieved, n_free = build_system(s, empty=empty, progress=progress)

@@ -37,7 +37,7 @@ from ..outputs import write_csv
 from ..preflight import Characteristic, free_particles, run_checks
 from ..preflight import estimate as preflight_estimate
 from ..run_guard import RunGuard
-from ..runloop import ChunkedRun, read_checkpoint
+from ..runloop import ChunkedRun, resume_from
 from ..series import SeriesFile
 from ..system import MECHANISMS, Domain, System, constant_velocity, dissipation, fixed
 from ..trajectory import Trajectory
@@ -231,9 +231,7 @@ def run_shear(s: ShearScenario, progress: bool = False, series_file: Path | None
     n_wall = len(cell.wall_positions)
     total = int(round(s.run.duration / s.run.dt)) // s.run.bin_steps * s.run.bin_steps
     if resume:
-        state, _, rows, facts = read_checkpoint(outdir)
-        system = System.from_bytes(state, materials=[s.material], model=s.contact)
-        out = SeriesFile.reopen(series_file, SERIES_COLUMNS, rows)
+        system, out, facts = resume_from(outdir, series_file, SERIES_COLUMNS, s.material, s.contact)
     else:
         run_checks(s.material, s.contact, s.run.dt, characteristic(s))
         system, cell, achieved, packing = build_system(s, progress)
