@@ -23,6 +23,11 @@ from .outputs import to_json, write_json
 from .rundir import RunDirectory, atomic_write
 from .sweep import POINTS, SEED_KEY, SWEEP_FILE, Point, Sweep, load, plot_sweep
 
+IN_USE_WAIT = 15
+"""Seconds a point waits for its directory to be let go by another process (a worker of a sweep
+that was just killed lingers until it sees its parent gone) before it fails."""
+
+
 def run_point(scenario_toml: str, outdir: str) -> dict:
     """Run one point into ``outdir`` (a task on a worker): reuse a finished run, resume an
     interrupted one, else run it afresh. Never raises: a failure is returned and kept in
@@ -44,7 +49,14 @@ def run_point(scenario_toml: str, outdir: str) -> dict:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             diagnostics = None if resume else study.preflight(scenario)
-            result, _ = run_in_directory(study, scenario, out, diagnostics, replace=not resume, resume=resume)
+            for attempt in range(IN_USE_WAIT):
+                try:
+                    result, _ = run_in_directory(study, scenario, out, diagnostics, replace=not resume, resume=resume)
+                    break
+                except _core.ParameterError as e:  # a worker of a sweep just killed may hold it a moment longer
+                    if "in use by another run" not in str(e) or attempt == IN_USE_WAIT - 1:
+                        raise
+                    time.sleep(1.0)
         return {"status": "done", "reused": False, "resumed": resume, "summary": json.loads(to_json(result.summary)),
                 "seconds": time.perf_counter() - t0}
     except Exception as e:  # noqa: BLE001 - a failed point is recorded, the others go on
