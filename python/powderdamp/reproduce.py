@@ -150,14 +150,14 @@ def load_figure(fig: Figure, quick: bool):
 def reproduce(asked: list[str], out: str | Path, quick: bool = False, scheduler: str | None = None, workers: int | None = None,
               progress: bool = False, replace: bool = False) -> dict:
     """Run the figures ``asked`` into ``out`` and write the report; the machine-readable summary."""
-    from . import sweep, sweep_run
+    from . import sweep_run
 
     out = Path(out)
     figs = [FIGURES[n] for n in names(asked)]
     if not SCENARIOS.is_dir():
         raise _core.ParameterError(f"the sweep files of the figures are not at {SCENARIOS}: run from a checkout of powderdamp")
     files = list(dict.fromkeys(f.file for f in figs))
-    sweeps = {f: sweep.load(SCENARIOS / f, quick=quick) for f in files}
+    sweeps = {f.file: load_figure(f, quick) for f in figs}
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     runs = sweep_run.run_many([(sweeps[f], out / Path(f).stem) for f in files], scheduler, workers, replace, progress)
@@ -213,7 +213,7 @@ def _figure(out: Path, fig: Figure, s, run) -> dict:
                              sweep.axis_label(type(s.base), keys[0]), sweep.axis_label(type(s.base), s.output), "dissipated power by mechanism (W)" if per_time else "dissipated per cycle by mechanism (J)",
                              s.options.log_x, f"{fig.name}: what dissipates")
         extra.append(name)
-        mech = {m: vals for m, vals in split.items()}
+        mech = split
     else:
         mech = None
     return {"paper": fig.paper, "trend": fig.trend, "shown": v.shown, "statistic": v.statistic, "key": keys[0] if keys else None,

@@ -73,6 +73,8 @@ def _client(scheduler: str | None, workers: int | None):
 
     from distributed import Client, LocalCluster
 
+    from .system import THREADS_VARIABLE
+
     if scheduler:
         try:
             return Client(scheduler, timeout="20s"), None
@@ -80,7 +82,7 @@ def _client(scheduler: str | None, workers: int | None):
             raise _core.ParameterError(f"`--scheduler {scheduler}`: no dask scheduler answered ({e})") from None
     n = workers or os.cpu_count() or 1
     cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
-                           silence_logs=logging.ERROR, env={"POWDERDAMP_THREADS": "1"})
+                           silence_logs=logging.ERROR, env={THREADS_VARIABLE: "1"})
     return Client(cluster), cluster
 
 
