@@ -7,6 +7,7 @@ use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use powderdamp_bench::{approach_path, reference_cloud, reference_constants};
 use powderdamp_engine::contact::hysteresis::{normal_force, NormalState};
 use powderdamp_engine::contact::thornton_yin::{tangential_force, TangentialInput, TangentialState};
+use powderdamp_engine::contact::lanes::{self, LANES};
 use powderdamp_engine::contact::{interact, ContactModel, PairGeometry, PairState};
 use powderdamp_engine::neighbours::NeighbourSearch;
 
@@ -86,6 +87,39 @@ fn whole_pair(cr: &mut Criterion) {
     });
 }
 
+/// Four steady contacts through the lanes (`contact::lanes::steady`), on four phases of the
+/// reference path: compare with four times the whole pair.
+fn four_pairs_in_lanes(cr: &mut Criterion) {
+    let c = reference_constants();
+    let model = ContactModel::default();
+    if !lanes::model_takes_lanes(&model) {
+        return;
+    }
+    // Into contact and onto the path by the scalar law, then the lanes.
+    let mut s = [PairState::default(); LANES];
+    let geometry = |k: usize, l: usize| PairGeometry {
+        n: [0.0, 1.0, 0.0],
+        alpha: approach_path(&c, k + 16 * l),
+        slip: [if (k / 32) % 2 == 0 { 1e-13 } else { -1e-13 }, 0.0, 0.0],
+        v_n: 1e-3,
+        dt: 2e-9,
+    };
+    for (l, st) in s.iter_mut().enumerate() {
+        for k in 0..64 {
+            interact(&model, &c, &geometry(k, l), st);
+        }
+    }
+    let mut k = 64;
+    cr.bench_function("four steady pairs in lanes", |b| {
+        b.iter(|| {
+            k += 1;
+            let g: [PairGeometry; LANES] = std::array::from_fn(|l| geometry(k, l));
+            let (f, _) = lanes::steady(&model, [&c; LANES], std::array::from_fn(|l| black_box(&g[l])), &mut s);
+            f[0].p_contact
+        })
+    });
+}
+
 fn neighbour_rebuild(cr: &mut Criterion) {
     let (p, domain) = reference_cloud();
     let mut search = NeighbourSearch::new(100e-9, 3.6e-6);
@@ -98,5 +132,5 @@ fn neighbour_rebuild(cr: &mut Criterion) {
     });
 }
 
-criterion_group!(kernels, jkr_radius, hysteresis_update, thornton_yin, whole_pair, neighbour_rebuild);
+criterion_group!(kernels, jkr_radius, hysteresis_update, thornton_yin, whole_pair, four_pairs_in_lanes, neighbour_rebuild);
 criterion_main!(kernels);

@@ -9,6 +9,7 @@
 //! ledger can book the work of each.
 
 use crate::chunks::{self, PerChunk, PAIR_CHUNK, PARTICLE_CHUNK};
+use crate::contact::lanes::{self, LANES};
 use crate::contact::{self, ContactModel, Losses, PairForces, PairGeometry};
 use crate::domain::Domain;
 use crate::contact::PairConstants;
@@ -68,6 +69,9 @@ pub struct Forces {
     partials: Vec<PairSums>,
     /// Estimated cost of each chunk of pairs at the last evaluation (places the threads' work).
     pair_costs: Vec<f64>,
+    /// Scratch of the pair loop, one per pair.
+    #[serde(skip)]
+    work: Vec<PairWork>,
 }
 
 impl Forces {
@@ -113,16 +117,23 @@ pub struct ForceInputs<'a> {
     pub dt: f64,
 }
 
-/// Evaluate one pair into `r` and add its totals to `sums`.
+/// What the pair loop keeps of a pair between its passes.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PairWork {
+    /// Within reach or in contact (evaluated through the laws).
+    within: bool,
+    /// Branch vector from i to j, m.
+    d: Vec3,
+    g: PairGeometry,
+    arm_i: f64,
+    arm_j: f64,
+    f: PairForces,
+}
+
+/// The geometry of pair `key` into `w`; `false` (and `r` marked idle) when the pair is out
+/// of reach and not in contact.
 #[inline]
-fn evaluate_pair(
-    x: &ForceInputs,
-    key: [u32; 2],
-    c: &PairConstants,
-    s: &mut contact::PairState,
-    r: &mut PairResult,
-    sums: &mut PairSums,
-) {
+fn geometry(x: &ForceInputs, key: [u32; 2], s: &contact::PairState, r: &mut PairResult, w: &mut PairWork) -> bool {
     let (i, j) = (key[0] as usize, key[1] as usize);
     let p = x.particles;
     let d = x.domain.displacement(p.position[i], p.position[j]);
@@ -133,7 +144,8 @@ fn evaluate_pair(
     if !s.normal.in_contact && dist2 > far * far {
         r.active = false;
         r.idle = true;
-        return;
+        w.within = false;
+        return false;
     }
     let dist = dist2.sqrt();
     let alpha = touch - dist;
@@ -144,23 +156,107 @@ fn evaluate_pair(
     let dv = vec3::sub(vj, vi);
     let spin = vec3::add(vec3::scale(p.omega[i], arm_i), vec3::scale(p.omega[j], arm_j));
     let v_contact = vec3::sub(dv, vec3::cross(spin, n));
-    let g = PairGeometry { n, alpha, slip: vec3::scale(v_contact, x.dt), v_n: vec3::dot(dv, n), dt: x.dt };
-    let f = contact::interact(x.model, c, &g, s);
-    let active = f.in_contact || f.p_hamaker != 0.0;
-    *r = PairResult {
-        // In contact there is no Hamaker force and out of contact no contact force: the sum is
-        // the one that acts.
-        p: [f.p_contact + f.p_hamaker, f.p_damping],
-        tangential: f.tangential,
-        n,
-        arm_i,
-        arm_j,
-        a: f.a,
-        active,
-        in_contact: f.in_contact,
-        idle: false,
-    };
-    sums.add_pair(p, key, &f, r, d, alpha);
+    w.within = true;
+    w.d = d;
+    w.g = PairGeometry { n, alpha, slip: vec3::scale(v_contact, x.dt), v_n: vec3::dot(dv, n), dt: x.dt };
+    w.arm_i = arm_i;
+    w.arm_j = arm_j;
+    true
+}
+
+/// Steady contacts of a block waiting for a full set of lanes.
+struct LaneQueue {
+    pairs: [usize; LANES],
+    len: usize,
+}
+
+impl LaneQueue {
+    /// Evaluate the queued pairs in lanes (the queue padded with its last pair); a pair the
+    /// lanes hand back goes through [`contact::interact`].
+    fn flush(&mut self, x: &ForceInputs, constants: &[PairConstants], states: &mut [contact::PairState], work: &mut [PairWork]) {
+        if self.len == 0 {
+            return;
+        }
+        let k: [usize; LANES] = std::array::from_fn(|l| self.pairs[l.min(self.len - 1)]);
+        let mut s: [contact::PairState; LANES] = std::array::from_fn(|l| states[k[l]]);
+        let (f, ok) = {
+            let c = std::array::from_fn(|l| &constants[k[l]]);
+            let g = std::array::from_fn(|l| &work[k[l]].g);
+            lanes::steady(x.model, c, g, &mut s)
+        };
+        for l in 0..self.len {
+            let k = k[l];
+            if ok[l] {
+                states[k] = s[l];
+                work[k].f = f[l];
+            } else {
+                let g = work[k].g;
+                work[k].f = contact::interact(x.model, &constants[k], &g, &mut states[k]);
+            }
+        }
+        self.len = 0;
+    }
+}
+
+/// Evaluate one block of pairs into `results` (and the scratch `work`), with the totals of
+/// each chunk of [`PAIR_CHUNK`] pairs in `sums`. First pass: the geometry of every pair, the
+/// laws of each pair within reach, steady contacts [`LANES`] at a time
+/// ([`contact::lanes`], where the model allows), the others one by one; second pass: the
+/// results and the totals, in pair order.
+fn evaluate_block(
+    x: &ForceInputs,
+    keys: &[[u32; 2]],
+    constants: &[PairConstants],
+    states: &mut [contact::PairState],
+    results: &mut [PairResult],
+    sums: &mut [PairSums],
+    work: &mut [PairWork],
+) {
+    let use_lanes = lanes::model_takes_lanes(x.model);
+    let mut queue = LaneQueue { pairs: [0; LANES], len: 0 };
+    for k in 0..states.len() {
+        if !geometry(x, keys[k], &states[k], &mut results[k], &mut work[k]) {
+            continue;
+        }
+        if use_lanes && lanes::pair_takes_lanes(&constants[k], &states[k]) {
+            queue.pairs[queue.len] = k;
+            queue.len += 1;
+            if queue.len == LANES {
+                queue.flush(x, constants, states, work);
+            }
+        } else {
+            let g = work[k].g;
+            work[k].f = contact::interact(x.model, &constants[k], &g, &mut states[k]);
+        }
+    }
+    queue.flush(x, constants, states, work);
+    for (c, sums) in sums.iter_mut().enumerate() {
+        let lo = c * PAIR_CHUNK;
+        let hi = (lo + PAIR_CHUNK).min(states.len());
+        for k in lo..hi {
+            let w = &work[k];
+            if !w.within {
+                continue;
+            }
+            let f = &w.f;
+            let active = f.in_contact || f.p_hamaker != 0.0;
+            let r = &mut results[k];
+            *r = PairResult {
+                // In contact there is no Hamaker force and out of contact no contact force: the
+                // sum is the one that acts.
+                p: [f.p_contact + f.p_hamaker, f.p_damping],
+                tangential: f.tangential,
+                n: w.g.n,
+                arm_i: w.arm_i,
+                arm_j: w.arm_j,
+                a: f.a,
+                active,
+                in_contact: f.in_contact,
+                idle: false,
+            };
+            sums.add_pair(x.particles, keys[k], f, r, w.d, w.g.alpha);
+        }
+    }
 }
 
 /// Per-step totals over a run of pairs, summed in pair order (and chunks in chunk order).
@@ -264,16 +360,11 @@ pub fn evaluate(x: &ForceInputs, table: &mut PairTable, out: &mut Forces, blocks
     out.results.resize(n, PairResult::default());
     let mut partials = std::mem::take(&mut out.partials);
     chunks::reset_partials(&mut partials, n, PAIR_CHUNK);
-    let data = (&mut table.states[..], &mut out.results[..], PerChunk(&mut partials[..], PAIR_CHUNK));
-    chunks::for_blocks(data, n, PAIR_CHUNK, blocks, |first, (states, results, sums)| {
-        for (c, sums) in sums.0.iter_mut().enumerate() {
-            let lo = c * PAIR_CHUNK;
-            let hi = (lo + PAIR_CHUNK).min(states.len());
-            for k in lo..hi {
-                let g = first + k;
-                evaluate_pair(x, keys[g], &x.constants[g], &mut states[k], &mut results[k], sums);
-            }
-        }
+    out.work.resize(n, PairWork::default());
+    let data = (&mut table.states[..], &mut out.results[..], PerChunk(&mut partials[..], PAIR_CHUNK), &mut out.work[..]);
+    chunks::for_blocks(data, n, PAIR_CHUNK, blocks, |first, (states, results, sums, work)| {
+        let block = first..first + states.len();
+        evaluate_block(x, &keys[block.clone()], &x.constants[block], states, results, sums.0, work);
     });
     let mut total = PairSums::default();
     for p in &partials {

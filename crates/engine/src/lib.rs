@@ -29,6 +29,8 @@ pub mod order;
 pub mod pairs;
 pub mod particles;
 pub mod recording;
+#[cfg(target_arch = "x86_64")]
+pub mod simd;
 pub mod system;
 pub mod team;
 pub mod timestep;

@@ -41,7 +41,7 @@ pub fn force_of_radius(a: f64, r: f64, e: f64, w: f64) -> f64 {
 /// Force at fixed contact radius `a` and approach `α`: `P = 2E*aα − (2/3)E*a³/R*`.
 #[inline]
 pub fn force_at_fixed_radius(a: f64, alpha: f64, r: f64, e: f64) -> f64 {
-    2.0 * e * a * alpha - 2.0 / 3.0 * e * a.powi(3) / r
+    2.0 * e * a * alpha - 2.0 / 3.0 * e * (a * a * a) / r
 }
 
 /// Energy release rate at the contact edge, `G = E*(a²/R* − α)²/(2πa)`, J/m².
@@ -57,7 +57,10 @@ pub fn energy_release_rate(a: f64, alpha: f64, r: f64, e: f64) -> f64 {
 /// Elastic energy of a contact of radius `a` at approach `α`, J.
 #[inline]
 pub fn elastic_energy(a: f64, alpha: f64, r: f64, e: f64) -> f64 {
-    e * (a * alpha * alpha - 2.0 / 3.0 * a.powi(3) * alpha / r + a.powi(5) / (5.0 * r * r))
+    // The powers as written out (a⁵ = a·(a²)²), so that the lanes (contact::lanes) can do the
+    // same operations.
+    let a2 = a * a;
+    e * (a * alpha * alpha - 2.0 / 3.0 * (a * a2) * alpha / r + a * (a2 * a2) / (5.0 * r * r))
 }
 
 /// Contact radius at the fold of α(a), where `α = −α_f`: `a_m³ = πwR*²/(8E*)`.
@@ -83,13 +86,13 @@ pub struct JkrCurve {
     /// Work of adhesion w = 2Γ, J/m².
     pub w: f64,
     /// sqrt(2πw/E*).
-    c: f64,
+    pub(crate) c: f64,
     /// 1/R*.
-    inv_r: f64,
+    pub(crate) inv_r: f64,
     /// sqrt of the fold radius.
-    t_m: f64,
+    pub(crate) t_m: f64,
     /// Approach at the fold, −α_f.
-    alpha_min: f64,
+    pub(crate) alpha_min: f64,
 }
 
 impl JkrCurve {

@@ -13,6 +13,7 @@ pub mod hamaker;
 pub mod hertz_mindlin;
 pub mod hysteresis;
 pub mod jkr;
+pub mod lanes;
 pub mod thornton_yin;
 
 use crate::error::{require_non_negative, require_positive, EngineError};
@@ -178,7 +179,7 @@ pub struct PairState {
 }
 
 /// Geometry of a pair at one instant.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct PairGeometry {
     /// Unit normal from i to j.
     pub n: Vec3,

@@ -1,0 +1,406 @@
+//! Steady contacts in lanes: [`super::interact`] for [`LANES`] pairs at once, written without
+//! branches so that the compiler evaluates the lanes with vector instructions.
+//!
+//! A pair is *steady* when it stays in contact on its switch-mode branch (no reversal, no
+//! break: physics.md §2) and the warm starts of the JKR root (Newton from last step's radius,
+//! paper eq. 5 in `t = √a`) and of the Thornton–Yin stiffness radius (the binomial series of
+//! the cube root, paper eqs. 8–10) converge as they do from one step to the next. Every lane
+//! does the arithmetic of the scalar laws ([`super::hysteresis`], [`super::jkr`],
+//! [`super::thornton_yin`]) operation for operation, with the branches of those laws turned
+//! into selections: a lane's result is the scalar result to the last bit. A lane that leaves
+//! the steady path (a reversal, a break, a root the warm start does not reach) is reported, its
+//! state left untouched, and the pair loop evaluates it with [`super::interact`]
+//! (tests/lanes.rs compares both on random contacts).
+
+use super::hysteresis::Branch;
+use super::{ContactModel, Hysteresis, Losses, PairConstants, PairForces, PairGeometry, PairState, Separation, TangentialLaw};
+use super::thornton_yin::SpringRescale;
+#[cfg(target_arch = "x86_64")]
+use crate::simd::{F4, M4};
+use crate::vec3::Vec3;
+use std::f64::consts::PI;
+
+/// Pairs evaluated together.
+pub const LANES: usize = 4;
+
+/// Newton steps the lanes take from the warm start before a lane is handed back.
+const NEWTON_STEPS: usize = 6;
+/// Halley steps of the cube root before a lane is handed back (as `jkr::cbrt_near`).
+const HALLEY_STEPS: usize = 8;
+
+#[cfg(target_arch = "x86_64")]
+/// A vector per lane, stored by component.
+#[derive(Clone, Copy)]
+struct V3 {
+    x: F4,
+    y: F4,
+    z: F4,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl V3 {
+    #[inline(always)]
+    fn of(f: impl Fn(usize) -> Vec3) -> V3 {
+        V3 { x: F4::from_fn(|l| f(l)[0]), y: F4::from_fn(|l| f(l)[1]), z: F4::from_fn(|l| f(l)[2]) }
+    }
+    #[inline(always)]
+    fn lanes(&self) -> [Vec3; LANES] {
+        let (x, y, z) = (self.x.to_array(), self.y.to_array(), self.z.to_array());
+        std::array::from_fn(|l| [x[l], y[l], z[l]])
+    }
+    /// `a·b` as `vec3::dot` sums it.
+    #[inline(always)]
+    fn dot(&self, b: &V3) -> F4 {
+        self.x * b.x + self.y * b.y + self.z * b.z
+    }
+    #[inline(always)]
+    fn scale(&self, s: F4) -> V3 {
+        V3 { x: self.x * s, y: self.y * s, z: self.z * s }
+    }
+    /// `self + s b`, as `vec3::axpy`.
+    #[inline(always)]
+    fn axpy(&self, s: F4, b: &V3) -> V3 {
+        V3 { x: self.x + s * b.x, y: self.y + s * b.y, z: self.z + s * b.z }
+    }
+    #[inline(always)]
+    fn add(&self, b: &V3) -> V3 {
+        V3 { x: self.x + b.x, y: self.y + b.y, z: self.z + b.z }
+    }
+    #[inline(always)]
+    fn sub(&self, b: &V3) -> V3 {
+        V3 { x: self.x - b.x, y: self.y - b.y, z: self.z - b.z }
+    }
+    #[inline(always)]
+    fn select(m: M4, a: &V3, b: &V3) -> V3 {
+        V3 { x: m.select(a.x, b.x), y: m.select(a.y, b.y), z: m.select(a.z, b.z) }
+    }
+}
+
+/// Whether this processor and the model let steady contacts run in lanes: AVX2, switch
+/// hysteresis, the α_f break rule and Thornton–Yin (otherwise every pair runs on its own).
+pub fn model_takes_lanes(m: &ContactModel) -> bool {
+    m.hysteresis == Hysteresis::Switch
+        && m.separation == Separation::AlphaF
+        && m.tangential == TangentialLaw::ThorntonYin
+        && has_avx2()
+}
+
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Whether a pair can go to the lanes: in contact, adhesive on both branches, with friction.
+#[inline]
+pub fn pair_takes_lanes(c: &PairConstants, s: &PairState) -> bool {
+    s.normal.in_contact && c.curve_a.w > 0.0 && c.curve_r.w > 0.0 && c.friction > 0.0
+}
+
+#[cfg(target_arch = "x86_64")]
+/// The root finder's constants of each lane's JKR curve (`jkr::JkrCurve`).
+struct Curves {
+    inv_r: F4,
+    c: F4,
+    t_m: F4,
+    alpha_min: F4,
+}
+
+#[cfg(target_arch = "x86_64")]
+/// The displacement-stable JKR radius of each lane's curve (`JkrCurve::stable_radius` from
+/// the warm start `guess`), and whether the lane converged as the scalar root finder does
+/// within [`NEWTON_STEPS`] steps.
+#[inline(always)]
+fn stable_radius(k: &Curves, alpha: F4, guess: F4) -> (F4, M4) {
+    let (inv_r, c, t_m) = (k.inv_r, k.c, k.t_m);
+    let g = |t: F4| {
+        let t2 = t * t;
+        t2 * t2 * inv_r - c * t - alpha
+    };
+    let gp = |t: F4| 4.0 * t * t * t * inv_r - c;
+    let zero = F4::splat(0.0);
+    let mut ok = guess.is_finite().and(guess.gt(t_m * t_m));
+    let mut t = guess.sqrt();
+    let mut gt = g(t);
+    // Left of the root: one Newton step, which convexity puts right of it.
+    let left = gt.lt(zero);
+    if left.any() {
+        let slope = gp(t);
+        let next = t - gt / slope;
+        let take = left.and(slope.gt(zero)).and(next.is_finite()).and(next.gt(t));
+        t = take.select(next, t);
+        gt = left.select(g(t), gt);
+        ok = ok.and_not(gt.lt(zero));
+    }
+    let mut active = ok;
+    for _ in 0..NEWTON_STEPS {
+        active = active.and_not(gt.le(zero));
+        if !active.any() {
+            break;
+        }
+        let slope = gp(t);
+        let step = gt / slope;
+        let next = (t - step).max(t_m);
+        active = active.and(next.lt(t));
+        t = active.select(next, t);
+        let converged = (6.0 * t * t * inv_r * step * step).le(1e-15 * t * slope);
+        active = active.and_not(converged);
+        gt = active.select(g(t), gt);
+        active = active.and_not(step.le(1e-16 * t));
+    }
+    (t * t, ok.and_not(active))
+}
+
+#[cfg(target_arch = "x86_64")]
+/// `jkr::cbrt_near` in every lane: the binomial series near the guess, Halley's method
+/// farther (lanes that would need `f64::cbrt` are reported).
+#[inline(always)]
+fn cbrt_near(x: F4, guess: F4) -> (F4, M4) {
+    let zero = F4::splat(0.0);
+    let e = x / (guess * guess * guess) - 1.0;
+    let series = guess * (1.0 + e * (1.0 / 3.0 + e * (-1.0 / 9.0 + e * (5.0 / 81.0 + e * (-10.0 / 243.0)))));
+    let positive = x.le(zero).not();
+    let usable = guess.gt(zero).and(guess.is_finite());
+    let near = e.abs().lt(F4::splat(1e-3));
+    let mut active = positive.and(usable).and_not(near);
+    let mut a = guess;
+    for _ in 0..HALLEY_STEPS {
+        if !active.any() {
+            break;
+        }
+        let a3 = a * a * a;
+        let next = a * (a3 + 2.0 * x) / (2.0 * a3 + x);
+        let step = next - a;
+        a = active.select(next, a);
+        active = active.and_not(step.abs().le(5e-6 * a));
+    }
+    let root = positive.select(near.select(series, a), zero);
+    (root, positive.not().or(usable.and_not(active)))
+}
+
+#[cfg(target_arch = "x86_64")]
+/// `thornton_yin::sliding_limit` in every lane.
+#[inline(always)]
+fn sliding_limit(p: F4, pc: F4, mu: F4) -> F4 {
+    let zero = F4::splat(0.0);
+    let high = mu * (p + 2.0 * pc).max(zero);
+    let is_high = p.ge(-0.3 * pc);
+    if is_high.all() {
+        return high;
+    }
+    let root = (p * pc + pc * pc).max(zero).sqrt();
+    let pp = p + 2.0 * pc + 2.0 * root;
+    let b = (1.0 - (pp - p) / (3.0 * pp)).max(zero);
+    let low = pp.le(zero).select(zero, mu * pp * b * b.sqrt());
+    is_high.select(high, low)
+}
+
+#[cfg(target_arch = "x86_64")]
+/// `thornton_yin::critical_force` in every lane.
+#[inline(always)]
+fn critical_force(p: F4, pc: F4, e: F4, g: F4) -> F4 {
+    4.0 * ((p * pc + pc * pc).max(F4::splat(0.0)) * g / e).sqrt()
+}
+
+#[cfg(target_arch = "x86_64")]
+/// Evaluate `LANES` steady contacts (`s[l]` advanced in the lanes that took their pair).
+/// Returns each lane's forces and whether it took its pair; a lane that did not leaves `s[l]`
+/// unspecified, and the caller evaluates that pair with [`super::interact`] from its own state.
+#[inline(always)]
+fn steady_impl(
+    model: &ContactModel,
+    c: [&PairConstants; LANES],
+    g: [&PairGeometry; LANES],
+    s: &mut [PairState; LANES],
+) -> ([PairForces; LANES], [bool; LANES]) {
+    let zero = F4::splat(0.0);
+    // Normal law: switch mode on the current branch (hysteresis::advance).
+    let alpha = F4::from_fn(|l| g[l].alpha);
+    let alpha_f_r = F4::from_fn(|l| c[l].alpha_f_r);
+    let band = model.reversal_band * alpha_f_r;
+    let loading_lanes: [bool; LANES] = std::array::from_fn(|l| s[l].normal.branch == Branch::Loading);
+    let loading = M4::new(loading_lanes);
+    let alpha_turn = F4::from_fn(|l| s[l].normal.alpha_turn);
+    let turn = loading.select(alpha_turn.max(alpha), alpha_turn.min(alpha));
+    let curve = |l: usize| if loading_lanes[l] { &c[l].curve_a } else { &c[l].curve_r };
+    let curves = Curves {
+        inv_r: F4::from_fn(|l| curve(l).inv_r),
+        c: F4::from_fn(|l| curve(l).c),
+        t_m: F4::from_fn(|l| curve(l).t_m),
+        alpha_min: F4::from_fn(|l| curve(l).alpha_min),
+    };
+    let alpha_min_a = F4::from_fn(|l| c[l].curve_a.alpha_min);
+    let unbroken = alpha.ge(-alpha_f_r);
+    let stays_loading = alpha.ge(turn - band);
+    let reloads = alpha.gt(turn + band).and(alpha.ge(alpha_min_a));
+    let stays = unbroken
+        .and(loading.select_mask(stays_loading, reloads.not()))
+        .and(alpha.gt(curves.alpha_min));
+    let (a, root_ok) = stable_radius(&curves, alpha, F4::from_fn(|l| s[l].normal.a));
+    let r = F4::from_fn(|l| c[l].r_star);
+    let e = F4::from_fn(|l| c[l].e_star);
+    // jkr::force_at_fixed_radius and the stored energy U_el − wπa² (jkr::elastic_energy).
+    let a2 = a * a;
+    let a3_n = a * a2;
+    let p = 2.0 * e * a * alpha - 2.0 / 3.0 * e * a3_n / r;
+    let pc = loading.select(F4::from_fn(|l| c[l].pc_a), F4::from_fn(|l| c[l].pc_r));
+    let w = loading.select(F4::from_fn(|l| c[l].w_a()), F4::from_fn(|l| c[l].w_r()));
+    let a5 = a * (a2 * a2);
+    let elastic = e * (a * alpha * alpha - 2.0 / 3.0 * a3_n * alpha / r + a5 / (5.0 * r * r));
+    let energy_normal = elastic - w * PI * a * a;
+
+    // Damping (damping::damping_force).
+    let v_n = F4::from_fn(|l| g[l].v_n);
+    let m_star = F4::from_fn(|l| c[l].m_star);
+    let damped = m_star.is_finite().and_not(a.le(zero));
+    let p_damping = if model.damping_ratio == 0.0 {
+        zero
+    } else {
+        damped.select(-2.0 * model.damping_ratio * (m_star * 2.0 * e * a).sqrt() * v_n, zero)
+    };
+
+    // Thornton–Yin (thornton_yin::tangential_force).
+    let gs = F4::from_fn(|l| c[l].g_star);
+    let n = V3::of(|l| g[l].n);
+    let slip = V3::of(|l| g[l].slip);
+    let delta0 = V3::of(|l| s[l].tangential.delta);
+    let a_prev = F4::from_fn(|l| s[l].tangential.a_prev);
+    let t_prev_sq = F4::from_fn(|l| s[l].tangential.t_prev_sq);
+    let peeled0 = M4::new(std::array::from_fn(|l| s[l].tangential.peeled));
+    // Keep δ in the tangent plane with its magnitude.
+    let m2 = delta0.dot(&delta0);
+    let dn = delta0.dot(&n);
+    let proj = delta0.axpy(-dn, &n);
+    let q = dn * dn / m2;
+    let by_series = proj.scale(1.0 + q * (0.5 + 0.375 * q));
+    let small = q.lt(F4::splat(1e-6));
+    let turned = if small.all() {
+        by_series
+    } else {
+        let p2 = proj.dot(&proj);
+        let zero3 = V3 { x: zero, y: zero, z: zero };
+        let by_root = V3::select(p2.gt(zero), &proj.scale((m2 / p2).sqrt()), &zero3);
+        V3::select(small, &by_series, &by_root)
+    };
+    let delta = V3::select(m2.gt(zero).and(dn.ne(zero)), &turned, &delta0);
+    // Stiffness radius: Savkoor–Briggs while peeling, the peeled radius after.
+    let d0 = (4.0 * p * pc + 4.0 * pc * pc).max(zero);
+    let x = t_prev_sq * e / (4.0 * gs);
+    let d = d0 - x;
+    let vanished = d.lt(zero).or(pc.eq(zero).and(t_prev_sq.gt(zero)));
+    let peeling = peeled0.or(vanished).not();
+    let k3 = 3.0 * r / (4.0 * e);
+    let drop = x.gt(zero).select(x / (d0.sqrt() + d.sqrt()), zero);
+    let a3 = peeling.select((a3_n - k3 * drop).max(zero), (a3_n - k3 * d0.sqrt()).max(zero));
+    let (a_t, cbrt_ok) = cbrt_near(a3, a_prev.gt(zero).select(a_prev, a));
+    let before = 4.0 * gs * a_prev * delta.dot(&delta);
+    let rescale = if model.spring_rescale == SpringRescale::KeepForce {
+        a_prev.gt(zero)
+    } else {
+        a_prev.gt(zero).and(a_t.gt(a_prev))
+    };
+    let delta = if rescale.any() { V3::select(rescale, &delta.scale(a_prev / a_t), &delta) } else { delta };
+    let k = 8.0 * gs * a_t;
+    let dd = delta.dot(&delta);
+    let after = 0.5 * k * dd;
+    let mut loss = (before - after).max(zero);
+    let limit = sliding_limit(p, pc, F4::from_fn(|l| c[l].friction));
+    let t0_sq = k * k * dd;
+    let over = t0_sq.gt(limit * limit);
+    let delta = if over.any() {
+        loss = over.select(loss + (after - 0.5 * limit * limit / k), loss);
+        V3::select(over, &delta.scale(limit / t0_sq.sqrt()), &delta)
+    } else {
+        delta
+    };
+    let ts = slip.sub(&n.scale(slip.dot(&n)));
+    let delta = delta.add(&ts);
+    let force = delta.scale(k);
+    let t_sq = force.dot(&force);
+    let sliding = t_sq.gt(limit * limit);
+    let (force, delta, t_sq) = if sliding.any() {
+        let t = t_sq.sqrt();
+        loss = sliding.select(loss + limit * (t - limit) / k, loss);
+        let f = limit / t;
+        let force = V3::select(sliding, &force.scale(f), &force);
+        let delta = V3::select(sliding, &delta.scale(f), &delta);
+        (force, delta, sliding.select(limit * limit, t_sq))
+    } else {
+        (force, delta, t_sq)
+    };
+    let peeled = if peeling.any() {
+        let tc = critical_force(p, pc, e, gs);
+        peeling.not().or(t_sq.ge(tc * tc))
+    } else {
+        peeling.not()
+    };
+    let energy_t = 0.5 * k * delta.dot(&delta);
+    let friction = 0.0 + loss;
+    let damping = -p_damping * v_n * F4::from_fn(|l| g[l].dt);
+
+    let ok = stays.and(root_ok).and(cbrt_ok).and(a_t.gt(zero)).to_array();
+    let (a, turn, alpha) = (a.to_array(), turn.to_array(), alpha.to_array());
+    let (delta, force) = (delta.lanes(), force.lanes());
+    let (peeled, t_sq, a_t) = (peeled.to_array(), t_sq.to_array(), a_t.to_array());
+    let (p, p_damping, energy_normal, energy_t) =
+        (p.to_array(), p_damping.to_array(), energy_normal.to_array(), energy_t.to_array());
+    let (friction, damping) = (friction.to_array(), damping.to_array());
+    let out = std::array::from_fn(|l| {
+        let st = &mut s[l];
+        st.normal.a = a[l];
+        st.normal.alpha_turn = turn[l];
+        st.normal.alpha_prev = alpha[l];
+        st.tangential.delta = delta[l];
+        st.tangential.peeled = peeled[l];
+        st.tangential.t_prev_sq = t_sq[l];
+        st.tangential.a_prev = a_t[l];
+        PairForces {
+            p_contact: p[l],
+            p_hamaker: 0.0,
+            p_damping: p_damping[l],
+            tangential: force[l],
+            a: a[l],
+            energy_normal: energy_normal[l],
+            energy_hamaker: 0.0,
+            energy_tangential: energy_t[l],
+            in_contact: true,
+            losses: Losses { hysteresis: 0.0, formation: 0.0, rupture: 0.0, friction: friction[l], damping: damping[l] },
+            reversals: 0,
+        }
+    });
+    (out, ok)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn steady_avx2(
+    model: &ContactModel,
+    c: [&PairConstants; LANES],
+    g: [&PairGeometry; LANES],
+    s: &mut [PairState; LANES],
+) -> ([PairForces; LANES], [bool; LANES]) {
+    steady_impl(model, c, g, s)
+}
+
+/// Evaluate `LANES` steady contacts (see `steady_impl`): each lane's forces, and whether it
+/// took its pair (a lane that did not leaves `s[l]` unspecified; evaluate that pair with
+/// [`super::interact`] from its own state). Without AVX2 no lane takes its pair.
+pub fn steady(
+    model: &ContactModel,
+    c: [&PairConstants; LANES],
+    g: [&PairGeometry; LANES],
+    s: &mut [PairState; LANES],
+) -> ([PairForces; LANES], [bool; LANES]) {
+    #[cfg(target_arch = "x86_64")]
+    if has_avx2() {
+        // SAFETY: the processor has AVX2.
+        return unsafe { steady_avx2(model, c, g, s) };
+    }
+    let _ = (model, c, g, s);
+    ([PairForces::default(); LANES], [false; LANES])
+}
