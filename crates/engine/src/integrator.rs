@@ -2,7 +2,7 @@
 //! `v_{n+½} = v_n + (dt/2m)F_n`, `x_{n+1} = x_n + dt v_{n+½}`, `v_{n+1} = v_{n+½} + (dt/2m)F_{n+1}`,
 //! and the same for `ω` with `I = (2/5)mR²`. Group members follow their motion law instead.
 
-use crate::chunks::{self, PARTICLE_CHUNK};
+use crate::chunks::{self, PerChunk, PARTICLE_CHUNK};
 use crate::domain::Domain;
 use crate::forces::Forces;
 use crate::groups::RigidGroup;
@@ -18,8 +18,9 @@ fn kicked(v: Vec3, force: Vec3, gravity: Vec3, h: f64, im: f64) -> Vec3 {
 /// The first half of a velocity-Verlet step in one pass: remember each particle's velocities
 /// (for the ledger), half kick with `f` and drift the free particles (the arithmetic of
 /// [`kick_one`], then `x ← wrap(x + dt v)`), and place the group members (`groups[g]` for
-/// this step, `reference` the members' reference positions; as [`move_groups`]). In parallel
-/// over the `blocks` of particles during a run.
+/// this step, `reference` the members' reference positions; as [`move_groups`]). `moved[c]`
+/// is set when `moved_far(i, x)` holds for a particle of chunk `c` at its new place (the
+/// neighbour list's rebuild test). In parallel over the `blocks` of particles during a run.
 #[allow(clippy::too_many_arguments)]
 pub fn kick_drift(
     p: &mut Particles,
@@ -32,30 +33,48 @@ pub fn kick_drift(
     step_velocity: &mut [Vec3],
     groups: &[GroupStep],
     reference: &[Vec3],
+    moved_far: impl Fn(usize, Vec3) -> bool + Sync,
+    moved: &mut Vec<bool>,
     blocks: &[usize],
 ) {
     let h = 0.5 * dt;
     let n = p.len();
     let (inv_mass, inv_inertia, group) = (&p.inv_mass, &p.inv_inertia, &p.group);
-    let data = (&mut p.position[..], &mut p.velocity[..], &mut p.omega[..], v0, w0, step_velocity);
-    chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, (x, v, w, v0, w0, sv)| {
+    chunks::reset_partials(moved, n, PARTICLE_CHUNK);
+    let data = (
+        &mut p.position[..],
+        &mut p.velocity[..],
+        &mut p.omega[..],
+        (v0, w0),
+        step_velocity,
+        PerChunk(&mut moved[..], PARTICLE_CHUNK),
+    );
+    chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, (x, v, w, (v0, w0), sv, moved)| {
         for k in 0..x.len() {
             let i = first + k;
             v0[k] = v[k];
             w0[k] = w[k];
             let im = inv_mass[i];
-            if im > 0.0 {
+            // The new position is kept in registers for the rebuild test (read back from
+            // memory, its freshly stored parts would stall the load).
+            let at = if im > 0.0 {
                 let vk = kicked(v[k], f.total(i), gravity, h, im);
                 v[k] = vk;
                 w[k] = vec3::axpy(w[k], h * inv_inertia[i], f.torque[i]);
-                x[k] = domain.wrap(vec3::axpy(x[k], dt, vk));
                 sv[k] = vk;
+                domain.wrap(vec3::axpy(x[k], dt, vk))
             } else if let Some(g) = groups.get(group[i] as usize) {
                 // A group member goes where its group's motion puts it (as `move_groups`).
-                x[k] = domain.wrap(vec3::add(reference[i], g.d1));
                 v[k] = g.v;
                 w[k] = vec3::ZERO;
                 sv[k] = g.v_step;
+                domain.wrap(vec3::add(reference[i], g.d1))
+            } else {
+                x[k]
+            };
+            x[k] = at;
+            if moved_far(i, at) {
+                moved.0[k / PARTICLE_CHUNK] = true;
             }
         }
     });

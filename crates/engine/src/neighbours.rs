@@ -6,7 +6,6 @@
 //! rebuilt when some particle has moved more than skin/2 since the last build. Pairs of two
 //! group members (wall–wall) are never candidates.
 
-use crate::chunks::{self, PerChunk, PARTICLE_CHUNK};
 use crate::domain::Domain;
 use crate::particles::{Particles, FREE};
 use crate::vec3::{self, Vec3};
@@ -36,31 +35,26 @@ impl NeighbourSearch {
         2.0 * r_max + self.reach + self.skin
     }
 
-    /// Whether some particle moved more than half the skin since the last build (checked per
-    /// block of particles, in parallel during a run; `flags` is scratch).
-    pub fn needs_rebuild(&self, p: &Particles, domain: &Domain, blocks: &[usize], flags: &mut Vec<bool>) -> bool {
-        if self.reference.len() != p.len() {
-            return true;
-        }
+    /// Whether the particle stored at `i`, now at `x`, moved more than half the skin since the
+    /// last build (checked by the first half of each step, as it drifts the particle; a search
+    /// without a reference for every particle needs a build whatever this says).
+    #[inline]
+    pub fn moved_far(&self, i: usize, x: Vec3, domain: &Domain) -> bool {
+        let Some(r) = self.reference.get(i) else { return true };
+        // The plain difference is the minimum image unless the particle crossed a periodic
+        // boundary; only a large plain difference needs the minimum image.
         let limit = 0.25 * self.skin * self.skin;
-        let n = p.len();
-        chunks::reset_partials(flags, n, PARTICLE_CHUNK);
-        chunks::for_blocks(PerChunk(&mut flags[..], PARTICLE_CHUNK), n, PARTICLE_CHUNK, blocks, |first, f| {
-            let end = (first + f.0.len() * PARTICLE_CHUNK).min(n);
-            // The plain difference is the minimum image unless the particle crossed a periodic
-            // boundary; only a large plain difference needs the minimum image.
-            let moved = p.position[first..end].iter().zip(self.reference[first..end].iter()).any(|(x, r)| {
-                let d = vec3::sub(*x, *r);
-                vec3::dot(d, d) > limit && {
-                    let d = domain.displacement(*r, *x);
-                    vec3::dot(d, d) > limit
-                }
-            });
-            if let Some(flag) = f.0.first_mut() {
-                *flag = moved;
-            }
-        });
-        flags.iter().any(|&f| f)
+        let d = vec3::sub(x, *r);
+        vec3::dot(d, d) > limit && {
+            let d = domain.displacement(*r, x);
+            vec3::dot(d, d) > limit
+        }
+    }
+
+    /// Whether the list must be rebuilt for `n` particles, `moved` the flags of the drift
+    /// ([`NeighbourSearch::moved_far`], one per chunk of particles).
+    pub fn needs_rebuild(&self, n: usize, moved: &[bool]) -> bool {
+        self.reference.len() != n || moved.iter().any(|&f| f)
     }
 
     /// Build the sorted candidate list into `out`.

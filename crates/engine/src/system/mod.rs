@@ -404,15 +404,15 @@ impl System {
             &mut self.step_velocity,
             &self.group_steps,
             &self.member_reference,
+            |i, x| self.search.moved_far(i, x, &self.config.domain),
+            &mut self.rebuild_flags,
             &self.partition.particles,
         );
         lap.book(&mut self.timing, Phase::Integration);
-        let mut flags = std::mem::take(&mut self.rebuild_flags);
-        if self.search.needs_rebuild(&self.particles, &self.config.domain, &self.partition.particles, &mut flags) {
+        if self.search.needs_rebuild(self.particles.len(), &self.rebuild_flags) {
             self.rebuild();
             self.balance();
         }
-        self.rebuild_flags = flags;
         lap.book(&mut self.timing, Phase::Neighbours);
         self.evaluate_pairs(dt);
         if self.forces.totals.max_overlap > self.worst_overlap.0 {
@@ -468,8 +468,11 @@ impl System {
         );
         let blocks = &self.partition.particles;
         chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, (force, torque, v, w, sums, gsums)| {
+            // Per chunk, two short loops (the forces and the kick, then the ledger's sums), so
+            // that the out-of-order core overlaps the dependent chains of several particles.
             for (c, sum) in sums.0.iter_mut().enumerate() {
-                for k in c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(force.len()) {
+                let chunk = c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(force.len());
+                for k in chunk.clone() {
                     let i = first + k;
                     if gather {
                         forces::gather(i, table, results, &mut force[k], &mut torque[k]);
@@ -493,6 +496,9 @@ impl System {
                         inv_mass[i],
                         inv_inertia[i],
                     );
+                }
+                for k in chunk {
+                    let i = first + k;
                     let step = ParticleStep {
                         v0: v0[i],
                         v1: v[k],
