@@ -69,9 +69,6 @@ pub struct Forces {
     partials: Vec<PairSums>,
     /// Estimated cost of each chunk of pairs at the last evaluation (places the threads' work).
     pair_costs: Vec<f64>,
-    /// Scratch of the pair loop, one per pair.
-    #[serde(skip)]
-    work: Vec<PairWork>,
 }
 
 impl Forces {
@@ -117,7 +114,8 @@ pub struct ForceInputs<'a> {
     pub dt: f64,
 }
 
-/// What the pair loop keeps of a pair between its passes.
+/// What the pair loop keeps of a pair between its passes (scratch, one per pair, kept by the
+/// caller so that it is allocated once).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct PairWork {
     /// Within reach or in contact (evaluated through the laws).
@@ -354,14 +352,14 @@ impl PairSums {
 /// Evaluate every pair into `out.results`, advancing each pair's state, and total the
 /// per-step sums (stored energies, contacts, virial, losses) in fixed chunks of pairs;
 /// `blocks` places the chunks on threads ([`chunks::for_blocks`]).
-pub fn evaluate(x: &ForceInputs, table: &mut PairTable, out: &mut Forces, blocks: &[usize]) {
+pub fn evaluate(x: &ForceInputs, table: &mut PairTable, out: &mut Forces, work: &mut Vec<PairWork>, blocks: &[usize]) {
     let keys = &table.keys;
     let n = keys.len();
     out.results.resize(n, PairResult::default());
     let mut partials = std::mem::take(&mut out.partials);
     chunks::reset_partials(&mut partials, n, PAIR_CHUNK);
-    out.work.resize(n, PairWork::default());
-    let data = (&mut table.states[..], &mut out.results[..], PerChunk(&mut partials[..], PAIR_CHUNK), &mut out.work[..]);
+    work.resize(n, PairWork::default());
+    let data = (&mut table.states[..], &mut out.results[..], PerChunk(&mut partials[..], PAIR_CHUNK), &mut work[..]);
     chunks::for_blocks(data, n, PAIR_CHUNK, blocks, |first, (states, results, sums, work)| {
         let block = first..first + states.len();
         evaluate_block(x, &keys[block.clone()], &x.constants[block], states, results, sums.0, work);

@@ -120,6 +120,9 @@ pub struct System {
     partition: Partition,
     #[serde(skip)]
     rebuild_flags: Vec<bool>,
+    /// Scratch of the pair loop.
+    #[serde(skip)]
+    pair_work: Vec<forces::PairWork>,
     pub(crate) bin: Bin,
 }
 
@@ -282,6 +285,7 @@ impl System {
             group_sums: Vec::new(),
             partition: Partition::default(),
             rebuild_flags: Vec::new(),
+            pair_work: Vec::new(),
             bin: Bin::new(config.groups.len()),
             config,
         };
@@ -376,7 +380,7 @@ impl System {
             reach: self.reach,
             dt: slip_dt,
         };
-        forces::evaluate(&inputs, &mut self.pairs, &mut self.forces, &self.partition.pairs);
+        forces::evaluate(&inputs, &mut self.pairs, &mut self.forces, &mut self.pair_work, &self.partition.pairs);
     }
 
     /// Advance one time step.
