@@ -79,6 +79,14 @@ impl Forces {
         self.torque.resize(n, vec3::ZERO);
     }
 
+    /// Make these forces (on particles, and the totals) the previous step's in `prev`, keeping
+    /// the per-pair results and scratch here: one set of pair buffers serves every step.
+    pub fn hand_over(&mut self, prev: &mut Forces) {
+        std::mem::swap(&mut self.force, &mut prev.force);
+        std::mem::swap(&mut self.torque, &mut prev.torque);
+        prev.totals = self.totals;
+    }
+
     /// Estimated cost of each chunk of pairs at the last evaluation.
     pub fn pair_costs(&self) -> &[f64] {
         &self.pair_costs

@@ -389,7 +389,7 @@ impl System {
         let dt = self.config.dt;
         let gravity = self.config.gravity;
         self.balance();
-        std::mem::swap(&mut self.forces, &mut self.prev_forces);
+        self.forces.hand_over(&mut self.prev_forces);
         let t1 = (self.steps + 1) as f64 * dt;
         let time = self.time;
         for g in self.groups.iter_mut() {
