@@ -1,9 +1,10 @@
 //! Wall-clock time per phase of a step, for the benchmarks (off unless asked for).
 //!
-//! Phases: neighbour search (the rebuild test and the rebuilds), pair forces (every candidate
-//! pair through the contact laws), accumulation (pair results summed onto particles),
-//! integration (half kicks, drift, group motion) and recording (the energy ledger, the
-//! recording bins and rows). Timing reads the clock between phases only; it changes no result.
+//! Phases: neighbour search (the rebuilds; the test whether one is due is made during the
+//! drift), pair forces (every candidate pair through the contact laws), accumulation (pair
+//! results summed onto particles, the second half kick and the ledger's per-particle sums),
+//! integration (first half kick, drift with the rebuild test, group motion) and recording
+//! (the energy ledger, the recording bins and rows). Timing reads the clock between phases only; it changes no result.
 
 use std::time::Instant;
 
