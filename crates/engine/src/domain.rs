@@ -45,7 +45,7 @@ impl Domain {
     ///
     /// For wrapped positions |d| < L and `d − L round(d/L)` is one conditional shift; the
     /// general formula is kept for unwrapped input. Both give the same bits.
-    #[inline]
+    #[inline(always)]
     pub fn displacement(&self, a: Vec3, b: Vec3) -> Vec3 {
         let mut d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
         for k in 0..3 {
