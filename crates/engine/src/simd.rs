@@ -12,10 +12,8 @@
 //! (`#[target_feature(enable = "avx2")]`), which its caller enters only after checking that the
 //! processor has it.
 
-#![allow(unsafe_op_in_unsafe_fn)]
-
 use std::arch::x86_64::*;
-use std::ops::{Add, Div, Mul, Neg, Sub};
+use std::ops::{Add, Div, Mul, Neg, Not, Sub};
 
 /// Four f64 lanes.
 #[derive(Clone, Copy)]
@@ -132,10 +130,6 @@ impl M4 {
     pub fn and_not(self, b: M4) -> M4 {
         unsafe { M4(_mm256_andnot_pd(b.0, self.0)) }
     }
-    #[inline(always)]
-    pub fn not(self) -> M4 {
-        unsafe { M4(_mm256_xor_pd(self.0, _mm256_castsi256_pd(_mm256_set1_epi64x(-1)))) }
-    }
     /// `if self { a } else { b }` per lane, for masks.
     #[inline(always)]
     pub fn select_mask(self, a: M4, b: M4) -> M4 {
@@ -184,5 +178,13 @@ impl Neg for F4 {
     #[inline(always)]
     fn neg(self) -> F4 {
         unsafe { F4(_mm256_xor_pd(self.0, _mm256_set1_pd(-0.0))) }
+    }
+}
+
+impl Not for M4 {
+    type Output = M4;
+    #[inline(always)]
+    fn not(self) -> M4 {
+        unsafe { M4(_mm256_xor_pd(self.0, _mm256_castsi256_pd(_mm256_set1_epi64x(-1)))) }
     }
 }

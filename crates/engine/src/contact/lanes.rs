@@ -17,6 +17,8 @@ use super::{ContactModel, Hysteresis, Losses, PairConstants, PairForces, PairGeo
 use super::thornton_yin::SpringRescale;
 #[cfg(target_arch = "x86_64")]
 use crate::simd::{F4, M4};
+#[cfg(target_arch = "x86_64")]
+use std::ops::Not;
 use crate::vec3::Vec3;
 use std::f64::consts::PI;
 
