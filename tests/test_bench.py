@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -66,3 +67,21 @@ def test_a_large_system_gives_and_takes_particles_in_input_order_though_stored_s
     alpha = p.radii[i] + p.radii[j] - np.linalg.norm(s.positions()[i] - s.positions()[j])
     assert rec["probe_alpha"][-1, 0] == pytest.approx(alpha, rel=1e-9, abs=1e-15)
     assert s.pair_constants(i, j)["r_star"] == pytest.approx(p.radii[i] * p.radii[j] / (p.radii[i] + p.radii[j]))
+
+
+def test_compare_builds_keeps_builds_and_times_them_interleaved(tmp_path):
+    script = [sys.executable, str(Path(__file__).resolve().parents[1] / "bench" / "compare_builds.py")]
+    for name in ("a", "b"):
+        subprocess.run([*script, "--keep", str(tmp_path / name)], check=True, capture_output=True)
+    again = subprocess.run([*script, "--keep", str(tmp_path / "a")], capture_output=True, text=True)
+    assert again.returncode != 0 and "exists" in again.stderr
+    r = subprocess.run(
+        [*script, f"a={tmp_path / 'a'}", f"b={tmp_path / 'b'}", "--steps", "100", "--repeats", "2", "--rounds", "2", "--json"],
+        capture_output=True, text=True, check=True,
+    )
+    d = json.loads(r.stdout)
+    assert set(d) == {"a", "b"}
+    for v in d.values():
+        assert len(v["runs_us"]) == 4 and v["min_us"] == min(v["runs_us"]) > 0
+    bad = subprocess.run([*script, f"a={tmp_path / 'nowhere'}"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "NAME=DIR" in bad.stderr
