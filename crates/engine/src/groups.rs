@@ -211,7 +211,7 @@ impl RigidGroup {
         }
     }
 
-    /// Where a dynamic group's members move over the step being taken (after [`kick_drift`]):
+    /// Where a dynamic group's members move over the step being taken (after [`Self::kick_drift`]):
     /// the mean velocity of the step `v_step` = Δu/dt, and the velocity at its end predicted
     /// from the last force (exact to O(dt²); the ledger's trapezoid uses it).
     pub fn step_velocities(&self, dt: f64) -> (Vec3, Vec3) {
