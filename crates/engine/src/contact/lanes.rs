@@ -1,5 +1,6 @@
-//! Steady contacts in lanes: [`super::interact`] for [`LANES`] pairs at once, written without
-//! branches so that the compiler evaluates the lanes with vector instructions.
+//! Steady contacts in lanes: [`super::interact`] for [`LANES`] pairs at once, without branches,
+//! in the four lanes of an AVX register ([`crate::simd`]; x86-64 with AVX2, detected at run
+//! time).
 //!
 //! A pair is *steady* when it stays in contact on its switch-mode branch (no reversal, no
 //! break: physics.md §2) and the warm starts of the JKR root (Newton from last step's radius,
@@ -8,9 +9,9 @@
 //! does the arithmetic of the scalar laws ([`super::hysteresis`], [`super::jkr`],
 //! [`super::thornton_yin`]) operation for operation, with the branches of those laws turned
 //! into selections: a lane's result is the scalar result to the last bit. A lane that leaves
-//! the steady path (a reversal, a break, a root the warm start does not reach) is reported, its
-//! state left untouched, and the pair loop evaluates it with [`super::interact`]
-//! (tests/lanes.rs compares both on random contacts).
+//! the steady path (a reversal, a break, a root the warm start does not reach) is reported, and
+//! the pair loop evaluates it with [`super::interact`] from the table's state, which the lanes
+//! never write (tests/lanes.rs compares both on random contacts).
 
 use super::hysteresis::Branch;
 use super::{ContactModel, Hysteresis, Losses, PairConstants, PairForces, PairGeometry, PairState, Separation, TangentialLaw};
