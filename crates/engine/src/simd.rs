@@ -15,6 +15,18 @@
 use std::arch::x86_64::*;
 use std::ops::{Add, Div, Mul, Neg, Not, Sub};
 
+/// Lane comparisons `self <op> b`, each with its predicate (ordered: false for NaN, but `ne`).
+macro_rules! compare {
+    ($($name:ident $predicate:ident),+ $(,)?) => {
+        $(
+            #[inline(always)]
+            pub fn $name(self, b: F4) -> M4 {
+                unsafe { M4(_mm256_cmp_pd::<$predicate>(self.0, b.0)) }
+            }
+        )+
+    };
+}
+
 /// Four f64 lanes.
 #[derive(Clone, Copy)]
 #[repr(transparent)]
@@ -67,29 +79,13 @@ impl F4 {
     pub fn min(self, b: F4) -> F4 {
         unsafe { F4(_mm256_min_pd(self.0, b.0)) }
     }
-    #[inline(always)]
-    pub fn lt(self, b: F4) -> M4 {
-        unsafe { M4(_mm256_cmp_pd::<_CMP_LT_OQ>(self.0, b.0)) }
-    }
-    #[inline(always)]
-    pub fn le(self, b: F4) -> M4 {
-        unsafe { M4(_mm256_cmp_pd::<_CMP_LE_OQ>(self.0, b.0)) }
-    }
-    #[inline(always)]
-    pub fn gt(self, b: F4) -> M4 {
-        unsafe { M4(_mm256_cmp_pd::<_CMP_GT_OQ>(self.0, b.0)) }
-    }
-    #[inline(always)]
-    pub fn ge(self, b: F4) -> M4 {
-        unsafe { M4(_mm256_cmp_pd::<_CMP_GE_OQ>(self.0, b.0)) }
-    }
-    #[inline(always)]
-    pub fn eq(self, b: F4) -> M4 {
-        unsafe { M4(_mm256_cmp_pd::<_CMP_EQ_OQ>(self.0, b.0)) }
-    }
-    #[inline(always)]
-    pub fn ne(self, b: F4) -> M4 {
-        unsafe { M4(_mm256_cmp_pd::<_CMP_NEQ_UQ>(self.0, b.0)) }
+    compare! {
+        lt _CMP_LT_OQ,
+        le _CMP_LE_OQ,
+        gt _CMP_GT_OQ,
+        ge _CMP_GE_OQ,
+        eq _CMP_EQ_OQ,
+        ne _CMP_NEQ_UQ,
     }
     /// Finite (neither infinite nor NaN).
     #[inline(always)]

@@ -27,8 +27,10 @@ use std::f64::consts::PI;
 pub const LANES: usize = 4;
 
 /// Newton steps the lanes take from the warm start before a lane is handed back.
+#[cfg(target_arch = "x86_64")]
 const NEWTON_STEPS: usize = 6;
 /// Halley steps of the cube root before a lane is handed back (as `jkr::cbrt_near`).
+#[cfg(target_arch = "x86_64")]
 const HALLEY_STEPS: usize = 8;
 
 #[cfg(target_arch = "x86_64")]
