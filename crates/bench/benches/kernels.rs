@@ -87,9 +87,9 @@ fn whole_pair(cr: &mut Criterion) {
     });
 }
 
-/// Four steady contacts through the lanes (`contact::lanes::steady`), on four phases of the
-/// reference path: compare with four times the whole pair.
-fn four_pairs_in_lanes(cr: &mut Criterion) {
+/// [`LANES`] (eight) steady contacts through the lanes (`contact::lanes::steady`), on eight
+/// phases of the reference path: compare with eight times the whole pair.
+fn pairs_in_lanes(cr: &mut Criterion) {
     let c = reference_constants();
     let model = ContactModel::default();
     if !lanes::model_takes_lanes(&model) {
@@ -110,7 +110,7 @@ fn four_pairs_in_lanes(cr: &mut Criterion) {
         }
     }
     let mut k = 64;
-    cr.bench_function("four steady pairs in lanes", |b| {
+    cr.bench_function("eight steady pairs in lanes", |b| {
         b.iter(|| {
             k += 1;
             let g: [PairGeometry; LANES] = std::array::from_fn(|l| geometry(k, l));
@@ -132,5 +132,5 @@ fn neighbour_rebuild(cr: &mut Criterion) {
     });
 }
 
-criterion_group!(kernels, jkr_radius, hysteresis_update, thornton_yin, whole_pair, four_pairs_in_lanes, neighbour_rebuild);
+criterion_group!(kernels, jkr_radius, hysteresis_update, thornton_yin, whole_pair, pairs_in_lanes, neighbour_rebuild);
 criterion_main!(kernels);

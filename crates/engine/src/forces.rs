@@ -5,7 +5,7 @@
 //! one thread), into a per-pair result buffer, with the per-step totals summed per chunk and the
 //! chunks in order; each particle then gathers its pairs' results in ascending pair order
 //! (in parallel over particles). No sum order depends on the thread count, so no bit does.
-//! Steady contacts go through the laws four at a time ([`contact::lanes`], the same bits as
+//! Steady contacts go through the laws eight at a time ([`contact::lanes`], the same bits as
 //! [`contact::interact`], which takes every other pair).
 //! Forces are kept per family (normal: JKR or Hamaker; tangential; damping) so that the energy
 //! ledger can book the work of each.

@@ -76,7 +76,7 @@ fn check(model: ContactModel, seed: u64) {
             let slip = [s * rng.sym(), s * rng.sym(), s * rng.sym()];
             geo.push(PairGeometry { n, alpha, slip, v_n: 0.01 * rng.sym(), dt });
         }
-        // The pairs in contact go through the lanes, four at a time; the scalar law is the
+        // The pairs in contact go through the lanes, LANES at a time; the scalar law is the
         // reference for every one of them and advances the paths.
         let ready: Vec<usize> =
             (0..paths).filter(|&k| lanes::pair_takes_lanes(&consts[k], &states[k])).collect();

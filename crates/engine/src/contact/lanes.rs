@@ -1,5 +1,5 @@
 //! Steady contacts in lanes: [`super::interact`] for [`LANES`] pairs at once, without branches,
-//! in the four lanes of an AVX register ([`crate::simd`]; x86-64 with AVX2, detected at run
+//! in the eight lanes of two AVX registers ([`crate::simd`]; x86-64 with AVX2, detected at run
 //! time).
 //!
 //! A pair is *steady* when it stays in contact on its switch-mode branch (no reversal, no
@@ -17,14 +17,14 @@ use super::hysteresis::Branch;
 use super::{ContactModel, Hysteresis, Losses, PairConstants, PairForces, PairGeometry, PairState, Separation, TangentialLaw};
 use super::thornton_yin::SpringRescale;
 #[cfg(target_arch = "x86_64")]
-use crate::simd::{F4, M4};
+use crate::simd::{F8, M8};
 #[cfg(target_arch = "x86_64")]
 use std::ops::Not;
 use crate::vec3::Vec3;
 use std::f64::consts::PI;
 
 /// Pairs evaluated together.
-pub const LANES: usize = 4;
+pub const LANES: usize = 8;
 
 /// Newton steps the lanes take from the warm start before a lane is handed back.
 #[cfg(target_arch = "x86_64")]
@@ -37,16 +37,16 @@ const HALLEY_STEPS: usize = 8;
 /// A vector per lane, stored by component.
 #[derive(Clone, Copy)]
 struct V3 {
-    x: F4,
-    y: F4,
-    z: F4,
+    x: F8,
+    y: F8,
+    z: F8,
 }
 
 #[cfg(target_arch = "x86_64")]
 impl V3 {
     #[inline(always)]
     fn of(f: impl Fn(usize) -> Vec3) -> V3 {
-        V3 { x: F4::from_fn(|l| f(l)[0]), y: F4::from_fn(|l| f(l)[1]), z: F4::from_fn(|l| f(l)[2]) }
+        V3 { x: F8::from_fn(|l| f(l)[0]), y: F8::from_fn(|l| f(l)[1]), z: F8::from_fn(|l| f(l)[2]) }
     }
     #[inline(always)]
     fn lanes(&self) -> [Vec3; LANES] {
@@ -55,16 +55,16 @@ impl V3 {
     }
     /// `a·b` as `vec3::dot` sums it.
     #[inline(always)]
-    fn dot(&self, b: &V3) -> F4 {
+    fn dot(&self, b: &V3) -> F8 {
         self.x * b.x + self.y * b.y + self.z * b.z
     }
     #[inline(always)]
-    fn scale(&self, s: F4) -> V3 {
+    fn scale(&self, s: F8) -> V3 {
         V3 { x: self.x * s, y: self.y * s, z: self.z * s }
     }
     /// `self + s b`, as `vec3::axpy`.
     #[inline(always)]
-    fn axpy(&self, s: F4, b: &V3) -> V3 {
+    fn axpy(&self, s: F8, b: &V3) -> V3 {
         V3 { x: self.x + s * b.x, y: self.y + s * b.y, z: self.z + s * b.z }
     }
     #[inline(always)]
@@ -76,7 +76,7 @@ impl V3 {
         V3 { x: self.x - b.x, y: self.y - b.y, z: self.z - b.z }
     }
     #[inline(always)]
-    fn select(m: M4, a: &V3, b: &V3) -> V3 {
+    fn select(m: M8, a: &V3, b: &V3) -> V3 {
         V3 { x: m.select(a.x, b.x), y: m.select(a.y, b.y), z: m.select(a.z, b.z) }
     }
 }
@@ -110,10 +110,26 @@ pub fn pair_takes_lanes(c: &PairConstants, s: &PairState) -> bool {
 #[cfg(target_arch = "x86_64")]
 /// The root finder's constants of each lane's JKR curve (`jkr::JkrCurve`).
 struct Curves {
-    inv_r: F4,
-    c: F4,
-    t_m: F4,
-    alpha_min: F4,
+    inv_r: F8,
+    c: F8,
+    t_m: F8,
+    alpha_min: F8,
+}
+
+#[cfg(target_arch = "x86_64")]
+/// The JKR quartic in `t = √a` (`JkrCurve`'s root function). A function, not a closure, so
+/// that it is always inlined into the caller's AVX2 code.
+#[inline(always)]
+fn quartic(t: F8, inv_r: F8, c: F8, alpha: F8) -> F8 {
+    let t2 = t * t;
+    t2 * t2 * inv_r - c * t - alpha
+}
+
+#[cfg(target_arch = "x86_64")]
+/// The quartic's derivative.
+#[inline(always)]
+fn slope(t: F8, inv_r: F8, c: F8) -> F8 {
+    4.0 * t * t * t * inv_r - c
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -121,14 +137,11 @@ struct Curves {
 /// the warm start `guess`), and whether the lane converged as the scalar root finder does
 /// within [`NEWTON_STEPS`] steps.
 #[inline(always)]
-fn stable_radius(k: &Curves, alpha: F4, guess: F4) -> (F4, M4) {
+fn stable_radius(k: &Curves, alpha: F8, guess: F8) -> (F8, M8) {
     let (inv_r, c, t_m) = (k.inv_r, k.c, k.t_m);
-    let g = |t: F4| {
-        let t2 = t * t;
-        t2 * t2 * inv_r - c * t - alpha
-    };
-    let gp = |t: F4| 4.0 * t * t * t * inv_r - c;
-    let zero = F4::splat(0.0);
+    let g = |t: F8| quartic(t, inv_r, c, alpha);
+    let gp = |t: F8| slope(t, inv_r, c);
+    let zero = F8::splat(0.0);
     let mut ok = guess.is_finite().and(guess.gt(t_m * t_m));
     let mut t = guess.sqrt();
     let mut gt = g(t);
@@ -165,13 +178,13 @@ fn stable_radius(k: &Curves, alpha: F4, guess: F4) -> (F4, M4) {
 /// `jkr::cbrt_near` in every lane: the binomial series near the guess, Halley's method
 /// farther (lanes that would need `f64::cbrt` are reported).
 #[inline(always)]
-fn cbrt_near(x: F4, guess: F4) -> (F4, M4) {
-    let zero = F4::splat(0.0);
+fn cbrt_near(x: F8, guess: F8) -> (F8, M8) {
+    let zero = F8::splat(0.0);
     let e = x / (guess * guess * guess) - 1.0;
     let series = guess * (1.0 + e * (1.0 / 3.0 + e * (-1.0 / 9.0 + e * (5.0 / 81.0 + e * (-10.0 / 243.0)))));
     let positive = x.le(zero).not();
     let usable = guess.gt(zero).and(guess.is_finite());
-    let near = e.abs().lt(F4::splat(1e-3));
+    let near = e.abs().lt(F8::splat(1e-3));
     let mut active = positive.and(usable).and_not(near);
     let mut a = guess;
     for _ in 0..HALLEY_STEPS {
@@ -191,8 +204,8 @@ fn cbrt_near(x: F4, guess: F4) -> (F4, M4) {
 #[cfg(target_arch = "x86_64")]
 /// `thornton_yin::sliding_limit` in every lane.
 #[inline(always)]
-fn sliding_limit(p: F4, pc: F4, mu: F4) -> F4 {
-    let zero = F4::splat(0.0);
+fn sliding_limit(p: F8, pc: F8, mu: F8) -> F8 {
+    let zero = F8::splat(0.0);
     let high = mu * (p + 2.0 * pc).max(zero);
     let is_high = p.ge(-0.3 * pc);
     if is_high.all() {
@@ -208,8 +221,8 @@ fn sliding_limit(p: F4, pc: F4, mu: F4) -> F4 {
 #[cfg(target_arch = "x86_64")]
 /// `thornton_yin::critical_force` in every lane.
 #[inline(always)]
-fn critical_force(p: F4, pc: F4, e: F4, g: F4) -> F4 {
-    4.0 * ((p * pc + pc * pc).max(F4::splat(0.0)) * g / e).sqrt()
+fn critical_force(p: F8, pc: F8, e: F8, g: F8) -> F8 {
+    4.0 * ((p * pc + pc * pc).max(F8::splat(0.0)) * g / e).sqrt()
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -223,45 +236,45 @@ fn steady_impl(
     g: [&PairGeometry; LANES],
     s: &mut [PairState; LANES],
 ) -> ([PairForces; LANES], [bool; LANES]) {
-    let zero = F4::splat(0.0);
+    let zero = F8::splat(0.0);
     // Normal law: switch mode on the current branch (hysteresis::advance).
-    let alpha = F4::from_fn(|l| g[l].alpha);
-    let alpha_f_r = F4::from_fn(|l| c[l].alpha_f_r);
+    let alpha = F8::from_fn(|l| g[l].alpha);
+    let alpha_f_r = F8::from_fn(|l| c[l].alpha_f_r);
     let band = model.reversal_band * alpha_f_r;
     let loading_lanes: [bool; LANES] = std::array::from_fn(|l| s[l].normal.branch == Branch::Loading);
-    let loading = M4::new(loading_lanes);
-    let alpha_turn = F4::from_fn(|l| s[l].normal.alpha_turn);
+    let loading = M8::new(loading_lanes);
+    let alpha_turn = F8::from_fn(|l| s[l].normal.alpha_turn);
     let turn = loading.select(alpha_turn.max(alpha), alpha_turn.min(alpha));
     let curve = |l: usize| if loading_lanes[l] { &c[l].curve_a } else { &c[l].curve_r };
     let curves = Curves {
-        inv_r: F4::from_fn(|l| curve(l).inv_r),
-        c: F4::from_fn(|l| curve(l).c),
-        t_m: F4::from_fn(|l| curve(l).t_m),
-        alpha_min: F4::from_fn(|l| curve(l).alpha_min),
+        inv_r: F8::from_fn(|l| curve(l).inv_r),
+        c: F8::from_fn(|l| curve(l).c),
+        t_m: F8::from_fn(|l| curve(l).t_m),
+        alpha_min: F8::from_fn(|l| curve(l).alpha_min),
     };
-    let alpha_min_a = F4::from_fn(|l| c[l].curve_a.alpha_min);
+    let alpha_min_a = F8::from_fn(|l| c[l].curve_a.alpha_min);
     let unbroken = alpha.ge(-alpha_f_r);
     let stays_loading = alpha.ge(turn - band);
     let reloads = alpha.gt(turn + band).and(alpha.ge(alpha_min_a));
     let stays = unbroken
         .and(loading.select_mask(stays_loading, reloads.not()))
         .and(alpha.gt(curves.alpha_min));
-    let (a, root_ok) = stable_radius(&curves, alpha, F4::from_fn(|l| s[l].normal.a));
-    let r = F4::from_fn(|l| c[l].r_star);
-    let e = F4::from_fn(|l| c[l].e_star);
+    let (a, root_ok) = stable_radius(&curves, alpha, F8::from_fn(|l| s[l].normal.a));
+    let r = F8::from_fn(|l| c[l].r_star);
+    let e = F8::from_fn(|l| c[l].e_star);
     // jkr::force_at_fixed_radius and the stored energy U_el − wπa² (jkr::elastic_energy).
     let a2 = a * a;
     let a3_n = a * a2;
     let p = 2.0 * e * a * alpha - 2.0 / 3.0 * e * a3_n / r;
-    let pc = loading.select(F4::from_fn(|l| c[l].pc_a), F4::from_fn(|l| c[l].pc_r));
-    let w = loading.select(F4::from_fn(|l| c[l].w_a()), F4::from_fn(|l| c[l].w_r()));
+    let pc = loading.select(F8::from_fn(|l| c[l].pc_a), F8::from_fn(|l| c[l].pc_r));
+    let w = loading.select(F8::from_fn(|l| c[l].w_a()), F8::from_fn(|l| c[l].w_r()));
     let a5 = a * (a2 * a2);
     let elastic = e * (a * alpha * alpha - 2.0 / 3.0 * a3_n * alpha / r + a5 / (5.0 * r * r));
     let energy_normal = elastic - w * PI * a * a;
 
     // Damping (damping::damping_force).
-    let v_n = F4::from_fn(|l| g[l].v_n);
-    let m_star = F4::from_fn(|l| c[l].m_star);
+    let v_n = F8::from_fn(|l| g[l].v_n);
+    let m_star = F8::from_fn(|l| c[l].m_star);
     let damped = m_star.is_finite().and_not(a.le(zero));
     let p_damping = if model.damping_ratio == 0.0 {
         zero
@@ -270,20 +283,20 @@ fn steady_impl(
     };
 
     // Thornton–Yin (thornton_yin::tangential_force).
-    let gs = F4::from_fn(|l| c[l].g_star);
+    let gs = F8::from_fn(|l| c[l].g_star);
     let n = V3::of(|l| g[l].n);
     let slip = V3::of(|l| g[l].slip);
     let delta0 = V3::of(|l| s[l].tangential.delta);
-    let a_prev = F4::from_fn(|l| s[l].tangential.a_prev);
-    let t_prev_sq = F4::from_fn(|l| s[l].tangential.t_prev_sq);
-    let peeled0 = M4::new(std::array::from_fn(|l| s[l].tangential.peeled));
+    let a_prev = F8::from_fn(|l| s[l].tangential.a_prev);
+    let t_prev_sq = F8::from_fn(|l| s[l].tangential.t_prev_sq);
+    let peeled0 = M8::new(std::array::from_fn(|l| s[l].tangential.peeled));
     // Keep δ in the tangent plane with its magnitude.
     let m2 = delta0.dot(&delta0);
     let dn = delta0.dot(&n);
     let proj = delta0.axpy(-dn, &n);
     let q = dn * dn / m2;
     let by_series = proj.scale(1.0 + q * (0.5 + 0.375 * q));
-    let small = q.lt(F4::splat(1e-6));
+    let small = q.lt(F8::splat(1e-6));
     let turned = if small.all() {
         by_series
     } else {
@@ -314,7 +327,7 @@ fn steady_impl(
     let dd = delta.dot(&delta);
     let after = 0.5 * k * dd;
     let mut loss = (before - after).max(zero);
-    let limit = sliding_limit(p, pc, F4::from_fn(|l| c[l].friction));
+    let limit = sliding_limit(p, pc, F8::from_fn(|l| c[l].friction));
     let t0_sq = k * k * dd;
     let over = t0_sq.gt(limit * limit);
     let delta = if over.any() {
@@ -346,7 +359,7 @@ fn steady_impl(
     };
     let energy_t = 0.5 * k * delta.dot(&delta);
     let friction = 0.0 + loss;
-    let damping = -p_damping * v_n * F4::from_fn(|l| g[l].dt);
+    let damping = -p_damping * v_n * F8::from_fn(|l| g[l].dt);
 
     let ok = stays.and(root_ok).and(cbrt_ok).and(a_t.gt(zero)).to_array();
     let (a, turn, alpha) = (a.to_array(), turn.to_array(), alpha.to_array());
