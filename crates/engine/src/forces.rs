@@ -3,14 +3,15 @@
 //!
 //! Pairs are evaluated independently, in fixed chunks (in parallel during a run with more than
 //! one thread), into a per-pair result buffer, with the per-step totals summed per chunk and the
-//! chunks in order; each particle then gathers its pairs' results in ascending pair order
-//! (in parallel over particles). No sum order depends on the thread count, so no bit does.
+//! chunks in order; each particle then receives its pairs' results in ascending pair order
+//! ([`scatter_block`], in parallel over blocks of particles). No sum order depends on the
+//! thread count, so no bit does.
 //! Steady contacts go through the laws eight at a time ([`contact::lanes`], the same bits as
 //! [`contact::interact`], which takes every other pair).
 //! Forces are kept per family (normal: JKR or Hamaker; tangential; damping) so that the energy
 //! ledger can book the work of each.
 
-use crate::chunks::{self, PerChunk, PAIR_CHUNK, PARTICLE_CHUNK};
+use crate::chunks::{self, PerChunk, PAIR_CHUNK};
 use crate::contact::lanes::{self, LANES};
 use crate::contact::{self, ContactModel, Losses, PairForces, PairGeometry};
 use crate::domain::Domain;
@@ -185,13 +186,20 @@ impl LaneQueue {
         if self.len == 0 {
             return;
         }
-        let k: [usize; LANES] = std::array::from_fn(|l| self.pairs[l.min(self.len - 1)]);
-        let mut s: [contact::PairState; LANES] = std::array::from_fn(|l| states[k[l]]);
-        let (f, ok) = {
-            let c = std::array::from_fn(|l| &constants[k[l]]);
-            let g = std::array::from_fn(|l| &work[k[l]].g);
-            lanes::steady(x.model, c, g, &mut s)
-        };
+        // Plain loops, not `std::array::from_fn` (whose inlining is not certain).
+        let mut k = [0; LANES];
+        for l in 0..LANES {
+            k[l] = self.pairs[l.min(self.len - 1)];
+        }
+        let mut s = [contact::PairState::default(); LANES];
+        let mut c = [&constants[k[0]]; LANES];
+        let mut g = [&work[k[0]].g; LANES];
+        for l in 0..LANES {
+            s[l] = states[k[l]];
+            c[l] = &constants[k[l]];
+            g[l] = &work[k[l]].g;
+        }
+        let (f, ok) = lanes::steady(x.model, c, g, &mut s);
         for l in 0..self.len {
             let k = k[l];
             if ok[l] {
@@ -385,82 +393,80 @@ pub fn evaluate(x: &ForceInputs, table: &mut PairTable, out: &mut Forces, work: 
     out.totals = total;
 }
 
-/// Gather the pair results onto each particle (buffers overwritten), in parallel over
-/// particles. Each particle adds its pairs in ascending pair order, as a serial loop over the
-/// pairs would: the bits do not depend on the thread count.
-pub fn accumulate(table: &PairTable, out: &mut Forces) {
-    if !chunks::parallel(out.force.len(), PARTICLE_CHUNK) {
-        return scatter(table, out);
-    }
-    let results = &out.results;
-    let n = out.force.len();
-    chunks::for_blocks((&mut out.force[..], &mut out.torque[..]), n, PARTICLE_CHUNK, &[], |first, (force, torque)| {
-        for (k, (f, t)) in force.iter_mut().zip(torque.iter_mut()).enumerate() {
-            gather(first + k, table, results, f, t);
-        }
-    });
+/// Forces and torques onto every particle from the pair results (buffers overwritten), one
+/// pass over the pairs ([`scatter_block`] of all particles).
+pub fn scatter(table: &PairTable, out: &mut Forces) {
+    scatter_block(table, &out.results, 0, &mut out.force, &mut out.torque);
 }
 
-/// Force and torque on particle `i` from its pairs, added in ascending pair order.
-#[inline]
-pub fn gather(i: usize, table: &PairTable, results: &[PairResult], f: &mut [Vec3; MECHANISMS], t: &mut Vec3) {
-    *f = [vec3::ZERO; MECHANISMS];
-    *t = vec3::ZERO;
-    for &e in table.pairs_of(i) {
-        let r = &results[(e >> 1) as usize];
-        if !r.active {
-            continue;
-        }
-        let second = e & 1 == 1;
-        for (&m, &pn) in NORMAL_PARTS.iter().zip(r.p.iter()) {
-            if pn != 0.0 {
-                let fj = vec3::scale(r.n, pn);
-                if second {
-                    vec3::add_assign(&mut f[m], fj);
-                } else {
-                    vec3::sub_assign(&mut f[m], fj);
+/// Forces and torques onto the particles `first..first + force.len()` (one block; buffers
+/// overwritten): first the pairs of earlier blocks that reach them (a pair whose first particle
+/// is before the block: a prefix of the particle's incidence list), then the block's own pairs
+/// (those whose first particle it holds) in ascending order, each added to both its particles
+/// when both are in the block. Every particle so receives its pairs' terms in ascending pair
+/// order, as one pass over all the pairs adds them: the bits do not depend on the blocks, nor
+/// on the thread count. Each pair is read once, by the block of its first particle, and again
+/// only by the block of its second particle when that is another.
+pub fn scatter_block(
+    table: &PairTable,
+    results: &[PairResult],
+    first: usize,
+    force: &mut [[Vec3; MECHANISMS]],
+    torque: &mut [Vec3],
+) {
+    let end = first + force.len();
+    let keys = &table.keys;
+    let own = keys.partition_point(|k| (k[0] as usize) < first)..keys.partition_point(|k| (k[0] as usize) < end);
+    force.iter_mut().for_each(|f| *f = [vec3::ZERO; MECHANISMS]);
+    torque.iter_mut().for_each(|t| *t = vec3::ZERO);
+    if first > 0 {
+        for j in first..end {
+            for &e in table.pairs_of(j) {
+                let k = (e >> 1) as usize;
+                if k >= own.start {
+                    break;
+                }
+                if results[k].active {
+                    add_terms(&results[k], true, &mut force[j - first], &mut torque[j - first]);
                 }
             }
         }
-        let tf = r.tangential;
-        if tf != vec3::ZERO {
-            let nxt = vec3::cross(r.n, tf);
-            if second {
-                vec3::sub_assign(&mut f[TANGENTIAL], tf);
-                vec3::add_assign(t, vec3::scale(nxt, r.arm_j));
-            } else {
-                vec3::add_assign(&mut f[TANGENTIAL], tf);
-                vec3::add_assign(t, vec3::scale(nxt, r.arm_i));
-            }
+    }
+    for (key, r) in keys[own.clone()].iter().zip(&results[own]) {
+        if !r.active {
+            continue;
+        }
+        let (i, j) = (key[0] as usize - first, key[1] as usize);
+        add_terms(r, false, &mut force[i], &mut torque[i]);
+        if j < end {
+            add_terms(r, true, &mut force[j - first], &mut torque[j - first]);
         }
     }
 }
 
-/// The serial form of [`accumulate`]: one pass over the pairs, adding each to both particles.
-/// Each particle receives its pairs' terms in ascending pair order, exactly as the gather adds
-/// them, so both give the same bits (tests/determinism.rs runs 1, 2 and 3 threads).
-pub fn scatter(table: &PairTable, out: &mut Forces) {
-    out.force.iter_mut().for_each(|f| *f = [vec3::ZERO; MECHANISMS]);
-    out.torque.iter_mut().for_each(|t| *t = vec3::ZERO);
-    for (key, r) in table.keys.iter().zip(out.results.iter()) {
-        if !r.active {
-            continue;
-        }
-        let (i, j) = (key[0] as usize, key[1] as usize);
-        for (&m, &pn) in NORMAL_PARTS.iter().zip(r.p.iter()) {
-            if pn != 0.0 {
-                let fj = vec3::scale(r.n, pn);
-                vec3::sub_assign(&mut out.force[i][m], fj);
-                vec3::add_assign(&mut out.force[j][m], fj);
+/// Add the terms of an active pair's result to its first particle (`second` false: the force
+/// on i) or its second (the reaction on j).
+#[inline(always)]
+fn add_terms(r: &PairResult, second: bool, f: &mut [Vec3; MECHANISMS], t: &mut Vec3) {
+    for (&m, &pn) in NORMAL_PARTS.iter().zip(r.p.iter()) {
+        if pn != 0.0 {
+            let fj = vec3::scale(r.n, pn);
+            if second {
+                vec3::add_assign(&mut f[m], fj);
+            } else {
+                vec3::sub_assign(&mut f[m], fj);
             }
         }
-        let tf = r.tangential;
-        if tf != vec3::ZERO {
-            vec3::add_assign(&mut out.force[i][TANGENTIAL], tf);
-            vec3::sub_assign(&mut out.force[j][TANGENTIAL], tf);
-            let nxt = vec3::cross(r.n, tf);
-            vec3::add_assign(&mut out.torque[i], vec3::scale(nxt, r.arm_i));
-            vec3::add_assign(&mut out.torque[j], vec3::scale(nxt, r.arm_j));
+    }
+    let tf = r.tangential;
+    if tf != vec3::ZERO {
+        let nxt = vec3::cross(r.n, tf);
+        if second {
+            vec3::sub_assign(&mut f[TANGENTIAL], tf);
+            vec3::add_assign(t, vec3::scale(nxt, r.arm_j));
+        } else {
+            vec3::add_assign(&mut f[TANGENTIAL], tf);
+            vec3::add_assign(t, vec3::scale(nxt, r.arm_i));
         }
     }
 }

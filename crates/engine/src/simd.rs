@@ -24,12 +24,19 @@ use std::ops::{Add, Div, Mul, Neg, Not, Sub};
 /// Lanes of one register.
 const PER_REGISTER: usize = 4;
 
-/// One operation per register: `$out` of `$intrinsic` over the registers of the operands.
+/// One operation per register: `$out` of `$intrinsic` over the registers of the operands
+/// (`$first` and the others), by a plain loop: every loop and array here is written out
+/// without closures or `std::array::from_fn`, whose inlining is not certain (not inlined,
+/// their closures are compiled without AVX and call each intrinsic out of line).
 macro_rules! per_register {
-    ($out:ident, $intrinsic:expr, $($arg:expr),+) => {
-        // SAFETY: see the module docs (the callers have AVX2).
-        $out(std::array::from_fn(|h| unsafe { $intrinsic($($arg.0[h]),+) }))
-    };
+    ($out:ident, $intrinsic:expr, $first:expr $(, $arg:expr)*) => {{
+        let mut r = $first.0;
+        for h in 0..r.len() {
+            // SAFETY: see the module docs (the callers have AVX2).
+            r[h] = unsafe { $intrinsic($first.0[h] $(, $arg.0[h])*) };
+        }
+        $out(r)
+    }};
 }
 
 /// Lane comparisons `self <op> b`, each with its predicate (ordered: false for NaN, but `ne`).
@@ -95,12 +102,20 @@ macro_rules! lane_types {
             #[inline(always)]
             pub fn new(a: [f64; $n]) -> $lanes {
                 // SAFETY: see the module docs; each load reads four of the array's lanes.
-                $lanes(std::array::from_fn(|h| unsafe { _mm256_loadu_pd(a[h * PER_REGISTER..].as_ptr()) }))
+                let mut r = $lanes::splat(0.0).0;
+                for h in 0..$regs {
+                    r[h] = unsafe { _mm256_loadu_pd(a[h * PER_REGISTER..].as_ptr()) };
+                }
+                $lanes(r)
             }
             /// `[f(0), f(1), …]`.
             #[inline(always)]
-            pub fn from_fn(f: impl FnMut(usize) -> f64) -> $lanes {
-                $lanes::new(std::array::from_fn(f))
+            pub fn from_fn(mut f: impl FnMut(usize) -> f64) -> $lanes {
+                let mut a = [0.0; $n];
+                for l in 0..$n {
+                    a[l] = f(l);
+                }
+                $lanes::new(a)
             }
             #[inline(always)]
             pub fn to_array(self) -> [f64; $n] {
@@ -150,12 +165,13 @@ macro_rules! lane_types {
         impl $mask {
             #[inline(always)]
             pub fn new(b: [bool; $n]) -> $mask {
-                let bit = |l: usize| if b[l] { -1i64 } else { 0 };
-                $mask(std::array::from_fn(|h| {
+                let mut r = $lanes::splat(0.0).0;
+                for h in 0..$regs {
                     let l = h * PER_REGISTER;
                     // SAFETY: see the module docs.
-                    unsafe { _mm256_castsi256_pd(_mm256_set_epi64x(bit(l + 3), bit(l + 2), bit(l + 1), bit(l))) }
-                }))
+                    r[h] = unsafe { _mm256_castsi256_pd(_mm256_set_epi64x(-(b[l + 3] as i64), -(b[l + 2] as i64), -(b[l + 1] as i64), -(b[l] as i64))) };
+                }
+                $mask(r)
             }
             /// One bit a lane, lane 0 lowest.
             #[inline(always)]
@@ -170,7 +186,11 @@ macro_rules! lane_types {
             #[inline(always)]
             pub fn to_array(self) -> [bool; $n] {
                 let bits = self.bits();
-                std::array::from_fn(|l| bits & (1 << l) != 0)
+                let mut out = [false; $n];
+                for l in 0..$n {
+                    out[l] = bits & (1 << l) != 0;
+                }
+                out
             }
             #[inline(always)]
             pub fn any(self) -> bool {

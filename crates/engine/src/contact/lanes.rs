@@ -51,7 +51,11 @@ impl V3 {
     #[inline(always)]
     fn lanes(&self) -> [Vec3; LANES] {
         let (x, y, z) = (self.x.to_array(), self.y.to_array(), self.z.to_array());
-        std::array::from_fn(|l| [x[l], y[l], z[l]])
+        let mut out = [[0.0; 3]; LANES];
+        for l in 0..LANES {
+            out[l] = [x[l], y[l], z[l]];
+        }
+        out
     }
     /// `a·b` as `vec3::dot` sums it.
     #[inline(always)]
@@ -241,7 +245,10 @@ fn steady_impl(
     let alpha = F8::from_fn(|l| g[l].alpha);
     let alpha_f_r = F8::from_fn(|l| c[l].alpha_f_r);
     let band = model.reversal_band * alpha_f_r;
-    let loading_lanes: [bool; LANES] = std::array::from_fn(|l| s[l].normal.branch == Branch::Loading);
+    let mut loading_lanes = [false; LANES];
+    for l in 0..LANES {
+        loading_lanes[l] = s[l].normal.branch == Branch::Loading;
+    }
     let loading = M8::new(loading_lanes);
     let alpha_turn = F8::from_fn(|l| s[l].normal.alpha_turn);
     let turn = loading.select(alpha_turn.max(alpha), alpha_turn.min(alpha));
@@ -289,7 +296,11 @@ fn steady_impl(
     let delta0 = V3::of(|l| s[l].tangential.delta);
     let a_prev = F8::from_fn(|l| s[l].tangential.a_prev);
     let t_prev_sq = F8::from_fn(|l| s[l].tangential.t_prev_sq);
-    let peeled0 = M8::new(std::array::from_fn(|l| s[l].tangential.peeled));
+    let mut peeled0 = [false; LANES];
+    for l in 0..LANES {
+        peeled0[l] = s[l].tangential.peeled;
+    }
+    let peeled0 = M8::new(peeled0);
     // Keep δ in the tangent plane with its magnitude.
     let m2 = delta0.dot(&delta0);
     let dn = delta0.dot(&n);
@@ -368,7 +379,8 @@ fn steady_impl(
     let (p, p_damping, energy_normal, energy_t) =
         (p.to_array(), p_damping.to_array(), energy_normal.to_array(), energy_t.to_array());
     let (friction, damping) = (friction.to_array(), damping.to_array());
-    let out = std::array::from_fn(|l| {
+    let mut out = [PairForces::default(); LANES];
+    for l in 0..LANES {
         let st = &mut s[l];
         st.normal.a = a[l];
         st.normal.alpha_turn = turn[l];
@@ -377,7 +389,7 @@ fn steady_impl(
         st.tangential.peeled = peeled[l];
         st.tangential.t_prev_sq = t_sq[l];
         st.tangential.a_prev = a_t[l];
-        PairForces {
+        out[l] = PairForces {
             p_contact: p[l],
             p_hamaker: 0.0,
             p_damping: p_damping[l],
@@ -389,8 +401,8 @@ fn steady_impl(
             in_contact: true,
             losses: Losses { hysteresis: 0.0, formation: 0.0, rupture: 0.0, friction: friction[l], damping: damping[l] },
             reversals: 0,
-        }
-    });
+        };
+    }
     (out, ok)
 }
 

@@ -308,7 +308,7 @@ impl System {
             ));
         }
         sys.worst_overlap = (0.0, [0, 0], 0);
-        forces::accumulate(&sys.pairs, &mut sys.forces);
+        forces::scatter(&sys.pairs, &mut sys.forces);
         for (g, t) in sys.group_totals().into_iter().enumerate() {
             sys.groups[g].kick(t[0], 0.0);
         }
@@ -440,15 +440,11 @@ impl System {
         }
     }
 
-    /// The end of a step, per particle in one pass over blocks of particles: the forces from
-    /// the pairs (gathered in parallel, else scattered beforehand, with the same bits), the
-    /// second half kick and the ledger's sums; then the ledger booking.
+    /// The end of a step, per block of particles (in parallel): the forces from the pairs
+    /// ([`forces::scatter_block`], the same bits for any blocks), then per particle the second
+    /// half kick and the ledger's sums; then the ledger booking.
     fn finish_step(&mut self, gravity: Vec3, dt: f64) {
         let n = self.particles.len();
-        let gather = chunks::parallel(n, PARTICLE_CHUNK);
-        if !gather {
-            forces::scatter(&self.pairs, &mut self.forces);
-        }
         let working = Ledger::working(&self.prev_forces, &self.forces);
         let h = 0.5 * dt;
         let mut sums = std::mem::take(&mut self.step_sums);
@@ -472,15 +468,13 @@ impl System {
         );
         let blocks = &self.partition.particles;
         chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, (force, torque, v, w, sums, gsums)| {
-            // Per chunk, two short loops (the forces and the kick, then the ledger's sums), so
-            // that the out-of-order core overlaps the dependent chains of several particles.
+            forces::scatter_block(table, results, first, force, torque);
+            // Per chunk, two short loops (the kick, then the ledger's sums), so that the
+            // out-of-order core overlaps the dependent chains of several particles.
             for (c, sum) in sums.0.iter_mut().enumerate() {
                 let chunk = c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(force.len());
                 for k in chunk.clone() {
                     let i = first + k;
-                    if gather {
-                        forces::gather(i, table, results, &mut force[k], &mut torque[k]);
-                    }
                     let total = forces::total_of(&force[k]);
                     if group[i] != FREE {
                         // The recording bin's group sums, per chunk as `add_to_bin` makes them.
