@@ -114,11 +114,24 @@ fn stored(a: f64, alpha: f64, w: f64, c: &PairConstants) -> f64 {
     jkr::elastic_energy(a, alpha, c.r_star, c.e_star) - w * PI * a * a
 }
 
-/// Stored energy on a JKR curve at approach α (at the fold where α is at or below it), J.
-fn curve_energy(curve: &JkrCurve, alpha: f64, guess: f64, c: &PairConstants) -> f64 {
-    let alpha = alpha.max(curve.alpha_min());
-    let a = curve.stable_radius(alpha, guess).unwrap_or_else(|| jkr::fold_radius(curve.r, curve.e, curve.w));
+/// Stored energy on a JKR curve at approach `alpha` (at most at the fold: see
+/// [`at_curve`]), from the curve's root there (`None`: the fold radius), J.
+fn curve_energy(curve: &JkrCurve, alpha: f64, root: Option<f64>, c: &PairConstants) -> f64 {
+    let a = root.unwrap_or_else(|| jkr::fold_radius(curve.r, curve.e, curve.w));
     stored(a, alpha, curve.w, c)
+}
+
+/// The approach at which [`curve_energy`] takes a curve: α, or the fold where α is below it.
+fn at_curve(curve: &JkrCurve, alpha: f64) -> f64 {
+    alpha.max(curve.alpha_min())
+}
+
+/// A branch reversal's three roots from the radius `a` (one loop: [`JkrCurve::stable_radii`]):
+/// the new branch's curve at α, and the loss `U(old curve) − U(new curve)` at `at`.
+fn reversal(old: &JkrCurve, new: &JkrCurve, alpha: f64, at: f64, a: f64, c: &PairConstants) -> (Option<f64>, f64) {
+    let (at_old, at_new) = (at_curve(old, at), at_curve(new, at));
+    let [root, on_old, on_new] = JkrCurve::stable_radii([new, old, new], [alpha, at_old, at_new], [a; 3]);
+    (root, curve_energy(old, at_old, on_old, c) - curve_energy(new, at_new, on_new, c))
 }
 
 /// Advance the normal state of a pair to approach `alpha` and return the force. `band` is
@@ -174,20 +187,23 @@ fn advance(alpha: f64, c: &PairConstants, mode: Hysteresis, band: f64, s: &mut N
                     None => {
                         // Unloaded past the band (or below the end of the Γa curve).
                         let at = (0.5 * (s.alpha_prev + alpha)).max(c.curve_a.alpha_min());
-                        loss = curve_energy(&c.curve_a, at, s.a, c) - curve_energy(&c.curve_r, at, s.a, c);
+                        let (root, jump) = reversal(&c.curve_a, &c.curve_r, alpha, at, s.a, c);
+                        loss = jump;
                         reversals = 1;
                         s.branch = Branch::Unloading;
                         s.alpha_turn = alpha;
-                        s.a = c.curve_r.stable_radius(alpha, s.a).unwrap_or(0.0);
+                        s.a = root.unwrap_or(0.0);
                     }
                 }
             } else {
                 s.alpha_turn = s.alpha_turn.min(alpha);
                 let reload = alpha > s.alpha_turn + band && alpha >= c.curve_a.alpha_min();
-                match if reload { c.curve_a.stable_radius(alpha, s.a) } else { None } {
+                // The reversal's roots all at once (its loss unused when there is no root).
+                let at = (0.5 * (s.alpha_prev + alpha)).max(c.curve_a.alpha_min());
+                let (root, jump) = if reload { reversal(&c.curve_r, &c.curve_a, alpha, at, s.a, c) } else { (None, 0.0) };
+                match root {
                     Some(a) => {
-                        let at = (0.5 * (s.alpha_prev + alpha)).max(c.curve_a.alpha_min());
-                        loss = curve_energy(&c.curve_r, at, s.a, c) - curve_energy(&c.curve_a, at, s.a, c);
+                        loss = jump;
                         reversals = 1;
                         s.branch = Branch::Loading;
                         s.alpha_turn = alpha;

@@ -125,61 +125,125 @@ impl JkrCurve {
     /// (c = sqrt(2πw/E*)), which is increasing and convex for t ≥ t_m: iterates started right
     /// of the root decrease monotonically onto it.
     pub fn stable_radius(&self, alpha: f64, guess: f64) -> Option<f64> {
-        let (r, c, inv_r) = (self.r, self.c, self.inv_r);
-        if self.w <= 0.0 {
-            return if alpha >= 0.0 { Some((r * alpha).sqrt()) } else { None };
-        }
-        if alpha <= self.alpha_min {
-            // Within rounding of the fold (α_f computed from Pc differs in the last bits) the
-            // root is the fold itself; below it there is none.
-            return if alpha >= self.alpha_min * (1.0 + 1e-12) { Some(self.t_m * self.t_m) } else { None };
-        }
-        let t_m = self.t_m;
-        let g = |t: f64| {
-            let t2 = t * t;
-            t2 * t2 * inv_r - c * t - alpha
+        let (mut t, mut gt) = match self.newton_start(alpha, guess) {
+            Ok(start) => start,
+            Err(done) => return done,
         };
-        let gp = |t: f64| 4.0 * t * t * t * inv_r - c;
-        // Start right of the root: the guess if it is, one Newton step from it if it is left
-        // of the root (convexity puts that step right of the root), else a doubling bracket.
-        let mut t = if guess.is_finite() && guess > t_m * t_m { guess.sqrt() } else { t_m * 1.5 };
-        let mut gt = g(t);
-        if gt < 0.0 {
-            let slope = gp(t);
-            let next = t - gt / slope;
-            if slope > 0.0 && next.is_finite() && next > t {
-                t = next;
-            }
-            gt = g(t);
-            while gt < 0.0 {
-                t *= 2.0;
-                gt = g(t);
-            }
-        }
-        for _ in 0..200 {
-            if gt <= 0.0 {
-                break;
-            }
-            let slope = gp(t);
-            let step = gt / slope;
-            let next = (t - step).max(t_m);
-            if !(next < t) {
-                break;
-            }
-            t = next;
-            // Newton's error after this step is (g''/2g')·step² with g'' = 12t²/R*: once it
-            // is below 1e-15 t (a few ulps) the root is reached and the check of g(t) skipped.
-            if 6.0 * t * t * inv_r * step * step <= 1e-15 * t * slope {
-                break;
-            }
-            gt = g(t);
-            if step <= 1e-16 * t {
+        for _ in 0..NEWTON_LIMIT {
+            if !self.newton_step(alpha, &mut t, &mut gt) {
                 break;
             }
         }
         Some(t * t)
     }
+
+    /// [`JkrCurve::stable_radius`] of several curves, approaches and guesses at once, to the
+    /// same bits: the Newton iterations of every root in one loop, so that the core overlaps
+    /// their dependent chains of divisions (a branch reversal needs three roots).
+    pub fn stable_radii<const N: usize>(curves: [&JkrCurve; N], alphas: [f64; N], guesses: [f64; N]) -> [Option<f64>; N] {
+        let mut out = [None; N];
+        let mut state = [(0.0, 0.0); N];
+        let mut started = [false; N];
+        for l in 0..N {
+            match curves[l].newton_start(alphas[l], guesses[l]) {
+                Ok(start) => (state[l], started[l]) = (start, true),
+                Err(done) => out[l] = done,
+            }
+        }
+        let mut active = started;
+        for _ in 0..NEWTON_LIMIT {
+            let mut any = false;
+            for l in 0..N {
+                if active[l] {
+                    let (t, gt) = &mut state[l];
+                    active[l] = curves[l].newton_step(alphas[l], t, gt);
+                    any |= active[l];
+                }
+            }
+            if !any {
+                break;
+            }
+        }
+        for l in 0..N {
+            if started[l] {
+                out[l] = Some(state[l].0 * state[l].0);
+            }
+        }
+        out
+    }
+
+    /// The quartic `g(t)` at approach α.
+    #[inline(always)]
+    fn g(&self, alpha: f64, t: f64) -> f64 {
+        let t2 = t * t;
+        t2 * t2 * self.inv_r - self.c * t - alpha
+    }
+
+    /// `g'(t)`.
+    #[inline(always)]
+    fn gp(&self, t: f64) -> f64 {
+        4.0 * t * t * t * self.inv_r - self.c
+    }
+
+    /// Where the root finder starts, `(t, g(t))` right of the root: the guess if it is, one
+    /// Newton step from it if it is left of the root (convexity puts that step right of the
+    /// root), else a doubling bracket. `Err` holds the answer when no iteration is needed
+    /// (no adhesion, or at or below the fold).
+    #[inline(always)]
+    fn newton_start(&self, alpha: f64, guess: f64) -> Result<(f64, f64), Option<f64>> {
+        if self.w <= 0.0 {
+            return Err(if alpha >= 0.0 { Some((self.r * alpha).sqrt()) } else { None });
+        }
+        if alpha <= self.alpha_min {
+            // Within rounding of the fold (α_f computed from Pc differs in the last bits) the
+            // root is the fold itself; below it there is none.
+            return Err(if alpha >= self.alpha_min * (1.0 + 1e-12) { Some(self.t_m * self.t_m) } else { None });
+        }
+        let t_m = self.t_m;
+        let mut t = if guess.is_finite() && guess > t_m * t_m { guess.sqrt() } else { t_m * 1.5 };
+        let mut gt = self.g(alpha, t);
+        if gt < 0.0 {
+            let slope = self.gp(t);
+            let next = t - gt / slope;
+            if slope > 0.0 && next.is_finite() && next > t {
+                t = next;
+            }
+            gt = self.g(alpha, t);
+            while gt < 0.0 {
+                t *= 2.0;
+                gt = self.g(alpha, t);
+            }
+        }
+        Ok((t, gt))
+    }
+
+    /// One Newton step from `t` (with `gt = g(t)`); `false` when the root is reached (`t`
+    /// then holds it).
+    #[inline(always)]
+    fn newton_step(&self, alpha: f64, t: &mut f64, gt: &mut f64) -> bool {
+        if *gt <= 0.0 {
+            return false;
+        }
+        let slope = self.gp(*t);
+        let step = *gt / slope;
+        let next = (*t - step).max(self.t_m);
+        if !(next < *t) {
+            return false;
+        }
+        *t = next;
+        // Newton's error after this step is (g''/2g')·step² with g'' = 12t²/R*: once it is
+        // below 1e-15 t (a few ulps) the root is reached and the check of g(t) skipped.
+        if 6.0 * *t * *t * self.inv_r * step * step <= 1e-15 * *t * slope {
+            return false;
+        }
+        *gt = self.g(alpha, *t);
+        // (Written as the negation, so that a NaN step goes on as the loop always did.)
+        !(step <= 1e-16 * *t)
+    }
 }
+
+/// Newton steps at most of the root finder.
+const NEWTON_LIMIT: usize = 200;
 
 /// The displacement-stable contact radius at approach α (see [`JkrCurve::stable_radius`]).
 pub fn stable_radius(alpha: f64, r: f64, e: f64, w: f64, guess: f64) -> Option<f64> {
