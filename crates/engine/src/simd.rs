@@ -1,10 +1,11 @@
-//! f64 lanes in AVX registers, with lane masks, for the lane kernels of
-//! [`crate::contact::lanes`]: [`F8`]/[`M8`], eight lanes in two registers. Every operation is
-//! two independent instructions, so the core overlaps the dependent chains of two sets of four
-//! lanes: the lane kernels are bound by the latency of their divisions and square roots more
-//! than by their number (eight lanes in two registers: 14 % faster on the reference case than
-//! four in one; twelve in three: no faster). `lane_types!` makes a type of any number of
-//! registers.
+//! f64 lanes in AVX registers, with lane masks, for the lane kernels: [`F8`]/[`M8`], eight
+//! lanes in two registers ([`crate::contact::lanes`]), and [`F4`]/[`M4`], four in one (the
+//! ledger's sums, [`crate::ledger`]), with [`transpose3`] to take the components of four
+//! consecutive vectors into lanes. In [`F8`] every operation is two independent instructions,
+//! so the core overlaps the dependent chains of two sets of four lanes: the contact lanes are
+//! bound by the latency of their divisions and square roots more than by their number (eight
+//! lanes in two registers: 14 % faster on the reference case than four in one; twelve in
+//! three: no faster). `lane_types!` makes a type of any number of registers.
 //!
 //! Every operation is the IEEE operation of the scalar code (add, subtract, multiply, divide
 //! and square root are correctly rounded; nothing fuses a multiply with an add), so a lane
@@ -248,4 +249,63 @@ macro_rules! lane_types {
     };
 }
 
+lane_types!(F4, M4, 1, 4);
 lane_types!(F8, M8, 2, 8);
+
+/// Twelve consecutive f64 (four 3-vectors stored one after the other) in three registers.
+#[derive(Clone, Copy)]
+pub struct Flat12([__m256d; 3]);
+
+impl Flat12 {
+    /// `x[0..12]`.
+    #[inline(always)]
+    pub fn load(x: &[f64; 12]) -> Flat12 {
+        let p = x.as_ptr();
+        // SAFETY: see the module docs; the loads read x[0..4], x[4..8], x[8..12].
+        unsafe { Flat12([_mm256_loadu_pd(p), _mm256_loadu_pd(p.add(4)), _mm256_loadu_pd(p.add(8))]) }
+    }
+    /// Three registers of four lanes each, as twelve numbers in order.
+    #[inline(always)]
+    pub fn from_lanes(r: [F4; 3]) -> Flat12 {
+        Flat12([r[0].0[0], r[1].0[0], r[2].0[0]])
+    }
+    /// `v[0..4]` (four vectors, their twelve components in order).
+    #[inline(always)]
+    pub fn of(v: &[[f64; 3]]) -> Flat12 {
+        let v: &[[f64; 3]; 4] = v[..4].try_into().expect("four vectors");
+        // SAFETY: `[[f64; 3]; 4]` is twelve f64 one after the other.
+        Flat12::load(unsafe { &*(v as *const [[f64; 3]; 4] as *const [f64; 12]) })
+    }
+    #[inline(always)]
+    pub fn add(self, b: Flat12) -> Flat12 {
+        per_register!(Flat12, _mm256_add_pd, self, b)
+    }
+    #[inline(always)]
+    pub fn scale(self, s: f64) -> Flat12 {
+        let s = Flat12([F4::splat(s).0[0]; 3]);
+        per_register!(Flat12, _mm256_mul_pd, self, s)
+    }
+    /// The components of the four vectors in lanes: `[x, y, z]`, lane `l` of each from vector
+    /// `l` (as `to_array` of each would give `[v[0][c], v[1][c], v[2][c], v[3][c]]`).
+    #[inline(always)]
+    pub fn transpose(self) -> [F4; 3] {
+        let [a, b, c] = self.0;
+        // SAFETY: see the module docs. a = [x0 y0 z0 x1], b = [y1 z1 x2 y2], c = [z2 x3 y3 z3].
+        unsafe {
+            let u0 = _mm256_blend_pd::<0b1100>(a, b); // x0 y0 x2 y2
+            let u1 = _mm256_permute2f128_pd::<0x21>(a, c); // z0 x1 z2 x3
+            let u2 = _mm256_blend_pd::<0b1100>(b, c); // y1 z1 y3 z3
+            [
+                F4([_mm256_shuffle_pd::<0b1010>(u0, u1)]),
+                F4([_mm256_shuffle_pd::<0b0101>(u0, u2)]),
+                F4([_mm256_shuffle_pd::<0b1010>(u1, u2)]),
+            ]
+        }
+    }
+}
+
+/// The components of `v[0..4]` in lanes ([`Flat12::transpose`]).
+#[inline(always)]
+pub fn transpose3(v: &[[f64; 3]]) -> [F4; 3] {
+    Flat12::of(v).transpose()
+}

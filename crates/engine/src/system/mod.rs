@@ -11,7 +11,7 @@ use crate::error::{require_finite, require_positive, EngineError};
 use crate::forces::{self, ForceInputs, Forces};
 use crate::groups::{Motion, RigidGroup};
 use crate::integrator::{self, GroupStep};
-use crate::ledger::{Ledger, ParticleStep};
+use crate::ledger::{Ledger, ParticleRun};
 use crate::contact::PairConstants;
 use crate::material::{sphere_mass, Material, MaterialTable};
 use crate::neighbours::NeighbourSearch;
@@ -495,23 +495,21 @@ impl System {
                         inv_inertia[i],
                     );
                 }
-                for k in chunk {
-                    let i = first + k;
-                    let step = ParticleStep {
-                        v0: v0[i],
-                        v1: v[k],
-                        w0: w0[i],
-                        w1: w[k],
-                        f_prev: &prev.force[i],
-                        f_now: &force[k],
-                        t_prev: prev.torque[i],
-                        t_now: torque[k],
-                        mass: mass[i],
-                        inv_mass: inv_mass[i],
-                        inv_inertia: inv_inertia[i],
-                    };
-                    sum.add_particle(&step, &working, gravity, dt);
-                }
+                let at = first + chunk.start..first + chunk.end;
+                let run = ParticleRun {
+                    v0: &v0[at.clone()],
+                    v1: &v[chunk.clone()],
+                    w0: &w0[at.clone()],
+                    w1: &w[chunk.clone()],
+                    f_prev: &prev.force[at.clone()],
+                    f_now: &force[chunk.clone()],
+                    t_prev: &prev.torque[at.clone()],
+                    t_now: &torque[chunk],
+                    mass: &mass[at.clone()],
+                    inv_mass: &inv_mass[at.clone()],
+                    inv_inertia: &inv_inertia[at],
+                };
+                sum.add_run(&run, &working, gravity, dt);
             }
         });
         self.ledger.book_step(&sums, &self.forces);

@@ -17,6 +17,9 @@
 //! residual comes from. The kinetic identity `Σ_free W − ΔKE` (work on the free particles
 //! minus their kinetic-energy change) is the bookkeeping check: it vanishes to round-off.
 
+#[cfg(target_arch = "x86_64")]
+mod lanes;
+
 use crate::forces::{Forces, DAMPING, MECHANISMS, NORMAL, TANGENTIAL};
 use crate::particles::Particles;
 use crate::vec3::{self, Vec3};
@@ -174,18 +177,10 @@ impl Ledger {
     /// The mechanisms that did work over a step (a mechanism without any force at either end
     /// does exactly zero work and is skipped), and whether any torque did.
     pub fn working(prev: &Forces, now: &Forces) -> Working {
-        let mut w = Working {
-            mechanisms: [0; MECHANISMS],
-            n: 0,
+        Working {
+            mechanisms: std::array::from_fn(|k| prev.totals.any[k] || now.totals.any[k]),
             torques: prev.totals.any[TANGENTIAL] || now.totals.any[TANGENTIAL],
-        };
-        for k in 0..MECHANISMS {
-            if prev.totals.any[k] || now.totals.any[k] {
-                w.mechanisms[w.n] = k;
-                w.n += 1;
-            }
         }
-        w
     }
 
     /// Book one step (see the module docs) from the per-chunk sums of the particles
@@ -235,7 +230,7 @@ impl StepSums {
     pub fn add_particle(&mut self, s: &ParticleStep, w: &Working, gravity: Vec3, dt: f64) {
         let vbar = vec3::scale(vec3::add(s.v0, s.v1), 0.5);
         let mut on_i = 0.0;
-        for &k in &w.mechanisms[..w.n] {
+        for k in (0..MECHANISMS).filter(|&k| w.mechanisms[k]) {
             let fbar = vec3::scale(vec3::add(s.f_prev[k], s.f_now[k]), 0.5);
             let dw = dt * vec3::dot(fbar, vbar);
             self.work[k] += dw;
@@ -265,6 +260,18 @@ impl StepSums {
         }
     }
 
+    /// [`StepSums::add_particle`] of every particle of a run, in order (four at a time in the
+    /// lanes of an AVX register where the processor has AVX2: the same bits).
+    pub fn add_run(&mut self, run: &ParticleRun, w: &Working, gravity: Vec3, dt: f64) {
+        #[cfg(target_arch = "x86_64")]
+        let done = lanes::add_run(self, run, w, gravity, dt);
+        #[cfg(not(target_arch = "x86_64"))]
+        let done = 0;
+        for k in done..run.len() {
+            self.add_particle(&run.step(k), w, gravity, dt);
+        }
+    }
+
     fn add(&mut self, o: &StepSums) {
         for k in 0..MECHANISMS {
             self.work[k] += o.work[k];
@@ -291,10 +298,54 @@ pub struct ParticleStep<'a> {
     pub inv_inertia: f64,
 }
 
+/// What the ledger needs of a run of particles over one step (every slice of one length):
+/// velocities and spins at the start and the end, the forces by family and the torques at both
+/// ends, masses and inverse masses and moments of inertia.
+pub struct ParticleRun<'a> {
+    pub v0: &'a [Vec3],
+    pub v1: &'a [Vec3],
+    pub w0: &'a [Vec3],
+    pub w1: &'a [Vec3],
+    pub f_prev: &'a [[Vec3; MECHANISMS]],
+    pub f_now: &'a [[Vec3; MECHANISMS]],
+    pub t_prev: &'a [Vec3],
+    pub t_now: &'a [Vec3],
+    pub mass: &'a [f64],
+    pub inv_mass: &'a [f64],
+    pub inv_inertia: &'a [f64],
+}
+
+impl ParticleRun<'_> {
+    pub fn len(&self) -> usize {
+        self.v0.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.v0.is_empty()
+    }
+
+    /// Particle `k` of the run.
+    pub fn step(&self, k: usize) -> ParticleStep<'_> {
+        ParticleStep {
+            v0: self.v0[k],
+            v1: self.v1[k],
+            w0: self.w0[k],
+            w1: self.w1[k],
+            f_prev: &self.f_prev[k],
+            f_now: &self.f_now[k],
+            t_prev: self.t_prev[k],
+            t_now: self.t_now[k],
+            mass: self.mass[k],
+            inv_mass: self.inv_mass[k],
+            inv_inertia: self.inv_inertia[k],
+        }
+    }
+}
+
 /// The mechanisms that did work over a step ([`Ledger::working`]).
 #[derive(Debug, Clone, Copy)]
 pub struct Working {
-    mechanisms: [usize; MECHANISMS],
-    n: usize,
+    /// Whether each family did work.
+    mechanisms: [bool; MECHANISMS],
     torques: bool,
 }

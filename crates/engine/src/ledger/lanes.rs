@@ -1,0 +1,191 @@
+//! The ledger's per-particle sums ([`StepSums::add_particle`]) four particles at a time, in
+//! the lanes of an AVX register (x86-64 with AVX2, detected at run time).
+//!
+//! Each lane does the scalar arithmetic of one particle operation for operation — the means
+//! `½(a + b)` of the velocities, spins, forces and torques at both ends of the step, the
+//! trapezoidal works `dt F̄·v̄` of each family and of the torques, gravity's work, the kinetic
+//! energies — and the four particles' terms are then added to the sums one particle after the
+//! other in the scalar order: the sums are the scalar sums to the last bit (tested below on
+//! random runs). The inputs come into lanes by [`crate::simd::Flat12::transpose`]: four
+//! consecutive vectors are twelve consecutive numbers.
+
+use super::{ParticleRun, StepSums, Working};
+use crate::forces::{MECHANISMS, TANGENTIAL};
+use crate::simd::{Flat12, F4};
+use crate::vec3::{self, Vec3};
+
+/// The particles of a batch.
+const BATCH: usize = 4;
+
+// The family forces of four particles are read as twelve consecutive vectors.
+const _: () = assert!(MECHANISMS == 3);
+
+/// Add the first `4 ⌊n/4⌋` particles of `run` to `sums` and return how many that is (none
+/// without AVX2: the caller adds the rest one by one).
+pub(super) fn add_run(sums: &mut StepSums, run: &ParticleRun, w: &Working, gravity: Vec3, dt: f64) -> usize {
+    let n = run.len();
+    let same = [run.v1.len(), run.w0.len(), run.w1.len(), run.f_prev.len(), run.f_now.len(), run.t_prev.len()];
+    let same_too = [run.t_now.len(), run.mass.len(), run.inv_mass.len(), run.inv_inertia.len()];
+    assert!(same.iter().chain(&same_too).all(|&m| m == n), "a particle run with slices of different lengths");
+    if !std::arch::is_x86_feature_detected!("avx2") {
+        return 0;
+    }
+    // SAFETY: the processor has AVX2.
+    unsafe { add_run_avx2(sums, run, w, gravity, dt) }
+}
+
+/// Four consecutive vectors from `at`.
+#[inline(always)]
+fn quad(v: &[Vec3], at: usize) -> &[Vec3] {
+    &v[at..at + BATCH]
+}
+
+/// Four consecutive numbers from `at`, in lanes.
+#[inline(always)]
+fn lanes_of(x: &[f64], at: usize) -> F4 {
+    F4::new(x[at..at + BATCH].try_into().expect("four numbers"))
+}
+
+/// `½(a + b)` of four vectors of each slice from `at`, in lanes.
+#[inline(always)]
+fn mean(a: &[Vec3], b: &[Vec3], at: usize) -> [F4; 3] {
+    Flat12::of(quad(a, at)).add(Flat12::of(quad(b, at))).scale(0.5).transpose()
+}
+
+/// `a·b` as `vec3::dot` sums it.
+#[inline(always)]
+fn dot(a: &[F4; 3], b: &[F4; 3]) -> F4 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// `½(F_prev + F_now)` of each family of four particles from `at`: `[family][component]`.
+#[inline(always)]
+fn mean_families(prev: &[[Vec3; MECHANISMS]], now: &[[Vec3; MECHANISMS]], at: usize) -> [[F4; 3]; MECHANISMS] {
+    // The twelve family vectors of the four particles, particle by particle, in three groups
+    // of four consecutive vectors; transposed, each component's twelve values are in vector
+    // order again, and a second transpose puts each family's four particles in lanes.
+    let (rp, rn) = (prev[at..at + BATCH].as_flattened(), now[at..at + BATCH].as_flattened());
+    let mut by_group = [[F4::splat(0.0); 3]; 3];
+    for (g, out) in by_group.iter_mut().enumerate() {
+        *out = mean(rp, rn, 4 * g);
+    }
+    let mut out = [[F4::splat(0.0); 3]; MECHANISMS];
+    for c in 0..3 {
+        let [f0, f1, f2] = Flat12::from_lanes([by_group[0][c], by_group[1][c], by_group[2][c]]).transpose();
+        (out[0][c], out[1][c], out[2][c]) = (f0, f1, f2);
+    }
+    out
+}
+
+#[target_feature(enable = "avx2")]
+fn add_run_avx2(sums: &mut StepSums, run: &ParticleRun, w: &Working, gravity: Vec3, dt: f64) -> usize {
+    let n = run.len() / BATCH * BATCH;
+    let g = [F4::splat(gravity[0]), F4::splat(gravity[1]), F4::splat(gravity[2])];
+    let with_gravity = gravity != vec3::ZERO;
+    for at in (0..n).step_by(BATCH) {
+        let vbar = mean(run.v0, run.v1, at);
+        let fbar = mean_families(run.f_prev, run.f_now, at);
+        let mut dw = [[0.0; BATCH]; MECHANISMS];
+        let mut on_i = F4::splat(0.0);
+        for k in 0..MECHANISMS {
+            if w.mechanisms[k] {
+                let d = dt * dot(&fbar[k], &vbar);
+                on_i = on_i + d;
+                dw[k] = d.to_array();
+            }
+        }
+        let mut on = on_i;
+        let mut torque_work = [0.0; BATCH];
+        if w.torques {
+            let wbar = mean(run.w0, run.w1, at);
+            let tbar = mean(run.t_prev, run.t_now, at);
+            let t = dt * dot(&tbar, &wbar);
+            on = on + t;
+            torque_work = t.to_array();
+        }
+        let mass = lanes_of(run.mass, at);
+        let mut gravity_work = [0.0; BATCH];
+        if with_gravity {
+            let gw = dt * mass * dot(&g, &vbar);
+            on = on + gw;
+            gravity_work = gw.to_array();
+        }
+        let v1 = Flat12::of(quad(run.v1, at)).transpose();
+        let w1 = Flat12::of(quad(run.w1, at)).transpose();
+        let kt = (0.5 * mass * dot(&v1, &v1)).to_array();
+        let kr = (0.5 / lanes_of(run.inv_inertia, at) * dot(&w1, &w1)).to_array();
+        let (on, on_i) = (on.to_array(), on_i.to_array());
+        // The sums, particle after particle, each as `add_particle` adds to it.
+        for l in 0..BATCH {
+            for (k, dw) in dw.iter().enumerate() {
+                if w.mechanisms[k] {
+                    sums.work[k] += dw[l];
+                }
+            }
+            if run.inv_mass[at + l] > 0.0 {
+                if w.torques {
+                    sums.work[TANGENTIAL] += torque_work[l];
+                }
+                if with_gravity {
+                    sums.external += gravity_work[l];
+                }
+                sums.on_free += on[l];
+                sums.kt += kt[l];
+                sums.kr += kr[l];
+            } else {
+                sums.external -= on_i[l];
+            }
+        }
+    }
+    n
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A number of varied magnitude and sign from a simple generator.
+    fn draw(state: &mut u64) -> f64 {
+        *state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        let u = (*state >> 11) as f64 / (1u64 << 53) as f64;
+        (u - 0.5) * 10f64.powi(((*state >> 3) % 7) as i32 - 3)
+    }
+
+    #[test]
+    fn the_lanes_give_the_sums_of_the_scalar_loop_to_the_last_bit() {
+        let mut st = 7u64;
+        for case in 0..24 {
+            let n = 3 + case * 5;
+            let mut v = |_: usize| -> Vec3 { [draw(&mut st), draw(&mut st), draw(&mut st)] };
+            let vecs: Vec<Vec<Vec3>> = (0..6).map(|_| (0..n).map(&mut v).collect()).collect();
+            let fam: Vec<Vec<[Vec3; MECHANISMS]>> = (0..2).map(|_| (0..n).map(|i| [v(i), v(i), v(i)]).collect()).collect();
+            let mass: Vec<f64> = (0..n).map(|_| 1.0 + draw(&mut st).abs()).collect();
+            // Every third particle a group member (no inverse mass).
+            let inv_mass: Vec<f64> = mass.iter().enumerate().map(|(i, m)| if i % 3 == 1 { 0.0 } else { 1.0 / m }).collect();
+            let inv_inertia: Vec<f64> = mass.iter().map(|m| 2.5 / m).collect();
+            let run = ParticleRun {
+                v0: &vecs[0],
+                v1: &vecs[1],
+                w0: &vecs[2],
+                w1: &vecs[3],
+                f_prev: &fam[0],
+                f_now: &fam[1],
+                t_prev: &vecs[4],
+                t_now: &vecs[5],
+                mass: &mass,
+                inv_mass: &inv_mass,
+                inv_inertia: &inv_inertia,
+            };
+            let working = Working { mechanisms: [true, case % 2 == 0, case % 3 != 0], torques: case % 4 != 1 };
+            let gravity = if case % 5 == 0 { vec3::ZERO } else { [0.0, -9.81, 0.1] };
+            let mut scalar = StepSums::default();
+            for k in 0..n {
+                scalar.add_particle(&run.step(k), &working, gravity, 2e-9);
+            }
+            let mut lanes = StepSums::default();
+            lanes.add_run(&run, &working, gravity, 2e-9);
+            // Bit for bit (the debug form tells −0 from +0).
+            assert_eq!(format!("{lanes:?}"), format!("{scalar:?}"), "case {case}: {n} particles");
+        }
+    }
+}
