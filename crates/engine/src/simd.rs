@@ -1,6 +1,6 @@
 //! f64 lanes in AVX registers, with lane masks, for the lane kernels: [`F8`]/[`M8`], eight
 //! lanes in two registers ([`crate::contact::lanes`]), and [`F4`]/[`M4`], four in one (the
-//! ledger's sums, [`crate::ledger`]), with [`transpose3`] to take the components of four
+//! ledger's sums, [`crate::ledger`]), with [`Flat12::transpose`] to take the components of four
 //! consecutive vectors into lanes. In [`F8`] every operation is two independent instructions,
 //! so the core overlaps the dependent chains of two sets of four lanes: the contact lanes are
 //! bound by the latency of their divisions and square roots more than by their number (eight
@@ -277,10 +277,6 @@ impl Flat12 {
         Flat12::load(unsafe { &*(v as *const [[f64; 3]; 4] as *const [f64; 12]) })
     }
     #[inline(always)]
-    pub fn add(self, b: Flat12) -> Flat12 {
-        per_register!(Flat12, _mm256_add_pd, self, b)
-    }
-    #[inline(always)]
     pub fn scale(self, s: f64) -> Flat12 {
         let s = Flat12([F4::splat(s).0[0]; 3]);
         per_register!(Flat12, _mm256_mul_pd, self, s)
@@ -304,8 +300,10 @@ impl Flat12 {
     }
 }
 
-/// The components of `v[0..4]` in lanes ([`Flat12::transpose`]).
-#[inline(always)]
-pub fn transpose3(v: &[[f64; 3]]) -> [F4; 3] {
-    Flat12::of(v).transpose()
+impl Add for Flat12 {
+    type Output = Flat12;
+    #[inline(always)]
+    fn add(self, b: Flat12) -> Flat12 {
+        per_register!(Flat12, _mm256_add_pd, self, b)
+    }
 }

@@ -49,7 +49,7 @@ fn lanes_of(x: &[f64], at: usize) -> F4 {
 /// `½(a + b)` of four vectors of each slice from `at`, in lanes.
 #[inline(always)]
 fn mean(a: &[Vec3], b: &[Vec3], at: usize) -> [F4; 3] {
-    Flat12::of(quad(a, at)).add(Flat12::of(quad(b, at))).scale(0.5).transpose()
+    (Flat12::of(quad(a, at)) + Flat12::of(quad(b, at))).scale(0.5).transpose()
 }
 
 /// `a·b` as `vec3::dot` sums it.
