@@ -252,6 +252,20 @@ macro_rules! lane_types {
 lane_types!(F4, M4, 1, 4);
 lane_types!(F8, M8, 2, 8);
 
+/// `(N + T) + D` of the three family vectors whose nine numbers start at `f`, in lanes 0–2
+/// (lane 3: zero).
+///
+/// # Safety
+/// `f[0..9]` must be readable (and the caller compiled with AVX2).
+#[inline(always)]
+unsafe fn family_sum(f: *const f64) -> __m256d {
+    // SAFETY: the loads read f[0..4], f[3..7] and, masked to three lanes, f[6..9].
+    unsafe {
+        let three = _mm256_set_epi64x(0, -1, -1, -1);
+        _mm256_add_pd(_mm256_add_pd(_mm256_loadu_pd(f), _mm256_loadu_pd(f.add(3))), _mm256_maskload_pd(f.add(6), three))
+    }
+}
+
 /// Twelve consecutive f64 (four 3-vectors stored one after the other) in three registers.
 #[derive(Clone, Copy)]
 pub struct Flat12([__m256d; 3]);
@@ -263,6 +277,65 @@ impl Flat12 {
         let p = x.as_ptr();
         // SAFETY: see the module docs; the loads read x[0..4], x[4..8], x[8..12].
         unsafe { Flat12([_mm256_loadu_pd(p), _mm256_loadu_pd(p.add(4)), _mm256_loadu_pd(p.add(8))]) }
+    }
+    /// Store the twelve numbers into `v[0..4]`.
+    #[inline(always)]
+    pub fn store(self, v: &mut [[f64; 3]]) {
+        let v: &mut [[f64; 3]; 4] = (&mut v[..4]).try_into().expect("four vectors");
+        let p = v.as_mut_ptr() as *mut f64;
+        // SAFETY: see the module docs; `[[f64; 3]; 4]` is twelve f64, written 0..4, 4..8, 8..12.
+        unsafe {
+            _mm256_storeu_pd(p, self.0[0]);
+            _mm256_storeu_pd(p.add(4), self.0[1]);
+            _mm256_storeu_pd(p.add(8), self.0[2]);
+        }
+    }
+    /// The total `(N + T) + D` of each of four particles' three family vectors (`f[0..4]`,
+    /// as `forces::total_of` sums them), as twelve numbers.
+    #[inline(always)]
+    pub fn family_totals(f: &[[[f64; 3]; 3]]) -> Flat12 {
+        let f: &[[[f64; 3]; 3]; 4] = f[..4].try_into().expect("four particles");
+        let p = f.as_ptr() as *const f64;
+        // SAFETY: see the module docs; particle q's nine numbers are p[9q..9q + 9]: the loads
+        // read 9q..9q + 4, 9q + 3..9q + 7 and (masked, three lanes) 9q + 6..9q + 9.
+        unsafe {
+            let t = [family_sum(p), family_sum(p.add(9)), family_sum(p.add(18)), family_sum(p.add(27))];
+            // t[q] = [x y z 0] of particle q, into [t0 t0 t0 t1 | t1 t1 t2 t2 | t2 t3 t3 t3].
+            Flat12([
+                _mm256_blend_pd::<0b1000>(t[0], _mm256_permute4x64_pd::<0>(t[1])),
+                _mm256_blend_pd::<0b1100>(_mm256_permute4x64_pd::<0b00_00_10_01>(t[1]), _mm256_permute4x64_pd::<0b01_00_00_00>(t[2])),
+                _mm256_blend_pd::<0b1110>(_mm256_permute4x64_pd::<0b00_00_00_10>(t[2]), _mm256_permute4x64_pd::<0b10_01_00_00>(t[3])),
+            ])
+        }
+    }
+    /// Per-vector numbers (lane `l` of `s` for vector `l`) spread over the components of the
+    /// four vectors: `[s0 s0 s0 s1 | s1 s1 s2 s2 | s2 s3 s3 s3]`.
+    #[inline(always)]
+    pub fn spread(s: F4) -> Flat12 {
+        let s = s.0[0];
+        // SAFETY: see the module docs.
+        unsafe {
+            Flat12([
+                _mm256_permute4x64_pd::<0b01_00_00_00>(s),
+                _mm256_permute4x64_pd::<0b10_10_01_01>(s),
+                _mm256_permute4x64_pd::<0b11_11_11_10>(s),
+            ])
+        }
+    }
+    /// A lane mask spread as [`Flat12::spread`] spreads numbers.
+    #[inline(always)]
+    pub fn spread_mask(m: M4) -> Flat12 {
+        Flat12::spread(F4(m.0))
+    }
+    /// `if mask { a } else { b }` number by number (`mask` from [`Flat12::spread_mask`]).
+    #[inline(always)]
+    pub fn select(mask: Flat12, a: Flat12, b: Flat12) -> Flat12 {
+        per_register!(Flat12, _mm256_blendv_pd, b, a, mask)
+    }
+    /// One vector repeated four times.
+    #[inline(always)]
+    pub fn repeat(v: [f64; 3]) -> Flat12 {
+        Flat12::load(&[v[0], v[1], v[2], v[0], v[1], v[2], v[0], v[1], v[2], v[0], v[1], v[2]])
     }
     /// Three registers of four lanes each, as twelve numbers in order.
     #[inline(always)]
@@ -305,5 +378,13 @@ impl Add for Flat12 {
     #[inline(always)]
     fn add(self, b: Flat12) -> Flat12 {
         per_register!(Flat12, _mm256_add_pd, self, b)
+    }
+}
+
+impl Mul for Flat12 {
+    type Output = Flat12;
+    #[inline(always)]
+    fn mul(self, b: Flat12) -> Flat12 {
+        per_register!(Flat12, _mm256_mul_pd, self, b)
     }
 }

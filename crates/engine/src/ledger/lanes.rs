@@ -1,7 +1,12 @@
-//! The ledger's per-particle sums ([`StepSums::add_particle`]) four particles at a time, in
-//! the lanes of an AVX register (x86-64 with AVX2, detected at run time).
+//! The end of a step ([`StepSums::kick_and_add_run`]: the second half kick, then the ledger's
+//! per-particle sums, [`StepSums::add_particle`]) four particles at a time, in the lanes of an
+//! AVX register (x86-64 with AVX2, detected at run time).
 //!
-//! Each lane does the scalar arithmetic of one particle operation for operation — the means
+//! The kick `v + (F (h/m) + g h)`, `ω + (h/I) T` of the free particles is component by
+//! component on the twelve consecutive numbers of four 3-vectors, the per-particle factors
+//! spread over their particle's components and the total force summed family by family as
+//! `forces::total_of` sums it. For the sums each lane does the scalar arithmetic of one
+//! particle operation for operation — the means
 //! `½(a + b)` of the velocities, spins, forces and torques at both ends of the step, the
 //! trapezoidal works `dt F̄·v̄` of each family and of the torques, gravity's work, the kinetic
 //! energies — and the four particles' terms are then added to the sums one particle after the
@@ -12,6 +17,7 @@
 use super::{ParticleRun, StepSums, Working};
 use crate::forces::{MECHANISMS, TANGENTIAL};
 use crate::simd::{Flat12, F4};
+
 use crate::vec3::{self, Vec3};
 
 /// The particles of a batch.
@@ -20,18 +26,18 @@ const BATCH: usize = 4;
 // The family forces of four particles are read as twelve consecutive vectors.
 const _: () = assert!(MECHANISMS == 3);
 
-/// Add the first `4 ⌊n/4⌋` particles of `run` to `sums` and return how many that is (none
-/// without AVX2: the caller adds the rest one by one).
-pub(super) fn add_run(sums: &mut StepSums, run: &ParticleRun, w: &Working, gravity: Vec3, dt: f64) -> usize {
+/// Kick and add the first `4 ⌊n/4⌋` particles of `run` to `sums` and return how many that is
+/// (none without AVX2: the caller does the rest one by one).
+pub(super) fn kick_and_add_run(sums: &mut StepSums, run: &mut ParticleRun, w: &Working, gravity: Vec3, dt: f64) -> usize {
     let n = run.len();
-    let same = [run.v1.len(), run.w0.len(), run.w1.len(), run.f_prev.len(), run.f_now.len(), run.t_prev.len()];
+    let same = [run.v.len(), run.w0.len(), run.w.len(), run.f_prev.len(), run.f_now.len(), run.t_prev.len()];
     let same_too = [run.t_now.len(), run.mass.len(), run.inv_mass.len(), run.inv_inertia.len()];
     assert!(same.iter().chain(&same_too).all(|&m| m == n), "a particle run with slices of different lengths");
     if !std::arch::is_x86_feature_detected!("avx2") {
         return 0;
     }
     // SAFETY: the processor has AVX2.
-    unsafe { add_run_avx2(sums, run, w, gravity, dt) }
+    unsafe { kick_and_add_avx2(sums, run, w, gravity, dt) }
 }
 
 /// Four consecutive vectors from `at`.
@@ -49,7 +55,13 @@ fn lanes_of(x: &[f64], at: usize) -> F4 {
 /// `½(a + b)` of four vectors of each slice from `at`, in lanes.
 #[inline(always)]
 fn mean(a: &[Vec3], b: &[Vec3], at: usize) -> [F4; 3] {
-    (Flat12::of(quad(a, at)) + Flat12::of(quad(b, at))).scale(0.5).transpose()
+    mean_of(Flat12::of(quad(a, at)), Flat12::of(quad(b, at)))
+}
+
+/// `½(a + b)` of four vectors, in lanes.
+#[inline(always)]
+fn mean_of(a: Flat12, b: Flat12) -> [F4; 3] {
+    (a + b).scale(0.5).transpose()
 }
 
 /// `a·b` as `vec3::dot` sums it.
@@ -78,12 +90,23 @@ fn mean_families(prev: &[[Vec3; MECHANISMS]], now: &[[Vec3; MECHANISMS]], at: us
 }
 
 #[target_feature(enable = "avx2")]
-fn add_run_avx2(sums: &mut StepSums, run: &ParticleRun, w: &Working, gravity: Vec3, dt: f64) -> usize {
+fn kick_and_add_avx2(sums: &mut StepSums, run: &mut ParticleRun, w: &Working, gravity: Vec3, dt: f64) -> usize {
     let n = run.len() / BATCH * BATCH;
     let g = [F4::splat(gravity[0]), F4::splat(gravity[1]), F4::splat(gravity[2])];
     let with_gravity = gravity != vec3::ZERO;
+    let h = 0.5 * dt;
+    let gh = Flat12::repeat(vec3::scale(gravity, h));
     for at in (0..n).step_by(BATCH) {
-        let vbar = mean(run.v0, run.v1, at);
+        // The second half kick of the free particles (integrator::kick_one).
+        let (im, ii) = (lanes_of(run.inv_mass, at), lanes_of(run.inv_inertia, at));
+        let free = Flat12::spread_mask(im.gt(F4::splat(0.0)));
+        let total = Flat12::family_totals(&run.f_now[at..at + BATCH]);
+        let (vh, wh) = (Flat12::of(quad(run.v, at)), Flat12::of(quad(run.w, at)));
+        let v1 = Flat12::select(free, vh + (total * Flat12::spread(h * im) + gh), vh);
+        let w1 = Flat12::select(free, wh + Flat12::spread(h * ii) * Flat12::of(quad(run.t_now, at)), wh);
+        v1.store(&mut run.v[at..]);
+        w1.store(&mut run.w[at..]);
+        let vbar = mean_of(Flat12::of(quad(run.v0, at)), v1);
         let fbar = mean_families(run.f_prev, run.f_now, at);
         let mut dw = [[0.0; BATCH]; MECHANISMS];
         let mut on_i = F4::splat(0.0);
@@ -97,7 +120,7 @@ fn add_run_avx2(sums: &mut StepSums, run: &ParticleRun, w: &Working, gravity: Ve
         let mut on = on_i;
         let mut torque_work = [0.0; BATCH];
         if w.torques {
-            let wbar = mean(run.w0, run.w1, at);
+            let wbar = mean_of(Flat12::of(quad(run.w0, at)), w1);
             let tbar = mean(run.t_prev, run.t_now, at);
             let t = dt * dot(&tbar, &wbar);
             on = on + t;
@@ -110,8 +133,7 @@ fn add_run_avx2(sums: &mut StepSums, run: &ParticleRun, w: &Working, gravity: Ve
             on = on + gw;
             gravity_work = gw.to_array();
         }
-        let v1 = Flat12::of(quad(run.v1, at)).transpose();
-        let w1 = Flat12::of(quad(run.w1, at)).transpose();
+        let (v1, w1) = (v1.transpose(), w1.transpose());
         let kt = (0.5 * mass * dot(&v1, &v1)).to_array();
         let kr = (0.5 / lanes_of(run.inv_inertia, at) * dot(&w1, &w1)).to_array();
         let (on, on_i) = (on.to_array(), on_i.to_array());
@@ -152,7 +174,7 @@ mod tests {
     }
 
     #[test]
-    fn the_lanes_give_the_sums_of_the_scalar_loop_to_the_last_bit() {
+    fn the_lanes_kick_and_sum_as_the_scalar_loop_to_the_last_bit() {
         let mut st = 7u64;
         for case in 0..24 {
             let n = 3 + case * 5;
@@ -163,11 +185,36 @@ mod tests {
             // Every third particle a group member (no inverse mass).
             let inv_mass: Vec<f64> = mass.iter().enumerate().map(|(i, m)| if i % 3 == 1 { 0.0 } else { 1.0 / m }).collect();
             let inv_inertia: Vec<f64> = mass.iter().map(|m| 2.5 / m).collect();
-            let run = ParticleRun {
+            let working = Working { mechanisms: [true, case % 2 == 0, case % 3 != 0], torques: case % 4 != 1 };
+            let gravity = if case % 5 == 0 { vec3::ZERO } else { [0.0, -9.81, 0.1] };
+            let dt = 2e-3;
+            // The scalar loop: kick_one, then add_particle, particle after particle.
+            let (mut v_scalar, mut w_scalar) = (vecs[1].clone(), vecs[3].clone());
+            let mut scalar = StepSums::default();
+            for k in 0..n {
+                let total = crate::forces::total_of(&fam[1][k]);
+                crate::integrator::kick_one(&mut v_scalar[k], &mut w_scalar[k], total, vecs[5][k], gravity, 0.5 * dt, inv_mass[k], inv_inertia[k]);
+                let step = super::super::ParticleStep {
+                    v0: vecs[0][k],
+                    v1: v_scalar[k],
+                    w0: vecs[2][k],
+                    w1: w_scalar[k],
+                    f_prev: &fam[0][k],
+                    f_now: &fam[1][k],
+                    t_prev: vecs[4][k],
+                    t_now: vecs[5][k],
+                    mass: mass[k],
+                    inv_mass: inv_mass[k],
+                    inv_inertia: inv_inertia[k],
+                };
+                scalar.add_particle(&step, &working, gravity, dt);
+            }
+            let (mut v, mut w) = (vecs[1].clone(), vecs[3].clone());
+            let mut run = ParticleRun {
                 v0: &vecs[0],
-                v1: &vecs[1],
+                v: &mut v,
                 w0: &vecs[2],
-                w1: &vecs[3],
+                w: &mut w,
                 f_prev: &fam[0],
                 f_now: &fam[1],
                 t_prev: &vecs[4],
@@ -176,15 +223,11 @@ mod tests {
                 inv_mass: &inv_mass,
                 inv_inertia: &inv_inertia,
             };
-            let working = Working { mechanisms: [true, case % 2 == 0, case % 3 != 0], torques: case % 4 != 1 };
-            let gravity = if case % 5 == 0 { vec3::ZERO } else { [0.0, -9.81, 0.1] };
-            let mut scalar = StepSums::default();
-            for k in 0..n {
-                scalar.add_particle(&run.step(k), &working, gravity, 2e-9);
-            }
             let mut lanes = StepSums::default();
-            lanes.add_run(&run, &working, gravity, 2e-9);
-            // Bit for bit (the debug form tells −0 from +0).
+            lanes.kick_and_add_run(&mut run, &working, gravity, dt);
+            let bits = |a: &[Vec3]| a.iter().flatten().map(|z| z.to_bits()).collect::<Vec<u64>>();
+            assert_eq!(bits(&v), bits(&v_scalar), "case {case}: velocities");
+            assert_eq!(bits(&w), bits(&w_scalar), "case {case}: spins");
             assert_eq!(format!("{lanes:?}"), format!("{scalar:?}"), "case {case}: {n} particles");
         }
     }

@@ -20,7 +20,8 @@
 #[cfg(target_arch = "x86_64")]
 mod lanes;
 
-use crate::forces::{Forces, DAMPING, MECHANISMS, NORMAL, TANGENTIAL};
+use crate::forces::{self, Forces, DAMPING, MECHANISMS, NORMAL, TANGENTIAL};
+use crate::integrator;
 use crate::particles::Particles;
 use crate::vec3::{self, Vec3};
 
@@ -260,14 +261,21 @@ impl StepSums {
         }
     }
 
-    /// [`StepSums::add_particle`] of every particle of a run, in order (four at a time in the
-    /// lanes of an AVX register where the processor has AVX2: the same bits).
-    pub fn add_run(&mut self, run: &ParticleRun, w: &Working, gravity: Vec3, dt: f64) {
+    /// The end of a step for a run of particles, in order: the second half kick of each free
+    /// particle ([`integrator::kick_one`], `run.v`/`run.w` from the half step to the end of
+    /// it), then its [`StepSums::add_particle`]. Four particles at a time in the lanes of an
+    /// AVX register where the processor has AVX2 (the same bits); done together because both
+    /// read the same forces and velocities.
+    pub fn kick_and_add_run(&mut self, run: &mut ParticleRun, w: &Working, gravity: Vec3, dt: f64) {
         #[cfg(target_arch = "x86_64")]
-        let done = lanes::add_run(self, run, w, gravity, dt);
+        let done = lanes::kick_and_add_run(self, run, w, gravity, dt);
         #[cfg(not(target_arch = "x86_64"))]
         let done = 0;
+        let h = 0.5 * dt;
         for k in done..run.len() {
+            let total = forces::total_of(&run.f_now[k]);
+            let (im, ii) = (run.inv_mass[k], run.inv_inertia[k]);
+            integrator::kick_one(&mut run.v[k], &mut run.w[k], total, run.t_now[k], gravity, h, im, ii);
             self.add_particle(&run.step(k), w, gravity, dt);
         }
     }
@@ -298,14 +306,15 @@ pub struct ParticleStep<'a> {
     pub inv_inertia: f64,
 }
 
-/// What the ledger needs of a run of particles over one step (every slice of one length):
-/// velocities and spins at the start and the end, the forces by family and the torques at both
-/// ends, masses and inverse masses and moments of inertia.
+/// What the end of a step needs of a run of particles (every slice of one length): velocities
+/// and spins at the start of the step and at its half (`v`, `w`: kicked to its end by
+/// [`StepSums::kick_and_add_run`]), the forces by family and the torques at both ends, masses
+/// and inverse masses and moments of inertia.
 pub struct ParticleRun<'a> {
     pub v0: &'a [Vec3],
-    pub v1: &'a [Vec3],
+    pub v: &'a mut [Vec3],
     pub w0: &'a [Vec3],
-    pub w1: &'a [Vec3],
+    pub w: &'a mut [Vec3],
     pub f_prev: &'a [[Vec3; MECHANISMS]],
     pub f_now: &'a [[Vec3; MECHANISMS]],
     pub t_prev: &'a [Vec3],
@@ -328,9 +337,9 @@ impl ParticleRun<'_> {
     pub fn step(&self, k: usize) -> ParticleStep<'_> {
         ParticleStep {
             v0: self.v0[k],
-            v1: self.v1[k],
+            v1: self.v[k],
             w0: self.w0[k],
-            w1: self.w1[k],
+            w1: self.w[k],
             f_prev: &self.f_prev[k],
             f_now: &self.f_now[k],
             t_prev: self.t_prev[k],

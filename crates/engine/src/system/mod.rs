@@ -446,7 +446,6 @@ impl System {
     fn finish_step(&mut self, gravity: Vec3, dt: f64) {
         let n = self.particles.len();
         let working = Ledger::working(&self.prev_forces, &self.forces);
-        let h = 0.5 * dt;
         let mut sums = std::mem::take(&mut self.step_sums);
         chunks::reset_partials(&mut sums, n, PARTICLE_CHUNK);
         let p = &mut self.particles;
@@ -469,38 +468,27 @@ impl System {
         let blocks = &self.partition.particles;
         chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, (force, torque, v, w, sums, gsums)| {
             forces::scatter_block(table, results, first, force, torque);
-            // Per chunk, two short loops (the kick, then the ledger's sums), so that the
-            // out-of-order core overlaps the dependent chains of several particles.
+            // Per chunk: the group members' terms of the recording bin (per chunk as
+            // `add_to_bin` makes them), then every particle's kick and ledger sums.
             for (c, sum) in sums.0.iter_mut().enumerate() {
                 let chunk = c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(force.len());
                 for k in chunk.clone() {
                     let i = first + k;
-                    let total = forces::total_of(&force[k]);
                     if group[i] != FREE {
-                        // The recording bin's group sums, per chunk as `add_to_bin` makes them.
                         let g = group[i] as usize;
+                        let total = forces::total_of(&force[k]);
                         let t = recording::member_terms(total, torque[k], position[i], steps[g].centre, domain);
                         let slot = &mut gsums.0[c * n_groups + g];
                         vec3::add_assign(&mut slot[0], t[0]);
                         vec3::add_assign(&mut slot[1], t[1]);
                     }
-                    integrator::kick_one(
-                        &mut v[k],
-                        &mut w[k],
-                        total,
-                        torque[k],
-                        gravity,
-                        h,
-                        inv_mass[i],
-                        inv_inertia[i],
-                    );
                 }
                 let at = first + chunk.start..first + chunk.end;
-                let run = ParticleRun {
+                let mut run = ParticleRun {
                     v0: &v0[at.clone()],
-                    v1: &v[chunk.clone()],
+                    v: &mut v[chunk.clone()],
                     w0: &w0[at.clone()],
-                    w1: &w[chunk.clone()],
+                    w: &mut w[chunk.clone()],
                     f_prev: &prev.force[at.clone()],
                     f_now: &force[chunk.clone()],
                     t_prev: &prev.torque[at.clone()],
@@ -509,7 +497,7 @@ impl System {
                     inv_mass: &inv_mass[at.clone()],
                     inv_inertia: &inv_inertia[at],
                 };
-                sum.add_run(&run, &working, gravity, dt);
+                sum.kick_and_add_run(&mut run, &working, gravity, dt);
             }
         });
         self.ledger.book_step(&sums, &self.forces);
