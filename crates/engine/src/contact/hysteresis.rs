@@ -199,8 +199,12 @@ fn advance(alpha: f64, c: &PairConstants, mode: Hysteresis, band: f64, s: &mut N
                 s.alpha_turn = s.alpha_turn.min(alpha);
                 let reload = alpha > s.alpha_turn + band && alpha >= c.curve_a.alpha_min();
                 // The reversal's roots all at once (its loss unused when there is no root).
-                let at = (0.5 * (s.alpha_prev + alpha)).max(c.curve_a.alpha_min());
-                let (root, jump) = if reload { reversal(&c.curve_r, &c.curve_a, alpha, at, s.a, c) } else { (None, 0.0) };
+                let (root, jump) = if reload {
+                    let at = (0.5 * (s.alpha_prev + alpha)).max(c.curve_a.alpha_min());
+                    reversal(&c.curve_r, &c.curve_a, alpha, at, s.a, c)
+                } else {
+                    (None, 0.0)
+                };
                 match root {
                     Some(a) => {
                         loss = jump;

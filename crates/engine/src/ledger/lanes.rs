@@ -6,9 +6,8 @@
 //! component on the twelve consecutive numbers of four 3-vectors, the per-particle factors
 //! spread over their particle's components and the total force summed family by family as
 //! `forces::total_of` sums it. For the sums each lane does the scalar arithmetic of one
-//! particle operation for operation — the means
-//! `½(a + b)` of the velocities, spins, forces and torques at both ends of the step, the
-//! trapezoidal works `dt F̄·v̄` of each family and of the torques, gravity's work, the kinetic
+//! particle operation for operation — the means `½(a + b)` of the velocities, spins, forces
+//! and torques at both ends of the step, the trapezoidal works `dt F̄·v̄` of each family and of the torques, gravity's work, the kinetic
 //! energies — and the four particles' terms are then added to the sums one particle after the
 //! other in the scalar order: the sums are the scalar sums to the last bit (tested below on
 //! random runs). The inputs come into lanes by [`crate::simd::Flat12::transpose`]: four
@@ -17,7 +16,6 @@
 use super::{ParticleRun, StepSums, Working};
 use crate::forces::{MECHANISMS, TANGENTIAL};
 use crate::simd::{Flat12, F4};
-
 use crate::vec3::{self, Vec3};
 
 /// The particles of a batch.
