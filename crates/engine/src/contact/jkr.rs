@@ -327,6 +327,34 @@ mod tests {
     }
 
     #[test]
+    fn roots_found_together_are_the_roots_found_one_by_one() {
+        // Curves of several Γ (and none), approaches from below the fold to deep loading,
+        // guesses good, poor, absent: stable_radii returns each stable_radius, bit for bit.
+        let curves = [JkrCurve::new(R, E, W), JkrCurve::new(R, E, 10.0 * W), JkrCurve::new(R, E, 0.0)];
+        let (mut checked, mut st) = (0, 11u64);
+        let mut draw = || {
+            st = st.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (st >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..2000 {
+            let k: [&JkrCurve; 3] = std::array::from_fn(|_| &curves[(draw() * 3.0) as usize]);
+            let alphas: [f64; 3] = std::array::from_fn(|_| af() * (6.0 * draw() - 2.0));
+            let guesses: [f64; 3] = std::array::from_fn(|_| match (draw() * 4.0) as usize {
+                0 => f64::NAN,
+                1 => 0.0,
+                _ => 1e-6 * 3.0 * draw(),
+            });
+            let together = JkrCurve::stable_radii(k, alphas, guesses);
+            for l in 0..3 {
+                let alone = k[l].stable_radius(alphas[l], guesses[l]);
+                assert_eq!(together[l].map(f64::to_bits), alone.map(f64::to_bits), "{alphas:?} {guesses:?}");
+                checked += alone.is_some() as usize;
+            }
+        }
+        assert!(checked > 3000, "too few roots: {checked}");
+    }
+
+    #[test]
     fn jkr_force_at_zero_approach_is_minus_eight_ninths_pc() {
         assert!(rel(force(0.0), -8.0 / 9.0 * pc()) < 1e-9);
     }
