@@ -4,8 +4,9 @@
 
 use crate::chunks::{self, PerChunk, PARTICLE_CHUNK};
 use crate::domain::Domain;
-use crate::forces::Forces;
+use crate::forces::{self, Forces, MECHANISMS};
 use crate::groups::RigidGroup;
+use crate::neighbours::NeighbourSearch;
 use crate::particles::Particles;
 use crate::vec3::{self, Vec3};
 
@@ -15,67 +16,115 @@ fn kicked(v: Vec3, force: Vec3, gravity: Vec3, h: f64, im: f64) -> Vec3 {
     vec3::add(v, vec3::add(vec3::scale(force, h * im), vec3::scale(gravity, h)))
 }
 
-/// The first half of a velocity-Verlet step in one pass: remember each particle's velocities
-/// (for the ledger), half kick with `f` and drift the free particles (the arithmetic of
-/// [`kick_one`], then `x ← wrap(x + dt v)`), and place the group members (`groups[g]` for
-/// this step, `reference` the members' reference positions; as [`move_groups`]). `moved[c]`
-/// is set when `moved_far(i, x)` holds for a particle of chunk `c` at its new place (the
-/// neighbour list's rebuild test). In parallel over the `blocks` of particles during a run.
-#[allow(clippy::too_many_arguments)]
-pub fn kick_drift(
-    p: &mut Particles,
-    f: &Forces,
-    gravity: Vec3,
-    dt: f64,
-    domain: &Domain,
-    v0: &mut [Vec3],
-    w0: &mut [Vec3],
-    step_velocity: &mut [Vec3],
-    groups: &[GroupStep],
-    reference: &[Vec3],
-    moved_far: impl Fn(usize, Vec3) -> bool + Sync,
-    moved: &mut Vec<bool>,
-    blocks: &[usize],
-) {
-    let h = 0.5 * dt;
-    let n = p.len();
-    let (inv_mass, inv_inertia, group) = (&p.inv_mass, &p.inv_inertia, &p.group);
-    chunks::reset_partials(moved, n, PARTICLE_CHUNK);
-    let data = (
-        &mut p.position[..],
-        &mut p.velocity[..],
-        &mut p.omega[..],
-        (v0, w0),
-        step_velocity,
-        PerChunk(&mut moved[..], PARTICLE_CHUNK),
-    );
-    chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, (x, v, w, (v0, w0), sv, moved)| {
-        for k in 0..x.len() {
-            let i = first + k;
-            v0[k] = v[k];
-            w0[k] = w[k];
-            let im = inv_mass[i];
+/// What the first half of a step reads besides the particles' own state: the per-particle
+/// constants (storage order), this step's group motion (`groups[g]`, `reference` the members'
+/// reference positions) and the neighbour search whose rebuild test it makes.
+pub struct DriftSetup<'a> {
+    pub inv_mass: &'a [f64],
+    pub inv_inertia: &'a [f64],
+    pub group: &'a [u32],
+    pub gravity: Vec3,
+    pub dt: f64,
+    pub domain: &'a Domain,
+    pub groups: &'a [GroupStep],
+    pub reference: &'a [Vec3],
+    pub search: &'a NeighbourSearch,
+}
+
+/// The particles `first..first + x.len()` of one run (each slice holds exactly those), with
+/// the forces and torques of the step before (the first half kick's).
+pub struct DriftRun<'a> {
+    pub first: usize,
+    pub x: &'a mut [Vec3],
+    pub v: &'a mut [Vec3],
+    pub w: &'a mut [Vec3],
+    pub v0: &'a mut [Vec3],
+    pub w0: &'a mut [Vec3],
+    pub step_velocity: &'a mut [Vec3],
+    pub force: &'a [[Vec3; MECHANISMS]],
+    pub torque: &'a [Vec3],
+}
+
+impl DriftSetup<'_> {
+    /// The first half of a velocity-Verlet step of one run of particles: remember each
+    /// particle's velocities (for the ledger), half kick with the force and drift the free
+    /// particles (the arithmetic of [`kick_one`], then `x ← wrap(x + dt v)`), and place the
+    /// group members (as [`move_groups`]). Whether a particle of the run moved far enough
+    /// from its place at the last neighbour build for a rebuild
+    /// ([`NeighbourSearch::moved_far`]).
+    #[inline]
+    pub fn kick_drift_run(&self, r: DriftRun) -> bool {
+        let (h, dt, domain) = (0.5 * self.dt, self.dt, self.domain);
+        let mut moved = false;
+        for k in 0..r.x.len() {
+            let i = r.first + k;
+            r.v0[k] = r.v[k];
+            r.w0[k] = r.w[k];
+            let im = self.inv_mass[i];
             // The new position is kept in registers for the rebuild test (read back from
             // memory, its freshly stored parts would stall the load).
             let at = if im > 0.0 {
-                let vk = kicked(v[k], f.total(i), gravity, h, im);
-                v[k] = vk;
-                w[k] = vec3::axpy(w[k], h * inv_inertia[i], f.torque[i]);
-                sv[k] = vk;
-                domain.wrap(vec3::axpy(x[k], dt, vk))
-            } else if let Some(g) = groups.get(group[i] as usize) {
+                let vk = kicked(r.v[k], forces::total_of(&r.force[k]), self.gravity, h, im);
+                r.v[k] = vk;
+                r.w[k] = vec3::axpy(r.w[k], h * self.inv_inertia[i], r.torque[k]);
+                r.step_velocity[k] = vk;
+                domain.wrap(vec3::axpy(r.x[k], dt, vk))
+            } else if let Some(g) = self.groups.get(self.group[i] as usize) {
                 // A group member goes where its group's motion puts it (as `move_groups`).
-                v[k] = g.v;
-                w[k] = vec3::ZERO;
-                sv[k] = g.v_step;
-                domain.wrap(vec3::add(reference[i], g.d1))
+                r.v[k] = g.v;
+                r.w[k] = vec3::ZERO;
+                r.step_velocity[k] = g.v_step;
+                domain.wrap(vec3::add(self.reference[i], g.d1))
             } else {
-                x[k]
+                r.x[k]
             };
-            x[k] = at;
-            if moved_far(i, at) {
-                moved.0[k / PARTICLE_CHUNK] = true;
+            r.x[k] = at;
+            if self.search.moved_far(i, at, domain) {
+                moved = true;
             }
+        }
+        moved
+    }
+}
+
+/// The first half of a velocity-Verlet step of every particle ([`DriftSetup::kick_drift_run`]
+/// per chunk of [`PARTICLE_CHUNK`] particles, with `f` the forces of the step before), with
+/// `moved[c]` set when a particle of chunk `c` moved far enough for a neighbour rebuild (`x`,
+/// `v`, `w` the positions, velocities and spins; `v0`, `w0` get the velocities before the
+/// kick, `step_velocity` the velocity over the step). In parallel over the `blocks` of
+/// particles during a run.
+pub fn kick_drift(
+    (x, v, w): (&mut [Vec3], &mut [Vec3], &mut [Vec3]),
+    (v0, w0, step_velocity): (&mut [Vec3], &mut [Vec3], &mut [Vec3]),
+    f: &Forces,
+    setup: &DriftSetup,
+    moved: &mut Vec<bool>,
+    blocks: &[usize],
+) {
+    let n = x.len();
+    chunks::reset_partials(moved, n, PARTICLE_CHUNK);
+    let data = (x, v, w, (v0, w0), step_velocity, PerChunk(&mut moved[..], PARTICLE_CHUNK));
+    chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, (x, v, w, (v0, w0), sv, moved)| {
+        let chunks = x
+            .chunks_mut(PARTICLE_CHUNK)
+            .zip(v.chunks_mut(PARTICLE_CHUNK))
+            .zip(w.chunks_mut(PARTICLE_CHUNK))
+            .zip(v0.chunks_mut(PARTICLE_CHUNK).zip(w0.chunks_mut(PARTICLE_CHUNK)))
+            .zip(sv.chunks_mut(PARTICLE_CHUNK));
+        for (c, ((((x, v), w), (v0, w0)), sv)) in chunks.enumerate() {
+            let at = first + c * PARTICLE_CHUNK;
+            let run = DriftRun {
+                first: at,
+                x,
+                v,
+                w,
+                v0,
+                w0,
+                step_velocity: sv,
+                force: &f.force[at..at + PARTICLE_CHUNK.min(n - at)],
+                torque: &f.torque[at..at + PARTICLE_CHUNK.min(n - at)],
+            };
+            moved.0[c] = setup.kick_drift_run(run);
         }
     });
 }

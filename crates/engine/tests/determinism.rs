@@ -3,9 +3,9 @@
 use powderdamp_engine::system::{ParticleInput, SystemConfig};
 use powderdamp_engine::{Domain, System};
 
-/// A periodic cubic lattice of adhesive spheres with small deterministic random velocities,
-/// large enough that the pair loop runs in parallel.
-fn lattice(n: usize) -> System {
+/// A periodic cubic lattice of adhesive spheres with deterministic random velocities (each
+/// component within ±`speed`/2, m/s), large enough that the pair loop runs in parallel.
+fn lattice(n: usize, speed: f64) -> System {
     let r = 40e-6;
     let spacing = 2.0 * r + 20e-9;
     let l = n as f64 * spacing;
@@ -19,7 +19,7 @@ fn lattice(n: usize) -> System {
         for j in 0..n {
             for k in 0..n {
                 input.position.push([i as f64 * spacing, j as f64 * spacing, k as f64 * spacing]);
-                input.velocity.push([0.5 * next(), 0.5 * next(), 0.5 * next()]);
+                input.velocity.push([speed * next(), speed * next(), speed * next()]);
                 input.omega.push([1e3 * next(), 1e3 * next(), 1e3 * next()]);
                 input.radius.push(r * (1.0 + 0.002 * next()));
                 input.material.push(0);
@@ -33,7 +33,7 @@ fn lattice(n: usize) -> System {
 }
 
 fn run_with_threads(threads: usize) -> System {
-    let mut s = lattice(15); // 3375 particles, 10125 pairs: neither a whole number of chunks
+    let mut s = lattice(15, 0.5); // 3375 particles, 10125 pairs: neither a whole number of chunks
     s.threads = Some(threads);
     let mut rec = powderdamp_engine::Record::default();
     s.run(150, 50, &[], &mut rec).unwrap();
@@ -53,5 +53,28 @@ fn results_are_bit_identical_for_any_number_of_threads() {
         assert_eq!(one.particles.omega, other.particles.omega);
         assert_eq!(one.ledger, other.ledger);
         assert_eq!(one.forces.totals.virial, other.forces.totals.virial);
+    }
+}
+
+/// A run makes each step's first half at the end of the step before (`System::advance`); it
+/// must give the bits of the same steps taken one by one, neighbour rebuilds included.
+#[test]
+fn a_run_gives_the_bits_of_its_steps_taken_one_by_one() {
+    for threads in [1, 2] {
+        let mut stepped = lattice(8, 10.0);
+        for _ in 0..3000 {
+            stepped.step();
+        }
+        let mut run = lattice(8, 10.0);
+        run.threads = Some(threads);
+        let mut rec = powderdamp_engine::Record::default();
+        run.run(1000, 7, &[], &mut rec).unwrap(); // recorded steps in between, and the last
+        run.run(2000, 5000, &[], &mut rec).unwrap();
+        assert!(stepped.search.builds > 2, "the neighbour list must be rebuilt: {} builds", stepped.search.builds);
+        assert_eq!(stepped.search.builds, run.search.builds, "{threads} threads");
+        assert_eq!(stepped.particles.position, run.particles.position, "{threads} threads");
+        assert_eq!(stepped.particles.velocity, run.particles.velocity);
+        assert_eq!(stepped.particles.omega, run.particles.omega);
+        assert_eq!(stepped.ledger, run.ledger);
     }
 }

@@ -113,6 +113,13 @@ pub struct System {
     member_reference: Vec<Vec3>,
     #[serde(skip)]
     group_steps: Vec<GroupStep>,
+    /// The next step's group motion, when its first half is made ahead ([`System::advance`]).
+    #[serde(skip)]
+    next_group_steps: Vec<GroupStep>,
+    /// Whether the first half of the next step has been made (only inside a run: a run never
+    /// ends with it made, so a checkpoint never holds it).
+    #[serde(skip)]
+    drifted: bool,
     #[serde(skip)]
     group_sums: Vec<[Vec3; 2]>,
     /// Each thread's particles and pairs (module `chunks`).
@@ -282,6 +289,8 @@ impl System {
             step_sums: Vec::new(),
             member_reference,
             group_steps: Vec::new(),
+            next_group_steps: Vec::new(),
+            drifted: false,
             group_sums: Vec::new(),
             partition: Partition::default(),
             rebuild_flags: Vec::new(),
@@ -385,6 +394,23 @@ impl System {
 
     /// Advance one time step.
     pub fn step(&mut self) {
+        self.advance(false);
+    }
+
+    /// Whether a run may make the first half of a step at the end of the step before
+    /// ([`System::advance`]): not with a dynamic group, whose motion over the next step depends
+    /// on this step's force on it.
+    fn can_drift_ahead(&self) -> bool {
+        self.groups.iter().all(|g| !g.motion.is_dynamic())
+    }
+
+    /// Advance one time step; with `drift_ahead`, also make the first half of the next step
+    /// (kick, drift, rebuild test) at the end of this one, chunk by chunk right after each
+    /// chunk's second half kick, while its particles' data are in the cache. It is the same
+    /// arithmetic on the same numbers as the next step's own first half, so the same bits; the
+    /// state is then between two steps' halves, so a run does it only before a step it takes
+    /// without recording (and never with a dynamic group).
+    fn advance(&mut self, drift_ahead: bool) {
         let mut lap = Lap::start(self.timing.is_some());
         let dt = self.config.dt;
         let gravity = self.config.gravity;
@@ -392,26 +418,32 @@ impl System {
         self.forces.hand_over(&mut self.prev_forces);
         let t1 = (self.steps + 1) as f64 * dt;
         let time = self.time;
-        for g in self.groups.iter_mut() {
-            g.kick_drift(time, dt);
+        if self.drifted {
+            // This step's first half was made at the end of the last step.
+            std::mem::swap(&mut self.group_steps, &mut self.next_group_steps);
+            self.drifted = false;
+        } else {
+            for g in self.groups.iter_mut() {
+                g.kick_drift(time, dt);
+            }
+            self.group_steps.clear();
+            self.group_steps.extend(self.groups.iter().map(|g| GroupStep::new(g, time, t1)));
+            let p = &mut self.particles;
+            let setup = integrator::DriftSetup {
+                inv_mass: &p.inv_mass,
+                inv_inertia: &p.inv_inertia,
+                group: &p.group,
+                gravity,
+                dt,
+                domain: &self.config.domain,
+                groups: &self.group_steps,
+                reference: &self.member_reference,
+                search: &self.search,
+            };
+            let xvw = (&mut p.position[..], &mut p.velocity[..], &mut p.omega[..]);
+            let kept = (&mut self.v0[..], &mut self.w0[..], &mut self.step_velocity[..]);
+            integrator::kick_drift(xvw, kept, &self.prev_forces, &setup, &mut self.rebuild_flags, &self.partition.particles);
         }
-        self.group_steps.clear();
-        self.group_steps.extend(self.groups.iter().map(|g| GroupStep::new(g, time, t1)));
-        integrator::kick_drift(
-            &mut self.particles,
-            &self.prev_forces,
-            gravity,
-            dt,
-            &self.config.domain,
-            &mut self.v0,
-            &mut self.w0,
-            &mut self.step_velocity,
-            &self.group_steps,
-            &self.member_reference,
-            |i, x| self.search.moved_far(i, x, &self.config.domain),
-            &mut self.rebuild_flags,
-            &self.partition.particles,
-        );
         lap.book(&mut self.timing, Phase::Integration);
         if self.search.needs_rebuild(self.particles.len(), &self.rebuild_flags) {
             self.rebuild();
@@ -423,7 +455,7 @@ impl System {
             self.worst_overlap = (self.forces.totals.max_overlap, self.forces.totals.max_overlap_pair, self.steps + 1);
         }
         lap.book(&mut self.timing, Phase::PairForces);
-        self.finish_step(gravity, dt);
+        self.finish_step(gravity, dt, drift_ahead);
         lap.book(&mut self.timing, Phase::Accumulation);
         self.time = t1;
         self.steps += 1;
@@ -442,34 +474,54 @@ impl System {
 
     /// The end of a step, per block of particles (in parallel): the forces from the pairs
     /// ([`forces::scatter_block`], the same bits for any blocks), then per particle the second
-    /// half kick and the ledger's sums; then the ledger booking.
-    fn finish_step(&mut self, gravity: Vec3, dt: f64) {
+    /// half kick and the ledger's sums, and with `drift_ahead` the first half of the next step
+    /// ([`System::advance`]); then the ledger booking.
+    fn finish_step(&mut self, gravity: Vec3, dt: f64, drift_ahead: bool) {
         let n = self.particles.len();
         let working = Ledger::working(&self.prev_forces, &self.forces);
         let mut sums = std::mem::take(&mut self.step_sums);
         chunks::reset_partials(&mut sums, n, PARTICLE_CHUNK);
+        if drift_ahead {
+            let (t0, t1) = ((self.steps + 1) as f64 * dt, (self.steps + 2) as f64 * dt);
+            self.next_group_steps.clear();
+            self.next_group_steps.extend(self.groups.iter().map(|g| GroupStep::new(g, t0, t1)));
+            chunks::reset_partials(&mut self.rebuild_flags, n, PARTICLE_CHUNK);
+        }
         let p = &mut self.particles;
         let (mass, inv_mass, inv_inertia) = (&p.mass, &p.inv_mass, &p.inv_inertia);
-        let (prev, table, v0, w0) = (&self.prev_forces, &self.pairs, &self.v0, &self.w0);
+        let next = drift_ahead.then_some(integrator::DriftSetup {
+            inv_mass,
+            inv_inertia,
+            group: &p.group,
+            gravity,
+            dt,
+            domain: &self.config.domain,
+            groups: &self.next_group_steps,
+            reference: &self.member_reference,
+            search: &self.search,
+        });
+        let (prev, table) = (&self.prev_forces, &self.pairs);
         let results = &self.forces.results;
         let n_groups = self.groups.len();
         let mut group_sums = std::mem::take(&mut self.group_sums);
         group_sums.clear();
         group_sums.resize(n.div_ceil(PARTICLE_CHUNK) * n_groups, [vec3::ZERO; 2]);
-        let (position, group, domain, steps) = (&p.position, &p.group, &self.config.domain, &self.group_steps);
+        let (group, domain, steps) = (&p.group, &self.config.domain, &self.group_steps);
+        let moved: &mut [bool] = if drift_ahead { &mut self.rebuild_flags } else { &mut [] };
         let data = (
-            &mut self.forces.force[..],
-            &mut self.forces.torque[..],
-            &mut p.velocity[..],
-            &mut p.omega[..],
+            (&mut self.forces.force[..], &mut self.forces.torque[..]),
+            (&mut p.position[..], &mut p.velocity[..], &mut p.omega[..]),
+            (&mut self.v0[..], &mut self.w0[..], &mut self.step_velocity[..]),
             PerChunk(&mut sums[..], PARTICLE_CHUNK),
             Strided(&mut group_sums[..], PARTICLE_CHUNK, n_groups),
+            PerChunk(moved, PARTICLE_CHUNK),
         );
         let blocks = &self.partition.particles;
-        chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, (force, torque, v, w, sums, gsums)| {
+        chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, ((force, torque), (x, v, w), (v0, w0, sv), sums, gsums, moved)| {
             forces::scatter_block(table, results, first, force, torque);
             // Per chunk: the group members' terms of the recording bin (per chunk as
-            // `add_to_bin` makes them), then every particle's kick and ledger sums.
+            // `add_to_bin` makes them), then every particle's kick and ledger sums, then the
+            // next step's first half.
             for (c, sum) in sums.0.iter_mut().enumerate() {
                 let chunk = c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(force.len());
                 for k in chunk.clone() {
@@ -477,7 +529,7 @@ impl System {
                     if group[i] != FREE {
                         let g = group[i] as usize;
                         let total = forces::total_of(&force[k]);
-                        let t = recording::member_terms(total, torque[k], position[i], steps[g].centre, domain);
+                        let t = recording::member_terms(total, torque[k], x[k], steps[g].centre, domain);
                         let slot = &mut gsums.0[c * n_groups + g];
                         vec3::add_assign(&mut slot[0], t[0]);
                         vec3::add_assign(&mut slot[1], t[1]);
@@ -485,21 +537,36 @@ impl System {
                 }
                 let at = first + chunk.start..first + chunk.end;
                 let mut run = ParticleRun {
-                    v0: &v0[at.clone()],
+                    v0: &v0[chunk.clone()],
                     v: &mut v[chunk.clone()],
-                    w0: &w0[at.clone()],
+                    w0: &w0[chunk.clone()],
                     w: &mut w[chunk.clone()],
                     f_prev: &prev.force[at.clone()],
                     f_now: &force[chunk.clone()],
                     t_prev: &prev.torque[at.clone()],
-                    t_now: &torque[chunk],
+                    t_now: &torque[chunk.clone()],
                     mass: &mass[at.clone()],
                     inv_mass: &inv_mass[at.clone()],
-                    inv_inertia: &inv_inertia[at],
+                    inv_inertia: &inv_inertia[at.clone()],
                 };
                 sum.kick_and_add_run(&mut run, &working, gravity, dt);
+                if let Some(setup) = &next {
+                    let run = integrator::DriftRun {
+                        first: at.start,
+                        x: &mut x[chunk.clone()],
+                        v: &mut v[chunk.clone()],
+                        w: &mut w[chunk.clone()],
+                        v0: &mut v0[chunk.clone()],
+                        w0: &mut w0[chunk.clone()],
+                        step_velocity: &mut sv[chunk.clone()],
+                        force: &force[chunk.clone()],
+                        torque: &torque[chunk],
+                    };
+                    moved.0[c] = setup.kick_drift_run(run);
+                }
             }
         });
+        self.drifted = drift_ahead;
         self.ledger.book_step(&sums, &self.forces);
         self.step_sums = sums;
         let totals = recording::combine(&group_sums, n_groups);
@@ -580,9 +647,15 @@ impl System {
         probes: &[Probe],
         rec: &mut Record,
     ) -> Result<(), EngineError> {
-        for _ in 0..n_steps {
-            self.step();
+        let drift_ahead = self.can_drift_ahead();
+        for s in 0..n_steps {
+            // The next step's first half at the end of this one, unless this step is the
+            // run's last or is recorded (the state must then be whole).
+            let recorded = (self.steps + 1) % record_every == 0;
+            self.advance(drift_ahead && s + 1 < n_steps && !recorded);
             if !self.ledger.kinetic().is_finite() {
+                // The particles may be half a step further; the run is lost either way.
+                self.drifted = false;
                 return self.check_finite();
             }
             if self.steps % record_every == 0 {
