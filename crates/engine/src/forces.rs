@@ -123,6 +123,9 @@ pub struct ForceInputs<'a> {
     /// Largest gap at which a pair interacts, m.
     pub reach: f64,
     pub dt: f64,
+    /// Each particle's squared displacement since the last neighbour build, m² (the drift's;
+    /// empty: none known, no pair is passed over, [`ReachSkip`]).
+    pub moved2: &'a [f64],
 }
 
 /// What the pair loop keeps of a pair between its passes (scratch, one per pair, kept by the
@@ -137,6 +140,44 @@ pub struct PairWork {
     arm_i: f64,
     arm_j: f64,
     f: PairForces,
+}
+
+/// Pairs certainly out of reach, which the pair loop passes over without their geometry.
+///
+/// A pair `D` apart at the last neighbour build, whose particles have since moved by `b_i`
+/// and `b_j`, is now at least `D − b_i − b_j` apart (the triangle inequality on the periodic
+/// box). When that exceeds its reach `R_i + R_j + reach` and the pair was out of reach and not
+/// in contact at its last evaluation, it is out of reach still, and its result is the idle
+/// one it holds. The test takes the squared displacements of the drift's rebuild test
+/// ([`crate::neighbours::NeighbourSearch::displacement2`]) without a square root:
+/// `(b_i + b_j)² ≤ 2(b_i² + b_j²)`, so a slack `s > 0` with `s² > 2(b_i² + b_j²)` is enough.
+/// Particles must move only by the drift (as they do) for this to hold.
+#[derive(Debug, Clone, Default)]
+pub struct ReachSkip {
+    /// Per pair: its distance at the last build minus its reach, less a margin of 1e-9 of
+    /// the reach (far above the rounding of either), m; empty: no pair is passed over.
+    slack: Vec<f64>,
+    /// Per pair: out of reach and not in contact at its last evaluation.
+    idle: Vec<bool>,
+}
+
+/// Margin of [`ReachSkip`]'s test, relative to the reach.
+const SKIP_MARGIN: f64 = 1e-9;
+
+impl ReachSkip {
+    /// After a neighbour build, at the positions of the build: every pair's slack, and no pair
+    /// known idle (each is evaluated once before it can be passed over).
+    pub fn after_build(&mut self, keys: &[[u32; 2]], p: &Particles, domain: &Domain, reach: f64) {
+        self.slack.clear();
+        self.slack.extend(keys.iter().map(|&[i, j]| {
+            let (i, j) = (i as usize, j as usize);
+            let d = domain.displacement(p.position[i], p.position[j]);
+            let far = p.radius[i] + p.radius[j] + reach;
+            vec3::dot(d, d).sqrt() - far * (1.0 + SKIP_MARGIN)
+        }));
+        self.idle.clear();
+        self.idle.resize(keys.len(), false);
+    }
 }
 
 /// The geometry of pair `key` into `w`; `false` (and `r` marked idle) when the pair is out
@@ -219,10 +260,13 @@ impl LaneQueue {
 /// laws of each pair within reach, steady contacts [`LANES`] at a time
 /// ([`contact::lanes`], where the model allows), the others one by one; second pass: the
 /// results and the totals, in pair order.
+#[allow(clippy::too_many_arguments)]
 fn evaluate_block(
     x: &ForceInputs,
     keys: &[[u32; 2]],
     constants: &[PairConstants],
+    slack: &[f64],
+    idle: &mut [bool],
     states: &mut [contact::PairState],
     results: &mut [PairResult],
     sums: &mut [PairSums],
@@ -230,8 +274,18 @@ fn evaluate_block(
 ) {
     let use_lanes = lanes::model_takes_lanes(x.model);
     let mut queue = LaneQueue { pairs: [0; LANES], len: 0 };
+    let skips = !slack.is_empty();
     for k in 0..states.len() {
-        if !geometry(x, keys[k], &states[k], &mut results[k], &mut work[k]) {
+        if skips && idle[k] {
+            // Certainly still out of reach ([`ReachSkip`]): its idle result stands.
+            let (s, [i, j]) = (slack[k], keys[k]);
+            if s > 0.0 && s * s > 2.0 * (x.moved2[i as usize] + x.moved2[j as usize]) {
+                continue;
+            }
+        }
+        let within = geometry(x, keys[k], &states[k], &mut results[k], &mut work[k]);
+        idle[k] = !within;
+        if !within {
             continue;
         }
         if use_lanes && lanes::pair_takes_lanes(&constants[k], &states[k]) {
@@ -370,17 +424,39 @@ impl PairSums {
 /// Evaluate every pair into `out.results`, advancing each pair's state, and total the
 /// per-step sums (stored energies, contacts, virial, losses) in fixed chunks of pairs;
 /// `blocks` places the chunks on threads ([`chunks::for_blocks`]).
-pub fn evaluate(x: &ForceInputs, table: &mut PairTable, out: &mut Forces, work: &mut Vec<PairWork>, blocks: &[usize]) {
+pub fn evaluate(
+    x: &ForceInputs,
+    table: &mut PairTable,
+    out: &mut Forces,
+    work: &mut Vec<PairWork>,
+    skip: &mut ReachSkip,
+    blocks: &[usize],
+) {
     let keys = &table.keys;
     let n = keys.len();
     out.results.resize(n, PairResult::default());
     let mut partials = std::mem::take(&mut out.partials);
     chunks::reset_partials(&mut partials, n, PAIR_CHUNK);
     work.resize(n, PairWork::default());
-    let data = (&mut table.states[..], &mut out.results[..], PerChunk(&mut partials[..], PAIR_CHUNK), &mut work[..]);
-    chunks::for_blocks(data, n, PAIR_CHUNK, blocks, |first, (states, results, sums, work)| {
+    // Passing over pairs needs this build's slacks and this drift's displacements.
+    let skips = skip.slack.len() == n && x.moved2.len() == x.particles.len();
+    if skip.idle.len() != n {
+        skip.idle.clear();
+        skip.idle.resize(n, false);
+    }
+    let slack = &skip.slack[..];
+    let data = (
+        &mut table.states[..],
+        &mut out.results[..],
+        PerChunk(&mut partials[..], PAIR_CHUNK),
+        &mut work[..],
+        &mut skip.idle[..],
+    );
+    chunks::for_blocks(data, n, PAIR_CHUNK, blocks, |first, (states, results, sums, work, idle)| {
         let block = first..first + states.len();
-        evaluate_block(x, &keys[block.clone()], &x.constants[block], states, results, sums.0, work);
+        let slack = if skips { &slack[block.clone()] } else { &[][..] };
+        let (keys, constants) = (&keys[block.clone()], &x.constants[block]);
+        evaluate_block(x, keys, constants, slack, idle, states, results, sums.0, work);
     });
     let mut total = PairSums::default();
     for p in &partials {

@@ -41,6 +41,8 @@ pub struct DriftRun<'a> {
     pub v0: &'a mut [Vec3],
     pub w0: &'a mut [Vec3],
     pub step_velocity: &'a mut [Vec3],
+    /// Gets each particle's squared displacement since the last neighbour build, m².
+    pub moved2: &'a mut [f64],
     pub force: &'a [[Vec3; MECHANISMS]],
     pub torque: &'a [Vec3],
 }
@@ -49,13 +51,14 @@ impl DriftSetup<'_> {
     /// The first half of a velocity-Verlet step of one run of particles: remember each
     /// particle's velocities (for the ledger), half kick with the force and drift the free
     /// particles (the arithmetic of [`kick_one`], then `x ← wrap(x + dt v)`), and place the
-    /// group members (as [`move_groups`]). Whether a particle of the run moved far enough
-    /// from its place at the last neighbour build for a rebuild
-    /// ([`NeighbourSearch::moved_far`]).
+    /// group members (as [`move_groups`]). Each particle's squared distance moved since the
+    /// last neighbour build ([`NeighbourSearch::displacement2`], m²) goes to `r.moved2` (the
+    /// pair loop passes over pairs certainly out of reach by it, [`crate::forces::ReachSkip`]),
+    /// and the largest of the run is returned (the rebuild test).
     #[inline]
-    pub fn kick_drift_run(&self, r: DriftRun) -> bool {
+    pub fn kick_drift_run(&self, r: DriftRun) -> f64 {
         let (h, dt, domain) = (0.5 * self.dt, self.dt, self.domain);
-        let mut moved = false;
+        let mut moved2 = 0.0f64;
         for k in 0..r.x.len() {
             let i = r.first + k;
             r.v0[k] = r.v[k];
@@ -79,17 +82,21 @@ impl DriftSetup<'_> {
                 r.x[k]
             };
             r.x[k] = at;
-            if self.search.moved_far(i, at, domain) {
-                moved = true;
+            // Not `max`, which drops a NaN: a NaN must reach the bound (no pair is skipped).
+            let d2 = self.search.displacement2(i, at, domain);
+            r.moved2[k] = d2;
+            if d2 > moved2 || d2.is_nan() {
+                moved2 = d2;
             }
         }
-        moved
+        moved2
     }
 }
 
 /// The first half of a velocity-Verlet step of every particle ([`DriftSetup::kick_drift_run`]
 /// per chunk of [`PARTICLE_CHUNK`] particles, with `f` the forces of the step before), with
-/// `moved[c]` set when a particle of chunk `c` moved far enough for a neighbour rebuild (`x`,
+/// `moved2[i]` the squared displacement of particle `i` since the last neighbour build and
+/// `chunk_moved2[c]` the largest of chunk `c` (`x`,
 /// `v`, `w` the positions, velocities and spins; `v0`, `w0` get the velocities before the
 /// kick, `step_velocity` the velocity over the step). In parallel over the `blocks` of
 /// particles during a run.
@@ -98,20 +105,20 @@ pub fn kick_drift(
     (v0, w0, step_velocity): (&mut [Vec3], &mut [Vec3], &mut [Vec3]),
     f: &Forces,
     setup: &DriftSetup,
-    moved: &mut Vec<bool>,
+    (moved2, chunk_moved2): (&mut [f64], &mut Vec<f64>),
     blocks: &[usize],
 ) {
     let n = x.len();
-    chunks::reset_partials(moved, n, PARTICLE_CHUNK);
-    let data = (x, v, w, (v0, w0), step_velocity, PerChunk(&mut moved[..], PARTICLE_CHUNK));
-    chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, (x, v, w, (v0, w0), sv, moved)| {
+    chunks::reset_partials(chunk_moved2, n, PARTICLE_CHUNK);
+    let data = (x, v, w, (v0, w0, moved2), step_velocity, PerChunk(&mut chunk_moved2[..], PARTICLE_CHUNK));
+    chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, (x, v, w, (v0, w0, d2), sv, chunk_moved2)| {
         let chunks = x
             .chunks_mut(PARTICLE_CHUNK)
             .zip(v.chunks_mut(PARTICLE_CHUNK))
             .zip(w.chunks_mut(PARTICLE_CHUNK))
             .zip(v0.chunks_mut(PARTICLE_CHUNK).zip(w0.chunks_mut(PARTICLE_CHUNK)))
-            .zip(sv.chunks_mut(PARTICLE_CHUNK));
-        for (c, ((((x, v), w), (v0, w0)), sv)) in chunks.enumerate() {
+            .zip(sv.chunks_mut(PARTICLE_CHUNK).zip(d2.chunks_mut(PARTICLE_CHUNK)));
+        for (c, ((((x, v), w), (v0, w0)), (sv, d2))) in chunks.enumerate() {
             let at = first + c * PARTICLE_CHUNK;
             let run = DriftRun {
                 first: at,
@@ -121,10 +128,11 @@ pub fn kick_drift(
                 v0,
                 w0,
                 step_velocity: sv,
+                moved2: d2,
                 force: &f.force[at..at + PARTICLE_CHUNK.min(n - at)],
                 torque: &f.torque[at..at + PARTICLE_CHUNK.min(n - at)],
             };
-            moved.0[c] = setup.kick_drift_run(run);
+            chunk_moved2.0[c] = setup.kick_drift_run(run);
         }
     });
 }

@@ -35,26 +35,38 @@ impl NeighbourSearch {
         2.0 * r_max + self.reach + self.skin
     }
 
-    /// Whether the particle stored at `i`, now at `x`, moved more than half the skin since the
-    /// last build (checked by the first half of each step, as it drifts the particle; a search
-    /// without a reference for every particle needs a build whatever this says).
+    /// Squared distance the particle stored at `i`, now at `x`, moved since the last build, m²
+    /// (checked by the first half of each step, as it drifts the particle; infinite for a
+    /// search without a reference for every particle, which needs a build). Beyond
+    /// [`NeighbourSearch::rebuild_limit2`] the list must be rebuilt. At most the plain
+    /// difference's square: a bound of the distance on the periodic box however short.
     #[inline]
-    pub fn moved_far(&self, i: usize, x: Vec3, domain: &Domain) -> bool {
-        let Some(r) = self.reference.get(i) else { return true };
+    pub fn displacement2(&self, i: usize, x: Vec3, domain: &Domain) -> f64 {
+        let Some(r) = self.reference.get(i) else { return f64::INFINITY };
         // The plain difference is the minimum image unless the particle crossed a periodic
         // boundary; only a large plain difference needs the minimum image.
-        let limit = 0.25 * self.skin * self.skin;
         let d = vec3::sub(x, *r);
-        vec3::dot(d, d) > limit && {
+        let plain = vec3::dot(d, d);
+        if plain > self.rebuild_limit2() {
             let d = domain.displacement(*r, x);
-            vec3::dot(d, d) > limit
+            vec3::dot(d, d)
+        } else {
+            plain
         }
     }
 
-    /// Whether the list must be rebuilt for `n` particles, `moved` the flags of the drift
-    /// ([`NeighbourSearch::moved_far`], one per chunk of particles).
-    pub fn needs_rebuild(&self, n: usize, moved: &[bool]) -> bool {
-        self.reference.len() != n || moved.iter().any(|&f| f)
+    /// Squared displacement since the last build beyond which the list must be rebuilt (half
+    /// the skin, squared), m².
+    #[inline]
+    pub fn rebuild_limit2(&self) -> f64 {
+        0.25 * self.skin * self.skin
+    }
+
+    /// Whether the list must be rebuilt for `n` particles, `moved2` the largest squared
+    /// displacement of each chunk of particles in the drift ([`NeighbourSearch::displacement2`]).
+    pub fn needs_rebuild(&self, n: usize, moved2: &[f64]) -> bool {
+        let limit = self.rebuild_limit2();
+        self.reference.len() != n || moved2.iter().any(|&d2| d2 > limit)
     }
 
     /// Build the sorted candidate list into `out`.

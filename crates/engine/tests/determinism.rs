@@ -78,3 +78,23 @@ fn a_run_gives_the_bits_of_its_steps_taken_one_by_one() {
         assert_eq!(stepped.ledger, run.ledger);
     }
 }
+
+/// The pair loop passes over pairs certainly out of reach (`forces::ReachSkip`); a system
+/// restored from a checkpoint knows no displacement and passes over none in its first step.
+/// Restored before every step, a run must give the bits of a run that passes over pairs.
+#[test]
+fn passing_over_pairs_out_of_reach_changes_no_bit() {
+    let mut passing = lattice(8, 10.0);
+    let mut rec = powderdamp_engine::Record::default();
+    passing.run(2500, 5000, &[], &mut rec).unwrap();
+    let mut restored = lattice(8, 10.0);
+    for _ in 0..2500 {
+        restored = System::from_bytes(&restored.to_bytes()).unwrap();
+        restored.step();
+    }
+    assert!(passing.search.builds > 2, "the neighbour list must be rebuilt: {} builds", passing.search.builds);
+    assert_eq!(passing.particles.position, restored.particles.position);
+    assert_eq!(passing.particles.velocity, restored.particles.velocity);
+    assert_eq!(passing.particles.omega, restored.particles.omega);
+    assert_eq!(passing.ledger, restored.ledger);
+}

@@ -125,8 +125,16 @@ pub struct System {
     /// Each thread's particles and pairs (module `chunks`).
     #[serde(skip)]
     partition: Partition,
+    /// Squared displacement of each particle since the last neighbour build at the last
+    /// drift, and the largest of each chunk of particles, m².
     #[serde(skip)]
-    rebuild_flags: Vec<bool>,
+    moved2: Vec<f64>,
+    #[serde(skip)]
+    chunk_moved2: Vec<f64>,
+    /// Pairs the pair loop may pass over (rebuilt with the neighbour list; after a restore,
+    /// none until the next build).
+    #[serde(skip)]
+    reach_skip: forces::ReachSkip,
     /// Scratch of the pair loop.
     #[serde(skip)]
     pair_work: Vec<forces::PairWork>,
@@ -293,7 +301,9 @@ impl System {
             drifted: false,
             group_sums: Vec::new(),
             partition: Partition::default(),
-            rebuild_flags: Vec::new(),
+            moved2: vec![f64::INFINITY; n],
+            chunk_moved2: Vec::new(),
+            reach_skip: forces::ReachSkip::default(),
             pair_work: Vec::new(),
             bin: Bin::new(config.groups.len()),
             config,
@@ -369,6 +379,7 @@ impl System {
         self.search.build(&self.particles, &self.config.domain, &mut self.key_scratch);
         self.pairs.rekey(&mut self.key_scratch, &mut self.state_scratch);
         self.pairs.index_particles(self.particles.len());
+        self.reach_skip.after_build(&self.pairs.keys, &self.particles, &self.config.domain, self.reach);
         self.constants.clear();
         for k in 0..self.pairs.keys.len() {
             let [i, j] = self.pairs.keys[k];
@@ -388,8 +399,10 @@ impl System {
             constants: &self.constants,
             reach: self.reach,
             dt: slip_dt,
+            moved2: &self.moved2,
         };
-        forces::evaluate(&inputs, &mut self.pairs, &mut self.forces, &mut self.pair_work, &self.partition.pairs);
+        let (pairs, work, skip) = (&mut self.pairs, &mut self.pair_work, &mut self.reach_skip);
+        forces::evaluate(&inputs, pairs, &mut self.forces, work, skip, &self.partition.pairs);
     }
 
     /// Advance one time step.
@@ -414,6 +427,10 @@ impl System {
         let mut lap = Lap::start(self.timing.is_some());
         let dt = self.config.dt;
         let gravity = self.config.gravity;
+        if self.moved2.len() != self.particles.len() {
+            // A restored system: no displacement known until the drift.
+            self.moved2 = vec![f64::INFINITY; self.particles.len()];
+        }
         self.balance();
         self.forces.hand_over(&mut self.prev_forces);
         let t1 = (self.steps + 1) as f64 * dt;
@@ -442,10 +459,10 @@ impl System {
             };
             let xvw = (&mut p.position[..], &mut p.velocity[..], &mut p.omega[..]);
             let kept = (&mut self.v0[..], &mut self.w0[..], &mut self.step_velocity[..]);
-            integrator::kick_drift(xvw, kept, &self.prev_forces, &setup, &mut self.rebuild_flags, &self.partition.particles);
+            integrator::kick_drift(xvw, kept, &self.prev_forces, &setup, (&mut self.moved2, &mut self.chunk_moved2), &self.partition.particles);
         }
         lap.book(&mut self.timing, Phase::Integration);
-        if self.search.needs_rebuild(self.particles.len(), &self.rebuild_flags) {
+        if self.search.needs_rebuild(self.particles.len(), &self.chunk_moved2) {
             self.rebuild();
             self.balance();
         }
@@ -485,7 +502,7 @@ impl System {
             let (t0, t1) = ((self.steps + 1) as f64 * dt, (self.steps + 2) as f64 * dt);
             self.next_group_steps.clear();
             self.next_group_steps.extend(self.groups.iter().map(|g| GroupStep::new(g, t0, t1)));
-            chunks::reset_partials(&mut self.rebuild_flags, n, PARTICLE_CHUNK);
+            chunks::reset_partials(&mut self.chunk_moved2, n, PARTICLE_CHUNK);
         }
         let p = &mut self.particles;
         let (mass, inv_mass, inv_inertia) = (&p.mass, &p.inv_mass, &p.inv_inertia);
@@ -507,17 +524,17 @@ impl System {
         group_sums.clear();
         group_sums.resize(n.div_ceil(PARTICLE_CHUNK) * n_groups, [vec3::ZERO; 2]);
         let (group, domain, steps) = (&p.group, &self.config.domain, &self.group_steps);
-        let moved: &mut [bool] = if drift_ahead { &mut self.rebuild_flags } else { &mut [] };
+        let chunk_moved2: &mut [f64] = if drift_ahead { &mut self.chunk_moved2 } else { &mut [] };
         let data = (
             (&mut self.forces.force[..], &mut self.forces.torque[..]),
             (&mut p.position[..], &mut p.velocity[..], &mut p.omega[..]),
-            (&mut self.v0[..], &mut self.w0[..], &mut self.step_velocity[..]),
+            (&mut self.v0[..], &mut self.w0[..], &mut self.step_velocity[..], &mut self.moved2[..]),
             PerChunk(&mut sums[..], PARTICLE_CHUNK),
             Strided(&mut group_sums[..], PARTICLE_CHUNK, n_groups),
-            PerChunk(moved, PARTICLE_CHUNK),
+            PerChunk(chunk_moved2, PARTICLE_CHUNK),
         );
         let blocks = &self.partition.particles;
-        chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, ((force, torque), (x, v, w), (v0, w0, sv), sums, gsums, moved)| {
+        chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, ((force, torque), (x, v, w), (v0, w0, sv, d2), sums, gsums, chunk_moved2)| {
             forces::scatter_block(table, results, first, force, torque);
             // Per chunk: the group members' terms of the recording bin (per chunk as
             // `add_to_bin` makes them), then every particle's kick and ledger sums, then the
@@ -559,10 +576,11 @@ impl System {
                         v0: &mut v0[chunk.clone()],
                         w0: &mut w0[chunk.clone()],
                         step_velocity: &mut sv[chunk.clone()],
+                        moved2: &mut d2[chunk.clone()],
                         force: &force[chunk.clone()],
                         torque: &torque[chunk],
                     };
-                    moved.0[c] = setup.kick_drift_run(run);
+                    chunk_moved2.0[c] = setup.kick_drift_run(run);
                 }
             }
         });
