@@ -53,12 +53,13 @@ impl DriftSetup<'_> {
     /// particles (the arithmetic of [`kick_one`], then `x ← wrap(x + dt v)`), and place the
     /// group members (as [`move_groups`]). Each particle's squared distance moved since the
     /// last neighbour build ([`NeighbourSearch::displacement2`], m²) goes to `r.moved2` (the
-    /// pair loop passes over pairs certainly out of reach by it, [`crate::forces::ReachSkip`]),
-    /// and the largest of the run is returned (the rebuild test).
+    /// pair loop passes over pairs certainly out of reach by it, [`crate::forces::ReachSkip`]);
+    /// returns whether one moved beyond [`NeighbourSearch::rebuild_limit2`] (the rebuild test).
     #[inline]
-    pub fn kick_drift_run(&self, r: DriftRun) -> f64 {
+    pub fn kick_drift_run(&self, r: DriftRun) -> bool {
         let (h, dt, domain) = (0.5 * self.dt, self.dt, self.domain);
-        let mut moved2 = 0.0f64;
+        let limit = self.search.rebuild_limit2();
+        let mut moved = false;
         for k in 0..r.x.len() {
             let i = r.first + k;
             r.v0[k] = r.v[k];
@@ -82,21 +83,20 @@ impl DriftSetup<'_> {
                 r.x[k]
             };
             r.x[k] = at;
-            // Not `max`, which drops a NaN: a NaN must reach the bound (no pair is skipped).
             let d2 = self.search.displacement2(i, at, domain);
             r.moved2[k] = d2;
-            if d2 > moved2 || d2.is_nan() {
-                moved2 = d2;
+            if d2 > limit {
+                moved = true;
             }
         }
-        moved2
+        moved
     }
 }
 
 /// The first half of a velocity-Verlet step of every particle ([`DriftSetup::kick_drift_run`]
 /// per chunk of [`PARTICLE_CHUNK`] particles, with `f` the forces of the step before), with
 /// `moved2[i]` the squared displacement of particle `i` since the last neighbour build and
-/// `chunk_moved2[c]` the largest of chunk `c` (`x`,
+/// `moved[c]` set when a particle of chunk `c` moved far enough for a rebuild (`x`,
 /// `v`, `w` the positions, velocities and spins; `v0`, `w0` get the velocities before the
 /// kick, `step_velocity` the velocity over the step). In parallel over the `blocks` of
 /// particles during a run.
@@ -105,13 +105,13 @@ pub fn kick_drift(
     (v0, w0, step_velocity): (&mut [Vec3], &mut [Vec3], &mut [Vec3]),
     f: &Forces,
     setup: &DriftSetup,
-    (moved2, chunk_moved2): (&mut [f64], &mut Vec<f64>),
+    (moved2, moved): (&mut [f64], &mut Vec<bool>),
     blocks: &[usize],
 ) {
     let n = x.len();
-    chunks::reset_partials(chunk_moved2, n, PARTICLE_CHUNK);
-    let data = (x, v, w, (v0, w0, moved2), step_velocity, PerChunk(&mut chunk_moved2[..], PARTICLE_CHUNK));
-    chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, (x, v, w, (v0, w0, d2), sv, chunk_moved2)| {
+    chunks::reset_partials(moved, n, PARTICLE_CHUNK);
+    let data = (x, v, w, (v0, w0, moved2), step_velocity, PerChunk(&mut moved[..], PARTICLE_CHUNK));
+    chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, (x, v, w, (v0, w0, d2), sv, moved)| {
         let chunks = x
             .chunks_mut(PARTICLE_CHUNK)
             .zip(v.chunks_mut(PARTICLE_CHUNK))
@@ -132,7 +132,7 @@ pub fn kick_drift(
                 force: &f.force[at..at + PARTICLE_CHUNK.min(n - at)],
                 torque: &f.torque[at..at + PARTICLE_CHUNK.min(n - at)],
             };
-            chunk_moved2.0[c] = setup.kick_drift_run(run);
+            moved.0[c] = setup.kick_drift_run(run);
         }
     });
 }

@@ -62,11 +62,10 @@ impl NeighbourSearch {
         0.25 * self.skin * self.skin
     }
 
-    /// Whether the list must be rebuilt for `n` particles, `moved2` the largest squared
-    /// displacement of each chunk of particles in the drift ([`NeighbourSearch::displacement2`]).
-    pub fn needs_rebuild(&self, n: usize, moved2: &[f64]) -> bool {
-        let limit = self.rebuild_limit2();
-        self.reference.len() != n || moved2.iter().any(|&d2| d2 > limit)
+    /// Whether the list must be rebuilt for `n` particles, `moved` the flags of the drift (one
+    /// per chunk of particles: one of them moved beyond [`NeighbourSearch::rebuild_limit2`]).
+    pub fn needs_rebuild(&self, n: usize, moved: &[bool]) -> bool {
+        self.reference.len() != n || moved.iter().any(|&f| f)
     }
 
     /// Build the sorted candidate list into `out`.

@@ -126,11 +126,11 @@ pub struct System {
     #[serde(skip)]
     partition: Partition,
     /// Squared displacement of each particle since the last neighbour build at the last
-    /// drift, and the largest of each chunk of particles, m².
+    /// drift, m², and per chunk of particles whether one moved far enough for a rebuild.
     #[serde(skip)]
     moved2: Vec<f64>,
     #[serde(skip)]
-    chunk_moved2: Vec<f64>,
+    rebuild_flags: Vec<bool>,
     /// Pairs the pair loop may pass over (rebuilt with the neighbour list; after a restore,
     /// none until the next build).
     #[serde(skip)]
@@ -302,7 +302,7 @@ impl System {
             group_sums: Vec::new(),
             partition: Partition::default(),
             moved2: vec![f64::INFINITY; n],
-            chunk_moved2: Vec::new(),
+            rebuild_flags: Vec::new(),
             reach_skip: forces::ReachSkip::default(),
             pair_work: Vec::new(),
             bin: Bin::new(config.groups.len()),
@@ -459,10 +459,10 @@ impl System {
             };
             let xvw = (&mut p.position[..], &mut p.velocity[..], &mut p.omega[..]);
             let kept = (&mut self.v0[..], &mut self.w0[..], &mut self.step_velocity[..]);
-            integrator::kick_drift(xvw, kept, &self.prev_forces, &setup, (&mut self.moved2, &mut self.chunk_moved2), &self.partition.particles);
+            integrator::kick_drift(xvw, kept, &self.prev_forces, &setup, (&mut self.moved2, &mut self.rebuild_flags), &self.partition.particles);
         }
         lap.book(&mut self.timing, Phase::Integration);
-        if self.search.needs_rebuild(self.particles.len(), &self.chunk_moved2) {
+        if self.search.needs_rebuild(self.particles.len(), &self.rebuild_flags) {
             self.rebuild();
             self.balance();
         }
@@ -502,7 +502,7 @@ impl System {
             let (t0, t1) = ((self.steps + 1) as f64 * dt, (self.steps + 2) as f64 * dt);
             self.next_group_steps.clear();
             self.next_group_steps.extend(self.groups.iter().map(|g| GroupStep::new(g, t0, t1)));
-            chunks::reset_partials(&mut self.chunk_moved2, n, PARTICLE_CHUNK);
+            chunks::reset_partials(&mut self.rebuild_flags, n, PARTICLE_CHUNK);
         }
         let p = &mut self.particles;
         let (mass, inv_mass, inv_inertia) = (&p.mass, &p.inv_mass, &p.inv_inertia);
@@ -524,17 +524,17 @@ impl System {
         group_sums.clear();
         group_sums.resize(n.div_ceil(PARTICLE_CHUNK) * n_groups, [vec3::ZERO; 2]);
         let (group, domain, steps) = (&p.group, &self.config.domain, &self.group_steps);
-        let chunk_moved2: &mut [f64] = if drift_ahead { &mut self.chunk_moved2 } else { &mut [] };
+        let moved: &mut [bool] = if drift_ahead { &mut self.rebuild_flags } else { &mut [] };
         let data = (
             (&mut self.forces.force[..], &mut self.forces.torque[..]),
             (&mut p.position[..], &mut p.velocity[..], &mut p.omega[..]),
             (&mut self.v0[..], &mut self.w0[..], &mut self.step_velocity[..], &mut self.moved2[..]),
             PerChunk(&mut sums[..], PARTICLE_CHUNK),
             Strided(&mut group_sums[..], PARTICLE_CHUNK, n_groups),
-            PerChunk(chunk_moved2, PARTICLE_CHUNK),
+            PerChunk(moved, PARTICLE_CHUNK),
         );
         let blocks = &self.partition.particles;
-        chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, ((force, torque), (x, v, w), (v0, w0, sv, d2), sums, gsums, chunk_moved2)| {
+        chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, ((force, torque), (x, v, w), (v0, w0, sv, d2), sums, gsums, moved)| {
             forces::scatter_block(table, results, first, force, torque);
             // Per chunk: the group members' terms of the recording bin (per chunk as
             // `add_to_bin` makes them), then every particle's kick and ledger sums, then the
@@ -580,7 +580,7 @@ impl System {
                         force: &force[chunk.clone()],
                         torque: &torque[chunk],
                     };
-                    chunk_moved2.0[c] = setup.kick_drift_run(run);
+                    moved.0[c] = setup.kick_drift_run(run);
                 }
             }
         });
