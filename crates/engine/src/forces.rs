@@ -132,8 +132,6 @@ pub struct ForceInputs<'a> {
 /// caller so that it is allocated once).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct PairWork {
-    /// Within reach or in contact (evaluated through the laws).
-    within: bool,
     /// Branch vector from i to j, m.
     d: Vec3,
     g: PairGeometry,
@@ -180,6 +178,15 @@ impl ReachSkip {
     }
 }
 
+/// Scratch of the pair loop, kept by the caller so that it is allocated once.
+#[derive(Debug, Clone, Default)]
+pub struct PairScratch {
+    /// Per pair: what the loop keeps of it between its passes.
+    work: Vec<PairWork>,
+    /// Per block of pairs, from its start: the (block) indices of its pairs within reach.
+    within: Vec<u32>,
+}
+
 /// The geometry of pair `key` into `w`; `false` (and `r` marked idle) when the pair is out
 /// of reach and not in contact.
 #[inline]
@@ -194,7 +201,6 @@ fn geometry(x: &ForceInputs, key: [u32; 2], s: &contact::PairState, r: &mut Pair
     if !s.normal.in_contact && dist2 > far * far {
         r.active = false;
         r.idle = true;
-        w.within = false;
         return false;
     }
     let dist = dist2.sqrt();
@@ -206,7 +212,6 @@ fn geometry(x: &ForceInputs, key: [u32; 2], s: &contact::PairState, r: &mut Pair
     let dv = vec3::sub(vj, vi);
     let spin = vec3::add(vec3::scale(p.omega[i], arm_i), vec3::scale(p.omega[j], arm_j));
     let v_contact = vec3::sub(dv, vec3::cross(spin, n));
-    w.within = true;
     w.d = d;
     w.g = PairGeometry { n, alpha, slip: vec3::scale(v_contact, x.dt), v_n: vec3::dot(dv, n), dt: x.dt };
     w.arm_i = arm_i;
@@ -270,9 +275,10 @@ fn evaluate_block(
     states: &mut [contact::PairState],
     results: &mut [PairResult],
     sums: &mut [PairSums],
-    work: &mut [PairWork],
+    (work, within_list): (&mut [PairWork], &mut [u32]),
 ) {
     let use_lanes = lanes::model_takes_lanes(x.model);
+    let mut n_within = 0;
     let mut queue = LaneQueue { pairs: [0; LANES], len: 0 };
     let skips = !slack.is_empty();
     for k in 0..states.len() {
@@ -288,6 +294,8 @@ fn evaluate_block(
         if !within {
             continue;
         }
+        within_list[n_within] = k as u32;
+        n_within += 1;
         if use_lanes && lanes::pair_takes_lanes(&constants[k], &states[k]) {
             queue.pairs[queue.len] = k;
             queue.len += 1;
@@ -300,32 +308,27 @@ fn evaluate_block(
         }
     }
     queue.flush(x, constants, states, work);
-    for (c, sums) in sums.iter_mut().enumerate() {
-        let lo = c * PAIR_CHUNK;
-        let hi = (lo + PAIR_CHUNK).min(states.len());
-        for k in lo..hi {
-            let w = &work[k];
-            if !w.within {
-                continue;
-            }
-            let f = &w.f;
-            let active = f.in_contact || f.p_hamaker != 0.0;
-            let r = &mut results[k];
-            *r = PairResult {
-                // In contact there is no Hamaker force and out of contact no contact force: the
-                // sum is the one that acts.
-                p: [f.p_contact + f.p_hamaker, f.p_damping],
-                tangential: f.tangential,
-                n: w.g.n,
-                arm_i: w.arm_i,
-                arm_j: w.arm_j,
-                a: f.a,
-                active,
-                in_contact: f.in_contact,
-                idle: false,
-            };
-            sums.add_pair(x.particles, keys[k], f, r, w.d, w.g.alpha);
-        }
+    // The pairs within reach, in pair order (each chunk's totals in pair order).
+    for &k in &within_list[..n_within] {
+        let k = k as usize;
+        let w = &work[k];
+        let f = &w.f;
+        let active = f.in_contact || f.p_hamaker != 0.0;
+        let r = &mut results[k];
+        *r = PairResult {
+            // In contact there is no Hamaker force and out of contact no contact force: the
+            // sum is the one that acts.
+            p: [f.p_contact + f.p_hamaker, f.p_damping],
+            tangential: f.tangential,
+            n: w.g.n,
+            arm_i: w.arm_i,
+            arm_j: w.arm_j,
+            a: f.a,
+            active,
+            in_contact: f.in_contact,
+            idle: false,
+        };
+        sums[k / PAIR_CHUNK].add_pair(x.particles, keys[k], f, r, w.d, w.g.alpha);
     }
 }
 
@@ -428,7 +431,7 @@ pub fn evaluate(
     x: &ForceInputs,
     table: &mut PairTable,
     out: &mut Forces,
-    work: &mut Vec<PairWork>,
+    scratch: &mut PairScratch,
     skip: &mut ReachSkip,
     blocks: &[usize],
 ) {
@@ -437,7 +440,8 @@ pub fn evaluate(
     out.results.resize(n, PairResult::default());
     let mut partials = std::mem::take(&mut out.partials);
     chunks::reset_partials(&mut partials, n, PAIR_CHUNK);
-    work.resize(n, PairWork::default());
+    scratch.work.resize(n, PairWork::default());
+    scratch.within.resize(n, 0);
     // Passing over pairs needs this build's slacks and this drift's displacements.
     let skips = skip.slack.len() == n && x.moved2.len() == x.particles.len();
     if skip.idle.len() != n {
@@ -449,7 +453,7 @@ pub fn evaluate(
         &mut table.states[..],
         &mut out.results[..],
         PerChunk(&mut partials[..], PAIR_CHUNK),
-        &mut work[..],
+        (&mut scratch.work[..], &mut scratch.within[..]),
         &mut skip.idle[..],
     );
     chunks::for_blocks(data, n, PAIR_CHUNK, blocks, |first, (states, results, sums, work, idle)| {

@@ -137,7 +137,7 @@ pub struct System {
     reach_skip: forces::ReachSkip,
     /// Scratch of the pair loop.
     #[serde(skip)]
-    pair_work: Vec<forces::PairWork>,
+    pair_work: forces::PairScratch,
     pub(crate) bin: Bin,
 }
 
@@ -304,7 +304,7 @@ impl System {
             moved2: vec![f64::INFINITY; n],
             rebuild_flags: Vec::new(),
             reach_skip: forces::ReachSkip::default(),
-            pair_work: Vec::new(),
+            pair_work: forces::PairScratch::default(),
             bin: Bin::new(config.groups.len()),
             config,
         };
