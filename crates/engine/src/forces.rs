@@ -237,20 +237,21 @@ impl LaneQueue {
         for l in 0..LANES {
             k[l] = self.pairs[l.min(self.len - 1)];
         }
-        let mut s = [contact::PairState::default(); LANES];
+        let mut s = [&states[k[0]]; LANES];
         let mut c = [&constants[k[0]]; LANES];
         let mut g = [&work[k[0]].g; LANES];
         for l in 0..LANES {
-            s[l] = states[k[l]];
+            s[l] = &states[k[l]];
             c[l] = &constants[k[l]];
             g[l] = &work[k[l]].g;
         }
-        let (f, ok) = lanes::steady(x.model, c, g, &mut s);
+        // The lanes read the states where they are and hand back what changed.
+        let out = lanes::steady_lanes(x.model, c, g, s);
         for l in 0..self.len {
             let k = k[l];
-            if ok[l] {
-                states[k] = s[l];
-                work[k].f = f[l];
+            if out.ok[l] {
+                out.advance(l, &mut states[k]);
+                work[k].f = out.forces(l);
             } else {
                 let g = work[k].g;
                 work[k].f = contact::interact(x.model, &constants[k], &g, &mut states[k]);

@@ -230,16 +230,9 @@ fn critical_force(p: F8, pc: F8, e: F8, g: F8) -> F8 {
 }
 
 #[cfg(target_arch = "x86_64")]
-/// Evaluate `LANES` steady contacts (`s[l]` advanced in the lanes that took their pair).
-/// Returns each lane's forces and whether it took its pair; a lane that did not leaves `s[l]`
-/// unspecified, and the caller evaluates that pair with [`super::interact`] from its own state.
+/// Evaluate `LANES` steady contacts from their states `s` ([`Steady`]).
 #[inline(always)]
-fn steady_impl(
-    model: &ContactModel,
-    c: [&PairConstants; LANES],
-    g: [&PairGeometry; LANES],
-    s: &mut [PairState; LANES],
-) -> ([PairForces; LANES], [bool; LANES]) {
+fn steady_impl(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES]) -> Steady {
     let zero = F8::splat(0.0);
     // Normal law: switch mode on the current branch (hysteresis::advance).
     let alpha = F8::from_fn(|l| g[l].alpha);
@@ -372,65 +365,136 @@ fn steady_impl(
     let friction = 0.0 + loss;
     let damping = -p_damping * v_n * F8::from_fn(|l| g[l].dt);
 
-    let ok = stays.and(root_ok).and(cbrt_ok).and(a_t.gt(zero)).to_array();
-    let (a, turn, alpha) = (a.to_array(), turn.to_array(), alpha.to_array());
-    let (delta, force) = (delta.lanes(), force.lanes());
-    let (peeled, t_sq, a_t) = (peeled.to_array(), t_sq.to_array(), a_t.to_array());
-    let (p, p_damping, energy_normal, energy_t) =
-        (p.to_array(), p_damping.to_array(), energy_normal.to_array(), energy_t.to_array());
-    let (friction, damping) = (friction.to_array(), damping.to_array());
-    let mut out = [PairForces::default(); LANES];
-    for l in 0..LANES {
-        let st = &mut s[l];
-        st.normal.a = a[l];
-        st.normal.alpha_turn = turn[l];
-        st.normal.alpha_prev = alpha[l];
-        st.tangential.delta = delta[l];
-        st.tangential.peeled = peeled[l];
-        st.tangential.t_prev_sq = t_sq[l];
-        st.tangential.a_prev = a_t[l];
-        out[l] = PairForces {
-            p_contact: p[l],
-            p_hamaker: 0.0,
-            p_damping: p_damping[l],
-            tangential: force[l],
-            a: a[l],
-            energy_normal: energy_normal[l],
-            energy_hamaker: 0.0,
-            energy_tangential: energy_t[l],
-            in_contact: true,
-            losses: Losses { hysteresis: 0.0, formation: 0.0, rupture: 0.0, friction: friction[l], damping: damping[l] },
-            reversals: 0,
-        };
+    Steady {
+        ok: stays.and(root_ok).and(cbrt_ok).and(a_t.gt(zero)).to_array(),
+        a: a.to_array(),
+        turn: turn.to_array(),
+        alpha: alpha.to_array(),
+        delta: delta.lanes(),
+        peeled: peeled.to_array(),
+        t_sq: t_sq.to_array(),
+        a_t: a_t.to_array(),
+        p: p.to_array(),
+        p_damping: p_damping.to_array(),
+        force: force.lanes(),
+        energy_normal: energy_normal.to_array(),
+        energy_t: energy_t.to_array(),
+        friction: friction.to_array(),
+        damping: damping.to_array(),
     }
-    (out, ok)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn steady_avx2(
-    model: &ContactModel,
-    c: [&PairConstants; LANES],
-    g: [&PairGeometry; LANES],
-    s: &mut [PairState; LANES],
-) -> ([PairForces; LANES], [bool; LANES]) {
+fn steady_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES]) -> Steady {
     steady_impl(model, c, g, s)
 }
 
-/// Evaluate `LANES` steady contacts (see `steady_impl`): each lane's forces, and whether it
-/// took its pair (a lane that did not leaves `s[l]` unspecified; evaluate that pair with
-/// [`super::interact`] from its own state). Without AVX2 no lane takes its pair.
-pub fn steady(
-    model: &ContactModel,
-    c: [&PairConstants; LANES],
-    g: [&PairGeometry; LANES],
-    s: &mut [PairState; LANES],
-) -> ([PairForces; LANES], [bool; LANES]) {
+/// What the lanes made of `LANES` steady contacts: whether each lane took its pair, and for
+/// those that did, the fields of its state that the step changed and its forces. A lane that
+/// did not take its pair is unspecified; the caller evaluates that pair with
+/// [`super::interact`] from its own state.
+#[derive(Debug, Clone, Copy)]
+pub struct Steady {
+    pub ok: [bool; LANES],
+    a: [f64; LANES],
+    turn: [f64; LANES],
+    alpha: [f64; LANES],
+    delta: [Vec3; LANES],
+    peeled: [bool; LANES],
+    t_sq: [f64; LANES],
+    a_t: [f64; LANES],
+    p: [f64; LANES],
+    p_damping: [f64; LANES],
+    force: [Vec3; LANES],
+    energy_normal: [f64; LANES],
+    energy_t: [f64; LANES],
+    friction: [f64; LANES],
+    damping: [f64; LANES],
+}
+
+impl Steady {
+    /// Advance `s`, lane `l`'s state before the step, to its state after it.
+    #[inline]
+    pub fn advance(&self, l: usize, s: &mut PairState) {
+        s.normal.a = self.a[l];
+        s.normal.alpha_turn = self.turn[l];
+        s.normal.alpha_prev = self.alpha[l];
+        s.tangential.delta = self.delta[l];
+        s.tangential.peeled = self.peeled[l];
+        s.tangential.t_prev_sq = self.t_sq[l];
+        s.tangential.a_prev = self.a_t[l];
+    }
+
+    /// Lane `l`'s forces, energies and losses.
+    #[inline]
+    pub fn forces(&self, l: usize) -> PairForces {
+        PairForces {
+            p_contact: self.p[l],
+            p_hamaker: 0.0,
+            p_damping: self.p_damping[l],
+            tangential: self.force[l],
+            a: self.a[l],
+            energy_normal: self.energy_normal[l],
+            energy_hamaker: 0.0,
+            energy_tangential: self.energy_t[l],
+            in_contact: true,
+            losses: Losses { hysteresis: 0.0, formation: 0.0, rupture: 0.0, friction: self.friction[l], damping: self.damping[l] },
+            reversals: 0,
+        }
+    }
+}
+
+/// Evaluate `LANES` steady contacts from their states `s` (lanes may repeat a pair: nothing
+/// is written). Without AVX2 no lane takes its pair.
+#[inline]
+pub fn steady_lanes(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES]) -> Steady {
     #[cfg(target_arch = "x86_64")]
     if has_avx2() {
         // SAFETY: the processor has AVX2.
         return unsafe { steady_avx2(model, c, g, s) };
     }
     let _ = (model, c, g, s);
-    ([PairForces::default(); LANES], [false; LANES])
+    let zero = [0.0; LANES];
+    Steady {
+        ok: [false; LANES],
+        a: zero,
+        turn: zero,
+        alpha: zero,
+        delta: [[0.0; 3]; LANES],
+        peeled: [false; LANES],
+        t_sq: zero,
+        a_t: zero,
+        p: zero,
+        p_damping: zero,
+        force: [[0.0; 3]; LANES],
+        energy_normal: zero,
+        energy_t: zero,
+        friction: zero,
+        damping: zero,
+    }
+}
+
+/// [`steady_lanes`] on states held apart: each lane's forces, and whether it took its pair (a
+/// lane that took it has `s[l]` advanced; the others leave `s[l]` as it was, and the caller
+/// evaluates that pair with [`super::interact`] from its own state).
+pub fn steady(
+    model: &ContactModel,
+    c: [&PairConstants; LANES],
+    g: [&PairGeometry; LANES],
+    s: &mut [PairState; LANES],
+) -> ([PairForces; LANES], [bool; LANES]) {
+    let mut refs = [&s[0]; LANES];
+    for l in 0..LANES {
+        refs[l] = &s[l];
+    }
+    let out = steady_lanes(model, c, g, refs);
+    let mut f = [PairForces::default(); LANES];
+    for l in 0..LANES {
+        if out.ok[l] {
+            out.advance(l, &mut s[l]);
+            f[l] = out.forces(l);
+        }
+    }
+    (f, out.ok)
 }
