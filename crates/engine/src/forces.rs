@@ -309,9 +309,17 @@ fn evaluate_block(
         }
     }
     queue.flush(x, constants, states, work);
-    // The pairs within reach, in pair order (each chunk's totals in pair order).
+    // The pairs within reach, in pair order, each chunk's totals summed in a local (kept in
+    // registers) from its default, as they would be in place.
+    let mut chunk = 0;
+    let mut acc = PairSums::default();
     for &k in &within_list[..n_within] {
         let k = k as usize;
+        if k / PAIR_CHUNK != chunk {
+            sums[chunk] = acc;
+            chunk = k / PAIR_CHUNK;
+            acc = sums[chunk];
+        }
         let w = &work[k];
         let f = &w.f;
         let active = f.in_contact || f.p_hamaker != 0.0;
@@ -329,7 +337,10 @@ fn evaluate_block(
             in_contact: f.in_contact,
             idle: false,
         };
-        sums[k / PAIR_CHUNK].add_pair(x.particles, keys[k], f, r, w.d, w.g.alpha);
+        acc.add_pair(x.particles, keys[k], f, r, w.d, w.g.alpha);
+    }
+    if let Some(last) = sums.get_mut(chunk) {
+        *last = acc;
     }
 }
 
