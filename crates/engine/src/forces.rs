@@ -303,6 +303,8 @@ fn evaluate_block(
             if queue.len == LANES {
                 queue.flush(x, constants, states, work);
             }
+        } else if contact::is_apart(&work[k].g, &states[k]) {
+            work[k].f = contact::apart(x.model, &constants[k], work[k].g.alpha, &mut states[k]);
         } else {
             let g = work[k].g;
             work[k].f = contact::interact(x.model, &constants[k], &g, &mut states[k]);

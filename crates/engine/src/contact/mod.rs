@@ -248,10 +248,31 @@ fn hamaker_at(model: &ContactModel, c: &PairConstants, gap: f64) -> (f64, f64) {
     hamaker::hamaker(gap, a_h, c.r_star, model.hamaker_z0, model.hamaker_range, model.hamaker)
 }
 
+/// Whether a pair is apart: not in contact and not touching (`α < 0`), so that only the
+/// Hamaker attraction acts on it ([`apart`]).
+#[inline(always)]
+pub fn is_apart(g: &PairGeometry, s: &PairState) -> bool {
+    !s.normal.in_contact && g.alpha < 0.0
+}
+
+/// [`interact`] for a pair apart ([`is_apart`]): the normal law only remembers the approach
+/// (`hysteresis::normal_force`), the tangential spring stays undone, and the Hamaker
+/// attraction at the gap `−α` is the only force.
+#[inline(always)]
+pub fn apart(model: &ContactModel, c: &PairConstants, alpha: f64, s: &mut PairState) -> PairForces {
+    s.normal.alpha_prev = alpha;
+    s.tangential = TangentialState::default();
+    let (p_hamaker, energy_hamaker) = hamaker_at(model, c, -alpha);
+    PairForces { p_hamaker, energy_hamaker, ..Default::default() }
+}
+
 /// Evaluate one pair: normal law, then Hamaker (out of contact), damping and tangential law,
 /// with the energy each dissipated over the step. `constants` must be as the model sees them
 /// ([`ContactModel::effective`], applied once per pair when the pair table is built).
 pub fn interact(model: &ContactModel, c: &PairConstants, g: &PairGeometry, s: &mut PairState) -> PairForces {
+    if is_apart(g, s) {
+        return apart(model, c, g.alpha, s);
+    }
     let band = model.reversal_band * c.alpha_f_r;
     let normal: NormalOutput =
         hysteresis::normal_force(g.alpha, c, model.hysteresis, model.separation, band, &mut s.normal);
