@@ -297,7 +297,7 @@ fn evaluate_block(
         }
         within_list[n_within] = k as u32;
         n_within += 1;
-        if use_lanes && lanes::pair_takes_lanes(x.model, &constants[k], &states[k], work[k].g.alpha) {
+        if use_lanes && lanes::pair_takes_lanes(&constants[k], &states[k]) {
             queue.pairs[queue.len] = k;
             queue.len += 1;
             if queue.len == LANES {

@@ -79,7 +79,7 @@ fn check(model: ContactModel, seed: u64) {
         // The pairs in contact go through the lanes, LANES at a time; the scalar law is the
         // reference for every one of them and advances the paths.
         let ready: Vec<usize> =
-            (0..paths).filter(|&k| lanes::pair_may_take_lanes(&consts[k], &states[k])).collect();
+            (0..paths).filter(|&k| lanes::pair_takes_lanes(&consts[k], &states[k])).collect();
         for group in ready.chunks(LANES) {
             let idx: [usize; LANES] = std::array::from_fn(|l| group[l.min(group.len() - 1)]);
             let mut s: [PairState; LANES] = std::array::from_fn(|l| states[idx[l]]);

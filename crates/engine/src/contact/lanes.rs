@@ -105,28 +105,10 @@ fn has_avx2() -> bool {
     }
 }
 
-/// Whether the lanes can take a pair: in contact, adhesive on both branches, with friction
-/// (they hand back a pair that leaves the steady path).
+/// Whether a pair can go to the lanes: in contact, adhesive on both branches, with friction.
 #[inline]
-pub fn pair_may_take_lanes(c: &PairConstants, s: &PairState) -> bool {
+pub fn pair_takes_lanes(c: &PairConstants, s: &PairState) -> bool {
     s.normal.in_contact && c.curve_a.w > 0.0 && c.curve_r.w > 0.0 && c.friction > 0.0
-}
-
-/// Whether a pair goes to the lanes: one they can take ([`pair_may_take_lanes`]) that is not
-/// about to reverse its switch-mode branch at approach `alpha` (the test of
-/// `hysteresis::advance`: the lanes would hand it back, so it goes to the scalar law at once
-/// and leaves its lane to another pair).
-#[inline]
-pub fn pair_takes_lanes(model: &ContactModel, c: &PairConstants, s: &PairState, alpha: f64) -> bool {
-    if !pair_may_take_lanes(c, s) {
-        return false;
-    }
-    let n = &s.normal;
-    let band = model.reversal_band * c.alpha_f_r;
-    match n.branch {
-        Branch::Loading => alpha >= n.alpha_turn.max(alpha) - band,
-        Branch::Unloading => !(alpha > n.alpha_turn.min(alpha) + band && alpha >= c.curve_a.alpha_min()),
-    }
 }
 
 #[cfg(target_arch = "x86_64")]
