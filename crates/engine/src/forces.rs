@@ -513,7 +513,18 @@ pub fn scatter_block(
     let own = keys.partition_point(|k| (k[0] as usize) < first)..keys.partition_point(|k| (k[0] as usize) < end);
     force.iter_mut().for_each(|f| *f = [vec3::ZERO; MECHANISMS]);
     torque.iter_mut().for_each(|t| *t = vec3::ZERO);
-    if first > 0 {
+    // The earlier blocks' pairs that reach this block, for each particle in pair order (as
+    // its incidence list has them): found by a pass over the earlier pairs' keys while they are
+    // few for the block (the block's thread then reads only their keys and the results of
+    // the pairs that reach it), else through the particles' incidence lists.
+    if own.start <= 8 * force.len() {
+        for (key, r) in keys[..own.start].iter().zip(&results[..own.start]) {
+            let j = key[1] as usize;
+            if j >= first && j < end && r.active {
+                add_terms(r, true, &mut force[j - first], &mut torque[j - first]);
+            }
+        }
+    } else {
         for j in first..end {
             for &e in table.pairs_of(j) {
                 let k = (e >> 1) as usize;

@@ -46,7 +46,9 @@ fn results_are_bit_identical_for_any_number_of_threads() {
     let one = run_with_threads(1);
     assert!(one.pairs.len() >= powderdamp_engine::forces::PARALLEL_THRESHOLD, "the parallel path must run");
     assert!(one.forces.totals.n_contacts > 100, "contacts must form: {}", one.forces.totals.n_contacts);
-    for threads in [2, 3] {
+    // Seven blocks: the later blocks find the pairs reaching them through the incidence lists
+    // (`forces::scatter_block`), the others by a pass over the earlier pairs.
+    for threads in [2, 3, 7] {
         let other = run_with_threads(threads);
         assert_eq!(one.particles.position, other.particles.position, "{threads} threads");
         assert_eq!(one.particles.velocity, other.particles.velocity);
