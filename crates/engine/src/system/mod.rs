@@ -126,9 +126,10 @@ pub struct System {
     #[serde(skip)]
     partition: Partition,
     /// Squared displacement of each particle since the last neighbour build at the last
-    /// drift, m², and per chunk of particles whether one moved far enough for a rebuild.
+    /// drift, m².
     #[serde(skip)]
     moved2: Vec<f64>,
+    /// Per chunk of particles: whether one moved far enough at the last drift for a rebuild.
     #[serde(skip)]
     rebuild_flags: Vec<bool>,
     /// Pairs the pair loop may pass over (rebuilt with the neighbour list; after a restore,
