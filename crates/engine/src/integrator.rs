@@ -120,6 +120,7 @@ pub fn kick_drift(
             .zip(sv.chunks_mut(PARTICLE_CHUNK).zip(d2.chunks_mut(PARTICLE_CHUNK)));
         for (c, ((((x, v), w), (v0, w0)), (sv, d2))) in chunks.enumerate() {
             let at = first + c * PARTICLE_CHUNK;
+            let chunk = at..at + x.len();
             let run = DriftRun {
                 first: at,
                 x,
@@ -129,8 +130,8 @@ pub fn kick_drift(
                 w0,
                 step_velocity: sv,
                 moved2: d2,
-                force: &f.force[at..at + PARTICLE_CHUNK.min(n - at)],
-                torque: &f.torque[at..at + PARTICLE_CHUNK.min(n - at)],
+                force: &f.force[chunk.clone()],
+                torque: &f.torque[chunk],
             };
             moved.0[c] = setup.kick_drift_run(run);
         }

@@ -38,8 +38,9 @@ impl NeighbourSearch {
     /// Squared distance the particle stored at `i`, now at `x`, moved since the last build, m²
     /// (checked by the first half of each step, as it drifts the particle; infinite for a
     /// search without a reference for every particle, which needs a build). Beyond
-    /// [`NeighbourSearch::rebuild_limit2`] the list must be rebuilt. At most the plain
-    /// difference's square: a bound of the distance on the periodic box however short.
+    /// [`NeighbourSearch::rebuild_limit2`] the list must be rebuilt. Below that limit it is
+    /// the plain difference's square, which is never less than the minimum image's: an upper
+    /// bound of the distance moved on the periodic box either way.
     #[inline]
     pub fn displacement2(&self, i: usize, x: Vec3, domain: &Domain) -> f64 {
         let Some(r) = self.reference.get(i) else { return f64::INFINITY };
