@@ -145,3 +145,26 @@ def test_a_pickled_system_continues_bit_for_bit():
         assert np.array_equal(ra[k][-len(rc[k]):], rc[k]), k
     with pytest.raises(ParameterError, match="checkpoint"):
         System.from_bytes(b.to_bytes()[:100])
+
+
+def test_more_threads_than_cores_warn_and_at_most_as_many_do_not(monkeypatch):
+    import warnings
+
+    import powderdamp
+    import powderdamp.system as system_module
+
+    monkeypatch.setattr(system_module, "cores", lambda: 2)
+    s = two_spheres()
+    with pytest.warns(powderdamp.OversubscribedWarning, match="4 threads on 2 core"):
+        s.set_threads(4)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        s.set_threads(2)
+        s.set_threads(None)
+    monkeypatch.setenv(system_module.THREADS_VARIABLE, "3")
+    with pytest.warns(powderdamp.OversubscribedWarning, match="3 threads on 2 core"):
+        two_spheres()
+    # A warning only: the run goes on.
+    with pytest.warns(powderdamp.OversubscribedWarning):
+        s.set_threads(4)
+    assert len(s.run(10, record_every=10)["time"]) == 1

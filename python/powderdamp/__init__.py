@@ -16,12 +16,13 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
 
 from ._core import ParameterError, SimulationError
 from .config import ContactModel, Material
-from .system import Domain, System, constant_velocity, fixed, sinusoid, spring
+from .system import Domain, OversubscribedWarning, System, constant_velocity, fixed, sinusoid, spring
 
 __all__ = [
     "ContactModel",
     "Domain",
     "Material",
+    "OversubscribedWarning",
     "ParameterError",
     "SimulationError",
     "System",

@@ -131,7 +131,7 @@ def _register_studies():
 @main.command()
 @click.option("--packing", type=click.Path(dir_okay=False, exists=True), default=None, help="Packing CSV [bench/data/shear_cell_832.csv; a generated equivalent when absent].")
 @click.option("--steps", type=int, default=20000, show_default=True, help="Steps per timed run.")
-@click.option("--threads", type=int, default=1, show_default=True, help="Threads of the pair loop.")
+@click.option("--threads", type=int, default=1, show_default=True, help="Threads of each run (more than the machine's cores warns: several times slower).")
 @click.option("--model", type=click.Choice(["one-gamma", "default"]), default="one-gamma", show_default=True, help="one-gamma: Γa = Γr = 0.32 J/m²; default: the default material (Γr = 3.2 J/m²) and model.")
 @click.option("--repeats", type=int, default=3, show_default=True, help="Timed runs; the median is reported.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")

@@ -11,6 +11,7 @@ import os
 
 import sys
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Callable, Iterable, Sequence
 
@@ -81,11 +82,39 @@ THREADS_VARIABLE = "POWDERDAMP_THREADS"
 a sweep's workers set 1, sweep.py). Results are bit-identical for any thread count."""
 
 
+class OversubscribedWarning(UserWarning):
+    """More threads asked for than this process has cores: a run is several times slower."""
+
+
+def cores() -> int:
+    """Cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def warn_if_oversubscribed(threads: int) -> None:
+    """Warn when ``threads`` exceeds :func:`cores`. A run's helper threads spin between the
+    phases of a step (docs/performance.md); sharing cores, they wait for each other's time
+    slices, and the run is several times slower (4 threads on 2 cores: about 8 times). Results
+    are the same for any thread count, so it is a warning, not an error."""
+    n = cores()
+    if threads > n:
+        warnings.warn(
+            f"{threads} threads on {n} core(s): the threads would share cores and the run would "
+            f"be several times slower (results are the same for any thread count); use at most {n}",
+            OversubscribedWarning,
+            stacklevel=3,
+        )
+
+
 def _threads_from_environment(inner) -> None:
     value = os.environ.get(THREADS_VARIABLE, "").strip()
     if value:
         if not value.isdigit() or int(value) < 1:
             raise _core.ParameterError(f"{THREADS_VARIABLE} must be a whole number >= 1, got {value!r}")
+        warn_if_oversubscribed(int(value))
         inner.set_threads(int(value))
 
 
@@ -262,7 +291,11 @@ class System:
 
     def set_threads(self, threads: int | None) -> None:
         """Run on ``threads`` threads from now on (``None``: one per core). While a run is in
-        progress its helper threads spin between the phases of a step (docs/performance.md)."""
+        progress its helper threads spin between the phases of a step (docs/performance.md);
+        more threads than cores warn (:class:`OversubscribedWarning`): they would make the run
+        several times slower."""
+        if threads is not None:
+            warn_if_oversubscribed(int(threads))
         self._inner.set_threads(None if threads is None else int(threads))
 
     # -- running -------------------------------------------------------------------------
