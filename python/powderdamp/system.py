@@ -295,8 +295,15 @@ class System:
         more threads than cores warn (:class:`OversubscribedWarning`): they would make the run
         several times slower."""
         if threads is not None:
-            warn_if_oversubscribed(int(threads))
-        self._inner.set_threads(None if threads is None else int(threads))
+            try:
+                whole = not isinstance(threads, bool) and float(threads).is_integer() and threads >= 1
+            except (TypeError, ValueError):
+                whole = False
+            if not whole:
+                raise _core.ParameterError(f"`threads` must be a whole number >= 1 (or None: one per core), got {threads!r}")
+            threads = int(threads)
+            warn_if_oversubscribed(threads)
+        self._inner.set_threads(threads)
 
     # -- running -------------------------------------------------------------------------
     def run(
