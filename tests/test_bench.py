@@ -29,7 +29,7 @@ def test_bench_json_has_the_documented_keys_with_consistent_values():
 
 
 def test_bench_refuses_bad_options_with_a_usage_error():
-    for args in (["--steps", "0"], ["--threads", "0"], ["--model", "nope"]):
+    for args in (["--steps", "0"], ["--threads", "0"], ["--model", "nope"], ["--warm-up-time", "-1"], ["--warm-up-time", "nan"]):
         r = subprocess.run([sys.executable, "-m", "powderdamp", "bench", *args], capture_output=True, text=True)
         assert r.returncode == 2, (args, r.stderr)
 
@@ -85,3 +85,14 @@ def test_compare_builds_keeps_builds_and_times_them_interleaved(tmp_path):
         assert len(v["runs_us"]) == 4 and v["min_us"] == min(v["runs_us"]) > 0
     bad = subprocess.run([*script, f"a={tmp_path / 'nowhere'}"], capture_output=True, text=True)
     assert bad.returncode != 0 and "NAME=DIR" in bad.stderr
+
+
+def test_warm_up_times_the_grown_network_of_the_sheared_packing():
+    # Sheared for 20 000 steps the default model's network grows (docs/performance.md, "What a
+    # run costs"): the timed runs start there, not from the packing without contact history.
+    pk = benchmark.read_packing(benchmark.default_packing())
+    cold = benchmark.run_benchmark(pk, "ref", steps=200, model="default", repeats=1)
+    warm = benchmark.run_benchmark(pk, "ref", steps=200, model="default", repeats=1, warm_up_time=4e-5)
+    assert (cold.warm_up_steps, warm.warm_up_steps) == (0, 20000)
+    assert warm.to_dict()["warm_up_time"] == 4e-5
+    assert warm.contacts_per_step > 1.3 * cold.contacts_per_step

@@ -14,6 +14,7 @@ contacts per step.
 
 from __future__ import annotations
 
+import math
 import re
 import statistics
 import time
@@ -162,6 +163,8 @@ class BenchResult:
     particles: int
     packing: str
     us_per_step_runs: list
+    warm_up_time: float = 0.0
+    warm_up_steps: int = 0
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -174,17 +177,29 @@ def run_benchmark(
     threads: int = 1,
     model: str = "one-gamma",
     repeats: int = 3,
+    warm_up_time: float = 0.0,
 ) -> BenchResult:
-    """Time ``repeats`` runs of ``steps`` steps, each from the packing with no contact history."""
+    """Time ``repeats`` runs of ``steps`` steps, each from the packing with no contact history,
+    or, with ``warm_up_time`` (s) > 0, each from the state after shearing the packing that long
+    (once, untimed): the contact network of a long run rather than the reference window's."""
     if steps < 1:
         raise _core.ParameterError(f"`--steps` must be >= 1, got {steps}")
     if threads < 1:
         raise _core.ParameterError(f"`--threads` must be >= 1, got {threads}")
     if repeats < 1:
         raise _core.ParameterError(f"`--repeats` must be >= 1, got {repeats}")
+    if not (math.isfinite(warm_up_time) and warm_up_time >= 0.0):
+        raise _core.ParameterError(f"`--warm-up-time` must be a finite time >= 0 s, got {warm_up_time}")
+    warm_up_steps = round(warm_up_time / DT)
+    start = None
+    if warm_up_steps > 0:
+        s = build(packing, model)
+        s.set_threads(threads)
+        s.run(warm_up_steps, record_every=warm_up_steps)
+        start = s.to_bytes()
     per_step, contacts, splits = [], [], []
     for _ in range(repeats):
-        s = build(packing, model)
+        s = build(packing, model) if start is None else System.from_bytes(start)
         s.set_threads(threads)
         s._inner.set_timing(True)
         t0 = time.perf_counter()
@@ -210,4 +225,6 @@ def run_benchmark(
         particles=int(packing.positions.shape[0]),
         packing=label,
         us_per_step_runs=[p * 1e6 for p in per_step],
+        warm_up_time=float(warm_up_time),
+        warm_up_steps=int(warm_up_steps),
     )

@@ -134,9 +134,10 @@ def _register_studies():
 @click.option("--threads", type=int, default=1, show_default=True, help="Threads of each run (more than the machine's cores warns: several times slower).")
 @click.option("--model", type=click.Choice(["one-gamma", "default"]), default="one-gamma", show_default=True, help="one-gamma: Γa = Γr = 0.32 J/m²; default: the default material (Γr = 3.2 J/m²) and model.")
 @click.option("--repeats", type=int, default=3, show_default=True, help="Timed runs; the median is reported.")
+@click.option("--warm-up-time", type=float, default=0.0, show_default=True, help="Shear the packing this long first, once and untimed, and time the runs from there (the grown contact network of a long run; 8e-4: about 400 000 steps). [s]")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @_friendly_errors
-def bench(packing, steps, threads, model, repeats, as_json):
+def bench(packing, steps, threads, model, repeats, warm_up_time, as_json):
     """Time the reference shear cell (docs/performance.md): µs per step, particle-steps per
     second, contacts per step, ns per contact and the split of the time by phase.
 
@@ -150,11 +151,14 @@ def bench(packing, steps, threads, model, repeats, as_json):
         pk, label = benchmark.generated_packing(), "generated"
     else:
         pk, label = benchmark.read_packing(path), str(path)
-    r = benchmark.run_benchmark(pk, label, steps=steps, threads=threads, model=model, repeats=repeats)
+    if warm_up_time > 0 and not as_json:
+        click.echo(f"shearing for {warm_up_time:g} s first (untimed)...", err=True)
+    r = benchmark.run_benchmark(pk, label, steps=steps, threads=threads, model=model, repeats=repeats, warm_up_time=warm_up_time)
     if as_json:
         click.echo(to_json(r.to_dict()))
         return
-    click.echo(f"{label}: {r.particles} particles, model {model}, {threads} thread(s), {steps} steps x {repeats}")
+    after = f", after {r.warm_up_steps} steps of warm-up" if r.warm_up_steps else ""
+    click.echo(f"{label}: {r.particles} particles, model {model}, {threads} thread(s), {steps} steps x {repeats}{after}")
     click.echo(f"{r.us_per_step:.1f} µs/step (median; runs {', '.join(f'{u:.1f}' for u in r.us_per_step_runs)})")
     click.echo(f"{r.particle_steps_per_second:.4g} particle-steps/s, {r.contacts_per_step:.0f} contacts/step, {r.ns_per_contact:.1f} ns/contact")
     click.echo("split: " + ", ".join(f"{k} {100 * v:.0f}%" for k, v in r.split.items()))
