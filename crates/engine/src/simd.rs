@@ -335,7 +335,10 @@ impl Flat12 {
     /// One vector repeated four times.
     #[inline(always)]
     pub fn repeat(v: [f64; 3]) -> Flat12 {
-        Flat12::load(&[v[0], v[1], v[2], v[0], v[1], v[2], v[0], v[1], v[2], v[0], v[1], v[2]])
+        let [a, b, c] = v;
+        // SAFETY: see the module docs. Built in registers: a store of twelve numbers read back
+        // by three 4-lane loads would wait for the stores (no store forwarding across them).
+        unsafe { Flat12([_mm256_set_pd(a, c, b, a), _mm256_set_pd(b, a, c, b), _mm256_set_pd(c, b, a, c)]) }
     }
     /// Three registers of four lanes each, as twelve numbers in order.
     #[inline(always)]
