@@ -191,15 +191,17 @@ def run_benchmark(
     if not (math.isfinite(warm_up_time) and warm_up_time >= 0.0):
         raise _core.ParameterError(f"`--warm-up-time` must be a finite time >= 0 s, got {warm_up_time}")
     warm_up_steps = round(warm_up_time / DT)
-    start = None
+    warmed = None
     if warm_up_steps > 0:
-        s = build(packing, model)
-        s.set_threads(threads)
-        s.run(warm_up_steps, record_every=warm_up_steps)
-        start = s.to_bytes()
+        warmed = build(packing, model)
+        warmed.set_threads(threads)
+        warmed.run(warm_up_steps, record_every=warm_up_steps)
     per_step, contacts, splits = [], [], []
     for _ in range(repeats):
-        s = build(packing, model) if start is None else System.from_bytes(start)
+        if warmed is None:
+            s = build(packing, model)
+        else:
+            s = System.from_bytes(warmed.to_bytes(), warmed.materials, warmed.model, warmed.domain)
         s.set_threads(threads)
         s._inner.set_timing(True)
         t0 = time.perf_counter()

@@ -11,7 +11,9 @@
 //!
 //! A model of the drift's operations, not the engine's code: the vector versions leave out the
 //! wrap's far case (a particle more than a box length out). Run:
-//! `cargo run --release -p powderdamp-bench --example drift_probe`.
+//! `cargo run --release -p powderdamp-bench --example drift_probe` (the vector versions need
+//! x86-64 with AVX2; without it only the first is timed).
+
 use powderdamp_engine::Domain;
 use std::hint::black_box;
 use std::time::Instant;
@@ -79,9 +81,11 @@ fn drift_aos(p: &mut Aos, h: f64, dt: f64, g: V, domain: &Domain, limit: f64) ->
     moved
 }
 
+#[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline(never)]
-unsafe fn drift_soa(p: &mut Soa, h: f64, dt: f64, g: V, lo: V, l: V, limit: f64) -> bool {
+fn drift_soa(p: &mut Soa, h: f64, dt: f64, g: V, domain: &Domain, limit: f64) -> bool {
+    let (lo, l) = (domain.lo, [0, 1, 2].map(|c| domain.length(c)));
     // Per component: kick, copies, drift, wrap by selects (the rare far case left out here).
     let mut moved = 0u64;
     for c in 0..3 {
@@ -89,7 +93,7 @@ unsafe fn drift_soa(p: &mut Soa, h: f64, dt: f64, g: V, lo: V, l: V, limit: f64)
         let (f0, f1, f2) = (&p.f[0][c][..N], &p.f[1][c][..N], &p.f[2][c][..N]);
         let im = &p.im[..N];
         let (gh, lo_c, l_c, inner) = (g[c] * h, lo[c], l[c], 0.999_999 * l[c]);
-        let per = c != 1;
+        let per = domain.periodic[c];
         for k in 0..N {
             v0[k] = v[k];
             let vk = v[k] + ((f0[k] + f1[k] + f2[k]) * (h * im[k]) + gh);
@@ -122,12 +126,15 @@ unsafe fn drift_soa(p: &mut Soa, h: f64, dt: f64, g: V, lo: V, l: V, limit: f64)
     moved != 0
 }
 
-use std::arch::x86_64::*;
-
 /// The drift on the [f64; 3] arrays, four particles (twelve numbers) at a time in AVX2.
+#[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline(never)]
-unsafe fn drift_flat(p: &mut Aos, h: f64, dt: f64, g: V, lo: V, l: V, limit: f64) -> bool {
+fn drift_flat(p: &mut Aos, h: f64, dt: f64, g: V, domain: &Domain, limit: f64) -> bool {
+    use std::arch::x86_64::*;
+    let (lo, l) = (domain.lo, [0, 1, 2].map(|c| domain.length(c)));
+    // SAFETY: the caller checked AVX2; every pointer below reads or writes four particles'
+    // numbers within the arrays (the loop stops at a multiple of four, N = 832).
     unsafe {
         // Per-number patterns of the twelve: component c of number q is q % 3.
         let pat = |f: &dyn Fn(usize) -> f64| -> [__m256d; 3] {
@@ -138,7 +145,7 @@ unsafe fn drift_flat(p: &mut Aos, h: f64, dt: f64, g: V, lo: V, l: V, limit: f64
         let lo_v = pat(&|c| lo[c]);
         let len_v = pat(&|c| l[c]);
         let inner = pat(&|c| 0.999_999 * l[c]);
-        let per = pat(&|c| if c != 1 { f64::from_bits(u64::MAX) } else { 0.0 });
+        let per = pat(&|c| if domain.periodic[c] { f64::from_bits(u64::MAX) } else { 0.0 });
         let zero = _mm256_setzero_pd();
         let dtv = _mm256_set1_pd(dt);
         let mut moved = false;
@@ -262,8 +269,8 @@ fn main() {
         r: comp(&a.r),
         d2: a.d2.clone(),
     };
-    let (h, dt, g, lo, l, limit) = (1e-9, 2e-9, [0.0, -9.81, 0.0], [0.0; 3], [2e-3, 1.0, 4e-4], 1e-12);
-    let domain = Domain { lo, hi: l, periodic: [true, false, true] };
+    let (h, dt, g, limit) = (1e-9, 2e-9, [0.0, -9.81, 0.0], 1e-12);
+    let domain = Domain { lo: [0.0; 3], hi: [2e-3, 1.0, 4e-4], periodic: [true, false, true] };
     for round in 0..5 {
         let reps = 20000;
         let t0 = Instant::now();
@@ -271,16 +278,25 @@ fn main() {
             black_box(drift_aos(black_box(&mut a), h, dt, g, &domain, limit));
         }
         let ta = t0.elapsed().as_secs_f64() / reps as f64 * 1e6;
-        let t0 = Instant::now();
-        for _ in 0..reps {
-            black_box(unsafe { drift_soa(black_box(&mut b), h, dt, g, lo, l, limit) });
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2.
+            let t0 = Instant::now();
+            for _ in 0..reps {
+                black_box(unsafe { drift_soa(black_box(&mut b), h, dt, g, &domain, limit) });
+            }
+            let tb = t0.elapsed().as_secs_f64() / reps as f64 * 1e6;
+            let t0 = Instant::now();
+            for _ in 0..reps {
+                black_box(unsafe { drift_flat(black_box(&mut a), h, dt, g, &domain, limit) });
+            }
+            let tc = t0.elapsed().as_secs_f64() / reps as f64 * 1e6;
+            println!("round {round}: AoS scalar {ta:.2} µs, SoA {tb:.2} µs, AoS in AVX2 lanes {tc:.2} µs per drift of {N} particles");
+            continue;
         }
-        let tb = t0.elapsed().as_secs_f64() / reps as f64 * 1e6;
-        let t0 = Instant::now();
-        for _ in 0..reps {
-            black_box(unsafe { drift_flat(black_box(&mut a), h, dt, g, lo, l, limit) });
-        }
-        let tc = t0.elapsed().as_secs_f64() / reps as f64 * 1e6;
-        println!("round {round}: AoS scalar {ta:.2} µs, SoA {tb:.2} µs, AoS in AVX2 lanes {tc:.2} µs per drift of {N} particles");
+        let _ = &mut b;
+        println!(
+            "round {round}: AoS scalar {ta:.2} µs per drift of {N} particles (no AVX2: the vector versions not timed)"
+        );
     }
 }
