@@ -234,6 +234,18 @@ class System:
         return self._inner.n_pairs
 
     @property
+    def neighbour_builds(self) -> int:
+        """Neighbour-list builds since this system was made (restored: since it was first made)."""
+        return self._inner.neighbour_builds
+
+    @property
+    def reorders(self) -> int:
+        """Re-sorts of the particles' storage order (at neighbour builds, once a long run has
+        mixed them; docs/performance.md) since this system was made or restored. Indices in and
+        out are always input indices."""
+        return self._inner.reorders
+
+    @property
     def reach(self) -> float:
         """Largest gap at which any pair interacts (JKR neck, Hamaker range), m."""
         return self._inner.reach

@@ -154,6 +154,11 @@ impl System {
     fn neighbour_builds(&self) -> u64 {
         self.inner.search.builds
     }
+    /// Re-sorts of the particles' storage order since this system was made or restored.
+    #[getter]
+    fn reorders(&self) -> u64 {
+        self.inner.reorders()
+    }
     /// The largest contact overlap since the last call, as a fraction of the smaller radius,
     /// with its pair (input indices) and step: `(ratio, i, j, step)`; then forget it.
     fn take_worst_overlap(&mut self) -> (f64, usize, usize, u64) {

@@ -24,7 +24,10 @@ use crate::team;
 use crate::timing::{Lap, Phase, PhaseTimes};
 use crate::vec3::{self, Vec3};
 
+mod reorder;
 mod rows;
+
+pub use reorder::REORDER_SPREAD;
 
 /// Everything but the particles.
 #[derive(serde::Serialize, serde::Deserialize, Debug, Clone, PartialEq)]
@@ -140,6 +143,9 @@ pub struct System {
     #[serde(skip)]
     pair_work: forces::PairScratch,
     pub(crate) bin: Bin,
+    /// Re-sorts of the storage order since construction or restore (module `reorder`).
+    #[serde(skip)]
+    reorders: u64,
 }
 
 fn check_vec(name: &str, i: usize, v: Vec3) -> Result<(), EngineError> {
@@ -203,10 +209,11 @@ impl System {
                 }
             }
         }
-        // Storage order: by position (module `order`); indices in and out stay input indices.
+        // Storage order: by position (module `order`; kept local during a run by module
+        // `reorder`); indices in and out stay input indices.
         let r_max_in = input.radius.iter().cloned().fold(0.0, f64::max);
         let wrapped: Vec<Vec3> = input.position.iter().map(|x| config.domain.wrap(*x)).collect();
-        let order = crate::order::spatial_order(&wrapped, 2.2 * r_max_in);
+        let order = crate::order::spatial_order(&wrapped, reorder::order_cell(r_max_in));
         let rank = crate::order::ranks(&order);
         for &i in &order {
             let i = i as usize;
@@ -307,6 +314,7 @@ impl System {
             reach_skip: forces::ReachSkip::default(),
             pair_work: forces::PairScratch::default(),
             bin: Bin::new(config.groups.len()),
+            reorders: 0,
             config,
         };
         let mut sv = std::mem::take(&mut sys.step_velocity);
@@ -377,16 +385,22 @@ impl System {
     }
 
     fn rebuild(&mut self) {
-        self.search.build(&self.particles, &self.config.domain, &mut self.key_scratch);
-        self.pairs.rekey(&mut self.key_scratch, &mut self.state_scratch);
+        let mut keys = std::mem::take(&mut self.key_scratch);
+        self.search.build(&self.particles, &self.config.domain, &mut keys);
+        self.reorder_if_scattered(&mut keys);
+        self.pairs.rekey(&mut keys, &mut self.state_scratch);
+        self.key_scratch = keys;
         self.pairs.index_particles(self.particles.len());
         self.reach_skip.after_build(&self.pairs.keys, &self.particles, &self.config.domain, self.reach);
-        self.constants.clear();
-        for k in 0..self.pairs.keys.len() {
-            let [i, j] = self.pairs.keys[k];
-            let c = self.config.model.effective(&self.constants_of(i as usize, j as usize));
-            self.constants.push(c);
-        }
+        self.remake_constants();
+    }
+
+    /// The constants of every pair of the table, in its order.
+    fn remake_constants(&mut self) {
+        let mut c = std::mem::take(&mut self.constants);
+        c.clear();
+        c.extend(self.pairs.keys.iter().map(|&[i, j]| self.config.model.effective(&self.constants_of(i as usize, j as usize))));
+        self.constants = c;
     }
 
     /// Evaluate every pair at the current positions, with `slip_dt` the step that led here (0
@@ -652,8 +666,6 @@ impl System {
             return Err(EngineError::invalid("record_every", "must be >= 1"));
         }
         self.check_probes(probes)?;
-        let probes = self.stored_probes(probes);
-        let probes = &probes[..];
         // A team of spinning threads for the run's parallel phases (module `team`); a system
         // too small to split runs on this thread alone.
         team::with_team(self.run_threads(), || self.run_steps(n_steps, record_every, probes, rec))
@@ -680,7 +692,9 @@ impl System {
             if self.steps % record_every == 0 {
                 let mut lap = Lap::start(self.timing.is_some());
                 self.check_finite()?;
-                self.record_row(probes, rec);
+                // Storage indices now: a re-sort (module `reorder`) may have moved them.
+                let stored = self.stored_probes(probes);
+                self.record_row(&stored, rec);
                 lap.book(&mut self.timing, Phase::Recording);
             }
         }
