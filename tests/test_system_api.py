@@ -171,3 +171,27 @@ def test_more_threads_than_cores_warn_and_at_most_as_many_do_not(monkeypatch):
     with pytest.warns(powderdamp.OversubscribedWarning):
         s.set_threads(4)
     assert len(s.run(10, record_every=10)["time"]) == 1
+
+
+def test_particles_keep_their_input_indices_when_a_sheared_run_re_sorts_them():
+    # 7 x 7 x 7 spheres 4 radii apart, each layer of y moving along x with its own speed (a
+    # shear flow whose layers pass 80 um apart, so no pair ever interacts; a skin of 100 um
+    # lists them as candidates): the layers carry the particles far from their storage
+    # neighbours, the engine re-sorts them at a neighbour build, and every particle still
+    # goes its own straight line in input order.
+    r, n = 40e-6, 7
+    spacing = 4 * r
+    grid = np.array([[i, j, k] for i in range(n) for j in range(n) for k in range(n)], dtype=float)
+    x0 = (grid + 0.5) * spacing
+    v = np.zeros_like(x0)
+    v[:, 0] = 10.0 * grid[:, 1] / n  # 0 to 8.6 m/s by layer
+    box = n * spacing
+    s = System(x0, np.full(len(x0), r), velocities=v, skin=100e-6,
+               domain=Domain(hi=(box, box, box), periodic=(True, True, True)))
+    steps = 100_000
+    s.run(steps, record_every=steps)
+    assert s.reorders >= 1 and s.neighbour_builds > s.reorders
+    expect = x0 + v * steps * s.dt
+    expect[:, 0] %= box
+    np.testing.assert_allclose(s.positions(), expect, rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(s.velocities(), v)
