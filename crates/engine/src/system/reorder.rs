@@ -6,7 +6,7 @@
 //! each other: after a strain γ, particles of one slab at heights y and y + h lie γh apart
 //! along the flow, so storage neighbours are no longer space neighbours and the threads'
 //! blocks interleave; on two threads the reference cell with its order sheared by γ = 11 (a
-//! paper-length run) takes 52 µs a step against 38 at γ = 0 (docs/performance.md).
+//! paper-length run) took 52–59 µs a step against 38–41 at γ = 0 (docs/performance.md).
 //!
 //! At each build the mean index distance of the candidate pairs, `spread = Σ|i − j| / N`, is
 //! compared with the spread the spatial order of the current positions would give; beyond
@@ -59,7 +59,6 @@ impl System {
     /// when the order has lost its locality ([`REORDER_SPREAD`]), with `keys` and the search's
     /// reference positions moved into the new order. Whether it re-sorted.
     pub(super) fn reorder_if_scattered(&mut self, keys: &mut Vec<[u32; 2]>) -> bool {
-        let n = self.particles.len();
         let r_max = self.particles.radius.iter().cloned().fold(0.0, f64::max);
         let perm = order::spatial_order(&self.particles.position, order_cell(r_max));
         if keys.is_empty() || perm.iter().enumerate().all(|(k, &i)| i as usize == k) {
@@ -77,7 +76,6 @@ impl System {
             *key = [a.min(b), a.max(b)];
         }
         keys.sort_unstable();
-        debug_assert_eq!(self.particles.len(), n);
         true
     }
 
