@@ -58,7 +58,7 @@ impl System {
     /// After a neighbour build into `keys` (sorted, storage indices): re-sort the particles
     /// when the order has lost its locality ([`REORDER_SPREAD`]), with `keys` and the search's
     /// reference positions moved into the new order. Whether it re-sorted.
-    pub(super) fn reorder_if_scattered(&mut self, keys: &mut Vec<[u32; 2]>) -> bool {
+    pub(super) fn reorder_if_scattered(&mut self, keys: &mut [[u32; 2]]) -> bool {
         let r_max = self.particles.radius.iter().cloned().fold(0.0, f64::max);
         let perm = order::spatial_order(&self.particles.position, order_cell(r_max));
         if keys.is_empty() || perm.iter().enumerate().all(|(k, &i)| i as usize == k) {
@@ -87,25 +87,30 @@ impl System {
     /// the per-pair results and the threads' blocks are remade by the next step.
     pub(super) fn apply_order(&mut self, perm: &[u32], new_of: &[u32]) {
         let p = &mut self.particles;
-        permute(&mut p.position, perm);
-        permute(&mut p.velocity, perm);
-        permute(&mut p.omega, perm);
-        permute(&mut p.radius, perm);
-        permute(&mut p.mass, perm);
-        permute(&mut p.inv_mass, perm);
-        permute(&mut p.inv_inertia, perm);
-        permute(&mut p.material, perm);
-        permute(&mut p.group, perm);
-        for f in [&mut self.forces, &mut self.prev_forces] {
-            permute(&mut f.force, perm);
-            permute(&mut f.torque, perm);
+        let (now, prev) = (&mut self.forces, &mut self.prev_forces);
+        for v in [
+            &mut p.position,
+            &mut p.velocity,
+            &mut p.omega,
+            &mut now.torque,
+            &mut prev.torque,
+            &mut self.v0,
+            &mut self.w0,
+            &mut self.step_velocity,
+            &mut self.member_reference,
+            &mut self.search.reference,
+        ] {
+            permute(v, perm);
         }
-        permute(&mut self.v0, perm);
-        permute(&mut self.w0, perm);
-        permute(&mut self.step_velocity, perm);
-        permute(&mut self.member_reference, perm);
-        permute(&mut self.moved2, perm);
-        permute(&mut self.search.reference, perm);
+        for v in [&mut p.radius, &mut p.mass, &mut p.inv_mass, &mut p.inv_inertia, &mut self.moved2] {
+            permute(v, perm);
+        }
+        for v in [&mut p.material, &mut p.group] {
+            permute(v, perm);
+        }
+        for v in [&mut now.force, &mut prev.force] {
+            permute(v, perm);
+        }
         self.order = permuted(&self.order, perm);
         self.rank = order::ranks(&self.order);
         for g in &mut self.groups {
