@@ -96,3 +96,21 @@ def test_warm_up_times_the_grown_network_of_the_sheared_packing():
     assert (cold.warm_up_steps, warm.warm_up_steps) == (0, 20000)
     assert warm.to_dict()["warm_up_time"] == 4e-5
     assert warm.contacts_per_step > 1.3 * cold.contacts_per_step
+
+
+def test_long_run_times_segments_saves_each_state_and_goes_on_from_one(tmp_path):
+    script = [sys.executable, str(Path(__file__).resolve().parents[1] / "bench" / "long_run.py")]
+    common = ["--model", "one-gamma", "--threads", "1", "--segment", "1e-6", "--json"]
+    r = subprocess.run([*script, "--until", "3e-6", "--save", str(tmp_path), *common], capture_output=True, text=True, check=True)
+    seg = json.loads(r.stdout)["segments"]
+    assert [round(s["time"] * 1e9) for s in seg] == [1000, 2000, 3000]
+    assert all(s["us_per_step"] > 0 and s["contacts"] > 100 and s["pairs"] >= s["contacts"] for s in seg)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["state_1us.bin", "state_2us.bin", "state_3us.bin"]
+    on = subprocess.run([*script, "--until", "3e-6", "--start", str(tmp_path / "state_2us.bin"), "--save", str(tmp_path / "on"), *common],
+                        capture_output=True, text=True, check=True)
+    again = json.loads(on.stdout)["segments"]
+    assert len(again) == 1 and again[0]["contacts"] == seg[2]["contacts"] and again[0]["builds"] == seg[2]["builds"]
+    # The state the continued run ends in is the uninterrupted run's, bit for bit.
+    assert (tmp_path / "on" / "state_3us.bin").read_bytes() == (tmp_path / "state_3us.bin").read_bytes()
+    bad = subprocess.run([*script, "--until", "-1"], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--until" in bad.stderr
