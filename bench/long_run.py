@@ -49,10 +49,16 @@ def main() -> None:
     a = p.parse_args()
     if a.threads < 1:
         p.error(f"--threads must be >= 1, got {a.threads}")
+    for name, path in (("--packing", a.packing), ("--start", a.start)):
+        if path is not None and not path.is_file():
+            p.error(f"{name}: no file {path}")
     fresh = benchmark.build(benchmark.read_packing(a.packing), a.model)
     s = fresh
     if a.start is not None:
-        s = System.from_bytes(a.start.read_bytes(), fresh.materials, fresh.model, fresh.domain)
+        try:
+            s = System.from_bytes(a.start.read_bytes(), fresh.materials, fresh.model, fresh.domain)
+        except ValueError as e:
+            p.error(f"--start: {e}")
     s.set_threads(a.threads)
     if a.save is not None:
         a.save.mkdir(parents=True, exist_ok=True)
