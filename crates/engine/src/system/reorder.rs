@@ -48,6 +48,16 @@ fn permuted<T: Copy>(v: &[T], perm: &[u32]) -> Vec<T> {
     perm.iter().map(|&k| v[k as usize]).collect()
 }
 
+/// A pair's key `(i < j)` in the new indices, and whether its two particles changed sides.
+fn remapped([i, j]: [u32; 2], new_of: &[u32]) -> ([u32; 2], bool) {
+    let (a, b) = (new_of[i as usize], new_of[j as usize]);
+    if a < b {
+        ([a, b], false)
+    } else {
+        ([b, a], true)
+    }
+}
+
 fn permute<T: Copy>(v: &mut Vec<T>, perm: &[u32]) {
     if v.len() == perm.len() {
         *v = permuted(v, perm);
@@ -57,26 +67,24 @@ fn permute<T: Copy>(v: &mut Vec<T>, perm: &[u32]) {
 impl System {
     /// After a neighbour build into `keys` (sorted, storage indices): re-sort the particles
     /// when the order has lost its locality ([`REORDER_SPREAD`]), with `keys` and the search's
-    /// reference positions moved into the new order. Whether it re-sorted.
-    pub(super) fn reorder_if_scattered(&mut self, keys: &mut [[u32; 2]]) -> bool {
+    /// reference positions moved into the new order.
+    pub(super) fn reorder_if_scattered(&mut self, keys: &mut [[u32; 2]]) {
         let r_max = self.particles.radius.iter().cloned().fold(0.0, f64::max);
         let perm = order::spatial_order(&self.particles.position, order_cell(r_max));
         if keys.is_empty() || perm.iter().enumerate().all(|(k, &i)| i as usize == k) {
-            return false;
+            return;
         }
         let new_of = order::ranks(&perm);
         let now = spread(keys.iter().copied());
         let sorted = spread(keys.iter().map(|&[i, j]| [new_of[i as usize], new_of[j as usize]]));
         if now <= REORDER_SPREAD * sorted {
-            return false;
+            return;
         }
         self.apply_order(&perm, &new_of);
         for key in keys.iter_mut() {
-            let (a, b) = (new_of[key[0] as usize], new_of[key[1] as usize]);
-            *key = [a.min(b), a.max(b)];
+            *key = remapped(*key, &new_of).0;
         }
         keys.sort_unstable();
-        true
     }
 
     /// Move every particle stored at `perm[k]` to `k` (`new_of` the inverse): the particles'
@@ -127,15 +135,13 @@ impl System {
             .keys
             .iter()
             .zip(&table.states)
-            .map(|(&[i, j], &s)| {
-                let (a, b) = (new_of[i as usize], new_of[j as usize]);
-                if a < b {
-                    ([a, b], s)
-                } else {
-                    let mut s = s;
+            .map(|(&key, &s)| {
+                let (key, swapped) = remapped(key, new_of);
+                let mut s = s;
+                if swapped {
                     s.tangential.delta = vec3::scale(s.tangential.delta, -1.0);
-                    ([b, a], s)
                 }
+                (key, s)
             })
             .collect();
         entries.sort_unstable_by_key(|e| e.0);
