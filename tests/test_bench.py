@@ -26,6 +26,22 @@ def test_bench_json_has_the_documented_keys_with_consistent_values():
     assert d["particle_steps_per_second"] == pytest.approx(832 / (d["us_per_step"] * 1e-6))
     assert d["ns_per_contact"] == pytest.approx(d["us_per_step"] * 1e3 / d["contacts_per_step"])
     assert 200 < d["contacts_per_step"] < 2000
+    # Each thread's work in a parallel phase lies within the phase's time (which also holds
+    # the wait for the slower thread and the hand-over).
+    worked = d["thread_us_per_step"]
+    assert set(worked) == {"pair_forces", "accumulation"}
+    for phase, us in worked.items():
+        assert len(us) == 2 and min(us) > 0.0, (phase, us)
+        assert max(us) <= d["split"][phase] * d["us_per_step"], (phase, us)
+
+
+def test_bench_shows_each_threads_work_on_more_than_one_thread():
+    r = subprocess.run(
+        [sys.executable, "-m", "powderdamp", "bench", "--steps", "200", "--repeats", "1", "--threads", "2"],
+        capture_output=True, text=True, check=True,
+    )
+    line = next(l for l in r.stdout.splitlines() if l.startswith("each thread's work"))
+    assert "pair_forces" in line and "accumulation" in line and line.count(" / ") == 2
 
 
 def test_bench_refuses_bad_options_with_a_usage_error():

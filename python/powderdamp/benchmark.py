@@ -18,7 +18,7 @@ import math
 import re
 import statistics
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -149,7 +149,10 @@ def build(packing: PackingFile, model: str = "one-gamma") -> System:
 
 @dataclass
 class BenchResult:
-    """Medians over the repeats; ``split`` is the fraction of the step time in each phase."""
+    """Medians over the repeats; ``split`` is the fraction of the step time in each phase;
+    ``thread_us_per_step`` the µs a step each thread worked in each parallel phase
+    (``pair_forces``, ``accumulation``), against the phase's own time
+    ``split[phase] * us_per_step``, which includes the wait for the slowest thread."""
 
     us_per_step: float
     particle_steps_per_second: float
@@ -165,6 +168,7 @@ class BenchResult:
     us_per_step_runs: list
     warm_up_time: float = 0.0
     warm_up_steps: int = 0
+    thread_us_per_step: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -196,7 +200,7 @@ def run_benchmark(
         warmed = build(packing, model)
         warmed.set_threads(threads)
         warmed.run(warm_up_steps, record_every=warm_up_steps)
-    per_step, contacts, splits = [], [], []
+    per_step, contacts, splits, worked = [], [], [], []
     for _ in range(repeats):
         if warmed is None:
             s = build(packing, model)
@@ -212,6 +216,7 @@ def run_benchmark(
         times = s._inner.phase_times()
         total = sum(times.values())
         splits.append({k: v / total for k, v in times.items()})
+        worked.append({k: [t / steps * 1e6 for t in ts] for k, ts in s._inner.thread_times().items()})
     us = statistics.median(per_step) * 1e6
     c = statistics.median(contacts)
     return BenchResult(
@@ -229,4 +234,5 @@ def run_benchmark(
         us_per_step_runs=[p * 1e6 for p in per_step],
         warm_up_time=float(warm_up_time),
         warm_up_steps=int(warm_up_steps),
+        thread_us_per_step={k: [statistics.median(w[k][t] for w in worked) for t in range(len(worked[0][k]))] for k in worked[0]},
     )

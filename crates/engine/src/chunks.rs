@@ -10,6 +10,8 @@
 //! no two threads can touch the same element.
 
 use crate::team::Team;
+use crate::timing::BlockClock;
+use std::time::Instant;
 use std::sync::Mutex;
 
 /// Pairs per chunk of the pair loop.
@@ -93,8 +95,26 @@ where
     S: Split,
     F: Fn(usize, S) + Sync,
 {
+    for_blocks_timed(data, len, chunk, ends, None, f)
+}
+
+/// [`for_blocks`], with each block's work time booked to `clock` (block `b` is worked by
+/// thread `b`; the whole range, when serial, is block 0).
+pub fn for_blocks_timed<S, F>(data: S, len: usize, chunk: usize, ends: &[usize], clock: Option<&BlockClock>, f: F)
+where
+    S: Split,
+    F: Fn(usize, S) + Sync,
+{
+    let timed = |b: usize, first: usize, data: S| match clock {
+        Some(clock) => {
+            let t0 = Instant::now();
+            f(first, data);
+            clock.book(b, t0.elapsed());
+        }
+        None => f(first, data),
+    };
     if !parallel(len, chunk) {
-        return f(0, data);
+        return timed(0, 0, data);
     }
     Team::current(|team| {
         let team = team.expect("parallel() checked that a team runs");
@@ -120,7 +140,7 @@ where
         team.run(&|b| {
             let part = parts.get(b).and_then(|m| m.lock().unwrap_or_else(|e| e.into_inner()).take());
             if let Some((first, data)) = part {
-                f(first, data);
+                timed(b, first, data);
             }
         });
     })
@@ -167,6 +187,32 @@ mod tests {
         assert_eq!(block_ends(10, 2, &w), vec![1, 10]);
         assert_eq!(block_ends(4, 3, &[0.0, 0.0, 0.0, 9.0]), vec![2, 3, 4]);
         assert_eq!(block_ends(3, 3, &[5.0, 5.0, 5.0]), vec![1, 2, 3]);
+    }
+
+    #[test]
+    fn each_block_books_its_own_work_to_its_thread() {
+        // Block 0 sleeps 1 ms, block 1 20 ms: each thread's slot gets its own, the others none.
+        let worked = |threads: usize| {
+            let clock = BlockClock::default();
+            with_team(threads, || {
+                let mut items = vec![0u8; 1024];
+                for_blocks_timed(&mut items[..], 1024, 64, &[], Some(&clock), |first, _| {
+                    std::thread::sleep(std::time::Duration::from_millis(if first == 0 { 1 } else { 20 }));
+                });
+            });
+            let mut seconds = [0.0; crate::timing::TIMED_THREADS];
+            clock.take(&mut seconds);
+            let mut again = [0.0; crate::timing::TIMED_THREADS];
+            clock.take(&mut again);
+            assert!(again.iter().all(|&s| s == 0.0), "taking the times starts the clock again");
+            seconds
+        };
+        let two = worked(2);
+        assert!(two[0] >= 1e-3 && two[0] < 15e-3 && two[1] >= 20e-3, "{:?}", &two[..3]);
+        assert!(two[2..].iter().all(|&s| s == 0.0));
+        // Serial (no team): the whole range is block 0.
+        let one = worked(1);
+        assert!(one[0] >= 1e-3 && one[1..].iter().all(|&s| s == 0.0), "{:?}", &one[..3]);
     }
 
     #[test]

@@ -17,6 +17,7 @@ use crate::contact::{self, ContactModel, Losses, PairForces, PairGeometry};
 use crate::domain::Domain;
 use crate::contact::PairConstants;
 use crate::pairs::PairTable;
+use crate::timing::BlockClock;
 use crate::particles::{Particles, FREE};
 use crate::vec3::{self, Vec3};
 
@@ -126,6 +127,8 @@ pub struct ForceInputs<'a> {
     /// Each particle's squared displacement since the last neighbour build, m² (the drift's;
     /// empty: none known, no pair is passed over, [`ReachSkip`]).
     pub moved2: &'a [f64],
+    /// Books each thread's work time when the run is timed ([`crate::timing`]).
+    pub clock: Option<&'a BlockClock>,
 }
 
 /// What the pair loop keeps of a pair between its passes (scratch, one per pair, kept by the
@@ -470,7 +473,7 @@ pub fn evaluate(
         (&mut scratch.work[..], &mut scratch.within[..]),
         &mut skip.idle[..],
     );
-    chunks::for_blocks(data, n, PAIR_CHUNK, blocks, |first, (states, results, sums, work, idle)| {
+    chunks::for_blocks_timed(data, n, PAIR_CHUNK, blocks, x.clock, |first, (states, results, sums, work, idle)| {
         let block = first..first + states.len();
         let slack = if skips { &slack[block.clone()] } else { &[][..] };
         let (keys, constants) = (&keys[block.clone()], &x.constants[block]);

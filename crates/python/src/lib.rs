@@ -100,6 +100,18 @@ impl System {
         Ok(Some(d))
     }
 
+    /// Seconds each thread worked in each parallel phase since timing was switched on
+    /// (`pair_forces`, `accumulation`: one entry per thread of a run; `None` when off).
+    fn thread_times<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
+        let Some(t) = self.inner.timing else { return Ok(None) };
+        let threads = self.inner.run_threads().min(powderdamp_engine::timing::TIMED_THREADS);
+        let d = PyDict::new(py);
+        for (phase, s) in powderdamp_engine::timing::PARALLEL_PHASES.iter().zip(t.thread_seconds) {
+            d.set_item(powderdamp_engine::timing::PHASE_NAMES[*phase as usize], s[..threads].to_vec())?;
+        }
+        Ok(Some(d))
+    }
+
     /// Run `n_steps` steps, recording a row after every `record_every`; returns a dict of
     /// numpy arrays. `probes` lists pairs (i, j) whose contact history is recorded.
     #[pyo3(signature = (n_steps, record_every, probes=Vec::new()))]

@@ -21,7 +21,7 @@ use crate::particles::{Particles, FREE};
 use crate::recording;
 use crate::recording::Bin;
 use crate::team;
-use crate::timing::{Lap, Phase, PhaseTimes};
+use crate::timing::{BlockClock, Lap, Phase, PhaseTimes};
 use crate::vec3::{self, Vec3};
 
 mod reorder;
@@ -146,6 +146,9 @@ pub struct System {
     /// Re-sorts of the storage order since construction or restore (module `reorder`).
     #[serde(skip)]
     reorders: u64,
+    /// Each thread's work in the parallel phases while timed (booked into `timing`).
+    #[serde(skip)]
+    clocks: [BlockClock; 2],
 }
 
 fn check_vec(name: &str, i: usize, v: Vec3) -> Result<(), EngineError> {
@@ -315,6 +318,7 @@ impl System {
             pair_work: forces::PairScratch::default(),
             bin: Bin::new(config.groups.len()),
             reorders: 0,
+            clocks: Default::default(),
             config,
         };
         let mut sv = std::mem::take(&mut sys.step_velocity);
@@ -415,6 +419,7 @@ impl System {
             reach: self.reach,
             dt: slip_dt,
             moved2: &self.moved2,
+            clock: self.timing.is_some().then_some(&self.clocks[0]),
         };
         let (pairs, work, skip) = (&mut self.pairs, &mut self.pair_work, &mut self.reach_skip);
         forces::evaluate(&inputs, pairs, &mut self.forces, work, skip, &self.partition.pairs);
@@ -489,6 +494,11 @@ impl System {
         lap.book(&mut self.timing, Phase::PairForces);
         self.finish_step(gravity, dt, drift_ahead);
         lap.book(&mut self.timing, Phase::Accumulation);
+        if let Some(t) = self.timing.as_mut() {
+            for (clock, seconds) in self.clocks.iter().zip(t.thread_seconds.iter_mut()) {
+                clock.take(seconds);
+            }
+        }
         self.time = t1;
         self.steps += 1;
         lap.book(&mut self.timing, Phase::Recording);
@@ -549,7 +559,8 @@ impl System {
             PerChunk(moved, PARTICLE_CHUNK),
         );
         let blocks = &self.partition.particles;
-        chunks::for_blocks(data, n, PARTICLE_CHUNK, blocks, |first, ((force, torque), (x, v, w), (v0, w0, sv, d2), sums, gsums, moved)| {
+        let clock = self.timing.is_some().then_some(&self.clocks[1]);
+        chunks::for_blocks_timed(data, n, PARTICLE_CHUNK, blocks, clock, |first, ((force, torque), (x, v, w), (v0, w0, sv, d2), sums, gsums, moved)| {
             forces::scatter_block(table, results, first, force, torque);
             // Per chunk: the group members' terms of the recording bin (per chunk as
             // `add_to_bin` makes them), then every particle's kick and ledger sums, then the
