@@ -31,7 +31,7 @@ fn main() {
             for _ in 0..200 {
                 s.step();
             }
-            s.timing = Some(Default::default());
+            s.set_timing(true);
             let t0 = Instant::now();
             let mut rec = powderdamp_engine::Record::default();
             s.run(3000, 3000, &[], &mut rec).unwrap();

@@ -193,19 +193,15 @@ mod tests {
     fn each_block_books_its_own_work_to_its_thread() {
         // Block 0 sleeps 1 ms, block 1 20 ms: each thread's slot gets its own, the others none.
         let worked = |threads: usize| {
-            let clock = BlockClock::default();
+            let mut clock = BlockClock::default();
+            clock.ensure(3);
             with_team(threads, || {
                 let mut items = vec![0u8; 1024];
                 for_blocks_timed(&mut items[..], 1024, 64, &[], Some(&clock), |first, _| {
                     std::thread::sleep(std::time::Duration::from_millis(if first == 0 { 1 } else { 20 }));
                 });
             });
-            let mut seconds = [0.0; crate::timing::TIMED_THREADS];
-            clock.take(&mut seconds);
-            let mut again = [0.0; crate::timing::TIMED_THREADS];
-            clock.take(&mut again);
-            assert!(again.iter().all(|&s| s == 0.0), "taking the times starts the clock again");
-            seconds
+            clock.seconds()
         };
         let two = worked(2);
         assert!(two[0] >= 1e-3 && two[0] < 15e-3 && two[1] >= 20e-3, "{:?}", &two[..3]);

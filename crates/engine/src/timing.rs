@@ -27,18 +27,13 @@ pub enum Phase {
 /// Names of the phases, in index order (the `split` keys of `powderdamp bench --json`).
 pub const PHASE_NAMES: [&str; 5] = ["neighbours", "pair_forces", "accumulation", "integration", "recording"];
 
-/// Threads whose work is timed one by one (the work of any beyond is booked to the last).
-pub const TIMED_THREADS: usize = 16;
-
-/// The parallel phases timed per thread, in the order of [`PhaseTimes::thread_seconds`].
+/// The parallel phases timed per thread, in the order of [`crate::System::thread_seconds`].
 pub const PARALLEL_PHASES: [Phase; 2] = [Phase::PairForces, Phase::Accumulation];
 
-/// Seconds spent in each phase since timing was switched on, and in each parallel phase
-/// ([`PARALLEL_PHASES`]) the seconds each thread worked (thread `t` works block `t`).
+/// Seconds spent in each phase since timing was switched on.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct PhaseTimes {
     pub seconds: [f64; 5],
-    pub thread_seconds: [[f64; TIMED_THREADS]; 2],
 }
 
 /// One block's running total, on a cache line of its own (the threads book concurrently).
@@ -46,32 +41,38 @@ pub struct PhaseTimes {
 #[repr(align(128))]
 struct Slot(AtomicU64);
 
-/// The work time of each block of a parallel phase, booked by the thread that works it
-/// ([`crate::chunks::for_blocks_timed`]) and taken by [`BlockClock::take`].
+/// The work time of each block of a parallel phase since the clock was made, booked by the
+/// thread that works the block ([`crate::chunks::for_blocks_timed`]; block `b` is worked by
+/// thread `b`).
 #[derive(Debug, Default)]
 pub struct BlockClock {
-    nanos: [Slot; TIMED_THREADS],
+    nanos: Vec<Slot>,
 }
 
 impl Clone for BlockClock {
-    /// A fresh clock: what it holds is only ever between a phase and its booking.
     fn clone(&self) -> Self {
-        BlockClock::default()
+        BlockClock { nanos: self.nanos.iter().map(|s| Slot(AtomicU64::new(s.0.load(Ordering::Relaxed)))).collect() }
     }
 }
 
 impl BlockClock {
-    /// Book `d` to block `b`.
-    pub fn book(&self, b: usize, d: Duration) {
-        let ns = u64::try_from(d.as_nanos()).unwrap_or(u64::MAX);
-        self.nanos[b.min(TIMED_THREADS - 1)].0.fetch_add(ns, Ordering::Relaxed);
+    /// Have a slot for each of `blocks` blocks at least (the time booked so far kept).
+    pub fn ensure(&mut self, blocks: usize) {
+        while self.nanos.len() < blocks.max(1) {
+            self.nanos.push(Slot::default());
+        }
     }
 
-    /// Add the booked time of each block to `seconds` and start again from zero.
-    pub fn take(&self, seconds: &mut [f64; TIMED_THREADS]) {
-        for (s, slot) in seconds.iter_mut().zip(&self.nanos) {
-            *s += slot.0.swap(0, Ordering::Relaxed) as f64 * 1e-9;
+    /// Book `d` to block `b` (to the last slot when there are fewer).
+    pub fn book(&self, b: usize, d: Duration) {
+        if let Some(slot) = self.nanos.get(b).or(self.nanos.last()) {
+            slot.0.fetch_add(u64::try_from(d.as_nanos()).unwrap_or(u64::MAX), Ordering::Relaxed);
         }
+    }
+
+    /// The seconds booked to each block.
+    pub fn seconds(&self) -> Vec<f64> {
+        self.nanos.iter().map(|s| s.0.load(Ordering::Relaxed) as f64 * 1e-9).collect()
     }
 }
 
@@ -91,5 +92,25 @@ impl Lap {
             times.seconds[phase as usize] += (now - t0).as_secs_f64();
             self.0 = Some(now);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_clock_books_each_block_apart_and_a_block_beyond_its_slots_to_the_last() {
+        let mut c = BlockClock::default();
+        c.book(0, Duration::from_micros(5)); // no slot yet: nothing booked, no panic
+        assert!(c.seconds().is_empty());
+        c.ensure(2);
+        c.book(0, Duration::from_micros(3));
+        c.book(1, Duration::from_micros(4));
+        c.book(5, Duration::from_micros(6));
+        assert_eq!(c.seconds(), vec![3e-6, 10e-6]);
+        c.ensure(3); // growing keeps what was booked
+        assert_eq!(c.seconds(), vec![3e-6, 10e-6, 0.0]);
+        assert_eq!(c.clone().seconds(), c.seconds());
     }
 }

@@ -87,7 +87,7 @@ impl System {
 
     /// Switch the per-phase timing on (zeroed) or off.
     fn set_timing(&mut self, on: bool) {
-        self.inner.timing = on.then(Default::default);
+        self.inner.set_timing(on);
     }
 
     /// Seconds per phase since timing was switched on (`None` when off).
@@ -101,13 +101,12 @@ impl System {
     }
 
     /// Seconds each thread worked in each parallel phase since timing was switched on
-    /// (`pair_forces`, `accumulation`: one entry per thread of a run; `None` when off).
+    /// (`pair_forces`, `accumulation`: one entry per thread of the runs since; `None` when off).
     fn thread_times<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyDict>>> {
-        let Some(t) = self.inner.timing else { return Ok(None) };
-        let threads = self.inner.run_threads().min(powderdamp_engine::timing::TIMED_THREADS);
+        let Some(times) = self.inner.thread_seconds() else { return Ok(None) };
         let d = PyDict::new(py);
-        for (phase, s) in powderdamp_engine::timing::PARALLEL_PHASES.iter().zip(t.thread_seconds) {
-            d.set_item(powderdamp_engine::timing::PHASE_NAMES[*phase as usize], s[..threads].to_vec())?;
+        for (phase, s) in powderdamp_engine::timing::PARALLEL_PHASES.iter().zip(times) {
+            d.set_item(powderdamp_engine::timing::PHASE_NAMES[*phase as usize], s)?;
         }
         Ok(Some(d))
     }

@@ -146,9 +146,9 @@ pub struct System {
     /// Re-sorts of the storage order since construction or restore (module `reorder`).
     #[serde(skip)]
     reorders: u64,
-    /// Each thread's work in the parallel phases while timed (booked into `timing`).
+    /// Each thread's work in the two parallel phases while timed ([`System::set_timing`]).
     #[serde(skip)]
-    clocks: [BlockClock; 2],
+    clocks: Option<Box<[BlockClock; 2]>>,
 }
 
 fn check_vec(name: &str, i: usize, v: Vec3) -> Result<(), EngineError> {
@@ -318,7 +318,7 @@ impl System {
             pair_work: forces::PairScratch::default(),
             bin: Bin::new(config.groups.len()),
             reorders: 0,
-            clocks: Default::default(),
+            clocks: None,
             config,
         };
         let mut sv = std::mem::take(&mut sys.step_velocity);
@@ -419,7 +419,7 @@ impl System {
             reach: self.reach,
             dt: slip_dt,
             moved2: &self.moved2,
-            clock: self.timing.is_some().then_some(&self.clocks[0]),
+            clock: self.clocks.as_ref().map(|c| &c[0]),
         };
         let (pairs, work, skip) = (&mut self.pairs, &mut self.pair_work, &mut self.reach_skip);
         forces::evaluate(&inputs, pairs, &mut self.forces, work, skip, &self.partition.pairs);
@@ -494,11 +494,6 @@ impl System {
         lap.book(&mut self.timing, Phase::PairForces);
         self.finish_step(gravity, dt, drift_ahead);
         lap.book(&mut self.timing, Phase::Accumulation);
-        if let Some(t) = self.timing.as_mut() {
-            for (clock, seconds) in self.clocks.iter().zip(t.thread_seconds.iter_mut()) {
-                clock.take(seconds);
-            }
-        }
         self.time = t1;
         self.steps += 1;
         lap.book(&mut self.timing, Phase::Recording);
@@ -559,7 +554,7 @@ impl System {
             PerChunk(moved, PARTICLE_CHUNK),
         );
         let blocks = &self.partition.particles;
-        let clock = self.timing.is_some().then_some(&self.clocks[1]);
+        let clock = self.clocks.as_ref().map(|c| &c[1]);
         chunks::for_blocks_timed(data, n, PARTICLE_CHUNK, blocks, clock, |first, ((force, torque), (x, v, w), (v0, w0, sv, d2), sums, gsums, moved)| {
             forces::scatter_block(table, results, first, force, torque);
             // Per chunk: the group members' terms of the recording bin (per chunk as
@@ -638,6 +633,18 @@ impl System {
 
     /// Threads `run` uses: `threads` (default one per core), or one for a system of fewer than
     /// [`MIN_PARALLEL`] particles and pairs.
+    /// Switch the timing of the phases and of each thread's work on (from zero) or off.
+    pub fn set_timing(&mut self, on: bool) {
+        self.timing = on.then(PhaseTimes::default);
+        self.clocks = on.then(Default::default);
+    }
+
+    /// Seconds each thread worked in each parallel phase ([`crate::timing::PARALLEL_PHASES`])
+    /// since timing was switched on: one entry per thread of the runs since (`None` when off).
+    pub fn thread_seconds(&self) -> Option<[Vec<f64>; 2]> {
+        self.clocks.as_ref().map(|c| [c[0].seconds(), c[1].seconds()])
+    }
+
     pub fn run_threads(&self) -> usize {
         if self.particles.len() >= MIN_PARALLEL || self.pairs.len() >= MIN_PARALLEL {
             self.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
@@ -679,7 +686,11 @@ impl System {
         self.check_probes(probes)?;
         // A team of spinning threads for the run's parallel phases (module `team`); a system
         // too small to split runs on this thread alone.
-        team::with_team(self.run_threads(), || self.run_steps(n_steps, record_every, probes, rec))
+        let threads = self.run_threads();
+        if let Some(clocks) = self.clocks.as_mut() {
+            clocks.iter_mut().for_each(|c| c.ensure(threads));
+        }
+        team::with_team(threads, || self.run_steps(n_steps, record_every, probes, rec))
     }
 
     fn run_steps(
