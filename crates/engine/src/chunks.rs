@@ -11,8 +11,8 @@
 
 use crate::team::Team;
 use crate::timing::BlockClock;
-use std::time::Instant;
 use std::sync::Mutex;
+use std::time::Instant;
 
 /// Pairs per chunk of the pair loop.
 pub const PAIR_CHUNK: usize = 32;

@@ -85,7 +85,7 @@ impl System {
         self.inner.run_threads()
     }
 
-    /// Switch the per-phase timing on (zeroed) or off.
+    /// Switch the per-phase and per-thread timing on (zeroed) or off.
     fn set_timing(&mut self, on: bool) {
         self.inner.set_timing(on);
     }

@@ -631,12 +631,14 @@ impl System {
         Ok(())
     }
 
-    /// Threads `run` uses: `threads` (default one per core), or one for a system of fewer than
-    /// [`MIN_PARALLEL`] particles and pairs.
     /// Switch the timing of the phases and of each thread's work on (from zero) or off.
     pub fn set_timing(&mut self, on: bool) {
         self.timing = on.then(PhaseTimes::default);
-        self.clocks = on.then(Default::default);
+        self.clocks = on.then(|| {
+            let mut clocks: Box<[BlockClock; 2]> = Default::default();
+            clocks.iter_mut().for_each(|c| c.ensure(self.run_threads()));
+            clocks
+        });
     }
 
     /// Seconds each thread worked in each parallel phase ([`crate::timing::PARALLEL_PHASES`])
@@ -645,6 +647,8 @@ impl System {
         self.clocks.as_ref().map(|c| [c[0].seconds(), c[1].seconds()])
     }
 
+    /// Threads `run` uses: `threads` (default one per core), or one for a system of fewer than
+    /// [`MIN_PARALLEL`] particles and pairs.
     pub fn run_threads(&self) -> usize {
         if self.particles.len() >= MIN_PARALLEL || self.pairs.len() >= MIN_PARALLEL {
             self.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
