@@ -4,7 +4,8 @@
 //! drift), pair forces (every candidate pair through the contact laws), accumulation (pair
 //! results summed onto particles, the second half kick and the ledger's per-particle sums),
 //! integration (first half kick, drift with the rebuild test, group motion) and recording
-//! (the energy ledger, the recording bins and rows). Timing reads the clock between phases only; it changes no result.
+//! (the energy ledger, the recording bins and rows). Timing reads the clock between phases and, on each
+//! thread, around its block of a parallel phase; it changes no result.
 //!
 //! In a run on several threads the two parallel phases (pair forces, accumulation) are also
 //! timed block by block, each block on the thread that works it ([`BlockClock`]): how long
