@@ -634,11 +634,15 @@ impl System {
     /// Switch the timing of the phases and of each thread's work on (from zero) or off.
     pub fn set_timing(&mut self, on: bool) {
         self.timing = on.then(PhaseTimes::default);
-        self.clocks = on.then(|| {
-            let mut clocks: Box<[BlockClock; 2]> = Default::default();
-            clocks.iter_mut().for_each(|c| c.ensure(self.run_threads()));
-            clocks
-        });
+        self.clocks = on.then(Default::default);
+        self.ensure_clocks(self.run_threads());
+    }
+
+    /// A clock slot for each of `threads` threads, when timed.
+    fn ensure_clocks(&mut self, threads: usize) {
+        if let Some(clocks) = self.clocks.as_mut() {
+            clocks.iter_mut().for_each(|c| c.ensure(threads));
+        }
     }
 
     /// Seconds each thread worked in each parallel phase ([`crate::timing::PARALLEL_PHASES`])
@@ -691,9 +695,7 @@ impl System {
         // A team of spinning threads for the run's parallel phases (module `team`); a system
         // too small to split runs on this thread alone.
         let threads = self.run_threads();
-        if let Some(clocks) = self.clocks.as_mut() {
-            clocks.iter_mut().for_each(|c| c.ensure(threads));
-        }
+        self.ensure_clocks(threads);
         team::with_team(threads, || self.run_steps(n_steps, record_every, probes, rec))
     }
 
