@@ -11,6 +11,7 @@
 
 use crate::team::Team;
 use crate::timing::BlockClock;
+use std::marker::PhantomData;
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -58,6 +59,110 @@ impl<P: Send> Split for Strided<'_, P> {
     fn split_at(self, mid: usize) -> (Self, Self) {
         let (a, b) = self.0.split_at_mut((mid.div_ceil(self.1) * self.2).min(self.0.len()));
         (Strided(a, self.1, self.2), Strided(b, self.1, self.2))
+    }
+}
+
+/// Items that a block may take only in the second phase of [`for_blocks_then`], because the
+/// first phase reads them (by reference, through the caller's other borrows): a slice held as
+/// its address and length, cut as a slice is, and made a slice again by [`Later::take`].
+pub struct Later<'a, T> {
+    ptr: *mut T,
+    len: usize,
+    _items: PhantomData<&'a mut [T]>,
+}
+
+// SAFETY: a `Later` is a `&mut [T]` whose use is deferred; it is sent as one would be.
+unsafe impl<T: Send> Send for Later<'_, T> {}
+
+impl<'a, T> Later<'a, T> {
+    /// The `len` items from `ptr` (from `Vec::as_mut_ptr`, which makes no reference to them),
+    /// deferred, so that the caller may borrow them again, read-only, for the first phase.
+    ///
+    /// # Safety
+    /// The items stay allocated and initialised for `'a`, and nothing but the first phase of
+    /// the one [`for_blocks_then`] this goes to reads or writes them meanwhile, and that only
+    /// reads them.
+    pub unsafe fn new(ptr: *mut T, len: usize) -> Self {
+        Later { ptr, len, _items: PhantomData }
+    }
+
+    /// The items, now.
+    ///
+    /// # Safety
+    /// Nothing else may read or write these items while the slice returned is in use: in
+    /// [`for_blocks_then`], take items the first phase reads in the second phase only (the
+    /// first has then finished on every thread), and the parts of a [`Handed`] in the first
+    /// phase only (the second only reads them, after).
+    pub unsafe fn take(self) -> &'a mut [T] {
+        // SAFETY: the pointer and length are those of a `&'a mut [T]` (cut into disjoint
+        // parts only), and the caller guarantees there is no other use.
+        unsafe { std::slice::from_raw_parts_mut(self.ptr, self.len) }
+    }
+}
+
+impl<T: Send> Split for Later<'_, T> {
+    fn split_at(self, mid: usize) -> (Self, Self) {
+        assert!(mid <= self.len, "a cut beyond the items");
+        // SAFETY: `mid` is within the items.
+        let tail = unsafe { self.ptr.add(mid) };
+        (
+            Later { ptr: self.ptr, len: mid, _items: PhantomData },
+            Later { ptr: tail, len: self.len - mid, _items: PhantomData },
+        )
+    }
+}
+
+/// [`PerChunk`] entries deferred as a [`Later`] (cut at chunk boundaries): `.1` items per
+/// entry.
+pub struct LaterChunks<'a, P>(pub Later<'a, P>, pub usize);
+
+impl<P: Send> Split for LaterChunks<'_, P> {
+    fn split_at(self, mid: usize) -> (Self, Self) {
+        let at = mid.div_ceil(self.1).min(self.0.len);
+        let (a, b) = self.0.split_at(at);
+        (LaterChunks(a, self.1), LaterChunks(b, self.1))
+    }
+}
+
+/// Items written block by block in the first phase of [`for_blocks_then`] (each block its
+/// part, as a [`Split`]) and read whole, by every block, in the second ([`Handed::whole`]).
+pub struct Handed<'a, T> {
+    ptr: *mut T,
+    len: usize,
+    _items: PhantomData<&'a mut [T]>,
+}
+
+// SAFETY: shared between the threads of one `for_blocks_then` call, which writes through it
+// only in disjoint parts in the first phase and reads it only in the second.
+unsafe impl<T: Send + Sync> Sync for Handed<'_, T> {}
+
+impl<'a, T> Handed<'a, T> {
+    pub fn new(items: &'a mut [T]) -> Self {
+        Handed { ptr: items.as_mut_ptr(), len: items.len(), _items: PhantomData }
+    }
+
+    /// The `len` items from `ptr` (from `Vec::as_mut_ptr`).
+    ///
+    /// # Safety
+    /// The items stay allocated and initialised for `'a`, and nothing else uses them
+    /// meanwhile.
+    pub unsafe fn from_raw(ptr: *mut T, len: usize) -> Self {
+        Handed { ptr, len, _items: PhantomData }
+    }
+
+    /// The parts for the first phase (a [`Split`] of the items).
+    pub fn parts(&self) -> Later<'a, T> {
+        Later { ptr: self.ptr, len: self.len, _items: PhantomData }
+    }
+
+    /// Every item, read-only.
+    ///
+    /// # Safety
+    /// Only in the second phase of [`for_blocks_then`] (every block's part is then written,
+    /// and no part is written again).
+    pub unsafe fn whole(&self) -> &'a [T] {
+        // SAFETY: as the caller guarantees, nothing writes the items any more.
+        unsafe { std::slice::from_raw_parts(self.ptr, self.len) }
     }
 }
 
@@ -118,32 +223,124 @@ where
     }
     Team::current(|team| {
         let team = team.expect("parallel() checked that a team runs");
-        let n = len.div_ceil(chunk);
-        let equal: Vec<usize>;
-        let ends = if ends.len() == team.threads() && ends.last() == Some(&n) {
-            ends
-        } else {
-            equal = block_ends(n, team.threads().min(n), &[]);
-            &equal
-        };
         // Each block is locked once, by the one thread that runs it.
-        let mut parts = Vec::with_capacity(ends.len());
-        let mut rest = data;
-        let mut first = 0;
-        for &end_chunk in ends {
-            let end = (end_chunk * chunk).clamp(first, len);
-            let (head, tail) = rest.split_at(end - first);
-            parts.push(Mutex::new(Some((first, head))));
-            rest = tail;
-            first = end;
-        }
+        let parts = block_parts(data, len, chunk, ends, team.threads());
         team.run(&|b| {
-            let part = parts.get(b).and_then(|m| m.lock().unwrap_or_else(|e| e.into_inner()).take());
-            if let Some((first, data)) = part {
+            if let Some((first, data)) = take_part(&parts, b) {
                 timed(b, first, data);
             }
         });
     })
+}
+
+/// One phase of [`for_blocks_then`]: its data, its number of items, chunk size, the end chunk
+/// of each block (as for [`for_blocks`]) and the clock its blocks' work is booked to.
+pub struct PhaseBlocks<'a, S> {
+    pub data: S,
+    pub len: usize,
+    pub chunk: usize,
+    pub ends: &'a [usize],
+    pub clock: Option<&'a BlockClock>,
+}
+
+/// Whether both phases would be split between threads now ([`for_blocks_then`]'s team path).
+pub fn parallel_both<A, B>(a: &PhaseBlocks<A>, b: &PhaseBlocks<B>) -> bool {
+    parallel(a.len, a.chunk) && parallel(b.len, b.chunk)
+}
+
+/// Two phases over blocks, as [`for_blocks`] each, in one hand-over to the threads: block `b`
+/// runs `fa(first, part)` of the first phase, waits until every block's `fa` has returned (a
+/// meeting point, [`Team::run_two`]), then `fb(first, part, results)` of the second, with
+/// `results` the value of every block's `fa` in block order. So the second phase may read
+/// what any block wrote in the first ([`Handed`]) and take items the first read ([`Later`]).
+/// Serial (no team, or a phase too small to split), `fa` over everything, then `fb`. Returns
+/// when block 0 (this thread) passed the meeting point, when `stamp`.
+pub fn for_blocks_then<A, B, R, FA, FB>(a: PhaseBlocks<A>, b: PhaseBlocks<B>, stamp: bool, fa: FA, fb: FB) -> Option<Instant>
+where
+    A: Split,
+    B: Split,
+    R: Copy + Default + Send,
+    FA: Fn(usize, A) -> R + Sync,
+    FB: Fn(usize, B, &[R]) + Sync,
+{
+    let timed = |clock: Option<&BlockClock>, block: usize, work: &mut dyn FnMut()| match clock {
+        Some(clock) => {
+            let t0 = Instant::now();
+            work();
+            clock.book(block, t0.elapsed());
+        }
+        None => work(),
+    };
+    if !parallel_both(&a, &b) {
+        let mut r = R::default();
+        let mut part = Some(a.data);
+        timed(a.clock, 0, &mut || r = fa(0, part.take().expect("one first phase")));
+        let at = stamp.then(Instant::now);
+        let mut part = Some(b.data);
+        timed(b.clock, 0, &mut || fb(0, part.take().expect("one second phase"), &[r]));
+        return at;
+    }
+    Team::current(|team| {
+        let team = team.expect("parallel_both() checked that a team runs");
+        let parts_a = block_parts(a.data, a.len, a.chunk, a.ends, team.threads());
+        let parts_b = block_parts(b.data, b.len, b.chunk, b.ends, team.threads());
+        let results: Vec<Slot<R>> = (0..team.threads()).map(|_| Slot(Mutex::new(R::default()))).collect();
+        let passed = Mutex::new(None);
+        let first = |block: usize| {
+            if let Some((first, data)) = take_part(&parts_a, block) {
+                let mut part = Some(data);
+                let mut r = R::default();
+                timed(a.clock, block, &mut || r = fa(first, part.take().expect("one part")));
+                *results[block].0.lock().unwrap_or_else(|e| e.into_inner()) = r;
+            }
+        };
+        let second = |block: usize| {
+            if block == 0 && stamp {
+                *passed.lock().unwrap_or_else(|e| e.into_inner()) = Some(Instant::now());
+            }
+            if let Some((first, data)) = take_part(&parts_b, block) {
+                let all: Vec<R> = results.iter().map(|s| *s.0.lock().unwrap_or_else(|e| e.into_inner())).collect();
+                let mut part = Some(data);
+                timed(b.clock, block, &mut || fb(first, part.take().expect("one part"), &all));
+            }
+        };
+        team.run_two(&first, &second);
+        passed.into_inner().unwrap_or_else(|e| e.into_inner())
+    })
+}
+
+/// A block's value, on a cache line of its own.
+#[repr(align(128))]
+struct Slot<R>(Mutex<R>);
+
+/// `data` cut into one part per block (`ends` as for [`for_blocks`]; equal blocks when it does
+/// not fit), each with its first item, to be taken once by the block's thread.
+#[allow(clippy::type_complexity)]
+fn block_parts<S: Split>(data: S, len: usize, chunk: usize, ends: &[usize], threads: usize) -> Vec<Mutex<Option<(usize, S)>>> {
+    let n = len.div_ceil(chunk);
+    let equal: Vec<usize>;
+    let ends = if ends.len() == threads && ends.last() == Some(&n) {
+        ends
+    } else {
+        equal = block_ends(n, threads.min(n), &[]);
+        &equal
+    };
+    let mut parts = Vec::with_capacity(ends.len());
+    let mut rest = data;
+    let mut first = 0;
+    for &end_chunk in ends {
+        let end = (end_chunk * chunk).clamp(first, len);
+        let (head, tail) = rest.split_at(end - first);
+        parts.push(Mutex::new(Some((first, head))));
+        rest = tail;
+        first = end;
+    }
+    parts
+}
+
+/// Block `b`'s part, once.
+fn take_part<S>(parts: &[Mutex<Option<(usize, S)>>], b: usize) -> Option<(usize, S)> {
+    parts.get(b).and_then(|m| m.lock().unwrap_or_else(|e| e.into_inner()).take())
 }
 
 /// End chunk of each of `blocks` blocks over `n` chunks: equal counts, or equal sums of
@@ -169,6 +366,12 @@ pub fn block_ends(n: usize, blocks: usize, weights: &[f64]) -> Vec<usize> {
     ends
 }
 
+/// Give `partials` one entry per chunk of `chunk` among `len` items, leaving the entries it
+/// has as they are (for loops that set each of their chunks' entries themselves).
+pub fn size_partials<P: Default + Clone>(partials: &mut Vec<P>, len: usize, chunk: usize) {
+    partials.resize(len.div_ceil(chunk), P::default());
+}
+
 /// Reset `partials` to one default entry per chunk of `chunk` among `len` items.
 pub fn reset_partials<P: Default + Clone>(partials: &mut Vec<P>, len: usize, chunk: usize) {
     partials.clear();
@@ -187,6 +390,59 @@ mod tests {
         assert_eq!(block_ends(10, 2, &w), vec![1, 10]);
         assert_eq!(block_ends(4, 3, &[0.0, 0.0, 0.0, 9.0]), vec![2, 3, 4]);
         assert_eq!(block_ends(3, 3, &[5.0, 5.0, 5.0]), vec![1, 2, 3]);
+    }
+
+    #[test]
+    fn the_second_phase_reads_what_every_block_of_the_first_wrote() {
+        // First phase: item k of `written` gets k + `read[k]` (each block its part) and each
+        // block returns its first item; second: item k of `read` (which the first read) gets
+        // the sum of all `written`, plus the number of blocks seen.
+        let run = |threads: usize| {
+            let (n_a, n_b): (usize, usize) = (1000, 700);
+            let mut written = vec![0u64; n_a];
+            let mut read: Vec<u64> = (0..n_b as u64).map(|k| 3 * k).collect();
+            let mut seen = vec![0usize; n_b.div_ceil(50)];
+            with_team(threads, || {
+                let handed = Handed::new(&mut written[..]);
+                // SAFETY: `read` is used by the first phase (read-only) and taken in the second.
+                let later = unsafe { Later::new(read.as_mut_ptr(), read.len()) };
+                let reads: &[u64] = unsafe { std::slice::from_raw_parts(read.as_ptr(), n_b) };
+                let a = PhaseBlocks { data: handed.parts(), len: n_a, chunk: 64, ends: &[], clock: None };
+                let b = PhaseBlocks { data: (later, PerChunk(&mut seen[..], 50)), len: n_b, chunk: 50, ends: &[], clock: None };
+                for_blocks_then(
+                    a,
+                    b,
+                    false,
+                    |first, part: Later<u64>| {
+                        let part = unsafe { part.take() };
+                        for (k, v) in part.iter_mut().enumerate() {
+                            *v = (first + k) as u64 + reads[(first + k) % n_b];
+                        }
+                        first
+                    },
+                    |_, (part, seen): (Later<u64>, PerChunk<usize>), firsts: &[usize]| {
+                        let total: u64 = unsafe { handed.whole() }.iter().sum();
+                        for v in unsafe { part.take() } {
+                            *v = total;
+                        }
+                        seen.0.fill(firsts.len());
+                        assert!(firsts.windows(2).all(|w| w[0] < w[1]), "block order: {firsts:?}");
+                    },
+                );
+            });
+            (written, read, seen)
+        };
+        let (w1, r1, s1) = run(1);
+        let expect: u64 = (0..1000u64).map(|k| k + 3 * (k % 700)).sum();
+        assert!(w1.iter().enumerate().all(|(k, &v)| v == k as u64 + 3 * (k as u64 % 700)));
+        assert!(r1.iter().all(|&v| v == expect));
+        assert!(s1.iter().all(|&b| b == 1));
+        for threads in [2, 3] {
+            let (w, r, s) = run(threads);
+            assert_eq!(w, w1, "{threads} threads: first phase");
+            assert_eq!(r, r1, "{threads} threads: second phase saw every block's writes");
+            assert!(s.iter().all(|&b| b == threads), "{threads} threads: one value per block");
+        }
     }
 
     #[test]

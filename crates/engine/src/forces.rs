@@ -11,7 +11,7 @@
 //! Forces are kept per family (normal: JKR or Hamaker; tangential; damping) so that the energy
 //! ledger can book the work of each.
 
-use crate::chunks::{self, PerChunk, PAIR_CHUNK};
+use crate::chunks::{self, Handed, LaterChunks, PerChunk, PAIR_CHUNK};
 use crate::contact::lanes::{self, LANES};
 use crate::contact::{self, ContactModel, Losses, PairForces, PairGeometry};
 use crate::domain::Domain;
@@ -72,7 +72,7 @@ pub struct Forces {
     /// Per-chunk sums of the last evaluation (scratch).
     partials: Vec<PairSums>,
     /// Estimated cost of each chunk of pairs at the last evaluation (places the threads' work).
-    pair_costs: Vec<f64>,
+    pub(crate) pair_costs: Vec<f64>,
 }
 
 impl Forces {
@@ -281,6 +281,7 @@ fn evaluate_block(
     sums: &mut [PairSums],
     (work, within_list): (&mut [PairWork], &mut [u32]),
 ) {
+    sums.fill(PairSums::default());
     let use_lanes = lanes::model_takes_lanes(x.model);
     let mut n_within = 0;
     let mut queue = LaneQueue { pairs: [0; LANES], len: 0 };
@@ -452,42 +453,141 @@ pub fn evaluate(
     skip: &mut ReachSkip,
     blocks: &[usize],
 ) {
-    let keys = &table.keys;
-    let n = keys.len();
-    out.results.resize(n, PairResult::default());
-    let mut partials = std::mem::take(&mut out.partials);
-    chunks::reset_partials(&mut partials, n, PAIR_CHUNK);
-    scratch.work.resize(n, PairWork::default());
-    scratch.within.resize(n, 0);
-    // Passing over pairs needs this build's slacks and this drift's displacements.
-    let skips = skip.slack.len() == n && x.moved2.len() == x.particles.len();
-    if skip.idle.len() != n {
-        skip.idle.clear();
-        skip.idle.resize(n, false);
-    }
-    let slack = &skip.slack[..];
-    let data = (
-        &mut table.states[..],
-        &mut out.results[..],
-        PerChunk(&mut partials[..], PAIR_CHUNK),
-        (&mut scratch.work[..], &mut scratch.within[..]),
-        &mut skip.idle[..],
-    );
-    chunks::for_blocks_timed(data, n, PAIR_CHUNK, blocks, x.clock, |first, (states, results, sums, work, idle)| {
-        let block = first..first + states.len();
-        let slack = if skips { &slack[block.clone()] } else { &[][..] };
-        let (keys, constants) = (&keys[block.clone()], &x.constants[block]);
-        evaluate_block(x, keys, constants, slack, idle, states, results, sums.0, work);
+    let (reads, mut pass) = PairPass::begin(x, (&table.keys, &mut table.states), out, scratch, skip);
+    let n = reads.keys.len();
+    chunks::for_blocks_timed(pass.data(&mut out.results[..]), n, PAIR_CHUNK, blocks, x.clock, |first, part| {
+        reads.evaluate(x, first, part);
     });
+    pass.end(out);
+}
+
+/// One evaluation of the pairs, made in three parts so that its blocks can run in one
+/// hand-over with the particles' ([`chunks::for_blocks_then`]): [`PairPass::begin`] (buffers
+/// sized, totals reset), [`PairReads::evaluate`] of each block of [`PairPass::data`], and
+/// [`PairPass::end`] (the totals over the chunks, in chunk order).
+pub struct PairPass<'a> {
+    states: &'a mut [contact::PairState],
+    partials: Vec<PairSums>,
+    work: &'a mut [PairWork],
+    within: &'a mut [u32],
+    idle: &'a mut [bool],
+}
+
+/// What the blocks of a [`PairPass`] read: the pairs' keys and [`ReachSkip`]'s slacks
+/// (empty: no pair is passed over).
+pub struct PairReads<'a> {
+    pub keys: &'a [[u32; 2]],
+    slack: &'a [f64],
+}
+
+/// A block of pairs: their states, results (`R`), chunk totals (`C`), scratch and idle flags.
+pub type PairPart<'a, R, C = PerChunk<'a, PairSums>> = (&'a mut [contact::PairState], R, C, (&'a mut [PairWork], &'a mut [u32]), &'a mut [bool]);
+
+impl<'a> PairPass<'a> {
+    /// Size the buffers for the pairs (the table's keys and states) and reset the chunk
+    /// totals.
+    pub fn begin(
+        x: &ForceInputs,
+        (keys, states): (&'a [[u32; 2]], &'a mut [contact::PairState]),
+        out: &mut Forces,
+        scratch: &'a mut PairScratch,
+        skip: &'a mut ReachSkip,
+    ) -> (PairReads<'a>, Self) {
+        let n = keys.len();
+        assert_eq!(states.len(), n, "a state for every pair");
+        out.results.resize(n, PairResult::default());
+        // Each block resets its own chunks' totals (`evaluate_block`), on its own thread.
+        let mut partials = std::mem::take(&mut out.partials);
+        chunks::size_partials(&mut partials, n, PAIR_CHUNK);
+        scratch.work.resize(n, PairWork::default());
+        scratch.within.resize(n, 0);
+        // Passing over pairs needs this build's slacks and this drift's displacements.
+        let skips = skip.slack.len() == n && x.moved2.len() == x.particles.len();
+        if skip.idle.len() != n {
+            skip.idle.clear();
+            skip.idle.resize(n, false);
+        }
+        let reads = PairReads { keys, slack: if skips { &skip.slack[..] } else { &[] } };
+        let pass = PairPass {
+            states,
+            partials,
+            work: &mut scratch.work[..],
+            within: &mut scratch.within[..],
+            idle: &mut skip.idle[..],
+        };
+        (reads, pass)
+    }
+
+    /// The blocks' data, with `results` the pairs' results (a slice of them, or a
+    /// [`chunks::Later`] part of them).
+    pub fn data<R: chunks::Split>(&mut self, results: R) -> PairPart<'_, R> {
+        (
+            &mut self.states[..],
+            results,
+            PerChunk(&mut self.partials[..], PAIR_CHUNK),
+            (&mut self.work[..], &mut self.within[..]),
+            &mut self.idle[..],
+        )
+    }
+
+    /// [`PairPass::data`] with the chunk totals handed ([`chunks::Handed`]), so that they may
+    /// be totalled in the second phase of a [`chunks::for_blocks_then`]; returns them too.
+    pub fn data_handed<R: chunks::Split>(&mut self, results: R) -> (PairPart<'_, R, LaterChunks<'_, PairSums>>, Handed<'_, PairSums>) {
+        let (ptr, len) = (self.partials.as_mut_ptr(), self.partials.len());
+        // SAFETY: the chunk totals stay in `self.partials`, which this borrow of `self` keeps
+        // unchanged; they are used through the parts and the handed whole only.
+        let handed = unsafe { Handed::from_raw(ptr, len) };
+        let data = (
+            &mut self.states[..],
+            results,
+            LaterChunks(handed.parts(), PAIR_CHUNK),
+            (&mut self.work[..], &mut self.within[..]),
+            &mut self.idle[..],
+        );
+        (data, handed)
+    }
+
+    /// The totals over the chunks, in chunk order, and each chunk's cost, into `out`.
+    pub fn end(self, out: &mut Forces) {
+        let total = totals_of(&self.partials, &mut out.pair_costs);
+        self.end_with(out, total);
+    }
+
+    /// [`PairPass::end`] with the totals and costs already made ([`totals_of`]).
+    pub fn end_with(self, out: &mut Forces, total: PairSums) {
+        out.partials = self.partials;
+        out.totals = total;
+    }
+}
+
+/// The totals over the chunks, in chunk order; each chunk's cost into `costs`.
+pub fn totals_of(partials: &[PairSums], costs: &mut Vec<f64>) -> PairSums {
     let mut total = PairSums::default();
-    for p in &partials {
+    for p in partials {
         total.add(p);
     }
     // A pair within reach costs about 25 times one out of reach (Criterion, docs/performance.md).
-    out.pair_costs.clear();
-    out.pair_costs.extend(partials.iter().map(|p| PAIR_CHUNK as f64 + 25.0 * p.evaluated as f64));
-    out.partials = partials;
-    out.totals = total;
+    costs.clear();
+    costs.extend(partials.iter().map(|p| PAIR_CHUNK as f64 + 25.0 * p.evaluated as f64));
+    total
+}
+
+impl PairReads<'_> {
+    /// Evaluate the block of pairs from `first` ([`PairPass::data`]'s part, its results
+    /// given as a slice); returns which families any of its pairs exerted.
+    pub fn evaluate(&self, x: &ForceInputs, first: usize, (states, results, sums, work, idle): PairPart<'_, &mut [PairResult]>) -> [bool; MECHANISMS] {
+        let block = first..first + states.len();
+        let slack = if self.slack.is_empty() { &[][..] } else { &self.slack[block.clone()] };
+        let (keys, constants) = (&self.keys[block.clone()], &x.constants[block]);
+        evaluate_block(x, keys, constants, slack, idle, states, results, sums.0, work);
+        let mut any = [false; MECHANISMS];
+        for s in sums.0.iter() {
+            for k in 0..MECHANISMS {
+                any[k] |= s.any[k];
+            }
+        }
+        any
+    }
 }
 
 /// Forces and torques onto every particle from the pair results (buffers overwritten), one

@@ -85,6 +85,25 @@ impl Team {
         }
     }
 
+    /// Run `a(b)` for every block `b < threads`, then, once every block's `a` has returned,
+    /// `b(b)` for every block, in one hand-over: each thread goes from its `a` to its `b` as
+    /// soon as the last `a` is done (a meeting point in the job, [`Meeting`]), without the
+    /// return to the caller and the second posting that two [`Team::run`] calls take. Every
+    /// write of any block's `a` happens before every block's `b` starts. A panic in an `a`
+    /// skips every `b` and is raised here, as in [`Team::run`].
+    pub fn run_two(&self, a: &(dyn Fn(usize) + Sync), b: &(dyn Fn(usize) + Sync)) {
+        let meeting = Meeting::new(self.threads);
+        self.run(&|block| {
+            let first = catch_unwind(AssertUnwindSafe(|| a(block)));
+            if meeting.arrive(first.is_ok()) {
+                b(block);
+            }
+            if let Err(e) = first {
+                std::panic::resume_unwind(e);
+            }
+        });
+    }
+
     /// The team of the run in progress on this thread, if any.
     pub fn current<R>(body: impl FnOnce(Option<&Team>) -> R) -> R {
         let p = CURRENT.with(|c| c.get());
@@ -103,6 +122,38 @@ fn backoff(spins: &mut u32) {
         std::hint::spin_loop();
     } else {
         std::thread::yield_now();
+    }
+}
+
+/// Where the blocks of a job wait for each other between two phases ([`Team::run_two`]), on a
+/// cache line of its own (the threads spin on it).
+#[repr(align(128))]
+struct Meeting {
+    /// Blocks arrived.
+    arrived: AtomicUsize,
+    /// A block's first phase panicked.
+    failed: AtomicBool,
+    blocks: usize,
+}
+
+impl Meeting {
+    fn new(blocks: usize) -> Self {
+        Meeting { arrived: AtomicUsize::new(0), failed: AtomicBool::new(false), blocks }
+    }
+
+    /// Arrive (`ok`: the first phase returned), wait for every block; whether all were ok.
+    /// The Release of each arrival and the Acquire of the waits order every block's first
+    /// phase before any block's second.
+    fn arrive(&self, ok: bool) -> bool {
+        if !ok {
+            self.failed.store(true, Ordering::Release);
+        }
+        self.arrived.fetch_add(1, Ordering::AcqRel);
+        let mut spins = 0u32;
+        while self.arrived.load(Ordering::Acquire) < self.blocks {
+            backoff(&mut spins);
+        }
+        !self.failed.load(Ordering::Acquire)
     }
 }
 
@@ -192,6 +243,52 @@ mod tests {
             })
         });
         Team::current(|t| assert!(t.is_none(), "the team is unset after the run"));
+    }
+
+    #[test]
+    fn the_second_phase_of_every_block_sees_the_first_phase_of_every_block() {
+        use std::sync::atomic::AtomicU64;
+        for threads in [2, 3] {
+            with_team(threads, || {
+                Team::current(|t| {
+                    let t = t.unwrap_or_else(|| panic!("a team of {threads}"));
+                    let written: Vec<AtomicU64> = (0..threads).map(|_| AtomicU64::new(0)).collect();
+                    let seen = Mutex::new(Vec::new());
+                    for job in 1..=200u64 {
+                        // Block 0 is slowed so that a block that did not wait would see the
+                        // value of the job before.
+                        let first = |b: usize| {
+                            if b == 0 {
+                                std::thread::sleep(std::time::Duration::from_micros(50));
+                            }
+                            written[b].store(job, Ordering::Relaxed);
+                        };
+                        let second = |b: usize| {
+                            let all: Vec<u64> = written.iter().map(|w| w.load(Ordering::Relaxed)).collect();
+                            seen.lock().unwrap().push((b, all));
+                        };
+                        t.run_two(&first, &second);
+                        let seen = std::mem::take(&mut *seen.lock().unwrap());
+                        assert_eq!(seen.len(), threads, "every block's second phase ran");
+                        for (b, all) in seen {
+                            assert!(all.iter().all(|&v| v == job), "job {job}, block {b} saw {all:?}");
+                        }
+                    }
+                })
+            });
+        }
+    }
+
+    #[test]
+    fn a_panic_in_a_first_phase_skips_every_second_phase_and_reaches_the_caller() {
+        let second_ran = AtomicBool::new(false);
+        let r = catch_unwind(AssertUnwindSafe(|| {
+            with_team(2, || {
+                Team::current(|t| t.unwrap().run_two(&|b| assert!(b == 0), &|_| second_ran.store(true, Ordering::SeqCst)))
+            })
+        }));
+        assert!(r.is_err(), "the helper's panic reached the caller");
+        assert!(!second_ran.load(Ordering::SeqCst), "no second phase after a failed first");
     }
 
     #[test]

@@ -85,6 +85,14 @@ impl Lap {
         Lap(on.then(Instant::now))
     }
 
+    /// Book the time from the last lap to `at` to `phase` (the next lap starts at `at`).
+    pub(crate) fn book_until(&mut self, times: &mut Option<PhaseTimes>, phase: Phase, at: Instant) {
+        if let (Some(t0), Some(times)) = (self.0, times.as_mut()) {
+            times.seconds[phase as usize] += at.saturating_duration_since(t0).as_secs_f64();
+            self.0 = Some(at);
+        }
+    }
+
     /// Book the time since the last lap to `phase`.
     #[inline]
     pub(crate) fn book(&mut self, times: &mut Option<PhaseTimes>, phase: Phase) {

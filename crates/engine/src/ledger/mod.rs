@@ -178,10 +178,12 @@ impl Ledger {
     /// The mechanisms that did work over a step (a mechanism without any force at either end
     /// does exactly zero work and is skipped), and whether any torque did.
     pub fn working(prev: &Forces, now: &Forces) -> Working {
-        Working {
-            mechanisms: std::array::from_fn(|k| prev.totals.any[k] || now.totals.any[k]),
-            torques: prev.totals.any[TANGENTIAL] || now.totals.any[TANGENTIAL],
-        }
+        Self::working_from(prev.totals.any, now.totals.any)
+    }
+
+    /// [`Ledger::working`] from which families any pair exerted at the step before and now.
+    pub fn working_from(prev: [bool; MECHANISMS], now: [bool; MECHANISMS]) -> Working {
+        Working { mechanisms: std::array::from_fn(|k| prev[k] || now[k]), torques: prev[TANGENTIAL] || now[TANGENTIAL] }
     }
 
     /// Book one step (see the module docs) from the per-chunk sums of the particles

@@ -11,7 +11,7 @@ use crate::error::{require_finite, require_positive, EngineError};
 use crate::forces::{self, ForceInputs, Forces};
 use crate::groups::{Motion, RigidGroup};
 use crate::integrator::{self, GroupStep};
-use crate::ledger::{Ledger, ParticleRun};
+use crate::ledger::{self, Ledger};
 use crate::contact::PairConstants;
 use crate::material::{sphere_mass, Material, MaterialTable};
 use crate::neighbours::NeighbourSearch;
@@ -24,6 +24,7 @@ use crate::team;
 use crate::timing::{BlockClock, Lap, Phase, PhaseTimes};
 use crate::vec3::{self, Vec3};
 
+mod finish;
 mod reorder;
 mod rows;
 
@@ -466,17 +467,8 @@ impl System {
             self.group_steps.clear();
             self.group_steps.extend(self.groups.iter().map(|g| GroupStep::new(g, time, t1)));
             let p = &mut self.particles;
-            let setup = integrator::DriftSetup {
-                inv_mass: &p.inv_mass,
-                inv_inertia: &p.inv_inertia,
-                group: &p.group,
-                gravity,
-                dt,
-                domain: &self.config.domain,
-                groups: &self.group_steps,
-                reference: &self.member_reference,
-                search: &self.search,
-            };
+            let constants = (&p.inv_mass[..], &p.inv_inertia[..], &p.group[..]);
+            let setup = Self::drift_setup_of(constants, &self.config, &self.member_reference, &self.search, gravity, dt, &self.group_steps);
             let xvw = (&mut p.position[..], &mut p.velocity[..], &mut p.omega[..]);
             let kept = (&mut self.v0[..], &mut self.w0[..], &mut self.step_velocity[..]);
             integrator::kick_drift(xvw, kept, &self.prev_forces, &setup, (&mut self.moved2, &mut self.rebuild_flags), &self.partition.particles);
@@ -487,12 +479,14 @@ impl System {
             self.balance();
         }
         lap.book(&mut self.timing, Phase::Neighbours);
-        self.evaluate_pairs(dt);
-        if self.forces.totals.max_overlap > self.worst_overlap.0 {
-            self.worst_overlap = (self.forces.totals.max_overlap, self.forces.totals.max_overlap_pair, self.steps + 1);
+        if self.finish_with_pairs() {
+            self.pairs_and_finish(gravity, dt, drift_ahead, &mut lap);
+        } else {
+            self.evaluate_pairs(dt);
+            self.note_worst_overlap();
+            lap.book(&mut self.timing, Phase::PairForces);
+            self.finish_step(gravity, dt, drift_ahead);
         }
-        lap.book(&mut self.timing, Phase::PairForces);
-        self.finish_step(gravity, dt, drift_ahead);
         lap.book(&mut self.timing, Phase::Accumulation);
         self.time = t1;
         self.steps += 1;
@@ -509,111 +503,109 @@ impl System {
         }
     }
 
-    /// The end of a step, per block of particles (in parallel): the forces from the pairs
-    /// ([`forces::scatter_block`], the same bits for any blocks), then per particle the second
-    /// half kick and the ledger's sums, and with `drift_ahead` the first half of the next step
-    /// ([`System::advance`]); then the ledger booking.
-    fn finish_step(&mut self, gravity: Vec3, dt: f64, drift_ahead: bool) {
+    /// Keep the largest overlap of this step's pairs if it is the run's largest yet.
+    fn note_worst_overlap(&mut self) {
+        if self.forces.totals.max_overlap > self.worst_overlap.0 {
+            self.worst_overlap = (self.forces.totals.max_overlap, self.forces.totals.max_overlap_pair, self.steps + 1);
+        }
+    }
+
+    /// What the first half of a step (of the step from the group motion `groups`) reads, with
+    /// `p` the particles' inverse masses, inverse moments of inertia and groups.
+    #[allow(clippy::too_many_arguments)]
+    fn drift_setup_of<'a>(
+        p: (&'a [f64], &'a [f64], &'a [u32]),
+        config: &'a SystemConfig,
+        reference: &'a [Vec3],
+        search: &'a NeighbourSearch,
+        gravity: Vec3,
+        dt: f64,
+        groups: &'a [GroupStep],
+    ) -> integrator::DriftSetup<'a> {
+        integrator::DriftSetup {
+            inv_mass: p.0,
+            inv_inertia: p.1,
+            group: p.2,
+            gravity,
+            dt,
+            domain: &config.domain,
+            groups,
+            reference,
+            search,
+        }
+    }
+
+    /// Before the end of a step: the chunks' ledger sums (returned), group sums and, with
+    /// `drift_ahead`, rebuild flags sized (each block of [`finish::finish_block`] sets its own),
+    /// and with `drift_ahead` the next step's group motion.
+    fn start_finish(&mut self, dt: f64, drift_ahead: bool) -> Vec<ledger::StepSums> {
         let n = self.particles.len();
-        let working = Ledger::working(&self.prev_forces, &self.forces);
         let mut sums = std::mem::take(&mut self.step_sums);
-        chunks::reset_partials(&mut sums, n, PARTICLE_CHUNK);
+        chunks::size_partials(&mut sums, n, PARTICLE_CHUNK);
         if drift_ahead {
             let (t0, t1) = ((self.steps + 1) as f64 * dt, (self.steps + 2) as f64 * dt);
             self.next_group_steps.clear();
             self.next_group_steps.extend(self.groups.iter().map(|g| GroupStep::new(g, t0, t1)));
-            chunks::reset_partials(&mut self.rebuild_flags, n, PARTICLE_CHUNK);
+            chunks::size_partials(&mut self.rebuild_flags, n, PARTICLE_CHUNK);
         }
+        self.group_sums.resize(n.div_ceil(PARTICLE_CHUNK) * self.groups.len(), [vec3::ZERO; 2]);
+        sums
+    }
+
+    /// After the end of a step: the ledger booking, the groups' kick by their members' force
+    /// and the recording bin.
+    fn end_finish(&mut self, sums: Vec<ledger::StepSums>, drift_ahead: bool, dt: f64) {
+        self.drifted = drift_ahead;
+        self.ledger.book_step(&sums, &self.forces);
+        self.step_sums = sums;
+        let totals = recording::combine(&self.group_sums, self.groups.len());
+        for (g, t) in self.groups.iter_mut().zip(&totals) {
+            g.kick(t[0], dt);
+        }
+        self.bin.add_step(&totals, &self.forces.totals.virial);
+    }
+
+    /// The end of a step, per block of particles (in parallel, [`finish::finish_block`]): the
+    /// forces from the pairs ([`forces::scatter_block`], the same bits for any blocks), then
+    /// per particle the second half kick and the ledger's sums, and with `drift_ahead` the
+    /// first half of the next step ([`System::advance`]); then the ledger booking.
+    fn finish_step(&mut self, gravity: Vec3, dt: f64, drift_ahead: bool) {
+        let n = self.particles.len();
+        let working = Ledger::working(&self.prev_forces, &self.forces);
+        let mut sums = self.start_finish(dt, drift_ahead);
         let p = &mut self.particles;
-        let (mass, inv_mass, inv_inertia) = (&p.mass, &p.inv_mass, &p.inv_inertia);
-        let next = drift_ahead.then_some(integrator::DriftSetup {
-            inv_mass,
-            inv_inertia,
+        let constants = (&p.inv_mass[..], &p.inv_inertia[..], &p.group[..]);
+        let next = drift_ahead.then(|| Self::drift_setup_of(constants, &self.config, &self.member_reference, &self.search, gravity, dt, &self.next_group_steps));
+        let reads = finish::FinishReads {
+            table: &self.pairs,
+            results: &self.forces.results,
+            prev: &self.prev_forces,
+            mass: &p.mass,
+            inv_mass: &p.inv_mass,
+            inv_inertia: &p.inv_inertia,
             group: &p.group,
+            domain: &self.config.domain,
+            steps: &self.group_steps,
+            n_groups: self.groups.len(),
+            next: next.as_ref(),
+            working,
             gravity,
             dt,
-            domain: &self.config.domain,
-            groups: &self.next_group_steps,
-            reference: &self.member_reference,
-            search: &self.search,
-        });
-        let (prev, table) = (&self.prev_forces, &self.pairs);
-        let results = &self.forces.results;
-        let n_groups = self.groups.len();
-        let mut group_sums = std::mem::take(&mut self.group_sums);
-        group_sums.clear();
-        group_sums.resize(n.div_ceil(PARTICLE_CHUNK) * n_groups, [vec3::ZERO; 2]);
-        let (group, domain, steps) = (&p.group, &self.config.domain, &self.group_steps);
+        };
         let moved: &mut [bool] = if drift_ahead { &mut self.rebuild_flags } else { &mut [] };
         let data = (
             (&mut self.forces.force[..], &mut self.forces.torque[..]),
             (&mut p.position[..], &mut p.velocity[..], &mut p.omega[..]),
             (&mut self.v0[..], &mut self.w0[..], &mut self.step_velocity[..], &mut self.moved2[..]),
             PerChunk(&mut sums[..], PARTICLE_CHUNK),
-            Strided(&mut group_sums[..], PARTICLE_CHUNK, n_groups),
+            Strided(&mut self.group_sums[..], PARTICLE_CHUNK, self.groups.len()),
             PerChunk(moved, PARTICLE_CHUNK),
         );
-        let blocks = &self.partition.particles;
         let clock = self.clocks.as_ref().map(|c| &c[1]);
-        chunks::for_blocks_timed(data, n, PARTICLE_CHUNK, blocks, clock, |first, ((force, torque), (x, v, w), (v0, w0, sv, d2), sums, gsums, moved)| {
-            forces::scatter_block(table, results, first, force, torque);
-            // Per chunk: the group members' terms of the recording bin (per chunk as
-            // `add_to_bin` makes them), then every particle's kick and ledger sums, then the
-            // next step's first half.
-            for (c, sum) in sums.0.iter_mut().enumerate() {
-                let chunk = c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(force.len());
-                for k in chunk.clone() {
-                    let i = first + k;
-                    if group[i] != FREE {
-                        let g = group[i] as usize;
-                        let total = forces::total_of(&force[k]);
-                        let t = recording::member_terms(total, torque[k], x[k], steps[g].centre, domain);
-                        let slot = &mut gsums.0[c * n_groups + g];
-                        vec3::add_assign(&mut slot[0], t[0]);
-                        vec3::add_assign(&mut slot[1], t[1]);
-                    }
-                }
-                let at = first + chunk.start..first + chunk.end;
-                let mut run = ParticleRun {
-                    v0: &v0[chunk.clone()],
-                    v: &mut v[chunk.clone()],
-                    w0: &w0[chunk.clone()],
-                    w: &mut w[chunk.clone()],
-                    f_prev: &prev.force[at.clone()],
-                    f_now: &force[chunk.clone()],
-                    t_prev: &prev.torque[at.clone()],
-                    t_now: &torque[chunk.clone()],
-                    mass: &mass[at.clone()],
-                    inv_mass: &inv_mass[at.clone()],
-                    inv_inertia: &inv_inertia[at.clone()],
-                };
-                sum.kick_and_add_run(&mut run, &working, gravity, dt);
-                if let Some(setup) = &next {
-                    let run = integrator::DriftRun {
-                        first: at.start,
-                        x: &mut x[chunk.clone()],
-                        v: &mut v[chunk.clone()],
-                        w: &mut w[chunk.clone()],
-                        v0: &mut v0[chunk.clone()],
-                        w0: &mut w0[chunk.clone()],
-                        step_velocity: &mut sv[chunk.clone()],
-                        moved2: &mut d2[chunk.clone()],
-                        force: &force[chunk.clone()],
-                        torque: &torque[chunk],
-                    };
-                    moved.0[c] = setup.kick_drift_run(run);
-                }
-            }
+        chunks::for_blocks_timed(data, n, PARTICLE_CHUNK, &self.partition.particles, clock, |first, part| {
+            finish::finish_block(&reads, first, part);
         });
-        self.drifted = drift_ahead;
-        self.ledger.book_step(&sums, &self.forces);
-        self.step_sums = sums;
-        let totals = recording::combine(&group_sums, n_groups);
-        for (g, t) in self.groups.iter_mut().zip(&totals) {
-            g.kick(t[0], dt);
-        }
-        self.bin.add_step(&totals, &self.forces.totals.virial);
-        self.group_sums = group_sums;
+        self.end_finish(sums, drift_ahead, dt);
     }
 
     fn check_finite(&self) -> Result<(), EngineError> {

@@ -1,0 +1,259 @@
+//! The end of a step, block by block of particles, and the step's pairs and end in one
+//! hand-over to the threads.
+//!
+//! [`finish_block`] is one block's end of a step: the forces from the pairs
+//! ([`forces::scatter_block`]), then per chunk the group members' terms of the recording bin,
+//! every particle's second half kick and ledger sums, and (drifting ahead) the next step's
+//! first half. [`System::pairs_and_finish`] runs the pair loop's blocks and these blocks in
+//! one [`chunks::for_blocks_then`]: each thread goes from its pairs to its particles when the
+//! last block of pairs is done, instead of returning to the main thread, which would total
+//! the pairs and post the particles as a second job. The arithmetic is that of
+//! [`System::evaluate_pairs`] then [`System::finish_step`], in the same order per chunk, so
+//! the bits are the same.
+
+use super::System;
+use crate::chunks::{self, Handed, Later, LaterChunks, PerChunk, PhaseBlocks, Strided, PAIR_CHUNK, PARTICLE_CHUNK};
+use std::sync::Mutex;
+use crate::domain::Domain;
+use crate::forces::{self, ForceInputs, Forces, PairPass, PairResult, PairSums, MECHANISMS};
+use crate::integrator::{DriftRun, DriftSetup, GroupStep};
+use crate::ledger::{Ledger, ParticleRun, StepSums, Working};
+use crate::pairs::PairTable;
+use crate::particles::FREE;
+use crate::recording;
+use crate::timing::{Lap, Phase};
+use crate::vec3::{self, Vec3};
+
+/// What every block of the end of a step reads.
+pub(super) struct FinishReads<'a> {
+    pub table: &'a PairTable,
+    pub results: &'a [PairResult],
+    /// The forces of the step before (the ledger's trapezoids).
+    pub prev: &'a Forces,
+    pub mass: &'a [f64],
+    pub inv_mass: &'a [f64],
+    pub inv_inertia: &'a [f64],
+    pub group: &'a [u32],
+    pub domain: &'a Domain,
+    /// This step's group motion.
+    pub steps: &'a [GroupStep],
+    pub n_groups: usize,
+    /// The next step's first half, when drifting ahead.
+    pub next: Option<&'a DriftSetup<'a>>,
+    pub working: Working,
+    pub gravity: Vec3,
+    pub dt: f64,
+}
+
+/// One block of particles at the end of a step: forces and torques (written), positions,
+/// velocities and spins, the kept velocities, step velocities and displacements, the chunks'
+/// ledger sums, their group sums and their rebuild flags.
+pub(super) type FinishPart<'a> = (
+    (&'a mut [[Vec3; MECHANISMS]], &'a mut [Vec3]),
+    (&'a mut [Vec3], &'a mut [Vec3], &'a mut [Vec3]),
+    (&'a mut [Vec3], &'a mut [Vec3], &'a mut [Vec3], &'a mut [f64]),
+    PerChunk<'a, StepSums>,
+    Strided<'a, [Vec3; 2]>,
+    PerChunk<'a, bool>,
+);
+
+/// The end of a step of the particles from `first` (see the module docs).
+pub(super) fn finish_block(r: &FinishReads, first: usize, part: FinishPart) {
+    let ((force, torque), (x, v, w), (v0, w0, sv, d2), sums, gsums, moved) = part;
+    // This block's chunk sums from zero (each block resets its own, on its own thread; the
+    // rebuild flags are set for every chunk below).
+    sums.0.fill(StepSums::default());
+    gsums.0.fill([vec3::ZERO; 2]);
+    forces::scatter_block(r.table, r.results, first, force, torque);
+    let n_groups = r.n_groups;
+    for (c, sum) in sums.0.iter_mut().enumerate() {
+        let chunk = c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(force.len());
+        for k in chunk.clone() {
+            let i = first + k;
+            if r.group[i] != FREE {
+                let g = r.group[i] as usize;
+                let total = forces::total_of(&force[k]);
+                let t = recording::member_terms(total, torque[k], x[k], r.steps[g].centre, r.domain);
+                let slot = &mut gsums.0[c * n_groups + g];
+                vec3::add_assign(&mut slot[0], t[0]);
+                vec3::add_assign(&mut slot[1], t[1]);
+            }
+        }
+        let at = first + chunk.start..first + chunk.end;
+        let mut run = ParticleRun {
+            v0: &v0[chunk.clone()],
+            v: &mut v[chunk.clone()],
+            w0: &w0[chunk.clone()],
+            w: &mut w[chunk.clone()],
+            f_prev: &r.prev.force[at.clone()],
+            f_now: &force[chunk.clone()],
+            t_prev: &r.prev.torque[at.clone()],
+            t_now: &torque[chunk.clone()],
+            mass: &r.mass[at.clone()],
+            inv_mass: &r.inv_mass[at.clone()],
+            inv_inertia: &r.inv_inertia[at.clone()],
+        };
+        sum.kick_and_add_run(&mut run, &r.working, r.gravity, r.dt);
+        if let Some(setup) = r.next {
+            let run = DriftRun {
+                first: at.start,
+                x: &mut x[chunk.clone()],
+                v: &mut v[chunk.clone()],
+                w: &mut w[chunk.clone()],
+                v0: &mut v0[chunk.clone()],
+                w0: &mut w0[chunk.clone()],
+                step_velocity: &mut sv[chunk.clone()],
+                moved2: &mut d2[chunk.clone()],
+                force: &force[chunk.clone()],
+                torque: &torque[chunk],
+            };
+            moved.0[c] = setup.kick_drift_run(run);
+        }
+    }
+}
+
+/// A [`Later`] of a vector's items.
+///
+/// # Safety
+/// As [`Later::new`]: until the `for_blocks_then` it goes to returns, only that call's first
+/// phase may use the items, and only to read them.
+unsafe fn later<'a, T>(v: &mut Vec<T>) -> Later<'a, T> {
+    // SAFETY: `as_mut_ptr` makes no reference to the items; the caller keeps the rest.
+    unsafe { Later::new(v.as_mut_ptr(), v.len()) }
+}
+
+impl System {
+    /// Whether this step's pairs and end can go to the threads in one hand-over
+    /// ([`System::pairs_and_finish`]): when both would be split between threads.
+    pub(super) fn finish_with_pairs(&self) -> bool {
+        chunks::parallel(self.pairs.len(), PAIR_CHUNK) && chunks::parallel(self.particles.len(), PARTICLE_CHUNK)
+    }
+
+    /// Evaluate the pairs and end the step (as [`System::evaluate_pairs`] with the step `dt`,
+    /// then [`System::finish_step`]), the two in one hand-over to the threads (module docs).
+    /// The time up to where the main thread leaves its pairs is booked to the pair forces.
+    pub(super) fn pairs_and_finish(&mut self, gravity: Vec3, dt: f64, drift_ahead: bool, lap: &mut Lap) {
+        let n = self.particles.len();
+        let mut sums = self.start_finish(dt, drift_ahead);
+        let n_groups = self.groups.len();
+        let mut group_sums = std::mem::take(&mut self.group_sums);
+        // What the pairs read and the particles then write, deferred to the second phase.
+        // SAFETY: until `for_blocks_then` returns, these items are used by its first phase
+        // alone (the pair loop reads positions, spins, step velocities and displacements), and
+        // taken by the second only (`Later::take` in `second` below).
+        let deferred = unsafe {
+            let p = &mut self.particles;
+            (later(&mut p.position), later(&mut p.velocity), later(&mut p.omega), later(&mut self.step_velocity), later(&mut self.moved2))
+        };
+        // The states out of the table, so that the end of the step may read the table whole.
+        let mut states = std::mem::take(&mut self.pairs.states);
+        let inputs = ForceInputs {
+            particles: &self.particles,
+            step_velocity: &self.step_velocity,
+            domain: &self.config.domain,
+            model: &self.config.model,
+            constants: &self.constants,
+            reach: self.reach,
+            dt,
+            moved2: &self.moved2,
+            clock: self.clocks.as_ref().map(|c| &c[0]),
+        };
+        let (reads, mut pass) = PairPass::begin(&inputs, (&self.pairs.keys, &mut states), &mut self.forces, &mut self.pair_work, &mut self.reach_skip);
+        let Forces { force, torque, results, pair_costs, .. } = &mut self.forces;
+        let results = Handed::new(&mut results[..]);
+        let p = &self.particles;
+        let constants = (&p.inv_mass[..], &p.inv_inertia[..], &p.group[..]);
+        let next = drift_ahead.then(|| System::drift_setup_of(constants, &self.config, &self.member_reference, &self.search, gravity, dt, &self.next_group_steps));
+        let moved: &mut [bool] = if drift_ahead { &mut self.rebuild_flags } else { &mut [] };
+        let (x, v, w, sv, d2) = deferred;
+        let particle_data = (
+            (&mut force[..], &mut torque[..]),
+            (x, v, w),
+            (&mut self.v0[..], &mut self.w0[..], sv, d2),
+            PerChunk(&mut sums[..], PARTICLE_CHUNK),
+            Strided(&mut group_sums[..], PARTICLE_CHUNK, n_groups),
+            PerChunk(moved, PARTICLE_CHUNK),
+        );
+        let prev_any = self.prev_forces.totals.any;
+        let base = FinishReads {
+            table: &self.pairs,
+            results: &[],
+            prev: &self.prev_forces,
+            mass: &p.mass,
+            inv_mass: &p.inv_mass,
+            inv_inertia: &p.inv_inertia,
+            group: &p.group,
+            domain: &self.config.domain,
+            steps: &self.group_steps,
+            n_groups,
+            next: next.as_ref(),
+            working: Ledger::working_from(prev_any, prev_any),
+            gravity,
+            dt,
+        };
+        let clocks = self.clocks.as_ref();
+        let (pair_data, pair_sums) = pass.data_handed(results.parts());
+        // The pairs' totals, made by the main thread after its particles (it is the first to
+        // finish them, as a rule), and their chunks' costs.
+        let totals = Mutex::new(None);
+        let costs = Mutex::new(pair_costs);
+        let pairs = PhaseBlocks {
+            data: pair_data,
+            len: reads.keys.len(),
+            chunk: PAIR_CHUNK,
+            ends: &self.partition.pairs,
+            clock: clocks.map(|c| &c[0]),
+        };
+        let particles = PhaseBlocks { data: particle_data, len: n, chunk: PARTICLE_CHUNK, ends: &self.partition.particles, clock: clocks.map(|c| &c[1]) };
+        let first = |first: usize, (st, res, su, wk, idle): forces::PairPart<'_, Later<'_, PairResult>, LaterChunks<'_, PairSums>>| {
+            // SAFETY: parts of `results` and of the chunk totals, taken in the first phase,
+            // where only their block writes them.
+            let (res, su) = unsafe { (res.take(), PerChunk(su.0.take(), su.1)) };
+            reads.evaluate(&inputs, first, (st, res, su, wk, idle))
+        };
+        let second = |first: usize, part: DeferredPart, any: &[[bool; MECHANISMS]]| {
+            let mut now = [false; MECHANISMS];
+            for a in any {
+                for k in 0..MECHANISMS {
+                    now[k] |= a[k];
+                }
+            }
+            // SAFETY: the second phase: every block of pairs is done (results written, and the
+            // deferred items no longer read).
+            let r = FinishReads { results: unsafe { results.whole() }, working: Ledger::working_from(prev_any, now), ..base };
+            let (fo, (x, v, w), (v0, w0, sv, d2), su, gs, mv) = part;
+            // SAFETY: the second phase: the pair loop, the only other user of these items, is
+            // done on every thread.
+            let (x, v, w, sv, d2) = unsafe { (x.take(), v.take(), w.take(), sv.take(), d2.take()) };
+            finish_block(&r, first, (fo, (x, v, w), (v0, w0, sv, d2), su, gs, mv));
+            if first == 0 {
+                let mut costs = costs.lock().unwrap_or_else(|e| e.into_inner());
+                // SAFETY: the second phase: every block's chunk totals are written.
+                let total = forces::totals_of(unsafe { pair_sums.whole() }, &mut costs);
+                *totals.lock().unwrap_or_else(|e| e.into_inner()) = Some(total);
+            }
+        };
+        let passed = chunks::for_blocks_then(pairs, particles, self.timing.is_some(), first, second);
+        match totals.into_inner().unwrap_or_else(|e| e.into_inner()) {
+            Some(total) => pass.end_with(&mut self.forces, total),
+            None => pass.end(&mut self.forces),
+        }
+        self.pairs.states = states;
+        self.note_worst_overlap();
+        if let Some(at) = passed {
+            lap.book_until(&mut self.timing, Phase::PairForces, at);
+        }
+        self.group_sums = group_sums;
+        self.end_finish(sums, drift_ahead, dt);
+    }
+}
+
+/// A block's part of the end of a step, with the items the pairs read deferred.
+type DeferredPart<'a> = (
+    (&'a mut [[Vec3; MECHANISMS]], &'a mut [Vec3]),
+    (Later<'a, Vec3>, Later<'a, Vec3>, Later<'a, Vec3>),
+    (&'a mut [Vec3], &'a mut [Vec3], Later<'a, Vec3>, Later<'a, f64>),
+    PerChunk<'a, StepSums>,
+    Strided<'a, [Vec3; 2]>,
+    PerChunk<'a, bool>,
+);
