@@ -210,14 +210,7 @@ where
     S: Split,
     F: Fn(usize, S) + Sync,
 {
-    let timed = |b: usize, first: usize, data: S| match clock {
-        Some(clock) => {
-            let t0 = Instant::now();
-            f(first, data);
-            clock.book(b, t0.elapsed());
-        }
-        None => f(first, data),
-    };
+    let timed = |b: usize, first: usize, data: S| booked(clock, b, || f(first, data));
     if !parallel(len, chunk) {
         return timed(0, 0, data);
     }
@@ -263,21 +256,10 @@ where
     FA: Fn(usize, A) -> R + Sync,
     FB: Fn(usize, B, &[R]) + Sync,
 {
-    let timed = |clock: Option<&BlockClock>, block: usize, work: &mut dyn FnMut()| match clock {
-        Some(clock) => {
-            let t0 = Instant::now();
-            work();
-            clock.book(block, t0.elapsed());
-        }
-        None => work(),
-    };
     if !parallel_both(&a, &b) {
-        let mut r = R::default();
-        let mut part = Some(a.data);
-        timed(a.clock, 0, &mut || r = fa(0, part.take().expect("one first phase")));
+        let r = booked(a.clock, 0, || fa(0, a.data));
         let at = stamp.then(Instant::now);
-        let mut part = Some(b.data);
-        timed(b.clock, 0, &mut || fb(0, part.take().expect("one second phase"), &[r]));
+        booked(b.clock, 0, || fb(0, b.data, &[r]));
         return at;
     }
     Team::current(|team| {
@@ -288,9 +270,7 @@ where
         let passed = Mutex::new(None);
         let first = |block: usize| {
             if let Some((first, data)) = take_part(&parts_a, block) {
-                let mut part = Some(data);
-                let mut r = R::default();
-                timed(a.clock, block, &mut || r = fa(first, part.take().expect("one part")));
+                let r = booked(a.clock, block, || fa(first, data));
                 *results[block].0.lock().unwrap_or_else(|e| e.into_inner()) = r;
             }
         };
@@ -300,13 +280,26 @@ where
             }
             if let Some((first, data)) = take_part(&parts_b, block) {
                 let all: Vec<R> = results.iter().map(|s| *s.0.lock().unwrap_or_else(|e| e.into_inner())).collect();
-                let mut part = Some(data);
-                timed(b.clock, block, &mut || fb(first, part.take().expect("one part"), &all));
+                booked(b.clock, block, || fb(first, data, &all));
             }
         };
         team.run_two(&first, &second);
         passed.into_inner().unwrap_or_else(|e| e.into_inner())
     })
+}
+
+/// `work()`, its time booked to block `block` of `clock` when there is one.
+#[inline]
+fn booked<T>(clock: Option<&BlockClock>, block: usize, work: impl FnOnce() -> T) -> T {
+    match clock {
+        Some(clock) => {
+            let t0 = Instant::now();
+            let r = work();
+            clock.book(block, t0.elapsed());
+            r
+        }
+        None => work(),
+    }
 }
 
 /// A block's value, on a cache line of its own.

@@ -281,6 +281,7 @@ fn evaluate_block(
     sums: &mut [PairSums],
     (work, within_list): (&mut [PairWork], &mut [u32]),
 ) {
+    // This block's chunk totals from zero (each block resets its own, on its own thread).
     sums.fill(PairSums::default());
     let use_lanes = lanes::model_takes_lanes(x.model);
     let mut n_within = 0;
@@ -463,7 +464,8 @@ pub fn evaluate(
 
 /// One evaluation of the pairs, made in three parts so that its blocks can run in one
 /// hand-over with the particles' ([`chunks::for_blocks_then`]): [`PairPass::begin`] (buffers
-/// sized, totals reset), [`PairReads::evaluate`] of each block of [`PairPass::data`], and
+/// sized), [`PairReads::evaluate`] of each block of [`PairPass::data`] (which resets its own
+/// chunks' totals first), and
 /// [`PairPass::end`] (the totals over the chunks, in chunk order).
 pub struct PairPass<'a> {
     states: &'a mut [contact::PairState],
@@ -484,8 +486,7 @@ pub struct PairReads<'a> {
 pub type PairPart<'a, R, C = PerChunk<'a, PairSums>> = (&'a mut [contact::PairState], R, C, (&'a mut [PairWork], &'a mut [u32]), &'a mut [bool]);
 
 impl<'a> PairPass<'a> {
-    /// Size the buffers for the pairs (the table's keys and states) and reset the chunk
-    /// totals.
+    /// Size the buffers for the pairs (the table's keys and states).
     pub fn begin(
         x: &ForceInputs,
         (keys, states): (&'a [[u32; 2]], &'a mut [contact::PairState]),

@@ -66,6 +66,8 @@ pub(super) fn finish_block(r: &FinishReads, first: usize, part: FinishPart) {
     gsums.0.fill([vec3::ZERO; 2]);
     forces::scatter_block(r.table, r.results, first, force, torque);
     let n_groups = r.n_groups;
+    // Per chunk: the group members' terms of the recording bin (per chunk as `add_to_bin`
+    // makes them), then every particle's kick and ledger sums, then the next step's first half.
     for (c, sum) in sums.0.iter_mut().enumerate() {
         let chunk = c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(force.len());
         for k in chunk.clone() {
