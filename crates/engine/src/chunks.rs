@@ -243,23 +243,24 @@ pub fn parallel_both<A, B>(a: &PhaseBlocks<A>, b: &PhaseBlocks<B>) -> bool {
 
 /// Two phases over blocks, as [`for_blocks`] each, in one hand-over to the threads: block `b`
 /// runs `fa(first, part)` of the first phase, waits until every block's `fa` has returned (a
-/// meeting point, [`Team::run_two`]), then `fb(first, part, results)` of the second, with
-/// `results` the value of every block's `fa` in block order. So the second phase may read
-/// what any block wrote in the first ([`Handed`]) and take items the first read ([`Later`]).
-/// Serial (no team, or a phase too small to split), `fa` over everything, then `fb`. Returns
-/// when block 0 (this thread) passed the meeting point, when `stamp`.
-pub fn for_blocks_then<A, B, R, FA, FB>(a: PhaseBlocks<A>, b: PhaseBlocks<B>, stamp: bool, fa: FA, fb: FB) -> Option<Instant>
+/// meeting point, [`Team::run_two`]), then `fb(first, part, r)` of the second, with `r` the
+/// values of every block's `fa` combined in block order (`combine(combine(R::default(), r₀),
+/// r₁)…`). So the second phase may read what any block wrote in the first ([`Handed`]) and take
+/// items the first read ([`Later`]). Serial (no team, or a phase too small to split), `fa` over
+/// everything, then `fb`. Returns when block 0 (this thread) passed the meeting point, when
+/// `stamp`.
+pub fn for_blocks_then<A, B, R, FA, FB>(a: PhaseBlocks<A>, b: PhaseBlocks<B>, stamp: bool, combine: fn(R, R) -> R, fa: FA, fb: FB) -> Option<Instant>
 where
     A: Split,
     B: Split,
     R: Copy + Default + Send,
     FA: Fn(usize, A) -> R + Sync,
-    FB: Fn(usize, B, &[R]) + Sync,
+    FB: Fn(usize, B, R) + Sync,
 {
     if !parallel_both(&a, &b) {
         let r = booked(a.clock, 0, || fa(0, a.data));
         let at = stamp.then(Instant::now);
-        booked(b.clock, 0, || fb(0, b.data, &[r]));
+        booked(b.clock, 0, || fb(0, b.data, combine(R::default(), r)));
         return at;
     }
     Team::current(|team| {
@@ -279,8 +280,8 @@ where
                 *passed.lock().unwrap_or_else(|e| e.into_inner()) = Some(Instant::now());
             }
             if let Some((first, data)) = take_part(&parts_b, block) {
-                let all: Vec<R> = results.iter().map(|s| *s.0.lock().unwrap_or_else(|e| e.into_inner())).collect();
-                booked(b.clock, block, || fb(first, data, &all));
+                let all = results.iter().fold(R::default(), |r, s| combine(r, *s.0.lock().unwrap_or_else(|e| e.into_inner())));
+                booked(b.clock, block, || fb(first, data, all));
             }
         };
         team.run_two(&first, &second);
@@ -388,8 +389,9 @@ mod tests {
     #[test]
     fn the_second_phase_reads_what_every_block_of_the_first_wrote() {
         // First phase: item k of `written` gets k + `read[k]` (each block its part) and each
-        // block returns its first item; second: item k of `read` (which the first read) gets
-        // the sum of all `written`, plus the number of blocks seen.
+        // block returns (1, its first item), combined in block order into (blocks, last
+        // first); second: item k of `read` (which the first read) gets the sum of all
+        // `written`, and each chunk of `seen` the number of blocks combined.
         let run = |threads: usize| {
             let (n_a, n_b): (usize, usize) = (1000, 700);
             let mut written = vec![0u64; n_a];
@@ -406,20 +408,23 @@ mod tests {
                     a,
                     b,
                     false,
+                    |x: (usize, usize), y: (usize, usize)| {
+                        assert!(x.0 == 0 || y.1 > x.1, "block order: {x:?} then {y:?}");
+                        (x.0 + y.0, y.1)
+                    },
                     |first, part: Later<u64>| {
                         let part = unsafe { part.take() };
                         for (k, v) in part.iter_mut().enumerate() {
                             *v = (first + k) as u64 + reads[(first + k) % n_b];
                         }
-                        first
+                        (1, first)
                     },
-                    |_, (part, seen): (Later<u64>, PerChunk<usize>), firsts: &[usize]| {
+                    |_, (part, seen): (Later<u64>, PerChunk<usize>), blocks: (usize, usize)| {
                         let total: u64 = unsafe { handed.whole() }.iter().sum();
                         for v in unsafe { part.take() } {
                             *v = total;
                         }
-                        seen.0.fill(firsts.len());
-                        assert!(firsts.windows(2).all(|w| w[0] < w[1]), "block order: {firsts:?}");
+                        seen.0.fill(blocks.0);
                     },
                 );
             });

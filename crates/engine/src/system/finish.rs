@@ -213,13 +213,7 @@ impl System {
             let (res, su) = unsafe { (res.take(), PerChunk(su.0.take(), su.1)) };
             reads.evaluate(&inputs, first, (st, res, su, wk, idle))
         };
-        let second = |first: usize, part: DeferredPart, any: &[[bool; MECHANISMS]]| {
-            let mut now = [false; MECHANISMS];
-            for a in any {
-                for k in 0..MECHANISMS {
-                    now[k] |= a[k];
-                }
-            }
+        let second = |first: usize, part: DeferredPart, now: [bool; MECHANISMS]| {
             // SAFETY: the second phase: every block of pairs is done (results written, and the
             // deferred items no longer read).
             let r = FinishReads { results: unsafe { results.whole() }, working: Ledger::working_from(prev_any, now), ..base };
@@ -235,7 +229,8 @@ impl System {
                 *totals.lock().unwrap_or_else(|e| e.into_inner()) = Some(total);
             }
         };
-        let passed = chunks::for_blocks_then(pairs, particles, self.timing.is_some(), first, second);
+        let either = |a: [bool; MECHANISMS], b: [bool; MECHANISMS]| std::array::from_fn(|k| a[k] || b[k]);
+        let passed = chunks::for_blocks_then(pairs, particles, self.timing.is_some(), either, first, second);
         match totals.into_inner().unwrap_or_else(|e| e.into_inner()) {
             Some(total) => pass.end_with(&mut self.forces, total),
             None => pass.end(&mut self.forces),
