@@ -176,12 +176,8 @@ impl Ledger {
     }
 
     /// The mechanisms that did work over a step (a mechanism without any force at either end
-    /// does exactly zero work and is skipped), and whether any torque did.
-    pub fn working(prev: &Forces, now: &Forces) -> Working {
-        Self::working_from(prev.totals.any, now.totals.any)
-    }
-
-    /// [`Ledger::working`] from which families any pair exerted at the step before and now.
+    /// does exactly zero work and is skipped), and whether any torque did, from which families
+    /// any pair exerted at the step before and now.
     pub fn working_from(prev: [bool; MECHANISMS], now: [bool; MECHANISMS]) -> Working {
         Working { mechanisms: std::array::from_fn(|k| prev[k] || now[k]), torques: prev[TANGENTIAL] || now[TANGENTIAL] }
     }
@@ -353,7 +349,7 @@ impl ParticleRun<'_> {
     }
 }
 
-/// The mechanisms that did work over a step ([`Ledger::working`]).
+/// The mechanisms that did work over a step ([`Ledger::working_from`]).
 #[derive(Debug, Clone, Copy)]
 pub struct Working {
     /// Whether each family did work.

@@ -7,9 +7,8 @@
 //! first half. [`System::pairs_and_finish`] runs the pair loop's blocks and these blocks in
 //! one [`chunks::for_blocks_then`]: each thread goes from its pairs to its particles when the
 //! last block of pairs is done, instead of returning to the main thread, which would total
-//! the pairs and post the particles as a second job. The arithmetic is that of
-//! [`System::evaluate_pairs`] then [`System::finish_step`], in the same order per chunk, so
-//! the bits are the same.
+//! the pairs and post the particles as a second job. On one thread the two phases run one
+//! after the other; the arithmetic per chunk is the same, so the bits are.
 
 use super::System;
 use crate::chunks::{self, Handed, Later, LaterChunks, PerChunk, PhaseBlocks, Strided, PAIR_CHUNK, PARTICLE_CHUNK};
@@ -125,15 +124,10 @@ unsafe fn later<'a, T>(v: &mut Vec<T>) -> Later<'a, T> {
 }
 
 impl System {
-    /// Whether this step's pairs and end can go to the threads in one hand-over
-    /// ([`System::pairs_and_finish`]): when both would be split between threads.
-    pub(super) fn finish_with_pairs(&self) -> bool {
-        chunks::parallel(self.pairs.len(), PAIR_CHUNK) && chunks::parallel(self.particles.len(), PARTICLE_CHUNK)
-    }
-
-    /// Evaluate the pairs and end the step (as [`System::evaluate_pairs`] with the step `dt`,
-    /// then [`System::finish_step`]), the two in one hand-over to the threads (module docs).
-    /// The time up to where the main thread leaves its pairs is booked to the pair forces.
+    /// Evaluate the pairs (as [`System::evaluate_pairs`] with the step `dt`) and end the step,
+    /// the two in one hand-over to the threads (module docs; on one thread, one after the
+    /// other). The time up to where the main thread leaves its pairs is booked to the pair
+    /// forces.
     pub(super) fn pairs_and_finish(&mut self, gravity: Vec3, dt: f64, drift_ahead: bool, lap: &mut Lap) {
         let n = self.particles.len();
         let mut sums = self.start_finish(dt, drift_ahead);

@@ -4,7 +4,7 @@
 //! Everything that determines the future is in plain fields, so that the state can be saved
 //! and restored exactly.
 
-use crate::chunks::{self, Partition, PerChunk, Strided, MIN_PARALLEL, PARTICLE_CHUNK};
+use crate::chunks::{self, Partition, MIN_PARALLEL, PARTICLE_CHUNK};
 use crate::contact::ContactModel;
 use crate::domain::Domain;
 use crate::error::{require_finite, require_positive, EngineError};
@@ -479,14 +479,7 @@ impl System {
             self.balance();
         }
         lap.book(&mut self.timing, Phase::Neighbours);
-        if self.finish_with_pairs() {
-            self.pairs_and_finish(gravity, dt, drift_ahead, &mut lap);
-        } else {
-            self.evaluate_pairs(dt);
-            self.note_worst_overlap();
-            lap.book(&mut self.timing, Phase::PairForces);
-            self.finish_step(gravity, dt, drift_ahead);
-        }
+        self.pairs_and_finish(gravity, dt, drift_ahead, &mut lap);
         lap.book(&mut self.timing, Phase::Accumulation);
         self.time = t1;
         self.steps += 1;
@@ -563,49 +556,6 @@ impl System {
             g.kick(t[0], dt);
         }
         self.bin.add_step(&totals, &self.forces.totals.virial);
-    }
-
-    /// The end of a step, per block of particles (in parallel, [`finish::finish_block`]): the
-    /// forces from the pairs ([`forces::scatter_block`], the same bits for any blocks), then
-    /// per particle the second half kick and the ledger's sums, and with `drift_ahead` the
-    /// first half of the next step ([`System::advance`]); then the ledger booking.
-    fn finish_step(&mut self, gravity: Vec3, dt: f64, drift_ahead: bool) {
-        let n = self.particles.len();
-        let working = Ledger::working(&self.prev_forces, &self.forces);
-        let mut sums = self.start_finish(dt, drift_ahead);
-        let p = &mut self.particles;
-        let constants = (&p.inv_mass[..], &p.inv_inertia[..], &p.group[..]);
-        let next = drift_ahead.then(|| Self::drift_setup_of(constants, &self.config, &self.member_reference, &self.search, gravity, dt, &self.next_group_steps));
-        let reads = finish::FinishReads {
-            table: &self.pairs,
-            results: &self.forces.results,
-            prev: &self.prev_forces,
-            mass: &p.mass,
-            inv_mass: &p.inv_mass,
-            inv_inertia: &p.inv_inertia,
-            group: &p.group,
-            domain: &self.config.domain,
-            steps: &self.group_steps,
-            n_groups: self.groups.len(),
-            next: next.as_ref(),
-            working,
-            gravity,
-            dt,
-        };
-        let moved: &mut [bool] = if drift_ahead { &mut self.rebuild_flags } else { &mut [] };
-        let data = (
-            (&mut self.forces.force[..], &mut self.forces.torque[..]),
-            (&mut p.position[..], &mut p.velocity[..], &mut p.omega[..]),
-            (&mut self.v0[..], &mut self.w0[..], &mut self.step_velocity[..], &mut self.moved2[..]),
-            PerChunk(&mut sums[..], PARTICLE_CHUNK),
-            Strided(&mut self.group_sums[..], PARTICLE_CHUNK, self.groups.len()),
-            PerChunk(moved, PARTICLE_CHUNK),
-        );
-        let clock = self.clocks.as_ref().map(|c| &c[1]);
-        chunks::for_blocks_timed(data, n, PARTICLE_CHUNK, &self.partition.particles, clock, |first, part| {
-            finish::finish_block(&reads, first, part);
-        });
-        self.end_finish(sums, drift_ahead, dt);
     }
 
     fn check_finite(&self) -> Result<(), EngineError> {
