@@ -134,3 +134,22 @@ def test_long_run_times_segments_saves_each_state_and_goes_on_from_one(tmp_path)
     for start in (tmp_path / "junk.bin", tmp_path / "none.bin"):
         bad = subprocess.run([*script, "--until", "1e-6", "--start", str(start)], capture_output=True, text=True)
         assert bad.returncode == 2 and "--start" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_thread_ratio_times_one_run_in_quads_and_reports_each_count():
+    script = [sys.executable, str(Path(__file__).resolve().parents[1] / "bench" / "thread_ratio.py")]
+    r = subprocess.run([*script, "--threads", "1,2", "--segment", "20", "--quads", "2", "--warm-up", "0", "--json"],
+                       capture_output=True, text=True, check=True)
+    out = json.loads(r.stdout)
+    assert out["threads"] == [1, 2] and out["segment_steps"] == 20 and out["quads"] == 2
+    one, two = out["us_per_step"]["1"], out["us_per_step"]["2"]
+    assert len(one) == len(two) == 4 and min(one + two) > 0
+    assert out["fastest_us"] == {"1": min(one), "2": min(two)}
+    # Each quad is A B B A: its ratio is the two A segments' time over the two B segments'.
+    assert out["ratio_per_quad"] == pytest.approx([(one[0] + one[1]) / (two[0] + two[1]), (one[2] + one[3]) / (two[2] + two[3])])
+    text = subprocess.run([*script, "--threads", "2,2", "--segment", "10", "--quads", "1", "--warm-up", "5"],
+                          capture_output=True, text=True, check=True).stdout
+    assert "2 (A) thread(s): fastest" in text and "A / B per quad: median" in text
+    for bad in (["--threads", "0,2"], ["--threads", "1"], ["--segment", "0"], ["--warm-up", "-1"]):
+        r = subprocess.run([*script, *bad], capture_output=True, text=True)
+        assert r.returncode == 2 and "error" in r.stderr and "Traceback" not in r.stderr
