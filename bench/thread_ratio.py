@@ -69,7 +69,10 @@ def main() -> None:
     cores = os.cpu_count() or 1
     if max(a.threads) > cores:
         print(f"warning: {max(a.threads)} threads on {cores} cores: that count's segments time the cores' sharing", file=sys.stderr)
-    s = benchmark.build(benchmark.read_packing(a.packing), a.model)
+    try:
+        s = benchmark.build(benchmark.read_packing(a.packing), a.model)
+    except ValueError as e:
+        p.error(f"--packing: {a.packing} is not a packing file ({e})")
     count = dict(zip("AB", a.threads))
     if a.warm_up:
         s.set_threads(count["B"])

@@ -66,6 +66,22 @@ def test_a_packing_without_a_periodic_box_is_refused(tmp_path):
         benchmark.read_packing(f)
 
 
+@pytest.mark.parametrize("text, message", [
+    ("", "no column row"),
+    ("# only a header\n", "no column row"),
+    ("id,group,radius,density,x,y,z,vx,vy,vz,wx,wy,wz\n1,free,1e-5,2700,0,0\n", "particle row 1 has 6 cells, the column row 13"),
+    ("id,group,radius,density,x,y,z,vx,vy,vz,wx,wy,wz\n1,free,1e-5,2700,0,0,0,0,0,0,0,0,0\n2,free,1e-5,2700,0,abc,0,0,0,0,0,0,0\n",
+     "particle row 2, column y: 'abc' is not a number"),
+])
+def test_a_broken_packing_file_is_refused_with_where_it_is_broken(tmp_path, text, message):
+    f = tmp_path / "p.csv"
+    f.write_text(text)
+    with pytest.raises(ValueError, match=message):
+        benchmark.read_packing(f)
+    r = subprocess.run([sys.executable, "-m", "powderdamp", "bench", "--packing", str(f)], capture_output=True, text=True)
+    assert r.returncode != 0 and message.split(":")[0] in r.stderr and "Traceback" not in r.stderr
+
+
 def test_a_large_system_gives_and_takes_particles_in_input_order_though_stored_spatially():
     p = benchmark.read_packing(benchmark.default_packing())
     s = benchmark.build(p, "one-gamma")
@@ -150,6 +166,7 @@ def test_thread_ratio_times_one_run_in_quads_and_reports_each_count():
     text = subprocess.run([*script, "--threads", "2,2", "--segment", "10", "--quads", "1", "--warm-up", "5"],
                           capture_output=True, text=True, check=True).stdout
     assert "2 (A) thread(s): fastest" in text and "A / B per quad: median" in text
-    for bad in (["--threads", "0,2"], ["--threads", "1"], ["--segment", "0"], ["--warm-up", "-1"]):
+    junk = Path(__file__).resolve().parent / "test_bench.py"
+    for bad in (["--threads", "0,2"], ["--threads", "1"], ["--segment", "0"], ["--warm-up", "-1"], ["--packing", str(junk)]):
         r = subprocess.run([*script, *bad], capture_output=True, text=True)
         assert r.returncode == 2 and "error" in r.stderr and "Traceback" not in r.stderr

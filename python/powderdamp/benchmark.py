@@ -81,18 +81,33 @@ def read_packing(path: str | Path) -> PackingFile:
     text = path.read_text()
     header = "\n".join(ln for ln in text.splitlines() if ln.startswith("#"))
     rows = [ln for ln in text.splitlines() if ln and not ln.startswith("#")]
+    if not rows:
+        raise ValueError(f"{path}: no column row (a packing file has '#' header lines, then the column names)")
     names = rows[0].split(",")
     need = ("group", "radius", "x", "y", "z", "vx", "vy", "vz", "wx", "wy", "wz")
     missing = [c for c in need if c not in names]
     if missing:
         raise ValueError(f"{path}: missing columns {', '.join(missing)}")
     cells = [r.split(",") for r in rows[1:]]
+    for k, r in enumerate(cells):
+        if len(r) != len(names):
+            raise ValueError(f"{path}: particle row {k + 1} has {len(r)} cells, the column row {len(names)}")
     col = {n: k for k, n in enumerate(names)}
     try:
         group = np.array([_GROUPS[r[col["group"]]] for r in cells], dtype=np.int64)
     except KeyError as e:
         raise ValueError(f"{path}: unknown group {e} (expected one of {', '.join(_GROUPS)})") from None
-    num = lambda *c: np.array([[float(r[col[n]]) for n in c] for r in cells])  # noqa: E731
+
+    def num(*c: str) -> np.ndarray:
+        out = np.empty((len(cells), len(c)))
+        for k, r in enumerate(cells):
+            for m, n in enumerate(c):
+                try:
+                    out[k, m] = float(r[col[n]])
+                except ValueError:
+                    raise ValueError(f"{path}: particle row {k + 1}, column {n}: {r[col[n]]!r} is not a number") from None
+        return out
+
     return PackingFile(
         positions=num("x", "y", "z"),
         velocities=num("vx", "vy", "vz"),
