@@ -69,6 +69,7 @@ def test_a_packing_without_a_periodic_box_is_refused(tmp_path):
 @pytest.mark.parametrize("text, message", [
     ("", "no column row"),
     ("# only a header\n", "no column row"),
+    ("id,group,radius,density,x,y,z,vx,vy,vz,wx,wy,wz\n", "no particle rows"),
     ("id,group,radius,density,x,y,z,vx,vy,vz,wx,wy,wz\n1,free,1e-5,2700,0,0\n", "particle row 1 has 6 cells, the column row 13"),
     ("id,group,radius,density,x,y,z,vx,vy,vz,wx,wy,wz\n1,free,1e-5,2700,0,0,0,0,0,0,0,0,0\n2,free,1e-5,2700,0,abc,0,0,0,0,0,0,0\n",
      "particle row 2, column y: 'abc' is not a number"),

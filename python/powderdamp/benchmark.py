@@ -89,6 +89,8 @@ def read_packing(path: str | Path) -> PackingFile:
     if missing:
         raise ValueError(f"{path}: missing columns {', '.join(missing)}")
     cells = [r.split(",") for r in rows[1:]]
+    if not cells:
+        raise ValueError(f"{path}: no particle rows after the column row")
     for k, r in enumerate(cells):
         if len(r) != len(names):
             raise ValueError(f"{path}: particle row {k + 1} has {len(r)} cells, the column row {len(names)}")
