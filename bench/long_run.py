@@ -52,7 +52,10 @@ def main() -> None:
     for name, path in (("--packing", a.packing), ("--start", a.start)):
         if path is not None and not path.is_file():
             p.error(f"{name}: no file {path}")
-    fresh = benchmark.build(benchmark.read_packing(a.packing), a.model)
+    try:
+        fresh = benchmark.build(benchmark.read_packing(a.packing), a.model)
+    except ValueError as e:
+        p.error(f"--packing: {e}")
     s = fresh
     if a.start is not None:
         try:

@@ -72,7 +72,7 @@ def main() -> None:
     try:
         s = benchmark.build(benchmark.read_packing(a.packing), a.model)
     except ValueError as e:
-        p.error(f"--packing: {a.packing} is not a packing file ({e})")
+        p.error(f"--packing: {e}")
     count = dict(zip("AB", a.threads))
     if a.warm_up:
         s.set_threads(count["B"])

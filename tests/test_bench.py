@@ -147,6 +147,9 @@ def test_long_run_times_segments_saves_each_state_and_goes_on_from_one(tmp_path)
     assert (tmp_path / "on" / "state_3us.bin").read_bytes() == (tmp_path / "state_3us.bin").read_bytes()
     bad = subprocess.run([*script, "--until", "-1"], capture_output=True, text=True)
     assert bad.returncode == 2 and "--until" in bad.stderr
+    (tmp_path / "empty.csv").write_text("")
+    bad = subprocess.run([*script, "--until", "1e-6", "--packing", str(tmp_path / "empty.csv")], capture_output=True, text=True)
+    assert bad.returncode == 2 and "--packing" in bad.stderr and "no column row" in bad.stderr and "Traceback" not in bad.stderr
     (tmp_path / "junk.bin").write_bytes(b"not a state")
     for start in (tmp_path / "junk.bin", tmp_path / "none.bin"):
         bad = subprocess.run([*script, "--until", "1e-6", "--start", str(start)], capture_output=True, text=True)
