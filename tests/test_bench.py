@@ -1,5 +1,6 @@
 """`powderdamp bench`: the keys scripts read, the reference packing reader, the fallback."""
 
+import importlib.util
 import json
 import subprocess
 import sys
@@ -174,3 +175,61 @@ def test_thread_ratio_times_one_run_in_quads_and_reports_each_count():
     for bad in (["--threads", "0,2"], ["--threads", "1"], ["--segment", "0"], ["--warm-up", "-1"], ["--packing", str(junk)]):
         r = subprocess.run([*script, *bad], capture_output=True, text=True)
         assert r.returncode == 2 and "error" in r.stderr and "Traceback" not in r.stderr
+
+
+FAKE_LMP = '''#!{python}
+"""Stands in for LAMMPS: checks the input it is given and prints a run's screen output."""
+import re, sys
+from pathlib import Path
+text = Path(sys.argv[sys.argv.index("-in") + 1]).read_text()
+assert "pair_style granular" in text and "fix top_wall top move linear 0.1 0.0 0.0" in text, text
+steps = int(re.search(r"^run (\\d+)$", text, re.M).group(1))
+data = Path(re.search(r"^read_data (\\S+)$", text, re.M).group(1)).read_text()
+atoms = int(re.search(r"^(\\d+) atoms$", data, re.M).group(1))
+if {fail}:
+    print("ERROR: a broken run", file=sys.stderr)
+    sys.exit(1)
+print("LAMMPS (fake 1)")
+print(f"         0   {{2 * atoms}}")
+print(f"     {{steps}}   {{atoms}}")
+print(f"Loop time of {{steps * 150e-6}} on 1 procs for {{steps}} steps with {{atoms}} atoms")
+'''
+
+
+def _fake_lmp(tmp_path, fail=False):
+    lmp = tmp_path / ("lmp_broken" if fail else "lmp")
+    lmp.write_text(FAKE_LMP.format(python=sys.executable, fail=fail))
+    lmp.chmod(0o755)
+    return lmp
+
+
+def test_lammps_data_file_holds_the_packing_exactly():
+    spec = importlib.util.spec_from_file_location("versus_lammps", Path(__file__).resolve().parents[1] / "bench" / "versus_lammps.py")
+    versus_lammps = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(versus_lammps)
+    packing = benchmark.read_packing(versus_lammps.PACKING)
+    lines = versus_lammps.lammps_data(packing).splitlines()
+    atoms = lines[lines.index("Atoms # sphere") + 2:][: len(packing.radii)]
+    rows = np.array([[float(c) for c in ln.split()] for ln in atoms])
+    assert np.array_equal(rows[:, 0], np.arange(1, 833))
+    assert np.array_equal(rows[:, 1], [versus_lammps.LAMMPS_TYPES[g] for g in packing.group_index])
+    assert np.array_equal(rows[:, 2], 2 * packing.radii) and np.array_equal(rows[:, 4:], packing.positions)
+    assert versus_lammps.parse_lammps("LAMMPS (x)\n 0 10\n 100 6\nLoop time of 0.5 on 1 procs for 100 steps with 2 atoms\n", 100) == (5000.0, 4.0, "x")
+
+
+def test_versus_lammps_times_both_codes_in_turns_and_refuses_what_it_cannot_run(tmp_path):
+    script = [sys.executable, str(Path(__file__).resolve().parents[1] / "bench" / "versus_lammps.py")]
+    r = subprocess.run([*script, "--lmp", str(_fake_lmp(tmp_path)), "--steps", "40", "--rounds", "2", "--json"],
+                       capture_output=True, text=True, check=True)
+    out = json.loads(r.stdout)
+    assert out["lammps_us_per_step"] == pytest.approx([150.0, 150.0]) and out["lammps_version"] == "fake 1"
+    assert out["lammps_contacts_per_step"] == pytest.approx((832 + 416) / 2)
+    ours = out["powderdamp_us_per_step"]
+    assert len(ours) == 2 and out["ratio_per_round"] == pytest.approx([150.0 / u for u in ours])
+    assert 200 < out["powderdamp_contacts_per_step"] < 2000
+    for bad in (["--lmp", str(tmp_path / "absent")], ["--rounds", "0"], ["--packing", str(tmp_path / "none.csv")]):
+        r = subprocess.run([*script, *bad], capture_output=True, text=True)
+        assert r.returncode == 2 and "error" in r.stderr and "Traceback" not in r.stderr
+    r = subprocess.run([*script, "--lmp", str(_fake_lmp(tmp_path, fail=True)), "--steps", "10", "--rounds", "1"],
+                       capture_output=True, text=True)
+    assert r.returncode == 1 and "LAMMPS run failed" in r.stderr and "a broken run" in r.stderr and "Traceback" not in r.stderr
