@@ -3,7 +3,7 @@
 The speed issue's goal is three times a general-purpose DEM code on the reference shear cell.
 This host's speed drifts by up to half from one minute to the next (docs/performance.md), so
 the two codes are timed in the same minutes: rounds of one LAMMPS run and one powderdamp run of
-the same steps on one core, in the order L P, P L, L P, … (a drift over two rounds cancels),
+the same steps (on one core unless `--threads`), in the order L P, P L, L P, … (a drift over two rounds cancels),
 and the ratio of the two times is taken within each round.
 
 LAMMPS runs the issue's simpler model on the same packing: `pair_style granular` with exact
@@ -11,14 +11,15 @@ JKR (E, ν and the work of adhesion Γ = 0.32 J/m² of powderdamp's one-Γ mater
 tangential spring with a Coulomb cap (μ = 0.3), no damping, no Hamaker, no rolling or twisting
 resistance; the bottom wall's spheres fixed, the top wall's moved at 0.1 m/s along x (`fix
 move`), wall–wall pairs excluded, the free spheres by `fix nve/sphere`; dt = 2 ns, a 4 µm
-neighbour skin, one MPI rank and one OpenMP thread. LAMMPS is not a dependency of powderdamp:
+neighbour skin, one OpenMP thread a rank. LAMMPS is not a dependency of powderdamp:
 give its `lmp` executable with `--lmp`, e.g. from `python3 -m venv /tmp/lammps &&
 /tmp/lammps/bin/pip install lammps mpich` (the wheel's `lmp`, which is what
 docs/performance.md's figures used):
 
     .venv/bin/python bench/versus_lammps.py --lmp /tmp/lammps/bin/lmp --rounds 4
 
-`--json` prints one object: `model`, `steps`, `rounds`, `lammps_version`,
+`--threads T` runs powderdamp on T threads and LAMMPS on T MPI ranks. `--json` prints one
+object: `model`, `threads`, `steps`, `rounds`, `lammps_version`,
 `lammps_us_per_step` and `powderdamp_us_per_step` (each round's, in order),
 `lammps_contacts_per_step` and `powderdamp_contacts_per_step` (each code's mean over the first
 round, sampled 20 times; LAMMPS counts overlapping pairs, powderdamp pairs in contact, α ≥ 0),
@@ -101,8 +102,8 @@ run {steps}
 def parse_lammps(text: str, steps: int) -> tuple[float, float, str]:
     """µs a step (the loop time), mean contacts (overlapping pairs) over the thermo rows and the
     version, from LAMMPS's screen output."""
-    loop = re.search(r"Loop time of ([0-9.eE+-]+) on (\d+) procs for (\d+) steps", text)
-    if loop is None or int(loop.group(3)) != steps:
+    loop = re.search(r"Loop time of ([0-9.eE+-]+) on \d+ procs for (\d+) steps", text)
+    if loop is None or int(loop.group(2)) != steps:
         raise RuntimeError("no 'Loop time of … for N steps' line for this run in LAMMPS's output")
     rows = re.findall(r"^\s*(\d+)\s+([0-9.eE+-]+)\s*$", text, flags=re.M)
     if not rows:
@@ -112,22 +113,22 @@ def parse_lammps(text: str, steps: int) -> tuple[float, float, str]:
     return float(loop.group(1)) / steps * 1e6, contacts, version.group(1) if version else "unknown"
 
 
-def run_lammps(lmp: str, packing: benchmark.PackingFile, steps: int) -> tuple[float, float, str]:
+def run_lammps(lmp: list[str], packing: benchmark.PackingFile, steps: int) -> tuple[float, float, str]:
     with tempfile.TemporaryDirectory(prefix="powderdamp-lammps-") as tmp:
         data = Path(tmp) / "shear_cell.data"
         data.write_text(lammps_data(packing))
         (Path(tmp) / "in.shear").write_text(lammps_input(str(data), steps))
         env = dict(os.environ, OMP_NUM_THREADS="1")
-        r = subprocess.run([lmp, "-in", "in.shear", "-log", "none"], cwd=tmp, env=env, capture_output=True, text=True)
+        r = subprocess.run([*lmp, "-in", "in.shear", "-log", "none"], cwd=tmp, env=env, capture_output=True, text=True)
         if r.returncode != 0:
             tail = "\n".join((r.stdout + r.stderr).strip().splitlines()[-5:])
-            raise RuntimeError(f"{lmp} exited with {r.returncode}:\n{tail}")
+            raise RuntimeError(f"{' '.join(lmp)} exited with {r.returncode}:\n{tail}")
         return parse_lammps(r.stdout, steps)
 
 
-def run_powderdamp(packing: benchmark.PackingFile, model: str, steps: int) -> tuple[float, float]:
+def run_powderdamp(packing: benchmark.PackingFile, model: str, steps: int, threads: int) -> tuple[float, float]:
     s = benchmark.build(packing, model)
-    s.set_threads(1)
+    s.set_threads(threads)
     t0 = time.perf_counter()
     rec = s.run(steps, record_every=max(1, steps // 20))
     return (time.perf_counter() - t0) / steps * 1e6, float(np.mean(rec["n_contacts"]))
@@ -147,12 +148,20 @@ def main() -> None:
     p.add_argument("--model", choices=benchmark.MODELS, default="one-gamma", help="powderdamp's model (default one-gamma)")
     p.add_argument("--steps", type=at_least_one, default=20000, help="steps of each run (default 20000, the reference window)")
     p.add_argument("--rounds", type=at_least_one, default=4, help="rounds of one run of each code (default 4)")
+    p.add_argument("--threads", type=at_least_one, default=1,
+                   help="powderdamp's threads and LAMMPS's MPI ranks (`mpirun -np T`, the mpirun beside --lmp or on PATH; default 1)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     a = p.parse_args()
     lmp = shutil.which(a.lmp)
     if lmp is None:
         p.error(f"--lmp: no LAMMPS executable {a.lmp!r} (install one with `python3 -m venv /tmp/lammps && "
                 "/tmp/lammps/bin/pip install lammps mpich`, then give --lmp /tmp/lammps/bin/lmp)")
+    command = [lmp]
+    if a.threads > 1:
+        mpirun = shutil.which("mpirun", path=str(Path(lmp).parent)) or shutil.which("mpirun")
+        if mpirun is None:
+            p.error(f"--threads {a.threads}: no mpirun beside {lmp} or on PATH to start LAMMPS's ranks")
+        command = [mpirun, "-np", str(a.threads), lmp]
     if not a.packing.is_file():
         p.error(f"--packing: no file {a.packing}")
     try:
@@ -164,13 +173,13 @@ def main() -> None:
         for code in ("LP" if k % 2 == 0 else "PL"):
             if code == "L":
                 try:
-                    us, c, version = run_lammps(lmp, packing, a.steps)
+                    us, c, version = run_lammps(command, packing, a.steps)
                 except RuntimeError as e:
                     sys.exit(f"error: LAMMPS run failed: {e}")
                 lammps_us.append(us)
                 contacts.setdefault("lammps", c)
             else:
-                us, c = run_powderdamp(packing, a.model, a.steps)
+                us, c = run_powderdamp(packing, a.model, a.steps, a.threads)
                 ours_us.append(us)
                 contacts.setdefault("powderdamp", c)
             if not a.json:
@@ -178,6 +187,7 @@ def main() -> None:
     ratios = [lu / pu for lu, pu in zip(lammps_us, ours_us)]
     out = {
         "model": a.model,
+        "threads": a.threads,
         "steps": a.steps,
         "rounds": a.rounds,
         "lammps_version": version,
@@ -192,7 +202,7 @@ def main() -> None:
         json.dump(out, sys.stdout)
         print()
         return
-    print(f"{a.packing}: {a.steps} steps, {a.rounds} rounds, one core; LAMMPS {version} (JKR, Mindlin, Coulomb cap) "
+    print(f"{a.packing}: {a.steps} steps, {a.rounds} rounds, {a.threads} thread(s) / rank(s); LAMMPS {version} (JKR, Mindlin, Coulomb cap) "
           f"against powderdamp {a.model}")
     print(f"LAMMPS:     median {statistics.median(lammps_us):.1f} µs/step, {contacts['lammps']:.0f} overlapping pairs a step")
     print(f"powderdamp: median {statistics.median(ours_us):.1f} µs/step, {contacts['powderdamp']:.0f} contacts a step")

@@ -233,3 +233,12 @@ def test_versus_lammps_times_both_codes_in_turns_and_refuses_what_it_cannot_run(
     r = subprocess.run([*script, "--lmp", str(_fake_lmp(tmp_path, fail=True)), "--steps", "10", "--rounds", "1"],
                        capture_output=True, text=True)
     assert r.returncode == 1 and "LAMMPS run failed" in r.stderr and "a broken run" in r.stderr and "Traceback" not in r.stderr
+    # On two threads LAMMPS runs on two ranks, by the mpirun beside its executable.
+    two = [*script, "--lmp", str(tmp_path / "lmp"), "--steps", "20", "--rounds", "1", "--threads", "2", "--json"]
+    r = subprocess.run(two, capture_output=True, text=True)
+    assert r.returncode == 2 and "no mpirun" in r.stderr
+    mpirun = tmp_path / "mpirun"
+    mpirun.write_text(f"#!/bin/sh\n[ \"$1 $2\" = \"-np 2\" ] && echo ranks $2 >> {tmp_path / 'ranks'} && shift 2 && exec \"$@\"\nexit 3\n")
+    mpirun.chmod(0o755)
+    out = json.loads(subprocess.run(two, capture_output=True, text=True, check=True).stdout)
+    assert out["threads"] == 2 and (tmp_path / "ranks").read_text() == "ranks 2\n"
