@@ -53,7 +53,8 @@ def run_once(path: Path, args: argparse.Namespace) -> list[float]:
     return json.loads(out.stdout)["us_per_step_runs"]
 
 
-def main() -> None:
+def parser() -> argparse.ArgumentParser:
+    """The script's options (the documentation's examples are parsed by it in the tests)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("builds", nargs="*", metavar="NAME=DIR", help="a name and a directory made by --keep")
     p.add_argument("--keep", type=Path, metavar="DIR", help="copy the current build to DIR and stop")
@@ -64,6 +65,11 @@ def main() -> None:
     p.add_argument("--repeats", type=int, default=5, help="runs per build and round (default 5)")
     p.add_argument("--rounds", type=int, default=3, help="rounds over the builds (default 3)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    return p
+
+
+def main() -> None:
+    p = parser()
     args = p.parse_args()
     if args.keep:
         return keep(args.keep)

@@ -36,7 +36,8 @@ def positive(text: str) -> float:
     return value
 
 
-def main() -> None:
+def parser() -> argparse.ArgumentParser:
+    """The script's options (the documentation's examples are parsed by it in the tests)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--packing", type=Path, default=PACKING, help="packing file (default: the reference case)")
     p.add_argument("--model", choices=benchmark.MODELS, default="default")
@@ -46,6 +47,11 @@ def main() -> None:
     p.add_argument("--start", type=Path, help="a state saved by --save to go on from")
     p.add_argument("--save", type=Path, metavar="DIR", help="write the state after each segment to DIR")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    return p
+
+
+def main() -> None:
+    p = parser()
     a = p.parse_args()
     if a.threads < 1:
         p.error(f"--threads must be >= 1, got {a.threads}")

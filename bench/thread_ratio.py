@@ -52,7 +52,8 @@ def quartile(values: list[float]) -> float:
     return sorted(values)[len(values) // 4]
 
 
-def main() -> None:
+def parser() -> argparse.ArgumentParser:
+    """The script's options (the documentation's examples are parsed by it in the tests)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--packing", type=Path, default=PACKING, help="packing file (default: the reference case)")
     p.add_argument("--model", choices=benchmark.MODELS, default="one-gamma")
@@ -61,6 +62,11 @@ def main() -> None:
     p.add_argument("--quads", type=at_least_one, default=20, help="quads A B B A of segments (default 20)")
     p.add_argument("--warm-up", type=int, default=200, help="untimed steps before the first segment (default 200)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    return p
+
+
+def main() -> None:
+    p = parser()
     a = p.parse_args()
     if not a.packing.is_file():
         p.error(f"--packing: no file {a.packing}")

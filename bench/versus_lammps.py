@@ -141,7 +141,8 @@ def at_least_one(text: str) -> int:
     return value
 
 
-def main() -> None:
+def parser() -> argparse.ArgumentParser:
+    """The script's options (the documentation's examples are parsed by it in the tests)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--lmp", default="lmp", help="the LAMMPS executable (default: `lmp` on PATH)")
     p.add_argument("--packing", type=Path, default=PACKING, help="packing file (default: the reference case)")
@@ -151,6 +152,11 @@ def main() -> None:
     p.add_argument("--threads", type=at_least_one, default=1,
                    help="powderdamp's threads and LAMMPS's MPI ranks (`mpirun -np T`, the mpirun beside --lmp or on PATH; default 1)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    return p
+
+
+def main() -> None:
+    p = parser()
     a = p.parse_args()
     lmp = shutil.which(a.lmp)
     if lmp is None:
