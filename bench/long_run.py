@@ -25,8 +25,7 @@ from pathlib import Path
 from powderdamp import benchmark
 from powderdamp.system import System
 
-ROOT = Path(__file__).resolve().parent.parent
-PACKING = ROOT / "bench" / "data" / benchmark.PACKING_NAME
+PACKING = benchmark.default_packing()
 
 
 def positive(text: str) -> float:
@@ -39,7 +38,7 @@ def positive(text: str) -> float:
 def parser() -> argparse.ArgumentParser:
     """The script's options (the documentation's examples are parsed by it in the tests)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--packing", type=Path, default=PACKING, help="packing file (default: the reference case)")
+    p.add_argument("--packing", type=Path, default=PACKING, required=PACKING is None, help="packing file (default: the reference case)")
     p.add_argument("--model", choices=benchmark.MODELS, default="default")
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--until", type=positive, required=True, help="simulated time to stop at, s")

@@ -26,8 +26,7 @@ from pathlib import Path
 
 from powderdamp import benchmark
 
-ROOT = Path(__file__).resolve().parent.parent
-PACKING = ROOT / "bench" / "data" / benchmark.PACKING_NAME
+PACKING = benchmark.default_packing()
 QUAD = "ABBA"
 
 
@@ -55,7 +54,7 @@ def quartile(values: list[float]) -> float:
 def parser() -> argparse.ArgumentParser:
     """The script's options (the documentation's examples are parsed by it in the tests)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--packing", type=Path, default=PACKING, help="packing file (default: the reference case)")
+    p.add_argument("--packing", type=Path, default=PACKING, required=PACKING is None, help="packing file (default: the reference case)")
     p.add_argument("--model", choices=benchmark.MODELS, default="one-gamma")
     p.add_argument("--threads", type=thread_counts, default=(1, 2), metavar="A,B", help="the two thread counts (default 1,2)")
     p.add_argument("--segment", type=at_least_one, default=1000, help="steps per timed segment (default 1000)")

@@ -44,8 +44,7 @@ import numpy as np
 
 from powderdamp import benchmark
 
-ROOT = Path(__file__).resolve().parent.parent
-PACKING = ROOT / "bench" / "data" / benchmark.PACKING_NAME
+PACKING = benchmark.default_packing()
 SKIN = 4e-6
 """LAMMPS neighbour skin, m (a tenth of the smallest free radius)."""
 LAMMPS_TYPES = {0: 1, 1: 2, -1: 3}
@@ -145,7 +144,7 @@ def parser() -> argparse.ArgumentParser:
     """The script's options (the documentation's examples are parsed by it in the tests)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--lmp", default="lmp", help="the LAMMPS executable (default: `lmp` on PATH)")
-    p.add_argument("--packing", type=Path, default=PACKING, help="packing file (default: the reference case)")
+    p.add_argument("--packing", type=Path, default=PACKING, required=PACKING is None, help="packing file (default: the reference case)")
     p.add_argument("--model", choices=benchmark.MODELS, default="one-gamma", help="powderdamp's model (default one-gamma)")
     p.add_argument("--steps", type=at_least_one, default=20000, help="steps of each run (default 20000, the reference window)")
     p.add_argument("--rounds", type=at_least_one, default=4, help="rounds of one run of each code (default 4)")
