@@ -49,12 +49,12 @@ SKIN = 4e-6
 """LAMMPS neighbour skin, m (a tenth of the smallest free radius)."""
 LAMMPS_TYPES = {0: 1, 1: 2, -1: 3}
 """powderdamp group index (bottom wall, top wall, free) -> LAMMPS atom type."""
-DENSITY = 2700.0
 
 
 def lammps_data(packing: benchmark.PackingFile) -> str:
     """The packing as a LAMMPS data file (`atom_style sphere`: id type diameter density x y z)."""
     d = packing.domain
+    density = benchmark.material_and_model("one-gamma")[0].density  # the benchmark's one material
     ylo = float(np.min(packing.positions[:, 1] - packing.radii)) - SKIN
     yhi = float(np.max(packing.positions[:, 1] + packing.radii)) + SKIN
     n = len(packing.radii)
@@ -63,7 +63,7 @@ def lammps_data(packing: benchmark.PackingFile) -> str:
              "", "Atoms # sphere", ""]
     for k in range(n):
         x, y, z = (float(c) for c in packing.positions[k])
-        lines.append(f"{k + 1} {LAMMPS_TYPES[int(packing.group_index[k])]} {2.0 * float(packing.radii[k])!r} {DENSITY!r} {x!r} {y!r} {z!r}")
+        lines.append(f"{k + 1} {LAMMPS_TYPES[int(packing.group_index[k])]} {2.0 * float(packing.radii[k])!r} {density!r} {x!r} {y!r} {z!r}")
     lines += ["", "Velocities", ""]
     for k in range(n):
         v = [float(c) for c in (*packing.velocities[k], *packing.omegas[k])]

@@ -214,6 +214,7 @@ def test_lammps_data_file_holds_the_packing_exactly():
     assert np.array_equal(rows[:, 0], np.arange(1, 833))
     assert np.array_equal(rows[:, 1], [versus_lammps.LAMMPS_TYPES[g] for g in packing.group_index])
     assert np.array_equal(rows[:, 2], 2 * packing.radii) and np.array_equal(rows[:, 4:], packing.positions)
+    assert np.all(rows[:, 3] == benchmark.material_and_model("one-gamma")[0].density)
     assert versus_lammps.parse_lammps("LAMMPS (x)\n 0 10\n 100 6\nLoop time of 0.5 on 1 procs for 100 steps with 2 atoms\n", 100) == (5000.0, 4.0, "x")
 
 
