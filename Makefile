@@ -8,7 +8,7 @@ STAMP   := $(VENV)/.powderdamp-installed
 SOURCES := $(shell find crates python -name '*.rs' -o -name '*.py' -o -name '*.pyi' -o -name 'Cargo.toml' 2>/dev/null) pyproject.toml Cargo.toml Cargo.lock
 RUN_DIR ?= runs/default
 
-.PHONY: run test test-rust test-python validate bench clean
+.PHONY: run test test-rust test-python validate bench versus clean
 
 $(VENV)/.deps: requirements.lock
 	$(PYTHON) -m venv $(VENV)
@@ -41,5 +41,17 @@ bench: $(STAMP)
 	for m in one-gamma default; do for t in 1 2; do $(VENV)/bin/powderdamp bench --model $$m --threads $$t; done; done
 	cargo bench --locked -p powderdamp-bench
 
+# The reference case in LAMMPS and in powderdamp, in turns (bench/versus_lammps.py): LAMMPS goes
+# into .venv-lammps from bench/lammps.lock; VERSUS_ARGS passes options (e.g. --model default).
+LAMMPS_VENV := .venv-lammps
+VERSUS_ARGS ?=
+$(LAMMPS_VENV)/.installed: bench/lammps.lock
+	$(PYTHON) -m venv $(LAMMPS_VENV)
+	$(LAMMPS_VENV)/bin/python -m pip install --quiet --only-binary :all: --require-hashes -r bench/lammps.lock
+	touch $@
+
+versus: $(STAMP) $(LAMMPS_VENV)/.installed
+	$(PY) bench/versus_lammps.py --lmp $(LAMMPS_VENV)/bin/lmp $(VERSUS_ARGS)
+
 clean:
-	rm -rf $(VENV) target runs
+	rm -rf $(VENV) $(LAMMPS_VENV) target runs

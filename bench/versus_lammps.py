@@ -118,7 +118,10 @@ def run_lammps(lmp: list[str], packing: benchmark.PackingFile, steps: int) -> tu
         data.write_text(lammps_data(packing))
         (Path(tmp) / "in.shear").write_text(lammps_input(str(data), steps))
         env = dict(os.environ, OMP_NUM_THREADS="1")
-        r = subprocess.run([*lmp, "-in", "in.shear", "-log", "none"], cwd=tmp, env=env, capture_output=True, text=True)
+        try:
+            r = subprocess.run([*lmp, "-in", "in.shear", "-log", "none"], cwd=tmp, env=env, capture_output=True, text=True)
+        except OSError as e:
+            raise RuntimeError(f"{' '.join(lmp)} could not be started: {e}") from None
         if r.returncode != 0:
             tail = "\n".join((r.stdout + r.stderr).strip().splitlines()[-5:])
             raise RuntimeError(f"{' '.join(lmp)} exited with {r.returncode}:\n{tail}")
@@ -157,16 +160,17 @@ def parser() -> argparse.ArgumentParser:
 def main() -> None:
     p = parser()
     a = p.parse_args()
-    lmp = shutil.which(a.lmp)
+    lmp = shutil.which(a.lmp)  # absolute below: LAMMPS runs in a directory of its own
     if lmp is None:
         p.error(f"--lmp: no LAMMPS executable {a.lmp!r} (install one with `python3 -m venv /tmp/lammps && "
                 "/tmp/lammps/bin/pip install lammps mpich`, then give --lmp /tmp/lammps/bin/lmp)")
+    lmp = os.path.abspath(lmp)
     command = [lmp]
     if a.threads > 1:
         mpirun = shutil.which("mpirun", path=str(Path(lmp).parent)) or shutil.which("mpirun")
         if mpirun is None:
             p.error(f"--threads {a.threads}: no mpirun beside {lmp} or on PATH to start LAMMPS's ranks")
-        command = [mpirun, "-np", str(a.threads), lmp]
+        command = [os.path.abspath(mpirun), "-np", str(a.threads), lmp]
     if not a.packing.is_file():
         p.error(f"--packing: no file {a.packing}")
     try:

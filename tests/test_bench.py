@@ -220,8 +220,10 @@ def test_lammps_data_file_holds_the_packing_exactly():
 
 def test_versus_lammps_times_both_codes_in_turns_and_refuses_what_it_cannot_run(tmp_path):
     script = [sys.executable, str(Path(__file__).resolve().parents[1] / "bench" / "versus_lammps.py")]
-    r = subprocess.run([*script, "--lmp", str(_fake_lmp(tmp_path)), "--steps", "40", "--rounds", "2", "--json"],
-                       capture_output=True, text=True, check=True)
+    _fake_lmp(tmp_path)
+    # A relative --lmp is taken from where the script was started (LAMMPS runs elsewhere).
+    r = subprocess.run([*script, "--lmp", "./lmp", "--steps", "40", "--rounds", "2", "--json"],
+                       capture_output=True, text=True, check=True, cwd=tmp_path)
     out = json.loads(r.stdout)
     assert out["lammps_us_per_step"] == pytest.approx([150.0, 150.0]) and out["lammps_version"] == "fake 1"
     assert out["lammps_contacts_per_step"] == pytest.approx((832 + 416) / 2)
