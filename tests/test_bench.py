@@ -230,9 +230,12 @@ def test_versus_lammps_times_both_codes_in_turns_and_refuses_what_it_cannot_run(
     ours = out["powderdamp_us_per_step"]
     assert len(ours) == 2 and out["ratio_per_round"] == pytest.approx([150.0 / u for u in ours])
     assert 200 < out["powderdamp_contacts_per_step"] < 2000
-    for bad in (["--lmp", str(tmp_path / "absent")], ["--rounds", "0"], ["--packing", str(tmp_path / "none.csv")]):
+    lmp = str(tmp_path / "lmp")
+    for bad, option in ((["--lmp", str(tmp_path / "absent")], "--lmp"), (["--lmp", lmp, "--rounds", "0"], "--rounds"),
+                        (["--lmp", lmp, "--packing", str(tmp_path / "none.csv")], "--packing")):
         r = subprocess.run([*script, *bad], capture_output=True, text=True)
-        assert r.returncode == 2 and "error" in r.stderr and "Traceback" not in r.stderr
+        assert r.returncode == 2 and (f"error: argument {option}" in r.stderr or f"error: {option}" in r.stderr), r.stderr
+        assert "Traceback" not in r.stderr
     r = subprocess.run([*script, "--lmp", str(_fake_lmp(tmp_path, fail=True)), "--steps", "10", "--rounds", "1"],
                        capture_output=True, text=True)
     assert r.returncode == 1 and "LAMMPS run failed" in r.stderr and "a broken run" in r.stderr and "Traceback" not in r.stderr
