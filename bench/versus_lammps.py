@@ -3,8 +3,9 @@
 The speed issue's goal is three times a general-purpose DEM code on the reference shear cell.
 This host's speed drifts by up to half from one minute to the next (docs/performance.md), so
 the two codes are timed in the same minutes: rounds of one LAMMPS run and one powderdamp run of
-the same steps (on one core unless `--threads`), in the order L P, P L, L P, … (a drift over two rounds cancels),
-and the ratio of the two times is taken within each round.
+the same steps (on one core unless `--threads`; powderdamp's run as `powderdamp bench` times
+it, `benchmark.run_benchmark`), in the order L P, P L, L P, … (a drift over two rounds
+cancels), and the ratio of the two times is taken within each round.
 
 LAMMPS runs the issue's simpler model on the same packing: `pair_style granular` with exact
 JKR (E, ν and the work of adhesion Γ = 0.32 J/m² of powderdamp's one-Γ material), a Mindlin
@@ -37,7 +38,6 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -128,14 +128,6 @@ def run_lammps(lmp: list[str], packing: benchmark.PackingFile, steps: int) -> tu
         return parse_lammps(r.stdout, steps)
 
 
-def run_powderdamp(packing: benchmark.PackingFile, model: str, steps: int, threads: int) -> tuple[float, float]:
-    s = benchmark.build(packing, model)
-    s.set_threads(threads)
-    t0 = time.perf_counter()
-    rec = s.run(steps, record_every=max(1, steps // 20))
-    return (time.perf_counter() - t0) / steps * 1e6, float(np.mean(rec["n_contacts"]))
-
-
 def at_least_one(text: str) -> int:
     value = int(text)
     if value < 1:
@@ -188,7 +180,8 @@ def main() -> None:
                 lammps_us.append(us)
                 contacts.setdefault("lammps", c)
             else:
-                us, c = run_powderdamp(packing, a.model, a.steps, a.threads)
+                r = benchmark.run_benchmark(packing, str(a.packing), a.steps, a.threads, a.model, repeats=1)
+                us, c = r.us_per_step, r.contacts_per_step
                 ours_us.append(us)
                 contacts.setdefault("powderdamp", c)
             if not a.json:
