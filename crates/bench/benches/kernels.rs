@@ -114,7 +114,7 @@ fn pairs_in_lanes(cr: &mut Criterion) {
         b.iter(|| {
             k += 1;
             let g: [PairGeometry; LANES] = std::array::from_fn(|l| geometry(k, l));
-            let (f, _) = lanes::steady(&model, [&c; LANES], std::array::from_fn(|l| black_box(&g[l])), &mut s);
+            let (f, _) = lanes::steady(&model, [&c; LANES], std::array::from_fn(|l| black_box(&g[l])), &mut s, false);
             f[0].p_contact
         })
     });

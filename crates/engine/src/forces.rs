@@ -222,13 +222,29 @@ fn geometry(x: &ForceInputs, key: [u32; 2], s: &contact::PairState, r: &mut Pair
     true
 }
 
-/// Steady contacts of a block waiting for a full set of lanes.
+/// Contacts of a block waiting for a full set of lanes: steady ones, or (`reverse`) those
+/// reversing their branch ([`lanes::pair_reverses`]).
 struct LaneQueue {
     pairs: [usize; LANES],
     len: usize,
+    reverse: bool,
 }
 
 impl LaneQueue {
+    fn new(reverse: bool) -> Self {
+        LaneQueue { pairs: [0; LANES], len: 0, reverse }
+    }
+
+    /// Queue pair `k`, and evaluate the queue when it is full.
+    #[inline]
+    fn push(&mut self, k: usize, x: &ForceInputs, constants: &[PairConstants], states: &mut [contact::PairState], work: &mut [PairWork]) {
+        self.pairs[self.len] = k;
+        self.len += 1;
+        if self.len == LANES {
+            self.flush(x, constants, states, work);
+        }
+    }
+
     /// Evaluate the queued pairs in lanes (the queue padded with its last pair); a pair the
     /// lanes hand back goes through [`contact::interact`].
     fn flush(&mut self, x: &ForceInputs, constants: &[PairConstants], states: &mut [contact::PairState], work: &mut [PairWork]) {
@@ -249,7 +265,7 @@ impl LaneQueue {
             g[l] = &work[k[l]].g;
         }
         // The lanes read the states where they are and hand back what changed.
-        let out = lanes::steady_lanes(x.model, c, g, s);
+        let out = lanes::steady_lanes(x.model, c, g, s, self.reverse);
         for l in 0..self.len {
             let k = k[l];
             if out.ok[l] {
@@ -266,9 +282,9 @@ impl LaneQueue {
 
 /// Evaluate one block of pairs into `results` (and the scratch `work`), with the totals of
 /// each chunk of [`PAIR_CHUNK`] pairs in `sums`. First pass: the geometry of every pair, the
-/// laws of each pair within reach, steady contacts [`LANES`] at a time
-/// ([`contact::lanes`], where the model allows), the others one by one; second pass: the
-/// results and the totals, in pair order.
+/// laws of each pair within reach, steady contacts and (apart) contacts reversing their branch
+/// [`LANES`] at a time ([`contact::lanes`], where the model allows), the others one by one;
+/// second pass: the results and the totals, in pair order.
 #[allow(clippy::too_many_arguments)]
 fn evaluate_block(
     x: &ForceInputs,
@@ -285,7 +301,7 @@ fn evaluate_block(
     sums.fill(PairSums::default());
     let use_lanes = lanes::model_takes_lanes(x.model);
     let mut n_within = 0;
-    let mut queue = LaneQueue { pairs: [0; LANES], len: 0 };
+    let (mut queue, mut reversing) = (LaneQueue::new(false), LaneQueue::new(true));
     let skips = !slack.is_empty();
     for k in 0..states.len() {
         if skips && idle[k] {
@@ -303,10 +319,10 @@ fn evaluate_block(
         within_list[n_within] = k as u32;
         n_within += 1;
         if use_lanes && lanes::pair_takes_lanes(&constants[k], &states[k]) {
-            queue.pairs[queue.len] = k;
-            queue.len += 1;
-            if queue.len == LANES {
-                queue.flush(x, constants, states, work);
+            if lanes::pair_reverses(x.model, &constants[k], work[k].g.alpha, &states[k]) {
+                reversing.push(k, x, constants, states, work);
+            } else {
+                queue.push(k, x, constants, states, work);
             }
         } else if contact::is_apart(&work[k].g, &states[k]) {
             work[k].f = contact::apart(x.model, &constants[k], work[k].g.alpha, &mut states[k]);
@@ -316,6 +332,7 @@ fn evaluate_block(
         }
     }
     queue.flush(x, constants, states, work);
+    reversing.flush(x, constants, states, work);
     // The pairs within reach, in pair order, each chunk's totals summed in a local (kept in
     // registers) from its default, as they would be in place.
     let mut chunk = 0;

@@ -61,7 +61,8 @@ fn check(model: ContactModel, seed: u64) {
     let shape: Vec<[f64; 5]> = (0..paths)
         .map(|_| [rng.sym() * 0.3, 0.2 + 1.5 * rng.next(), 50.0 + 400.0 * rng.next(), 1e-3 * rng.next(), rng.next()])
         .collect();
-    let (mut taken, mut offered) = (0usize, 0usize);
+    // (offered, taken) of the steady lanes and of the reversing ones.
+    let mut counts = [(0usize, 0usize); 2];
     for step in 0..3000 {
         let mut geo = Vec::with_capacity(paths);
         for k in 0..paths {
@@ -76,22 +77,33 @@ fn check(model: ContactModel, seed: u64) {
             let slip = [s * rng.sym(), s * rng.sym(), s * rng.sym()];
             geo.push(PairGeometry { n, alpha, slip, v_n: 0.01 * rng.sym(), dt });
         }
-        // The pairs in contact go through the lanes, LANES at a time; the scalar law is the
-        // reference for every one of them and advances the paths.
+        // The pairs in contact go through the lanes, LANES at a time, those reversing their
+        // branch apart; the scalar law is the reference for every one of them and advances
+        // the paths.
         let ready: Vec<usize> =
             (0..paths).filter(|&k| lanes::pair_takes_lanes(&consts[k], &states[k])).collect();
-        for group in ready.chunks(LANES) {
-            let idx: [usize; LANES] = std::array::from_fn(|l| group[l.min(group.len() - 1)]);
-            let mut s: [PairState; LANES] = std::array::from_fn(|l| states[idx[l]]);
-            let (f, ok) = lanes::steady(&model, std::array::from_fn(|l| &consts[idx[l]]), std::array::from_fn(|l| &geo[idx[l]]), &mut s);
-            for l in 0..group.len() {
-                let k = idx[l];
-                let mut scalar = states[k];
-                let fs = contact::interact(&model, &consts[k], &geo[k], &mut scalar);
-                offered += 1;
-                if ok[l] {
-                    taken += 1;
-                    assert_eq!(bits(&f[l], &s[l]), bits(&fs, &scalar), "pair {k} at step {step}");
+        for reverse in [false, true] {
+            let group_of: Vec<usize> = ready
+                .iter()
+                .copied()
+                .filter(|&k| lanes::pair_reverses(&model, &consts[k], geo[k].alpha, &states[k]) == reverse)
+                .collect();
+            for group in group_of.chunks(LANES) {
+                let idx: [usize; LANES] = std::array::from_fn(|l| group[l.min(group.len() - 1)]);
+                let mut s: [PairState; LANES] = std::array::from_fn(|l| states[idx[l]]);
+                let c = std::array::from_fn(|l| &consts[idx[l]]);
+                let (f, ok) = lanes::steady(&model, c, std::array::from_fn(|l| &geo[idx[l]]), &mut s, reverse);
+                for l in 0..group.len() {
+                    let k = idx[l];
+                    let mut scalar = states[k];
+                    let fs = contact::interact(&model, &consts[k], &geo[k], &mut scalar);
+                    let count = &mut counts[reverse as usize];
+                    count.0 += 1;
+                    if ok[l] {
+                        count.1 += 1;
+                        assert_eq!(fs.reversals, reverse as u32, "pair {k} at step {step}: a reversal as the queue said");
+                        assert_eq!(bits(&f[l], &s[l]), bits(&fs, &scalar), "pair {k} at step {step} (reversing: {reverse})");
+                    }
                 }
             }
         }
@@ -99,8 +111,13 @@ fn check(model: ContactModel, seed: u64) {
             contact::interact(&model, &consts[k], &geo[k], &mut states[k]);
         }
     }
+    let [(offered, taken), (reversing, reversed)] = counts;
     assert!(offered > 20_000, "the paths must keep contacts: {offered} offered");
     assert!(taken as f64 > 0.8 * offered as f64, "the lanes took only {taken} of {offered}");
+    // Reversals are rare (the dead band holds most turns): enough to compare, most taken.
+    assert!(reversing > 200, "the paths must reverse: {reversing} reversals offered");
+    assert!(reversed as f64 > 0.8 * reversing as f64, "the reversing lanes took only {reversed} of {reversing}");
+    eprintln!("seed {seed}: steady {taken}/{offered}, reversing {reversed}/{reversing}");
 }
 
 #[test]

@@ -8,10 +8,13 @@
 //! the cube root, paper eqs. 8–10) converge as they do from one step to the next. Every lane
 //! does the arithmetic of the scalar laws ([`super::hysteresis`], [`super::jkr`],
 //! [`super::thornton_yin`]) operation for operation, with the branches of those laws turned
-//! into selections: a lane's result is the scalar result to the last bit. A lane that leaves
-//! the steady path (a reversal, a break, a root the warm start does not reach) is reported, and
-//! the pair loop evaluates it with [`super::interact`] from the table's state, which the lanes
-//! never write (tests/lanes.rs compares both on random contacts).
+//! into selections: a lane's result is the scalar result to the last bit. Contacts that
+//! reverse their branch this step ([`pair_reverses`], tested on the state before the step) go
+//! to the lanes together, eight at a time, through the same kernel with the reversal's three
+//! roots (`hysteresis::reversal`) in place of the one. A lane that leaves its path (a break, a
+//! root the warm start does not reach) is reported, and the pair loop evaluates it with
+//! [`super::interact`] from the table's state, which the lanes never write (tests/lanes.rs
+//! compares both on random contacts).
 
 use super::hysteresis::Branch;
 use super::{ContactModel, Hysteresis, Losses, PairConstants, PairForces, PairGeometry, PairState, Separation, TangentialLaw};
@@ -29,6 +32,9 @@ pub const LANES: usize = 8;
 /// Newton steps the lanes take from the warm start before a lane is handed back.
 #[cfg(target_arch = "x86_64")]
 const NEWTON_STEPS: usize = 6;
+/// Newton steps of a reversal's roots, whose guess is the other curve's radius.
+#[cfg(target_arch = "x86_64")]
+const REVERSAL_NEWTON_STEPS: usize = 16;
 /// Halley steps of the cube root before a lane is handed back (as `jkr::cbrt_near`).
 #[cfg(target_arch = "x86_64")]
 const HALLEY_STEPS: usize = 8;
@@ -111,6 +117,20 @@ pub fn pair_takes_lanes(c: &PairConstants, s: &PairState) -> bool {
     s.normal.in_contact && c.curve_a.w > 0.0 && c.curve_r.w > 0.0 && c.friction > 0.0
 }
 
+/// Whether a pair that goes to the lanes ([`pair_takes_lanes`]) at approach `alpha` reverses
+/// its switch-mode branch this step (`hysteresis::advance`: unloaded past the dead band, or
+/// reloaded past it where the Γa curve exists): such pairs go to the lanes together
+/// ([`steady_lanes`] with `reverse`).
+#[inline]
+pub fn pair_reverses(model: &ContactModel, c: &PairConstants, alpha: f64, s: &PairState) -> bool {
+    let band = model.reversal_band * c.alpha_f_r;
+    let n = &s.normal;
+    match n.branch {
+        Branch::Loading => alpha < n.alpha_turn.max(alpha) - band,
+        Branch::Unloading => alpha > n.alpha_turn.min(alpha) + band && alpha >= c.curve_a.alpha_min(),
+    }
+}
+
 #[cfg(target_arch = "x86_64")]
 /// The root finder's constants of each lane's JKR curve (`jkr::JkrCurve`).
 struct Curves {
@@ -118,6 +138,31 @@ struct Curves {
     c: F8,
     t_m: F8,
     alpha_min: F8,
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Curves {
+    /// Each lane's curve of the two of its pair, Γa where `on_a` is set.
+    #[inline(always)]
+    fn of(c: &[&PairConstants; LANES], on_a: &[bool; LANES]) -> Curves {
+        let curve = |l: usize| if on_a[l] { &c[l].curve_a } else { &c[l].curve_r };
+        Curves {
+            inv_r: F8::from_fn(|l| curve(l).inv_r),
+            c: F8::from_fn(|l| curve(l).c),
+            t_m: F8::from_fn(|l| curve(l).t_m),
+            alpha_min: F8::from_fn(|l| curve(l).alpha_min),
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+/// The stored normal energy `U_el(a, α) − wπa²` (`jkr::elastic_energy`, the powers as
+/// written out there).
+#[inline(always)]
+fn stored_energy(a: F8, alpha: F8, w: F8, r: F8, e: F8) -> F8 {
+    let a2 = a * a;
+    let elastic = e * (a * alpha * alpha - 2.0 / 3.0 * (a * a2) * alpha / r + a * (a2 * a2) / (5.0 * r * r));
+    elastic - w * PI * a * a
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -139,9 +184,9 @@ fn slope(t: F8, inv_r: F8, c: F8) -> F8 {
 #[cfg(target_arch = "x86_64")]
 /// The displacement-stable JKR radius of each lane's curve (`JkrCurve::stable_radius` from
 /// the warm start `guess`), and whether the lane converged as the scalar root finder does
-/// within [`NEWTON_STEPS`] steps.
+/// within `steps` steps.
 #[inline(always)]
-fn stable_radius(k: &Curves, alpha: F8, guess: F8) -> (F8, M8) {
+fn stable_radius(k: &Curves, alpha: F8, guess: F8, steps: usize) -> (F8, M8) {
     let (inv_r, c, t_m) = (k.inv_r, k.c, k.t_m);
     let g = |t: F8| quartic(t, inv_r, c, alpha);
     let gp = |t: F8| slope(t, inv_r, c);
@@ -160,7 +205,7 @@ fn stable_radius(k: &Curves, alpha: F8, guess: F8) -> (F8, M8) {
         ok = ok.and_not(gt.lt(zero));
     }
     let mut active = ok;
-    for _ in 0..NEWTON_STEPS {
+    for _ in 0..steps {
         active = active.and_not(gt.le(zero));
         if !active.any() {
             break;
@@ -176,6 +221,17 @@ fn stable_radius(k: &Curves, alpha: F8, guess: F8) -> (F8, M8) {
         active = active.and_not(step.le(1e-16 * t));
     }
     (t * t, ok.and_not(active))
+}
+
+#[cfg(target_arch = "x86_64")]
+/// [`stable_radius`] at an approach at or above the curve's fold, and the fold radius `t_m²`
+/// at the fold itself, as `JkrCurve::stable_radius` gives it there.
+#[inline(always)]
+fn radius_or_fold(k: &Curves, alpha: F8, guess: F8, steps: usize) -> (F8, M8) {
+    let (root, ok) = stable_radius(k, alpha, guess, steps);
+    let fold = alpha.le(k.alpha_min);
+    let at_fold = fold.and(alpha.ge(k.alpha_min * (1.0 + 1e-12)));
+    (fold.select(k.t_m * k.t_m, root), fold.select_mask(at_fold, ok))
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -230,11 +286,14 @@ fn critical_force(p: F8, pc: F8, e: F8, g: F8) -> F8 {
 }
 
 #[cfg(target_arch = "x86_64")]
-/// Evaluate `LANES` steady contacts from their states `s` ([`Steady`]).
+/// Evaluate `LANES` contacts from their states `s` ([`Steady`]): steady contacts, or with
+/// `REV` contacts that reverse their branch this step (`hysteresis::advance`'s reversal: the
+/// other curve's root at α and the jump `U_old(ᾱ) − U_new(ᾱ)` from two more roots, each from
+/// the contact's radius).
 #[inline(always)]
-fn steady_impl(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES]) -> Steady {
+fn lanes_impl<const REV: bool>(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES]) -> Steady {
     let zero = F8::splat(0.0);
-    // Normal law: switch mode on the current branch (hysteresis::advance).
+    // Normal law: switch mode on the current branch, or onto the other (hysteresis::advance).
     let alpha = F8::from_fn(|l| g[l].alpha);
     let alpha_f_r = F8::from_fn(|l| c[l].alpha_f_r);
     let band = model.reversal_band * alpha_f_r;
@@ -243,34 +302,51 @@ fn steady_impl(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeomet
         loading_lanes[l] = s[l].normal.branch == Branch::Loading;
     }
     let loading = M8::new(loading_lanes);
+    // The branch each lane ends on: Γa where set.
+    let mut on_a_lanes = loading_lanes;
+    if REV {
+        for v in on_a_lanes.iter_mut() {
+            *v = !*v;
+        }
+    }
+    let on_a = M8::new(on_a_lanes);
     let alpha_turn = F8::from_fn(|l| s[l].normal.alpha_turn);
-    let turn = loading.select(alpha_turn.max(alpha), alpha_turn.min(alpha));
-    let curve = |l: usize| if loading_lanes[l] { &c[l].curve_a } else { &c[l].curve_r };
-    let curves = Curves {
-        inv_r: F8::from_fn(|l| curve(l).inv_r),
-        c: F8::from_fn(|l| curve(l).c),
-        t_m: F8::from_fn(|l| curve(l).t_m),
-        alpha_min: F8::from_fn(|l| curve(l).alpha_min),
-    };
+    let turn = if REV { alpha } else { loading.select(alpha_turn.max(alpha), alpha_turn.min(alpha)) };
+    let curves = Curves::of(&c, &on_a_lanes);
     let alpha_min_a = F8::from_fn(|l| c[l].curve_a.alpha_min);
     let unbroken = alpha.ge(-alpha_f_r);
-    let stays_loading = alpha.ge(turn - band);
-    let reloads = alpha.gt(turn + band).and(alpha.ge(alpha_min_a));
-    let stays = unbroken
-        .and(loading.select_mask(stays_loading, reloads.not()))
-        .and(alpha.gt(curves.alpha_min));
-    let (a, root_ok) = stable_radius(&curves, alpha, F8::from_fn(|l| s[l].normal.a));
+    let (turn_loading, turn_unloading) = (alpha_turn.max(alpha), alpha_turn.min(alpha));
+    let stays_loading = alpha.ge(turn_loading - band);
+    let reloads = alpha.gt(turn_unloading + band).and(alpha.ge(alpha_min_a));
+    let on_branch = if REV { loading.select_mask(stays_loading.not(), reloads) } else { loading.select_mask(stays_loading, reloads.not()) };
+    let stays = unbroken.and(on_branch).and(alpha.gt(curves.alpha_min));
+    let guess = F8::from_fn(|l| s[l].normal.a);
+    let steps = if REV { REVERSAL_NEWTON_STEPS } else { NEWTON_STEPS };
+    let (a, root_ok) = stable_radius(&curves, alpha, guess, steps);
     let r = F8::from_fn(|l| c[l].r_star);
     let e = F8::from_fn(|l| c[l].e_star);
+    let w_a = F8::from_fn(|l| c[l].w_a());
+    let w_r = F8::from_fn(|l| c[l].w_r());
+    // The reversal's jump at the step's mid-approach, on both curves (hysteresis::reversal).
+    let (hysteresis, jump_ok) = if REV {
+        let at = (0.5 * (F8::from_fn(|l| s[l].normal.alpha_prev) + alpha)).max(alpha_min_a);
+        let old = Curves::of(&c, &loading_lanes);
+        let (at_old, at_new) = (at.max(old.alpha_min), at.max(curves.alpha_min));
+        let (on_old, old_ok) = radius_or_fold(&old, at_old, guess, steps);
+        let (on_new, new_ok) = radius_or_fold(&curves, at_new, guess, steps);
+        let w_of = |on: &[bool; LANES]| F8::from_fn(|l| if on[l] { c[l].curve_a.w } else { c[l].curve_r.w });
+        let jump = stored_energy(on_old, at_old, w_of(&loading_lanes), r, e) - stored_energy(on_new, at_new, w_of(&on_a_lanes), r, e);
+        (jump, old_ok.and(new_ok))
+    } else {
+        (zero, M8::new([true; LANES]))
+    };
     // jkr::force_at_fixed_radius and the stored energy U_el − wπa² (jkr::elastic_energy).
     let a2 = a * a;
     let a3_n = a * a2;
     let p = 2.0 * e * a * alpha - 2.0 / 3.0 * e * a3_n / r;
-    let pc = loading.select(F8::from_fn(|l| c[l].pc_a), F8::from_fn(|l| c[l].pc_r));
-    let w = loading.select(F8::from_fn(|l| c[l].w_a()), F8::from_fn(|l| c[l].w_r()));
-    let a5 = a * (a2 * a2);
-    let elastic = e * (a * alpha * alpha - 2.0 / 3.0 * a3_n * alpha / r + a5 / (5.0 * r * r));
-    let energy_normal = elastic - w * PI * a * a;
+    let pc = on_a.select(F8::from_fn(|l| c[l].pc_a), F8::from_fn(|l| c[l].pc_r));
+    let w = on_a.select(w_a, w_r);
+    let energy_normal = stored_energy(a, alpha, w, r, e);
 
     // Damping (damping::damping_force).
     let v_n = F8::from_fn(|l| g[l].v_n);
@@ -362,11 +438,25 @@ fn steady_impl(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeomet
         peeling.not()
     };
     let energy_t = 0.5 * k * delta.dot(&delta);
+    // A stiffness radius of zero lets the spring go (thornton_yin::tangential_force): its
+    // energy is lost, and its state starts again, peeled as it was.
+    let gone = a_t.le(zero);
+    let taken = a_t.gt(zero).or(gone);
+    let (delta, force, t_sq, a_t, peeled, energy_t, loss) = if gone.any() {
+        let none = V3 { x: zero, y: zero, z: zero };
+        let t_sq = gone.select(zero, t_sq);
+        let peeled = gone.select_mask(peeling.not(), peeled);
+        (V3::select(gone, &none, &delta), V3::select(gone, &none, &force), t_sq, gone.select(zero, a_t), peeled, gone.select(zero, energy_t), gone.select(before, loss))
+    } else {
+        (delta, force, t_sq, a_t, peeled, energy_t, loss)
+    };
     let friction = 0.0 + loss;
     let damping = -p_damping * v_n * F8::from_fn(|l| g[l].dt);
 
     Steady {
-        ok: stays.and(root_ok).and(cbrt_ok).and(a_t.gt(zero)).to_array(),
+        ok: stays.and(root_ok).and(jump_ok).and(cbrt_ok).and(taken).to_array(),
+        reversed: REV,
+        hysteresis: hysteresis.to_array(),
         a: a.to_array(),
         turn: turn.to_array(),
         alpha: alpha.to_array(),
@@ -387,7 +477,13 @@ fn steady_impl(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeomet
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn steady_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES]) -> Steady {
-    steady_impl(model, c, g, s)
+    lanes_impl::<false>(model, c, g, s)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn reversing_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES]) -> Steady {
+    lanes_impl::<true>(model, c, g, s)
 }
 
 /// What the lanes made of `LANES` steady contacts: whether each lane took its pair, and for
@@ -397,6 +493,10 @@ fn steady_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeomet
 #[derive(Debug, Clone, Copy)]
 pub struct Steady {
     pub ok: [bool; LANES],
+    /// The lanes' contacts reversed their branch ([`pair_reverses`]).
+    reversed: bool,
+    /// The reversals' adhesion-hysteresis loss, J (0 without).
+    hysteresis: [f64; LANES],
     a: [f64; LANES],
     turn: [f64; LANES],
     alpha: [f64; LANES],
@@ -417,6 +517,12 @@ impl Steady {
     /// Advance `s`, lane `l`'s state before the step, to its state after it.
     #[inline]
     pub fn advance(&self, l: usize, s: &mut PairState) {
+        if self.reversed {
+            s.normal.branch = match s.normal.branch {
+                Branch::Loading => Branch::Unloading,
+                Branch::Unloading => Branch::Loading,
+            };
+        }
         s.normal.a = self.a[l];
         s.normal.alpha_turn = self.turn[l];
         s.normal.alpha_prev = self.alpha[l];
@@ -439,25 +545,28 @@ impl Steady {
             energy_hamaker: 0.0,
             energy_tangential: self.energy_t[l],
             in_contact: true,
-            losses: Losses { hysteresis: 0.0, formation: 0.0, rupture: 0.0, friction: self.friction[l], damping: self.damping[l] },
-            reversals: 0,
+            losses: Losses { hysteresis: self.hysteresis[l], formation: 0.0, rupture: 0.0, friction: self.friction[l], damping: self.damping[l] },
+            reversals: self.reversed as u32,
         }
     }
 }
 
 /// Evaluate `LANES` steady contacts from their states `s` (lanes may repeat a pair: nothing
-/// is written). Without AVX2 no lane takes its pair.
+/// is written), or with `reverse` contacts that reverse their branch this step
+/// ([`pair_reverses`]). Without AVX2 no lane takes its pair.
 #[inline]
-pub fn steady_lanes(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES]) -> Steady {
+pub fn steady_lanes(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES], reverse: bool) -> Steady {
     #[cfg(target_arch = "x86_64")]
     if has_avx2() {
         // SAFETY: the processor has AVX2.
-        return unsafe { steady_avx2(model, c, g, s) };
+        return unsafe { if reverse { reversing_avx2(model, c, g, s) } else { steady_avx2(model, c, g, s) } };
     }
     let _ = (model, c, g, s);
     let zero = [0.0; LANES];
     Steady {
         ok: [false; LANES],
+        reversed: reverse,
+        hysteresis: zero,
         a: zero,
         turn: zero,
         alpha: zero,
@@ -483,12 +592,13 @@ pub fn steady(
     c: [&PairConstants; LANES],
     g: [&PairGeometry; LANES],
     s: &mut [PairState; LANES],
+    reverse: bool,
 ) -> ([PairForces; LANES], [bool; LANES]) {
     let mut refs = [&s[0]; LANES];
     for l in 0..LANES {
         refs[l] = &s[l];
     }
-    let out = steady_lanes(model, c, g, refs);
+    let out = steady_lanes(model, c, g, refs, reverse);
     let mut f = [PairForces::default(); LANES];
     for l in 0..LANES {
         if out.ok[l] {
