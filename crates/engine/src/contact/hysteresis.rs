@@ -172,6 +172,19 @@ pub fn normal_force(
     NormalOutput { event: Event::Formed, event_alpha: 0.0, event_energy: at_zero.energy, ..out }
 }
 
+/// Whether a switch-mode contact in state `s` (before the step) passes the dead band `band`
+/// at approach `alpha`, away from its branch: loaded, then unloaded below its turning point
+/// less the band; unloaded, then reloaded above its turning point plus the band where the Γa
+/// curve exists. [`advance`] reverses such a contact (and one the Γa curve no longer holds);
+/// the contact lanes batch them apart (`lanes::pair_reverses`).
+#[inline]
+pub fn passes_band(alpha: f64, c: &PairConstants, band: f64, s: &NormalState) -> bool {
+    match s.branch {
+        Branch::Loading => alpha < s.alpha_turn.max(alpha) - band,
+        Branch::Unloading => alpha > s.alpha_turn.min(alpha) + band && alpha >= c.curve_a.alpha_min(),
+    }
+}
+
 /// Move an existing contact to approach `alpha`.
 fn advance(alpha: f64, c: &PairConstants, mode: Hysteresis, band: f64, s: &mut NormalState) -> NormalOutput {
     let (r, e) = (c.r_star, c.e_star);
@@ -179,9 +192,10 @@ fn advance(alpha: f64, c: &PairConstants, mode: Hysteresis, band: f64, s: &mut N
         Hysteresis::Switch => {
             let mut loss = 0.0;
             let mut reversals = 0;
+            let leaves = passes_band(alpha, c, band, s);
             if s.branch == Branch::Loading {
                 s.alpha_turn = s.alpha_turn.max(alpha);
-                let on_loading = if alpha >= s.alpha_turn - band { c.curve_a.stable_radius(alpha, s.a) } else { None };
+                let on_loading = if !leaves { c.curve_a.stable_radius(alpha, s.a) } else { None };
                 match on_loading {
                     Some(a) => s.a = a,
                     None => {
@@ -197,9 +211,8 @@ fn advance(alpha: f64, c: &PairConstants, mode: Hysteresis, band: f64, s: &mut N
                 }
             } else {
                 s.alpha_turn = s.alpha_turn.min(alpha);
-                let reload = alpha > s.alpha_turn + band && alpha >= c.curve_a.alpha_min();
                 // The reversal's roots all at once (its loss unused when there is no root).
-                let (root, jump) = if reload {
+                let (root, jump) = if leaves {
                     let at = (0.5 * (s.alpha_prev + alpha)).max(c.curve_a.alpha_min());
                     reversal(&c.curve_r, &c.curve_a, alpha, at, s.a, c)
                 } else {

@@ -123,12 +123,7 @@ pub fn pair_takes_lanes(c: &PairConstants, s: &PairState) -> bool {
 /// ([`steady_lanes`] with `reverse`).
 #[inline]
 pub fn pair_reverses(model: &ContactModel, c: &PairConstants, alpha: f64, s: &PairState) -> bool {
-    let band = model.reversal_band * c.alpha_f_r;
-    let n = &s.normal;
-    match n.branch {
-        Branch::Loading => alpha < n.alpha_turn.max(alpha) - band,
-        Branch::Unloading => alpha > n.alpha_turn.min(alpha) + band && alpha >= c.curve_a.alpha_min(),
-    }
+    super::hysteresis::passes_band(alpha, c, model.reversal_band * c.alpha_f_r, &s.normal)
 }
 
 #[cfg(target_arch = "x86_64")]
