@@ -247,8 +247,9 @@ pub fn parallel_both<A, B>(a: &PhaseBlocks<A>, b: &PhaseBlocks<B>) -> bool {
 /// values of every block's `fa` combined in block order (`combine(combine(R::default(), r₀),
 /// r₁)…`). So the second phase may read what any block wrote in the first ([`Handed`]) and take
 /// items the first read ([`Later`]). Serial (no team, or a phase too small to split), `fa` over
-/// everything, then `fb`. Returns when block 0 (this thread) passed the meeting point, when
-/// `stamp`.
+/// everything, then `fb`. Returns, when `stamp`, when the first block passed the meeting point
+/// (every block's `fa` ends before it and every `fb` starts after it, whichever thread the
+/// system runs first after the meeting).
 pub fn for_blocks_then<A, B, R, FA, FB>(a: PhaseBlocks<A>, b: PhaseBlocks<B>, stamp: bool, combine: fn(R, R) -> R, fa: FA, fb: FB) -> Option<Instant>
 where
     A: Split,
@@ -276,8 +277,10 @@ where
             }
         };
         let second = |block: usize| {
-            if block == 0 && stamp {
-                *passed.lock().unwrap_or_else(|e| e.into_inner()) = Some(Instant::now());
+            if stamp {
+                let now = Instant::now();
+                let mut first_pass = passed.lock().unwrap_or_else(|e| e.into_inner());
+                *first_pass = Some(first_pass.map_or(now, |at: Instant| at.min(now)));
             }
             if let Some((first, data)) = take_part(&parts_b, block) {
                 let all = results.iter().fold(R::default(), |r, s| combine(r, *s.0.lock().unwrap_or_else(|e| e.into_inner())));
