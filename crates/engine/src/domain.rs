@@ -41,6 +41,46 @@ impl Domain {
         self.hi[k] - self.lo[k]
     }
 
+    /// Minimum-image displacement `b − a` ([`Images::displacement`]).
+    #[inline(always)]
+    pub fn displacement(&self, a: Vec3, b: Vec3) -> Vec3 {
+        self.images().displacement(a, b)
+    }
+
+    /// The position wrapped into the box along periodic axes ([`Images::wrap`]).
+    #[inline(always)]
+    pub fn wrap(&self, x: Vec3) -> Vec3 {
+        self.images().wrap(x)
+    }
+
+    /// The periodic axes' constants, for a loop over many particles or pairs.
+    #[inline(always)]
+    pub fn images(&self) -> Images {
+        let mut m = Images { periodic: self.periodic, lo: self.lo, l: [0.0; 3], h: [0.0; 3], far: [0.0; 3], inner: [0.0; 3] };
+        for k in 0..3 {
+            let l = self.hi[k] - self.lo[k];
+            m.l[k] = l;
+            m.h[k] = 0.5 * l;
+            m.far[k] = l + 0.5 * l;
+            m.inner[k] = 0.999_999 * l;
+        }
+        m
+    }
+}
+
+/// The box's periodic constants, computed once ([`Domain::images`]) for the minimum image and
+/// the wrap of many particles: the box length `L`, `L/2`, `3L/2` and `0.999 999 L` per axis.
+#[derive(Debug, Clone, Copy)]
+pub struct Images {
+    periodic: [bool; 3],
+    lo: Vec3,
+    l: Vec3,
+    h: Vec3,
+    far: Vec3,
+    inner: Vec3,
+}
+
+impl Images {
     /// Minimum-image displacement `b − a`.
     ///
     /// For wrapped positions |d| < L and `d − L round(d/L)` is one conditional shift; the
@@ -50,16 +90,15 @@ impl Domain {
         let mut d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
         for k in 0..3 {
             if self.periodic[k] {
-                let l = self.hi[k] - self.lo[k];
-                let h = 0.5 * l;
+                let (l, h) = (self.l[k], self.h[k]);
                 if d[k] >= h {
-                    if d[k] < l + h {
+                    if d[k] < self.far[k] {
                         d[k] -= l;
                     } else {
                         d[k] -= l * (d[k] / l).round();
                     }
                 } else if d[k] <= -h {
-                    if d[k] > -(l + h) {
+                    if d[k] > -self.far[k] {
                         d[k] += l;
                     } else {
                         d[k] -= l * (d[k] / l).round();
@@ -70,18 +109,18 @@ impl Domain {
         d
     }
 
-    /// The position wrapped into the box along periodic axes.
+    /// The position wrapped into `[lo, hi)` along periodic axes.
     #[inline(always)]
     pub fn wrap(&self, mut x: Vec3) -> Vec3 {
         for k in 0..3 {
             if self.periodic[k] {
-                let l = self.hi[k] - self.lo[k];
+                let (l, inner) = (self.l[k], self.inner[k]);
                 let t = x[k] - self.lo[k];
                 // Away from the box edges floor(t/l) is 0 (inside) or −1 (just below): the
                 // general formula's arithmetic without its division and floor.
-                let mut w = if t >= 0.0 && t < 0.999_999 * l {
+                let mut w = if t >= 0.0 && t < inner {
                     t
-                } else if t < 0.0 && t > -0.999_999 * l {
+                } else if t < 0.0 && t > -inner {
                     t + l
                 } else {
                     t - l * (t / l).floor()

@@ -14,7 +14,7 @@
 use crate::chunks::{self, Handed, LaterChunks, PerChunk, PAIR_CHUNK};
 use crate::contact::lanes::{self, LANES};
 use crate::contact::{self, ContactModel, Losses, PairForces, PairGeometry};
-use crate::domain::Domain;
+use crate::domain::{Domain, Images};
 use crate::contact::PairConstants;
 use crate::pairs::PairTable;
 use crate::timing::BlockClock;
@@ -193,10 +193,10 @@ pub struct PairScratch {
 /// The geometry of pair `key` into `w`; `false` (and `r` marked idle) when the pair is out
 /// of reach and not in contact.
 #[inline]
-fn geometry(x: &ForceInputs, key: [u32; 2], s: &contact::PairState, r: &mut PairResult, w: &mut PairWork) -> bool {
+fn geometry(x: &ForceInputs, images: &Images, key: [u32; 2], s: &contact::PairState, r: &mut PairResult, w: &mut PairWork) -> bool {
     let (i, j) = (key[0] as usize, key[1] as usize);
     let p = x.particles;
-    let d = x.domain.displacement(p.position[i], p.position[j]);
+    let d = images.displacement(p.position[i], p.position[j]);
     let dist2 = vec3::dot(d, d);
     let touch = p.radius[i] + p.radius[j];
     // Fast path: a pair not in contact and beyond the reach exerts nothing (no square root).
@@ -303,7 +303,12 @@ fn evaluate_block(
     let mut n_within = 0;
     let (mut queue, mut reversing) = (LaneQueue::new(false), LaneQueue::new(true));
     let skips = !slack.is_empty();
-    for k in 0..states.len() {
+    let images = x.domain.images();
+    // Every per-pair slice at the block's length, so that the loop's indices need no checks.
+    let n = states.len();
+    let (keys, constants, idle, results, work) = (&keys[..n], &constants[..n], &mut idle[..n], &mut results[..n], &mut work[..n]);
+    let slack = if skips { &slack[..n] } else { slack };
+    for k in 0..n {
         if skips && idle[k] {
             // Certainly still out of reach ([`ReachSkip`]): its idle result stands.
             let (s, [i, j]) = (slack[k], keys[k]);
@@ -311,7 +316,7 @@ fn evaluate_block(
                 continue;
             }
         }
-        let within = geometry(x, keys[k], &states[k], &mut results[k], &mut work[k]);
+        let within = geometry(x, &images, keys[k], &states[k], &mut results[k], &mut work[k]);
         idle[k] = !within;
         if !within {
             continue;

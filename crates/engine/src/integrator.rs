@@ -58,6 +58,7 @@ impl DriftSetup<'_> {
     #[inline]
     pub fn kick_drift_run(&self, r: DriftRun) -> bool {
         let (h, dt, domain) = (0.5 * self.dt, self.dt, self.domain);
+        let images = domain.images();
         let limit = self.search.rebuild_limit2();
         let mut moved = false;
         for k in 0..r.x.len() {
@@ -72,13 +73,13 @@ impl DriftSetup<'_> {
                 r.v[k] = vk;
                 r.w[k] = vec3::axpy(r.w[k], h * self.inv_inertia[i], r.torque[k]);
                 r.step_velocity[k] = vk;
-                domain.wrap(vec3::axpy(r.x[k], dt, vk))
+                images.wrap(vec3::axpy(r.x[k], dt, vk))
             } else if let Some(g) = self.groups.get(self.group[i] as usize) {
                 // A group member goes where its group's motion puts it (as `move_groups`).
                 r.v[k] = g.v;
                 r.w[k] = vec3::ZERO;
                 r.step_velocity[k] = g.v_step;
-                domain.wrap(vec3::add(self.reference[i], g.d1))
+                images.wrap(vec3::add(self.reference[i], g.d1))
             } else {
                 r.x[k]
             };
