@@ -13,8 +13,17 @@ reports the fastest and the median run of each.
         --model one-gamma --threads 1 --steps 4000 --rounds 3 --repeats 5
 
 Each round runs every build once, with `--repeats` runs of `--steps` steps (from the packing,
-without contact history); with `--json` it prints one object: per build name, `runs_us`
-(every run, µs per step), `min_us` and `median_us`.
+without contact history). A build named `NAME=DIR@MODEL` runs MODEL instead of `--model`, so
+one build can be timed on both models in turns (the default model's cost over one Γ's):
+
+    .venv/bin/python bench/compare_builds.py one=/tmp/builds/after@one-gamma \
+        default=/tmp/builds/after@default --steps 20000 --rounds 8 --repeats 1
+
+Besides each build's fastest and median run it prints each build's time over the first
+build's, per round (the medians of the round's runs), and their median: a drift of the host
+between rounds cancels in it. With `--json` it prints one object: per build name, `model`,
+`runs_us` (every run, µs per step), `min_us`, `median_us`, `ratio_per_round` (over the first
+build, 1 for the first) and `ratio_median`.
 """
 
 from __future__ import annotations
@@ -31,6 +40,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "python" / "powderdamp"
 PACKING = ROOT / "bench" / "data" / "shear_cell_832.csv"
+MODELS = ["one-gamma", "default"]
 
 
 def keep(dest: Path) -> None:
@@ -42,11 +52,11 @@ def keep(dest: Path) -> None:
     print(f"kept the current build in {dest}")
 
 
-def run_once(path: Path, args: argparse.Namespace) -> list[float]:
-    """µs per step of each run of one `powderdamp bench` with the build at ``path``."""
+def run_once(path: Path, model: str, args: argparse.Namespace) -> list[float]:
+    """µs per step of each run of one `powderdamp bench` of ``model`` with the build at ``path``."""
     env = dict(os.environ, PYTHONPATH=str(path))
     cmd = [sys.executable, "-m", "powderdamp", "bench", "--json", "--packing", str(args.packing), "--model",
-           args.model, "--threads", str(args.threads), "--steps", str(args.steps), "--repeats", str(args.repeats)]
+           model, "--threads", str(args.threads), "--steps", str(args.steps), "--repeats", str(args.repeats)]
     out = subprocess.run(cmd, env=env, capture_output=True, text=True)
     if out.returncode != 0:
         sys.exit(f"error: the build at {path} failed:\n{out.stderr.strip()}")
@@ -56,10 +66,10 @@ def run_once(path: Path, args: argparse.Namespace) -> list[float]:
 def parser() -> argparse.ArgumentParser:
     """The script's options (the documentation's examples are parsed by it in the tests)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("builds", nargs="*", metavar="NAME=DIR", help="a name and a directory made by --keep")
+    p.add_argument("builds", nargs="*", metavar="NAME=DIR[@MODEL]", help="a name and a directory made by --keep (and the model it runs)")
     p.add_argument("--keep", type=Path, metavar="DIR", help="copy the current build to DIR and stop")
     p.add_argument("--packing", type=Path, default=PACKING, help="packing file (default: the reference case)")
-    p.add_argument("--model", default="one-gamma", choices=["one-gamma", "default"])
+    p.add_argument("--model", default="one-gamma", choices=MODELS, help="model of the builds named without @MODEL")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--steps", type=int, default=4000, help="steps per run (default 4000)")
     p.add_argument("--repeats", type=int, default=5, help="runs per build and round (default 5)")
@@ -73,29 +83,40 @@ def main() -> None:
     args = p.parse_args()
     if args.keep:
         return keep(args.keep)
-    builds = {}
+    builds: dict[str, tuple[Path, str]] = {}
     for item in args.builds:
-        name, sep, where = item.partition("=")
+        name, sep, spec = item.partition("=")
+        where, at, model = spec.rpartition("@")
+        if not at or (Path(spec) / "powderdamp").is_dir():
+            where, at, model = spec, "", ""  # no @MODEL (a directory's name may hold an @)
         if not sep or not name or not (Path(where) / "powderdamp").is_dir():
-            sys.exit(f"error: '{item}' is not NAME=DIR with DIR/powderdamp (made by --keep)")
-        builds[name] = Path(where).resolve()
+            sys.exit(f"error: '{item}' is not NAME=DIR[@MODEL] with DIR/powderdamp (made by --keep)")
+        if at and model not in MODELS:
+            sys.exit(f"error: '{item}': the model must be one of {', '.join(MODELS)}, got '{model}'")
+        builds[name] = (Path(where).resolve(), model if at else args.model)
     if len(builds) < 1:
         sys.exit("error: name at least one build (NAME=DIR), or --keep DIR")
     runs: dict[str, list[float]] = {name: [] for name in builds}
+    rounds: dict[str, list[float]] = {name: [] for name in builds}
     for r in range(args.rounds):
-        for name, path in builds.items():
-            runs[name].extend(run_once(path, args))
+        for name, (path, model) in builds.items():
+            these = run_once(path, model, args)
+            runs[name].extend(these)
+            rounds[name].append(statistics.median(these))
             if not args.json:
                 print(f"round {r + 1}/{args.rounds} {name}: {runs[name][-1]:.1f} µs/step", file=sys.stderr)
-    result = {
-        name: {"runs_us": v, "min_us": min(v), "median_us": statistics.median(v)} for name, v in runs.items()
-    }
+    first = rounds[next(iter(builds))]
+    result = {}
+    for name, v in runs.items():
+        ratios = [t / f for t, f in zip(rounds[name], first)]
+        result[name] = {"model": builds[name][1], "runs_us": v, "min_us": min(v), "median_us": statistics.median(v),
+                        "ratio_per_round": ratios, "ratio_median": statistics.median(ratios)}
     if args.json:
         print(json.dumps(result))
         return
     for name, r in result.items():
-        print(f"{name}: fastest {r['min_us']:.1f} µs/step, median {r['median_us']:.1f} (n = {len(r['runs_us'])})")
-
+        print(f"{name} ({r['model']}): fastest {r['min_us']:.1f} µs/step, median {r['median_us']:.1f} (n = {len(r['runs_us'])}); "
+              f"over the first per round: median {r['ratio_median']:.3f} (from {min(r['ratio_per_round']):.3f} to {max(r['ratio_per_round']):.3f})")
 
 if __name__ == "__main__":
     main()

@@ -117,8 +117,21 @@ def test_compare_builds_keeps_builds_and_times_them_interleaved(tmp_path):
     assert set(d) == {"a", "b"}
     for v in d.values():
         assert len(v["runs_us"]) == 4 and v["min_us"] == min(v["runs_us"]) > 0
+        assert v["model"] == "one-gamma" and len(v["ratio_per_round"]) == 2
+    assert d["a"]["ratio_per_round"] == [1.0, 1.0]
     bad = subprocess.run([*script, f"a={tmp_path / 'nowhere'}"], capture_output=True, text=True)
     assert bad.returncode != 0 and "NAME=DIR" in bad.stderr
+    # One build on both models in turns: each round's ratio is the round's default over one Γ.
+    r = subprocess.run(
+        [*script, f"one={tmp_path / 'a'}@one-gamma", f"default={tmp_path / 'a'}@default", "--steps", "100", "--repeats", "1", "--rounds", "2", "--json"],
+        capture_output=True, text=True, check=True,
+    )
+    d = json.loads(r.stdout)
+    assert (d["one"]["model"], d["default"]["model"]) == ("one-gamma", "default")
+    ratios = [t / o for t, o in zip(d["default"]["runs_us"], d["one"]["runs_us"])]
+    assert d["default"]["ratio_per_round"] == pytest.approx(ratios)
+    bad = subprocess.run([*script, f"a={tmp_path / 'a'}@gamma"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "model must be one of" in bad.stderr
 
 
 def test_warm_up_times_the_grown_network_of_the_sheared_packing():
