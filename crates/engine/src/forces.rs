@@ -282,9 +282,9 @@ impl LaneQueue {
 
 /// Evaluate one block of pairs into `results` (and the scratch `work`), with the totals of
 /// each chunk of [`PAIR_CHUNK`] pairs in `sums`. First pass: the geometry of every pair, the
-/// laws of each pair within reach, steady contacts and (apart) contacts reversing their branch
-/// [`LANES`] at a time ([`contact::lanes`], where the model allows), the others one by one;
-/// second pass: the results and the totals, in pair order.
+/// laws of each pair within reach, steady contacts and, in a queue of their own, contacts
+/// reversing their branch [`LANES`] at a time ([`contact::lanes`], where the model allows),
+/// the others one by one; second pass: the results and the totals, in pair order.
 #[allow(clippy::too_many_arguments)]
 fn evaluate_block(
     x: &ForceInputs,

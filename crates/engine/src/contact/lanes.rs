@@ -436,6 +436,7 @@ fn lanes_impl<const REV: bool>(model: &ContactModel, c: [&PairConstants; LANES],
     // A stiffness radius of zero lets the spring go (thornton_yin::tangential_force): its
     // energy is lost, and its state starts again, peeled as it was.
     let gone = a_t.le(zero);
+    // Every lane is taken but one whose radius is not a number.
     let taken = a_t.gt(zero).or(gone);
     let (delta, force, t_sq, a_t, peeled, energy_t, loss) = if gone.any() {
         let none = V3 { x: zero, y: zero, z: zero };
