@@ -6,6 +6,9 @@ baseline"): `python tests/regression_case.py > tests/data/regression_2000.json`.
 """
 
 import json
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -21,3 +24,21 @@ def test_reference_run_reproduces_the_stored_observables_bit_for_bit(model, thre
     now = observables(model, threads)
     diff = {k: (STORED[model][k], now[k]) for k in STORED[model] if STORED[model][k] != now[k]}
     assert not diff, f"{model} on {threads} threads differs in {sorted(diff)}: {diff}"
+
+
+def test_the_baseline_copy_of_the_step_reproduces_them_too():
+    """The step's hot loops run in an x86-64-v3 copy where the processor has it (engine module
+    `isa`); `POWDERDAMP_BASELINE=1` forces the baseline copy, which must give the same bits."""
+    here = Path(__file__).parent
+    script = (
+        "import json, sys; from powderdamp import _core; from regression_case import observables; "
+        "print(json.dumps({'code': _core.step_code(), **{m: observables(m, 2) for m in sys.argv[1:]}}))"
+    )
+    env = {**os.environ, "POWDERDAMP_BASELINE": "1", "PYTHONPATH": os.pathsep.join([str(here), os.environ.get("PYTHONPATH", "")])}
+    done = subprocess.run([sys.executable, "-c", script, *sorted(STORED)], capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr
+    now = json.loads(done.stdout)
+    assert now.pop("code") == "baseline"
+    for model in STORED:
+        diff = sorted(k for k in STORED[model] if STORED[model][k] != now[model][k])
+        assert not diff, f"{model}, baseline copy, differs in {diff}"

@@ -186,6 +186,7 @@ class BenchResult:
     warm_up_time: float = 0.0
     warm_up_steps: int = 0
     thread_us_per_step: dict = field(default_factory=dict)
+    step_code: str = ""
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -252,4 +253,5 @@ def run_benchmark(
         warm_up_time=float(warm_up_time),
         warm_up_steps=int(warm_up_steps),
         thread_us_per_step={k: [statistics.median(w[k][t] for w in worked) for t in range(len(worked[0][k]))] for k in worked[0]},
+        step_code=_core.step_code(),
     )

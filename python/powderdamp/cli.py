@@ -158,7 +158,7 @@ def bench(packing, steps, threads, model, repeats, warm_up_time, as_json):
         click.echo(to_json(r.to_dict()))
         return
     after = f", after {r.warm_up_steps} steps of warm-up" if r.warm_up_steps else ""
-    click.echo(f"{label}: {r.particles} particles, model {model}, {threads} thread(s), {steps} steps x {repeats}{after}")
+    click.echo(f"{label}: {r.particles} particles, model {model}, {threads} thread(s), {steps} steps x {repeats}{after}, {r.step_code} code")
     click.echo(f"{r.us_per_step:.1f} µs/step (median; runs {', '.join(f'{u:.1f}' for u in r.us_per_step_runs)})")
     click.echo(f"{r.particle_steps_per_second:.4g} particle-steps/s, {r.contacts_per_step:.0f} contacts/step, {r.ns_per_contact:.1f} ns/contact")
     click.echo("split: " + ", ".join(f"{k} {100 * v:.0f}%" for k, v in r.split.items()))

@@ -15,6 +15,7 @@ use crate::chunks::{self, Handed, LaterChunks, PerChunk, PAIR_CHUNK};
 use crate::contact::lanes::{self, LANES};
 use crate::contact::{self, ContactModel, Losses, PairForces, PairGeometry};
 use crate::domain::{Domain, Images};
+use crate::isa;
 use crate::contact::PairConstants;
 use crate::pairs::PairTable;
 use crate::timing::BlockClock;
@@ -192,7 +193,7 @@ pub struct PairScratch {
 
 /// The geometry of pair `key` into `w`; `false` (and `r` marked idle) when the pair is out
 /// of reach and not in contact.
-#[inline]
+#[inline(always)]
 fn geometry(x: &ForceInputs, images: &Images, key: [u32; 2], s: &contact::PairState, r: &mut PairResult, w: &mut PairWork) -> bool {
     let (i, j) = (key[0] as usize, key[1] as usize);
     let p = x.particles;
@@ -236,7 +237,7 @@ impl LaneQueue {
     }
 
     /// Queue pair `k`, and evaluate the queue when it is full.
-    #[inline]
+    #[inline(always)]
     fn push(&mut self, k: usize, x: &ForceInputs, constants: &[PairConstants], states: &mut [contact::PairState], work: &mut [PairWork]) {
         self.pairs[self.len] = k;
         self.len += 1;
@@ -247,6 +248,7 @@ impl LaneQueue {
 
     /// Evaluate the queued pairs in lanes (the queue padded with its last pair); a pair the
     /// lanes hand back goes through [`contact::interact`].
+    #[inline(always)]
     fn flush(&mut self, x: &ForceInputs, constants: &[PairConstants], states: &mut [contact::PairState], work: &mut [PairWork]) {
         if self.len == 0 {
             return;
@@ -286,6 +288,7 @@ impl LaneQueue {
 /// reversing their branch [`LANES`] at a time ([`contact::lanes`], where the model allows),
 /// the others one by one; second pass: the results and the totals, in pair order.
 #[allow(clippy::too_many_arguments)]
+#[inline(always)]
 fn evaluate_block(
     x: &ForceInputs,
     keys: &[[u32; 2]],
@@ -401,7 +404,7 @@ pub struct PairSums {
 
 impl PairSums {
     /// Add the totals of one evaluated pair (`d`: branch vector from i to j, m).
-    #[inline]
+    #[inline(always)]
     fn add_pair(&mut self, p: &Particles, key: [u32; 2], f: &PairForces, r: &PairResult, d: Vec3, alpha: f64) {
         self.evaluated += 1;
         self.losses.add(&f.losses);
@@ -598,7 +601,24 @@ pub fn totals_of(partials: &[PairSums], costs: &mut Vec<f64>) -> PairSums {
 impl PairReads<'_> {
     /// Evaluate the block of pairs from `first` ([`PairPass::data`]'s part, its results
     /// given as a slice); returns which families any of its pairs exerted.
-    pub fn evaluate(&self, x: &ForceInputs, first: usize, (states, results, sums, work, idle): PairPart<'_, &mut [PairResult]>) -> [bool; MECHANISMS] {
+    pub fn evaluate(&self, x: &ForceInputs, first: usize, part: PairPart<'_, &mut [PairResult]>) -> [bool; MECHANISMS] {
+        #[cfg(target_arch = "x86_64")]
+        if isa::wide() {
+            // SAFETY: the processor has the features it is compiled with (`isa::wide`).
+            return unsafe { self.evaluate_wide(x, first, part) };
+        }
+        self.evaluate_in(x, first, part)
+    }
+
+    /// [`PairReads::evaluate`] compiled with the AVX2 generation's instructions ([`isa`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt")]
+    fn evaluate_wide(&self, x: &ForceInputs, first: usize, part: PairPart<'_, &mut [PairResult]>) -> [bool; MECHANISMS] {
+        self.evaluate_in(x, first, part)
+    }
+
+    #[inline(always)]
+    fn evaluate_in(&self, x: &ForceInputs, first: usize, (states, results, sums, work, idle): PairPart<'_, &mut [PairResult]>) -> [bool; MECHANISMS] {
         let block = first..first + states.len();
         let slack = if self.slack.is_empty() { &[][..] } else { &self.slack[block.clone()] };
         let (keys, constants) = (&self.keys[block.clone()], &x.constants[block]);
@@ -627,6 +647,7 @@ pub fn scatter(table: &PairTable, out: &mut Forces) {
 /// order, as one pass over all the pairs adds them: the bits do not depend on the blocks, nor
 /// on the thread count. Each pair is read once, by the block of its first particle, and again
 /// only by the block of its second particle when that is another.
+#[inline(always)]
 pub fn scatter_block(
     table: &PairTable,
     results: &[PairResult],

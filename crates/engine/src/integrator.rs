@@ -55,7 +55,7 @@ impl DriftSetup<'_> {
     /// last neighbour build ([`NeighbourSearch::displacement2`], m²) goes to `r.moved2` (the
     /// pair loop passes over pairs certainly out of reach by it, [`crate::forces::ReachSkip`]);
     /// returns whether one moved beyond [`NeighbourSearch::rebuild_limit2`] (the rebuild test).
-    #[inline]
+    #[inline(always)]
     pub fn kick_drift_run(&self, r: DriftRun) -> bool {
         let (h, dt, domain) = (0.5 * self.dt, self.dt, self.domain);
         let images = domain.images();

@@ -21,6 +21,7 @@ pub mod error;
 pub mod forces;
 pub mod groups;
 pub mod integrator;
+pub mod isa;
 pub mod ledger;
 pub mod material;
 pub mod neighbours;

@@ -304,6 +304,13 @@ fn loss_mechanisms() -> Vec<&'static str> {
     powderdamp_engine::ledger::LOSS_MECHANISMS.to_vec()
 }
 
+/// Which copy of the step's hot loops this machine runs: `"x86-64-v3"` (AVX2, FMA, BMI) or
+/// `"baseline"` (`POWDERDAMP_BASELINE=1` forces it); both give the same bits.
+#[pyfunction]
+fn step_code() -> &'static str {
+    powderdamp_engine::isa::name()
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<System>()?;
@@ -318,6 +325,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(default_model, m)?)?;
     m.add_function(wrap_pyfunction!(model_choices, m)?)?;
     m.add_function(wrap_pyfunction!(loss_mechanisms, m)?)?;
+    m.add_function(wrap_pyfunction!(step_code, m)?)?;
     m.add("ParameterError", m.py().get_type::<ParameterError>())?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;
     Ok(())

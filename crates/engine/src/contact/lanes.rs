@@ -91,7 +91,7 @@ impl V3 {
     }
 }
 
-/// Whether this processor and the model let steady contacts run in lanes: AVX2, switch
+/// Whether this processor and the model let steady contacts run in lanes: AVX2 (`has_avx2`), switch
 /// hysteresis, the α_f break rule and Thornton–Yin (otherwise every pair runs on its own).
 pub fn model_takes_lanes(m: &ContactModel) -> bool {
     m.hysteresis == Hysteresis::Switch
@@ -100,15 +100,10 @@ pub fn model_takes_lanes(m: &ContactModel) -> bool {
         && has_avx2()
 }
 
+/// Whether the lanes run: the processor has AVX2 and the step runs its wide copy
+/// ([`crate::isa::wide`]; `POWDERDAMP_BASELINE=1` turns both off).
 fn has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+    crate::isa::wide()
 }
 
 /// Whether a pair can go to the lanes: in contact, adhesive on both branches, with friction.

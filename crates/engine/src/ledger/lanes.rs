@@ -31,7 +31,8 @@ pub(super) fn kick_and_add_run(sums: &mut StepSums, run: &mut ParticleRun, w: &W
     let same = [run.v.len(), run.w0.len(), run.w.len(), run.f_prev.len(), run.f_now.len(), run.t_prev.len()];
     let same_too = [run.t_now.len(), run.mass.len(), run.inv_mass.len(), run.inv_inertia.len()];
     assert!(same.iter().chain(&same_too).all(|&m| m == n), "a particle run with slices of different lengths");
-    if !std::arch::is_x86_feature_detected!("avx2") {
+    // AVX2, and the step's wide copy (`POWDERDAMP_BASELINE=1` turns both off).
+    if !crate::isa::wide() {
         return 0;
     }
     // SAFETY: the processor has AVX2.

@@ -16,6 +16,7 @@ use std::sync::Mutex;
 use crate::domain::Domain;
 use crate::forces::{self, ForceInputs, Forces, PairPass, PairResult, PairSums, MECHANISMS};
 use crate::integrator::{DriftRun, DriftSetup, GroupStep};
+use crate::isa;
 use crate::ledger::{Ledger, ParticleRun, StepSums, Working};
 use crate::pairs::PairTable;
 use crate::particles::FREE;
@@ -58,6 +59,23 @@ pub(super) type FinishPart<'a> = (
 
 /// The end of a step of the particles from `first` (see the module docs).
 pub(super) fn finish_block(r: &FinishReads, first: usize, part: FinishPart) {
+    #[cfg(target_arch = "x86_64")]
+    if isa::wide() {
+        // SAFETY: the processor has the features it is compiled with (`isa::wide`).
+        return unsafe { finish_block_wide(r, first, part) };
+    }
+    finish_block_in(r, first, part)
+}
+
+/// [`finish_block`] compiled with the AVX2 generation's instructions ([`isa`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt")]
+fn finish_block_wide(r: &FinishReads, first: usize, part: FinishPart) {
+    finish_block_in(r, first, part)
+}
+
+#[inline(always)]
+fn finish_block_in(r: &FinishReads, first: usize, part: FinishPart) {
     let ((force, torque), (x, v, w), (v0, w0, sv, d2), sums, gsums, moved) = part;
     // This block's chunk sums from zero (each block resets its own, on its own thread; the
     // rebuild flags are set for every chunk below).
