@@ -27,6 +27,7 @@ def test_bench_json_has_the_documented_keys_with_consistent_values():
     assert d["particle_steps_per_second"] == pytest.approx(832 / (d["us_per_step"] * 1e-6))
     assert d["ns_per_contact"] == pytest.approx(d["us_per_step"] * 1e3 / d["contacts_per_step"])
     assert 200 < d["contacts_per_step"] < 2000
+    assert d["step_code"] in {"x86-64-v3", "baseline"}
     # Each thread's work in a parallel phase lies within the phase's time (which also holds
     # the wait for the slower thread and the hand-over).
     worked = d["thread_us_per_step"]

@@ -27,7 +27,7 @@ from . import _core
 from .config import ContactModel, Material
 from .system import Domain, System, constant_velocity, fixed
 
-MODELS = ("one-gamma", "default")
+MODELS = ("one-gamma", "default", "pinned")
 """Names of the benchmark models (``--model``)."""
 
 WALL_SPEED = 0.1
@@ -121,11 +121,15 @@ def read_packing(path: str | Path) -> PackingFile:
 
 
 def material_and_model(model: str) -> tuple[Material, ContactModel]:
-    """The benchmark's material and contact model for ``one-gamma`` or ``default``."""
+    """The benchmark's material and contact model for ``one-gamma``, ``default`` or ``pinned``
+    (the default material with pinned hysteresis, the mode docs/decisions.md recommends for
+    design)."""
     if model == "one-gamma":
         return Material(gamma_a=0.32, gamma_r=0.32, friction=0.3), ContactModel()
     if model == "default":
         return Material(), ContactModel()
+    if model == "pinned":
+        return Material(), ContactModel(hysteresis="pinned")
     raise _core.ParameterError(f"`--model` must be one of {', '.join(MODELS)}, got '{model}'")
 
 

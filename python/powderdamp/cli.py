@@ -132,7 +132,7 @@ def _register_studies():
 @click.option("--packing", type=click.Path(dir_okay=False, exists=True), default=None, help="Packing CSV [bench/data/shear_cell_832.csv; a generated equivalent when absent].")
 @click.option("--steps", type=int, default=20000, show_default=True, help="Steps per timed run.")
 @click.option("--threads", type=int, default=1, show_default=True, help="Threads of each run (more than the machine's cores warns: several times slower).")
-@click.option("--model", type=click.Choice(["one-gamma", "default"]), default="one-gamma", show_default=True, help="one-gamma: Γa = Γr = 0.32 J/m²; default: the default material (Γr = 3.2 J/m²) and model.")
+@click.option("--model", type=click.Choice(["one-gamma", "default", "pinned"]), default="one-gamma", show_default=True, help="one-gamma: Γa = Γr = 0.32 J/m²; default: the default material (Γr = 3.2 J/m²) and model; pinned: the default material with pinned hysteresis (recommended for design, docs/decisions.md).")
 @click.option("--repeats", type=int, default=3, show_default=True, help="Timed runs; the median is reported.")
 @click.option("--warm-up-time", type=float, default=0.0, show_default=True, help="Shear the packing this long first, once and untimed, and time the runs from there (the grown contact network of a long run; 8e-4: about 400 000 steps). [s]")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")

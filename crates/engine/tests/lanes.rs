@@ -1,12 +1,12 @@
 //! The lane kernel of steady contacts (`contact::lanes`) against the scalar laws
 //! (`contact::interact`): along random contact paths (approach oscillating with noise, slips
 //! in random directions with a turning normal, both hysteresis branches, sticking and sliding,
-//! peeling and peeled), every lane that takes its pair returns the scalar forces and state to
-//! the last bit, and most lanes take their pair.
+//! peeling and peeled; switch and pinned hysteresis), every lane that takes its pair returns the
+//! scalar forces and state to the last bit, and most lanes take their pair.
 
 use powderdamp_engine::contact::lanes::{self, LANES};
 use powderdamp_engine::contact::thornton_yin::SpringRescale;
-use powderdamp_engine::contact::{self, ContactModel, PairConstants, PairGeometry, PairState};
+use powderdamp_engine::contact::{self, ContactModel, Hysteresis, PairConstants, PairGeometry, PairState};
 use powderdamp_engine::material::{Material, MaterialPair};
 
 /// A small deterministic generator of uniform numbers in [0, 1).
@@ -114,9 +114,13 @@ fn check(model: ContactModel, seed: u64) {
     let [(offered, taken), (reversing, reversed)] = counts;
     assert!(offered > 20_000, "the paths must keep contacts: {offered} offered");
     assert!(taken as f64 > 0.8 * offered as f64, "the lanes took only {taken} of {offered}");
-    // Reversals are rare (the dead band holds most turns): enough to compare, most taken.
-    assert!(reversing > 200, "the paths must reverse: {reversing} reversals offered");
-    assert!(reversed as f64 > 0.8 * reversing as f64, "the reversing lanes took only {reversed} of {reversing}");
+    if model.hysteresis == Hysteresis::Switch {
+        // Reversals are rare (the dead band holds most turns): enough to compare, most taken.
+        assert!(reversing > 200, "the paths must reverse: {reversing} reversals offered");
+        assert!(reversed as f64 > 0.8 * reversing as f64, "the reversing lanes took only {reversed} of {reversing}");
+    } else {
+        assert_eq!(reversing, 0, "pinned contacts never reverse a branch");
+    }
     eprintln!("seed {seed}: steady {taken}/{offered}, reversing {reversed}/{reversing}");
 }
 
@@ -129,4 +133,8 @@ fn lanes_give_the_scalar_laws_to_the_last_bit() {
     check(ContactModel::default(), 1);
     check(ContactModel { reversal_band: 0.0, damping_ratio: 0.3, ..Default::default() }, 2);
     check(ContactModel { spring_rescale: SpringRescale::KeepForce, ..Default::default() }, 3);
+    // Pinned hysteresis: the radius held between both curves' roots, the edge's recession
+    // booked, Pc of the edge's effective Γ.
+    check(ContactModel { hysteresis: Hysteresis::Pinned, ..Default::default() }, 4);
+    check(ContactModel { hysteresis: Hysteresis::Pinned, damping_ratio: 0.3, spring_rescale: SpringRescale::KeepForce, ..Default::default() }, 5);
 }

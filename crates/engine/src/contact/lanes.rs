@@ -91,10 +91,11 @@ impl V3 {
     }
 }
 
-/// Whether this processor and the model let steady contacts run in lanes: AVX2 (`has_avx2`), switch
-/// hysteresis, the α_f break rule and Thornton–Yin (otherwise every pair runs on its own).
+/// Whether this processor and the model let steady contacts run in lanes: AVX2 (`has_avx2`),
+/// switch or pinned hysteresis, the α_f break rule and Thornton–Yin (otherwise every pair runs
+/// on its own).
 pub fn model_takes_lanes(m: &ContactModel) -> bool {
-    m.hysteresis == Hysteresis::Switch
+    matches!(m.hysteresis, Hysteresis::Switch | Hysteresis::Pinned)
         && m.separation == Separation::AlphaF
         && m.tangential == TangentialLaw::ThorntonYin
         && has_avx2()
@@ -118,7 +119,7 @@ pub fn pair_takes_lanes(c: &PairConstants, s: &PairState) -> bool {
 /// ([`steady_lanes`] with `reverse`).
 #[inline]
 pub fn pair_reverses(model: &ContactModel, c: &PairConstants, alpha: f64, s: &PairState) -> bool {
-    super::hysteresis::passes_band(alpha, c, model.reversal_band * c.alpha_f_r, &s.normal)
+    model.hysteresis == Hysteresis::Switch && super::hysteresis::passes_band(alpha, c, model.reversal_band * c.alpha_f_r, &s.normal)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -225,6 +226,27 @@ fn radius_or_fold(k: &Curves, alpha: F8, guess: F8, steps: usize) -> (F8, M8) {
 }
 
 #[cfg(target_arch = "x86_64")]
+/// `JkrCurve::stable_radius` in every lane, with the fold and no root: the radius (the fold
+/// radius `t_m²` at the fold; unspecified where there is no root), whether the curve has a root
+/// at α, and whether the lane converged as the scalar root finder does within `steps` steps
+/// (set where there is no root).
+#[inline(always)]
+fn radius_if_any(k: &Curves, alpha: F8, guess: F8, steps: usize) -> (F8, M8, M8) {
+    let (root, ok) = stable_radius(k, alpha, guess, steps);
+    let fold = alpha.le(k.alpha_min);
+    let at_fold = fold.and(alpha.ge(k.alpha_min * (1.0 + 1e-12)));
+    let has = fold.not().or(at_fold);
+    (fold.select(k.t_m * k.t_m, root), has, fold.select_mask(M8::new([true; LANES]), ok))
+}
+
+#[cfg(target_arch = "x86_64")]
+/// `x.clamp(lo, hi)` in every lane (`lo ≤ hi`).
+#[inline(always)]
+fn clamp(x: F8, lo: F8, hi: F8) -> F8 {
+    x.lt(lo).select(lo, x.gt(hi).select(hi, x))
+}
+
+#[cfg(target_arch = "x86_64")]
 /// `jkr::cbrt_near` in every lane: the binomial series near the guess, Halley's method
 /// farther (lanes that would need `f64::cbrt` are reported).
 #[inline(always)]
@@ -281,61 +303,83 @@ fn critical_force(p: F8, pc: F8, e: F8, g: F8) -> F8 {
 /// other curve's root at α and the jump `U_old(ᾱ) − U_new(ᾱ)` from two more roots, each from
 /// the contact's radius).
 #[inline(always)]
-fn lanes_impl<const REV: bool>(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES]) -> Steady {
+fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES]) -> Steady {
     let zero = F8::splat(0.0);
-    // Normal law: switch mode on the current branch, or onto the other (hysteresis::advance).
     let alpha = F8::from_fn(|l| g[l].alpha);
     let alpha_f_r = F8::from_fn(|l| c[l].alpha_f_r);
-    let band = model.reversal_band * alpha_f_r;
-    let mut loading_lanes = [false; LANES];
-    for l in 0..LANES {
-        loading_lanes[l] = s[l].normal.branch == Branch::Loading;
-    }
-    let loading = M8::new(loading_lanes);
-    // The branch each lane ends on: Γa where set.
-    let mut on_a_lanes = loading_lanes;
-    if REV {
-        for v in on_a_lanes.iter_mut() {
-            *v = !*v;
-        }
-    }
-    let on_a = M8::new(on_a_lanes);
     let alpha_turn = F8::from_fn(|l| s[l].normal.alpha_turn);
-    let turn = if REV { alpha } else { loading.select(alpha_turn.max(alpha), alpha_turn.min(alpha)) };
-    let curves = Curves::of(&c, &on_a_lanes);
     let alpha_min_a = F8::from_fn(|l| c[l].curve_a.alpha_min);
     let unbroken = alpha.ge(-alpha_f_r);
-    let (turn_loading, turn_unloading) = (alpha_turn.max(alpha), alpha_turn.min(alpha));
-    let stays_loading = alpha.ge(turn_loading - band);
-    let reloads = alpha.gt(turn_unloading + band).and(alpha.ge(alpha_min_a));
-    let on_branch = if REV { loading.select_mask(stays_loading.not(), reloads) } else { loading.select_mask(stays_loading, reloads.not()) };
-    let stays = unbroken.and(on_branch).and(alpha.gt(curves.alpha_min));
     let guess = F8::from_fn(|l| s[l].normal.a);
-    let steps = if REV { REVERSAL_NEWTON_STEPS } else { NEWTON_STEPS };
-    let (a, root_ok) = stable_radius(&curves, alpha, guess, steps);
     let r = F8::from_fn(|l| c[l].r_star);
     let e = F8::from_fn(|l| c[l].e_star);
     let w_a = F8::from_fn(|l| c[l].w_a());
     let w_r = F8::from_fn(|l| c[l].w_r());
-    // The reversal's jump at the step's mid-approach, on both curves (hysteresis::reversal).
-    let (hysteresis, jump_ok) = if REV {
-        let at = (0.5 * (F8::from_fn(|l| s[l].normal.alpha_prev) + alpha)).max(alpha_min_a);
-        let old = Curves::of(&c, &loading_lanes);
-        let (at_old, at_new) = (at.max(old.alpha_min), at.max(curves.alpha_min));
-        let (on_old, old_ok) = radius_or_fold(&old, at_old, guess, steps);
-        let (on_new, new_ok) = radius_or_fold(&curves, at_new, guess, steps);
-        let w_of = |on: &[bool; LANES]| F8::from_fn(|l| if on[l] { c[l].curve_a.w } else { c[l].curve_r.w });
-        let jump = stored_energy(on_old, at_old, w_of(&loading_lanes), r, e) - stored_energy(on_new, at_new, w_of(&on_a_lanes), r, e);
-        (jump, old_ok.and(new_ok))
+    // The normal law (hysteresis::advance): the contact radius, the turning point, whether the
+    // lane follows the scalar law, the hysteresis loss, and the pull-off force and w the
+    // tangential law and the stored energy take.
+    let (a, turn, normal_ok, hysteresis, pc, w) = if PINNED {
+        // Pinned: the radius held between the two curves' roots at α (each from the contact's
+        // radius; no root on Γa: 0, none on Γr: the lower bound), the edge's recession along
+        // Γr booked, and Pc of the edge's effective Γ.
+        let (on_a, on_r) = (Curves::of(&c, &[true; LANES]), Curves::of(&c, &[false; LANES]));
+        let (root_a, has_a, ok_a) = radius_if_any(&on_a, alpha, guess, REVERSAL_NEWTON_STEPS);
+        let (root_r, has_r, ok_r) = radius_if_any(&on_r, alpha, guess, REVERSAL_NEWTON_STEPS);
+        let lo = has_a.select(root_a, zero);
+        let hi = has_r.select(root_r, lo);
+        let a = clamp(guess, lo, hi.max(lo));
+        let loss = a.lt(guess).select(PI * (w_r - w_a) * (guess * guess - a * a), zero);
+        // jkr::energy_release_rate / 2, clamped to [Γa, Γr], and jkr::pull_off_force of it.
+        let d = a * a / r - alpha;
+        let half_g = a.le(zero).select(zero, e * d * d / (2.0 * PI * a)) / 2.0;
+        let gamma_eff = clamp(half_g, F8::from_fn(|l| c[l].gamma_a), F8::from_fn(|l| c[l].gamma_r));
+        let pc = 3.0 * PI * gamma_eff * r;
+        (a, alpha_turn, unbroken.and(ok_a).and(ok_r), loss, pc, w_a)
     } else {
-        (zero, M8::new([true; LANES]))
+        // Switch: on the current branch, or onto the other (REV).
+        let band = model.reversal_band * alpha_f_r;
+        let mut loading_lanes = [false; LANES];
+        for l in 0..LANES {
+            loading_lanes[l] = s[l].normal.branch == Branch::Loading;
+        }
+        let loading = M8::new(loading_lanes);
+        // The branch each lane ends on: Γa where set.
+        let mut on_a_lanes = loading_lanes;
+        if REV {
+            for v in on_a_lanes.iter_mut() {
+                *v = !*v;
+            }
+        }
+        let on_a = M8::new(on_a_lanes);
+        let turn = if REV { alpha } else { loading.select(alpha_turn.max(alpha), alpha_turn.min(alpha)) };
+        let curves = Curves::of(&c, &on_a_lanes);
+        let (turn_loading, turn_unloading) = (alpha_turn.max(alpha), alpha_turn.min(alpha));
+        let stays_loading = alpha.ge(turn_loading - band);
+        let reloads = alpha.gt(turn_unloading + band).and(alpha.ge(alpha_min_a));
+        let on_branch = if REV { loading.select_mask(stays_loading.not(), reloads) } else { loading.select_mask(stays_loading, reloads.not()) };
+        let stays = unbroken.and(on_branch).and(alpha.gt(curves.alpha_min));
+        let steps = if REV { REVERSAL_NEWTON_STEPS } else { NEWTON_STEPS };
+        let (a, root_ok) = stable_radius(&curves, alpha, guess, steps);
+        // The reversal's jump at the step's mid-approach, on both curves (hysteresis::reversal).
+        let (hysteresis, jump_ok) = if REV {
+            let at = (0.5 * (F8::from_fn(|l| s[l].normal.alpha_prev) + alpha)).max(alpha_min_a);
+            let old = Curves::of(&c, &loading_lanes);
+            let (at_old, at_new) = (at.max(old.alpha_min), at.max(curves.alpha_min));
+            let (on_old, old_ok) = radius_or_fold(&old, at_old, guess, steps);
+            let (on_new, new_ok) = radius_or_fold(&curves, at_new, guess, steps);
+            let w_of = |on: &[bool; LANES]| F8::from_fn(|l| if on[l] { c[l].curve_a.w } else { c[l].curve_r.w });
+            let jump = stored_energy(on_old, at_old, w_of(&loading_lanes), r, e) - stored_energy(on_new, at_new, w_of(&on_a_lanes), r, e);
+            (jump, old_ok.and(new_ok))
+        } else {
+            (zero, M8::new([true; LANES]))
+        };
+        let pc = on_a.select(F8::from_fn(|l| c[l].pc_a), F8::from_fn(|l| c[l].pc_r));
+        (a, turn, stays.and(root_ok).and(jump_ok), hysteresis, pc, on_a.select(w_a, w_r))
     };
     // jkr::force_at_fixed_radius and the stored energy U_el − wπa² (jkr::elastic_energy).
     let a2 = a * a;
     let a3_n = a * a2;
     let p = 2.0 * e * a * alpha - 2.0 / 3.0 * e * a3_n / r;
-    let pc = on_a.select(F8::from_fn(|l| c[l].pc_a), F8::from_fn(|l| c[l].pc_r));
-    let w = on_a.select(w_a, w_r);
     let energy_normal = stored_energy(a, alpha, w, r, e);
 
     // Damping (damping::damping_force).
@@ -445,7 +489,7 @@ fn lanes_impl<const REV: bool>(model: &ContactModel, c: [&PairConstants; LANES],
     let damping = -p_damping * v_n * F8::from_fn(|l| g[l].dt);
 
     Steady {
-        ok: stays.and(root_ok).and(jump_ok).and(cbrt_ok).and(taken).to_array(),
+        ok: normal_ok.and(cbrt_ok).and(taken).to_array(),
         reversed: REV,
         hysteresis: hysteresis.to_array(),
         a: a.to_array(),
@@ -468,13 +512,19 @@ fn lanes_impl<const REV: bool>(model: &ContactModel, c: [&PairConstants; LANES],
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn steady_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES]) -> Steady {
-    lanes_impl::<false>(model, c, g, s)
+    lanes_impl::<false, false>(model, c, g, s)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 fn reversing_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES]) -> Steady {
-    lanes_impl::<true>(model, c, g, s)
+    lanes_impl::<true, false>(model, c, g, s)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn pinned_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES]) -> Steady {
+    lanes_impl::<false, true>(model, c, g, s)
 }
 
 /// What the lanes made of `LANES` steady contacts: whether each lane took its pair, and for
@@ -550,7 +600,15 @@ pub fn steady_lanes(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairG
     #[cfg(target_arch = "x86_64")]
     if has_avx2() {
         // SAFETY: the processor has AVX2.
-        return unsafe { if reverse { reversing_avx2(model, c, g, s) } else { steady_avx2(model, c, g, s) } };
+        return unsafe {
+            if model.hysteresis == Hysteresis::Pinned {
+                pinned_avx2(model, c, g, s)
+            } else if reverse {
+                reversing_avx2(model, c, g, s)
+            } else {
+                steady_avx2(model, c, g, s)
+            }
+        };
     }
     let _ = (model, c, g, s);
     let zero = [0.0; LANES];
