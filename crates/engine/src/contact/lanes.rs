@@ -11,7 +11,10 @@
 //! into selections: a lane's result is the scalar result to the last bit. Contacts that
 //! reverse their branch this step ([`pair_reverses`], tested on the state before the step) go
 //! to the lanes together, eight at a time, through the same kernel with the reversal's three
-//! roots (`hysteresis::reversal`) in place of the one. A lane that leaves its path (a break, a
+//! roots (`hysteresis::reversal`) in place of the one. With pinned hysteresis (physics.md §2)
+//! the same contacts go to the lanes, with no reversal queue: the radius held between both
+//! curves' roots at α, the edge's recession booked, the pull-off force of the edge's
+//! effective Γ (`hysteresis::advance`'s pinned mode). A lane that leaves its path (a break, a
 //! root the warm start does not reach) is reported, and the pair loop evaluates it with
 //! [`super::interact`] from the table's state, which the lanes never write (tests/lanes.rs
 //! compares both on random contacts).
@@ -301,7 +304,7 @@ fn critical_force(p: F8, pc: F8, e: F8, g: F8) -> F8 {
 /// Evaluate `LANES` contacts from their states `s` ([`Steady`]): steady contacts, or with
 /// `REV` contacts that reverse their branch this step (`hysteresis::advance`'s reversal: the
 /// other curve's root at α and the jump `U_old(ᾱ) − U_new(ᾱ)` from two more roots, each from
-/// the contact's radius).
+/// the contact's radius), or with `PINNED` contacts of the pinned mode (module docs).
 #[inline(always)]
 fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES]) -> Steady {
     let zero = F8::splat(0.0);
