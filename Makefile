@@ -35,10 +35,10 @@ validate: $(STAMP)
 	cargo test --release --locked -p powderdamp-engine -- --include-ignored
 	$(PY) -m pytest -q -m validate
 
-# Speed (docs/performance.md): the reference shear cell, both models, 1 and 2 threads, then the
+# Speed (docs/performance.md): the reference shear cell, the three models, 1 and 2 threads, then the
 # Criterion benchmarks of the contact kernels.
 bench: $(STAMP)
-	for m in one-gamma default; do for t in 1 2; do $(VENV)/bin/powderdamp bench --model $$m --threads $$t; done; done
+	for m in one-gamma default pinned; do for t in 1 2; do $(VENV)/bin/powderdamp bench --model $$m --threads $$t; done; done
 	cargo bench --locked -p powderdamp-bench
 
 # The reference case in LAMMPS and in powderdamp, in turns (bench/versus_lammps.py): LAMMPS goes
