@@ -52,6 +52,21 @@ def test_bench_refuses_bad_options_with_a_usage_error():
         assert r.returncode == 2, (args, r.stderr)
 
 
+def test_every_list_of_the_benchmark_models_is_the_same():
+    """`powderdamp bench --model`, bench/compare_builds.py (which must not import the package it
+    compares) and `benchmark.MODELS` name the same models, each of which builds."""
+    from powderdamp.cli import bench
+
+    choices = next(o for o in bench.params if o.name == "model").type.choices
+    assert tuple(choices) == benchmark.MODELS
+    spec = importlib.util.spec_from_file_location("compare_builds", Path(__file__).parent.parent / "bench" / "compare_builds.py")
+    compare = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(compare)
+    assert tuple(compare.MODELS) == benchmark.MODELS
+    for model in benchmark.MODELS:
+        benchmark.material_and_model(model)
+
+
 def test_reference_packing_is_read_with_its_box_and_groups():
     p = benchmark.read_packing(benchmark.default_packing())
     assert p.positions.shape == (832, 3)
