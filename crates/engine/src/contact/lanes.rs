@@ -94,20 +94,14 @@ impl V3 {
     }
 }
 
-/// Whether this processor and the model let steady contacts run in lanes: AVX2 (`has_avx2`),
-/// switch or pinned hysteresis, the α_f break rule and Thornton–Yin (otherwise every pair runs
-/// on its own).
+/// Whether this processor and the model let steady contacts run in lanes: the step's wide copy
+/// ([`crate::isa::wide`]: AVX2, and `POWDERDAMP_BASELINE=1` not set), switch or pinned
+/// hysteresis, the α_f break rule and Thornton–Yin (otherwise every pair runs on its own).
 pub fn model_takes_lanes(m: &ContactModel) -> bool {
     matches!(m.hysteresis, Hysteresis::Switch | Hysteresis::Pinned)
         && m.separation == Separation::AlphaF
         && m.tangential == TangentialLaw::ThorntonYin
-        && has_avx2()
-}
-
-/// Whether the lanes run: the processor has AVX2 and the step runs its wide copy
-/// ([`crate::isa::wide`]; `POWDERDAMP_BASELINE=1` turns both off).
-fn has_avx2() -> bool {
-    crate::isa::wide()
+        && crate::isa::wide()
 }
 
 /// Whether a pair can go to the lanes: in contact, adhesive on both branches, with friction.
@@ -597,12 +591,12 @@ impl Steady {
 
 /// Evaluate `LANES` steady contacts from their states `s` (lanes may repeat a pair: nothing
 /// is written), or with `reverse` contacts that reverse their branch this step
-/// ([`pair_reverses`]). Without AVX2 no lane takes its pair.
+/// ([`pair_reverses`]). Without the wide copy ([`crate::isa::wide`]) no lane takes its pair.
 #[inline]
 pub fn steady_lanes(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES], reverse: bool) -> Steady {
     #[cfg(target_arch = "x86_64")]
-    if has_avx2() {
-        // SAFETY: the processor has AVX2.
+    if crate::isa::wide() {
+        // SAFETY: the processor has AVX2 (`isa::wide`).
         return unsafe {
             if model.hysteresis == Hysteresis::Pinned {
                 pinned_avx2(model, c, g, s)
