@@ -173,6 +173,18 @@ def test_more_threads_than_cores_warn_and_at_most_as_many_do_not(monkeypatch):
     assert len(s.run(10, record_every=10)["time"]) == 1
 
 
+def test_a_baseline_variable_other_than_0_or_1_is_refused_and_0_or_1_are_taken(monkeypatch):
+    import powderdamp.system as system_module
+
+    for bad in ("yes", "2", "true", "on"):
+        monkeypatch.setenv(system_module.BASELINE_VARIABLE, bad)
+        with pytest.raises(ParameterError, match="POWDERDAMP_BASELINE must be 0 or 1"):
+            two_spheres()
+    for good in ("0", " 1 ", ""):
+        monkeypatch.setenv(system_module.BASELINE_VARIABLE, good)
+        assert two_spheres().n_particles == 2
+
+
 def test_particles_keep_their_input_indices_when_a_sheared_run_re_sorts_them():
     # 7 x 7 x 7 spheres 4 radii apart, each layer of y moving along x with its own speed (a
     # shear flow whose layers pass 80 um apart, so no pair ever interacts; a skin of 100 um

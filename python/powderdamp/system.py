@@ -109,7 +109,22 @@ def warn_if_oversubscribed(threads: int) -> None:
         )
 
 
+BASELINE_VARIABLE = "POWDERDAMP_BASELINE"
+"""Environment variable: ``1`` runs the step's baseline x86-64 copy and the scalar contact laws
+instead of the AVX2 ones (the same bits, slower: a check, not a setting); ``0`` or unset: the
+AVX2 copy where the processor has it (docs/decisions.md). Read once per process by the engine."""
+
+
+def check_baseline_variable() -> None:
+    """Refuse a :data:`BASELINE_VARIABLE` other than ``0`` or ``1``: the engine would take any
+    other value for ``0`` and run the AVX2 copy, which a user who set it did not ask for."""
+    value = os.environ.get(BASELINE_VARIABLE, "").strip()
+    if value not in ("", "0", "1"):
+        raise _core.ParameterError(f"{BASELINE_VARIABLE} must be 0 or 1 (1: the baseline x86-64 code), got {value!r}")
+
+
 def _threads_from_environment(inner) -> None:
+    check_baseline_variable()
     value = os.environ.get(THREADS_VARIABLE, "").strip()
     if value:
         if not value.isdigit() or int(value) < 1:

@@ -12,7 +12,8 @@
 //! reference case both ways against the same stored bits.
 
 /// Whether the step runs its AVX2-generation copy: the processor has every feature of it,
-/// and `POWDERDAMP_BASELINE` is not set to `1` in the environment.
+/// and `POWDERDAMP_BASELINE` is not set to `1` in the environment (blanks around it ignored; the
+/// Python package refuses any value but `0` and `1`, `powderdamp.system.check_baseline_variable`).
 #[inline]
 pub fn wide() -> bool {
     #[cfg(target_arch = "x86_64")]
@@ -25,7 +26,7 @@ pub fn wide() -> bool {
                 && std::arch::is_x86_feature_detected!("bmi1")
                 && std::arch::is_x86_feature_detected!("bmi2")
                 && std::arch::is_x86_feature_detected!("lzcnt");
-            has && std::env::var("POWDERDAMP_BASELINE").map_or(true, |v| v != "1")
+            has && std::env::var("POWDERDAMP_BASELINE").map_or(true, |v| v.trim() != "1")
         })
     }
     #[cfg(not(target_arch = "x86_64"))]
