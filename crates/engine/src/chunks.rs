@@ -210,7 +210,7 @@ where
     S: Split,
     F: Fn(usize, S) + Sync,
 {
-    let timed = |b: usize, first: usize, data: S| booked(clock, b, || f(first, data));
+    let timed = |b: usize, first: usize, data: S| booked(clock, None, b, || f(first, data));
     if !parallel(len, chunk) {
         return timed(0, 0, data);
     }
@@ -227,13 +227,15 @@ where
 }
 
 /// One phase of [`for_blocks_then`]: its data, its number of items, chunk size, the end chunk
-/// of each block (as for [`for_blocks`]) and the clock its blocks' work is booked to.
+/// of each block (as for [`for_blocks`]) and the clocks its blocks' work is booked to (the
+/// benchmark's, and the one that places the blocks, [`crate::load_share`]).
 pub struct PhaseBlocks<'a, S> {
     pub data: S,
     pub len: usize,
     pub chunk: usize,
     pub ends: &'a [usize],
     pub clock: Option<&'a BlockClock>,
+    pub tally: Option<&'a BlockClock>,
 }
 
 /// Whether both phases would be split between threads now ([`for_blocks_then`]'s team path).
@@ -259,9 +261,9 @@ where
     FB: Fn(usize, B, R) + Sync,
 {
     if !parallel_both(&a, &b) {
-        let r = booked(a.clock, 0, || fa(0, a.data));
+        let r = booked(a.clock, None, 0, || fa(0, a.data));
         let at = stamp.then(Instant::now);
-        booked(b.clock, 0, || fb(0, b.data, combine(R::default(), r)));
+        booked(b.clock, None, 0, || fb(0, b.data, combine(R::default(), r)));
         return at;
     }
     Team::current(|team| {
@@ -272,7 +274,7 @@ where
         let passed = Mutex::new(None);
         let first = |block: usize| {
             if let Some((first, data)) = take_part(&parts_a, block) {
-                let r = booked(a.clock, block, || fa(first, data));
+                let r = booked(a.clock, a.tally, block, || fa(first, data));
                 *results[block].0.lock().unwrap_or_else(|e| e.into_inner()) = r;
             }
         };
@@ -284,7 +286,7 @@ where
             }
             if let Some((first, data)) = take_part(&parts_b, block) {
                 let all = results.iter().fold(R::default(), |r, s| combine(r, *s.0.lock().unwrap_or_else(|e| e.into_inner())));
-                booked(b.clock, block, || fb(first, data, all));
+                booked(b.clock, b.tally, block, || fb(first, data, all));
             }
         };
         team.run_two(&first, &second);
@@ -292,18 +294,19 @@ where
     })
 }
 
-/// `work()`, its time booked to block `block` of `clock` when there is one.
+/// `work()`, its time booked to block `block` of `clock` and of `tally`, where there are.
 #[inline]
-fn booked<T>(clock: Option<&BlockClock>, block: usize, work: impl FnOnce() -> T) -> T {
-    match clock {
-        Some(clock) => {
-            let t0 = Instant::now();
-            let r = work();
-            clock.book(block, t0.elapsed());
-            r
-        }
-        None => work(),
+fn booked<T>(clock: Option<&BlockClock>, tally: Option<&BlockClock>, block: usize, work: impl FnOnce() -> T) -> T {
+    if clock.is_none() && tally.is_none() {
+        return work();
     }
+    let t0 = Instant::now();
+    let r = work();
+    let d = t0.elapsed();
+    for c in [clock, tally].into_iter().flatten() {
+        c.book(block, d);
+    }
+    r
 }
 
 /// A block's value, on a cache line of its own.
@@ -343,18 +346,27 @@ fn take_part<S>(parts: &[Mutex<Option<(usize, S)>>], b: usize) -> Option<(usize,
 /// End chunk of each of `blocks` blocks over `n` chunks: equal counts, or equal sums of
 /// `weights` when there is one per chunk (every block non-empty).
 pub fn block_ends(n: usize, blocks: usize, weights: &[f64]) -> Vec<usize> {
-    if weights.len() != n || weights.iter().sum::<f64>() <= 0.0 {
-        return (1..=blocks).map(|b| b * n / blocks).collect();
-    }
-    let total: f64 = weights.iter().sum();
+    block_ends_shared(n, &vec![1.0; blocks], weights)
+}
+
+/// End chunk of each of `shares.len()` blocks over `n` chunks, block `b` taking about the
+/// fraction `shares[b] / Σ shares` of the chunks' count, or of the sum of `weights` when there
+/// is one per chunk (every block non-empty).
+pub fn block_ends_shared(n: usize, shares: &[f64], weights: &[f64]) -> Vec<usize> {
+    let blocks = shares.len();
+    let share_total: f64 = shares.iter().sum();
+    let weighted = weights.len() == n && weights.iter().sum::<f64>() > 0.0;
+    let weight = |c: usize| if weighted { weights[c] } else { 1.0 };
+    let total: f64 = if weighted { weights.iter().sum() } else { n as f64 };
     let mut ends = Vec::with_capacity(blocks);
-    let mut sum = 0.0;
+    let (mut sum, mut before) = (0.0, 0.0);
     let mut c = 0;
     for b in 1..blocks {
-        let target = total * b as f64 / blocks as f64;
+        before += shares[b - 1];
+        let target = total * before / share_total;
         // Leave at least one chunk for each remaining block.
-        while c < n - (blocks - b) && (sum + 0.5 * weights[c] < target || c < ends.last().copied().unwrap_or(0) + 1) {
-            sum += weights[c];
+        while c < n - (blocks - b) && (sum + 0.5 * weight(c) < target || c < ends.last().copied().unwrap_or(0) + 1) {
+            sum += weight(c);
             c += 1;
         }
         ends.push(c);
@@ -390,6 +402,21 @@ mod tests {
     }
 
     #[test]
+    fn shared_blocks_take_their_shares_of_the_count_or_of_the_weights() {
+        assert_eq!(block_ends_shared(100, &[1.0, 3.0], &[]), vec![25, 100]);
+        assert_eq!(block_ends_shared(100, &[0.2, 0.3, 0.5], &[]), vec![20, 50, 100]);
+        // The first ten chunks weigh nine each, the others one: a quarter of the weight (27.5
+        // of 110) is the first three chunks and a half.
+        let w: Vec<f64> = (0..30).map(|c| if c < 10 { 9.0 } else { 1.0 }).collect();
+        assert_eq!(block_ends_shared(30, &[0.25, 0.75], &w), vec![3, 30]);
+        // Every block keeps a chunk, however small its share.
+        assert_eq!(block_ends_shared(3, &[1e-9, 1e-9, 1.0], &[]), vec![1, 2, 3]);
+        let mut p = Partition::default();
+        p.balance(2, 64 * PARTICLE_CHUNK, 64 * PAIR_CHUNK, &[], (&[0.75, 0.25], &[0.125, 0.875]));
+        assert_eq!((p.pairs, p.particles), (vec![48, 64], vec![8, 64]));
+    }
+
+    #[test]
     fn the_second_phase_reads_what_every_block_of_the_first_wrote() {
         // First phase: item k of `written` gets k + `read[k]` (each block its part) and each
         // block returns (1, its first item), combined in block order into (blocks, last
@@ -405,8 +432,8 @@ mod tests {
                 // SAFETY: `read` is used by the first phase (read-only) and taken in the second.
                 let later = unsafe { Later::new(read.as_mut_ptr(), read.len()) };
                 let reads: &[u64] = unsafe { std::slice::from_raw_parts(read.as_ptr(), n_b) };
-                let a = PhaseBlocks { data: handed.parts(), len: n_a, chunk: 64, ends: &[], clock: None };
-                let b = PhaseBlocks { data: (later, PerChunk(&mut seen[..], 50)), len: n_b, chunk: 50, ends: &[], clock: None };
+                let a = PhaseBlocks { data: handed.parts(), len: n_a, chunk: 64, ends: &[], clock: None, tally: None };
+                let b = PhaseBlocks { data: (later, PerChunk(&mut seen[..], 50)), len: n_b, chunk: 50, ends: &[], clock: None, tally: None };
                 for_blocks_then(
                     a,
                     b,
@@ -499,9 +526,8 @@ mod tests {
     }
 }
 
-/// Where each thread's work starts and ends: blocks of particle chunks, and the blocks of pair
-/// chunks whose pairs have their first particle in the same particle block (to the nearest
-/// pair chunk), so that a thread works on its own particles' data throughout a step.
+/// Where each thread's work starts and ends: blocks of particle chunks and blocks of pair
+/// chunks, each phase's blocks sized by their shares ([`crate::load_share`]).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Partition {
     /// End particle chunk of each block.
@@ -511,33 +537,19 @@ pub struct Partition {
 }
 
 impl Partition {
-    /// Blocks of about equal cost over `n` particles and the sorted pair `keys`, with
-    /// `pair_costs` the cost of each pair chunk at the last step (empty: by pair count).
-    pub fn balance(&mut self, blocks: usize, n: usize, keys: &[[u32; 2]], pair_costs: &[f64]) {
-        let (n_pc, n_kc) = (n.div_ceil(PARTICLE_CHUNK), keys.len().div_ceil(PAIR_CHUNK));
-        if blocks <= 1 || n_pc == 0 {
+    /// Blocks over `n` particles and `n_pairs` pairs: the pairs by the cost of each pair chunk
+    /// at the last step (`pair_costs`; empty: by pair count), the particles by count, block
+    /// `b` taking `pair_shares[b]` and `particle_shares[b]` of them (empty: equal shares).
+    pub fn balance(&mut self, blocks: usize, n: usize, n_pairs: usize, pair_costs: &[f64], (pair_shares, particle_shares): (&[f64], &[f64])) {
+        let (n_pc, n_kc) = (n.div_ceil(PARTICLE_CHUNK), n_pairs.div_ceil(PAIR_CHUNK));
+        if blocks <= 1 || n_pc < blocks || n_kc < blocks {
             self.particles = vec![n_pc];
             self.pairs = vec![n_kc];
             return;
         }
-        // Cost of a particle chunk: its particles plus the pairs whose first particle it holds.
-        let mut w = vec![PARTICLE_CHUNK as f64; n_pc];
-        for c in 0..n_kc {
-            let first = keys[c * PAIR_CHUNK][0] as usize / PARTICLE_CHUNK;
-            w[first.min(n_pc - 1)] += pair_costs.get(c).copied().unwrap_or(PAIR_CHUNK as f64);
-        }
-        self.particles = block_ends(n_pc, blocks.min(n_pc), &w);
-        self.pairs.clear();
-        for (b, &end) in self.particles.iter().enumerate() {
-            let at = if b + 1 == self.particles.len() {
-                n_kc
-            } else {
-                let p = end * PARTICLE_CHUNK;
-                let idx = keys.partition_point(|k| (k[0] as usize) < p);
-                ((idx + PAIR_CHUNK / 2) / PAIR_CHUNK).min(n_kc)
-            };
-            let prev = self.pairs.last().copied().unwrap_or(0);
-            self.pairs.push(at.max(prev));
-        }
+        let equal = vec![1.0; blocks];
+        let (pair_shares, particle_shares) = [pair_shares, particle_shares].map(|s| if s.len() == blocks { s } else { &equal[..] }).into();
+        self.particles = block_ends_shared(n_pc, particle_shares, &[]);
+        self.pairs = block_ends_shared(n_kc, pair_shares, pair_costs);
     }
 }

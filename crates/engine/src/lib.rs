@@ -23,6 +23,7 @@ pub mod groups;
 pub mod integrator;
 pub mod isa;
 pub mod ledger;
+pub mod load_share;
 pub mod material;
 pub mod neighbours;
 pub mod observe;

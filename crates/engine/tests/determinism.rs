@@ -58,6 +58,27 @@ fn results_are_bit_identical_for_any_number_of_threads() {
     }
 }
 
+/// Each thread's share of a phase follows the times of its blocks (`load_share`); wherever
+/// the blocks' ends fall, the bits are those of one thread.
+#[test]
+fn results_are_bit_identical_for_any_placement_of_the_threads_work() {
+    let one = run_with_threads(1);
+    for (pairs, particles) in [(vec![0.15, 0.85], vec![0.8, 0.2]), (vec![0.6, 0.1, 0.3], vec![0.1, 0.3, 0.6])] {
+        let mut s = lattice(15, 0.5);
+        s.threads = Some(pairs.len());
+        s.fix_load_shares(&pairs, &particles);
+        let mut rec = powderdamp_engine::Record::default();
+        s.run(150, 50, &[], &mut rec).unwrap();
+        s.run(150, 50, &[], &mut rec).unwrap();
+        let label = format!("shares {pairs:?} and {particles:?}");
+        assert_eq!(one.particles.position, s.particles.position, "{label}");
+        assert_eq!(one.particles.velocity, s.particles.velocity, "{label}");
+        assert_eq!(one.particles.omega, s.particles.omega, "{label}");
+        assert_eq!(one.ledger, s.ledger, "{label}");
+        assert_eq!(one.forces.totals.virial, s.forces.totals.virial, "{label}");
+    }
+}
+
 /// A run makes each step's first half at the end of the step before (`System::advance`); it
 /// must give the bits of the same steps taken one by one, neighbour rebuilds included.
 #[test]

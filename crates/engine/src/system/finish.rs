@@ -217,8 +217,16 @@ impl System {
             chunk: PAIR_CHUNK,
             ends: &self.partition.pairs,
             clock: clocks.map(|c| &c[0]),
+            tally: Some(self.load_shares.clock(0)),
         };
-        let particles = PhaseBlocks { data: particle_data, len: n, chunk: PARTICLE_CHUNK, ends: &self.partition.particles, clock: clocks.map(|c| &c[1]) };
+        let particles = PhaseBlocks {
+            data: particle_data,
+            len: n,
+            chunk: PARTICLE_CHUNK,
+            ends: &self.partition.particles,
+            clock: clocks.map(|c| &c[1]),
+            tally: Some(self.load_shares.clock(1)),
+        };
         let first = |first: usize, (st, res, su, wk, idle): forces::PairPart<'_, Later<'_, PairResult>, LaterChunks<'_, PairSums>>| {
             // SAFETY: parts of `results` and of the chunk totals, taken in the first phase,
             // where only their block writes them.
@@ -243,6 +251,7 @@ impl System {
         };
         let either = |a: [bool; MECHANISMS], b: [bool; MECHANISMS]| std::array::from_fn(|k| a[k] || b[k]);
         let passed = chunks::for_blocks_then(pairs, particles, self.timing.is_some(), either, first, second);
+        self.load_shares.after_step();
         match totals.into_inner().unwrap_or_else(|e| e.into_inner()) {
             Some(total) => pass.end_with(&mut self.forces, total),
             None => pass.end(&mut self.forces),

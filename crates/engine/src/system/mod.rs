@@ -129,6 +129,10 @@ pub struct System {
     /// Each thread's particles and pairs (module `chunks`).
     #[serde(skip)]
     partition: Partition,
+    /// Each thread's share of the parallel phases, from the times of the last steps
+    /// (module `load_share`).
+    #[serde(skip)]
+    load_shares: crate::load_share::LoadShares,
     /// Squared displacement of each particle since the last neighbour build at the last
     /// drift, m².
     #[serde(skip)]
@@ -313,6 +317,7 @@ impl System {
             drifted: false,
             group_sums: Vec::new(),
             partition: Partition::default(),
+            load_shares: Default::default(),
             moved2: vec![f64::INFINITY; n],
             rebuild_flags: Vec::new(),
             reach_skip: forces::ReachSkip::default(),
@@ -491,9 +496,19 @@ impl System {
     fn balance(&mut self) {
         let threads = team::Team::current(|t| t.map_or(1, |t| t.threads()));
         if threads > 1 {
+            self.load_shares.ensure(threads);
             let costs = self.forces.pair_costs();
-            self.partition.balance(threads, self.particles.len(), &self.pairs.keys, costs);
+            let shares = (self.load_shares.shares(0), self.load_shares.shares(1));
+            self.partition.balance(threads, self.particles.len(), self.pairs.len(), costs, shares);
         }
+    }
+
+    /// Fix each thread's share of the pair loop and of the end of the step (one per thread,
+    /// [`crate::load_share::LoadShares::fix`]) instead of setting them from the times: for
+    /// tests that any placement gives the same bits.
+    #[doc(hidden)]
+    pub fn fix_load_shares(&mut self, pairs: &[f64], particles: &[f64]) {
+        self.load_shares.fix(pairs, particles);
     }
 
     /// Keep the largest overlap of this step's pairs if it is the run's largest yet.
