@@ -84,6 +84,37 @@ def _scenario(tmp_path, **run):
     return p
 
 
+WRITER = """
+import sys, time
+from powderdamp.series import SeriesFile
+with SeriesFile(sys.argv[1], {"t": "time_s"}, {"seed": 1}) as s:
+    for i in range(10):
+        s.append({"t": [float(i)]})
+        time.sleep(0.005)
+"""
+
+
+def test_a_reader_polling_the_series_never_stops_the_run_writing_it(tmp_path):
+    # A user's script reading the file as fast as it can, from before the file exists to the
+    # writer's end: HDF5's file lock made the writer's switch to SWMR mode and its final
+    # "complete" mark fail in most such races (27 of 30 before the fix).
+    for trial in range(4):
+        path = tmp_path / f"series{trial}.h5"
+        writer = subprocess.Popen([sys.executable, "-c", WRITER, str(path)], stderr=subprocess.PIPE, text=True, cwd=ROOT)
+        reads = 0
+        while writer.poll() is None:
+            try:
+                read_series(path)
+                reads += 1
+            except (OSError, KeyError):
+                pass
+        assert writer.returncode == 0, writer.stderr.read()
+        assert reads > 0, "the reader must have read while the writer wrote"
+        columns, attrs = read_series(path)
+        assert list(columns["time_s"]) == [float(i) for i in range(10)] and attrs["complete"]
+        assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == [], "no temporary file left"
+
+
 def test_a_run_killed_with_sigkill_leaves_readable_data_and_a_checkpoint_that_resumes_it_bit_for_bit(tmp_path):
     scenario = _scenario(tmp_path, duration=6e-5, bin_steps=100)
     straight = tmp_path / "straight"

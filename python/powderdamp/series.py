@@ -3,7 +3,9 @@
 One resizable dataset per column (SI values; the column's unit in its ``unit`` attribute),
 appended after every chunk of a run and flushed, in single-writer/multiple-reader mode: the
 file is never rewritten, stays readable while the run goes (``h5py.File(path, "r",
-swmr=True)``) and keeps every chunk written before an interruption. The file's attributes hold
+swmr=True)``) and keeps every chunk written before an interruption. A reader may poll it at
+any moment: the file appears only once in SWMR mode, and the final mark of completion waits for
+readers to let go (HDF5's file lock). The file's attributes hold
 the provenance: the resolved scenario (TOML), package version, git revision when available,
 seed, machine and start time. CSV stays available as an export (``timeseries.csv``).
 """
@@ -59,14 +61,23 @@ class SeriesFile:
     def __init__(self, path: Path, columns: dict[str, str], attrs: dict | None = None):
         self.path = Path(path)
         self.columns = columns
-        self.file = h5py.File(self.path, "w", libver="latest")
-        for key, name in columns.items():
-            ds = self.file.create_dataset(name, shape=(0,), maxshape=(None,), dtype="f8", chunks=(1024,))
-            ds.attrs["unit"] = _unit(name)
-        for k, v in (attrs or {}).items():
-            self.file.attrs[k] = v
-        self.file.attrs["complete"] = False
-        self.file.swmr_mode = True
+        # Made under a temporary name and renamed once in SWMR mode: a reader that opened the
+        # file before (a user's script polling it) would make the switch to SWMR fail.
+        tmp = self.path.with_name(f".{self.path.name}.new-{os.getpid()}")
+        self.file = h5py.File(tmp, "w", libver="latest")
+        try:
+            for key, name in columns.items():
+                ds = self.file.create_dataset(name, shape=(0,), maxshape=(None,), dtype="f8", chunks=(1024,))
+                ds.attrs["unit"] = _unit(name)
+            for k, v in (attrs or {}).items():
+                self.file.attrs[k] = v
+            self.file.attrs["complete"] = False
+            self.file.swmr_mode = True
+            os.replace(tmp, self.path)
+        except BaseException:
+            self.file.close()
+            tmp.unlink(missing_ok=True)
+            raise
         self.rows = 0
 
     @classmethod
@@ -109,14 +120,36 @@ class SeriesFile:
             self.file.close()
             self.file = None
             if complete:  # no attribute can be added in SWMR mode: reopen to mark it
-                with h5py.File(self.path, "r+") as f:
-                    f.attrs["complete"] = True
+                _mark_complete(self.path)
 
     def __enter__(self):
         return self
 
     def __exit__(self, exc_type, *rest):
         self.close(complete=exc_type is None)
+
+
+COMPLETE_WAIT = 30.0
+"""Seconds :func:`_mark_complete` keeps trying while other processes hold the file open."""
+
+
+def _mark_complete(path: Path) -> None:
+    """Set the file's ``complete`` attribute. Opening it for writing fails while a reader holds
+    it open (HDF5's file lock; a reader polling the series, as a user's script may, holds it
+    for moments at a time), so the open is tried again for up to :data:`COMPLETE_WAIT` s."""
+    deadline = time.monotonic() + COMPLETE_WAIT
+    delay = 0.002
+    while True:
+        try:
+            with h5py.File(path, "r+") as f:
+                f.attrs["complete"] = True
+            return
+        except BlockingIOError as e:
+            if time.monotonic() > deadline:
+                raise OSError(f"{path}: every row is written, but the file could not be marked complete: "
+                              f"another process held it open for {COMPLETE_WAIT:.0f} s") from e
+            time.sleep(delay)
+            delay = min(2 * delay, 0.05)
 
 
 def read_series(path: Path) -> tuple[dict[str, np.ndarray], dict]:
