@@ -1,11 +1,13 @@
 //! Each thread's share of a parallel phase, set from the time its blocks took.
 //!
-//! The two parallel phases of a step (the pair loop and the end of the step, [`crate::chunks::for_blocks_then`]) meet between them, so each phase lasts as long as its slowest block.
-//! Balanced by estimated cost alone, the blocks are not equal in time: on the 832-particle
-//! reference case (two threads) the helper's block took 21.9 against 19.8 µs a step in the
-//! pair loop and 18.0 against 13.3 µs in the end of the step, whichever way the particles were
-//! counted (docs/performance.md, fourteenth stop): the block after another reads what the
-//! other core wrote (the results of the pairs across the boundary, the particles it drifted).
+//! The two parallel phases of a step (the pair loop and the end of the step,
+//! [`crate::chunks::for_blocks_then`]) meet between them, so each phase lasts as long as its
+//! slowest block. Balanced by estimated cost alone, the blocks are not equal in time: on the
+//! 832-particle reference case (two threads) the helper's block took 21.9 against 19.8 µs a
+//! step in the pair loop and 18.0 against 13.3 µs in the end of the step, however the
+//! particles were counted (docs/performance.md, fourteenth stop): the block after another
+//! reads what the other core wrote (the results of the pairs across the boundary, the
+//! particles it drifted), and starts each phase later.
 //!
 //! So each block's share of a phase's estimated cost is set by feedback: every [`WINDOW`]
 //! steps, block `b`, which took time `t_b` for its share `s_b`, is given
