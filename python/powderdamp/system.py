@@ -123,7 +123,9 @@ def check_baseline_variable() -> None:
         raise _core.ParameterError(f"{BASELINE_VARIABLE} must be 0 or 1 (1: the baseline x86-64 code), got {value!r}")
 
 
-def _threads_from_environment(inner) -> None:
+def _settings_from_environment(inner) -> None:
+    """The environment's settings for a new system: the check of :data:`BASELINE_VARIABLE` and
+    the threads of :data:`THREADS_VARIABLE`."""
     check_baseline_variable()
     value = os.environ.get(THREADS_VARIABLE, "").strip()
     if value:
@@ -196,7 +198,7 @@ class System:
             [float(g) for g in gravity],
             None if skin is None else float(skin),
         )
-        _threads_from_environment(self._inner)
+        _settings_from_environment(self._inner)
 
     # -- checkpoints -----------------------------------------------------------------------
     def to_bytes(self) -> bytes:
@@ -211,7 +213,7 @@ class System:
         Python descriptions kept beside the engine's state)."""
         s = cls.__new__(cls)
         s._inner = _core.System.from_bytes(bytes(data))
-        _threads_from_environment(s._inner)
+        _settings_from_environment(s._inner)
         s.materials = list(materials) or [Material()]
         s.model = model or ContactModel()
         s.domain = domain or Domain()
@@ -222,7 +224,7 @@ class System:
 
     def __setstate__(self, d: dict) -> None:
         self._inner = _core.System.from_bytes(d["state"])
-        _threads_from_environment(self._inner)
+        _settings_from_environment(self._inner)
         self.materials, self.model, self.domain = d["materials"], d["model"], d["domain"]
 
     # -- state ---------------------------------------------------------------------------
