@@ -591,7 +591,9 @@ impl Steady {
 
 /// Evaluate `LANES` steady contacts from their states `s` (lanes may repeat a pair: nothing
 /// is written), or with `reverse` contacts that reverse their branch this step
-/// ([`pair_reverses`]). Without the wide copy ([`crate::isa::wide`]) no lane takes its pair.
+/// ([`pair_reverses`]); with pinned hysteresis every contact through the pinned kernel
+/// (`reverse` unused: a pinned contact never reverses). Without the wide copy
+/// ([`crate::isa::wide`]) no lane takes its pair.
 #[inline]
 pub fn steady_lanes(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES], reverse: bool) -> Steady {
     #[cfg(target_arch = "x86_64")]
