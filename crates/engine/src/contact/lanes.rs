@@ -175,61 +175,89 @@ fn slope(t: F8, inv_r: F8, c: F8) -> F8 {
 /// within `steps` steps.
 #[inline(always)]
 fn stable_radius(k: &Curves, alpha: F8, guess: F8, steps: usize) -> (F8, M8) {
-    let (inv_r, c, t_m) = (k.inv_r, k.c, k.t_m);
-    let g = |t: F8| quartic(t, inv_r, c, alpha);
-    let gp = |t: F8| slope(t, inv_r, c);
-    let zero = F8::splat(0.0);
-    let mut ok = guess.is_finite().and(guess.gt(t_m * t_m));
-    let mut t = guess.sqrt();
-    let mut gt = g(t);
-    // Left of the root: one Newton step, which convexity puts right of it.
-    let left = gt.lt(zero);
-    if left.any() {
-        let slope = gp(t);
-        let next = t - gt / slope;
-        let take = left.and(slope.gt(zero)).and(next.is_finite()).and(next.gt(t));
-        t = take.select(next, t);
-        gt = left.select(g(t), gt);
-        ok = ok.and_not(gt.lt(zero));
-    }
-    let mut active = ok;
-    for _ in 0..steps {
-        active = active.and_not(gt.le(zero));
-        if !active.any() {
-            break;
-        }
-        let slope = gp(t);
-        let step = gt / slope;
-        let next = (t - step).max(t_m);
-        active = active.and(next.lt(t));
-        t = active.select(next, t);
-        let converged = (6.0 * t * t * inv_r * step * step).le(1e-15 * t * slope);
-        active = active.and_not(converged);
-        gt = active.select(g(t), gt);
-        active = active.and_not(step.le(1e-16 * t));
-    }
-    (t * t, ok.and_not(active))
+    let [root] = stable_radii([k], [alpha], guess, steps);
+    root
 }
 
 #[cfg(target_arch = "x86_64")]
-/// [`stable_radius`] at an approach at or above the curve's fold, and the fold radius `t_m²`
-/// at the fold itself, as `JkrCurve::stable_radius` gives it there.
+/// [`stable_radius`] of `N` curves, each at its own approach, all from `guess`, their Newton
+/// steps taken in turns: the `N` chains are independent, so the core overlaps them instead of
+/// waiting on each step of one root after the other. Each root's lanes take exactly the steps
+/// they take alone (a root whose lanes are all done takes no more), so each result is
+/// [`stable_radius`]'s to the last bit.
 #[inline(always)]
-fn radius_or_fold(k: &Curves, alpha: F8, guess: F8, steps: usize) -> (F8, M8) {
-    let (root, ok) = stable_radius(k, alpha, guess, steps);
+fn stable_radii<const N: usize>(k: [&Curves; N], alpha: [F8; N], guess: F8, steps: usize) -> [(F8, M8); N] {
+    let zero = F8::splat(0.0);
+    let start = guess.sqrt();
+    let (mut t, mut gt) = ([start; N], [zero; N]);
+    let mut ok = [M8::new([false; LANES]); N];
+    for r in 0..N {
+        let (inv_r, c, t_m) = (k[r].inv_r, k[r].c, k[r].t_m);
+        let g = |t: F8| quartic(t, inv_r, c, alpha[r]);
+        ok[r] = guess.is_finite().and(guess.gt(t_m * t_m));
+        gt[r] = g(t[r]);
+        // Left of the root: one Newton step, which convexity puts right of it.
+        let left = gt[r].lt(zero);
+        if left.any() {
+            let slope = slope(t[r], inv_r, c);
+            let next = t[r] - gt[r] / slope;
+            let take = left.and(slope.gt(zero)).and(next.is_finite()).and(next.gt(t[r]));
+            t[r] = take.select(next, t[r]);
+            gt[r] = left.select(g(t[r]), gt[r]);
+            ok[r] = ok[r].and_not(gt[r].lt(zero));
+        }
+    }
+    let mut active = ok;
+    let mut going = [true; N];
+    for _ in 0..steps {
+        for r in 0..N {
+            if !going[r] {
+                continue;
+            }
+            active[r] = active[r].and_not(gt[r].le(zero));
+            if !active[r].any() {
+                going[r] = false;
+                continue;
+            }
+            let (inv_r, c, t_m) = (k[r].inv_r, k[r].c, k[r].t_m);
+            let slope = slope(t[r], inv_r, c);
+            let step = gt[r] / slope;
+            let next = (t[r] - step).max(t_m);
+            active[r] = active[r].and(next.lt(t[r]));
+            t[r] = active[r].select(next, t[r]);
+            let converged = (6.0 * t[r] * t[r] * inv_r * step * step).le(1e-15 * t[r] * slope);
+            active[r] = active[r].and_not(converged);
+            gt[r] = active[r].select(quartic(t[r], inv_r, c, alpha[r]), gt[r]);
+            active[r] = active[r].and_not(step.le(1e-16 * t[r]));
+        }
+        if !going.iter().any(|&g| g) {
+            break;
+        }
+    }
+    let mut out = [(zero, ok[0]); N];
+    for r in 0..N {
+        out[r] = (t[r] * t[r], ok[r].and_not(active[r]));
+    }
+    out
+}
+
+#[cfg(target_arch = "x86_64")]
+/// A root of [`stable_radius`] at an approach at or above the curve's fold, and the fold
+/// radius `t_m²` at the fold itself, as `JkrCurve::stable_radius` gives it there.
+#[inline(always)]
+fn or_fold(k: &Curves, alpha: F8, (root, ok): (F8, M8)) -> (F8, M8) {
     let fold = alpha.le(k.alpha_min);
     let at_fold = fold.and(alpha.ge(k.alpha_min * (1.0 + 1e-12)));
     (fold.select(k.t_m * k.t_m, root), fold.select_mask(at_fold, ok))
 }
 
 #[cfg(target_arch = "x86_64")]
-/// `JkrCurve::stable_radius` in every lane, with the fold and no root: the radius (the fold
-/// radius `t_m²` at the fold; unspecified where there is no root), whether the curve has a root
-/// at α, and whether the lane converged as the scalar root finder does within `steps` steps
-/// (set where there is no root).
+/// A root of [`stable_radius`] as `JkrCurve::stable_radius` gives it in every lane, with the
+/// fold and no root: the radius (the fold radius `t_m²` at the fold; unspecified where there
+/// is no root), whether the curve has a root at α, and whether the lane converged as the
+/// scalar root finder does (set where there is no root).
 #[inline(always)]
-fn radius_if_any(k: &Curves, alpha: F8, guess: F8, steps: usize) -> (F8, M8, M8) {
-    let (root, ok) = stable_radius(k, alpha, guess, steps);
+fn if_any(k: &Curves, alpha: F8, (root, ok): (F8, M8)) -> (F8, M8, M8) {
     let fold = alpha.le(k.alpha_min);
     let at_fold = fold.and(alpha.ge(k.alpha_min * (1.0 + 1e-12)));
     let has = fold.not().or(at_fold);
@@ -320,8 +348,9 @@ fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&Pa
         // radius; no root on Γa: 0, none on Γr: the lower bound), the edge's recession along
         // Γr booked, and Pc of the edge's effective Γ.
         let (on_a, on_r) = (Curves::of(&c, &[true; LANES]), Curves::of(&c, &[false; LANES]));
-        let (root_a, has_a, ok_a) = radius_if_any(&on_a, alpha, guess, REVERSAL_NEWTON_STEPS);
-        let (root_r, has_r, ok_r) = radius_if_any(&on_r, alpha, guess, REVERSAL_NEWTON_STEPS);
+        let [on_a_root, on_r_root] = stable_radii([&on_a, &on_r], [alpha, alpha], guess, REVERSAL_NEWTON_STEPS);
+        let (root_a, has_a, ok_a) = if_any(&on_a, alpha, on_a_root);
+        let (root_r, has_r, ok_r) = if_any(&on_r, alpha, on_r_root);
         let lo = has_a.select(root_a, zero);
         let hi = has_r.select(root_r, lo);
         let a = clamp(guess, lo, hi.max(lo));
@@ -356,19 +385,20 @@ fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&Pa
         let on_branch = if REV { loading.select_mask(stays_loading.not(), reloads) } else { loading.select_mask(stays_loading, reloads.not()) };
         let stays = unbroken.and(on_branch).and(alpha.gt(curves.alpha_min));
         let steps = if REV { REVERSAL_NEWTON_STEPS } else { NEWTON_STEPS };
-        let (a, root_ok) = stable_radius(&curves, alpha, guess, steps);
-        // The reversal's jump at the step's mid-approach, on both curves (hysteresis::reversal).
-        let (hysteresis, jump_ok) = if REV {
+        // The reversal's jump at the step's mid-approach, on both curves (hysteresis::reversal),
+        // its two roots found with the radius at α.
+        let ((a, root_ok), (hysteresis, jump_ok)) = if REV {
             let at = (0.5 * (F8::from_fn(|l| s[l].normal.alpha_prev) + alpha)).max(alpha_min_a);
             let old = Curves::of(&c, &loading_lanes);
             let (at_old, at_new) = (at.max(old.alpha_min), at.max(curves.alpha_min));
-            let (on_old, old_ok) = radius_or_fold(&old, at_old, guess, steps);
-            let (on_new, new_ok) = radius_or_fold(&curves, at_new, guess, steps);
+            let [root, old_root, new_root] = stable_radii([&curves, &old, &curves], [alpha, at_old, at_new], guess, steps);
+            let (on_old, old_ok) = or_fold(&old, at_old, old_root);
+            let (on_new, new_ok) = or_fold(&curves, at_new, new_root);
             let w_of = |on: &[bool; LANES]| F8::from_fn(|l| if on[l] { c[l].curve_a.w } else { c[l].curve_r.w });
             let jump = stored_energy(on_old, at_old, w_of(&loading_lanes), r, e) - stored_energy(on_new, at_new, w_of(&on_a_lanes), r, e);
-            (jump, old_ok.and(new_ok))
+            (root, (jump, old_ok.and(new_ok)))
         } else {
-            (zero, M8::new([true; LANES]))
+            (stable_radius(&curves, alpha, guess, steps), (zero, M8::new([true; LANES])))
         };
         let pc = on_a.select(F8::from_fn(|l| c[l].pc_a), F8::from_fn(|l| c[l].pc_r));
         (a, turn, stays.and(root_ok).and(jump_ok), hysteresis, pc, on_a.select(w_a, w_r))
