@@ -183,8 +183,9 @@ fn stable_radius(k: &Curves, alpha: F8, guess: F8, steps: usize) -> (F8, M8) {
 /// [`stable_radius`] of `N` curves, each at its own approach, all from `guess`, their Newton
 /// steps taken in turns: the `N` chains are independent, so the core overlaps them instead of
 /// waiting on each step of one root after the other. Each root's lanes take exactly the steps
-/// they take alone (a root whose lanes are all done takes no more), so each result is
-/// [`stable_radius`]'s to the last bit.
+/// they would take in a loop of their own (a root whose lanes are all done takes no more), so
+/// each result is that of `N = 1` ([`stable_radius`]) to the last bit, and so the scalar
+/// `JkrCurve::stable_radius`'s (tests/lanes.rs).
 #[inline(always)]
 fn stable_radii<const N: usize>(k: [&Curves; N], alpha: [F8; N], guess: F8, steps: usize) -> [(F8, M8); N] {
     let zero = F8::splat(0.0);
