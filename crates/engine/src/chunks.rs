@@ -270,7 +270,7 @@ where
         let team = team.expect("parallel_both() checked that a team runs");
         let parts_a = block_parts(a.data, a.len, a.chunk, a.ends, team.threads());
         let parts_b = block_parts(b.data, b.len, b.chunk, b.ends, team.threads());
-        let results: Vec<Slot<R>> = (0..team.threads()).map(|_| Slot(Mutex::new(R::default()))).collect();
+        let results = PerBlock::new(team.threads(), |_| Slot(Mutex::new(R::default())));
         let passed = Mutex::new(None);
         let first = |block: usize| {
             if let Some((first, data)) = take_part(&parts_a, block) {
@@ -313,10 +313,44 @@ fn booked<T>(clock: Option<&BlockClock>, tally: Option<&BlockClock>, block: usiz
 #[repr(align(128))]
 struct Slot<R>(Mutex<R>);
 
+/// Blocks up to which [`PerBlock`] keeps its items on the stack.
+const FEW_BLOCKS: usize = 8;
+
+/// One item per block, made for one hand-over to the threads: on the stack for up to
+/// [`FEW_BLOCKS`] blocks (so that a step allocates nothing), in a vector for more.
+enum PerBlock<T> {
+    Few([T; FEW_BLOCKS], usize),
+    Many(Vec<T>),
+}
+
+impl<T> PerBlock<T> {
+    /// `make(b)` for the blocks `b` in `0..n`, in order (and, on the stack, for the unused
+    /// places up to [`FEW_BLOCKS`] after them).
+    fn new(n: usize, make: impl FnMut(usize) -> T) -> Self {
+        if n <= FEW_BLOCKS {
+            PerBlock::Few(std::array::from_fn(make), n)
+        } else {
+            PerBlock::Many((0..n).map(make).collect())
+        }
+    }
+}
+
+impl<T> std::ops::Deref for PerBlock<T> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        match self {
+            PerBlock::Few(items, n) => &items[..*n],
+            PerBlock::Many(items) => items,
+        }
+    }
+}
+
+/// A block's part of the data: its first item and its items, taken once by its thread.
+type BlockPart<S> = Mutex<Option<(usize, S)>>;
+
 /// `data` cut into one part per block (`ends` as for [`for_blocks`]; equal blocks when it does
 /// not fit), each with its first item, to be taken once by the block's thread.
-#[allow(clippy::type_complexity)]
-fn block_parts<S: Split>(data: S, len: usize, chunk: usize, ends: &[usize], threads: usize) -> Vec<Mutex<Option<(usize, S)>>> {
+fn block_parts<S: Split>(data: S, len: usize, chunk: usize, ends: &[usize], threads: usize) -> PerBlock<BlockPart<S>> {
     let n = len.div_ceil(chunk);
     let equal: Vec<usize>;
     let ends = if ends.len() == threads && ends.last() == Some(&n) {
@@ -325,17 +359,18 @@ fn block_parts<S: Split>(data: S, len: usize, chunk: usize, ends: &[usize], thre
         equal = block_ends(n, threads.min(n), &[]);
         &equal
     };
-    let mut parts = Vec::with_capacity(ends.len());
-    let mut rest = data;
+    let mut rest = Some(data);
     let mut first = 0;
-    for &end_chunk in ends {
+    PerBlock::new(ends.len(), |b| {
+        let (Some(data), Some(&end_chunk)) = (rest.take(), ends.get(b)) else {
+            return Mutex::new(None);
+        };
         let end = (end_chunk * chunk).clamp(first, len);
-        let (head, tail) = rest.split_at(end - first);
-        parts.push(Mutex::new(Some((first, head))));
-        rest = tail;
-        first = end;
-    }
-    parts
+        let (head, tail) = data.split_at(end - first);
+        let part = Mutex::new(Some((first, head)));
+        (rest, first) = (Some(tail), end);
+        part
+    })
 }
 
 /// Block `b`'s part, once.
@@ -353,12 +388,19 @@ pub fn block_ends(n: usize, blocks: usize, weights: &[f64]) -> Vec<usize> {
 /// fraction `shares[b] / Σ shares` of the chunks' count, or of the sum of `weights` when there
 /// is one per chunk (every block non-empty).
 pub fn block_ends_shared(n: usize, shares: &[f64], weights: &[f64]) -> Vec<usize> {
+    let mut ends = Vec::with_capacity(shares.len());
+    block_ends_into(&mut ends, n, shares, weights);
+    ends
+}
+
+/// [`block_ends_shared`] into `ends` (emptied first; no allocation once it has the room).
+pub fn block_ends_into(ends: &mut Vec<usize>, n: usize, shares: &[f64], weights: &[f64]) {
     let blocks = shares.len();
     let share_total: f64 = shares.iter().sum();
     let weighted = weights.len() == n && weights.iter().sum::<f64>() > 0.0;
     let weight = |c: usize| if weighted { weights[c] } else { 1.0 };
     let total: f64 = if weighted { weights.iter().sum() } else { n as f64 };
-    let mut ends = Vec::with_capacity(blocks);
+    ends.clear();
     let (mut sum, mut before) = (0.0, 0.0);
     let mut c = 0;
     for b in 1..blocks {
@@ -372,7 +414,6 @@ pub fn block_ends_shared(n: usize, shares: &[f64], weights: &[f64]) -> Vec<usize
         ends.push(c);
     }
     ends.push(n);
-    ends
 }
 
 /// Give `partials` one entry per chunk of `chunk` among `len` items, leaving the entries it
@@ -540,16 +581,19 @@ impl Partition {
     /// Blocks over `n` particles and `n_pairs` pairs: the pairs by the cost of each pair chunk
     /// at the last step (`pair_costs`; empty: by pair count), the particles by count, block
     /// `b` taking `pair_shares[b]` and `particle_shares[b]` of them (empty: equal shares).
+    /// Called every step of a run on several threads, it allocates nothing once its blocks
+    /// have their room (and the shares are given).
     pub fn balance(&mut self, blocks: usize, n: usize, n_pairs: usize, pair_costs: &[f64], (pair_shares, particle_shares): (&[f64], &[f64])) {
         let (n_pc, n_kc) = (n.div_ceil(PARTICLE_CHUNK), n_pairs.div_ceil(PAIR_CHUNK));
         if blocks <= 1 || n_pc < blocks || n_kc < blocks {
-            self.particles = vec![n_pc];
-            self.pairs = vec![n_kc];
+            block_ends_into(&mut self.particles, n_pc, &[1.0], &[]);
+            block_ends_into(&mut self.pairs, n_kc, &[1.0], &[]);
             return;
         }
-        let equal = vec![1.0; blocks];
-        let (pair_shares, particle_shares) = [pair_shares, particle_shares].map(|s| if s.len() == blocks { s } else { &equal[..] }).into();
-        self.particles = block_ends_shared(n_pc, particle_shares, &[]);
-        self.pairs = block_ends_shared(n_kc, pair_shares, pair_costs);
+        let given = |s: &[f64]| s.len() == blocks;
+        let equal = if given(pair_shares) && given(particle_shares) { Vec::new() } else { vec![1.0; blocks] };
+        let (pair_shares, particle_shares) = [pair_shares, particle_shares].map(|s| if given(s) { s } else { &equal[..] }).into();
+        block_ends_into(&mut self.particles, n_pc, particle_shares, &[]);
+        block_ends_into(&mut self.pairs, n_kc, pair_shares, pair_costs);
     }
 }

@@ -43,6 +43,10 @@ pub struct LoadShares {
     steps: u64,
     /// Shares set by [`LoadShares::fix`], which the times do not change.
     fixed: bool,
+    /// Scratch of an update (kept, so that a step allocates nothing): the clock's seconds now
+    /// and each block's time in the window.
+    now: Vec<f64>,
+    took: Vec<f64>,
 }
 
 impl LoadShares {
@@ -92,10 +96,11 @@ impl LoadShares {
         }
         self.steps = 0;
         for p in 0..PHASES {
-            let now = self.clocks[p].seconds();
-            let took: Vec<f64> = now.iter().zip(&self.start[p]).map(|(a, b)| a - b).collect();
-            self.start[p] = now;
-            update(&mut self.shares[p], &took);
+            self.clocks[p].seconds_into(&mut self.now);
+            self.took.clear();
+            self.took.extend(self.now.iter().zip(&self.start[p]).map(|(a, b)| a - b));
+            std::mem::swap(&mut self.start[p], &mut self.now);
+            update(&mut self.shares[p], &self.took);
         }
     }
 }
@@ -107,11 +112,11 @@ fn update(shares: &mut [f64], took: &[f64]) {
     if n < 2 || took.len() < n || took[..n].iter().any(|&t| !(t > 0.0 && t.is_finite())) {
         return;
     }
-    let ideal: Vec<f64> = shares.iter().zip(took).map(|(s, t)| s / t).collect();
-    let sum: f64 = ideal.iter().sum();
+    // The shares that would have made the times equal: ∝ s / t.
+    let sum: f64 = shares.iter().zip(took).map(|(s, t)| s / t).sum();
     let floor = MIN_SHARE / n as f64;
-    for (s, i) in shares.iter_mut().zip(&ideal) {
-        *s = (1.0 - GAIN) * *s + GAIN * i / sum;
+    for (s, t) in shares.iter_mut().zip(took) {
+        *s = (1.0 - GAIN) * *s + GAIN * (*s / t) / sum;
     }
     // Raise the shares below the floor to it, taking the difference from the others in
     // proportion (a few rounds: a share so reduced may fall below the floor in turn).

@@ -73,7 +73,15 @@ impl BlockClock {
 
     /// The seconds booked to each block.
     pub fn seconds(&self) -> Vec<f64> {
-        self.nanos.iter().map(|s| s.0.load(Ordering::Relaxed) as f64 * 1e-9).collect()
+        let mut out = Vec::with_capacity(self.nanos.len());
+        self.seconds_into(&mut out);
+        out
+    }
+
+    /// [`BlockClock::seconds`] into `out` (emptied first).
+    pub fn seconds_into(&self, out: &mut Vec<f64>) {
+        out.clear();
+        out.extend(self.nanos.iter().map(|s| s.0.load(Ordering::Relaxed) as f64 * 1e-9));
     }
 }
 
