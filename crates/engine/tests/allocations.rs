@@ -1,8 +1,9 @@
 //! A step allocates nothing once a run is under way, on one thread and on several (the
 //! issue's "no allocation per step"): a counting allocator around the system allocator.
 
-use powderdamp_engine::system::{ParticleInput, SystemConfig};
-use powderdamp_engine::{Domain, Record, System};
+mod common;
+
+use powderdamp_engine::Record;
 use std::alloc::{GlobalAlloc, Layout, System as Heap};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
@@ -28,34 +29,11 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static COUNTING: Counting = Counting;
 
-/// A periodic cubic lattice of touching adhesive spheres with small random velocities.
-fn lattice(n: usize) -> System {
-    let r = 40e-6;
-    let spacing = 2.0 * r - 10e-9;
-    let l = n as f64 * spacing;
-    let mut s: u64 = 99;
-    let mut next = || {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
-    let mut input = ParticleInput::default();
-    for i in 0..n * n * n {
-        let (x, y, z) = (i % n, (i / n) % n, i / (n * n));
-        input.position.push([x as f64 * spacing, y as f64 * spacing, z as f64 * spacing]);
-        input.velocity.push([0.02 * next(), 0.02 * next(), 0.02 * next()]);
-        input.omega.push([0.0; 3]);
-        input.radius.push(r * (1.0 + 0.002 * next()));
-        input.material.push(0);
-        input.group.push(None);
-    }
-    let config = SystemConfig { domain: Domain { lo: [0.0; 3], hi: [l; 3], periodic: [true; 3] }, ..Default::default() };
-    System::new(config, input).unwrap()
-}
-
 /// Allocations during `steps` steps of a run (recording nothing), after a first run long
 /// enough for every scratch buffer to be made (two windows of the threads' shares).
 fn allocations_of_steps(threads: usize, steps: u64) -> usize {
-    let mut s = lattice(10);
+    // 1 000 touching spheres (10 nm overlaps), slow.
+    let mut s = common::lattice(10, -10e-9, 0.02, 0.0);
     s.threads = Some(threads);
     let mut rec = Record::default();
     s.run(2 * powderdamp_engine::load_share::WINDOW + 2, 1_000_000, &[], &mut rec).unwrap();

@@ -1,35 +1,14 @@
 //! Bit-identical results for any number of threads.
 
-use powderdamp_engine::system::{ParticleInput, SystemConfig};
-use powderdamp_engine::{Domain, System};
+mod common;
 
-/// A periodic cubic lattice of adhesive spheres with deterministic random velocities (each
-/// component within ±`speed`/2, m/s), large enough that the pair loop runs in parallel.
+use powderdamp_engine::System;
+
+/// A periodic cubic lattice of adhesive spheres 20 nm apart with deterministic random
+/// velocities (each component within ±`speed`/2, m/s), large enough that the pair loop runs in
+/// parallel.
 fn lattice(n: usize, speed: f64) -> System {
-    let r = 40e-6;
-    let spacing = 2.0 * r + 20e-9;
-    let l = n as f64 * spacing;
-    let mut s: u64 = 12345;
-    let mut next = || {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
-    let mut input = ParticleInput::default();
-    for i in 0..n {
-        for j in 0..n {
-            for k in 0..n {
-                input.position.push([i as f64 * spacing, j as f64 * spacing, k as f64 * spacing]);
-                input.velocity.push([speed * next(), speed * next(), speed * next()]);
-                input.omega.push([1e3 * next(), 1e3 * next(), 1e3 * next()]);
-                input.radius.push(r * (1.0 + 0.002 * next()));
-                input.material.push(0);
-                input.group.push(None);
-            }
-        }
-    }
-    let config =
-        SystemConfig { domain: Domain { lo: [0.0; 3], hi: [l; 3], periodic: [true; 3] }, ..Default::default() };
-    System::new(config, input).unwrap()
+    common::lattice(n, 20e-9, speed, 1e3)
 }
 
 fn run_with_threads(threads: usize) -> System {

@@ -1,9 +1,10 @@
-//! Shared set-ups of the engine's integration tests: a pair of spheres and its collision.
+//! Shared set-ups of the engine's integration tests: a pair of spheres and its collision, and a
+//! periodic lattice of many.
 #![allow(dead_code)]
 
 use powderdamp_engine::contact::{ContactModel, HamakerForm, NormalLaw};
 use powderdamp_engine::system::{ParticleInput, SystemConfig};
-use powderdamp_engine::{Material, Probe, System};
+use powderdamp_engine::{Domain, Material, Probe, System};
 
 pub const R: f64 = 40e-6;
 
@@ -104,4 +105,32 @@ pub fn collide(sys: &mut System, stick_steps: u64) -> Outcome {
     out.vn1 = vn1;
     out.vt1 = vt1;
     out
+}
+
+/// A periodic cubic lattice of `n³` adhesive spheres of radius ~`R` (±0.1 %), `gap` apart
+/// (negative: overlapping), with deterministic random velocities (each component within
+/// ±`speed`/2, m/s) and spins (within ±`spin`/2, rad/s).
+pub fn lattice(n: usize, gap: f64, speed: f64, spin: f64) -> System {
+    let spacing = 2.0 * R + gap;
+    let l = n as f64 * spacing;
+    let mut s: u64 = 12345;
+    let mut next = || {
+        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let mut input = ParticleInput::default();
+    for i in 0..n {
+        for j in 0..n {
+            for k in 0..n {
+                input.position.push([i as f64 * spacing, j as f64 * spacing, k as f64 * spacing]);
+                input.velocity.push([speed * next(), speed * next(), speed * next()]);
+                input.omega.push([spin * next(), spin * next(), spin * next()]);
+                input.radius.push(R * (1.0 + 0.002 * next()));
+                input.material.push(0);
+                input.group.push(None);
+            }
+        }
+    }
+    let config = SystemConfig { domain: Domain { lo: [0.0; 3], hi: [l; 3], periodic: [true; 3] }, ..Default::default() };
+    System::new(config, input).unwrap()
 }
