@@ -1,5 +1,6 @@
-//! A step allocates nothing once a run is under way, on one thread and on several (the
-//! issue's "no allocation per step"): a counting allocator around the system allocator.
+//! A step between neighbour rebuilds allocates nothing once a run is under way, on one thread
+//! and on several (the "no allocation per step"): a counting allocator around the
+//! system allocator. (A rebuild, every ~2 000 steps of the reference case, makes a few.)
 
 mod common;
 
@@ -32,20 +33,21 @@ static COUNTING: Counting = Counting;
 /// Allocations during `steps` steps of a run (recording nothing), after a first run long
 /// enough for every scratch buffer to be made (two windows of the threads' shares).
 fn allocations_of_steps(threads: usize, steps: u64) -> usize {
-    // 1 000 touching spheres (10 nm overlaps), slow.
+    // 1 000 touching spheres (10 nm overlaps), slow: no neighbour rebuild in the runs.
     let mut s = common::lattice(10, -10e-9, 0.02, 0.0);
     s.threads = Some(threads);
     let mut rec = Record::default();
     s.run(2 * powderdamp_engine::load_share::WINDOW + 2, 1_000_000, &[], &mut rec).unwrap();
-    let before = ALLOCATIONS.load(Ordering::Relaxed);
+    let (before, builds) = (ALLOCATIONS.load(Ordering::Relaxed), s.search.builds);
     s.run(steps, 1_000_000, &[], &mut rec).unwrap();
+    assert_eq!(s.search.builds, builds, "steps between rebuilds are counted");
     let after = ALLOCATIONS.load(Ordering::Relaxed);
     assert!(s.forces.totals.n_contacts > 1000, "contacts must form: {}", s.forces.totals.n_contacts);
     after - before
 }
 
-/// The allocations of a run that do not grow with its steps are allowed (none are made now);
-/// a step's are not: a run of 210 steps allocates no more than one of 10.
+/// The allocations a run makes once (a few, on several threads) are allowed; a step's are
+/// not: a run of 210 steps allocates no more than one of 10.
 #[test]
 fn steps_allocate_nothing() {
     // One test, so that no other test's allocations fall between the counts.
