@@ -9,6 +9,10 @@
 //!   per-particle factors spread over the components and the squared displacements summed
 //!   after a transpose (as `simd::Flat12` does in the ledger).
 //!
+//! Each is timed drift after drift, and each drift after 4 MiB of other writes (its data then
+//! come from beyond the core's caches, as in the engine, whose pair loop runs between two
+//! drifts).
+//!
 //! A model of the drift's operations, not the engine's code: the vector versions leave out the
 //! wrap's far case (a particle more than a box length out). Run:
 //! `cargo run --release -p powderdamp-bench --example drift_probe` (the vector versions need
@@ -271,32 +275,49 @@ fn main() {
     };
     let (h, dt, g, limit) = (1e-9, 2e-9, [0.0, -9.81, 0.0], 1e-12);
     let domain = Domain { lo: [0.0; 3], hi: [2e-3, 1.0, 4e-4], periodic: [true, false, true] };
+    // Each way twice: drift after drift (the data stay in the caches), and each drift after
+    // 4 MiB of other writes (the caches' contents replaced, as the pair loop does between two
+    // drifts of the engine; only the drift is timed).
+    let mut other = vec![0u64; 1 << 19];
     for round in 0..5 {
-        let reps = 20000;
-        let t0 = Instant::now();
-        for _ in 0..reps {
-            black_box(drift_aos(black_box(&mut a), h, dt, g, &domain, limit));
-        }
-        let ta = t0.elapsed().as_secs_f64() / reps as f64 * 1e6;
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor has AVX2.
-            let t0 = Instant::now();
-            for _ in 0..reps {
-                black_box(unsafe { drift_soa(black_box(&mut b), h, dt, g, &domain, limit) });
+        for evict in [false, true] {
+            let mut other = evict.then_some(&mut other);
+            let ta = timed(&mut other, || black_box(drift_aos(black_box(&mut a), h, dt, g, &domain, limit)));
+            let how = if evict { "after other writes" } else { "drift after drift" };
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the processor has AVX2.
+                let tb = timed(&mut other, || black_box(unsafe { drift_soa(black_box(&mut b), h, dt, g, &domain, limit) }));
+                // SAFETY: the processor has AVX2.
+                let tc = timed(&mut other, || black_box(unsafe { drift_flat(black_box(&mut a), h, dt, g, &domain, limit) }));
+                println!("round {round}, {how}: AoS scalar {ta:.2} µs, SoA {tb:.2} µs, AoS in AVX2 lanes {tc:.2} µs per drift of {N} particles");
+                continue;
             }
-            let tb = t0.elapsed().as_secs_f64() / reps as f64 * 1e6;
-            let t0 = Instant::now();
-            for _ in 0..reps {
-                black_box(unsafe { drift_flat(black_box(&mut a), h, dt, g, &domain, limit) });
-            }
-            let tc = t0.elapsed().as_secs_f64() / reps as f64 * 1e6;
-            println!("round {round}: AoS scalar {ta:.2} µs, SoA {tb:.2} µs, AoS in AVX2 lanes {tc:.2} µs per drift of {N} particles");
-            continue;
+            println!("round {round}, {how}: AoS scalar {ta:.2} µs per drift of {N} particles (no AVX2: the vector versions not timed)");
         }
         let _ = &mut b;
-        println!(
-            "round {round}: AoS scalar {ta:.2} µs per drift of {N} particles (no AVX2: the vector versions not timed)"
-        );
     }
+}
+
+/// µs per call of `drift`: over 20 000 calls in a row, or (with `other`) over 4 000 calls,
+/// each after a write to every word of `other`, timed call by call.
+fn timed(other: &mut Option<&mut Vec<u64>>, mut drift: impl FnMut() -> bool) -> f64 {
+    let Some(other) = other else {
+        let reps = 20_000;
+        let t0 = Instant::now();
+        for _ in 0..reps {
+            drift();
+        }
+        return t0.elapsed().as_secs_f64() / reps as f64 * 1e6;
+    };
+    let reps = 4_000;
+    let mut total = 0.0;
+    for _ in 0..reps {
+        other.iter_mut().for_each(|x| *x = x.wrapping_add(1));
+        black_box(&mut *other);
+        let t0 = Instant::now();
+        drift();
+        total += t0.elapsed().as_secs_f64();
+    }
+    total / reps as f64 * 1e6
 }
