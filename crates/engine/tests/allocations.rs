@@ -47,7 +47,7 @@ fn allocations_of_steps(threads: usize, steps: u64) -> usize {
 }
 
 /// The allocations a run makes once (a few, on several threads) are allowed; a step's are
-/// not: a run of 210 steps allocates no more than one of 10.
+/// not: a run of 210 steps allocates exactly as many times as one of 10.
 #[test]
 fn steps_allocate_nothing() {
     // One test, so that no other test's allocations fall between the counts.
