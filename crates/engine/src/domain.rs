@@ -81,6 +81,12 @@ pub struct Images {
 }
 
 impl Images {
+    /// The wrap's constants per axis: whether it is periodic, the box's low corner `lo`, its
+    /// length `L` and `0.999 999 L` ([`Images::wrap`]), for a wrap in lanes.
+    pub(crate) fn wrap_constants(&self) -> ([bool; 3], Vec3, Vec3, Vec3) {
+        (self.periodic, self.lo, self.l, self.inner)
+    }
+
     /// Minimum-image displacement `b − a`.
     ///
     /// For wrapped positions |d| < L and `d − L round(d/L)` is one conditional shift; the

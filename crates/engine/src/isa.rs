@@ -6,7 +6,7 @@
 //! instructions need fewer register copies: 7 % fewer instructions a step; docs/performance.md,
 //! thirteenth stop), never the arithmetic. Rust does not fuse a multiply with an add unless
 //! asked (`mul_add`), so enabling FMA changes no result: both copies give the same bits. The
-//! AVX2 lanes of the contact laws and of the ledger run with the wide copy only, so
+//! AVX2 lanes of the contact laws, the ledger and the drift run with the wide copy only, so
 //! `POWDERDAMP_BASELINE=1` in the environment runs the step as a processor without AVX2
 //! would: the baseline copy and the scalar laws. `tests/test_regression.py` runs the
 //! reference case both ways against the same stored bits.

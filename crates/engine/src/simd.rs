@@ -1,7 +1,8 @@
 //! f64 lanes in AVX registers, with lane masks, for the lane kernels: [`F8`]/[`M8`], eight
-//! lanes in two registers ([`crate::contact::lanes`]), and [`F4`]/[`M4`], four in one (the
-//! ledger's sums, [`crate::ledger`]), with [`Flat12::transpose`] to take the components of four
-//! consecutive vectors into lanes. In [`F8`] every operation is two independent instructions,
+//! lanes in two registers ([`crate::contact::lanes`]), [`F4`]/[`M4`], four in one (the
+//! ledger's sums, [`crate::ledger`]), and [`F12`]/[`M12`], the twelve numbers of four
+//! consecutive 3-vectors in three (the drift, [`crate::integrator`]), with
+//! [`Flat12::transpose`] to take the components of four consecutive vectors into lanes. In [`F8`] every operation is two independent instructions,
 //! so the core overlaps the dependent chains of two sets of four lanes: the contact lanes are
 //! bound by the latency of their divisions and square roots more than by their number (eight
 //! lanes in two registers: 14 % faster on the reference case than four in one; twelve in
@@ -251,6 +252,7 @@ macro_rules! lane_types {
 
 lane_types!(F4, M4, 1, 4);
 lane_types!(F8, M8, 2, 8);
+lane_types!(F12, M12, 3, 12);
 
 /// `(N + T) + D` of the three family vectors whose nine numbers start at `f`, in lanes 0–2
 /// (lane 3: zero).
@@ -351,6 +353,16 @@ impl Flat12 {
         let v: &[[f64; 3]; 4] = v[..4].try_into().expect("four vectors");
         // SAFETY: `[[f64; 3]; 4]` is twelve f64 one after the other.
         Flat12::load(unsafe { &*(v as *const [[f64; 3]; 4] as *const [f64; 12]) })
+    }
+    /// The twelve numbers as twelve lanes, in order (for their lane arithmetic and masks).
+    #[inline(always)]
+    pub fn lanes(self) -> F12 {
+        F12(self.0)
+    }
+    /// Twelve lanes as twelve numbers, in order.
+    #[inline(always)]
+    pub fn of_lanes(l: F12) -> Flat12 {
+        Flat12(l.0)
     }
     #[inline(always)]
     pub fn scale(self, s: f64) -> Flat12 {

@@ -10,6 +10,9 @@ use crate::neighbours::NeighbourSearch;
 use crate::particles::Particles;
 use crate::vec3::{self, Vec3};
 
+#[cfg(target_arch = "x86_64")]
+mod lanes;
+
 /// Velocity after a half kick of a free particle (`im` = 1/m) by `force`.
 #[inline]
 fn kicked(v: Vec3, force: Vec3, gravity: Vec3, h: f64, im: f64) -> Vec3 {
@@ -55,43 +58,67 @@ impl DriftSetup<'_> {
     /// last neighbour build ([`NeighbourSearch::displacement2`], m²) goes to `r.moved2` (the
     /// pair loop passes over pairs certainly out of reach by it, [`crate::forces::ReachSkip`]);
     /// returns whether one moved beyond [`NeighbourSearch::rebuild_limit2`] (the rebuild test).
+    /// On the step's wide copy ([`crate::isa::wide`]) four free particles at a time in AVX2
+    /// lanes (`integrator::lanes`), to the same bits.
     #[inline(always)]
-    pub fn kick_drift_run(&self, r: DriftRun) -> bool {
-        let (h, dt, domain) = (0.5 * self.dt, self.dt, self.domain);
-        let images = domain.images();
-        let limit = self.search.rebuild_limit2();
+    pub fn kick_drift_run(&self, mut r: DriftRun) -> bool {
+        #[cfg(target_arch = "x86_64")]
+        if crate::isa::wide() && self.search.reference.len() >= r.first + r.x.len() {
+            // SAFETY: the processor has AVX2 (`isa::wide`).
+            return unsafe { lanes::kick_drift_run_avx2(self, &mut r) };
+        }
+        let steps = self.run_steps();
         let mut moved = false;
         for k in 0..r.x.len() {
-            let i = r.first + k;
-            r.v0[k] = r.v[k];
-            r.w0[k] = r.w[k];
-            let im = self.inv_mass[i];
-            // The new position is kept in registers for the rebuild test (read back from
-            // memory, its freshly stored parts would stall the load).
-            let at = if im > 0.0 {
-                let vk = kicked(r.v[k], forces::total_of(&r.force[k]), self.gravity, h, im);
-                r.v[k] = vk;
-                r.w[k] = vec3::axpy(r.w[k], h * self.inv_inertia[i], r.torque[k]);
-                r.step_velocity[k] = vk;
-                images.wrap(vec3::axpy(r.x[k], dt, vk))
-            } else if let Some(g) = self.groups.get(self.group[i] as usize) {
-                // A group member goes where its group's motion puts it (as `move_groups`).
-                r.v[k] = g.v;
-                r.w[k] = vec3::ZERO;
-                r.step_velocity[k] = g.v_step;
-                images.wrap(vec3::add(self.reference[i], g.d1))
-            } else {
-                r.x[k]
-            };
-            r.x[k] = at;
-            let d2 = self.search.displacement2(i, at, domain);
-            r.moved2[k] = d2;
-            if d2 > limit {
-                moved = true;
-            }
+            moved |= self.kick_drift_one(&mut r, k, &steps);
         }
         moved
     }
+
+    /// What [`DriftSetup::kick_drift_one`] takes for every particle of a run.
+    #[inline(always)]
+    fn run_steps(&self) -> RunSteps {
+        RunSteps { h: 0.5 * self.dt, images: self.domain.images(), limit: self.search.rebuild_limit2() }
+    }
+
+    /// [`DriftSetup::kick_drift_run`] of particle `k` of the run; whether it moved beyond
+    /// the rebuild limit.
+    #[inline(always)]
+    fn kick_drift_one(&self, r: &mut DriftRun, k: usize, s: &RunSteps) -> bool {
+        let i = r.first + k;
+        r.v0[k] = r.v[k];
+        r.w0[k] = r.w[k];
+        let im = self.inv_mass[i];
+        // The new position is kept in registers for the rebuild test (read back from
+        // memory, its freshly stored parts would stall the load).
+        let at = if im > 0.0 {
+            let vk = kicked(r.v[k], forces::total_of(&r.force[k]), self.gravity, s.h, im);
+            r.v[k] = vk;
+            r.w[k] = vec3::axpy(r.w[k], s.h * self.inv_inertia[i], r.torque[k]);
+            r.step_velocity[k] = vk;
+            s.images.wrap(vec3::axpy(r.x[k], self.dt, vk))
+        } else if let Some(g) = self.groups.get(self.group[i] as usize) {
+            // A group member goes where its group's motion puts it (as `move_groups`).
+            r.v[k] = g.v;
+            r.w[k] = vec3::ZERO;
+            r.step_velocity[k] = g.v_step;
+            s.images.wrap(vec3::add(self.reference[i], g.d1))
+        } else {
+            r.x[k]
+        };
+        r.x[k] = at;
+        let d2 = self.search.displacement2(i, at, self.domain);
+        r.moved2[k] = d2;
+        d2 > s.limit
+    }
+}
+
+/// The constants of a run's drift: the half step (s), the box's periodic constants and the
+/// rebuild limit (m²).
+struct RunSteps {
+    h: f64,
+    images: crate::domain::Images,
+    limit: f64,
 }
 
 /// The first half of a velocity-Verlet step of every particle ([`DriftSetup::kick_drift_run`]

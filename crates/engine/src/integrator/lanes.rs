@@ -1,0 +1,267 @@
+//! The first half of a step ([`DriftSetup::kick_drift_run`]: the half kick, the copies of v
+//! and ω, the drift `x ← wrap(x + dt v)` and the squared displacement since the last
+//! neighbour build) four free particles at a time, on the twelve consecutive numbers of their
+//! four 3-vectors in three AVX registers, in place (x86-64 with AVX2, detected at run time).
+//!
+//! Each number gets its scalar operations, in the scalar order: `v + (F (h/m) + g h)` with
+//! `F = (N + T) + D` as `forces::total_of` sums it, `ω + (h/I) T`, and the wrap's near case
+//! (`t = x − lo` in `(−0.999 999 L, 0.999 999 L)`: `t` or `t + L`, less `L` at `L` or above, then
+//! `lo + t`), so the results are the scalar loop's to the last bit (tested below). The
+//! per-particle factors are spread over their particle's components; the squared
+//! displacements are summed after a transpose (`x² + y² + z²`). A batch goes to the scalar
+//! code when it holds a group member (or a particle of no group), or a position beyond the
+//! near case along a periodic axis; a particle whose plain displacement is beyond the rebuild
+//! limit gets the scalar minimum image ([`crate::neighbours::NeighbourSearch::displacement2`]).
+//! Working on the twelve numbers in place keeps the batch's values in sixteen registers: in
+//! component lanes (a transpose in and out) they spilled to the stack (docs/performance.md,
+//! sixteenth stop).
+
+use super::{DriftRun, DriftSetup};
+use crate::simd::{Flat12, F12, F4, M12};
+use crate::vec3;
+
+/// The particles of a batch.
+const BATCH: usize = 4;
+
+/// [`DriftSetup::kick_drift_run`] on AVX2: batches of four free particles in lanes, the others
+/// one by one; whether a particle moved beyond the rebuild limit. The caller has checked that
+/// the search has a reference position for every particle of the run.
+///
+/// # Safety
+/// The processor must have AVX2.
+#[target_feature(enable = "avx2")]
+#[inline]
+pub(super) unsafe fn kick_drift_run_avx2(s: &DriftSetup, r: &mut DriftRun) -> bool {
+    let steps = s.run_steps();
+    let (periodic, lo, l, inner) = steps.images.wrap_constants();
+    let h = steps.h;
+    let per = M12::new(spread_bools(periodic));
+    let (lo, len) = (Flat12::repeat(lo).lanes(), Flat12::repeat(l).lanes());
+    let inner = Flat12::repeat(inner).lanes();
+    let outer = -inner;
+    let gh = Flat12::repeat(vec3::scale(s.gravity, h)).lanes();
+    let (dt, zero, limit) = (F12::splat(s.dt), F12::splat(0.0), F4::splat(steps.limit));
+    let n = r.x.len();
+    let mut moved = false;
+    let mut k = 0;
+    while k < n {
+        let i = r.first + k;
+        if k + BATCH > n || !F4::new(four(s.inv_mass, i)).gt(F4::splat(0.0)).all() {
+            let end = (k + BATCH).min(n);
+            for q in k..end {
+                moved |= s.kick_drift_one(r, q, &steps);
+            }
+            k = end;
+            continue;
+        }
+        let (v, w, x) = (Flat12::of(&r.v[k..]).lanes(), Flat12::of(&r.w[k..]).lanes(), Flat12::of(&r.x[k..]).lanes());
+        let (im, ii) = (F4::new(four(s.inv_mass, i)), F4::new(four(s.inv_inertia, i)));
+        let total = Flat12::family_totals(&r.force[k..]).lanes();
+        let vk = v + (total * Flat12::spread(h * im).lanes() + gh);
+        let wk = w + Flat12::spread(h * ii).lanes() * Flat12::of(&r.torque[k..]).lanes();
+        let a = x + dt * vk;
+        let t = a - lo;
+        let near = t.lt(inner).and(t.gt(outer));
+        if per.and_not(near).any() {
+            // A position beyond the near case: the scalar wrap's general formula.
+            for q in k..k + BATCH {
+                moved |= s.kick_drift_one(r, q, &steps);
+            }
+            k += BATCH;
+            continue;
+        }
+        let wrapped = t.ge(zero).select(t, t + len);
+        let wrapped = wrapped.ge(len).select(wrapped - len, wrapped);
+        let at = per.select(lo + wrapped, a);
+        Flat12::of_lanes(v).store(&mut r.v0[k..]);
+        Flat12::of_lanes(w).store(&mut r.w0[k..]);
+        Flat12::of_lanes(vk).store(&mut r.v[k..]);
+        Flat12::of_lanes(vk).store(&mut r.step_velocity[k..]);
+        Flat12::of_lanes(wk).store(&mut r.w[k..]);
+        Flat12::of_lanes(at).store(&mut r.x[k..]);
+        let d = at - Flat12::of(&s.search.reference[i..]).lanes();
+        let [dx, dy, dz] = Flat12::of_lanes(d * d).transpose();
+        let d2 = dx + dy + dz;
+        let over = d2.gt(limit);
+        let (d2, over) = (d2.to_array(), over.to_array());
+        for q in 0..BATCH {
+            r.moved2[k + q] = d2[q];
+            if over[q] {
+                // The plain difference is beyond the limit: the scalar test, with the minimum
+                // image (a particle that crossed a periodic boundary).
+                let d2 = s.search.displacement2(i + q, r.x[k + q], s.domain);
+                r.moved2[k + q] = d2;
+                moved |= d2 > steps.limit;
+            }
+        }
+        k += BATCH;
+    }
+    moved
+}
+
+/// `x[i..i + 4]`.
+#[inline(always)]
+fn four(x: &[f64], i: usize) -> [f64; BATCH] {
+    x[i..i + BATCH].try_into().expect("four numbers")
+}
+
+/// Each axis's flag for the twelve numbers of four vectors (number `q` is component `q % 3`).
+#[inline(always)]
+fn spread_bools(b: [bool; 3]) -> [bool; 12] {
+    let mut out = [false; 12];
+    for q in 0..12 {
+        out[q] = b[q % 3];
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::{DriftRun, DriftSetup, GroupStep};
+    use crate::domain::Domain;
+    use crate::neighbours::NeighbourSearch;
+    use crate::vec3::Vec3;
+
+    /// A linear congruential generator of numbers in [0, 1).
+    struct Lcg(u64);
+
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+        /// `n` vectors, each component `off + sc u`.
+        fn vecs(&mut self, n: usize, sc: f64, off: f64) -> Vec<Vec3> {
+            (0..n).map(|_| [off + sc * self.next(), off + sc * self.next(), off + sc * self.next()]).collect()
+        }
+    }
+
+    /// Every output of one run, as bits.
+    type Outputs = Vec<Vec<[u64; 3]>>;
+
+    struct Run {
+        x: Vec<Vec3>,
+        v: Vec<Vec3>,
+        w: Vec<Vec3>,
+        v0: Vec<Vec3>,
+        w0: Vec<Vec3>,
+        sv: Vec<Vec3>,
+        moved2: Vec<f64>,
+    }
+
+    impl Run {
+        fn drift(&mut self, s: &DriftSetup, first: usize, force: &[[Vec3; 3]], torque: &[Vec3], lanes: bool) -> bool {
+            let r = DriftRun {
+                first,
+                x: &mut self.x,
+                v: &mut self.v,
+                w: &mut self.w,
+                v0: &mut self.v0,
+                w0: &mut self.w0,
+                step_velocity: &mut self.sv,
+                moved2: &mut self.moved2,
+                force,
+                torque,
+            };
+            if lanes {
+                // SAFETY: the caller checked AVX2.
+                unsafe { super::kick_drift_run_avx2(s, &mut { r }) }
+            } else {
+                let mut r = r;
+                let steps = s.run_steps();
+                let mut moved = false;
+                for k in 0..r.x.len() {
+                    moved |= s.kick_drift_one(&mut r, k, &steps);
+                }
+                moved
+            }
+        }
+
+        fn bits(&self) -> Outputs {
+            let b = |v: &Vec<Vec3>| v.iter().map(|a| a.map(f64::to_bits)).collect::<Vec<_>>();
+            let d2 = self.moved2.iter().map(|d| [d.to_bits(), 0, 0]).collect();
+            vec![b(&self.x), b(&self.v), b(&self.w), b(&self.v0), b(&self.w0), b(&self.sv), d2]
+        }
+    }
+
+    /// Random runs (free particles, wall members, a particle of no group; positions near and
+    /// beyond the box's edges, displacements below and beyond the rebuild limit): the lanes
+    /// give the scalar loop's bits, output by output.
+    #[test]
+    fn lanes_give_the_scalar_bits() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut g = Lcg(7);
+        let domain = Domain { lo: [-1e-4, 0.0, 2e-5], hi: [1.9e-3, 1.0, 4.2e-4], periodic: [true, false, true] };
+        let (n, first) = (203, 5);
+        let total = n + first;
+        let mut search = NeighbourSearch::new(1e-7, 4e-6);
+        let mut x = g.vecs(total, 1.9e-3, -1e-4);
+        let v = g.vecs(total, 0.2, -0.1);
+        let w = g.vecs(total, 2e3, -1e3);
+        let torque = g.vecs(total, 2e-11, -1e-11);
+        let (normal, tangential, damping) = (g.vecs(total, 4e-6, -2e-6), g.vecs(total, 2e-6, -1e-6), g.vecs(total, 6e-7, -3e-7));
+        let force: Vec<[Vec3; 3]> = (0..total).map(|i| [normal[i], tangential[i], damping[i]]).collect();
+        let mut reference = x.clone();
+        let (mut inv_mass, mut inv_inertia, mut group) = (vec![0.0; total], vec![0.0; total], vec![0u32; total]);
+        for i in 0..total {
+            let u = g.next();
+            // Positions near the box's low and high edges along x and z, and far outside.
+            if u < 0.1 {
+                x[i][0] = domain.lo[0] + 1e-9 * (g.next() - 0.5);
+            } else if u < 0.2 {
+                x[i][2] = domain.hi[2] - 1e-9 * g.next();
+            } else if u < 0.23 {
+                x[i][0] = domain.hi[0] + 2.5e-3 * g.next();
+            }
+            // References: most within the limit (skin/2 = 2e-6), some beyond, some a box apart.
+            let e = g.next();
+            reference[i] = if e < 0.8 {
+                [x[i][0] + 1e-6 * (g.next() - 0.5), x[i][1] + 1e-6 * (g.next() - 0.5), x[i][2] - 1e-6 * g.next()]
+            } else if e < 0.9 {
+                [x[i][0] + 3e-6, x[i][1], x[i][2]]
+            } else {
+                [x[i][0] - 2e-3, x[i][1], x[i][2]]
+            };
+            let m = g.next();
+            (inv_mass[i], inv_inertia[i], group[i]) = if m < 0.8 {
+                (1.0 / (5.8e-10 * (0.5 + g.next())), 1.0 / (3.7e-19 * (0.5 + g.next())), u32::MAX)
+            } else if m < 0.97 {
+                (0.0, 0.0, (m * 100.0) as u32 % 2)
+            } else {
+                (0.0, 0.0, 7)
+            };
+        }
+        search.reference = reference;
+        let groups: Vec<GroupStep> =
+            (0..2).map(|k| GroupStep { d1: [1e-7 * k as f64, 0.0, -3e-8], centre: [0.0; 3], v: [0.1 * k as f64, 0.0, 0.0], v_step: [0.05, 0.0, 0.0] }).collect();
+        let member_reference = g.vecs(total, 1.9e-3, -1e-4);
+        let setup = DriftSetup {
+            inv_mass: &inv_mass,
+            inv_inertia: &inv_inertia,
+            group: &group,
+            gravity: [0.3, -9.81, 0.1],
+            dt: 2e-9,
+            domain: &domain,
+            groups: &groups,
+            reference: &member_reference,
+            search: &search,
+        };
+        let start = |v: &Vec<Vec3>| v[first..].to_vec();
+        let make = || Run { x: start(&x), v: start(&v), w: start(&w), v0: vec![[0.0; 3]; n], w0: vec![[0.0; 3]; n], sv: vec![[0.0; 3]; n], moved2: vec![0.0; n] };
+        let (mut scalar, mut lanes) = (make(), make());
+        let (f, t) = (&force[first..], &torque[first..]);
+        for step in 0..3 {
+            let moved_s = scalar.drift(&setup, first, f, t, false);
+            let moved_l = lanes.drift(&setup, first, f, t, true);
+            assert_eq!(moved_s, moved_l, "step {step}: the rebuild test");
+            let (bs, bl) = (scalar.bits(), lanes.bits());
+            for (o, (a, b)) in bs.iter().zip(&bl).enumerate() {
+                let bad = a.iter().zip(b).position(|(p, q)| p != q);
+                assert!(bad.is_none(), "step {step}, output {o}, particle {bad:?}: lanes differ from the scalar loop");
+            }
+        }
+        assert!(scalar.moved2.iter().any(|&d| d > search.rebuild_limit2()), "some particle beyond the limit");
+    }
+}
