@@ -24,6 +24,19 @@ build's, per round (the medians of the round's runs), and their median: a drift 
 between rounds cancels in it. With `--json` it prints one object: per build name, `model`,
 `runs_us` (every run, µs per step), `min_us`, `median_us`, `ratio_per_round` (over the first
 build, 1 for the first) and `ratio_median`.
+
+With `--paired SEGMENT` the builds run in one process instead (each imported from a copy
+under a name of its own), each on its own system from the packing, in lockstep: segment
+after segment of SEGMENT steps, the builds in turn (in reverse order every other segment),
+until `--steps` steps; a round is then a segment, and `runs_us` holds each segment's time.
+Builds that give the same bits do the same work segment by segment, and the host's drift
+cancels within a fraction of a second: two copies of one build gave median ratios of
+0.984–1.016 in six series here, on a day when the per-round ratios of separate processes
+swung from 0.5 to 1.6 (docs/performance.md, seventeenth stop). `--repeats` and `--rounds`
+are not used:
+
+    .venv/bin/python bench/compare_builds.py before=/tmp/builds/before after=/tmp/builds/after \
+        --model one-gamma --steps 40000 --paired 500
 """
 
 from __future__ import annotations
@@ -35,6 +48,8 @@ import shutil
 import statistics
 import subprocess
 import sys
+import tempfile
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -63,6 +78,34 @@ def run_once(path: Path, model: str, args: argparse.Namespace) -> list[float]:
     return json.loads(out.stdout)["us_per_step_runs"]
 
 
+def paired(builds: dict[str, tuple[Path, str]], args: argparse.Namespace) -> dict[str, list[float]]:
+    """µs per step of each segment of each build, the builds run in one process in lockstep
+    (``--paired``). Each build is imported from a copy named ``build_K``: its modules import
+    one another relatively, so the copies do not meet."""
+    import importlib
+
+    home = Path(tempfile.mkdtemp(prefix="paired_builds_"))
+    try:
+        sys.path.insert(0, str(home))
+        systems = {}
+        for k, (name, (path, model)) in enumerate(builds.items()):
+            shutil.copytree(path / "powderdamp", home / f"build_{k}")
+            bench = importlib.import_module(f"build_{k}.benchmark")
+            s = bench.build(bench.read_packing(args.packing), model)
+            s.set_threads(args.threads)
+            systems[name] = s
+        times: dict[str, list[float]] = {name: [] for name in builds}
+        names = list(builds)
+        for seg in range(args.steps // args.paired):
+            for name in names if seg % 2 == 0 else names[::-1]:
+                t0 = time.perf_counter()
+                systems[name].run(args.paired, record_every=args.paired)
+                times[name].append((time.perf_counter() - t0) / args.paired * 1e6)
+        return times
+    finally:
+        shutil.rmtree(home, ignore_errors=True)
+
+
 def parser() -> argparse.ArgumentParser:
     """The script's options (the documentation's examples are parsed by it in the tests)."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -74,6 +117,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--steps", type=int, default=4000, help="steps per run (default 4000)")
     p.add_argument("--repeats", type=int, default=5, help="runs per build and round (default 5)")
     p.add_argument("--rounds", type=int, default=3, help="rounds over the builds (default 3)")
+    p.add_argument("--paired", type=int, metavar="SEGMENT",
+                   help="run the builds in one process, in lockstep segments of SEGMENT steps, for --steps steps")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     return p
 
@@ -98,7 +143,12 @@ def main() -> None:
         sys.exit("error: name at least one build (NAME=DIR), or --keep DIR")
     runs: dict[str, list[float]] = {name: [] for name in builds}
     rounds: dict[str, list[float]] = {name: [] for name in builds}
-    for r in range(args.rounds):
+    if args.paired is not None:
+        if not 1 <= args.paired <= args.steps:
+            sys.exit(f"error: --paired must be from 1 to --steps ({args.steps}), got {args.paired}")
+        runs = paired(builds, args)
+        rounds = runs
+    for r in range(0 if args.paired is not None else args.rounds):
         for name, (path, model) in builds.items():
             these = run_once(path, model, args)
             runs[name].extend(these)

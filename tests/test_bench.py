@@ -148,6 +148,17 @@ def test_compare_builds_keeps_builds_and_times_them_interleaved(tmp_path):
     assert d["default"]["ratio_per_round"] == pytest.approx(ratios)
     bad = subprocess.run([*script, f"a={tmp_path / 'a'}@gamma"], capture_output=True, text=True)
     assert bad.returncode != 0 and "model must be one of" in bad.stderr
+    # In one process, in lockstep segments: a time per segment, each over the first build's.
+    r = subprocess.run(
+        [*script, f"a={tmp_path / 'a'}", f"b={tmp_path / 'b'}@default", "--steps", "90", "--paired", "30", "--json"],
+        capture_output=True, text=True, check=True,
+    )
+    d = json.loads(r.stdout)
+    assert (d["a"]["model"], d["b"]["model"]) == ("one-gamma", "default")
+    assert len(d["a"]["runs_us"]) == len(d["b"]["runs_us"]) == 3 and d["a"]["ratio_per_round"] == [1.0] * 3
+    assert d["b"]["ratio_per_round"] == pytest.approx([t / o for t, o in zip(d["b"]["runs_us"], d["a"]["runs_us"])])
+    bad = subprocess.run([*script, f"a={tmp_path / 'a'}", "--steps", "10", "--paired", "20"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "--paired must be from 1" in bad.stderr
 
 
 def test_warm_up_times_the_grown_network_of_the_sheared_packing():
