@@ -31,7 +31,7 @@ after segment of SEGMENT steps, the builds in turn (in reverse order every other
 until `--steps` steps; a round is then a segment, and `runs_us` holds each segment's time.
 Builds that give the same bits do the same work segment by segment, and the host's drift
 cancels within a fraction of a second: two copies of one build gave median ratios of
-0.984–1.016 in six series here, on a day when the per-round ratios of separate processes
+0.984–1.016 in ten series here, on a day when the per-round ratios of separate processes
 swung from 0.5 to 1.6 (docs/performance.md, seventeenth stop). `--repeats` and `--rounds`
 are not used:
 
