@@ -197,7 +197,9 @@ mod tests {
         let (n, first) = (203, 5);
         let total = n + first;
         let mut search = NeighbourSearch::new(1e-7, 4e-6);
-        let mut x = g.vecs(total, 1.9e-3, -1e-4);
+        // Positions in the box (walls and free particles alike), some moved below to its edges
+        // and beyond.
+        let mut x: Vec<Vec3> = (0..total).map(|_| [0, 1, 2].map(|c| domain.lo[c] + (domain.hi[c] - domain.lo[c]) * g.next())).collect();
         let v = g.vecs(total, 0.2, -0.1);
         let w = g.vecs(total, 2e3, -1e3);
         let torque = g.vecs(total, 2e-11, -1e-11);
@@ -212,8 +214,10 @@ mod tests {
                 x[i][0] = domain.lo[0] + 1e-9 * (g.next() - 0.5);
             } else if u < 0.2 {
                 x[i][2] = domain.hi[2] - 1e-9 * g.next();
-            } else if u < 0.23 {
-                x[i][0] = domain.hi[0] + 2.5e-3 * g.next();
+            } else if u < 0.26 {
+                // More than a box length out, below or above (the wrap's general formula).
+                let (lo, l) = (domain.lo[0], domain.hi[0] - domain.lo[0]);
+                x[i][0] = if g.next() < 0.5 { lo - l * (1.2 + g.next()) } else { lo + l * (2.1 + g.next()) };
             }
             // References: most within the limit (skin/2 = 2e-6), some beyond, some a box apart.
             let e = g.next();
