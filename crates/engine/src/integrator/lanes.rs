@@ -34,69 +34,98 @@ const BATCH: usize = 4;
 pub(super) unsafe fn kick_drift_run_avx2(s: &DriftSetup, r: &mut DriftRun) -> bool {
     let steps = s.run_steps();
     let (periodic, lo, l, inner) = steps.images.wrap_constants();
-    let h = steps.h;
-    let per = M12::new(spread_bools(periodic));
-    let (lo, len) = (Flat12::repeat(lo).lanes(), Flat12::repeat(l).lanes());
-    let inner = Flat12::repeat(inner).lanes();
-    let outer = -inner;
-    let gh = Flat12::repeat(vec3::scale(s.gravity, h)).lanes();
-    let (dt, zero, limit) = (F12::splat(s.dt), F12::splat(0.0), F4::splat(steps.limit));
+    let c = Constants {
+        per: M12::new(spread_bools(periodic)),
+        lo: Flat12::repeat(lo).lanes(),
+        len: Flat12::repeat(l).lanes(),
+        inner: Flat12::repeat(inner).lanes(),
+        outer: -Flat12::repeat(inner).lanes(),
+        gh: Flat12::repeat(vec3::scale(s.gravity, steps.h)).lanes(),
+        dt: F12::splat(s.dt),
+        zero: F12::splat(0.0),
+        h: steps.h,
+        limit: F4::splat(steps.limit),
+    };
     let n = r.x.len();
     let mut moved = false;
     let mut k = 0;
     while k < n {
-        let i = r.first + k;
-        if k + BATCH > n || !F4::new(four(s.inv_mass, i)).gt(F4::splat(0.0)).all() {
-            let end = (k + BATCH).min(n);
-            for q in k..end {
-                moved |= s.kick_drift_one(r, q, &steps);
-            }
-            k = end;
-            continue;
-        }
-        let (v, w, x) = (Flat12::of(&r.v[k..]).lanes(), Flat12::of(&r.w[k..]).lanes(), Flat12::of(&r.x[k..]).lanes());
-        let (im, ii) = (F4::new(four(s.inv_mass, i)), F4::new(four(s.inv_inertia, i)));
-        let total = Flat12::family_totals(&r.force[k..]).lanes();
-        let vk = v + (total * Flat12::spread(h * im).lanes() + gh);
-        let wk = w + Flat12::spread(h * ii).lanes() * Flat12::of(&r.torque[k..]).lanes();
-        let a = x + dt * vk;
-        let t = a - lo;
-        let near = t.lt(inner).and(t.gt(outer));
-        if per.and_not(near).any() {
-            // A position beyond the near case: the scalar wrap's general formula.
-            for q in k..k + BATCH {
-                moved |= s.kick_drift_one(r, q, &steps);
-            }
-            k += BATCH;
-            continue;
-        }
-        let wrapped = t.ge(zero).select(t, t + len);
-        let wrapped = wrapped.ge(len).select(wrapped - len, wrapped);
-        let at = per.select(lo + wrapped, a);
-        Flat12::of_lanes(v).store(&mut r.v0[k..]);
-        Flat12::of_lanes(w).store(&mut r.w0[k..]);
-        Flat12::of_lanes(vk).store(&mut r.v[k..]);
-        Flat12::of_lanes(vk).store(&mut r.step_velocity[k..]);
-        Flat12::of_lanes(wk).store(&mut r.w[k..]);
-        Flat12::of_lanes(at).store(&mut r.x[k..]);
-        let d = at - Flat12::of(&s.search.reference[i..]).lanes();
-        let [dx, dy, dz] = Flat12::of_lanes(d * d).transpose();
-        let d2 = dx + dy + dz;
-        let over = d2.gt(limit);
-        let (d2, over) = (d2.to_array(), over.to_array());
-        for q in 0..BATCH {
-            r.moved2[k + q] = d2[q];
-            if over[q] {
-                // The plain difference is beyond the limit: the scalar test, with the minimum
-                // image (a particle that crossed a periodic boundary).
-                let d2 = s.search.displacement2(i + q, r.x[k + q], s.domain);
-                r.moved2[k + q] = d2;
-                moved |= d2 > steps.limit;
+        let end = (k + BATCH).min(n);
+        match if end == k + BATCH { batch(s, r, k, &c) } else { None } {
+            Some(m) => moved |= m,
+            None => {
+                for q in k..end {
+                    moved |= s.kick_drift_one(r, q, &steps);
+                }
             }
         }
-        k += BATCH;
+        k = end;
     }
     moved
+}
+
+/// The constants of a run's batches: the periodic axes' flags, the box's low corner, length
+/// and `±0.999 999 L` (the wrap's near case), `g h`, the step, zero, the half step (s) and the
+/// rebuild limit (m², per particle), in lanes where the lanes need them.
+struct Constants {
+    per: M12,
+    lo: F12,
+    len: F12,
+    inner: F12,
+    outer: F12,
+    gh: F12,
+    dt: F12,
+    zero: F12,
+    h: f64,
+    limit: F4,
+}
+
+/// Particles `k..k + 4` of the run in lanes; whether one moved beyond the rebuild limit, or
+/// `None` (nothing written) when the batch must go to the scalar code: a group member or a
+/// particle of no group among them, or a position beyond the wrap's near case.
+#[inline(always)]
+fn batch(s: &DriftSetup, r: &mut DriftRun, k: usize, c: &Constants) -> Option<bool> {
+    let i = r.first + k;
+    let im = F4::new(four(s.inv_mass, i));
+    if !im.gt(F4::splat(0.0)).all() {
+        return None;
+    }
+    let (v, w, x) = (Flat12::of(&r.v[k..]).lanes(), Flat12::of(&r.w[k..]).lanes(), Flat12::of(&r.x[k..]).lanes());
+    let ii = F4::new(four(s.inv_inertia, i));
+    let total = Flat12::family_totals(&r.force[k..]).lanes();
+    let vk = v + (total * Flat12::spread(c.h * im).lanes() + c.gh);
+    let wk = w + Flat12::spread(c.h * ii).lanes() * Flat12::of(&r.torque[k..]).lanes();
+    let a = x + c.dt * vk;
+    let t = a - c.lo;
+    if c.per.and_not(t.lt(c.inner).and(t.gt(c.outer))).any() {
+        // A position beyond the near case: the scalar wrap's general formula.
+        return None;
+    }
+    let wrapped = t.ge(c.zero).select(t, t + c.len);
+    let wrapped = wrapped.ge(c.len).select(wrapped - c.len, wrapped);
+    let at = c.per.select(c.lo + wrapped, a);
+    Flat12::of_lanes(v).store(&mut r.v0[k..]);
+    Flat12::of_lanes(w).store(&mut r.w0[k..]);
+    Flat12::of_lanes(vk).store(&mut r.v[k..]);
+    Flat12::of_lanes(vk).store(&mut r.step_velocity[k..]);
+    Flat12::of_lanes(wk).store(&mut r.w[k..]);
+    Flat12::of_lanes(at).store(&mut r.x[k..]);
+    let d = at - Flat12::of(&s.search.reference[i..]).lanes();
+    let [dx, dy, dz] = Flat12::of_lanes(d * d).transpose();
+    let d2 = dx + dy + dz;
+    let (over, d2) = (d2.gt(c.limit).to_array(), d2.to_array());
+    let mut moved = false;
+    for q in 0..BATCH {
+        r.moved2[k + q] = d2[q];
+        if over[q] {
+            // The plain difference is beyond the limit: the scalar test, with the minimum
+            // image (a particle that crossed a periodic boundary).
+            let d2 = s.search.displacement2(i + q, r.x[k + q], s.domain);
+            r.moved2[k + q] = d2;
+            moved |= d2 > s.search.rebuild_limit2();
+        }
+    }
+    Some(moved)
 }
 
 /// `x[i..i + 4]`.
