@@ -12,9 +12,9 @@
 //! code when it holds a group member (or a particle of no group), or a position beyond the
 //! near case along a periodic axis; a particle whose plain displacement is beyond the rebuild
 //! limit gets the scalar minimum image ([`crate::neighbours::NeighbourSearch::displacement2`]).
-//! Working on the twelve numbers in place keeps the batch's values in sixteen registers: in
-//! component lanes (a transpose in and out) they spilled to the stack (docs/performance.md,
-//! sixteenth stop).
+//! The numbers stay in their storage order (no transpose in and out but the one for the
+//! squared displacements): in component lanes the batch's thirty live values spilled to the
+//! stack (docs/performance.md, sixteenth stop).
 
 use super::{DriftRun, DriftSetup};
 use crate::simd::{Flat12, F12, F4, M12};
@@ -192,17 +192,12 @@ mod tests {
                 force,
                 torque,
             };
+            let mut r = r;
             if lanes {
                 // SAFETY: the caller checked AVX2.
-                unsafe { super::kick_drift_run_avx2(s, &mut { r }) }
+                unsafe { super::kick_drift_run_avx2(s, &mut r) }
             } else {
-                let mut r = r;
-                let steps = s.run_steps();
-                let mut moved = false;
-                for k in 0..r.x.len() {
-                    moved |= s.kick_drift_one(&mut r, k, &steps);
-                }
-                moved
+                s.kick_drift_scalar(&mut r)
             }
         }
 

@@ -67,10 +67,16 @@ impl DriftSetup<'_> {
             // SAFETY: the processor has AVX2 (`isa::wide`).
             return unsafe { lanes::kick_drift_run_avx2(self, &mut r) };
         }
+        self.kick_drift_scalar(&mut r)
+    }
+
+    /// [`DriftSetup::kick_drift_run`] one particle after the other.
+    #[inline(always)]
+    fn kick_drift_scalar(&self, r: &mut DriftRun) -> bool {
         let steps = self.run_steps();
         let mut moved = false;
         for k in 0..r.x.len() {
-            moved |= self.kick_drift_one(&mut r, k, &steps);
+            moved |= self.kick_drift_one(r, k, &steps);
         }
         moved
     }
