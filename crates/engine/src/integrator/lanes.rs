@@ -47,11 +47,16 @@ pub(super) unsafe fn kick_drift_run_avx2(s: &DriftSetup, r: &mut DriftRun) -> bo
         limit: F4::splat(steps.limit),
     };
     let n = r.x.len();
+    let same = [r.v.len(), r.w.len(), r.v0.len(), r.w0.len(), r.step_velocity.len(), r.moved2.len(), r.force.len(), r.torque.len()];
+    assert!(same.iter().all(|&m| m == n), "a drift run with slices of different lengths");
+    // The run's per-particle constants and reference positions, at its length.
+    let at = r.first..r.first + n;
+    let own = Own { inv_mass: &s.inv_mass[at.clone()], inv_inertia: &s.inv_inertia[at.clone()], reference: &s.search.reference[at] };
     let mut moved = false;
     let mut k = 0;
     while k < n {
         let end = (k + BATCH).min(n);
-        match if end == k + BATCH { batch(s, r, k, &c) } else { None } {
+        match if end == k + BATCH { batch(s, r, &own, k, &c) } else { None } {
             Some(m) => moved |= m,
             None => {
                 for q in k..end {
@@ -62,6 +67,14 @@ pub(super) unsafe fn kick_drift_run_avx2(s: &DriftSetup, r: &mut DriftRun) -> bo
         k = end;
     }
     moved
+}
+
+/// What a run reads of the setup's per-particle slices: its own particles' (`k` of the run
+/// at `k`).
+struct Own<'a> {
+    inv_mass: &'a [f64],
+    inv_inertia: &'a [f64],
+    reference: &'a [crate::vec3::Vec3],
 }
 
 /// The constants of a run's batches: the periodic axes' flags, the box's low corner, length
@@ -84,17 +97,16 @@ struct Constants {
 /// `None` (nothing written) when the batch must go to the scalar code: a group member or a
 /// particle of no group among them, or a position beyond the wrap's near case.
 #[inline(always)]
-fn batch(s: &DriftSetup, r: &mut DriftRun, k: usize, c: &Constants) -> Option<bool> {
-    let i = r.first + k;
-    let im = F4::new(four(s.inv_mass, i));
+fn batch(s: &DriftSetup, r: &mut DriftRun, own: &Own, k: usize, c: &Constants) -> Option<bool> {
+    let im = F4::new(four(own.inv_mass, k));
     if !im.gt(F4::splat(0.0)).all() {
         return None;
     }
-    let (v, w, x) = (Flat12::of(&r.v[k..]).lanes(), Flat12::of(&r.w[k..]).lanes(), Flat12::of(&r.x[k..]).lanes());
-    let ii = F4::new(four(s.inv_inertia, i));
-    let total = Flat12::family_totals(&r.force[k..]).lanes();
+    let (v, w, x) = (Flat12::of(quad(r.v, k)).lanes(), Flat12::of(quad(r.w, k)).lanes(), Flat12::of(quad(r.x, k)).lanes());
+    let ii = F4::new(four(own.inv_inertia, k));
+    let total = Flat12::family_totals(quad(r.force, k)).lanes();
     let vk = v + (total * Flat12::spread(c.h * im).lanes() + c.gh);
-    let wk = w + Flat12::spread(c.h * ii).lanes() * Flat12::of(&r.torque[k..]).lanes();
+    let wk = w + Flat12::spread(c.h * ii).lanes() * Flat12::of(quad(r.torque, k)).lanes();
     let a = x + c.dt * vk;
     let t = a - c.lo;
     if c.per.and_not(t.lt(c.inner).and(t.gt(c.outer))).any() {
@@ -104,23 +116,23 @@ fn batch(s: &DriftSetup, r: &mut DriftRun, k: usize, c: &Constants) -> Option<bo
     let wrapped = t.ge(c.zero).select(t, t + c.len);
     let wrapped = wrapped.ge(c.len).select(wrapped - c.len, wrapped);
     let at = c.per.select(c.lo + wrapped, a);
-    Flat12::of_lanes(v).store(&mut r.v0[k..]);
-    Flat12::of_lanes(w).store(&mut r.w0[k..]);
-    Flat12::of_lanes(vk).store(&mut r.v[k..]);
-    Flat12::of_lanes(vk).store(&mut r.step_velocity[k..]);
-    Flat12::of_lanes(wk).store(&mut r.w[k..]);
-    Flat12::of_lanes(at).store(&mut r.x[k..]);
-    let d = at - Flat12::of(&s.search.reference[i..]).lanes();
+    Flat12::of_lanes(v).store(quad_mut(r.v0, k));
+    Flat12::of_lanes(w).store(quad_mut(r.w0, k));
+    Flat12::of_lanes(vk).store(quad_mut(r.v, k));
+    Flat12::of_lanes(vk).store(quad_mut(r.step_velocity, k));
+    Flat12::of_lanes(wk).store(quad_mut(r.w, k));
+    Flat12::of_lanes(at).store(quad_mut(r.x, k));
+    let d = at - Flat12::of(quad(own.reference, k)).lanes();
     let [dx, dy, dz] = Flat12::of_lanes(d * d).transpose();
     let d2 = dx + dy + dz;
     let (over, d2) = (d2.gt(c.limit).to_array(), d2.to_array());
+    *quad_mut(r.moved2, k) = d2;
     let mut moved = false;
     for q in 0..BATCH {
-        r.moved2[k + q] = d2[q];
         if over[q] {
             // The plain difference is beyond the limit: the scalar test, with the minimum
             // image (a particle that crossed a periodic boundary).
-            let d2 = s.search.displacement2(i + q, r.x[k + q], s.domain);
+            let d2 = s.search.displacement2(r.first + k + q, r.x[k + q], s.domain);
             r.moved2[k + q] = d2;
             moved |= d2 > s.search.rebuild_limit2();
         }
@@ -128,10 +140,22 @@ fn batch(s: &DriftSetup, r: &mut DriftRun, k: usize, c: &Constants) -> Option<bo
     Some(moved)
 }
 
-/// `x[i..i + 4]`.
+/// Items `k..k + 4`.
 #[inline(always)]
-fn four(x: &[f64], i: usize) -> [f64; BATCH] {
-    x[i..i + BATCH].try_into().expect("four numbers")
+fn quad<T>(x: &[T], k: usize) -> &[T; BATCH] {
+    x[k..k + BATCH].try_into().expect("four items")
+}
+
+/// Items `k..k + 4`, to write.
+#[inline(always)]
+fn quad_mut<T>(x: &mut [T], k: usize) -> &mut [T; BATCH] {
+    (&mut x[k..k + BATCH]).try_into().expect("four items")
+}
+
+/// `x[k..k + 4]`.
+#[inline(always)]
+fn four(x: &[f64], k: usize) -> [f64; BATCH] {
+    *quad(x, k)
 }
 
 /// Each axis's flag for the twelve numbers of four vectors (number `q` is component `q % 3`).

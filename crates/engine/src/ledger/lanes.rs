@@ -39,24 +39,6 @@ pub(super) fn kick_and_add_run(sums: &mut StepSums, run: &mut ParticleRun, w: &W
     unsafe { kick_and_add_avx2(sums, run, w, gravity, dt) }
 }
 
-/// Four consecutive vectors from `at`.
-#[inline(always)]
-fn quad(v: &[Vec3], at: usize) -> &[Vec3] {
-    &v[at..at + BATCH]
-}
-
-/// Four consecutive numbers from `at`, in lanes.
-#[inline(always)]
-fn lanes_of(x: &[f64], at: usize) -> F4 {
-    F4::new(x[at..at + BATCH].try_into().expect("four numbers"))
-}
-
-/// `½(a + b)` of four vectors of each slice from `at`, in lanes.
-#[inline(always)]
-fn mean(a: &[Vec3], b: &[Vec3], at: usize) -> [F4; 3] {
-    mean_of(Flat12::of(quad(a, at)), Flat12::of(quad(b, at)))
-}
-
 /// `½(a + b)` of four vectors, in lanes.
 #[inline(always)]
 fn mean_of(a: Flat12, b: Flat12) -> [F4; 3] {
@@ -69,16 +51,16 @@ fn dot(a: &[F4; 3], b: &[F4; 3]) -> F4 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-/// `½(F_prev + F_now)` of each family of four particles from `at`: `[family][component]`.
+/// `½(F_prev + F_now)` of each family of four particles: `[family][component]`.
 #[inline(always)]
-fn mean_families(prev: &[[Vec3; MECHANISMS]], now: &[[Vec3; MECHANISMS]], at: usize) -> [[F4; 3]; MECHANISMS] {
+fn mean_families(prev: &[[Vec3; MECHANISMS]; BATCH], now: &[[Vec3; MECHANISMS]; BATCH]) -> [[F4; 3]; MECHANISMS] {
     // The twelve family vectors of the four particles, particle by particle, in three groups
     // of four consecutive vectors; transposed, each component's twelve values are in vector
     // order again, and a second transpose puts each family's four particles in lanes.
-    let (rp, rn) = (prev[at..at + BATCH].as_flattened(), now[at..at + BATCH].as_flattened());
+    let (rp, rn) = (prev.as_flattened(), now.as_flattened());
     let mut by_group = [[F4::splat(0.0); 3]; 3];
     for (g, out) in by_group.iter_mut().enumerate() {
-        *out = mean(rp, rn, 4 * g);
+        *out = mean_of(Flat12::of(&rp[4 * g..]), Flat12::of(&rn[4 * g..]));
     }
     let mut out = [[F4::splat(0.0); 3]; MECHANISMS];
     for c in 0..3 {
@@ -88,29 +70,47 @@ fn mean_families(prev: &[[Vec3; MECHANISMS]], now: &[[Vec3; MECHANISMS]], at: us
     out
 }
 
+/// A slice of `n` items as its `n / 4` whole batches (the rest is the caller's).
+#[inline(always)]
+fn batches<T>(x: &[T], n: usize) -> &[[T; BATCH]] {
+    x[..n].as_chunks::<BATCH>().0
+}
+
 #[target_feature(enable = "avx2")]
 fn kick_and_add_avx2(sums: &mut StepSums, run: &mut ParticleRun, w: &Working, gravity: Vec3, dt: f64) -> usize {
-    let n = run.len() / BATCH * BATCH;
+    let len = run.len();
+    let n = len / BATCH * BATCH;
+    // Every slice as its whole batches, all of one count (no bounds test in the loop).
+    let (v0, w0, f_prev, f_now) = (batches(run.v0, n), batches(run.w0, n), batches(run.f_prev, n), batches(run.f_now, n));
+    let (t_prev, t_now) = (batches(run.t_prev, n), batches(run.t_now, n));
+    let (mass, inv_mass, inv_inertia) = (batches(run.mass, n), batches(run.inv_mass, n), batches(run.inv_inertia, n));
+    let v = run.v[..n].as_chunks_mut::<BATCH>().0;
+    let wv = run.w[..n].as_chunks_mut::<BATCH>().0;
+    let count = v.len();
+    let (v0, w0, f_prev, f_now, t_prev, t_now) = (&v0[..count], &w0[..count], &f_prev[..count], &f_now[..count], &t_prev[..count], &t_now[..count]);
+    let (mass, inv_mass, inv_inertia, wv) = (&mass[..count], &inv_mass[..count], &inv_inertia[..count], &mut wv[..count]);
     let g = [F4::splat(gravity[0]), F4::splat(gravity[1]), F4::splat(gravity[2])];
-    let with_gravity = gravity != vec3::ZERO;
+    let (mechanisms, torques, with_gravity) = (w.mechanisms, w.torques, gravity != vec3::ZERO);
     let h = 0.5 * dt;
     let gh = Flat12::repeat(vec3::scale(gravity, h));
-    for at in (0..n).step_by(BATCH) {
+    // The sums in locals (kept in registers), each added to in the scalar order.
+    let mut acc = *sums;
+    for b in 0..count {
         // The second half kick of the free particles (integrator::kick_one).
-        let (im, ii) = (lanes_of(run.inv_mass, at), lanes_of(run.inv_inertia, at));
+        let (im, ii) = (F4::new(inv_mass[b]), F4::new(inv_inertia[b]));
         let free = Flat12::spread_mask(im.gt(F4::splat(0.0)));
-        let total = Flat12::family_totals(&run.f_now[at..at + BATCH]);
-        let (vh, wh) = (Flat12::of(quad(run.v, at)), Flat12::of(quad(run.w, at)));
+        let total = Flat12::family_totals(&f_now[b]);
+        let (vh, wh) = (Flat12::of(&v[b]), Flat12::of(&wv[b]));
         let v1 = Flat12::select(free, vh + (total * Flat12::spread(h * im) + gh), vh);
-        let w1 = Flat12::select(free, wh + Flat12::spread(h * ii) * Flat12::of(quad(run.t_now, at)), wh);
-        v1.store(&mut run.v[at..]);
-        w1.store(&mut run.w[at..]);
-        let vbar = mean_of(Flat12::of(quad(run.v0, at)), v1);
-        let fbar = mean_families(run.f_prev, run.f_now, at);
+        let w1 = Flat12::select(free, wh + Flat12::spread(h * ii) * Flat12::of(&t_now[b]), wh);
+        v1.store(&mut v[b]);
+        w1.store(&mut wv[b]);
+        let vbar = mean_of(Flat12::of(&v0[b]), v1);
+        let fbar = mean_families(&f_prev[b], &f_now[b]);
         let mut dw = [[0.0; BATCH]; MECHANISMS];
         let mut on_i = F4::splat(0.0);
         for k in 0..MECHANISMS {
-            if w.mechanisms[k] {
+            if mechanisms[k] {
                 let d = dt * dot(&fbar[k], &vbar);
                 on_i = on_i + d;
                 dw[k] = d.to_array();
@@ -118,46 +118,47 @@ fn kick_and_add_avx2(sums: &mut StepSums, run: &mut ParticleRun, w: &Working, gr
         }
         let mut on = on_i;
         let mut torque_work = [0.0; BATCH];
-        if w.torques {
-            let wbar = mean_of(Flat12::of(quad(run.w0, at)), w1);
-            let tbar = mean(run.t_prev, run.t_now, at);
+        if torques {
+            let wbar = mean_of(Flat12::of(&w0[b]), w1);
+            let tbar = mean_of(Flat12::of(&t_prev[b]), Flat12::of(&t_now[b]));
             let t = dt * dot(&tbar, &wbar);
             on = on + t;
             torque_work = t.to_array();
         }
-        let mass = lanes_of(run.mass, at);
+        let m = F4::new(mass[b]);
         let mut gravity_work = [0.0; BATCH];
         if with_gravity {
-            let gw = dt * mass * dot(&g, &vbar);
+            let gw = dt * m * dot(&g, &vbar);
             on = on + gw;
             gravity_work = gw.to_array();
         }
         let (v1, w1) = (v1.transpose(), w1.transpose());
-        let kt = (0.5 * mass * dot(&v1, &v1)).to_array();
-        let kr = (0.5 / lanes_of(run.inv_inertia, at) * dot(&w1, &w1)).to_array();
+        let kt = (0.5 * m * dot(&v1, &v1)).to_array();
+        let kr = (0.5 / ii * dot(&w1, &w1)).to_array();
         let (on, on_i) = (on.to_array(), on_i.to_array());
         // The sums, particle after particle, each as `add_particle` adds to it.
         for l in 0..BATCH {
             for (k, dw) in dw.iter().enumerate() {
-                if w.mechanisms[k] {
-                    sums.work[k] += dw[l];
+                if mechanisms[k] {
+                    acc.work[k] += dw[l];
                 }
             }
-            if run.inv_mass[at + l] > 0.0 {
-                if w.torques {
-                    sums.work[TANGENTIAL] += torque_work[l];
+            if inv_mass[b][l] > 0.0 {
+                if torques {
+                    acc.work[TANGENTIAL] += torque_work[l];
                 }
                 if with_gravity {
-                    sums.external += gravity_work[l];
+                    acc.external += gravity_work[l];
                 }
-                sums.on_free += on[l];
-                sums.kt += kt[l];
-                sums.kr += kr[l];
+                acc.on_free += on[l];
+                acc.kt += kt[l];
+                acc.kr += kr[l];
             } else {
-                sums.external -= on_i[l];
+                acc.external -= on_i[l];
             }
         }
     }
+    *sums = acc;
     n
 }
 
