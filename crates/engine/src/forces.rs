@@ -191,12 +191,43 @@ pub struct PairScratch {
     within: Vec<u32>,
 }
 
+/// The particles' arrays that the pair loop reads at a pair's two indices, each at the
+/// particle count, so that one test of a pair's larger index covers every read of it.
+struct ByParticle<'a> {
+    position: &'a [Vec3],
+    radius: &'a [f64],
+    omega: &'a [Vec3],
+    group: &'a [u32],
+    step_velocity: &'a [Vec3],
+}
+
+impl<'a> ByParticle<'a> {
+    #[inline(always)]
+    fn new(x: &ForceInputs<'a>) -> Self {
+        let (p, n) = (x.particles, x.particles.len());
+        ByParticle {
+            position: &p.position[..n],
+            radius: &p.radius[..n],
+            omega: &p.omega[..n],
+            group: &p.group[..n],
+            step_velocity: &x.step_velocity[..n],
+        }
+    }
+
+    /// A pair's indices, tested once against the particle count.
+    #[inline(always)]
+    fn ends(&self, key: [u32; 2]) -> (usize, usize) {
+        let (i, j) = (key[0] as usize, key[1] as usize);
+        assert!(i.max(j) < self.position.len(), "a pair of particles beyond the particle count");
+        (i, j)
+    }
+}
+
 /// The geometry of pair `key` into `w`; `false` (and `r` marked idle) when the pair is out
 /// of reach and not in contact.
 #[inline(always)]
-fn geometry(x: &ForceInputs, images: &Images, key: [u32; 2], s: &contact::PairState, r: &mut PairResult, w: &mut PairWork) -> bool {
-    let (i, j) = (key[0] as usize, key[1] as usize);
-    let p = x.particles;
+fn geometry(x: &ForceInputs, p: &ByParticle, images: &Images, key: [u32; 2], s: &contact::PairState, r: &mut PairResult, w: &mut PairWork) -> bool {
+    let (i, j) = p.ends(key);
     let d = images.displacement(p.position[i], p.position[j]);
     let dist2 = vec3::dot(d, d);
     let touch = p.radius[i] + p.radius[j];
@@ -212,7 +243,7 @@ fn geometry(x: &ForceInputs, images: &Images, key: [u32; 2], s: &contact::PairSt
     let n = vec3::scale(d, 1.0 / dist);
     let arm_i = p.radius[i] - 0.5 * alpha;
     let arm_j = p.radius[j] - 0.5 * alpha;
-    let (vi, vj) = (x.step_velocity[i], x.step_velocity[j]);
+    let (vi, vj) = (p.step_velocity[i], p.step_velocity[j]);
     let dv = vec3::sub(vj, vi);
     let spin = vec3::add(vec3::scale(p.omega[i], arm_i), vec3::scale(p.omega[j], arm_j));
     let v_contact = vec3::sub(dv, vec3::cross(spin, n));
@@ -311,15 +342,17 @@ fn evaluate_block(
     let n = states.len();
     let (keys, constants, idle, results, work) = (&keys[..n], &constants[..n], &mut idle[..n], &mut results[..n], &mut work[..n]);
     let slack = if skips { &slack[..n] } else { slack };
+    let by = ByParticle::new(x);
     for k in 0..n {
         if skips && idle[k] {
             // Certainly still out of reach ([`ReachSkip`]): its idle result stands.
-            let (s, [i, j]) = (slack[k], keys[k]);
-            if s > 0.0 && s * s > 2.0 * (x.moved2[i as usize] + x.moved2[j as usize]) {
+            let (s, [i, j]) = (slack[k], keys[k].map(|e| e as usize));
+            assert!(i.max(j) < x.moved2.len(), "a pair of particles beyond the displacements");
+            if s > 0.0 && s * s > 2.0 * (x.moved2[i] + x.moved2[j]) {
                 continue;
             }
         }
-        let within = geometry(x, &images, keys[k], &states[k], &mut results[k], &mut work[k]);
+        let within = geometry(x, &by, &images, keys[k], &states[k], &mut results[k], &mut work[k]);
         idle[k] = !within;
         if !within {
             continue;
@@ -369,7 +402,7 @@ fn evaluate_block(
             in_contact: f.in_contact,
             idle: false,
         };
-        acc.add_pair(x.particles, keys[k], f, r, w.d, w.g.alpha);
+        acc.add_pair(&by, keys[k], f, r, w.d, w.g.alpha);
     }
     if let Some(last) = sums.get_mut(chunk) {
         *last = acc;
@@ -405,7 +438,7 @@ pub struct PairSums {
 impl PairSums {
     /// Add the totals of one evaluated pair (`d`: branch vector from i to j, m).
     #[inline(always)]
-    fn add_pair(&mut self, p: &Particles, key: [u32; 2], f: &PairForces, r: &PairResult, d: Vec3, alpha: f64) {
+    fn add_pair(&mut self, p: &ByParticle, key: [u32; 2], f: &PairForces, r: &PairResult, d: Vec3, alpha: f64) {
         self.evaluated += 1;
         self.losses.add(&f.losses);
         self.reversals += f.reversals as u64;
@@ -427,13 +460,14 @@ impl PairSums {
         self.stored[1] += f.energy_hamaker;
         self.stored[2] += f.energy_tangential;
         if f.in_contact {
-            let overlap = alpha / p.radius[key[0] as usize].min(p.radius[key[1] as usize]);
+            let (i, j) = p.ends(key);
+            let overlap = alpha / p.radius[i].min(p.radius[j]);
             if overlap > self.max_overlap {
                 self.max_overlap = overlap;
                 self.max_overlap_pair = key;
             }
             self.n_contacts += 1;
-            if p.group[key[0] as usize] == FREE && p.group[key[1] as usize] == FREE {
+            if p.group[i] == FREE && p.group[j] == FREE {
                 self.n_contacts_free += 1;
             }
         }
