@@ -690,6 +690,8 @@ pub fn scatter_block(
     torque: &mut [Vec3],
 ) {
     let end = first + force.len();
+    // Torques at the forces' length: one index test covers both.
+    let torque = &mut torque[..force.len()];
     let keys = &table.keys;
     let own = keys.partition_point(|k| (k[0] as usize) < first)..keys.partition_point(|k| (k[0] as usize) < end);
     force.iter_mut().for_each(|f| *f = [vec3::ZERO; MECHANISMS]);

@@ -83,14 +83,14 @@ fn finish_block_in(r: &FinishReads, first: usize, part: FinishPart) {
     gsums.0.fill([vec3::ZERO; 2]);
     forces::scatter_block(r.table, r.results, first, force, torque);
     let n_groups = r.n_groups;
+    let group = &r.group[first..first + force.len()];
     // Per chunk: the group members' terms of the recording bin (per chunk as `add_to_bin`
     // makes them), then every particle's kick and ledger sums, then the next step's first half.
     for (c, sum) in sums.0.iter_mut().enumerate() {
         let chunk = c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(force.len());
         for k in chunk.clone() {
-            let i = first + k;
-            if r.group[i] != FREE {
-                let g = r.group[i] as usize;
+            if group[k] != FREE {
+                let g = group[k] as usize;
                 let total = forces::total_of(&force[k]);
                 let t = recording::member_terms(total, torque[k], x[k], r.steps[g].centre, r.domain);
                 let slot = &mut gsums.0[c * n_groups + g];
