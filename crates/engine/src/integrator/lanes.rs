@@ -16,9 +16,9 @@
 //! squared displacements): in component lanes the batch's thirty live values spilled to the
 //! stack (docs/performance.md, sixteenth stop).
 
-use super::{DriftRun, DriftSetup};
+use super::{DriftRun, DriftSetup, Own};
 use crate::simd::{Flat12, F12, F4, M12};
-use crate::vec3;
+use crate::vec3::{self, Vec3};
 
 /// The particles of a batch.
 const BATCH: usize = 4;
@@ -49,32 +49,24 @@ pub(super) unsafe fn kick_drift_run_avx2(s: &DriftSetup, r: &mut DriftRun) -> bo
     let n = r.x.len();
     let same = [r.v.len(), r.w.len(), r.v0.len(), r.w0.len(), r.step_velocity.len(), r.moved2.len(), r.force.len(), r.torque.len()];
     assert!(same.iter().all(|&m| m == n), "a drift run with slices of different lengths");
-    // The run's per-particle constants and reference positions, at its length.
-    let at = r.first..r.first + n;
-    let own = Own { inv_mass: &s.inv_mass[at.clone()], inv_inertia: &s.inv_inertia[at.clone()], reference: &s.search.reference[at] };
+    // The run's per-particle constants and the positions at the last neighbour build, at its
+    // length.
+    let (own, built) = (s.own(r), &s.search.reference[r.first..r.first + n]);
     let mut moved = false;
     let mut k = 0;
     while k < n {
         let end = (k + BATCH).min(n);
-        match if end == k + BATCH { batch(s, r, &own, k, &c) } else { None } {
+        match if end == k + BATCH { batch(s, r, (&own, built), k, &c) } else { None } {
             Some(m) => moved |= m,
             None => {
                 for q in k..end {
-                    moved |= s.kick_drift_one(r, q, &steps);
+                    moved |= s.kick_drift_one(r, &own, q, &steps);
                 }
             }
         }
         k = end;
     }
     moved
-}
-
-/// What a run reads of the setup's per-particle slices: its own particles' (`k` of the run
-/// at `k`).
-struct Own<'a> {
-    inv_mass: &'a [f64],
-    inv_inertia: &'a [f64],
-    reference: &'a [crate::vec3::Vec3],
 }
 
 /// The constants of a run's batches: the periodic axes' flags, the box's low corner, length
@@ -97,7 +89,7 @@ struct Constants {
 /// `None` (nothing written) when the batch must go to the scalar code: a group member or a
 /// particle of no group among them, or a position beyond the wrap's near case.
 #[inline(always)]
-fn batch(s: &DriftSetup, r: &mut DriftRun, own: &Own, k: usize, c: &Constants) -> Option<bool> {
+fn batch(s: &DriftSetup, r: &mut DriftRun, (own, built): (&Own, &[Vec3]), k: usize, c: &Constants) -> Option<bool> {
     let im = F4::new(four(own.inv_mass, k));
     if !im.gt(F4::splat(0.0)).all() {
         return None;
@@ -122,7 +114,7 @@ fn batch(s: &DriftSetup, r: &mut DriftRun, own: &Own, k: usize, c: &Constants) -
     Flat12::of_lanes(vk).store(quad_mut(r.step_velocity, k));
     Flat12::of_lanes(wk).store(quad_mut(r.w, k));
     Flat12::of_lanes(at).store(quad_mut(r.x, k));
-    let d = at - Flat12::of(quad(own.reference, k)).lanes();
+    let d = at - Flat12::of(quad(built, k)).lanes();
     let [dx, dy, dz] = Flat12::of_lanes(d * d).transpose();
     let d2 = dx + dy + dz;
     let (over, d2) = (d2.gt(c.limit).to_array(), d2.to_array());

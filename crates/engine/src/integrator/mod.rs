@@ -73,12 +73,19 @@ impl DriftSetup<'_> {
     /// [`DriftSetup::kick_drift_run`] one particle after the other.
     #[inline(always)]
     fn kick_drift_scalar(&self, r: &mut DriftRun) -> bool {
-        let steps = self.run_steps();
+        let (steps, own) = (self.run_steps(), self.own(r));
         let mut moved = false;
         for k in 0..r.x.len() {
-            moved |= self.kick_drift_one(r, k, &steps);
+            moved |= self.kick_drift_one(r, &own, k, &steps);
         }
         moved
+    }
+
+    /// The run's own slices of the per-particle constants.
+    #[inline(always)]
+    fn own(&self, r: &DriftRun) -> Own<'_> {
+        let at = r.first..r.first + r.x.len();
+        Own { inv_mass: &self.inv_mass[at.clone()], inv_inertia: &self.inv_inertia[at.clone()], group: &self.group[at.clone()], reference: &self.reference[at] }
     }
 
     /// What [`DriftSetup::kick_drift_one`] takes for every particle of a run.
@@ -90,25 +97,25 @@ impl DriftSetup<'_> {
     /// [`DriftSetup::kick_drift_run`] of particle `k` of the run; whether it moved beyond
     /// the rebuild limit.
     #[inline(always)]
-    fn kick_drift_one(&self, r: &mut DriftRun, k: usize, s: &RunSteps) -> bool {
+    fn kick_drift_one(&self, r: &mut DriftRun, own: &Own, k: usize, s: &RunSteps) -> bool {
         let i = r.first + k;
         r.v0[k] = r.v[k];
         r.w0[k] = r.w[k];
-        let im = self.inv_mass[i];
+        let im = own.inv_mass[k];
         // The new position is kept in registers for the rebuild test (read back from
         // memory, its freshly stored parts would stall the load).
         let at = if im > 0.0 {
             let vk = kicked(r.v[k], forces::total_of(&r.force[k]), self.gravity, s.h, im);
             r.v[k] = vk;
-            r.w[k] = vec3::axpy(r.w[k], s.h * self.inv_inertia[i], r.torque[k]);
+            r.w[k] = vec3::axpy(r.w[k], s.h * own.inv_inertia[k], r.torque[k]);
             r.step_velocity[k] = vk;
             s.images.wrap(vec3::axpy(r.x[k], self.dt, vk))
-        } else if let Some(g) = self.groups.get(self.group[i] as usize) {
+        } else if let Some(g) = self.groups.get(own.group[k] as usize) {
             // A group member goes where its group's motion puts it (as `move_groups`).
             r.v[k] = g.v;
             r.w[k] = vec3::ZERO;
             r.step_velocity[k] = g.v_step;
-            s.images.wrap(vec3::add(self.reference[i], g.d1))
+            s.images.wrap(vec3::add(own.reference[k], g.d1))
         } else {
             r.x[k]
         };
@@ -117,6 +124,16 @@ impl DriftSetup<'_> {
         r.moved2[k] = d2;
         d2 > s.limit
     }
+}
+
+/// A run's own slices of [`DriftSetup`]'s per-particle constants (its particle `k` at `k`),
+/// cut once so that the loops over the run test their indices against one length.
+struct Own<'a> {
+    inv_mass: &'a [f64],
+    inv_inertia: &'a [f64],
+    group: &'a [u32],
+    /// The members' reference positions.
+    reference: &'a [Vec3],
 }
 
 /// The constants of a run's drift: the half step (s), the box's periodic constants and the
