@@ -182,8 +182,10 @@ mod tests {
             let vecs: Vec<Vec<Vec3>> = (0..6).map(|_| (0..n).map(&mut v).collect()).collect();
             let fam: Vec<Vec<[Vec3; MECHANISMS]>> = (0..2).map(|_| (0..n).map(|i| [v(i), v(i), v(i)]).collect()).collect();
             let mass: Vec<f64> = (0..n).map(|_| 1.0 + draw(&mut st).abs()).collect();
-            // Every third particle a group member (no inverse mass).
-            let inv_mass: Vec<f64> = mass.iter().enumerate().map(|(i, m)| if i % 3 == 1 { 0.0 } else { 1.0 / m }).collect();
+            // Group members (no inverse mass): every third particle, or (every other case) one
+            // in eleven, so that many batches hold free particles only.
+            let member = |i: usize| if case % 2 == 0 { i % 3 == 1 } else { i % 11 == 5 };
+            let inv_mass: Vec<f64> = mass.iter().enumerate().map(|(i, m)| if member(i) { 0.0 } else { 1.0 / m }).collect();
             let inv_inertia: Vec<f64> = mass.iter().map(|m| 2.5 / m).collect();
             let working = Working { mechanisms: [true, case % 2 == 0, case % 3 != 0], torques: case % 4 != 1 };
             let gravity = if case % 5 == 0 { vec3::ZERO } else { [0.0, -9.81, 0.1] };
