@@ -23,7 +23,8 @@ Besides each build's fastest and median run it prints each build's time over the
 build's, per round (the medians of the round's runs), and their median: a drift of the host
 between rounds cancels in it. With `--json` it prints one object: per build name, `model`,
 `runs_us` (every run, µs per step), `min_us`, `median_us`, `ratio_per_round` (over the first
-build, 1 for the first) and `ratio_median`.
+build, 1 for the first) and `ratio_median`, and with `--paired` `start_step` (the step count
+it started from: 0 from the packing).
 
 With `--paired SEGMENT` the builds run in one process instead (each imported from a copy
 under a name of its own), each on its own system from the packing, in lockstep: segment
@@ -37,6 +38,15 @@ are not used:
 
     .venv/bin/python bench/compare_builds.py before=/tmp/builds/before after=/tmp/builds/after \
         --model one-gamma --steps 40000 --paired 500
+
+With `--start FILE` (and `--paired`) every build goes on from a saved state instead (a file
+of `System.to_bytes`, as `bench/long_run.py --save DIR` writes them), with the materials,
+model and box of its model on the packing: the grown network where long runs spend their
+time, timed in lockstep (its model must be the one the state was made with):
+
+    .venv/bin/python bench/long_run.py --model default --threads 2 --until 0.0008 --save /tmp/states
+    .venv/bin/python bench/compare_builds.py before=/tmp/builds/before after=/tmp/builds/after \
+        --model default --steps 4000 --paired 200 --start /tmp/states/state_800us.bin
 """
 
 from __future__ import annotations
@@ -78,10 +88,10 @@ def run_once(path: Path, model: str, args: argparse.Namespace) -> list[float]:
     return json.loads(out.stdout)["us_per_step_runs"]
 
 
-def paired(builds: dict[str, tuple[Path, str]], args: argparse.Namespace) -> dict[str, list[float]]:
+def paired(builds: dict[str, tuple[Path, str]], args: argparse.Namespace) -> tuple[dict[str, list[float]], dict[str, int]]:
     """µs per step of each segment of each build, the builds run in one process in lockstep
-    (``--paired``). Each build is imported from a copy named ``build_K``: its modules import
-    one another relatively, so the copies do not meet."""
+    (``--paired``), and the step each build started from. Each build is imported from a copy
+    named ``build_K``: its modules import one another relatively, so the copies do not meet."""
     import importlib
 
     home = Path(tempfile.mkdtemp(prefix="paired_builds_"))
@@ -92,8 +102,13 @@ def paired(builds: dict[str, tuple[Path, str]], args: argparse.Namespace) -> dic
             shutil.copytree(path / "powderdamp", home / f"build_{k}")
             bench = importlib.import_module(f"build_{k}.benchmark")
             s = bench.build(bench.read_packing(args.packing), model)
+            if args.start is not None:
+                # The saved state, with this build's materials, model and box of the packing.
+                system = importlib.import_module(f"build_{k}.system").System
+                s = system.from_bytes(args.start.read_bytes(), s.materials, s.model, s.domain)
             s.set_threads(args.threads)
             systems[name] = s
+        starts = {name: s.steps for name, s in systems.items()}
         times: dict[str, list[float]] = {name: [] for name in builds}
         names = list(builds)
         for seg in range(args.steps // args.paired):
@@ -101,7 +116,7 @@ def paired(builds: dict[str, tuple[Path, str]], args: argparse.Namespace) -> dic
                 t0 = time.perf_counter()
                 systems[name].run(args.paired, record_every=args.paired)
                 times[name].append((time.perf_counter() - t0) / args.paired * 1e6)
-        return times
+        return times, starts
     finally:
         shutil.rmtree(home, ignore_errors=True)
 
@@ -119,6 +134,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--rounds", type=int, default=3, help="rounds over the builds (default 3)")
     p.add_argument("--paired", type=int, metavar="SEGMENT",
                    help="run the builds in one process, in lockstep segments of SEGMENT steps, for --steps steps")
+    p.add_argument("--start", type=Path, metavar="FILE",
+                   help="with --paired: every build goes on from this saved state (System.to_bytes, e.g. bench/long_run.py --save) instead of the packing")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     return p
 
@@ -146,8 +163,12 @@ def main() -> None:
     if args.paired is not None:
         if not 1 <= args.paired <= args.steps:
             sys.exit(f"error: --paired must be from 1 to --steps ({args.steps}), got {args.paired}")
-        runs = paired(builds, args)
+        if args.start is not None and not args.start.is_file():
+            sys.exit(f"error: --start {args.start}: no such file")
+        runs, starts = paired(builds, args)
         rounds = runs
+    elif args.start is not None:
+        sys.exit("error: --start needs --paired (the builds then go on from the state in one process)")
     for r in range(0 if args.paired is not None else args.rounds):
         for name, (path, model) in builds.items():
             these = run_once(path, model, args)
@@ -161,6 +182,8 @@ def main() -> None:
         ratios = [t / f for t, f in zip(rounds[name], first)]
         result[name] = {"model": builds[name][1], "runs_us": v, "min_us": min(v), "median_us": statistics.median(v),
                         "ratio_per_round": ratios, "ratio_median": statistics.median(ratios)}
+        if args.paired is not None:
+            result[name]["start_step"] = starts[name]
     if args.json:
         print(json.dumps(result))
         return

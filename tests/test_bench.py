@@ -159,6 +159,22 @@ def test_compare_builds_keeps_builds_and_times_them_interleaved(tmp_path):
     assert d["b"]["ratio_per_round"] == pytest.approx([t / o for t, o in zip(d["b"]["runs_us"], d["a"]["runs_us"])])
     bad = subprocess.run([*script, f"a={tmp_path / 'a'}", "--steps", "10", "--paired", "20"], capture_output=True, text=True)
     assert bad.returncode != 0 and "--paired must be from 1" in bad.stderr
+    assert d["a"]["start_step"] == d["b"]["start_step"] == 0
+    # From a saved state (the grown network of a long run): each build goes on from its step.
+    s = benchmark.build(benchmark.read_packing(benchmark.default_packing()), "default")
+    s.run(40, record_every=40)
+    state = tmp_path / "state.bin"
+    state.write_bytes(s.to_bytes())
+    r = subprocess.run(
+        [*script, f"a={tmp_path / 'a'}", f"b={tmp_path / 'b'}", "--model", "default", "--steps", "60", "--paired", "30", "--start", str(state), "--json"],
+        capture_output=True, text=True, check=True,
+    )
+    d = json.loads(r.stdout)
+    assert d["a"]["start_step"] == d["b"]["start_step"] == 40 and len(d["a"]["runs_us"]) == 2
+    bad = subprocess.run([*script, f"a={tmp_path / 'a'}", "--start", str(state)], capture_output=True, text=True)
+    assert bad.returncode != 0 and "--start needs --paired" in bad.stderr
+    bad = subprocess.run([*script, f"a={tmp_path / 'a'}", "--paired", "10", "--start", str(tmp_path / "none.bin")], capture_output=True, text=True)
+    assert bad.returncode != 0 and "no such file" in bad.stderr
 
 
 def test_warm_up_times_the_grown_network_of_the_sheared_packing():
