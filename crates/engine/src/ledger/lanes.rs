@@ -78,8 +78,7 @@ fn batches<T>(x: &[T], n: usize) -> &[[T; BATCH]] {
 
 #[target_feature(enable = "avx2")]
 fn kick_and_add_avx2(sums: &mut StepSums, run: &mut ParticleRun, w: &Working, gravity: Vec3, dt: f64) -> usize {
-    let len = run.len();
-    let n = len / BATCH * BATCH;
+    let n = run.len() / BATCH * BATCH;
     // Every slice as its whole batches, all of one count (no bounds test in the loop).
     let (v0, w0, f_prev, f_now) = (batches(run.v0, n), batches(run.w0, n), batches(run.f_prev, n), batches(run.f_now, n));
     let (t_prev, t_now) = (batches(run.t_prev, n), batches(run.t_now, n));
@@ -182,9 +181,10 @@ mod tests {
             let vecs: Vec<Vec<Vec3>> = (0..6).map(|_| (0..n).map(&mut v).collect()).collect();
             let fam: Vec<Vec<[Vec3; MECHANISMS]>> = (0..2).map(|_| (0..n).map(|i| [v(i), v(i), v(i)]).collect()).collect();
             let mass: Vec<f64> = (0..n).map(|_| 1.0 + draw(&mut st).abs()).collect();
-            // Group members (no inverse mass): every third particle, or (every other case) one
-            // in eleven, so that many batches hold free particles only.
-            let member = |i: usize| if case % 2 == 0 { i % 3 == 1 } else { i % 11 == 5 };
+            // Group members (no inverse mass): every third particle, or (every third case, with
+            // and without the tangential family and the torques) one in eleven, so that many
+            // batches hold free particles only.
+            let member = |i: usize| if case % 3 != 1 { i % 3 == 1 } else { i % 11 == 5 };
             let inv_mass: Vec<f64> = mass.iter().enumerate().map(|(i, m)| if member(i) { 0.0 } else { 1.0 / m }).collect();
             let inv_inertia: Vec<f64> = mass.iter().map(|m| 2.5 / m).collect();
             let working = Working { mechanisms: [true, case % 2 == 0, case % 3 != 0], torques: case % 4 != 1 };
