@@ -28,8 +28,9 @@ test: test-rust test-python
 test-rust:
 	cargo test --release --locked -p powderdamp-engine
 
+# The Python tests on two workers (pytest-xdist): most of them wait on subprocesses and files.
 test-python: $(STAMP)
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n 2
 
 validate: $(STAMP)
 	cargo test --release --locked -p powderdamp-engine -- --include-ignored
