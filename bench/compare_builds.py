@@ -105,7 +105,10 @@ def paired(builds: dict[str, tuple[Path, str]], args: argparse.Namespace) -> tup
             if args.start is not None:
                 # The saved state, with this build's materials, model and box of the packing.
                 system = importlib.import_module(f"build_{k}.system").System
-                s = system.from_bytes(args.start.read_bytes(), s.materials, s.model, s.domain)
+                try:
+                    s = system.from_bytes(args.start.read_bytes(), s.materials, s.model, s.domain)
+                except ValueError as e:  # the engine's ParameterError, named in its message
+                    sys.exit(f"error: --start {args.start}: not a state build {name} can go on from: {e}")
             s.set_threads(args.threads)
             systems[name] = s
         starts = {name: s.steps for name, s in systems.items()}

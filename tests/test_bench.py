@@ -175,6 +175,9 @@ def test_compare_builds_keeps_builds_and_times_them_interleaved(tmp_path):
     assert bad.returncode != 0 and "--start needs --paired" in bad.stderr
     bad = subprocess.run([*script, f"a={tmp_path / 'a'}", "--paired", "10", "--start", str(tmp_path / "none.bin")], capture_output=True, text=True)
     assert bad.returncode != 0 and "no such file" in bad.stderr
+    (tmp_path / "garbage.bin").write_bytes(b"not a state")
+    bad = subprocess.run([*script, f"a={tmp_path / 'a'}", "--steps", "10", "--paired", "10", "--start", str(tmp_path / "garbage.bin")], capture_output=True, text=True)
+    assert bad.returncode != 0 and "not a state build a can go on from" in bad.stderr and "Traceback" not in bad.stderr
 
 
 def test_warm_up_times_the_grown_network_of_the_sheared_packing():
