@@ -2,7 +2,8 @@
 //! lanes in two registers ([`crate::contact::lanes`]), [`F4`]/[`M4`], four in one (the
 //! ledger's sums, [`crate::ledger`]), and [`F12`]/[`M12`], the twelve numbers of four
 //! consecutive 3-vectors in three (the drift, [`crate::integrator`]), with
-//! [`Flat12::transpose`] to take the components of four consecutive vectors into lanes. In [`F8`] every operation is two independent instructions,
+//! [`Flat12::transpose`] to take the components of four consecutive vectors into lanes. In
+//! [`F8`] every operation is two independent instructions,
 //! so the core overlaps the dependent chains of two sets of four lanes: the contact lanes are
 //! bound by the latency of their divisions and square roots more than by their number (eight
 //! lanes in two registers: 14 % faster on the reference case than four in one; twelve in

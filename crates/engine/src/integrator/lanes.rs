@@ -196,7 +196,7 @@ mod tests {
 
     impl Run {
         fn drift(&mut self, s: &DriftSetup, first: usize, force: &[[Vec3; 3]], torque: &[Vec3], lanes: bool) -> bool {
-            let r = DriftRun {
+            let mut r = DriftRun {
                 first,
                 x: &mut self.x,
                 v: &mut self.v,
@@ -208,7 +208,6 @@ mod tests {
                 force,
                 torque,
             };
-            let mut r = r;
             if lanes {
                 // SAFETY: the caller checked AVX2.
                 unsafe { super::kick_drift_run_avx2(s, &mut r) }
