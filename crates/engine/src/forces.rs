@@ -254,60 +254,70 @@ fn geometry(x: &ForceInputs, p: &ByParticle, images: &Images, key: [u32; 2], s: 
     true
 }
 
-/// Contacts of a block waiting for a full set of lanes: steady ones, or (`reverse`) those
-/// reversing their branch ([`lanes::pair_reverses`]).
+/// Pairs a [`LaneQueue`] holds before it evaluates them: several sets of lanes, so that the
+/// lanes' kernel runs that many times in a row. Its code and the pair loop's do not both fit in
+/// the 32 KB first-level instruction cache, and each of the kernel's calls from the pair loop
+/// would fetch most of it again (docs/performance.md, nineteenth stop). Each pair's laws read
+/// and write only that pair's state, so when they run changes no bit.
+const QUEUE: usize = 8 * LANES;
+
+/// Contacts of a block waiting for their lanes: steady ones, or (`reverse`) those reversing
+/// their branch ([`lanes::pair_reverses`]).
 struct LaneQueue {
-    pairs: [usize; LANES],
+    pairs: [u32; QUEUE],
     len: usize,
     reverse: bool,
 }
 
 impl LaneQueue {
     fn new(reverse: bool) -> Self {
-        LaneQueue { pairs: [0; LANES], len: 0, reverse }
+        LaneQueue { pairs: [0; QUEUE], len: 0, reverse }
     }
 
     /// Queue pair `k`, and evaluate the queue when it is full.
     #[inline(always)]
     fn push(&mut self, k: usize, x: &ForceInputs, constants: &[PairConstants], states: &mut [contact::PairState], work: &mut [PairWork]) {
-        self.pairs[self.len] = k;
+        self.pairs[self.len] = k as u32;
         self.len += 1;
-        if self.len == LANES {
+        if self.len == QUEUE {
             self.flush(x, constants, states, work);
         }
     }
 
-    /// Evaluate the queued pairs in lanes (the queue padded with its last pair); a pair the
-    /// lanes hand back goes through [`contact::interact`].
+    /// Evaluate the queued pairs in lanes, [`LANES`] at a time (the last set padded with the
+    /// queue's last pair); a pair the lanes hand back goes through [`contact::interact`].
     #[inline(always)]
     fn flush(&mut self, x: &ForceInputs, constants: &[PairConstants], states: &mut [contact::PairState], work: &mut [PairWork]) {
-        if self.len == 0 {
-            return;
-        }
-        // Plain loops, not `std::array::from_fn` (whose inlining is not certain).
-        let mut k = [0; LANES];
-        for l in 0..LANES {
-            k[l] = self.pairs[l.min(self.len - 1)];
-        }
-        let mut s = [&states[k[0]]; LANES];
-        let mut c = [&constants[k[0]]; LANES];
-        let mut g = [&work[k[0]].g; LANES];
-        for l in 0..LANES {
-            s[l] = &states[k[l]];
-            c[l] = &constants[k[l]];
-            g[l] = &work[k[l]].g;
-        }
-        // The lanes read the states where they are and hand back what changed.
-        let out = lanes::steady_lanes(x.model, c, g, s, self.reverse);
-        for l in 0..self.len {
-            let k = k[l];
-            if out.ok[l] {
-                out.advance(l, &mut states[k]);
-                work[k].f = out.forces(l);
-            } else {
-                let g = work[k].g;
-                work[k].f = contact::interact(x.model, &constants[k], &g, &mut states[k]);
+        let len = self.len;
+        let mut start = 0;
+        while start < len {
+            let end = (start + LANES).min(len);
+            // Plain loops, not `std::array::from_fn` (whose inlining is not certain).
+            let mut k = [0; LANES];
+            for l in 0..LANES {
+                k[l] = self.pairs[(start + l).min(len - 1)] as usize;
             }
+            let mut s = [&states[k[0]]; LANES];
+            let mut c = [&constants[k[0]]; LANES];
+            let mut g = [&work[k[0]].g; LANES];
+            for l in 0..LANES {
+                s[l] = &states[k[l]];
+                c[l] = &constants[k[l]];
+                g[l] = &work[k[l]].g;
+            }
+            // The lanes read the states where they are and hand back what changed.
+            let out = lanes::steady_lanes(x.model, c, g, s, self.reverse);
+            for l in 0..end - start {
+                let k = k[l];
+                if out.ok[l] {
+                    out.advance(l, &mut states[k]);
+                    work[k].f = out.forces(l);
+                } else {
+                    let g = work[k].g;
+                    work[k].f = contact::interact(x.model, &constants[k], &g, &mut states[k]);
+                }
+            }
+            start = end;
         }
         self.len = 0;
     }
