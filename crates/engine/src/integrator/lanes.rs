@@ -8,10 +8,13 @@
 //! (`t = x − lo` in `(−0.999 999 L, 0.999 999 L)`: `t` or `t + L`, less `L` at `L` or above, then
 //! `lo + t`), so the results are the scalar loop's to the last bit (tested below). The
 //! per-particle factors are spread over their particle's components; the squared
-//! displacements are summed after a transpose (`x² + y² + z²`). A batch goes to the scalar
-//! code when it holds a group member (or a particle of no group), or a position beyond the
-//! near case along a periodic axis; a particle whose plain displacement is beyond the rebuild
-//! limit gets the scalar minimum image ([`crate::neighbours::NeighbourSearch::displacement2`]).
+//! displacements are summed after a transpose (`x² + y² + z²`). A group member's lanes take
+//! its group's motion instead (`v`, `ω = 0`, the step velocity, and the position
+//! `wrap(reference + d1)` with the free particles' wrap), selected lane by lane, so that a
+//! batch with wall particles stays in the lanes. A batch goes to the scalar code when it holds
+//! a particle of no group, or a position beyond the near case along a periodic axis; a
+//! particle whose plain displacement is beyond the rebuild limit gets the scalar minimum image
+//! ([`crate::neighbours::NeighbourSearch::displacement2`]).
 //! The numbers stay in their storage order (no transpose in and out but the one for the
 //! squared displacements): in component lanes the batch's thirty live values spilled to the
 //! stack (docs/performance.md, sixteenth stop).
@@ -85,21 +88,56 @@ struct Constants {
     limit: F4,
 }
 
+/// The group members of a batch, lane by lane: their mask (spread over the components), and
+/// their group's velocity, step velocity and `reference + d1` (the scalar code's values; zero
+/// in the free particles' lanes).
+struct Members {
+    mask: M12,
+    v: F12,
+    v_step: F12,
+    at: F12,
+}
+
+impl Members {
+    /// Those of particles `k..k + 4` that are not free (`free`); `None` when one of them is
+    /// of no group.
+    #[inline(always)]
+    fn of(s: &DriftSetup, own: &Own, k: usize, free: [bool; BATCH]) -> Option<Members> {
+        let (mut v, mut v_step, mut at) = ([0.0; 12], [0.0; 12], [0.0; 12]);
+        let mut mask = [false; 12];
+        for l in 0..BATCH {
+            if !free[l] {
+                let g = s.groups.get(own.group[k + l] as usize)?;
+                let to = vec3::add(own.reference[k + l], g.d1);
+                for c in 0..3 {
+                    (v[3 * l + c], v_step[3 * l + c], at[3 * l + c]) = (g.v[c], g.v_step[c], to[c]);
+                    mask[3 * l + c] = true;
+                }
+            }
+        }
+        Some(Members { mask: M12::new(mask), v: F12::new(v), v_step: F12::new(v_step), at: F12::new(at) })
+    }
+}
+
 /// Particles `k..k + 4` of the run in lanes; whether one moved beyond the rebuild limit, or
-/// `None` (nothing written) when the batch must go to the scalar code: a group member or a
-/// particle of no group among them, or a position beyond the wrap's near case.
+/// `None` (nothing written) when the batch must go to the scalar code: a particle of no group
+/// among them, or a position beyond the wrap's near case.
 #[inline(always)]
 fn batch(s: &DriftSetup, r: &mut DriftRun, (own, built): (&Own, &[Vec3]), k: usize, c: &Constants) -> Option<bool> {
     let im = F4::new(four(own.inv_mass, k));
-    if !im.gt(F4::splat(0.0)).all() {
-        return None;
-    }
+    let free = im.gt(F4::splat(0.0));
+    let members = if free.all() { None } else { Some(Members::of(s, own, k, free.to_array())?) };
     let (v, w, x) = (Flat12::of(quad(r.v, k)).lanes(), Flat12::of(quad(r.w, k)).lanes(), Flat12::of(quad(r.x, k)).lanes());
     let ii = F4::new(four(own.inv_inertia, k));
     let total = Flat12::family_totals(quad(r.force, k)).lanes();
     let vk = v + (total * Flat12::spread(c.h * im).lanes() + c.gh);
     let wk = w + Flat12::spread(c.h * ii).lanes() * Flat12::of(quad(r.torque, k)).lanes();
     let a = x + c.dt * vk;
+    // A member's lanes: its group's motion (as the scalar code's).
+    let (vk, wk, sv, a) = match &members {
+        None => (vk, wk, vk, a),
+        Some(m) => (m.mask.select(m.v, vk), m.mask.select(c.zero, wk), m.mask.select(m.v_step, vk), m.mask.select(m.at, a)),
+    };
     let t = a - c.lo;
     if c.per.and_not(t.lt(c.inner).and(t.gt(c.outer))).any() {
         // A position beyond the near case: the scalar wrap's general formula.
@@ -111,7 +149,7 @@ fn batch(s: &DriftSetup, r: &mut DriftRun, (own, built): (&Own, &[Vec3]), k: usi
     Flat12::of_lanes(v).store(quad_mut(r.v0, k));
     Flat12::of_lanes(w).store(quad_mut(r.w0, k));
     Flat12::of_lanes(vk).store(quad_mut(r.v, k));
-    Flat12::of_lanes(vk).store(quad_mut(r.step_velocity, k));
+    Flat12::of_lanes(sv).store(quad_mut(r.step_velocity, k));
     Flat12::of_lanes(wk).store(quad_mut(r.w, k));
     Flat12::of_lanes(at).store(quad_mut(r.x, k));
     let d = at - Flat12::of(quad(built, k)).lanes();
@@ -279,7 +317,17 @@ mod tests {
         search.reference = reference;
         let groups: Vec<GroupStep> =
             (0..2).map(|k| GroupStep { d1: [1e-7 * k as f64, 0.0, -3e-8], centre: [0.0; 3], v: [0.1 * k as f64, 0.0, 0.0], v_step: [0.05, 0.0, 0.0] }).collect();
-        let member_reference = g.vecs(total, 1.9e-3, -1e-4);
+        // Members' references: most where the group's motion puts them within the rebuild
+        // limit of their last build's position (their lanes' plain displacement), the others
+        // anywhere in the box.
+        let mut member_reference = g.vecs(total, 1.9e-3, -1e-4);
+        for i in 0..total {
+            if let Some(gs) = groups.get(group[i] as usize) {
+                if g.next() < 0.7 {
+                    member_reference[i] = [0, 1, 2].map(|c| search.reference[i][c] - gs.d1[c] + 1e-6 * (g.next() - 0.5));
+                }
+            }
+        }
         let setup = DriftSetup {
             inv_mass: &inv_mass,
             inv_inertia: &inv_inertia,
