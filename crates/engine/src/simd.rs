@@ -269,6 +269,25 @@ unsafe fn family_sum(f: *const f64) -> __m256d {
     }
 }
 
+impl F4 {
+    /// The 4 × 4 transpose: lane `l` of output `c` is lane `c` of input `l`.
+    #[inline(always)]
+    pub fn transpose4(r: [F4; 4]) -> [F4; 4] {
+        let [a, b, c, d] = [r[0].0[0], r[1].0[0], r[2].0[0], r[3].0[0]];
+        // SAFETY: see the module docs.
+        unsafe {
+            let (ab_even, ab_odd) = (_mm256_unpacklo_pd(a, b), _mm256_unpackhi_pd(a, b)); // a0 b0 a2 b2, a1 b1 a3 b3
+            let (cd_even, cd_odd) = (_mm256_unpacklo_pd(c, d), _mm256_unpackhi_pd(c, d)); // c0 d0 c2 d2, c1 d1 c3 d3
+            [
+                F4([_mm256_permute2f128_pd::<0x20>(ab_even, cd_even)]),
+                F4([_mm256_permute2f128_pd::<0x20>(ab_odd, cd_odd)]),
+                F4([_mm256_permute2f128_pd::<0x31>(ab_even, cd_even)]),
+                F4([_mm256_permute2f128_pd::<0x31>(ab_odd, cd_odd)]),
+            ]
+        }
+    }
+}
+
 /// Twelve consecutive f64 (four 3-vectors stored one after the other) in three registers.
 #[derive(Clone, Copy)]
 pub struct Flat12([__m256d; 3]);

@@ -21,8 +21,9 @@ use crate::vec3::{self, Vec3};
 /// The particles of a batch.
 const BATCH: usize = 4;
 
-// The family forces of four particles are read as twelve consecutive vectors.
-const _: () = assert!(MECHANISMS == 3);
+// The family forces of four particles are read as twelve consecutive vectors, and the
+// tangential work is the sums' second lane.
+const _: () = assert!(MECHANISMS == 3 && TANGENTIAL == 1);
 
 /// Kick and add the first `4 ⌊n/4⌋` particles of `run` to `sums` and return how many that is
 /// (none without AVX2: the caller does the rest one by one).
@@ -92,8 +93,10 @@ fn kick_and_add_avx2(sums: &mut StepSums, run: &mut ParticleRun, w: &Working, gr
     let (mechanisms, torques, with_gravity) = (w.mechanisms, w.torques, gravity != vec3::ZERO);
     let h = 0.5 * dt;
     let gh = Flat12::repeat(vec3::scale(gravity, h));
-    // The sums in locals (kept in registers), each added to in the scalar order.
-    let mut acc = *sums;
+    // The sums in two registers, lane by lane (`[work N, work T, work D, external]` and
+    // `[on free, kt, kr, −]`), each added to in the scalar order.
+    let zero = F4::splat(0.0);
+    let (mut acc_a, mut acc_b) = (F4::new([sums.work[0], sums.work[1], sums.work[2], sums.external]), F4::new([sums.on_free, sums.kt, sums.kr, 0.0]));
     for b in 0..count {
         // The second half kick of the free particles (integrator::kick_one).
         let (im, ii) = (F4::new(inv_mass[b]), F4::new(inv_inertia[b]));
@@ -106,58 +109,54 @@ fn kick_and_add_avx2(sums: &mut StepSums, run: &mut ParticleRun, w: &Working, gr
         w1.store(&mut wv[b]);
         let vbar = mean_of(Flat12::of(&v0[b]), v1);
         let fbar = mean_families(&f_prev[b], &f_now[b]);
-        let mut dw = [[0.0; BATCH]; MECHANISMS];
-        let mut on_i = F4::splat(0.0);
+        let mut dw = [zero; MECHANISMS];
+        let mut on_i = zero;
         for k in 0..MECHANISMS {
             if mechanisms[k] {
                 let d = dt * dot(&fbar[k], &vbar);
                 on_i = on_i + d;
-                dw[k] = d.to_array();
+                dw[k] = d;
             }
         }
         let mut on = on_i;
-        let mut torque_work = [0.0; BATCH];
+        let mut torque_work = zero;
         if torques {
             let wbar = mean_of(Flat12::of(&w0[b]), w1);
             let tbar = mean_of(Flat12::of(&t_prev[b]), Flat12::of(&t_now[b]));
             let t = dt * dot(&tbar, &wbar);
             on = on + t;
-            torque_work = t.to_array();
+            torque_work = t;
         }
         let m = F4::new(mass[b]);
-        let mut gravity_work = [0.0; BATCH];
+        let mut gravity_work = zero;
         if with_gravity {
             let gw = dt * m * dot(&g, &vbar);
             on = on + gw;
-            gravity_work = gw.to_array();
+            gravity_work = gw;
         }
         let (v1, w1) = (v1.transpose(), w1.transpose());
-        let kt = (0.5 * m * dot(&v1, &v1)).to_array();
-        let kr = (0.5 / ii * dot(&w1, &w1)).to_array();
-        let (on, on_i) = (on.to_array(), on_i.to_array());
-        // The sums, particle after particle, each as `add_particle` adds to it.
+        let kt = 0.5 * m * dot(&v1, &v1);
+        let kr = 0.5 / ii * dot(&w1, &w1);
+        // Each particle's terms of each sum, as `add_particle` adds them: a free particle's
+        // torque and gravity works, its work on it and kinetic energies; a member's work as
+        // external work done on the system. A term the scalar code skips is a zero here,
+        // which changes no sum: one that starts at +0 is never −0 (in round-to-nearest
+        // `x + y` is −0 only when both are), so adding ±0 leaves its bits.
+        let free = im.gt(zero);
+        let external = free.select(gravity_work, -on_i);
+        let rows_a = F4::transpose4([dw[0], dw[1], dw[2], external]);
+        let rows_torque = F4::transpose4([zero, free.select(torque_work, zero), zero, zero]);
+        let rows_b = F4::transpose4([free.select(on, zero), free.select(kt, zero), free.select(kr, zero), zero]);
+        // The sums, particle after particle (the tangential work gets the family's term, then
+        // the torques').
         for l in 0..BATCH {
-            for (k, dw) in dw.iter().enumerate() {
-                if mechanisms[k] {
-                    acc.work[k] += dw[l];
-                }
-            }
-            if inv_mass[b][l] > 0.0 {
-                if torques {
-                    acc.work[TANGENTIAL] += torque_work[l];
-                }
-                if with_gravity {
-                    acc.external += gravity_work[l];
-                }
-                acc.on_free += on[l];
-                acc.kt += kt[l];
-                acc.kr += kr[l];
-            } else {
-                acc.external -= on_i[l];
-            }
+            acc_a = acc_a + rows_a[l];
+            acc_a = acc_a + rows_torque[l];
+            acc_b = acc_b + rows_b[l];
         }
     }
-    *sums = acc;
+    let ([w_n, w_t, w_d, external], [on_free, kt, kr, _]) = (acc_a.to_array(), acc_b.to_array());
+    (sums.work, sums.external, sums.on_free, sums.kt, sums.kr) = ([w_n, w_t, w_d], external, on_free, kt, kr);
     n
 }
 
