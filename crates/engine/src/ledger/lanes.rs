@@ -100,11 +100,12 @@ fn kick_and_add_avx2(sums: &mut StepSums, run: &mut ParticleRun, w: &Working, gr
     for b in 0..count {
         // The second half kick of the free particles (integrator::kick_one).
         let (im, ii) = (F4::new(inv_mass[b]), F4::new(inv_inertia[b]));
-        let free = Flat12::spread_mask(im.gt(F4::splat(0.0)));
+        let free = im.gt(zero);
+        let free_numbers = Flat12::spread_mask(free);
         let total = Flat12::family_totals(&f_now[b]);
         let (vh, wh) = (Flat12::of(&v[b]), Flat12::of(&wv[b]));
-        let v1 = Flat12::select(free, vh + (total * Flat12::spread(h * im) + gh), vh);
-        let w1 = Flat12::select(free, wh + Flat12::spread(h * ii) * Flat12::of(&t_now[b]), wh);
+        let v1 = Flat12::select(free_numbers, vh + (total * Flat12::spread(h * im) + gh), vh);
+        let w1 = Flat12::select(free_numbers, wh + Flat12::spread(h * ii) * Flat12::of(&t_now[b]), wh);
         v1.store(&mut v[b]);
         w1.store(&mut wv[b]);
         let vbar = mean_of(Flat12::of(&v0[b]), v1);
@@ -142,7 +143,6 @@ fn kick_and_add_avx2(sums: &mut StepSums, run: &mut ParticleRun, w: &Working, gr
         // external work done on the system. A term the scalar code skips is a zero here,
         // which changes no sum: one that starts at +0 is never −0 (in round-to-nearest
         // `x + y` is −0 only when both are), so adding ±0 leaves its bits.
-        let free = im.gt(zero);
         let external = free.select(gravity_work, -on_i);
         let rows_a = F4::transpose4([dw[0], dw[1], dw[2], external]);
         let rows_torque = F4::transpose4([zero, free.select(torque_work, zero), zero, zero]);
