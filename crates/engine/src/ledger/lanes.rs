@@ -9,9 +9,12 @@
 //! particle operation for operation — the means `½(a + b)` of the velocities, spins, forces
 //! and torques at both ends of the step, the trapezoidal works `dt F̄·v̄` of each family and of the torques, gravity's work, the kinetic
 //! energies — and the four particles' terms are then added to the sums one particle after the
-//! other in the scalar order: the sums are the scalar sums to the last bit (tested below on
-//! random runs). The inputs come into lanes by [`crate::simd::Flat12::transpose`]: four
-//! consecutive vectors are twelve consecutive numbers.
+//! other in the scalar order: the sums are the lanes of two registers, each particle's terms
+//! brought into them by a 4 × 4 transpose ([`crate::simd::F4::transpose4`]), and a term the
+//! scalar code skips is added as a zero, which changes no sum that starts at +0. The sums are
+//! the scalar sums to the last bit (tested below on random runs). The inputs come into lanes
+//! by [`crate::simd::Flat12::transpose`]: four consecutive vectors are twelve consecutive
+//! numbers.
 
 use super::{ParticleRun, StepSums, Working};
 use crate::forces::{MECHANISMS, TANGENTIAL};
