@@ -128,6 +128,10 @@ pub struct ForceInputs<'a> {
     /// Each particle's squared displacement since the last neighbour build, m² (the drift's;
     /// empty: none known, no pair is passed over, [`ReachSkip`]).
     pub moved2: &'a [f64],
+    /// Whether to make the pairs' stored energies ([`PairSums::stored`], their terms in the
+    /// lanes): only a step whose state is observed needs them (`System::run`); without, the
+    /// sums stay zero. Nothing else depends on them.
+    pub energies: bool,
     /// Books each thread's work time when the run is timed ([`crate::timing`]).
     pub clock: Option<&'a BlockClock>,
 }
@@ -306,7 +310,7 @@ impl LaneQueue {
                 g[l] = &work[k[l]].g;
             }
             // The lanes read the states where they are and hand back what changed.
-            let out = lanes::steady_lanes(x.model, c, g, s, self.reverse);
+            let out = lanes::steady_lanes(x.model, c, g, s, self.reverse, x.energies);
             for l in 0..end - start {
                 let k = k[l];
                 if out.ok[l] {
@@ -412,7 +416,7 @@ fn evaluate_block(
             in_contact: f.in_contact,
             idle: false,
         };
-        acc.add_pair(&by, keys[k], f, r, w.d, w.g.alpha);
+        acc.add_pair(&by, keys[k], f, r, w.d, w.g.alpha, x.energies);
     }
     if let Some(last) = sums.get_mut(chunk) {
         *last = acc;
@@ -424,7 +428,8 @@ fn evaluate_block(
 pub struct PairSums {
     /// Pairs within reach (evaluated through the contact laws).
     pub evaluated: usize,
-    /// Stored energies: normal (JKR elastic + surface), Hamaker, tangential spring, J.
+    /// Stored energies: normal (JKR elastic + surface), Hamaker, tangential spring, J (zero
+    /// when not made: [`ForceInputs::energies`]).
     pub stored: [f64; 3],
     /// Pairs in contact.
     pub n_contacts: usize,
@@ -446,9 +451,11 @@ pub struct PairSums {
 }
 
 impl PairSums {
-    /// Add the totals of one evaluated pair (`d`: branch vector from i to j, m).
+    /// Add the totals of one evaluated pair (`d`: branch vector from i to j, m), with its
+    /// stored energies where `energies` ([`ForceInputs::energies`]).
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn add_pair(&mut self, p: &ByParticle, key: [u32; 2], f: &PairForces, r: &PairResult, d: Vec3, alpha: f64) {
+    fn add_pair(&mut self, p: &ByParticle, key: [u32; 2], f: &PairForces, r: &PairResult, d: Vec3, alpha: f64, energies: bool) {
         self.evaluated += 1;
         self.losses.add(&f.losses);
         self.reversals += f.reversals as u64;
@@ -466,9 +473,11 @@ impl PairSums {
             self.any[TANGENTIAL] = true;
             vec3::sub_assign(&mut on_j, f.tangential);
         }
-        self.stored[0] += f.energy_normal;
-        self.stored[1] += f.energy_hamaker;
-        self.stored[2] += f.energy_tangential;
+        if energies {
+            self.stored[0] += f.energy_normal;
+            self.stored[1] += f.energy_hamaker;
+            self.stored[2] += f.energy_tangential;
+        }
         if f.in_contact {
             let (i, j) = p.ends(key);
             let overlap = alpha / p.radius[i].min(p.radius[j]);

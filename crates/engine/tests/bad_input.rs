@@ -1,5 +1,7 @@
 //! Bad input gets an error naming the parameter, never a panic.
 
+mod common;
+
 use powderdamp_engine::system::{ParticleInput, SystemConfig};
 use powderdamp_engine::{Domain, EngineError, Motion, System};
 
@@ -129,4 +131,26 @@ fn overlapping_or_coincident_initial_positions_are_refused_naming_the_pair() {
             other => panic!("expected a refusal, got {:?}", other.map(|_| ())),
         }
     }
+}
+
+/// A run makes its kinetic energies only on the steps it observes (`System::run_steps`); its
+/// guard at every other step is the ledger's running works, which a non-finite velocity,
+/// force or torque makes non-finite. A run whose motion goes wrong (here a velocity made NaN
+/// in an adhesive lattice) must stop at the same step whether it records every step or only
+/// at its end.
+#[test]
+fn a_run_stops_at_the_step_its_motion_goes_wrong_however_often_it_records() {
+    let stop = |record_every: u64| {
+        let mut s = common::lattice(4, 20e-9, 10.0, 1e3);
+        let mut rec = powderdamp_engine::Record::default();
+        s.run(20, 1, &[], &mut rec).unwrap();
+        s.particles.velocity[5][1] = f64::NAN;
+        match s.run(2000, record_every, &[], &mut rec) {
+            Err(EngineError::NonFinite { step, .. }) => step,
+            other => panic!("expected the run to stop, got {other:?}"),
+        }
+    };
+    let every = stop(1);
+    assert!(every <= 21, "stopped at step {every}");
+    assert_eq!(stop(1_000_000), every);
 }

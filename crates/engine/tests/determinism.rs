@@ -100,3 +100,31 @@ fn passing_over_pairs_out_of_reach_changes_no_bit() {
     assert_eq!(passing.particles.omega, restored.particles.omega);
     assert_eq!(passing.ledger, restored.ledger);
 }
+
+/// A run makes the energies now (kinetic, stored) only on the steps whose state is observed:
+/// the recorded ones and its last two (`System::run_steps`). Its rows must be those of a run
+/// that records (and so makes them) at every step, and so must the state it ends in, to the
+/// checkpoint's bytes.
+#[test]
+fn a_run_records_the_energies_it_would_make_at_every_step() {
+    let mut every = lattice(8, 10.0);
+    let mut sparse = lattice(8, 10.0);
+    let (mut all, mut rec) = (powderdamp_engine::Record::default(), powderdamp_engine::Record::default());
+    every.run(504, 1, &[], &mut all).unwrap();
+    for n in [500, 3, 1] {
+        sparse.run(n, 7, &[], &mut rec).unwrap();
+    }
+    assert_eq!(rec.rows(), 72);
+    for row in 0..rec.rows() {
+        let k = rec.step[row] as usize;
+        assert_eq!(all.step[k - 1], k as u64);
+        let columns = |r: &powderdamp_engine::Record, i: usize| {
+            [r.kinetic_translational[i], r.kinetic_rotational[i], r.stored_normal[i], r.stored_hamaker[i], r.stored_tangential[i], r.energy_residual[i]].map(f64::to_bits)
+        };
+        assert_eq!(columns(&rec, row), columns(&all, k - 1), "row at step {k}");
+    }
+    assert!(every.ledger.stored_normal != 0.0 && every.ledger.kinetic() > 0.0, "energies to compare");
+    let (a, b) = (every.to_bytes(), sparse.to_bytes());
+    let first = a.iter().zip(&b).position(|(x, y)| x != y);
+    assert!(a.len() == b.len() && first.is_none(), "the state after the run: {} and {} bytes, first difference at {first:?}", a.len(), b.len());
+}

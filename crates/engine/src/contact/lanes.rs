@@ -327,9 +327,10 @@ fn critical_force(p: F8, pc: F8, e: F8, g: F8) -> F8 {
 /// Evaluate `LANES` contacts from their states `s` ([`Steady`]): steady contacts, or with
 /// `REV` contacts that reverse their branch this step (`hysteresis::advance`'s reversal: the
 /// other curve's root at α and the jump `U_old(ᾱ) − U_new(ᾱ)` from two more roots, each from
-/// the contact's radius), or with `PINNED` contacts of the pinned mode (module docs).
+/// the contact's radius), or with `PINNED` contacts of the pinned mode (module docs). The
+/// stored energies are made where `energies`, and are zero otherwise.
 #[inline(always)]
-fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES]) -> Steady {
+fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES], energies: bool) -> Steady {
     let zero = F8::splat(0.0);
     let alpha = F8::from_fn(|l| g[l].alpha);
     let alpha_f_r = F8::from_fn(|l| c[l].alpha_f_r);
@@ -339,8 +340,8 @@ fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&Pa
     let guess = F8::from_fn(|l| s[l].normal.a);
     let r = F8::from_fn(|l| c[l].r_star);
     let e = F8::from_fn(|l| c[l].e_star);
-    let w_a = F8::from_fn(|l| c[l].w_a());
-    let w_r = F8::from_fn(|l| c[l].w_r());
+    let w_a = || F8::from_fn(|l| c[l].w_a());
+    let w_r = || F8::from_fn(|l| c[l].w_r());
     // The normal law (hysteresis::advance): the contact radius, the turning point, whether the
     // lane follows the scalar law, the hysteresis loss, and the pull-off force and w the
     // tangential law and the stored energy take.
@@ -355,6 +356,7 @@ fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&Pa
         let lo = has_a.select(root_a, zero);
         let hi = has_r.select(root_r, lo);
         let a = clamp(guess, lo, hi.max(lo));
+        let (w_a, w_r) = (w_a(), w_r());
         let loss = a.lt(guess).select(PI * (w_r - w_a) * (guess * guess - a * a), zero);
         // jkr::energy_release_rate / 2, clamped to [Γa, Γr], and jkr::pull_off_force of it.
         let d = a * a / r - alpha;
@@ -402,13 +404,15 @@ fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&Pa
             (stable_radius(&curves, alpha, guess, steps), (zero, M8::new([true; LANES])))
         };
         let pc = on_a.select(F8::from_fn(|l| c[l].pc_a), F8::from_fn(|l| c[l].pc_r));
-        (a, turn, stays.and(root_ok).and(jump_ok), hysteresis, pc, on_a.select(w_a, w_r))
+        // w only for the stored energy.
+        let w = if energies { on_a.select(w_a(), w_r()) } else { zero };
+        (a, turn, stays.and(root_ok).and(jump_ok), hysteresis, pc, w)
     };
     // jkr::force_at_fixed_radius and the stored energy U_el − wπa² (jkr::elastic_energy).
     let a2 = a * a;
     let a3_n = a * a2;
     let p = 2.0 * e * a * alpha - 2.0 / 3.0 * e * a3_n / r;
-    let energy_normal = stored_energy(a, alpha, w, r, e);
+    let energy_normal = if energies { stored_energy(a, alpha, w, r, e) } else { zero };
 
     // Damping (damping::damping_force).
     let v_n = F8::from_fn(|l| g[l].v_n);
@@ -499,7 +503,7 @@ fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&Pa
     } else {
         peeling.not()
     };
-    let energy_t = 0.5 * k * delta.dot(&delta);
+    let energy_t = if energies { 0.5 * k * delta.dot(&delta) } else { zero };
     // A stiffness radius of zero lets the spring go (thornton_yin::tangential_force): its
     // energy is lost, and its state starts again, peeled as it was.
     let gone = a_t.le(zero);
@@ -539,20 +543,20 @@ fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&Pa
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn steady_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES]) -> Steady {
-    lanes_impl::<false, false>(model, c, g, s)
+fn steady_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES], energies: bool) -> Steady {
+    lanes_impl::<false, false>(model, c, g, s, energies)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn reversing_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES]) -> Steady {
-    lanes_impl::<true, false>(model, c, g, s)
+fn reversing_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES], energies: bool) -> Steady {
+    lanes_impl::<true, false>(model, c, g, s, energies)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn pinned_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES]) -> Steady {
-    lanes_impl::<false, true>(model, c, g, s)
+fn pinned_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES], energies: bool) -> Steady {
+    lanes_impl::<false, true>(model, c, g, s, energies)
 }
 
 /// What the lanes made of `LANES` steady contacts: whether each lane took its pair, and for
@@ -623,24 +627,25 @@ impl Steady {
 /// Evaluate `LANES` steady contacts from their states `s` (lanes may repeat a pair: nothing
 /// is written), or with `reverse` contacts that reverse their branch this step
 /// ([`pair_reverses`]); with pinned hysteresis every contact through the pinned kernel
-/// (`reverse` unused: a pinned contact never reverses). Without the wide copy
+/// (`reverse` unused: a pinned contact never reverses). The stored energies are made where
+/// `energies` (zero otherwise: `forces::ForceInputs::energies`). Without the wide copy
 /// ([`crate::isa::wide`]) no lane takes its pair.
 #[inline]
-pub fn steady_lanes(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES], reverse: bool) -> Steady {
+pub fn steady_lanes(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES], reverse: bool, energies: bool) -> Steady {
     #[cfg(target_arch = "x86_64")]
     if crate::isa::wide() {
         // SAFETY: the processor has AVX2 (`isa::wide`).
         return unsafe {
             if model.hysteresis == Hysteresis::Pinned {
-                pinned_avx2(model, c, g, s)
+                pinned_avx2(model, c, g, s, energies)
             } else if reverse {
-                reversing_avx2(model, c, g, s)
+                reversing_avx2(model, c, g, s, energies)
             } else {
-                steady_avx2(model, c, g, s)
+                steady_avx2(model, c, g, s, energies)
             }
         };
     }
-    let _ = (model, c, g, s);
+    let _ = (model, c, g, s, energies);
     let zero = [0.0; LANES];
     Steady {
         ok: [false; LANES],
@@ -677,7 +682,7 @@ pub fn steady(
     for l in 0..LANES {
         refs[l] = &s[l];
     }
-    let out = steady_lanes(model, c, g, refs, reverse);
+    let out = steady_lanes(model, c, g, refs, reverse, true);
     let mut f = [PairForces::default(); LANES];
     for l in 0..LANES {
         if out.ok[l] {

@@ -7,9 +7,10 @@
 //! spread over their particle's components and the total force summed family by family as
 //! `forces::total_of` sums it. For the sums each lane does the scalar arithmetic of one
 //! particle operation for operation — the means `½(a + b)` of the velocities, spins, forces
-//! and torques at both ends of the step, the trapezoidal works `dt F̄·v̄` of each family and of the torques, gravity's work, the kinetic
-//! energies — and the four particles' terms are then added to the sums one particle after the
-//! other in the scalar order: the sums are the lanes of two registers, each particle's terms
+//! and torques at both ends of the step, the trapezoidal works `dt F̄·v̄` of each family and
+//! of the torques, gravity's work, the kinetic energies (on observed steps only, in a copy of
+//! the loop of their own: [`Working::kinetic`]) — and the four particles' terms are then
+//! added to the sums one particle after the other in the scalar order: the sums are the lanes of two registers, each particle's terms
 //! brought into them by a 4 × 4 transpose ([`crate::simd::F4::transpose4`]), and a term the
 //! scalar code skips is added as a zero, which changes no sum that starts at +0. The sums are
 //! the scalar sums to the last bit (tested below on random runs). The inputs come into lanes
@@ -39,8 +40,15 @@ pub(super) fn kick_and_add_run(sums: &mut StepSums, run: &mut ParticleRun, w: &W
     if !crate::isa::wide() {
         return 0;
     }
-    // SAFETY: the processor has AVX2.
-    unsafe { kick_and_add_avx2(sums, run, w, gravity, dt) }
+    // SAFETY: the processor has AVX2. A copy of its own for the steps that make the kinetic
+    // energies (`Working::kinetic`), so that the others carry none of their terms.
+    unsafe {
+        if w.kinetic {
+            kick_and_add_avx2::<true>(sums, run, w, gravity, dt)
+        } else {
+            kick_and_add_avx2::<false>(sums, run, w, gravity, dt)
+        }
+    }
 }
 
 /// `½(a + b)` of four vectors, in lanes.
@@ -81,7 +89,7 @@ fn batches<T>(x: &[T], n: usize) -> &[[T; BATCH]] {
 }
 
 #[target_feature(enable = "avx2")]
-fn kick_and_add_avx2(sums: &mut StepSums, run: &mut ParticleRun, w: &Working, gravity: Vec3, dt: f64) -> usize {
+fn kick_and_add_avx2<const KINETIC: bool>(sums: &mut StepSums, run: &mut ParticleRun, w: &Working, gravity: Vec3, dt: f64) -> usize {
     let n = run.len() / BATCH * BATCH;
     // Every slice as its whole batches, all of one count (no bounds test in the loop).
     let (v0, w0, f_prev, f_now) = (batches(run.v0, n), batches(run.w0, n), batches(run.f_prev, n), batches(run.f_now, n));
@@ -138,9 +146,13 @@ fn kick_and_add_avx2(sums: &mut StepSums, run: &mut ParticleRun, w: &Working, gr
             on = on + gw;
             gravity_work = gw;
         }
-        let (v1, w1) = (v1.transpose(), w1.transpose());
-        let kt = 0.5 * m * dot(&v1, &v1);
-        let kr = 0.5 / ii * dot(&w1, &w1);
+        // The kinetic energies where the step is observed (`Working::kinetic`), else zeros.
+        let (kt, kr) = if KINETIC {
+            let (v1, w1) = (v1.transpose(), w1.transpose());
+            (0.5 * m * dot(&v1, &v1), 0.5 / ii * dot(&w1, &w1))
+        } else {
+            (zero, zero)
+        };
         // Each particle's terms of each sum, as `add_particle` adds them: a free particle's
         // torque and gravity works, its work on it and kinetic energies; a member's work as
         // external work done on the system. A term the scalar code skips is a zero here,
@@ -189,7 +201,7 @@ mod tests {
             let member = |i: usize| if case % 3 != 1 { i % 3 == 1 } else { i % 11 == 5 };
             let inv_mass: Vec<f64> = mass.iter().enumerate().map(|(i, m)| if member(i) { 0.0 } else { 1.0 / m }).collect();
             let inv_inertia: Vec<f64> = mass.iter().map(|m| 2.5 / m).collect();
-            let working = Working { mechanisms: [true, case % 2 == 0, case % 3 != 0], torques: case % 4 != 1 };
+            let working = Working { mechanisms: [true, case % 2 == 0, case % 3 != 0], torques: case % 4 != 1, kinetic: case % 6 != 2 };
             let gravity = if case % 5 == 0 { vec3::ZERO } else { [0.0, -9.81, 0.1] };
             let dt = 2e-3;
             // The scalar loop: kick_one, then add_particle, particle after particle.

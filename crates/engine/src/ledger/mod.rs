@@ -105,6 +105,15 @@ impl Ledger {
     pub fn kinetic(&self) -> f64 {
         self.kinetic_translational + self.kinetic_rotational
     }
+    /// Whether every account is finite: the energies now (made on observed steps only,
+    /// [`Working::kinetic`]) and the running works and losses, which every step adds to. A
+    /// non-finite velocity, spin, force or torque of a step makes that step's works
+    /// non-finite (a velocity through `F̄·v̄` wherever any family works, `0·∞` being NaN), so
+    /// this is the run's guard at every step (`System::run`).
+    pub fn is_finite(&self) -> bool {
+        let running = [self.work_external, self.work_on_free, self.absorbed_normal, self.absorbed_tangential, self.absorbed_damping];
+        self.kinetic().is_finite() && self.stored().is_finite() && self.dissipated().is_finite() && running.iter().all(|x| x.is_finite())
+    }
     pub fn stored(&self) -> f64 {
         self.stored_normal + self.stored_hamaker + self.stored_tangential
     }
@@ -177,25 +186,32 @@ impl Ledger {
 
     /// The mechanisms that did work over a step (a mechanism without any force at either end
     /// does exactly zero work and is skipped), and whether any torque did, from which families
-    /// any pair exerted at the step before and now.
-    pub fn working_from(prev: [bool; MECHANISMS], now: [bool; MECHANISMS]) -> Working {
-        Working { mechanisms: std::array::from_fn(|k| prev[k] || now[k]), torques: prev[TANGENTIAL] || now[TANGENTIAL] }
+    /// any pair exerted at the step before and now; with the kinetic energies made where
+    /// `observed` ([`Working::kinetic`]).
+    pub fn working_from(prev: [bool; MECHANISMS], now: [bool; MECHANISMS], observed: bool) -> Working {
+        Working { mechanisms: std::array::from_fn(|k| prev[k] || now[k]), torques: prev[TANGENTIAL] || now[TANGENTIAL], kinetic: observed }
     }
 
     /// Book one step (see the module docs) from the per-chunk sums of the particles
-    /// ([`StepSums::add_particle`], combined here in chunk order) and the pairs' losses.
-    pub fn book_step(&mut self, sums: &[StepSums], now: &Forces) {
+    /// ([`StepSums::add_particle`], combined here in chunk order) and the pairs' losses; the
+    /// energies now (kinetic, stored) only where the step is `observed`, as they were made
+    /// then only (otherwise they stay those of the last observed step).
+    pub fn book_step(&mut self, sums: &[StepSums], now: &Forces, observed: bool) {
         let mut t = StepSums::default();
         for s in sums {
             t.add(s);
         }
         let StepSums { work, external, on_free, kt, kr } = t;
-        // Kinetic energies summed with the work, as `kinetic_of` sums them.
-        self.kinetic_translational = kt;
-        self.kinetic_rotational = kr;
-        self.stored_normal = now.totals.stored[0];
-        self.stored_hamaker = now.totals.stored[1];
-        self.stored_tangential = now.totals.stored[2];
+        if observed {
+            // Kinetic energies summed with the work, as `kinetic_of` sums them, and the
+            // stored energies (both made on observed steps only: `Working::kinetic`,
+            // `forces::ForceInputs::energies`).
+            self.kinetic_translational = kt;
+            self.kinetic_rotational = kr;
+            self.stored_normal = now.totals.stored[0];
+            self.stored_hamaker = now.totals.stored[1];
+            self.stored_tangential = now.totals.stored[2];
+        }
         self.work_external += external;
         self.work_on_free += on_free;
         self.absorbed_normal -= work[NORMAL];
@@ -252,8 +268,10 @@ impl StepSums {
                 on += gravity_work;
             }
             self.on_free += on;
-            self.kt += 0.5 * s.mass * vec3::dot(s.v1, s.v1);
-            self.kr += 0.5 / s.inv_inertia * vec3::dot(s.w1, s.w1);
+            if w.kinetic {
+                self.kt += 0.5 * s.mass * vec3::dot(s.v1, s.v1);
+                self.kr += 0.5 / s.inv_inertia * vec3::dot(s.w1, s.w1);
+            }
         } else {
             self.external -= on_i;
         }
@@ -355,4 +373,7 @@ pub struct Working {
     /// Whether each family did work.
     mechanisms: [bool; MECHANISMS],
     torques: bool,
+    /// Whether to make the kinetic energies (a step whose state is observed: a recorded one,
+    /// the end of a run); without, their sums stay zero. Nothing within a run reads them.
+    kinetic: bool,
 }

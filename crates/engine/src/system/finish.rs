@@ -146,7 +146,7 @@ impl System {
     /// the two in one hand-over to the threads (module docs; on one thread, one after the
     /// other). The time up to where the main thread leaves its pairs is booked to the pair
     /// forces.
-    pub(super) fn pairs_and_finish(&mut self, gravity: Vec3, dt: f64, drift_ahead: bool, lap: &mut Lap) {
+    pub(super) fn pairs_and_finish(&mut self, gravity: Vec3, dt: f64, (drift_ahead, observed): (bool, bool), lap: &mut Lap) {
         let n = self.particles.len();
         let mut sums = self.start_finish(dt, drift_ahead);
         let n_groups = self.groups.len();
@@ -170,6 +170,7 @@ impl System {
             reach: self.reach,
             dt,
             moved2: &self.moved2,
+            energies: observed,
             clock: self.clocks.as_ref().map(|c| &c[0]),
         };
         let (reads, mut pass) = PairPass::begin(&inputs, (&self.pairs.keys, &mut states), &mut self.forces, &mut self.pair_work, &mut self.reach_skip);
@@ -201,7 +202,7 @@ impl System {
             steps: &self.group_steps,
             n_groups,
             next: next.as_ref(),
-            working: Ledger::working_from(prev_any, prev_any),
+            working: Ledger::working_from(prev_any, prev_any, observed),
             gravity,
             dt,
         };
@@ -236,7 +237,7 @@ impl System {
         let second = |first: usize, part: DeferredPart, now: [bool; MECHANISMS]| {
             // SAFETY: the second phase: every block of pairs is done (results written, and the
             // deferred items no longer read).
-            let r = FinishReads { results: unsafe { results.whole() }, working: Ledger::working_from(prev_any, now), ..base };
+            let r = FinishReads { results: unsafe { results.whole() }, working: Ledger::working_from(prev_any, now, observed), ..base };
             let (fo, (x, v, w), (v0, w0, sv, d2), su, gs, mv) = part;
             // SAFETY: the second phase: the pair loop, the only other user of these items, is
             // done on every thread.
@@ -262,7 +263,7 @@ impl System {
             lap.book_until(&mut self.timing, Phase::PairForces, at);
         }
         self.group_sums = group_sums;
-        self.end_finish(sums, drift_ahead, dt);
+        self.end_finish(sums, (drift_ahead, observed), dt);
     }
 }
 

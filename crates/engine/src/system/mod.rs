@@ -425,6 +425,7 @@ impl System {
             reach: self.reach,
             dt: slip_dt,
             moved2: &self.moved2,
+            energies: true,
             clock: self.clocks.as_ref().map(|c| &c[0]),
         };
         let (pairs, work, skip) = (&mut self.pairs, &mut self.pair_work, &mut self.reach_skip);
@@ -433,7 +434,7 @@ impl System {
 
     /// Advance one time step.
     pub fn step(&mut self) {
-        self.advance(false);
+        self.advance(false, true);
     }
 
     /// Whether a run may make the first half of a step at the end of the step before
@@ -448,8 +449,9 @@ impl System {
     /// chunk's second half kick, while its particles' data are in the cache. It is the same
     /// arithmetic on the same numbers as the next step's own first half, so the same bits; the
     /// state is then between two steps' halves, so a run does it only before a step it takes
-    /// without recording (and never with a dynamic group).
-    fn advance(&mut self, drift_ahead: bool) {
+    /// without recording (and never with a dynamic group). The energies now (kinetic and
+    /// stored) are made where `observed` ([`ledger::Ledger::book_step`]).
+    fn advance(&mut self, drift_ahead: bool, observed: bool) {
         let mut lap = Lap::start(self.timing.is_some());
         let dt = self.config.dt;
         let gravity = self.config.gravity;
@@ -484,7 +486,7 @@ impl System {
             self.balance();
         }
         lap.book(&mut self.timing, Phase::Neighbours);
-        self.pairs_and_finish(gravity, dt, drift_ahead, &mut lap);
+        self.pairs_and_finish(gravity, dt, (drift_ahead, observed), &mut lap);
         lap.book(&mut self.timing, Phase::Accumulation);
         self.time = t1;
         self.steps += 1;
@@ -562,9 +564,9 @@ impl System {
 
     /// After the end of a step: the ledger booking, the groups' kick by their members' force
     /// and the recording bin.
-    fn end_finish(&mut self, sums: Vec<ledger::StepSums>, drift_ahead: bool, dt: f64) {
+    fn end_finish(&mut self, sums: Vec<ledger::StepSums>, (drift_ahead, observed): (bool, bool), dt: f64) {
         self.drifted = drift_ahead;
-        self.ledger.book_step(&sums, &self.forces);
+        self.ledger.book_step(&sums, &self.forces, observed);
         self.step_sums = sums;
         let totals = recording::combine(&self.group_sums, self.groups.len());
         for (g, t) in self.groups.iter_mut().zip(&totals) {
@@ -575,7 +577,7 @@ impl System {
 
     fn check_finite(&self) -> Result<(), EngineError> {
         let l = &self.ledger;
-        if !(l.kinetic().is_finite() && l.stored().is_finite() && l.dissipated().is_finite()) {
+        if !l.is_finite() {
             return Err(EngineError::NonFinite { step: self.steps, time: self.time, what: "energy".into() });
         }
         if let Some(i) = self.particles.position.iter().position(|x| !vec3::is_finite(*x)) {
@@ -668,8 +670,13 @@ impl System {
             // The next step's first half at the end of this one, unless this step is the
             // run's last or is recorded (the state must then be whole).
             let recorded = (self.steps + 1) % record_every == 0;
-            self.advance(drift_ahead && s + 1 < n_steps && !recorded);
-            if !self.ledger.kinetic().is_finite() {
+            // The energies now (kinetic, stored) are made only where the state is observed: a
+            // recorded step and the run's last two (whose totals a checkpoint holds: this
+            // step's, and the step before's as the next one's previous forces). The rows and
+            // the state after the run are then those of a run that made them at every step.
+            let observed = recorded || s + 2 >= n_steps;
+            self.advance(drift_ahead && s + 1 < n_steps && !recorded, observed);
+            if !self.ledger.is_finite() {
                 // The particles may be half a step further; the run is lost either way.
                 self.drifted = false;
                 return self.check_finite();
