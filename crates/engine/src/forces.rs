@@ -129,8 +129,9 @@ pub struct ForceInputs<'a> {
     /// empty: none known, no pair is passed over, [`ReachSkip`]).
     pub moved2: &'a [f64],
     /// Whether to make the pairs' stored energies ([`PairSums::stored`], their terms in the
-    /// lanes): only a step whose state is observed needs them (`System::run`); without, the
-    /// sums stay zero. Nothing else depends on them.
+    /// lanes) and the count of contacts between free particles: only a step whose state is
+    /// observed needs them (`System::run`); without, they stay zero. Nothing else depends on
+    /// them.
     pub energies: bool,
     /// Books each thread's work time when the run is timed ([`crate::timing`]).
     pub clock: Option<&'a BlockClock>,
@@ -156,12 +157,15 @@ pub struct PairWork {
 /// in contact at its last evaluation, it is out of reach still, and its result is the idle
 /// one it holds. The test takes the squared displacements of the drift's rebuild test
 /// ([`crate::neighbours::NeighbourSearch::displacement2`]) without a square root:
-/// `(b_i + b_j)² ≤ 2(b_i² + b_j²)`, so a slack `s > 0` with `s² > 2(b_i² + b_j²)` is enough.
+/// `(b_i + b_j)² ≤ 2(b_i² + b_j²)`, so a slack `s > 0` with `s² > 2(b_i² + b_j²)` is enough,
+/// tested as `½s² > b_i² + b_j²` (halving is exact, so it is the same test bit for bit).
 /// Particles must move only by the drift (as they do) for this to hold.
 #[derive(Debug, Clone, Default)]
 pub struct ReachSkip {
-    /// Per pair: its distance at the last build minus its reach, less a margin of 1e-9 of
-    /// the reach (far above the rounding of either), m; empty: no pair is passed over.
+    /// Per pair: half its squared slack `½s²`, m², the slack `s` being its distance at the
+    /// last build minus its reach, less a margin of 1e-9 of the reach (far above the rounding
+    /// of either); −1 (never passed over) where `s ≤ 0`, or where `s²` is too small for its
+    /// half to be exact; empty: no pair is passed over.
     slack: Vec<f64>,
     /// Per pair: out of reach and not in contact at its last evaluation.
     idle: Vec<bool>,
@@ -179,7 +183,13 @@ impl ReachSkip {
             let (i, j) = (i as usize, j as usize);
             let d = domain.displacement(p.position[i], p.position[j]);
             let far = p.radius[i] + p.radius[j] + reach;
-            vec3::dot(d, d).sqrt() - far * (1.0 + SKIP_MARGIN)
+            let s = vec3::dot(d, d).sqrt() - far * (1.0 + SKIP_MARGIN);
+            let half = 0.5 * (s * s);
+            if s > 0.0 && 2.0 * half == s * s {
+                half
+            } else {
+                -1.0
+            }
         }));
         self.idle.clear();
         self.idle.resize(keys.len(), false);
@@ -362,7 +372,7 @@ fn evaluate_block(
             // Certainly still out of reach ([`ReachSkip`]): its idle result stands.
             let (s, [i, j]) = (slack[k], keys[k].map(|e| e as usize));
             assert!(i.max(j) < x.moved2.len(), "a pair of particles beyond the displacements");
-            if s > 0.0 && s * s > 2.0 * (x.moved2[i] + x.moved2[j]) {
+            if s > x.moved2[i] + x.moved2[j] {
                 continue;
             }
         }
@@ -433,7 +443,8 @@ pub struct PairSums {
     pub stored: [f64; 3],
     /// Pairs in contact.
     pub n_contacts: usize,
-    /// Pairs in contact with both particles free.
+    /// Pairs in contact with both particles free (zero when not made, as the stored
+    /// energies: [`ForceInputs::energies`]).
     pub n_contacts_free: usize,
     /// Contact virial Σ d ⊗ f_j over interacting pairs with a free particle, N m.
     pub virial: [[f64; 3]; 3],
@@ -452,7 +463,8 @@ pub struct PairSums {
 
 impl PairSums {
     /// Add the totals of one evaluated pair (`d`: branch vector from i to j, m), with its
-    /// stored energies where `energies` ([`ForceInputs::energies`]).
+    /// stored energies and its count as a contact between free particles where `energies`
+    /// ([`ForceInputs::energies`]).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn add_pair(&mut self, p: &ByParticle, key: [u32; 2], f: &PairForces, r: &PairResult, d: Vec3, alpha: f64, energies: bool) {
@@ -486,7 +498,7 @@ impl PairSums {
                 self.max_overlap_pair = key;
             }
             self.n_contacts += 1;
-            if p.group[i] == FREE && p.group[j] == FREE {
+            if energies && p.group[i] == FREE && p.group[j] == FREE {
                 self.n_contacts_free += 1;
             }
         }

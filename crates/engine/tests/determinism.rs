@@ -101,8 +101,8 @@ fn passing_over_pairs_out_of_reach_changes_no_bit() {
     assert_eq!(passing.ledger, restored.ledger);
 }
 
-/// A run makes the energies now (kinetic, stored) only on the steps whose state is observed:
-/// the recorded ones and its last two (`System::run_steps`). Its rows must be those of a run
+/// A run makes the energies now (kinetic, stored) and the count of contacts between free
+/// particles only on the steps whose state is observed: the recorded ones and its last two (`System::run_steps`). Its rows must be those of a run
 /// that records (and so makes them) at every step, and so must the state it ends in, to the
 /// checkpoint's bytes.
 #[test]
@@ -119,11 +119,13 @@ fn a_run_records_the_energies_it_would_make_at_every_step() {
         let k = rec.step[row] as usize;
         assert_eq!(all.step[k - 1], k as u64);
         let columns = |r: &powderdamp_engine::Record, i: usize| {
-            [r.kinetic_translational[i], r.kinetic_rotational[i], r.stored_normal[i], r.stored_hamaker[i], r.stored_tangential[i], r.energy_residual[i]].map(f64::to_bits)
+            let e = [r.kinetic_translational[i], r.kinetic_rotational[i], r.stored_normal[i], r.stored_hamaker[i], r.stored_tangential[i], r.energy_residual[i]];
+            (e.map(f64::to_bits), r.n_contacts[i], r.n_contacts_free[i])
         };
         assert_eq!(columns(&rec, row), columns(&all, k - 1), "row at step {k}");
     }
     assert!(every.ledger.stored_normal != 0.0 && every.ledger.kinetic() > 0.0, "energies to compare");
+    assert!(every.forces.totals.n_contacts_free > 0, "contacts to count");
     let (a, b) = (every.to_bytes(), sparse.to_bytes());
     let first = a.iter().zip(&b).position(|(x, y)| x != y);
     assert!(a.len() == b.len() && first.is_none(), "the state after the run: {} and {} bytes, first difference at {first:?}", a.len(), b.len());
