@@ -128,11 +128,11 @@ pub struct ForceInputs<'a> {
     /// Each particle's squared displacement since the last neighbour build, m² (the drift's;
     /// empty: none known, no pair is passed over, [`ReachSkip`]).
     pub moved2: &'a [f64],
-    /// Whether to make the pairs' stored energies ([`PairSums::stored`], their terms in the
-    /// lanes) and the count of contacts between free particles: only a step whose state is
-    /// observed needs them (`System::run`); without, they stay zero. Nothing else depends on
-    /// them.
-    pub energies: bool,
+    /// Whether this step's state is observed (a recorded step, the end of a run:
+    /// `System::run`): only then are the pairs' stored energies ([`PairSums::stored`], their
+    /// terms in the lanes) and the count of contacts between free particles made; otherwise
+    /// they stay zero. Nothing else depends on them.
+    pub observed: bool,
     /// Books each thread's work time when the run is timed ([`crate::timing`]).
     pub clock: Option<&'a BlockClock>,
 }
@@ -166,7 +166,7 @@ pub struct ReachSkip {
     /// last build minus its reach, less a margin of 1e-9 of the reach (far above the rounding
     /// of either); −1 (never passed over) where `s ≤ 0`, or where `s²` is too small for its
     /// half to be exact; empty: no pair is passed over.
-    slack: Vec<f64>,
+    bound: Vec<f64>,
     /// Per pair: out of reach and not in contact at its last evaluation.
     idle: Vec<bool>,
 }
@@ -175,11 +175,11 @@ pub struct ReachSkip {
 const SKIP_MARGIN: f64 = 1e-9;
 
 impl ReachSkip {
-    /// After a neighbour build, at the positions of the build: every pair's slack, and no pair
-    /// known idle (each is evaluated once before it can be passed over).
+    /// After a neighbour build, at the positions of the build: every pair's bound (from its
+    /// slack), and no pair known idle (each is evaluated once before it can be passed over).
     pub fn after_build(&mut self, keys: &[[u32; 2]], p: &Particles, domain: &Domain, reach: f64) {
-        self.slack.clear();
-        self.slack.extend(keys.iter().map(|&[i, j]| {
+        self.bound.clear();
+        self.bound.extend(keys.iter().map(|&[i, j]| {
             let (i, j) = (i as usize, j as usize);
             let d = domain.displacement(p.position[i], p.position[j]);
             let far = p.radius[i] + p.radius[j] + reach;
@@ -320,7 +320,7 @@ impl LaneQueue {
                 g[l] = &work[k[l]].g;
             }
             // The lanes read the states where they are and hand back what changed.
-            let out = lanes::steady_lanes(x.model, c, g, s, self.reverse, x.energies);
+            let out = lanes::steady_lanes(x.model, c, g, s, self.reverse, x.observed);
             for l in 0..end - start {
                 let k = k[l];
                 if out.ok[l] {
@@ -348,7 +348,7 @@ fn evaluate_block(
     x: &ForceInputs,
     keys: &[[u32; 2]],
     constants: &[PairConstants],
-    slack: &[f64],
+    bound: &[f64],
     idle: &mut [bool],
     states: &mut [contact::PairState],
     results: &mut [PairResult],
@@ -360,19 +360,19 @@ fn evaluate_block(
     let use_lanes = lanes::model_takes_lanes(x.model);
     let mut n_within = 0;
     let (mut queue, mut reversing) = (LaneQueue::new(false), LaneQueue::new(true));
-    let skips = !slack.is_empty();
+    let skips = !bound.is_empty();
     let images = x.domain.images();
     // Every per-pair slice at the block's length, so that the loop's indices need no checks.
     let n = states.len();
     let (keys, constants, idle, results, work) = (&keys[..n], &constants[..n], &mut idle[..n], &mut results[..n], &mut work[..n]);
-    let slack = if skips { &slack[..n] } else { slack };
+    let bound = if skips { &bound[..n] } else { bound };
     let by = ByParticle::new(x);
     for k in 0..n {
         if skips && idle[k] {
             // Certainly still out of reach ([`ReachSkip`]): its idle result stands.
-            let (s, [i, j]) = (slack[k], keys[k].map(|e| e as usize));
+            let (half_s2, [i, j]) = (bound[k], keys[k].map(|e| e as usize));
             assert!(i.max(j) < x.moved2.len(), "a pair of particles beyond the displacements");
-            if s > x.moved2[i] + x.moved2[j] {
+            if half_s2 > x.moved2[i] + x.moved2[j] {
                 continue;
             }
         }
@@ -426,7 +426,7 @@ fn evaluate_block(
             in_contact: f.in_contact,
             idle: false,
         };
-        acc.add_pair(&by, keys[k], f, r, w.d, w.g.alpha, x.energies);
+        acc.add_pair(&by, keys[k], f, r, w.d, w.g.alpha, x.observed);
     }
     if let Some(last) = sums.get_mut(chunk) {
         *last = acc;
@@ -439,12 +439,12 @@ pub struct PairSums {
     /// Pairs within reach (evaluated through the contact laws).
     pub evaluated: usize,
     /// Stored energies: normal (JKR elastic + surface), Hamaker, tangential spring, J (zero
-    /// when not made: [`ForceInputs::energies`]).
+    /// when not made: [`ForceInputs::observed`]).
     pub stored: [f64; 3],
     /// Pairs in contact.
     pub n_contacts: usize,
     /// Pairs in contact with both particles free (zero when not made, as the stored
-    /// energies: [`ForceInputs::energies`]).
+    /// energies: [`ForceInputs::observed`]).
     pub n_contacts_free: usize,
     /// Contact virial Σ d ⊗ f_j over interacting pairs with a free particle, N m.
     pub virial: [[f64; 3]; 3],
@@ -463,11 +463,11 @@ pub struct PairSums {
 
 impl PairSums {
     /// Add the totals of one evaluated pair (`d`: branch vector from i to j, m), with its
-    /// stored energies and its count as a contact between free particles where `energies`
-    /// ([`ForceInputs::energies`]).
+    /// stored energies and its count as a contact between free particles on an `observed`
+    /// step ([`ForceInputs::observed`]).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn add_pair(&mut self, p: &ByParticle, key: [u32; 2], f: &PairForces, r: &PairResult, d: Vec3, alpha: f64, energies: bool) {
+    fn add_pair(&mut self, p: &ByParticle, key: [u32; 2], f: &PairForces, r: &PairResult, d: Vec3, alpha: f64, observed: bool) {
         self.evaluated += 1;
         self.losses.add(&f.losses);
         self.reversals += f.reversals as u64;
@@ -485,7 +485,7 @@ impl PairSums {
             self.any[TANGENTIAL] = true;
             vec3::sub_assign(&mut on_j, f.tangential);
         }
-        if energies {
+        if observed {
             self.stored[0] += f.energy_normal;
             self.stored[1] += f.energy_hamaker;
             self.stored[2] += f.energy_tangential;
@@ -498,7 +498,7 @@ impl PairSums {
                 self.max_overlap_pair = key;
             }
             self.n_contacts += 1;
-            if energies && p.group[i] == FREE && p.group[j] == FREE {
+            if observed && p.group[i] == FREE && p.group[j] == FREE {
                 self.n_contacts_free += 1;
             }
         }
@@ -565,11 +565,11 @@ pub struct PairPass<'a> {
     idle: &'a mut [bool],
 }
 
-/// What the blocks of a [`PairPass`] read: the pairs' keys and [`ReachSkip`]'s slacks
+/// What the blocks of a [`PairPass`] read: the pairs' keys and [`ReachSkip`]'s bounds
 /// (empty: no pair is passed over).
 pub struct PairReads<'a> {
     pub keys: &'a [[u32; 2]],
-    slack: &'a [f64],
+    bound: &'a [f64],
 }
 
 /// A block of pairs: their states, results (`R`), chunk totals (`C`), scratch and idle flags.
@@ -592,13 +592,13 @@ impl<'a> PairPass<'a> {
         chunks::size_partials(&mut partials, n, PAIR_CHUNK);
         scratch.work.resize(n, PairWork::default());
         scratch.within.resize(n, 0);
-        // Passing over pairs needs this build's slacks and this drift's displacements.
-        let skips = skip.slack.len() == n && x.moved2.len() == x.particles.len();
+        // Passing over pairs needs this build's bounds and this drift's displacements.
+        let skips = skip.bound.len() == n && x.moved2.len() == x.particles.len();
         if skip.idle.len() != n {
             skip.idle.clear();
             skip.idle.resize(n, false);
         }
-        let reads = PairReads { keys, slack: if skips { &skip.slack[..] } else { &[] } };
+        let reads = PairReads { keys, bound: if skips { &skip.bound[..] } else { &[] } };
         let pass = PairPass {
             states,
             partials,
@@ -685,9 +685,9 @@ impl PairReads<'_> {
     #[inline(always)]
     fn evaluate_in(&self, x: &ForceInputs, first: usize, (states, results, sums, work, idle): PairPart<'_, &mut [PairResult]>) -> [bool; MECHANISMS] {
         let block = first..first + states.len();
-        let slack = if self.slack.is_empty() { &[][..] } else { &self.slack[block.clone()] };
+        let bound = if self.bound.is_empty() { &[][..] } else { &self.bound[block.clone()] };
         let (keys, constants) = (&self.keys[block.clone()], &x.constants[block]);
-        evaluate_block(x, keys, constants, slack, idle, states, results, sums.0, work);
+        evaluate_block(x, keys, constants, bound, idle, states, results, sums.0, work);
         let mut any = [false; MECHANISMS];
         for s in sums.0.iter() {
             for k in 0..MECHANISMS {

@@ -628,7 +628,7 @@ impl Steady {
 /// is written), or with `reverse` contacts that reverse their branch this step
 /// ([`pair_reverses`]); with pinned hysteresis every contact through the pinned kernel
 /// (`reverse` unused: a pinned contact never reverses). The stored energies are made where
-/// `energies` (zero otherwise: `forces::ForceInputs::energies`). Without the wide copy
+/// `energies` (zero otherwise: `forces::ForceInputs::observed`). Without the wide copy
 /// ([`crate::isa::wide`]) no lane takes its pair.
 #[inline]
 pub fn steady_lanes(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES], reverse: bool, energies: bool) -> Steady {

@@ -10,12 +10,12 @@
 //! and torques at both ends of the step, the trapezoidal works `dt F̄·v̄` of each family and
 //! of the torques, gravity's work, the kinetic energies (on observed steps only, in a copy of
 //! the loop of their own: [`Working::kinetic`]) — and the four particles' terms are then
-//! added to the sums one particle after the other in the scalar order: the sums are the lanes of two registers, each particle's terms
-//! brought into them by a 4 × 4 transpose ([`crate::simd::F4::transpose4`]), and a term the
-//! scalar code skips is added as a zero, which changes no sum that starts at +0. The sums are
-//! the scalar sums to the last bit (tested below on random runs). The inputs come into lanes
-//! by [`crate::simd::Flat12::transpose`]: four consecutive vectors are twelve consecutive
-//! numbers.
+//! added to the sums one particle after the other in the scalar order: the sums are the lanes
+//! of two registers, each particle's terms brought into them by a 4 × 4 transpose
+//! ([`crate::simd::F4::transpose4`]), and a term the scalar code skips is added as a zero,
+//! which changes no sum that starts at +0. The sums are the scalar sums to the last bit
+//! (tested below on random runs). The inputs come into lanes by
+//! [`crate::simd::Flat12::transpose`]: four consecutive vectors are twelve consecutive numbers.
 
 use super::{ParticleRun, StepSums, Working};
 use crate::forces::{MECHANISMS, TANGENTIAL};

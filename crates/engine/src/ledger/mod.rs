@@ -205,7 +205,7 @@ impl Ledger {
         if observed {
             // Kinetic energies summed with the work, as `kinetic_of` sums them, and the
             // stored energies (both made on observed steps only: `Working::kinetic`,
-            // `forces::ForceInputs::energies`).
+            // `forces::ForceInputs::observed`).
             self.kinetic_translational = kt;
             self.kinetic_rotational = kr;
             self.stored_normal = now.totals.stored[0];

@@ -170,7 +170,7 @@ impl System {
             reach: self.reach,
             dt,
             moved2: &self.moved2,
-            energies: observed,
+            observed,
             clock: self.clocks.as_ref().map(|c| &c[0]),
         };
         let (reads, mut pass) = PairPass::begin(&inputs, (&self.pairs.keys, &mut states), &mut self.forces, &mut self.pair_work, &mut self.reach_skip);

@@ -425,7 +425,7 @@ impl System {
             reach: self.reach,
             dt: slip_dt,
             moved2: &self.moved2,
-            energies: true,
+            observed: true,
             clock: self.clocks.as_ref().map(|c| &c[0]),
         };
         let (pairs, work, skip) = (&mut self.pairs, &mut self.pair_work, &mut self.reach_skip);
