@@ -52,9 +52,10 @@ pub(crate) fn combine(partials: &[[Vec3; 2]], n_groups: usize) -> Vec<[Vec3; 2]>
 }
 
 /// What a group member at `x` with total force `f` and contact torque `torque` adds to its
-/// group: `[force, torque about centre]`, N and N m.
+/// group: `[force, torque about centre]`, N and N m (`images`: the domain's, made once for
+/// a loop over the members).
 #[inline]
-pub(crate) fn member_terms(f: Vec3, torque: Vec3, x: Vec3, centre: Vec3, domain: &crate::domain::Domain) -> [Vec3; 2] {
-    let r = domain.displacement(centre, x);
+pub(crate) fn member_terms(f: Vec3, torque: Vec3, x: Vec3, centre: Vec3, images: &crate::domain::Images) -> [Vec3; 2] {
+    let r = images.displacement(centre, x);
     [f, vec3::add(vec3::cross(r, f), torque)]
 }

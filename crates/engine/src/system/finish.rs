@@ -84,6 +84,7 @@ fn finish_block_in(r: &FinishReads, first: usize, part: FinishPart) {
     forces::scatter_block(r.table, r.results, first, force, torque);
     let n_groups = r.n_groups;
     let group = &r.group[first..first + force.len()];
+    let images = r.domain.images();
     // Per chunk: the group members' terms of the recording bin (per chunk as `add_to_bin`
     // makes them), then every particle's kick and ledger sums, then the next step's first half.
     for (c, sum) in sums.0.iter_mut().enumerate() {
@@ -92,7 +93,7 @@ fn finish_block_in(r: &FinishReads, first: usize, part: FinishPart) {
             if group[k] != FREE {
                 let g = group[k] as usize;
                 let total = forces::total_of(&force[k]);
-                let t = recording::member_terms(total, torque[k], x[k], r.steps[g].centre, r.domain);
+                let t = recording::member_terms(total, torque[k], x[k], r.steps[g].centre, &images);
                 let slot = &mut gsums.0[c * n_groups + g];
                 vec3::add_assign(&mut slot[0], t[0]);
                 vec3::add_assign(&mut slot[1], t[1]);

@@ -21,11 +21,12 @@ impl System {
         let n = self.particles.len();
         let centres = self.group_centres(self.time);
         let mut partials = vec![[vec3::ZERO; 2]; n.div_ceil(PARTICLE_CHUNK) * n_groups];
+        let images = self.config.domain.images();
         for i in 0..n {
             let g = self.particles.group[i];
             if g != FREE {
                 let (f, p) = (&self.forces, &self.particles);
-                let t = member_terms(f.total(i), f.torque[i], p.position[i], centres[g as usize], &self.config.domain);
+                let t = member_terms(f.total(i), f.torque[i], p.position[i], centres[g as usize], &images);
                 let slot = &mut partials[i / PARTICLE_CHUNK * n_groups + g as usize];
                 vec3::add_assign(&mut slot[0], t[0]);
                 vec3::add_assign(&mut slot[1], t[1]);
