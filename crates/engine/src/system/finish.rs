@@ -89,15 +89,17 @@ fn finish_block_in(r: &FinishReads, first: usize, part: FinishPart) {
     // makes them), then every particle's kick and ledger sums, then the next step's first half.
     for (c, sum) in sums.0.iter_mut().enumerate() {
         let chunk = c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(force.len());
-        for k in chunk.clone() {
-            if group[k] != FREE {
-                let g = group[k] as usize;
-                let total = forces::total_of(&force[k]);
-                let t = recording::member_terms(total, torque[k], x[k], r.steps[g].centre, &images);
-                let slot = &mut gsums.0[c * n_groups + g];
-                vec3::add_assign(&mut slot[0], t[0]);
-                vec3::add_assign(&mut slot[1], t[1]);
-            }
+        // The chunk's members as the set bits of a mask, taken in ascending order.
+        let mut members = member_mask(&group[chunk.clone()]);
+        while members != 0 {
+            let k = chunk.start + members.trailing_zeros() as usize;
+            members &= members - 1;
+            let g = group[k] as usize;
+            let total = forces::total_of(&force[k]);
+            let t = recording::member_terms(total, torque[k], x[k], r.steps[g].centre, &images);
+            let slot = &mut gsums.0[c * n_groups + g];
+            vec3::add_assign(&mut slot[0], t[0]);
+            vec3::add_assign(&mut slot[1], t[1]);
         }
         let at = first + chunk.start..first + chunk.end;
         let mut run = ParticleRun {
@@ -130,6 +132,35 @@ fn finish_block_in(r: &FinishReads, first: usize, part: FinishPart) {
             moved.0[c] = setup.kick_drift_run(run);
         }
     }
+}
+
+/// Bit `b` set where particle `b` of a chunk (at most [`PARTICLE_CHUNK`]) is a group member:
+/// four groups at a time by SSE2 (every x86-64 has it), the same as the plain loop elsewhere.
+#[inline(always)]
+fn member_mask(group: &[u32]) -> u64 {
+    const _: () = assert!(PARTICLE_CHUNK <= 64);
+    assert!(group.len() <= PARTICLE_CHUNK, "a chunk longer than PARTICLE_CHUNK");
+    let mut mask = 0u64;
+    #[cfg(not(target_arch = "x86_64"))]
+    let start = 0;
+    #[cfg(target_arch = "x86_64")]
+    let start = {
+        use std::arch::x86_64::{_mm_castsi128_ps, _mm_cmpeq_epi32, _mm_loadu_si128, _mm_movemask_ps, _mm_set1_epi32};
+        let (quads, _) = group.as_chunks::<4>();
+        for (q, quad) in quads.iter().enumerate() {
+            // SAFETY: SSE2 is part of x86-64; the load reads the four items of `quad`.
+            let free = unsafe {
+                let v = _mm_loadu_si128(quad.as_ptr().cast());
+                _mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(v, _mm_set1_epi32(FREE as i32)))) as u64
+            };
+            mask |= (!free & 0xf) << (4 * q);
+        }
+        4 * quads.len()
+    };
+    for (b, &g) in group.iter().enumerate().skip(start) {
+        mask |= u64::from(g != FREE) << b;
+    }
+    mask
 }
 
 /// A [`Later`] of a vector's items.
@@ -277,3 +308,25 @@ type DeferredPart<'a> = (
     Strided<'a, [Vec3; 2]>,
     PerChunk<'a, bool>,
 );
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_member_mask_has_a_bit_for_each_member_of_the_chunk() {
+        let mut state = 11u64;
+        for len in 0..=PARTICLE_CHUNK {
+            for _ in 0..20 {
+                let group: Vec<u32> = (0..len)
+                    .map(|_| {
+                        state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                        if (state >> 33) % 3 == 0 { ((state >> 40) % 4) as u32 } else { FREE }
+                    })
+                    .collect();
+                let plain = group.iter().enumerate().fold(0u64, |m, (b, &g)| m | (u64::from(g != FREE) << b));
+                assert_eq!(member_mask(&group), plain, "{group:?}");
+            }
+        }
+    }
+}
