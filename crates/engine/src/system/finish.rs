@@ -135,7 +135,8 @@ fn finish_block_in(r: &FinishReads, first: usize, part: FinishPart) {
 }
 
 /// Bit `b` set where particle `b` of a chunk (at most [`PARTICLE_CHUNK`]) is a group member:
-/// four groups at a time by SSE2 (every x86-64 has it), the same as the plain loop elsewhere.
+/// four particles at a time by SSE2 (which every x86-64 has, so the baseline copy of the step
+/// uses it too), the rest, and other processors, by the plain loop.
 #[inline(always)]
 fn member_mask(group: &[u32]) -> u64 {
     const _: () = assert!(PARTICLE_CHUNK <= 64);
