@@ -2,6 +2,7 @@
 
 import importlib.util
 import json
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -307,3 +308,25 @@ def test_versus_lammps_times_both_codes_in_turns_and_refuses_what_it_cannot_run(
     mpirun.chmod(0o755)
     out = json.loads(subprocess.run(two, capture_output=True, text=True, check=True).stdout)
     assert out["threads"] == 2 and (tmp_path / "ranks").read_text() == "ranks 2\n"
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
+def test_instructions_counts_a_step_by_function_and_by_line():
+    script = [sys.executable, str(Path(__file__).resolve().parents[1] / "bench" / "instructions.py")]
+    r = subprocess.run([*script, "--steps", "1,3", "--function", "evaluate", "--json"], capture_output=True, text=True, check=True)
+    out = json.loads(r.stdout)
+    assert out["model"] == "one-gamma" and out["steps"] == [1, 3] and out["start"] is None
+    functions = out["functions"]
+    assert list(functions.values()) == sorted(functions.values(), reverse=True)
+    # The pair loop is there, and a step costs a plausible count (hundreds of thousands).
+    assert any("PairReads::evaluate" in f and n > 1e4 for f, n in functions.items()), functions
+    assert 1e5 < out["total_per_step"] < 1e8
+    # Each instruction is counted once: the functions' own counts add up to callgrind's total
+    # (a call's inclusive cost counted as the caller's own would exceed it).
+    assert sum(functions.values()) == pytest.approx(out["total_per_step"], rel=1e-9)
+    # The lines of the chosen functions add up to those functions' own counts.
+    chosen = sum(n for f, n in functions.items() if "evaluate" in f)
+    assert sum(row["per_step"] for row in out["lines"]) == pytest.approx(chosen, rel=1e-9)
+    for bad in (["--steps", "3,1"], ["--steps", "5"], ["--top", "0"], ["--start", "/no/such/state.bin"], ["--build", "/"]):
+        r = subprocess.run([*script, *bad], capture_output=True, text=True)
+        assert r.returncode == 2 and "error" in r.stderr and "Traceback" not in r.stderr, bad

@@ -1,0 +1,207 @@
+"""Instructions a step of the reference case, by function or by source line (callgrind).
+
+The host's speed drifts from one minute to the next (docs/performance.md); instruction counts
+do not. This script runs the reference case twice under valgrind's callgrind, for two step
+counts A < B, and prints the difference divided by B − A: what one step costs, without the
+start-up (Python, the import, the first evaluation). By function (the self cost of each):
+
+    .venv/bin/python bench/instructions.py --model one-gamma --steps 200,1200
+
+By source line of the functions whose names contain NAME (the lines of what is inlined into
+them too), from a build with line tables (the same code, with the lines it came from):
+
+    CARGO_PROFILE_RELEASE_DEBUG=line-tables-only .venv/bin/maturin develop --release -m crates/python/Cargo.toml
+    .venv/bin/python bench/compare_builds.py --keep /tmp/builds/lines
+    .venv/bin/python bench/instructions.py --build /tmp/builds/lines --function evaluate_wide
+
+`--build DIR` runs a build kept by `compare_builds.py --keep` instead of the installed one;
+`--start FILE` goes on from a saved state (as `bench/long_run.py --save` writes them) with the
+materials, model and box of `--model` on the packing, the grown network where long runs spend
+their time. A `rep stos` counts one instruction per repetition, so the `memset` figure is
+bytes, not instructions. `--json` prints one object: `model`, `steps` ([A, B]), `start` (the
+state file or null), `total_per_step` (from callgrind's totals) and `functions` (name:
+self instructions a step, largest first; they add up to the total), and with `--function`
+`lines` (`file`, `line`, `per_step`, largest first).
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+PACKING = ROOT / "bench" / "data" / "shear_cell_832.csv"
+MODELS = ["one-gamma", "default", "pinned"]
+
+
+def child(args: argparse.Namespace) -> None:
+    """The run measured: the benchmark system (from its state with `--start`), one thread."""
+    from powderdamp import benchmark
+    from powderdamp.system import System
+
+    s = benchmark.build(benchmark.read_packing(args.packing), args.model)
+    if args.start is not None:
+        s = System.from_bytes(args.start.read_bytes(), s.materials, s.model, s.domain)
+    s.set_threads(1)
+    s.run(args.child, record_every=args.child)
+
+
+def measure(steps: int, args: argparse.Namespace, out: Path) -> None:
+    """Run `steps` steps under callgrind, its counts by instruction and line into `out`."""
+    cmd = ["valgrind", "--tool=callgrind", "--dump-instr=yes", "--dump-line=yes", f"--callgrind-out-file={out}",
+           sys.executable, str(Path(__file__).resolve()), "--child", str(steps), "--model", args.model,
+           "--packing", str(args.packing)]
+    if args.start is not None:
+        cmd += ["--start", str(args.start)]
+    env = dict(os.environ)
+    if args.build is not None:
+        env["PYTHONPATH"] = str(args.build)
+    r = subprocess.run(cmd, env=env, capture_output=True, text=True)
+    if r.returncode != 0 or not out.exists():
+        sys.exit(f"error: the run of {steps} steps under callgrind failed:\n{r.stderr.strip()[-2000:]}")
+
+
+def self_costs(path: Path) -> tuple[int, collections.Counter, collections.Counter]:
+    """The instructions of a callgrind file made with `--dump-instr=yes --dump-line=yes`
+    (positions `instr line`, names compressed): its total (its `totals:` or `summary:` line),
+    and the self instructions by function and by (function, file, line)."""
+    names: dict[str, dict[str, str]] = {"fl": {}, "fn": {}}
+    by_fn: collections.Counter = collections.Counter()
+    by_line: collections.Counter = collections.Counter()
+
+    def name(kind: str, text: str) -> str:
+        m = re.match(r"\((\d+)\)(?: (.*))?$", text)
+        if not m:
+            return text
+        if m.group(2) is not None:
+            names[kind][m.group(1)] = m.group(2)
+        return names[kind].get(m.group(1), "?")
+
+    def position(token: str, current: int) -> int:
+        if token == "*":
+            return current
+        if token[0] in "+-":
+            return current + int(token, 0)
+        return int(token, 0)
+
+    fn = file = inlined = None
+    instr = line = 0
+    after_call = False
+    total = 0
+    with open(path) as f:
+        for text in f:
+            text = text.rstrip("\n")
+            if not text:
+                continue
+            if text[0].isdigit() or text[0] in "+-*":
+                t = text.split()
+                instr, line = position(t[0], instr), position(t[1], line)
+                if after_call:  # the inclusive cost of a call: not this function's own
+                    after_call = False
+                elif len(t) > 2 and fn is not None:
+                    by_fn[fn] += int(t[2])
+                    by_line[(fn, inlined or file, line)] += int(t[2])
+            elif text.startswith("fl="):
+                file, inlined = name("fl", text[3:]), None
+            elif text.startswith(("fi=", "fe=")):
+                inlined = name("fl", text[3:])
+            elif text.startswith("fn="):
+                fn, inlined = name("fn", text[3:]), None
+            elif text.startswith("cfn="):
+                name("fn", text[4:])
+            elif text.startswith(("cfl=", "cfi=")):
+                name("fl", text[4:])
+            elif text.startswith("calls="):
+                after_call = True
+            elif text.startswith(("totals:", "summary:")):
+                total = int(text.split()[1])
+    return total, by_fn, by_line
+
+
+def source_line(file: str, line: int) -> str:
+    """The text of a source line, where the file is here (line 0: code of no known line)."""
+    if line < 1:
+        return "(no line)"
+    p = Path(file) if file.startswith("/") else ROOT / file
+    try:
+        return p.read_text().splitlines()[line - 1].strip()
+    except (OSError, IndexError):
+        return ""
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--model", choices=MODELS, default="one-gamma", help="the benchmark model (default one-gamma)")
+    p.add_argument("--steps", default="200,1200", help="the two step counts A,B (default 200,1200)")
+    p.add_argument("--start", type=Path, help="go on from this saved state (System.to_bytes)")
+    p.add_argument("--build", type=Path, help="a build kept by compare_builds.py --keep (default: the installed one)")
+    p.add_argument("--function", help="count by source line the functions whose names contain this")
+    p.add_argument("--top", type=int, default=25, help="rows printed (default 25)")
+    p.add_argument("--packing", type=Path, default=PACKING, help="packing file (default: the reference case)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--child", type=int, help=argparse.SUPPRESS)
+    return p
+
+
+def main() -> None:
+    p = parser()
+    args = p.parse_args()
+    if args.child is not None:
+        return child(args)
+    try:
+        a, b = (int(x) for x in args.steps.split(","))
+    except ValueError:
+        p.error(f"--steps {args.steps!r}: two step counts A,B are needed (e.g. 200,1200)")
+    if not 0 < a < b:
+        p.error(f"--steps {args.steps!r}: the counts must be 0 < A < B")
+    if args.top < 1:
+        p.error(f"--top {args.top}: at least one row")
+    for f, what in ((args.start, "--start"), (args.packing, "--packing")):
+        if f is not None and not f.is_file():
+            p.error(f"{what} {f}: no such file")
+    if args.build is not None and not (args.build / "powderdamp").is_dir():
+        p.error(f"--build {args.build}: no powderdamp package in it (keep one with compare_builds.py --keep)")
+    if shutil.which("valgrind") is None:
+        sys.exit("error: valgrind is not on PATH (this script runs the case under its callgrind tool)")
+    with tempfile.TemporaryDirectory(prefix="instructions_") as tmp:
+        counts = []
+        for n in (a, b):
+            out = Path(tmp) / f"callgrind.{n}"
+            measure(n, args, out)
+            counts.append(self_costs(out))
+    (ta, fa, la), (tb, fb, lb) = counts
+    per = lambda x, y: (y - x) / (b - a)  # noqa: E731
+    functions = sorted(((per(fa.get(k, 0), fb.get(k, 0)), k) for k in fa.keys() | fb.keys()), reverse=True)
+    total = per(ta, tb)
+    lines = []
+    if args.function:
+        lines = sorted(((per(la.get(k, 0), lb.get(k, 0)), k) for k in la.keys() | lb.keys() if args.function in k[0]), reverse=True)
+        if not lines:
+            sys.exit(f"error: --function {args.function!r}: no function of the run has that in its name")
+    if args.json:
+        print(json.dumps({
+            "model": args.model, "steps": [a, b], "start": str(args.start) if args.start else None,
+            "total_per_step": total, "functions": {k: v for v, k in functions if v != 0},
+            "lines": [{"file": f, "line": ln, "per_step": v} for v, (_, f, ln) in lines if v != 0],
+        }))
+        return
+    print(f"{args.model}, steps {a} and {b}{f' from {args.start}' if args.start else ''}: {total / 1e3:.1f} k instructions a step")
+    for v, k in functions[: args.top]:
+        print(f"{v / 1e3:9.2f} k  {k}")
+    if lines:
+        chosen = sum(v for v, _ in lines)
+        print(f"\nby source line, functions containing {args.function!r}: {chosen / 1e3:.1f} k a step")
+        for v, (_, f, ln) in lines[: args.top]:
+            print(f"{v:9.0f}  {f.split('/')[-1]}:{ln}  {source_line(f, ln)[:90]}")
+
+
+if __name__ == "__main__":
+    main()
