@@ -138,15 +138,38 @@ pub struct ForceInputs<'a> {
 }
 
 /// What the pair loop keeps of a pair between its passes (scratch, one per pair, kept by the
-/// caller so that it is allocated once).
+/// caller so that it is allocated once); the rest goes straight into its [`PairResult`].
 #[derive(Debug, Clone, Copy, Default)]
 pub struct PairWork {
     /// Branch vector from i to j, m.
     d: Vec3,
     g: PairGeometry,
-    arm_i: f64,
-    arm_j: f64,
-    f: PairForces,
+    tally: PairTally,
+}
+
+/// What the per-step totals take of a pair's laws besides its result ([`PairSums::add_pair`]).
+#[derive(Debug, Clone, Copy, Default)]
+struct PairTally {
+    /// Stored energies: normal, Hamaker, tangential spring, J (as [`PairForces`] has them).
+    energy: [f64; 3],
+    losses: Losses,
+    reversals: u32,
+    in_contact: bool,
+}
+
+/// A pair's forces from its laws into its result (the forces, whether it acts, whether it
+/// touches) and its tally (the rest, for the totals). The result's normal and lever arms are
+/// [`geometry`]'s.
+#[inline(always)]
+fn record(f: &PairForces, r: &mut PairResult, t: &mut PairTally) {
+    // In contact there is no Hamaker force and out of contact no contact force: the sum is
+    // the one that acts.
+    r.p = [f.p_contact + f.p_hamaker, f.p_damping];
+    r.tangential = f.tangential;
+    r.a = f.a;
+    r.active = f.in_contact || f.p_hamaker != 0.0;
+    r.in_contact = f.in_contact;
+    *t = PairTally { energy: [f.energy_normal, f.energy_hamaker, f.energy_tangential], losses: f.losses, reversals: f.reversals, in_contact: f.in_contact };
 }
 
 /// Pairs certainly out of reach, which the pair loop passes over without their geometry.
@@ -237,8 +260,8 @@ impl<'a> ByParticle<'a> {
     }
 }
 
-/// The geometry of pair `key` into `w`; `false` (and `r` marked idle) when the pair is out
-/// of reach and not in contact.
+/// The geometry of pair `key` into `w` and its result `r` (normal and lever arms); `false`
+/// (and `r` marked idle) when the pair is out of reach and not in contact.
 #[inline(always)]
 fn geometry(x: &ForceInputs, p: &ByParticle, images: &Images, key: [u32; 2], s: &contact::PairState, r: &mut PairResult, w: &mut PairWork) -> bool {
     let (i, j) = p.ends(key);
@@ -263,8 +286,7 @@ fn geometry(x: &ForceInputs, p: &ByParticle, images: &Images, key: [u32; 2], s: 
     let v_contact = vec3::sub(dv, vec3::cross(spin, n));
     w.d = d;
     w.g = PairGeometry { n, alpha, slip: vec3::scale(v_contact, x.dt), v_n: vec3::dot(dv, n), dt: x.dt };
-    w.arm_i = arm_i;
-    w.arm_j = arm_j;
+    (r.n, r.arm_i, r.arm_j, r.idle) = (n, arm_i, arm_j, false);
     true
 }
 
@@ -274,6 +296,9 @@ fn geometry(x: &ForceInputs, p: &ByParticle, images: &Images, key: [u32; 2], s: 
 /// would fetch most of it again (docs/performance.md, nineteenth stop). Each pair's laws read
 /// and write only that pair's state, so when they run changes no bit.
 const QUEUE: usize = 8 * LANES;
+
+/// A block's per-pair states, results and scratch, as the laws write them.
+type Evaluated<'s> = (&'s mut [contact::PairState], &'s mut [PairResult], &'s mut [PairWork]);
 
 /// Contacts of a block waiting for their lanes: steady ones, or (`reverse`) those reversing
 /// their branch ([`lanes::pair_reverses`]).
@@ -290,18 +315,18 @@ impl LaneQueue {
 
     /// Queue pair `k`, and evaluate the queue when it is full.
     #[inline(always)]
-    fn push(&mut self, k: usize, x: &ForceInputs, constants: &[PairConstants], states: &mut [contact::PairState], work: &mut [PairWork]) {
+    fn push(&mut self, k: usize, x: &ForceInputs, constants: &[PairConstants], (states, results, work): Evaluated) {
         self.pairs[self.len] = k as u32;
         self.len += 1;
         if self.len == QUEUE {
-            self.flush(x, constants, states, work);
+            self.flush(x, constants, (states, results, work));
         }
     }
 
     /// Evaluate the queued pairs in lanes, [`LANES`] at a time (the last set padded with the
     /// queue's last pair); a pair the lanes hand back goes through [`contact::interact`].
     #[inline(always)]
-    fn flush(&mut self, x: &ForceInputs, constants: &[PairConstants], states: &mut [contact::PairState], work: &mut [PairWork]) {
+    fn flush(&mut self, x: &ForceInputs, constants: &[PairConstants], (states, results, work): Evaluated) {
         let len = self.len;
         let mut start = 0;
         while start < len {
@@ -323,12 +348,15 @@ impl LaneQueue {
             let out = lanes::steady_lanes(x.model, c, g, s, self.reverse, x.observed);
             for l in 0..end - start {
                 let k = k[l];
+                // Each way to its own `record`, so that the lanes' forces go from the lanes into
+                // the result without a copy of their own.
                 if out.ok[l] {
                     out.advance(l, &mut states[k]);
-                    work[k].f = out.forces(l);
+                    record(&out.forces(l), &mut results[k], &mut work[k].tally);
                 } else {
                     let g = work[k].g;
-                    work[k].f = contact::interact(x.model, &constants[k], &g, &mut states[k]);
+                    let f = contact::interact(x.model, &constants[k], &g, &mut states[k]);
+                    record(&f, &mut results[k], &mut work[k].tally);
                 }
             }
             start = end;
@@ -341,7 +369,8 @@ impl LaneQueue {
 /// each chunk of [`PAIR_CHUNK`] pairs in `sums`. First pass: the geometry of every pair, the
 /// laws of each pair within reach, steady contacts and, in a queue of their own, contacts
 /// reversing their branch [`LANES`] at a time ([`contact::lanes`], where the model allows),
-/// the others one by one; second pass: the results and the totals, in pair order.
+/// the others one by one, each pair's result written where its geometry and its forces are
+/// made ([`geometry`], [`record`]); second pass: the totals, in pair order.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn evaluate_block(
@@ -385,19 +414,23 @@ fn evaluate_block(
         n_within += 1;
         if use_lanes && lanes::pair_takes_lanes(&constants[k], &states[k]) {
             if lanes::pair_reverses(x.model, &constants[k], work[k].g.alpha, &states[k]) {
-                reversing.push(k, x, constants, states, work);
+                reversing.push(k, x, constants, (states, results, work));
             } else {
-                queue.push(k, x, constants, states, work);
+                queue.push(k, x, constants, (states, results, work));
             }
-        } else if contact::is_apart(&work[k].g, &states[k]) {
-            work[k].f = contact::apart(x.model, &constants[k], work[k].g.alpha, &mut states[k]);
+            continue;
+        }
+        if contact::is_apart(&work[k].g, &states[k]) {
+            let f = contact::apart(x.model, &constants[k], work[k].g.alpha, &mut states[k]);
+            record(&f, &mut results[k], &mut work[k].tally);
         } else {
             let g = work[k].g;
-            work[k].f = contact::interact(x.model, &constants[k], &g, &mut states[k]);
+            let f = contact::interact(x.model, &constants[k], &g, &mut states[k]);
+            record(&f, &mut results[k], &mut work[k].tally);
         }
     }
-    queue.flush(x, constants, states, work);
-    reversing.flush(x, constants, states, work);
+    queue.flush(x, constants, (states, results, work));
+    reversing.flush(x, constants, (states, results, work));
     // The pairs within reach, in pair order, each chunk's totals summed in a local (kept in
     // registers) from its default, as they would be in place.
     let mut chunk = 0;
@@ -410,23 +443,7 @@ fn evaluate_block(
             acc = sums[chunk];
         }
         let w = &work[k];
-        let f = &w.f;
-        let active = f.in_contact || f.p_hamaker != 0.0;
-        let r = &mut results[k];
-        *r = PairResult {
-            // In contact there is no Hamaker force and out of contact no contact force: the
-            // sum is the one that acts.
-            p: [f.p_contact + f.p_hamaker, f.p_damping],
-            tangential: f.tangential,
-            n: w.g.n,
-            arm_i: w.arm_i,
-            arm_j: w.arm_j,
-            a: f.a,
-            active,
-            in_contact: f.in_contact,
-            idle: false,
-        };
-        acc.add_pair(&by, keys[k], f, r, w.d, w.g.alpha, x.observed);
+        acc.add_pair(&by, keys[k], &w.tally, &results[k], w.d, w.g.alpha, x.observed);
     }
     if let Some(last) = sums.get_mut(chunk) {
         *last = acc;
@@ -467,10 +484,10 @@ impl PairSums {
     /// step ([`ForceInputs::observed`]).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn add_pair(&mut self, p: &ByParticle, key: [u32; 2], f: &PairForces, r: &PairResult, d: Vec3, alpha: f64, observed: bool) {
+    fn add_pair(&mut self, p: &ByParticle, key: [u32; 2], t: &PairTally, r: &PairResult, d: Vec3, alpha: f64, observed: bool) {
         self.evaluated += 1;
-        self.losses.add(&f.losses);
-        self.reversals += f.reversals as u64;
+        self.losses.add(&t.losses);
+        self.reversals += t.reversals as u64;
         if !r.active {
             return;
         }
@@ -481,16 +498,16 @@ impl PairSums {
                 vec3::add_assign(&mut on_j, vec3::scale(r.n, pn));
             }
         }
-        if f.tangential != vec3::ZERO {
+        if r.tangential != vec3::ZERO {
             self.any[TANGENTIAL] = true;
-            vec3::sub_assign(&mut on_j, f.tangential);
+            vec3::sub_assign(&mut on_j, r.tangential);
         }
         if observed {
-            self.stored[0] += f.energy_normal;
-            self.stored[1] += f.energy_hamaker;
-            self.stored[2] += f.energy_tangential;
+            for (s, e) in self.stored.iter_mut().zip(t.energy) {
+                *s += e;
+            }
         }
-        if f.in_contact {
+        if t.in_contact {
             let (i, j) = p.ends(key);
             let overlap = alpha / p.radius[i].min(p.radius[j]);
             if overlap > self.max_overlap {
