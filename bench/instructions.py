@@ -8,7 +8,8 @@ start-up (Python, the import, the first evaluation). By function (the self cost 
     .venv/bin/python bench/instructions.py --model one-gamma --steps 200,1200
 
 By source line of the functions whose names contain NAME (the lines of what is inlined into
-them too), from a build with line tables (the same code, with the lines it came from):
+them too, summed by file and line), from a build with line tables (the same code, with the
+lines it came from; the text shown is the line in today's files, so build from them):
 
     CARGO_PROFILE_RELEASE_DEBUG=line-tables-only .venv/bin/maturin develop --release -m crates/python/Cargo.toml
     .venv/bin/python bench/compare_builds.py --keep /tmp/builds/lines
@@ -61,7 +62,9 @@ def measure(steps: int, args: argparse.Namespace, out: Path) -> None:
            "--packing", str(args.packing)]
     if args.start is not None:
         cmd += ["--start", str(args.start)]
-    env = dict(os.environ)
+    # One hash seed for both runs: Python's start-up differs with it, by more than a step's
+    # instructions over short runs.
+    env = dict(os.environ, PYTHONHASHSEED="0")
     if args.build is not None:
         env["PYTHONPATH"] = str(args.build)
     r = subprocess.run(cmd, env=env, capture_output=True, text=True)
@@ -69,10 +72,11 @@ def measure(steps: int, args: argparse.Namespace, out: Path) -> None:
         sys.exit(f"error: the run of {steps} steps under callgrind failed:\n{r.stderr.strip()[-2000:]}")
 
 
-def self_costs(path: Path) -> tuple[int, collections.Counter, collections.Counter]:
+def self_costs(path: Path, chosen: str | None) -> tuple[int, collections.Counter, collections.Counter]:
     """The instructions of a callgrind file made with `--dump-instr=yes --dump-line=yes`
     (positions `instr line`, names compressed): its total (its `totals:` or `summary:` line),
-    and the self instructions by function and by (function, file, line)."""
+    the self instructions by function, and those of the functions whose names contain
+    `chosen` by (file, line)."""
     names: dict[str, dict[str, str]] = {"fl": {}, "fn": {}}
     by_fn: collections.Counter = collections.Counter()
     by_line: collections.Counter = collections.Counter()
@@ -103,12 +107,16 @@ def self_costs(path: Path) -> tuple[int, collections.Counter, collections.Counte
                 continue
             if text[0].isdigit() or text[0] in "+-*":
                 t = text.split()
-                instr, line = position(t[0], instr), position(t[1], line)
-                if after_call:  # the inclusive cost of a call: not this function's own
+                if after_call:
+                    # The inclusive cost of a call, not this function's own; its position does
+                    # not move the running one (callgrind's writer does not move it either).
                     after_call = False
-                elif len(t) > 2 and fn is not None:
+                    continue
+                instr, line = position(t[0], instr), position(t[1], line)
+                if len(t) > 2 and fn is not None:
                     by_fn[fn] += int(t[2])
-                    by_line[(fn, inlined or file, line)] += int(t[2])
+                    if chosen is not None and chosen in fn:
+                        by_line[(inlined or file, line)] += int(t[2])
             elif text.startswith("fl="):
                 file, inlined = name("fl", text[3:]), None
             elif text.startswith(("fi=", "fe=")):
@@ -135,6 +143,14 @@ def source_line(file: str, line: int) -> str:
         return p.read_text().splitlines()[line - 1].strip()
     except (OSError, IndexError):
         return ""
+
+
+def short_path(file: str) -> str:
+    """A source file as this repository names it, or the last two parts of a path outside it."""
+    if not file.startswith("/"):
+        return file
+    p = Path(file)
+    return str(p.relative_to(ROOT)) if p.is_relative_to(ROOT) else "/".join(p.parts[-2:])
 
 
 def parser() -> argparse.ArgumentParser:
@@ -176,31 +192,31 @@ def main() -> None:
         for n in (a, b):
             out = Path(tmp) / f"callgrind.{n}"
             measure(n, args, out)
-            counts.append(self_costs(out))
+            counts.append(self_costs(out, args.function))
     (ta, fa, la), (tb, fb, lb) = counts
     per = lambda x, y: (y - x) / (b - a)  # noqa: E731
     functions = sorted(((per(fa.get(k, 0), fb.get(k, 0)), k) for k in fa.keys() | fb.keys()), reverse=True)
     total = per(ta, tb)
     lines = []
     if args.function:
-        lines = sorted(((per(la.get(k, 0), lb.get(k, 0)), k) for k in la.keys() | lb.keys() if args.function in k[0]), reverse=True)
-        if not lines:
+        lines = sorted(((per(la.get(k, 0), lb.get(k, 0)), k) for k in la.keys() | lb.keys()), reverse=True)
+        if not any(args.function in k for k in fa.keys() | fb.keys()):
             sys.exit(f"error: --function {args.function!r}: no function of the run has that in its name")
     if args.json:
         print(json.dumps({
             "model": args.model, "steps": [a, b], "start": str(args.start) if args.start else None,
             "total_per_step": total, "functions": {k: v for v, k in functions if v != 0},
-            "lines": [{"file": f, "line": ln, "per_step": v} for v, (_, f, ln) in lines if v != 0],
+            "lines": [{"file": f, "line": ln, "per_step": v} for v, (f, ln) in lines if v != 0],
         }))
         return
     print(f"{args.model}, steps {a} and {b}{f' from {args.start}' if args.start else ''}: {total / 1e3:.1f} k instructions a step")
-    for v, k in functions[: args.top]:
+    for v, k in [r for r in functions if r[0] != 0][: args.top]:
         print(f"{v / 1e3:9.2f} k  {k}")
     if lines:
         chosen = sum(v for v, _ in lines)
         print(f"\nby source line, functions containing {args.function!r}: {chosen / 1e3:.1f} k a step")
-        for v, (_, f, ln) in lines[: args.top]:
-            print(f"{v:9.0f}  {f.split('/')[-1]}:{ln}  {source_line(f, ln)[:90]}")
+        for v, (f, ln) in [r for r in lines if r[0] != 0][: args.top]:
+            print(f"{v:9.0f}  {short_path(f)}:{ln}  {source_line(f, ln)[:80]}")
 
 
 if __name__ == "__main__":

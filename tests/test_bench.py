@@ -327,6 +327,10 @@ def test_instructions_counts_a_step_by_function_and_by_line():
     # The lines of the chosen functions add up to those functions' own counts.
     chosen = sum(n for f, n in functions.items() if "evaluate" in f)
     assert sum(row["per_step"] for row in out["lines"]) == pytest.approx(chosen, rel=1e-9)
+
+
+def test_instructions_refuses_bad_options_before_it_runs_anything():
+    script = [sys.executable, str(Path(__file__).resolve().parents[1] / "bench" / "instructions.py")]
     for bad in (["--steps", "3,1"], ["--steps", "5"], ["--top", "0"], ["--start", "/no/such/state.bin"], ["--build", "/"]):
         r = subprocess.run([*script, *bad], capture_output=True, text=True)
         assert r.returncode == 2 and "error" in r.stderr and "Traceback" not in r.stderr, bad

@@ -53,7 +53,7 @@ pub struct PairResult {
     /// Whether the pair exerts any force.
     pub active: bool,
     pub in_contact: bool,
-    /// Out of reach and not in contact: no other field of the result is set (stale).
+    /// Out of reach and not in contact: `active` is false and no other field is set (stale).
     pub idle: bool,
 }
 
@@ -154,6 +154,8 @@ struct PairTally {
     energy: [f64; 3],
     losses: Losses,
     reversals: u32,
+    /// The result's `in_contact` again: the totals read from the result took 4 k more
+    /// instructions a step with one Γ, 8 k in the grown network (twenty-first stop).
     in_contact: bool,
 }
 
@@ -297,8 +299,8 @@ fn geometry(x: &ForceInputs, p: &ByParticle, images: &Images, key: [u32; 2], s: 
 /// and write only that pair's state, so when they run changes no bit.
 const QUEUE: usize = 8 * LANES;
 
-/// A block's per-pair states, results and scratch, as the laws write them.
-type Evaluated<'s> = (&'s mut [contact::PairState], &'s mut [PairResult], &'s mut [PairWork]);
+/// What the laws write of a block's pairs: their states, results and scratch.
+type LawOutputs<'s> = (&'s mut [contact::PairState], &'s mut [PairResult], &'s mut [PairWork]);
 
 /// Contacts of a block waiting for their lanes: steady ones, or (`reverse`) those reversing
 /// their branch ([`lanes::pair_reverses`]).
@@ -315,7 +317,7 @@ impl LaneQueue {
 
     /// Queue pair `k`, and evaluate the queue when it is full.
     #[inline(always)]
-    fn push(&mut self, k: usize, x: &ForceInputs, constants: &[PairConstants], (states, results, work): Evaluated) {
+    fn push(&mut self, k: usize, x: &ForceInputs, constants: &[PairConstants], (states, results, work): LawOutputs) {
         self.pairs[self.len] = k as u32;
         self.len += 1;
         if self.len == QUEUE {
@@ -326,7 +328,7 @@ impl LaneQueue {
     /// Evaluate the queued pairs in lanes, [`LANES`] at a time (the last set padded with the
     /// queue's last pair); a pair the lanes hand back goes through [`contact::interact`].
     #[inline(always)]
-    fn flush(&mut self, x: &ForceInputs, constants: &[PairConstants], (states, results, work): Evaluated) {
+    fn flush(&mut self, x: &ForceInputs, constants: &[PairConstants], (states, results, work): LawOutputs) {
         let len = self.len;
         let mut start = 0;
         while start < len {
@@ -348,8 +350,8 @@ impl LaneQueue {
             let out = lanes::steady_lanes(x.model, c, g, s, self.reverse, x.observed);
             for l in 0..end - start {
                 let k = k[l];
-                // Each way to its own `record`, so that the lanes' forces go from the lanes into
-                // the result without a copy of their own.
+                // A `record` in each branch: one after the branch made the compiler build the
+                // `PairForces` in memory first (docs/decisions.md).
                 if out.ok[l] {
                     out.advance(l, &mut states[k]);
                     record(&out.forces(l), &mut results[k], &mut work[k].tally);

@@ -1,13 +1,17 @@
 //! The pair loop's results (`forces::PairResult`, what the scatter, the probes and the contact
 //! lists read) against the state each pair's laws left: for every contact of a run, the
 //! contact radius is the state's, the normal force is the JKR force at that radius and
-//! approach (`jkr::force_at_fixed_radius` written out), the tangential force is the spring's
-//! `8G*a δ`, the lever arms share the approach; pairs apart hold only the Hamaker attraction.
-//! Contacts of the lanes and of the scalar laws (`POWDERDAMP_BASELINE` is not set here, so
-//! both occur) go through the same checks.
+//! approach (`jkr::force_at_fixed_radius`, to the bit), the tangential force is the spring's
+//! `8G*a δ`, the lever arms share the approach, and there is no damping (the default model has
+//! none); a pair apart holds only the Hamaker attraction at its gap (to the bit). Contacts of
+//! the lanes and of the scalar laws go through the same checks (both occur unless
+//! `POWDERDAMP_BASELINE=1` turns the lanes off).
 
 mod common;
 
+use powderdamp_engine::contact::hamaker;
+use powderdamp_engine::contact::HamakerForm;
+use powderdamp_engine::contact::jkr;
 use powderdamp_engine::observe::Record;
 use powderdamp_engine::vec3;
 
@@ -15,6 +19,8 @@ use powderdamp_engine::vec3;
 fn each_pair_result_holds_the_forces_of_its_state() {
     // Overlapping, moving and spinning: contacts load, unload, slide and break.
     let mut s = common::lattice(5, -20e-9, 0.05, 2e3);
+    let m = s.config.model;
+    assert!(m.damping_ratio == 0.0 && m.hamaker != HamakerForm::Off, "the default model changed: this test expects no damping and Hamaker on");
     let (mut contacts, mut apart, mut rec) = (0, 0, Record::default());
     for _ in 0..6 {
         s.run(50, 50, &[], &mut rec).unwrap();
@@ -35,16 +41,19 @@ fn each_pair_result_holds_the_forces_of_its_state() {
                 contacts += 1;
                 assert!(r.active, "pair {k}: a contact that does not act");
                 assert_eq!(r.a, st.normal.a, "pair {k}: the contact radius");
-                let a = r.a;
-                let jkr = 2.0 * c.e_star * a * alpha - 2.0 / 3.0 * c.e_star * a * a * a / c.r_star;
-                assert!((r.p[0] - jkr).abs() <= 1e-12 * jkr.abs().max(c.pc_r), "pair {k}: normal force {} against {jkr}", r.p[0]);
+                // The contact's force plus a Hamaker force of zero, as the result sums them.
+                let jkr = jkr::force_at_fixed_radius(r.a, alpha, c.r_star, c.e_star) + 0.0;
+                assert_eq!(r.p, [jkr, 0.0], "pair {k}: normal and damping forces");
                 let spring = vec3::scale(st.tangential.delta, 8.0 * c.g_star * st.tangential.a_prev);
                 let t = vec3::norm(r.tangential);
                 assert!(vec3::norm(vec3::sub(r.tangential, spring)) <= 1e-12 * t.max(1e-30), "pair {k}: tangential {:?} against {spring:?}", r.tangential);
             } else {
                 apart += 1;
                 assert_eq!((r.a, r.tangential, r.p[1]), (0.0, vec3::ZERO, 0.0), "pair {k}: forces of a contact on a pair apart");
-                assert!(r.p[0] <= 0.0 && r.active == (r.p[0] != 0.0), "pair {k}: a pair apart only attracts, {}", r.p[0]);
+                let a_h = hamaker::hamaker_constant(c.gamma_a, m.hamaker_z0);
+                let pull = 0.0 + hamaker::hamaker(-alpha, a_h, c.r_star, m.hamaker_z0, m.hamaker_range, m.hamaker).0;
+                assert_eq!(r.p[0], pull, "pair {k}: the Hamaker force at gap {}", -alpha);
+                assert!(pull <= 0.0 && r.active == (pull != 0.0), "pair {k}: a pair apart only attracts, {pull}");
             }
         }
     }
