@@ -102,9 +102,9 @@ fn passing_over_pairs_out_of_reach_changes_no_bit() {
 }
 
 /// A run makes the energies now (kinetic, stored) and the count of contacts between free
-/// particles only on the steps whose state is observed: the recorded ones and its last two (`System::run_steps`). Its rows must be those of a run
-/// that records (and so makes them) at every step, and so must the state it ends in, to the
-/// checkpoint's bytes.
+/// particles only on the steps whose state is observed: the recorded ones and its last two
+/// (`System::run_steps`). Its rows must be those of a run that records (and so makes them) at
+/// every step, and so must the state it ends in, to the checkpoint's bytes.
 #[test]
 fn a_run_records_the_energies_it_would_make_at_every_step() {
     let mut every = lattice(8, 10.0);
