@@ -11,7 +11,12 @@ quartile and median µs per step and, per quad, the ratio of A's time to B's:
 
 `--json` prints one object: `threads` ([A, B]), `model`, `segment_steps`, `quads`,
 `us_per_step` (per count, every segment in order), `fastest_us`, `first_quartile_us`,
-`median_us` (per count), `ratio_per_quad` (A's time over B's, each quad) and `ratio_median`.
+`median_us` (per count), `ratio_per_quad` (A's time over B's, each quad), `ratio_median` and
+`processor_capacity`: the work the larger count's threads did at once against one thread alone
+in a loop of multiply-adds, before the first segment and after the last (`threads`, `before`,
+`after`; null when both counts are one). Near the thread count the processors are cores of
+their own; near 1 they share one core's arithmetic units, and the ratio is then the host's
+(docs/performance.md, "Twenty-second stop"), which the text output warns of.
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ import sys
 import time
 from pathlib import Path
 
-from powderdamp import benchmark
+from powderdamp import _core, benchmark
 
 PACKING = benchmark.default_packing()
 QUAD = "ABBA"
@@ -82,6 +87,8 @@ def main() -> None:
     if a.warm_up:
         s.set_threads(count["B"])
         s.run(a.warm_up, record_every=a.warm_up)
+    many = max(a.threads)
+    capacity = {"threads": many, "before": _core.processor_capacity(many)} if many > 1 else None
     times: dict[str, list[float]] = {"A": [], "B": []}
     for k in range(4 * a.quads):
         arm = QUAD[k % 4]
@@ -89,6 +96,8 @@ def main() -> None:
         t0 = time.perf_counter()
         s.run(a.segment, record_every=a.segment)
         times[arm].append((time.perf_counter() - t0) / a.segment * 1e6)
+    if capacity is not None:
+        capacity["after"] = _core.processor_capacity(many)
     ratios = [(times["A"][2 * q] + times["A"][2 * q + 1]) / (times["B"][2 * q] + times["B"][2 * q + 1]) for q in range(a.quads)]
     keys = {arm: str(count[arm]) for arm in "AB"}
     if a.threads[0] == a.threads[1]:
@@ -104,6 +113,7 @@ def main() -> None:
         "median_us": {keys[arm]: statistics.median(times[arm]) for arm in "AB"},
         "ratio_per_quad": ratios,
         "ratio_median": statistics.median(ratios),
+        "processor_capacity": capacity,
     }
     if a.json:
         json.dump(out, sys.stdout)
@@ -115,6 +125,11 @@ def main() -> None:
         print(f"{k} thread(s): fastest {out['fastest_us'][k]:.2f}, first quartile {out['first_quartile_us'][k]:.2f}, "
               f"median {out['median_us'][k]:.2f} µs/step")
     print(f"A / B per quad: median {out['ratio_median']:.3f} (from {min(ratios):.3f} to {max(ratios):.3f})")
+    if capacity is not None:
+        print(f"processors: {many} threads at once did {capacity['before']:.2f} x the work of one before, {capacity['after']:.2f} x after")
+        if min(capacity["before"], capacity["after"]) < benchmark.SHARED_CAPACITY * many:
+            print(f"warning: the {many} threads shared arithmetic units: the ratio is the host's here "
+                  "(docs/performance.md, Twenty-second stop)", file=sys.stderr)
 
 
 if __name__ == "__main__":

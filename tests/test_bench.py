@@ -2,6 +2,7 @@
 
 import importlib.util
 import json
+import math
 import shutil
 import subprocess
 import sys
@@ -10,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from powderdamp import benchmark
+from powderdamp import _core, benchmark
 
 KEYS = {"us_per_step", "particle_steps_per_second", "contacts_per_step", "ns_per_contact", "threads", "model", "split"}
 
@@ -36,6 +37,10 @@ def test_bench_json_has_the_documented_keys_with_consistent_values():
     for phase, us in worked.items():
         assert len(us) == 2 and min(us) > 0.0, (phase, us)
         assert max(us) <= d["split"][phase] * d["us_per_step"], (phase, us)
+    # The processors' capacity around the runs: a work ratio of the two threads against one.
+    cap = d["processor_capacity"]
+    assert set(cap) == {"before", "after"}
+    assert all(math.isfinite(v) and v > 0.0 for v in cap.values()), cap
 
 
 def test_bench_shows_each_threads_work_on_more_than_one_thread():
@@ -45,6 +50,29 @@ def test_bench_shows_each_threads_work_on_more_than_one_thread():
     )
     line = next(l for l in r.stdout.splitlines() if l.startswith("each thread's work"))
     assert "pair_forces" in line and "accumulation" in line and line.count(" / ") == 2
+    line = next(l for l in r.stdout.splitlines() if l.startswith("processors: 2 threads at once did"))
+    assert line.count(" x the work of one") == 1 and "before the runs" in line and "after" in line
+
+
+def test_one_thread_has_no_processor_capacity_and_the_warning_needs_shared_units():
+    r = benchmark.run_benchmark(benchmark.generated_packing(), "generated", steps=20, threads=1, repeats=1)
+    assert r.processor_capacity is None and not benchmark.capacity_shared(r)
+    # The warning's rule, on made-up capacities (no timing): under 0.75 x the thread count.
+    r.threads = 2
+    r.processor_capacity = {"before": 1.9, "after": 1.6}
+    assert not benchmark.capacity_shared(r)
+    r.processor_capacity = {"before": 1.9, "after": 1.02}
+    assert benchmark.capacity_shared(r)
+
+
+@pytest.mark.parametrize("threads, seconds", [(0, 0.1), (2, 0.0), (2, float("nan")), (2, 61.0)])
+def test_processor_capacity_refuses_what_it_cannot_measure(threads, seconds):
+    with pytest.raises(_core.ParameterError):
+        _core.processor_capacity(threads, seconds)
+
+
+def test_processor_capacity_is_a_positive_work_ratio():
+    assert 0.0 < _core.processor_capacity(1, 0.01) < 10.0
 
 
 def test_bench_refuses_bad_options_with_a_usage_error():
@@ -228,9 +256,12 @@ def test_thread_ratio_times_one_run_in_quads_and_reports_each_count():
     assert out["fastest_us"] == {"1": min(one), "2": min(two)}
     # Each quad is A B B A: its ratio is the two A segments' time over the two B segments'.
     assert out["ratio_per_quad"] == pytest.approx([(one[0] + one[1]) / (two[0] + two[1]), (one[2] + one[3]) / (two[2] + two[3])])
+    cap = out["processor_capacity"]
+    assert cap["threads"] == 2 and all(math.isfinite(cap[k]) and cap[k] > 0.0 for k in ("before", "after")), cap
     text = subprocess.run([*script, "--threads", "2,2", "--segment", "10", "--quads", "1", "--warm-up", "5"],
                           capture_output=True, text=True, check=True).stdout
     assert "2 (A) thread(s): fastest" in text and "A / B per quad: median" in text
+    assert "processors: 2 threads at once did" in text
     junk = Path(__file__).resolve().parent / "test_bench.py"
     for bad in (["--threads", "0,2"], ["--threads", "1"], ["--segment", "0"], ["--warm-up", "-1"], ["--packing", str(junk)]):
         r = subprocess.run([*script, *bad], capture_output=True, text=True)

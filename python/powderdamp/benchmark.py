@@ -173,7 +173,12 @@ class BenchResult:
     """Medians over the repeats; ``split`` is the fraction of the step time in each phase;
     ``thread_us_per_step`` the µs a step each thread worked in each parallel phase
     (``pair_forces``, ``accumulation``), against the phase's own time
-    ``split[phase] * us_per_step``, which includes the wait for the slowest thread."""
+    ``split[phase] * us_per_step``, which includes the wait for the slowest thread;
+    ``processor_capacity`` (more than one thread) the work ``threads`` threads at once did
+    against one alone in a loop of multiply-adds just before and just after the runs
+    (``before``, ``after``): near ``threads`` where the processors are cores of their own, near
+    1 where they share one core's arithmetic units and no thread count can run the step much
+    faster (docs/performance.md, "Twenty-second stop"); None on one thread."""
 
     us_per_step: float
     particle_steps_per_second: float
@@ -191,6 +196,7 @@ class BenchResult:
     warm_up_steps: int = 0
     thread_us_per_step: dict = field(default_factory=dict)
     step_code: str = ""
+    processor_capacity: dict | None = None
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -222,6 +228,7 @@ def run_benchmark(
         warmed = build(packing, model)
         warmed.set_threads(threads)
         warmed.run(warm_up_steps, record_every=warm_up_steps)
+    capacity = {"before": _core.processor_capacity(threads)} if threads > 1 else None
     per_step, contacts, splits, worked = [], [], [], []
     for _ in range(repeats):
         if warmed is None:
@@ -239,6 +246,8 @@ def run_benchmark(
         total = sum(times.values())
         splits.append({k: v / total for k, v in times.items()})
         worked.append({k: [t / steps * 1e6 for t in ts] for k, ts in s._inner.thread_times().items()})
+    if capacity is not None:
+        capacity["after"] = _core.processor_capacity(threads)
     us = statistics.median(per_step) * 1e6
     c = statistics.median(contacts)
     return BenchResult(
@@ -258,4 +267,16 @@ def run_benchmark(
         warm_up_steps=int(warm_up_steps),
         thread_us_per_step={k: [statistics.median(w[k][t] for w in worked) for t in range(len(worked[0][k]))] for k in worked[0]},
         step_code=_core.step_code(),
+        processor_capacity=capacity,
     )
+
+
+SHARED_CAPACITY = 0.75
+"""A ``processor_capacity`` below this fraction of the thread count: the processors share
+arithmetic units (the benchmark then warns that its thread figures are the host's)."""
+
+
+def capacity_shared(r: BenchResult) -> bool:
+    """Whether the run's processors shared arithmetic units before or after its runs."""
+    cap = r.processor_capacity
+    return cap is not None and min(cap.values()) < SHARED_CAPACITY * r.threads

@@ -165,6 +165,15 @@ def bench(packing, steps, threads, model, repeats, warm_up_time, as_json):
     if len(next(iter(r.thread_us_per_step.values()), [])) > 1:
         parts = (f"{k} {' / '.join(f'{u:.1f}' for u in us)} (phase {r.split[k] * r.us_per_step:.1f})" for k, us in r.thread_us_per_step.items())
         click.echo("each thread's work, µs/step: " + ", ".join(parts))
+    if r.processor_capacity is not None:
+        cap = r.processor_capacity
+        click.echo(f"processors: {threads} threads at once did {cap['before']:.2f} x the work of one before the runs, {cap['after']:.2f} x after")
+        if benchmark.capacity_shared(r):
+            click.echo(
+                f"warning: the {threads} threads shared arithmetic units (under {benchmark.SHARED_CAPACITY:g} x {threads} the work of one): "
+                "more threads cannot run the step much faster here, so these figures are the host's (docs/performance.md, Twenty-second stop)",
+                err=True,
+            )
 
 
 @main.command("run")

@@ -12,7 +12,10 @@
 //! - [`neighbours`], [`pairs`]: cell-list search and the per-pair state table;
 //! - [`forces`], [`integrator`], [`ledger`], [`observe`]: one time step and what it records;
 //! - [`system`]: the owner of all state, with `step` and `run`.
+//! - [`capacity`]: how much arithmetic several threads get from the machine against one (for
+//!   the benchmark; it measures the machine, not the engine).
 
+pub mod capacity;
 pub mod checkpoint;
 pub mod chunks;
 pub mod contact;

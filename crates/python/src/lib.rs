@@ -311,10 +311,27 @@ fn step_code() -> &'static str {
     powderdamp_engine::isa::name()
 }
 
+/// The work `threads` threads at once do against one alone, each running a loop of
+/// multiply-adds for about `seconds` s: near `threads` where the processors are cores of their
+/// own, near 1 where they share one core's arithmetic units (`powderdamp_engine::capacity`).
+/// Measures the machine, not the engine; the GIL is released meanwhile.
+#[pyfunction]
+#[pyo3(signature = (threads, seconds = 0.1))]
+fn processor_capacity(py: Python<'_>, threads: usize, seconds: f64) -> PyResult<f64> {
+    if threads < 1 {
+        return Err(ParameterError::new_err(format!("`threads` must be >= 1, got {threads}")));
+    }
+    if !(seconds.is_finite() && seconds > 0.0 && seconds <= 60.0) {
+        return Err(ParameterError::new_err(format!("`seconds` must be in (0, 60] s, got {seconds}")));
+    }
+    Ok(py.allow_threads(|| powderdamp_engine::capacity::work_over_one(threads, seconds)))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<System>()?;
     m.add_function(wrap_pyfunction!(pull_off_force, m)?)?;
+    m.add_function(wrap_pyfunction!(processor_capacity, m)?)?;
     m.add_function(wrap_pyfunction!(alpha_f, m)?)?;
     m.add_function(wrap_pyfunction!(jkr_contact_radius, m)?)?;
     m.add_function(wrap_pyfunction!(jkr_force, m)?)?;

@@ -1,0 +1,94 @@
+//! How much arithmetic several threads at once get from this machine against one alone.
+//!
+//! A virtual machine's processors may be cores of their own or share one core's arithmetic
+//! units (hyperthreads of one core, or virtual processors that the host runs on one). The
+//! step keeps those units busy on one thread, so where they are shared no thread count runs it
+//! much faster than one (docs/performance.md, "Twenty-second stop"). [`work_over_one`] runs a
+//! loop of independent multiply-adds, bound by the units' throughput, on one thread alone and
+//! then on `threads` threads at once, and returns the work the threads did in the time the
+//! slowest took over the work of the one: near `threads` on separate cores, near 1 where they
+//! share one. It measures the machine, not the engine; it changes nothing of a run.
+
+use std::hint::black_box;
+use std::time::Instant;
+
+/// Independent accumulators: enough for the loop to be bound by the units' throughput rather
+/// than by the latency of one chain.
+const LANES: usize = 48;
+
+/// Seconds of one pass of `passes` passes of the loop on this thread.
+fn loop_seconds(passes: u64) -> f64 {
+    let t0 = Instant::now();
+    let mut x = [0.0f64; LANES];
+    for (k, v) in x.iter_mut().enumerate() {
+        *v = black_box(k as f64);
+    }
+    let (m, c) = (black_box(0.999_999_9), black_box(1e-7));
+    for _ in 0..passes {
+        for v in x.iter_mut() {
+            *v = *v * m + c;
+        }
+    }
+    black_box(x);
+    t0.elapsed().as_secs_f64()
+}
+
+/// Passes of the loop that take about `seconds` on one thread (at least one).
+pub fn passes_for(seconds: f64) -> u64 {
+    let (mut passes, mut took) = (1_000u64, 0.0);
+    // Double until a trial is long enough to scale from (a millisecond), then scale.
+    while took < 1e-3 && passes < 1 << 40 {
+        passes *= 2;
+        took = loop_seconds(passes);
+    }
+    ((passes as f64 * seconds / took.max(1e-9)) as u64).max(1)
+}
+
+/// One measure: the seconds of `passes` passes alone, and of each of `threads` threads
+/// running them at once.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Capacity {
+    pub alone: f64,
+    pub together: Vec<f64>,
+}
+
+impl Capacity {
+    /// The work of the threads at once in the time the slowest took, over one alone's.
+    pub fn work_over_one(&self) -> f64 {
+        let slowest = self.together.iter().cloned().fold(0.0, f64::max);
+        self.together.len() as f64 * self.alone / slowest.max(1e-12)
+    }
+}
+
+/// [`Capacity`] of `passes` passes on `threads` threads (at least one).
+pub fn measure(threads: usize, passes: u64) -> Capacity {
+    let threads = threads.max(1);
+    let alone = loop_seconds(passes);
+    let together = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..threads).map(|_| s.spawn(move || loop_seconds(passes))).collect();
+        handles.into_iter().map(|h| h.join().expect("a capacity thread panicked")).collect()
+    });
+    Capacity { alone, together }
+}
+
+/// The work of `threads` threads at once over one alone's, each running the loop for about
+/// `seconds` (module docs).
+pub fn work_over_one(threads: usize, seconds: f64) -> f64 {
+    measure(threads, passes_for(seconds)).work_over_one()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_measure_has_a_time_for_each_thread_and_a_ratio_from_them() {
+        let c = measure(3, passes_for(0.002));
+        assert_eq!(c.together.len(), 3);
+        assert!(c.alone > 0.0 && c.together.iter().all(|&t| t > 0.0), "{c:?}");
+        let made = Capacity { alone: 1.0, together: vec![1.0, 2.0] };
+        assert_eq!(made.work_over_one(), 1.0, "two threads, the slower at twice one's time: the work of one");
+        let apart = Capacity { alone: 1.0, together: vec![1.0, 1.0] };
+        assert_eq!(apart.work_over_one(), 2.0);
+    }
+}
