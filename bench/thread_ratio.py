@@ -16,7 +16,7 @@ quartile and median µs per step and, per quad, the ratio of A's time to B's:
 in a loop of multiply-adds, before the first segment and after the last (`threads`, `before`,
 `after`; null when both counts are one). Near the thread count the processors are cores of
 their own; near 1 they share one core's arithmetic units, and the ratio is then the host's
-(docs/performance.md, "Twenty-second stop"), which the text output warns of.
+(docs/performance.md, "Twenty-second stop"), of which it warns on stderr.
 """
 
 from __future__ import annotations
@@ -98,6 +98,9 @@ def main() -> None:
         times[arm].append((time.perf_counter() - t0) / a.segment * 1e6)
     if capacity is not None:
         capacity["after"] = _core.processor_capacity(many)
+    warning = benchmark.capacity_warning(capacity, many)
+    if warning is not None:
+        print(warning, file=sys.stderr)
     ratios = [(times["A"][2 * q] + times["A"][2 * q + 1]) / (times["B"][2 * q] + times["B"][2 * q + 1]) for q in range(a.quads)]
     keys = {arm: str(count[arm]) for arm in "AB"}
     if a.threads[0] == a.threads[1]:
@@ -127,9 +130,6 @@ def main() -> None:
     print(f"A / B per quad: median {out['ratio_median']:.3f} (from {min(ratios):.3f} to {max(ratios):.3f})")
     if capacity is not None:
         print(f"processors: {many} threads at once did {capacity['before']:.2f} x the work of one before, {capacity['after']:.2f} x after")
-        if min(capacity["before"], capacity["after"]) < benchmark.SHARED_CAPACITY * many:
-            print(f"warning: the {many} threads shared arithmetic units: the ratio is the host's here "
-                  "(docs/performance.md, Twenty-second stop)", file=sys.stderr)
 
 
 if __name__ == "__main__":

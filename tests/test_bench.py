@@ -56,23 +56,45 @@ def test_bench_shows_each_threads_work_on_more_than_one_thread():
 
 def test_one_thread_has_no_processor_capacity_and_the_warning_needs_shared_units():
     r = benchmark.run_benchmark(benchmark.generated_packing(), "generated", steps=20, threads=1, repeats=1)
-    assert r.processor_capacity is None and not benchmark.capacity_shared(r)
-    # The warning's rule, on made-up capacities (no timing): under 0.75 x the thread count.
-    r.threads = 2
-    r.processor_capacity = {"before": 1.9, "after": 1.6}
-    assert not benchmark.capacity_shared(r)
-    r.processor_capacity = {"before": 1.9, "after": 1.02}
-    assert benchmark.capacity_shared(r)
+    assert r.processor_capacity is None and benchmark.capacity_warning(None, 1) is None
+    # The warning's rule, on made-up capacities (no timing): under 0.75 x the thread count,
+    # before or after.
+    assert not benchmark.capacity_shared({"before": 1.9, "after": 1.6}, 2)
+    assert benchmark.capacity_shared({"before": 1.9, "after": 1.02}, 2)
+    assert benchmark.capacity_shared({"before": 1.02, "after": 1.9}, 2)
+    assert not benchmark.capacity_shared({"before": 2.5, "after": 2.4}, 3)
 
 
-@pytest.mark.parametrize("threads, seconds", [(0, 0.1), (2, 0.0), (2, float("nan")), (2, 61.0)])
+@pytest.mark.parametrize("as_json", [False, True])
+def test_bench_warns_where_the_threads_shared_arithmetic_units(monkeypatch, as_json):
+    from click.testing import CliRunner
+
+    from powderdamp import cli
+
+    # A machine whose two processors share one core's units, made up (no timing).
+    monkeypatch.setattr(_core, "processor_capacity", lambda threads, seconds=0.1: 1.0)
+    args = ["bench", "--steps", "20", "--repeats", "1", "--threads", "2"] + (["--json"] if as_json else [])
+    r = CliRunner().invoke(cli.main, args)
+    assert r.exit_code == 0, r.output
+    assert "warning: the 2 threads shared arithmetic units" in r.stderr
+    if as_json:
+        assert json.loads(r.stdout)["processor_capacity"] == {"before": 1.0, "after": 1.0}
+    else:
+        assert "2 threads at once did 1.00 x the work of one before the runs, 1.00 x after" in r.stdout
+    monkeypatch.setattr(_core, "processor_capacity", lambda threads, seconds=0.1: 1.9)
+    r = CliRunner().invoke(cli.main, args)
+    assert r.exit_code == 0 and "warning" not in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("threads, seconds", [(0, 0.1), (-1, 0.1), (10**6, 0.1), (2, 0.0), (2, 1e-300), (2, float("nan")), (2, 61.0)])
 def test_processor_capacity_refuses_what_it_cannot_measure(threads, seconds):
     with pytest.raises(_core.ParameterError):
         _core.processor_capacity(threads, seconds)
 
 
 def test_processor_capacity_is_a_positive_work_ratio():
-    assert 0.0 < _core.processor_capacity(1, 0.01) < 10.0
+    v = _core.processor_capacity(1, 0.01)
+    assert math.isfinite(v) and v > 0.0
 
 
 def test_bench_refuses_bad_options_with_a_usage_error():
@@ -262,6 +284,9 @@ def test_thread_ratio_times_one_run_in_quads_and_reports_each_count():
                           capture_output=True, text=True, check=True).stdout
     assert "2 (A) thread(s): fastest" in text and "A / B per quad: median" in text
     assert "processors: 2 threads at once did" in text
+    r = subprocess.run([*script, "--threads", "1,1", "--segment", "10", "--quads", "1", "--warm-up", "0", "--json"],
+                       capture_output=True, text=True, check=True)
+    assert json.loads(r.stdout)["processor_capacity"] is None
     junk = Path(__file__).resolve().parent / "test_bench.py"
     for bad in (["--threads", "0,2"], ["--threads", "1"], ["--segment", "0"], ["--warm-up", "-1"], ["--packing", str(junk)]):
         r = subprocess.run([*script, *bad], capture_output=True, text=True)

@@ -276,7 +276,19 @@ SHARED_CAPACITY = 0.75
 arithmetic units (the benchmark then warns that its thread figures are the host's)."""
 
 
-def capacity_shared(r: BenchResult) -> bool:
-    """Whether the run's processors shared arithmetic units before or after its runs."""
-    cap = r.processor_capacity
-    return cap is not None and min(cap.values()) < SHARED_CAPACITY * r.threads
+def capacity_shared(capacity: dict | None, threads: int) -> bool:
+    """Whether ``threads`` threads shared arithmetic units before or after a run: a
+    ``processor_capacity`` measure (``before``, ``after``) under :data:`SHARED_CAPACITY` times
+    the thread count."""
+    if capacity is None:
+        return False
+    return min(capacity["before"], capacity["after"]) < SHARED_CAPACITY * threads
+
+
+def capacity_warning(capacity: dict | None, threads: int) -> str | None:
+    """The warning for a run whose threads shared arithmetic units, else None."""
+    if not capacity_shared(capacity, threads):
+        return None
+    return (f"warning: the {threads} threads shared arithmetic units (under {SHARED_CAPACITY:g} x {threads} the work of one "
+            "in a multiply-add loop): more threads cannot run the step much faster here, so the thread figures are the "
+            "host's (docs/performance.md, Twenty-second stop)")

@@ -154,6 +154,9 @@ def bench(packing, steps, threads, model, repeats, warm_up_time, as_json):
     if warm_up_time > 0 and not as_json:
         click.echo(f"shearing for {warm_up_time:g} s first (untimed)...", err=True)
     r = benchmark.run_benchmark(pk, label, steps=steps, threads=threads, model=model, repeats=repeats, warm_up_time=warm_up_time)
+    warning = benchmark.capacity_warning(r.processor_capacity, threads)
+    if warning is not None:
+        click.echo(warning, err=True)
     if as_json:
         click.echo(to_json(r.to_dict()))
         return
@@ -168,12 +171,6 @@ def bench(packing, steps, threads, model, repeats, warm_up_time, as_json):
     if r.processor_capacity is not None:
         cap = r.processor_capacity
         click.echo(f"processors: {threads} threads at once did {cap['before']:.2f} x the work of one before the runs, {cap['after']:.2f} x after")
-        if benchmark.capacity_shared(r):
-            click.echo(
-                f"warning: the {threads} threads shared arithmetic units (under {benchmark.SHARED_CAPACITY:g} x {threads} the work of one): "
-                "more threads cannot run the step much faster here, so these figures are the host's (docs/performance.md, Twenty-second stop)",
-                err=True,
-            )
 
 
 @main.command("run")

@@ -16,13 +16,13 @@ fn main() {
             std::process::exit(2);
         }
     };
-    // About half a second a run on one core of this project's machine.
+    // About half a second a run of the loop on one core.
     let passes = capacity::passes_for(0.5);
     println!("multiply-add loop, {passes} passes; work done in the same time, two threads at once against one alone");
     for r in 1..=rounds {
         let c = capacity::measure(2, passes);
         println!(
-            "round {r}: one alone {:.3} s; two at once {:.3} and {:.3} s: {:.2} × the work of one",
+            "round {r}: one alone {:.3} s (the faster of one before and one after); two at once {:.3} and {:.3} s: {:.2} × the work of one",
             c.alone,
             c.together[0],
             c.together[1],

@@ -4,19 +4,26 @@
 //! units (hyperthreads of one core, or virtual processors that the host runs on one). The
 //! step keeps those units busy on one thread, so where they are shared no thread count runs it
 //! much faster than one (docs/performance.md, "Twenty-second stop"). [`work_over_one`] runs a
-//! loop of independent multiply-adds, bound by the units' throughput, on one thread alone and
-//! then on `threads` threads at once, and returns the work the threads did in the time the
-//! slowest took over the work of the one: near `threads` on separate cores, near 1 where they
-//! share one. It measures the machine, not the engine; it changes nothing of a run.
+//! loop of independent multiplies and adds, bound by the units' throughput, on one thread alone,
+//! then on `threads` threads at once (started together), then alone again, and returns the work
+//! the threads did in the time the slowest took over the work of the faster lone run: near
+//! `threads` on separate cores, near 1 where they share one. (A lone run slowed by something
+//! else on its core would make the ratio too large and hide a sharing; the faster of two is
+//! less likely slowed.) It measures the machine, not the engine; it changes nothing of a run.
 
 use std::hint::black_box;
+use std::sync::Barrier;
 use std::time::Instant;
 
-/// Independent accumulators: enough for the loop to be bound by the units' throughput rather
-/// than by the latency of one chain.
-const LANES: usize = 48;
+/// Independent accumulators: twelve chains of two lanes, enough for the loop to be bound by
+/// the units' throughput rather than by one chain's latency, and few enough to stay in the
+/// sixteen vector registers of the baseline x86-64 code it is compiled to.
+const LANES: usize = 24;
 
-/// Seconds of one pass of `passes` passes of the loop on this thread.
+/// The most threads [`measure`] starts.
+pub const MAX_THREADS: usize = 1024;
+
+/// Seconds of one run of the loop, `passes` passes over the accumulators, on this thread.
 fn loop_seconds(passes: u64) -> f64 {
     let t0 = Instant::now();
     let mut x = [0.0f64; LANES];
@@ -44,8 +51,8 @@ pub fn passes_for(seconds: f64) -> u64 {
     ((passes as f64 * seconds / took.max(1e-9)) as u64).max(1)
 }
 
-/// One measure: the seconds of `passes` passes alone, and of each of `threads` threads
-/// running them at once.
+/// One measure: the seconds of a run of the loop alone (the faster of one before and one
+/// after the threads), and of each of the threads running it at once.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Capacity {
     pub alone: f64,
@@ -60,15 +67,26 @@ impl Capacity {
     }
 }
 
-/// [`Capacity`] of `passes` passes on `threads` threads (at least one).
+/// [`Capacity`] of `passes` passes on `threads` threads (1 to [`MAX_THREADS`]), which wait
+/// for each other before they start their clocks.
 pub fn measure(threads: usize, passes: u64) -> Capacity {
-    let threads = threads.max(1);
-    let alone = loop_seconds(passes);
+    let threads = threads.clamp(1, MAX_THREADS);
+    let before = loop_seconds(passes);
+    let start = Barrier::new(threads);
     let together = std::thread::scope(|s| {
-        let handles: Vec<_> = (0..threads).map(|_| s.spawn(move || loop_seconds(passes))).collect();
+        let handles: Vec<_> = (0..threads)
+            .map(|_| {
+                let start = &start;
+                s.spawn(move || {
+                    start.wait();
+                    loop_seconds(passes)
+                })
+            })
+            .collect();
         handles.into_iter().map(|h| h.join().expect("a capacity thread panicked")).collect()
     });
-    Capacity { alone, together }
+    let after = loop_seconds(passes);
+    Capacity { alone: before.min(after), together }
 }
 
 /// The work of `threads` threads at once over one alone's, each running the loop for about
@@ -85,6 +103,7 @@ mod tests {
     fn the_measure_has_a_time_for_each_thread_and_a_ratio_from_them() {
         let c = measure(3, passes_for(0.002));
         assert_eq!(c.together.len(), 3);
+        assert_eq!(measure(0, 10).together.len(), 1, "no threads is one");
         assert!(c.alone > 0.0 && c.together.iter().all(|&t| t > 0.0), "{c:?}");
         let made = Capacity { alone: 1.0, together: vec![1.0, 2.0] };
         assert_eq!(made.work_over_one(), 1.0, "two threads, the slower at twice one's time: the work of one");

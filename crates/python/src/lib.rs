@@ -317,12 +317,14 @@ fn step_code() -> &'static str {
 /// Measures the machine, not the engine; the GIL is released meanwhile.
 #[pyfunction]
 #[pyo3(signature = (threads, seconds = 0.1))]
-fn processor_capacity(py: Python<'_>, threads: usize, seconds: f64) -> PyResult<f64> {
-    if threads < 1 {
-        return Err(ParameterError::new_err(format!("`threads` must be >= 1, got {threads}")));
-    }
-    if !(seconds.is_finite() && seconds > 0.0 && seconds <= 60.0) {
-        return Err(ParameterError::new_err(format!("`seconds` must be in (0, 60] s, got {seconds}")));
+fn processor_capacity(py: Python<'_>, threads: i64, seconds: f64) -> PyResult<f64> {
+    let most = powderdamp_engine::capacity::MAX_THREADS;
+    let threads = match usize::try_from(threads) {
+        Ok(t) if (1..=most).contains(&t) => t,
+        _ => return Err(ParameterError::new_err(format!("`threads` must be in 1..={most}, got {threads}"))),
+    };
+    if !(seconds.is_finite() && (1e-3..=60.0).contains(&seconds)) {
+        return Err(ParameterError::new_err(format!("`seconds` must be in [0.001, 60] s, got {seconds}")));
     }
     Ok(py.allow_threads(|| powderdamp_engine::capacity::work_over_one(threads, seconds)))
 }
