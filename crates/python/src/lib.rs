@@ -333,7 +333,6 @@ fn processor_capacity(py: Python<'_>, threads: i64, seconds: f64) -> PyResult<f6
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<System>()?;
     m.add_function(wrap_pyfunction!(pull_off_force, m)?)?;
-    m.add_function(wrap_pyfunction!(processor_capacity, m)?)?;
     m.add_function(wrap_pyfunction!(alpha_f, m)?)?;
     m.add_function(wrap_pyfunction!(jkr_contact_radius, m)?)?;
     m.add_function(wrap_pyfunction!(jkr_force, m)?)?;
@@ -345,6 +344,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(model_choices, m)?)?;
     m.add_function(wrap_pyfunction!(loss_mechanisms, m)?)?;
     m.add_function(wrap_pyfunction!(step_code, m)?)?;
+    m.add_function(wrap_pyfunction!(processor_capacity, m)?)?;
     m.add("ParameterError", m.py().get_type::<ParameterError>())?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;
     Ok(())
