@@ -720,7 +720,7 @@ impl PairReads<'_> {
 /// Forces and torques onto every particle from the pair results (buffers overwritten), one
 /// pass over the pairs ([`scatter_block`] of all particles).
 pub fn scatter(table: &PairTable, out: &mut Forces) {
-    scatter_block(table, &out.results, 0, &mut out.force, &mut out.torque);
+    scatter_block(table, &out.results, 0, &mut out.force, &mut out.torque, None);
 }
 
 /// Forces and torques onto the particles `first..first + force.len()` (one block; buffers
@@ -730,7 +730,9 @@ pub fn scatter(table: &PairTable, out: &mut Forces) {
 /// when both are in the block. Every particle so receives its pairs' terms in ascending pair
 /// order, as one pass over all the pairs adds them: the bits do not depend on the blocks, nor
 /// on the thread count. Each pair is read once, by the block of its first particle, and again
-/// only by the block of its second particle when that is another.
+/// only by the block of its second particle when that is another. `reaching`: the earlier
+/// blocks' pairs that reach this block, listed ([`crate::reaching`]); without it they are
+/// found here.
 #[inline(always)]
 pub fn scatter_block(
     table: &PairTable,
@@ -738,6 +740,7 @@ pub fn scatter_block(
     first: usize,
     force: &mut [[Vec3; MECHANISMS]],
     torque: &mut [Vec3],
+    reaching: Option<&[u32]>,
 ) {
     let end = first + force.len();
     // Torques at the forces' length: one index test covers both.
@@ -747,10 +750,17 @@ pub fn scatter_block(
     force.iter_mut().for_each(|f| *f = [vec3::ZERO; MECHANISMS]);
     torque.iter_mut().for_each(|t| *t = vec3::ZERO);
     // The earlier blocks' pairs that reach this block, for each particle in pair order (as
-    // its incidence list has them): found by a pass over the earlier pairs' keys while they are
-    // few for the block (the block's thread then reads only their keys and the results of
-    // the pairs that reach it), else through the particles' incidence lists.
-    if own.start <= 8 * force.len() {
+    // its incidence list has them): listed, else found by a pass over the earlier pairs' keys
+    // while they are few for the block (the block's thread then reads only their keys and the
+    // results of the pairs that reach it), else through the particles' incidence lists.
+    if let Some(list) = reaching {
+        for &k in list {
+            let (j, r) = (keys[k as usize][1] as usize, &results[k as usize]);
+            if r.active {
+                add_terms(r, true, &mut force[j - first], &mut torque[j - first]);
+            }
+        }
+    } else if own.start <= 8 * force.len() {
         for (key, r) in keys[..own.start].iter().zip(&results[..own.start]) {
             let j = key[1] as usize;
             if j >= first && j < end && r.active {

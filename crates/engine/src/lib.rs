@@ -32,6 +32,7 @@ pub mod neighbours;
 pub mod observe;
 pub mod order;
 pub mod pairs;
+pub mod reaching;
 pub mod particles;
 pub mod recording;
 #[cfg(target_arch = "x86_64")]

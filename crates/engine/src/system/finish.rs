@@ -19,6 +19,7 @@ use crate::integrator::{DriftRun, DriftSetup, GroupStep};
 use crate::isa;
 use crate::ledger::{Ledger, ParticleRun, StepSums, Working};
 use crate::pairs::PairTable;
+use crate::reaching::Reaching;
 use crate::particles::FREE;
 use crate::recording;
 use crate::timing::{Lap, Phase};
@@ -27,6 +28,8 @@ use crate::vec3::{self, Vec3};
 /// What every block of the end of a step reads.
 pub(super) struct FinishReads<'a> {
     pub table: &'a PairTable,
+    /// The earlier blocks' pairs that reach each block, listed for this table and placement.
+    pub reaching: &'a Reaching,
     pub results: &'a [PairResult],
     /// The forces of the step before (the ledger's trapezoids).
     pub prev: &'a Forces,
@@ -81,7 +84,8 @@ fn finish_block_in(r: &FinishReads, first: usize, part: FinishPart) {
     // rebuild flags are set for every chunk below).
     sums.0.fill(StepSums::default());
     gsums.0.fill([vec3::ZERO; 2]);
-    forces::scatter_block(r.table, r.results, first, force, torque);
+    let reaching = r.reaching.of_block(first, first + force.len());
+    forces::scatter_block(r.table, r.results, first, force, torque, reaching);
     let n_groups = r.n_groups;
     let group = &r.group[first..first + force.len()];
     let images = r.domain.images();
@@ -225,6 +229,7 @@ impl System {
         let prev_any = self.prev_forces.totals.any;
         let base = FinishReads {
             table: &self.pairs,
+            reaching: &self.reaching,
             results: &[],
             prev: &self.prev_forces,
             mass: &p.mass,

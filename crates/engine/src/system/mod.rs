@@ -144,6 +144,11 @@ pub struct System {
     /// none until the next build).
     #[serde(skip)]
     reach_skip: forces::ReachSkip,
+    /// The earlier blocks' pairs that reach each block of particles (for the scatter), made
+    /// for the table and placement of the step ([`System::balance`]; after a restore, made
+    /// again at the first step).
+    #[serde(skip)]
+    reaching: crate::reaching::Reaching,
     /// Scratch of the pair loop.
     #[serde(skip)]
     pair_work: forces::PairScratch,
@@ -321,6 +326,7 @@ impl System {
             moved2: vec![f64::INFINITY; n],
             rebuild_flags: Vec::new(),
             reach_skip: forces::ReachSkip::default(),
+            reaching: crate::reaching::Reaching::default(),
             pair_work: forces::PairScratch::default(),
             bin: Bin::new(config.groups.len()),
             reorders: 0,
@@ -502,6 +508,7 @@ impl System {
             let costs = self.forces.pair_costs();
             let shares = (self.load_shares.shares(0), self.load_shares.shares(1));
             self.partition.balance(threads, self.particles.len(), self.pairs.len(), costs, shares);
+            self.reaching.update(&self.pairs, (self.search.builds, self.reorders), self.particles.len(), &self.partition.particles);
         }
     }
 
