@@ -139,7 +139,9 @@ def _register_studies():
 @_friendly_errors
 def bench(packing, steps, threads, model, repeats, warm_up_time, as_json):
     """Time the reference shear cell (docs/performance.md): µs per step, particle-steps per
-    second, contacts per step, ns per contact and the split of the time by phase.
+    second, contacts per step, ns per contact and the split of the time by phase; on more than
+    one thread also each thread's work and the processors' capacity (the work the threads did
+    at once against one alone, before and after the runs; a warning where they shared a core).
 
     Each run starts from the packing without contact history, top wall at 0.1 m/s, dt = 2 ns.
     """
