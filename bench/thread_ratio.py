@@ -16,7 +16,11 @@ quartile and median µs per step and, per quad, the ratio of A's time to B's:
 in a loop of multiply-adds, before the first segment and after the last (`threads`, `before`,
 `after`; null when both counts are one). Near the thread count the processors are cores of
 their own; near 1 they share one core's arithmetic units, and the ratio is then the host's
-(docs/performance.md, "Twenty-second stop"), of which it warns on stderr.
+(docs/performance.md, "Twenty-second stop"), of which it warns on stderr; and
+`processor_round_trip`: the seconds a cache line took from one thread to another and back,
+before and after (`before`, `after`; null when both counts are one, or for a measure that
+completed no trip). Above 250 ns the host placed the processors far apart, which slows the
+step on several threads ("Twenty-third stop"); it warns of that too.
 """
 
 from __future__ import annotations
@@ -89,6 +93,7 @@ def main() -> None:
         s.run(a.warm_up, record_every=a.warm_up)
     many = max(a.threads)
     capacity = {"threads": many, "before": _core.processor_capacity(many)} if many > 1 else None
+    trip = {"before": _core.processor_round_trip()} if many > 1 else None
     times: dict[str, list[float]] = {"A": [], "B": []}
     for k in range(4 * a.quads):
         arm = QUAD[k % 4]
@@ -96,10 +101,10 @@ def main() -> None:
         t0 = time.perf_counter()
         s.run(a.segment, record_every=a.segment)
         times[arm].append((time.perf_counter() - t0) / a.segment * 1e6)
-    if capacity is not None:
+    if capacity is not None and trip is not None:
         capacity["after"] = _core.processor_capacity(many)
-    warning = benchmark.capacity_warning(capacity, many)
-    if warning is not None:
+        trip["after"] = _core.processor_round_trip()
+    for warning in benchmark.thread_warnings(capacity, trip, many):
         print(warning, file=sys.stderr)
     ratios = [(times["A"][2 * q] + times["A"][2 * q + 1]) / (times["B"][2 * q] + times["B"][2 * q + 1]) for q in range(a.quads)]
     keys = {arm: str(count[arm]) for arm in "AB"}
@@ -117,6 +122,7 @@ def main() -> None:
         "ratio_per_quad": ratios,
         "ratio_median": statistics.median(ratios),
         "processor_capacity": capacity,
+        "processor_round_trip": trip,
     }
     if a.json:
         json.dump(out, sys.stdout)
@@ -130,6 +136,8 @@ def main() -> None:
     print(f"A / B per quad: median {out['ratio_median']:.3f} (from {min(ratios):.3f} to {max(ratios):.3f})")
     if capacity is not None:
         print(f"processors: {many} threads at once did {capacity['before']:.2f} x the work of one before, {capacity['after']:.2f} x after")
+    if trip is not None:
+        print(f"processors: {benchmark.round_trip_text(trip)}")
 
 
 if __name__ == "__main__":

@@ -41,6 +41,10 @@ def test_bench_json_has_the_documented_keys_with_consistent_values():
     cap = d["processor_capacity"]
     assert set(cap) == {"before", "after"}
     assert all(math.isfinite(v) and v > 0.0 for v in cap.values()), cap
+    # And a cache line's round trip between two threads, s (None only where none completed).
+    trip = d["processor_round_trip"]
+    assert set(trip) == {"before", "after"}
+    assert all(v is None or (math.isfinite(v) and 0.0 < v < 0.02) for v in trip.values()), trip
 
 
 def test_bench_shows_each_threads_work_on_more_than_one_thread():
@@ -52,17 +56,25 @@ def test_bench_shows_each_threads_work_on_more_than_one_thread():
     assert "pair_forces" in line and "accumulation" in line and line.count(" / ") == 2
     line = next(l for l in r.stdout.splitlines() if l.startswith("processors: 2 threads at once did"))
     assert line.count(" x the work of one") == 1 and "before the runs" in line and "after" in line
+    line = next(l for l in r.stdout.splitlines() if l.startswith("processors: a cache line"))
+    assert "before the runs" in line and "after" in line
 
 
 def test_one_thread_has_no_processor_capacity_and_the_warning_needs_shared_units():
     r = benchmark.run_benchmark(benchmark.generated_packing(), "generated", steps=20, threads=1, repeats=1)
     assert r.processor_capacity is None and benchmark.capacity_warning(None, 1) is None
+    assert r.processor_round_trip is None and benchmark.thread_warnings(None, None, 1) == []
     # The warning's rule, on made-up capacities (no timing): under 0.75 x the thread count,
     # before or after.
     assert not benchmark.capacity_shared({"before": 1.9, "after": 1.6}, 2)
     assert benchmark.capacity_shared({"before": 1.9, "after": 1.02}, 2)
     assert benchmark.capacity_shared({"before": 1.02, "after": 1.9}, 2)
     assert not benchmark.capacity_shared({"before": 2.5, "after": 2.4}, 3)
+    # The round trip's: over 250 ns, or none completed, before or after.
+    assert not benchmark.round_trip_far({"before": 1e-7, "after": 2.4e-7})
+    assert benchmark.round_trip_far({"before": 1e-7, "after": 3.9e-7})
+    assert benchmark.round_trip_far({"before": 3.9e-7, "after": 1e-7})
+    assert benchmark.round_trip_far({"before": None, "after": 1e-7})
 
 
 @pytest.mark.parametrize("as_json", [False, True])
@@ -71,8 +83,10 @@ def test_bench_warns_where_the_threads_shared_arithmetic_units(monkeypatch, as_j
 
     from powderdamp import cli
 
-    # A machine whose two processors share one core's units, made up (no timing).
+    # A machine whose two processors share one core's units, made up (no timing), and pass a
+    # cache line between them as neighbours do.
     monkeypatch.setattr(_core, "processor_capacity", lambda threads, seconds=0.1: 1.0)
+    monkeypatch.setattr(_core, "processor_round_trip", lambda trips=20000: 1e-7)
     args = ["bench", "--steps", "20", "--repeats", "1", "--threads", "2"] + (["--json"] if as_json else [])
     r = CliRunner().invoke(cli.main, args)
     assert r.exit_code == 0, r.output
@@ -84,6 +98,40 @@ def test_bench_warns_where_the_threads_shared_arithmetic_units(monkeypatch, as_j
     monkeypatch.setattr(_core, "processor_capacity", lambda threads, seconds=0.1: 1.9)
     r = CliRunner().invoke(cli.main, args)
     assert r.exit_code == 0 and "warning" not in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("as_json", [False, True])
+def test_bench_warns_where_the_processors_were_far_apart(monkeypatch, as_json):
+    from click.testing import CliRunner
+
+    from powderdamp import cli
+
+    # Two cores of their own, far apart, made up (no timing).
+    monkeypatch.setattr(_core, "processor_capacity", lambda threads, seconds=0.1: 1.9)
+    monkeypatch.setattr(_core, "processor_round_trip", lambda trips=20000: 3.9e-7)
+    args = ["bench", "--steps", "20", "--repeats", "1", "--threads", "2"] + (["--json"] if as_json else [])
+    r = CliRunner().invoke(cli.main, args)
+    assert r.exit_code == 0, r.output
+    assert "warning: a cache line took over 250 ns" in r.stderr and "390 ns, 390 ns" in r.stderr
+    assert "shared arithmetic units" not in r.stderr
+    if as_json:
+        assert json.loads(r.stdout)["processor_round_trip"] == {"before": 3.9e-7, "after": 3.9e-7}
+    else:
+        assert "a cache line from one thread to another and back took 390 ns before the runs, 390 ns after" in r.stdout
+    monkeypatch.setattr(_core, "processor_round_trip", lambda trips=20000: None)
+    r = CliRunner().invoke(cli.main, args)
+    assert r.exit_code == 0 and "none completed, none completed" in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize("trips", [0, -1, 10**7 + 1])
+def test_processor_round_trip_refuses_what_it_cannot_measure(trips):
+    with pytest.raises(_core.ParameterError):
+        _core.processor_round_trip(trips)
+
+
+def test_processor_round_trip_is_a_short_positive_time():
+    t = _core.processor_round_trip(100)
+    assert t is None or (math.isfinite(t) and 0.0 < t < 0.02)
 
 
 @pytest.mark.parametrize("threads, seconds", [(0, 0.1), (-1, 0.1), (10**6, 0.1), (2, 0.0), (2, 1e-300), (2, float("nan")), (2, 61.0)])
@@ -283,10 +331,12 @@ def test_thread_ratio_times_one_run_in_quads_and_reports_each_count():
     text = subprocess.run([*script, "--threads", "2,2", "--segment", "10", "--quads", "1", "--warm-up", "5"],
                           capture_output=True, text=True, check=True).stdout
     assert "2 (A) thread(s): fastest" in text and "A / B per quad: median" in text
-    assert "processors: 2 threads at once did" in text
+    assert "processors: 2 threads at once did" in text and "processors: a cache line" in text
+    trip = out["processor_round_trip"]
+    assert set(trip) == {"before", "after"} and all(v is None or v > 0.0 for v in trip.values()), trip
     r = subprocess.run([*script, "--threads", "1,1", "--segment", "10", "--quads", "1", "--warm-up", "0", "--json"],
                        capture_output=True, text=True, check=True)
-    assert json.loads(r.stdout)["processor_capacity"] is None
+    assert json.loads(r.stdout)["processor_capacity"] is None and json.loads(r.stdout)["processor_round_trip"] is None
     junk = Path(__file__).resolve().parent / "test_bench.py"
     for bad in (["--threads", "0,2"], ["--threads", "1"], ["--segment", "0"], ["--warm-up", "-1"], ["--packing", str(junk)]):
         r = subprocess.run([*script, *bad], capture_output=True, text=True)

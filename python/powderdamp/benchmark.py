@@ -178,7 +178,12 @@ class BenchResult:
     against one alone in a loop of multiply-adds just before and just after the runs
     (``before``, ``after``): near ``threads`` where the processors are cores of their own, near
     1 where they share one core's arithmetic units and no thread count can run the step much
-    faster (docs/performance.md, "Twenty-second stop"); None on one thread."""
+    faster (docs/performance.md, "Twenty-second stop"); None on one thread.
+    ``processor_round_trip`` (more than one thread) the seconds a cache line took from one
+    thread to another and back, just before and just after the runs (``before``, ``after``;
+    None where no trip completed): about 1e-7 s between neighbouring cores, several times
+    that where the host placed the processors far apart, which slows the step on several
+    threads (docs/performance.md, "Twenty-third stop"); None on one thread."""
 
     us_per_step: float
     particle_steps_per_second: float
@@ -197,6 +202,7 @@ class BenchResult:
     thread_us_per_step: dict = field(default_factory=dict)
     step_code: str = ""
     processor_capacity: dict | None = None
+    processor_round_trip: dict | None = None
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
@@ -229,6 +235,7 @@ def run_benchmark(
         warmed.set_threads(threads)
         warmed.run(warm_up_steps, record_every=warm_up_steps)
     capacity = {"before": _core.processor_capacity(threads)} if threads > 1 else None
+    trip = {"before": _core.processor_round_trip()} if threads > 1 else None
     per_step, contacts, splits, worked = [], [], [], []
     for _ in range(repeats):
         if warmed is None:
@@ -246,8 +253,9 @@ def run_benchmark(
         total = sum(times.values())
         splits.append({k: v / total for k, v in times.items()})
         worked.append({k: [t / steps * 1e6 for t in ts] for k, ts in s._inner.thread_times().items()})
-    if capacity is not None:
+    if capacity is not None and trip is not None:
         capacity["after"] = _core.processor_capacity(threads)
+        trip["after"] = _core.processor_round_trip()
     us = statistics.median(per_step) * 1e6
     c = statistics.median(contacts)
     return BenchResult(
@@ -268,6 +276,7 @@ def run_benchmark(
         thread_us_per_step={k: [statistics.median(w[k][t] for w in worked) for t in range(len(worked[0][k]))] for k in worked[0]},
         step_code=_core.step_code(),
         processor_capacity=capacity,
+        processor_round_trip=trip,
     )
 
 
@@ -292,3 +301,35 @@ def capacity_warning(capacity: dict | None, threads: int) -> str | None:
     return (f"warning: the {threads} threads shared arithmetic units (under {SHARED_CAPACITY:g} x {threads} the work of one "
             "in a multiply-add loop): more threads cannot run the step much faster here, so the thread figures are the "
             "host's (docs/performance.md, Twenty-second stop)")
+
+
+FAR_ROUND_TRIP = 250e-9
+"""A ``processor_round_trip`` above this (s): the host placed the processors far apart
+(neighbouring cores pass a cache line there and back in about 1e-7 s), and the benchmark warns
+that its thread figures are the host's."""
+
+
+def round_trip_far(trip: dict | None) -> bool:
+    """Whether a ``processor_round_trip`` measure (``before``, ``after``) took longer than
+    :data:`FAR_ROUND_TRIP`, or completed no trip, before or after a run."""
+    if trip is None:
+        return False
+    return any(t is None or t > FAR_ROUND_TRIP for t in (trip["before"], trip["after"]))
+
+
+def thread_warnings(capacity: dict | None, trip: dict | None, threads: int) -> list[str]:
+    """The warnings for a run on ``threads`` threads whose processors shared arithmetic units
+    or were far apart (each says the thread figures are the host's)."""
+    out = [w for w in [capacity_warning(capacity, threads)] if w is not None]
+    if round_trip_far(trip):
+        took = ", ".join("none completed" if t is None else f"{t * 1e9:.0f} ns" for t in (trip["before"], trip["after"]))
+        out.append(f"warning: a cache line took over {FAR_ROUND_TRIP * 1e9:.0f} ns from one thread to another and back "
+                   f"(before, after the runs: {took}): the host placed the processors far apart (or the threads took turns on one), which slows the step "
+                   "on several threads, so the thread figures are the host's (docs/performance.md, Twenty-third stop)")
+    return out
+
+
+def round_trip_text(trip: dict) -> str:
+    """A ``processor_round_trip`` measure in words."""
+    ns = ["none completed" if t is None else f"{t * 1e9:.0f} ns" for t in (trip["before"], trip["after"])]
+    return f"a cache line from one thread to another and back took {ns[0]} before the runs, {ns[1]} after"

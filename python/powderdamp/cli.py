@@ -140,8 +140,10 @@ def _register_studies():
 def bench(packing, steps, threads, model, repeats, warm_up_time, as_json):
     """Time the reference shear cell (docs/performance.md): µs per step, particle-steps per
     second, contacts per step, ns per contact and the split of the time by phase; on more than
-    one thread also each thread's work and the processors' capacity (the work the threads did
-    at once against one alone, before and after the runs; a warning where they shared a core).
+    one thread also each thread's work, the processors' capacity (the work the threads did at
+    once against one alone, before and after the runs; a warning where they shared a core) and
+    the time a cache line took from one thread to another and back (a warning above 250 ns,
+    where the host placed them far apart).
 
     Each run starts from the packing without contact history, top wall at 0.1 m/s, dt = 2 ns.
     """
@@ -156,8 +158,7 @@ def bench(packing, steps, threads, model, repeats, warm_up_time, as_json):
     if warm_up_time > 0 and not as_json:
         click.echo(f"shearing for {warm_up_time:g} s first (untimed)...", err=True)
     r = benchmark.run_benchmark(pk, label, steps=steps, threads=threads, model=model, repeats=repeats, warm_up_time=warm_up_time)
-    warning = benchmark.capacity_warning(r.processor_capacity, threads)
-    if warning is not None:
+    for warning in benchmark.thread_warnings(r.processor_capacity, r.processor_round_trip, threads):
         click.echo(warning, err=True)
     if as_json:
         click.echo(to_json(r.to_dict()))
@@ -173,6 +174,8 @@ def bench(packing, steps, threads, model, repeats, warm_up_time, as_json):
     if r.processor_capacity is not None:
         cap = r.processor_capacity
         click.echo(f"processors: {threads} threads at once did {cap['before']:.2f} x the work of one before the runs, {cap['after']:.2f} x after")
+    if r.processor_round_trip is not None:
+        click.echo(f"processors: {benchmark.round_trip_text(r.processor_round_trip)}")
 
 
 @main.command("run")

@@ -10,10 +10,20 @@
 //! `threads` on separate cores, near 1 where they share one. (A lone run slowed by something
 //! else on its core would make the ratio too large and hide a sharing; the faster of two is
 //! less likely slowed.) It measures the machine, not the engine; it changes nothing of a run.
+//!
+//! Processors with arithmetic units of their own may still be far apart: the host may place
+//! them on two core complexes or sockets, where a cache line written by one takes several
+//! times longer to reach the other. The two-thread step hands cache lines between the threads
+//! at every step (the particles and pairs at the blocks' interfaces, the job's parts), so it
+//! slows with that time: 27 µs a step at a 100 ns round trip, 52 µs at 390 ns, in minutes
+//! when [`work_over_one`] was 1.9–2.0 both times (docs/performance.md, "Twenty-third stop").
+//! [`round_trip`] measures it: two threads pass a count back and forth through two cache
+//! lines, each spinning until it sees the other's write.
 
 use std::hint::black_box;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Barrier;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 /// Independent accumulators: twelve chains of two lanes, enough for the loop to be bound by
 /// the units' throughput rather than by one chain's latency, and few enough to stay in the
@@ -95,9 +105,91 @@ pub fn work_over_one(threads: usize, seconds: f64) -> f64 {
     measure(threads, passes_for(seconds)).work_over_one()
 }
 
+/// A counter on a cache line of its own (the line [`round_trip`] passes).
+#[repr(align(128))]
+struct Line(AtomicU64);
+
+/// Spins before a waiting thread of [`round_trip`] also yields (so that two threads on one
+/// processor still make progress, if slowly).
+const SPINS_BEFORE_YIELD: u32 = 1 << 14;
+
+/// Wait until `line` holds `value` or `deadline` passes; whether it does.
+fn wait_for(line: &Line, value: u64, deadline: Instant) -> bool {
+    let mut spins = 0u32;
+    while line.0.load(Ordering::Acquire) != value {
+        if spins < SPINS_BEFORE_YIELD {
+            spins += 1;
+            std::hint::spin_loop();
+        } else {
+            if Instant::now() > deadline {
+                return false;
+            }
+            std::thread::yield_now();
+        }
+    }
+    true
+}
+
+/// One batch of [`round_trip`]: the seconds a round trip took over up to `trips` trips, ended
+/// at `limit` (None: not one trip completed in time).
+fn trip_batch(trips: u64, limit: Duration) -> Option<f64> {
+    let (there, back) = (Line(AtomicU64::new(0)), Line(AtomicU64::new(0)));
+    let start = Barrier::new(2);
+    std::thread::scope(|s| {
+        s.spawn(|| {
+            start.wait();
+            let deadline = Instant::now() + limit;
+            for k in 1..=trips {
+                if !wait_for(&there, k, deadline) {
+                    break;
+                }
+                back.0.store(k, Ordering::Release);
+            }
+        });
+        start.wait();
+        let t0 = Instant::now();
+        let deadline = t0 + limit;
+        let mut done = 0;
+        for k in 1..=trips {
+            there.0.store(k, Ordering::Release);
+            if !wait_for(&back, k, deadline) {
+                break;
+            }
+            done = k;
+        }
+        let took = t0.elapsed().as_secs_f64();
+        // Release the other thread if it still waits (a trip cut short).
+        there.0.store(u64::MAX, Ordering::Release);
+        (done > 0).then(|| took / done as f64)
+    })
+}
+
+/// Batches of [`round_trip`].
+const TRIP_BATCHES: usize = 7;
+
+/// The time a cache line takes from one thread to another and back, s: the median over
+/// seven batches of `trips` trips each (each batch cut at 20 ms, so that two threads on one
+/// processor, which pass the line only when the scheduler switches them, return soon). None
+/// when no batch completed a trip.
+pub fn round_trip(trips: u64) -> Option<f64> {
+    let trips = trips.max(1);
+    let mut each: Vec<f64> = (0..TRIP_BATCHES).filter_map(|_| trip_batch(trips, Duration::from_millis(20))).collect();
+    if each.is_empty() {
+        return None;
+    }
+    each.sort_by(f64::total_cmp);
+    Some(each[each.len() / 2])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_round_trip_is_a_positive_time_under_the_batch_limit() {
+        let t = round_trip(200).expect("two threads pass a line at least once in 20 ms");
+        assert!(t > 0.0 && t < 0.02, "{t}");
+    }
 
     #[test]
     fn the_measure_has_a_time_for_each_thread_and_a_ratio_from_them() {

@@ -329,6 +329,22 @@ fn processor_capacity(py: Python<'_>, threads: i64, seconds: f64) -> PyResult<f6
     Ok(py.allow_threads(|| powderdamp_engine::capacity::work_over_one(threads, seconds)))
 }
 
+/// The time a cache line takes from one thread to another and back, s: the median of seven
+/// batches of `trips` round trips (`powderdamp_engine::capacity::round_trip`); None when no
+/// batch completed one. About 0.1 µs between neighbouring cores; several times that between
+/// processors far apart, which slows every step on two threads. Measures the machine, not
+/// the engine; the GIL is released meanwhile.
+#[pyfunction]
+#[pyo3(signature = (trips = 20_000))]
+fn processor_round_trip(py: Python<'_>, trips: i64) -> PyResult<Option<f64>> {
+    const MOST: u64 = 10_000_000;
+    let trips = match u64::try_from(trips) {
+        Ok(t) if (1..=MOST).contains(&t) => t,
+        _ => return Err(ParameterError::new_err(format!("`trips` must be in 1..={MOST}, got {trips}"))),
+    };
+    Ok(py.allow_threads(|| powderdamp_engine::capacity::round_trip(trips)))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<System>()?;
@@ -345,6 +361,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(loss_mechanisms, m)?)?;
     m.add_function(wrap_pyfunction!(step_code, m)?)?;
     m.add_function(wrap_pyfunction!(processor_capacity, m)?)?;
+    m.add_function(wrap_pyfunction!(processor_round_trip, m)?)?;
     m.add("ParameterError", m.py().get_type::<ParameterError>())?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;
     Ok(())
