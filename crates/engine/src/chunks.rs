@@ -216,14 +216,24 @@ where
     }
     Team::current(|team| {
         let team = team.expect("parallel() checked that a team runs");
-        // Each block is locked once, by the one thread that runs it.
-        let parts = block_parts(data, len, chunk, ends, team.threads());
-        team.run(&|b| {
-            if let Some((first, data)) = take_part(&parts, b) {
-                timed(b, first, data);
-            }
-        });
+        if team.threads() <= 2 {
+            run_blocks::<S, 2>(team, data, (len, chunk, ends), &timed);
+        } else {
+            run_blocks::<S, FEW_BLOCKS>(team, data, (len, chunk, ends), &timed);
+        }
     })
+}
+
+/// [`for_blocks_timed`]'s hand-over to `team`, with room for `N` blocks' parts ([`PerBlock`]).
+#[inline(never)]
+fn run_blocks<S: Split, const N: usize>(team: &Team, data: S, (len, chunk, ends): (usize, usize, &[usize]), timed: &(dyn Fn(usize, usize, S) + Sync)) {
+    // Each block is locked once, by the one thread that runs it.
+    let parts = block_parts::<S, N>(data, len, chunk, ends, team.threads());
+    team.run(&|b| {
+        if let Some((first, data)) = take_part(&parts, b) {
+            timed(b, first, data);
+        }
+    });
 }
 
 /// One phase of [`for_blocks_then`]: its data, its number of items, chunk size, the end chunk
@@ -268,30 +278,47 @@ where
     }
     Team::current(|team| {
         let team = team.expect("parallel_both() checked that a team runs");
-        let parts_a = block_parts(a.data, a.len, a.chunk, a.ends, team.threads());
-        let parts_b = block_parts(b.data, b.len, b.chunk, b.ends, team.threads());
-        let results = PerBlock::new(team.threads(), |_| Slot(Mutex::new(R::default())));
-        let passed = Mutex::new(None);
-        let first = |block: usize| {
-            if let Some((first, data)) = take_part(&parts_a, block) {
-                let r = booked(a.clock, a.tally, block, || fa(first, data));
-                *results[block].0.lock().unwrap_or_else(|e| e.into_inner()) = r;
-            }
-        };
-        let second = |block: usize| {
-            if stamp {
-                let now = Instant::now();
-                let mut first_pass = passed.lock().unwrap_or_else(|e| e.into_inner());
-                *first_pass = Some(first_pass.map_or(now, |at: Instant| at.min(now)));
-            }
-            if let Some((first, data)) = take_part(&parts_b, block) {
-                let all = results.iter().fold(R::default(), |r, s| combine(r, *s.0.lock().unwrap_or_else(|e| e.into_inner())));
-                booked(b.clock, b.tally, block, || fb(first, data, all));
-            }
-        };
-        team.run_two(&first, &second);
-        passed.into_inner().unwrap_or_else(|e| e.into_inner())
+        if team.threads() <= 2 {
+            hand_over::<A, B, R, FA, FB, 2>(team, a, b, stamp, combine, fa, fb)
+        } else {
+            hand_over::<A, B, R, FA, FB, FEW_BLOCKS>(team, a, b, stamp, combine, fa, fb)
+        }
     })
+}
+
+/// [`for_blocks_then`]'s hand-over to `team`, with room for `N` blocks' parts ([`PerBlock`]).
+#[inline(never)]
+fn hand_over<A, B, R, FA, FB, const N: usize>(team: &Team, a: PhaseBlocks<A>, b: PhaseBlocks<B>, stamp: bool, combine: fn(R, R) -> R, fa: FA, fb: FB) -> Option<Instant>
+where
+    A: Split,
+    B: Split,
+    R: Copy + Default + Send,
+    FA: Fn(usize, A) -> R + Sync,
+    FB: Fn(usize, B, R) + Sync,
+{
+    let parts_a = block_parts::<A, N>(a.data, a.len, a.chunk, a.ends, team.threads());
+    let parts_b = block_parts::<B, N>(b.data, b.len, b.chunk, b.ends, team.threads());
+    let results = PerBlock::<_, N>::new(team.threads(), |_| Slot(Mutex::new(R::default())));
+    let passed = Mutex::new(None);
+    let first = |block: usize| {
+        if let Some((first, data)) = take_part(&parts_a, block) {
+            let r = booked(a.clock, a.tally, block, || fa(first, data));
+            *results[block].0.lock().unwrap_or_else(|e| e.into_inner()) = r;
+        }
+    };
+    let second = |block: usize| {
+        if stamp {
+            let now = Instant::now();
+            let mut first_pass = passed.lock().unwrap_or_else(|e| e.into_inner());
+            *first_pass = Some(first_pass.map_or(now, |at: Instant| at.min(now)));
+        }
+        if let Some((first, data)) = take_part(&parts_b, block) {
+            let all = results.iter().fold(R::default(), |r, s| combine(r, *s.0.lock().unwrap_or_else(|e| e.into_inner())));
+            booked(b.clock, b.tally, block, || fb(first, data, all));
+        }
+    };
+    team.run_two(&first, &second);
+    passed.into_inner().unwrap_or_else(|e| e.into_inner())
 }
 
 /// `work()`, its time booked to block `block` of `clock` and of `tally`, where there are.
@@ -313,21 +340,28 @@ fn booked<T>(clock: Option<&BlockClock>, tally: Option<&BlockClock>, block: usiz
 #[repr(align(128))]
 struct Slot<R>(Mutex<R>);
 
-/// Blocks up to which [`PerBlock`] keeps its items on the stack.
+/// Blocks up to which the hand-overs of more than two threads keep their [`PerBlock`] items on
+/// the stack.
 const FEW_BLOCKS: usize = 8;
 
-/// One item per block, made for one hand-over to the threads: on the stack for up to
-/// [`FEW_BLOCKS`] blocks (so that a step allocates nothing), in a vector for more.
-enum PerBlock<T> {
-    Few([T; FEW_BLOCKS], usize),
+/// One item per block, made for one hand-over to the threads: on the stack for up to `N`
+/// blocks (so that a step allocates nothing), in a vector for more. The hand-overs take `N` =
+/// 2 for two threads and [`FEW_BLOCKS`] for more, each in a function of its own, so that two
+/// threads make, move and keep two places of each phase's parts, not eight: the serial part
+/// of a two-thread step before the pairs (0.9–1.0 µs, of which the main thread's cutting of the
+/// data into the parts was most) 0.1–0.2 µs shorter, the one-Γ step 0.3–0.5 µs shorter
+/// (docs/performance.md, "Twenty-third stop").
+enum PerBlock<T, const N: usize> {
+    Few([T; N], usize),
     Many(Vec<T>),
 }
 
-impl<T> PerBlock<T> {
+impl<T, const N: usize> PerBlock<T, N> {
     /// `make(b)` for the blocks `b` in `0..n`, in order (and, on the stack, for the unused
-    /// places up to [`FEW_BLOCKS`] after them).
+    /// places up to `N` after them).
+    #[inline(always)]
     fn new(n: usize, make: impl FnMut(usize) -> T) -> Self {
-        if n <= FEW_BLOCKS {
+        if n <= N {
             PerBlock::Few(std::array::from_fn(make), n)
         } else {
             PerBlock::Many((0..n).map(make).collect())
@@ -335,8 +369,9 @@ impl<T> PerBlock<T> {
     }
 }
 
-impl<T> std::ops::Deref for PerBlock<T> {
+impl<T, const N: usize> std::ops::Deref for PerBlock<T, N> {
     type Target = [T];
+    #[inline(always)]
     fn deref(&self) -> &[T] {
         match self {
             PerBlock::Few(items, n) => &items[..*n],
@@ -345,12 +380,13 @@ impl<T> std::ops::Deref for PerBlock<T> {
     }
 }
 
-/// A block's part of the data: its first item and its items, taken once by its thread.
-type BlockPart<S> = Mutex<Option<(usize, S)>>;
+/// A block's part of the data: its first item and its items, taken once by its thread, on
+/// cache lines of its own (the threads take their parts at the same time).
+type BlockPart<S> = Slot<Option<(usize, S)>>;
 
 /// `data` cut into one part per block (`ends` as for [`for_blocks`]; equal blocks when it does
 /// not fit), each with its first item, to be taken once by the block's thread.
-fn block_parts<S: Split>(data: S, len: usize, chunk: usize, ends: &[usize], threads: usize) -> PerBlock<BlockPart<S>> {
+fn block_parts<S: Split, const N: usize>(data: S, len: usize, chunk: usize, ends: &[usize], threads: usize) -> PerBlock<BlockPart<S>, N> {
     let n = len.div_ceil(chunk);
     let equal: Vec<usize>;
     let ends = if ends.len() == threads && ends.last() == Some(&n) {
@@ -363,19 +399,19 @@ fn block_parts<S: Split>(data: S, len: usize, chunk: usize, ends: &[usize], thre
     let mut first = 0;
     PerBlock::new(ends.len(), |b| {
         let (Some(data), Some(&end_chunk)) = (rest.take(), ends.get(b)) else {
-            return Mutex::new(None);
+            return Slot(Mutex::new(None));
         };
         let end = (end_chunk * chunk).clamp(first, len);
         let (head, tail) = data.split_at(end - first);
-        let part = Mutex::new(Some((first, head)));
+        let part = Slot(Mutex::new(Some((first, head))));
         (rest, first) = (Some(tail), end);
         part
     })
 }
 
 /// Block `b`'s part, once.
-fn take_part<S>(parts: &[Mutex<Option<(usize, S)>>], b: usize) -> Option<(usize, S)> {
-    parts.get(b).and_then(|m| m.lock().unwrap_or_else(|e| e.into_inner()).take())
+fn take_part<S>(parts: &[BlockPart<S>], b: usize) -> Option<(usize, S)> {
+    parts.get(b).and_then(|m| m.0.lock().unwrap_or_else(|e| e.into_inner()).take())
 }
 
 /// End chunk of each of `blocks` blocks over `n` chunks: equal counts, or equal sums of
