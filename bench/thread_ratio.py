@@ -20,7 +20,8 @@ their own; near 1 they share one core's arithmetic units, and the ratio is then 
 `processor_round_trip`: the seconds a cache line took from one thread to another and back,
 before and after (`before`, `after`; null when both counts are one, or for a measure that
 completed no trip). Above 250 ns the host placed the processors far apart, which slows the
-step on several threads ("Twenty-third stop"); it warns of that too.
+step on several threads ("Twenty-third stop"); it warns of that too, and where no trip
+completed.
 """
 
 from __future__ import annotations

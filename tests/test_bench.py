@@ -72,9 +72,11 @@ def test_one_thread_has_no_processor_capacity_and_the_warning_needs_shared_units
     assert not benchmark.capacity_shared({"before": 2.5, "after": 2.4}, 3)
     # The round trip's: over 250 ns, or none completed, before or after.
     assert not benchmark.round_trip_far({"before": 1e-7, "after": 2.4e-7})
-    assert benchmark.round_trip_far({"before": 1e-7, "after": 3.9e-7})
+    assert not benchmark.round_trip_far({"before": 2.5e-7, "after": 2.5e-7})
+    assert benchmark.round_trip_far({"before": 1e-7, "after": 2.6e-7})
     assert benchmark.round_trip_far({"before": 3.9e-7, "after": 1e-7})
     assert benchmark.round_trip_far({"before": None, "after": 1e-7})
+    assert benchmark.round_trip_far({"before": 1e-7, "after": None})
 
 
 @pytest.mark.parametrize("as_json", [False, True])
@@ -121,6 +123,11 @@ def test_bench_warns_where_the_processors_were_far_apart(monkeypatch, as_json):
     monkeypatch.setattr(_core, "processor_round_trip", lambda trips=20000: None)
     r = CliRunner().invoke(cli.main, args)
     assert r.exit_code == 0 and "none completed, none completed" in r.stderr, r.stderr
+    # Near before the runs, far after: the warning, with both measures in their order.
+    measures = iter([1e-7, 2.6e-7])
+    monkeypatch.setattr(_core, "processor_round_trip", lambda trips=20000: next(measures))
+    r = CliRunner().invoke(cli.main, args)
+    assert r.exit_code == 0 and "(before, after the runs: 100 ns, 260 ns)" in r.stderr, r.stderr
 
 
 @pytest.mark.parametrize("trips", [0, -1, 10**7 + 1])

@@ -143,7 +143,7 @@ def bench(packing, steps, threads, model, repeats, warm_up_time, as_json):
     one thread also each thread's work, the processors' capacity (the work the threads did at
     once against one alone, before and after the runs; a warning where they shared a core) and
     the time a cache line took from one thread to another and back (a warning above 250 ns,
-    where the host placed them far apart).
+    where the host placed them far apart, or where no trip completed).
 
     Each run starts from the packing without contact history, top wall at 0.1 m/s, dt = 2 ns.
     """

@@ -21,7 +21,7 @@
 //! lines, each spinning until it sees the other's write.
 
 use std::hint::black_box;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::Barrier;
 use std::time::{Duration, Instant};
 
@@ -113,67 +113,89 @@ struct Line(AtomicU64);
 /// processor still make progress, if slowly).
 const SPINS_BEFORE_YIELD: u32 = 1 << 14;
 
-/// Wait until `line` holds `value` or `deadline` passes; whether it does.
-fn wait_for(line: &Line, value: u64, deadline: Instant) -> bool {
+/// Trips between two looks at the clock of a batch of [`round_trip`].
+const TRIPS_BETWEEN_LOOKS: u64 = 256;
+
+/// Wait until `line` holds `value`: whether the wait had to yield (`Some`), or `None` when
+/// `stop` is set or `deadline` passes first (the clock is read only once the wait has spun
+/// for a while).
+fn wait_for(line: &Line, value: u64, stop: &AtomicBool, deadline: Instant) -> Option<bool> {
     let mut spins = 0u32;
     while line.0.load(Ordering::Acquire) != value {
+        if stop.load(Ordering::Relaxed) {
+            return None;
+        }
         if spins < SPINS_BEFORE_YIELD {
             spins += 1;
             std::hint::spin_loop();
         } else {
             if Instant::now() > deadline {
-                return false;
+                return None;
             }
             std::thread::yield_now();
         }
     }
-    true
+    Some(spins >= SPINS_BEFORE_YIELD)
 }
 
-/// One batch of [`round_trip`]: the seconds a round trip took over up to `trips` trips, ended
-/// at `limit` (None: not one trip completed in time).
-fn trip_batch(trips: u64, limit: Duration) -> Option<f64> {
+/// One batch of [`round_trip`]: the seconds a round trip took over the trips completed, up to
+/// `trips`, within `limit`, and how many trips that time covers; None when not one trip
+/// completed in time. The clock is read every
+/// [`TRIPS_BETWEEN_LOOKS`] trips and after each trip whose wait had to yield (a trip of many
+/// microseconds), and the time is that of the trips up to the last reading. A first trip,
+/// untimed and allowed `limit` and a second, lets the other thread wake from the barrier.
+fn trip_batch(trips: u64, limit: Duration) -> Option<(f64, u64)> {
     let (there, back) = (Line(AtomicU64::new(0)), Line(AtomicU64::new(0)));
+    let stop = AtomicBool::new(false);
     let start = Barrier::new(2);
     std::thread::scope(|s| {
         s.spawn(|| {
             start.wait();
-            let deadline = Instant::now() + limit;
-            for k in 1..=trips {
-                if !wait_for(&there, k, deadline) {
+            // Stopped by `stop`; the deadline is a net only.
+            let deadline = Instant::now() + limit + Duration::from_secs(1);
+            for k in 1..=trips.saturating_add(1) {
+                if wait_for(&there, k, &stop, deadline).is_none() {
                     break;
                 }
                 back.0.store(k, Ordering::Release);
             }
         });
         start.wait();
+        // A first trip, untimed: the other thread may still be waking from the barrier.
+        there.0.store(1, Ordering::Release);
+        let first = wait_for(&back, 1, &stop, Instant::now() + limit + Duration::from_secs(1));
         let t0 = Instant::now();
         let deadline = t0 + limit;
-        let mut done = 0;
-        for k in 1..=trips {
-            there.0.store(k, Ordering::Release);
-            if !wait_for(&back, k, deadline) {
-                break;
+        // The trips timed so far, and when the last of them ended.
+        let (mut timed, mut last) = (0, t0);
+        if first.is_some() {
+            for k in 1..=trips {
+                there.0.store(k + 1, Ordering::Release);
+                let Some(slow) = wait_for(&back, k + 1, &stop, deadline) else { break };
+                if slow || k % TRIPS_BETWEEN_LOOKS == 0 || k == trips {
+                    (timed, last) = (k, Instant::now());
+                    if last > deadline {
+                        break;
+                    }
+                }
             }
-            done = k;
         }
-        let took = t0.elapsed().as_secs_f64();
-        // Release the other thread if it still waits (a trip cut short).
-        there.0.store(u64::MAX, Ordering::Release);
-        (done > 0).then(|| took / done as f64)
+        // The other thread stops waiting, wherever it is.
+        stop.store(true, Ordering::Relaxed);
+        (timed > 0).then(|| ((last - t0).as_secs_f64() / timed as f64, timed))
     })
 }
 
 /// Batches of [`round_trip`].
 const TRIP_BATCHES: usize = 7;
 
-/// The time a cache line takes from one thread to another and back, s: the median over
-/// seven batches of `trips` trips each (each batch cut at 20 ms, so that two threads on one
-/// processor, which pass the line only when the scheduler switches them, return soon). None
-/// when no batch completed a trip.
+/// The time a cache line takes from one thread to another and back, s: the median over the
+/// batches (seven, of up to `trips` trips each) that completed one, each batch cut at about
+/// 20 ms (so that a measure takes at most ~0.15 s, also where two threads on one processor
+/// pass the line only when the scheduler switches them). None when no batch completed a trip.
 pub fn round_trip(trips: u64) -> Option<f64> {
     let trips = trips.max(1);
-    let mut each: Vec<f64> = (0..TRIP_BATCHES).filter_map(|_| trip_batch(trips, Duration::from_millis(20))).collect();
+    let mut each: Vec<f64> = (0..TRIP_BATCHES).filter_map(|_| trip_batch(trips, Duration::from_millis(20)).map(|(t, _)| t)).collect();
     if each.is_empty() {
         return None;
     }
@@ -185,14 +207,37 @@ pub fn round_trip(trips: u64) -> Option<f64> {
 mod tests {
     use super::*;
 
+    /// Held by each test of this module, so that their threads do not compete with each other
+    /// for the processors.
+    static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
+    fn alone() -> std::sync::MutexGuard<'static, ()> {
+        ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
     #[test]
     fn a_round_trip_is_a_positive_time_under_the_batch_limit() {
+        let _alone = alone();
         let t = round_trip(200).expect("two threads pass a line at least once in 20 ms");
         assert!(t > 0.0 && t < 0.02, "{t}");
     }
 
     #[test]
+    fn a_batch_of_endless_trips_ends_at_its_first_look_past_the_limit() {
+        let _alone = alone();
+        // With no time allowed, the batch stops at the first reading of the clock: after
+        // TRIPS_BETWEEN_LOOKS trips, or sooner after a trip whose wait had to yield. (A batch
+        // whose wait passes the limit before a reading times nothing: tried again, since the
+        // other tests' threads compete for the processors.)
+        let made = (0..50).find_map(|_| trip_batch(u64::MAX, Duration::ZERO));
+        let (t, timed) = made.expect("a batch timed some trips in fifty");
+        assert!((1..=TRIPS_BETWEEN_LOOKS).contains(&timed), "{timed} trips");
+        assert!(t > 0.0 && t.is_finite(), "{t}");
+    }
+
+    #[test]
     fn the_measure_has_a_time_for_each_thread_and_a_ratio_from_them() {
+        let _alone = alone();
         let c = measure(3, passes_for(0.002));
         assert_eq!(c.together.len(), 3);
         assert_eq!(measure(0, 10).together.len(), 1, "no threads is one");

@@ -347,10 +347,10 @@ const FEW_BLOCKS: usize = 8;
 /// One item per block, made for one hand-over to the threads: on the stack for up to `N`
 /// blocks (so that a step allocates nothing), in a vector for more. The hand-overs take `N` =
 /// 2 for two threads and [`FEW_BLOCKS`] for more, each in a function of its own, so that two
-/// threads make, move and keep two places of each phase's parts, not eight: the serial part
-/// of a two-thread step before the pairs (0.9–1.0 µs, of which the main thread's cutting of the
-/// data into the parts was most) 0.1–0.2 µs shorter, the one-Γ step 0.3–0.5 µs shorter
-/// (docs/performance.md, "Twenty-third stop").
+/// threads make, move and keep two places of each phase's parts, not eight (the main thread's
+/// cutting of the data into the parts was most of the ~1 µs it took before it could post the
+/// job; with two places the one-Γ two-thread step is 0.3–0.5 µs shorter, docs/performance.md,
+/// "Twenty-third stop").
 enum PerBlock<T, const N: usize> {
     Few([T; N], usize),
     Many(Vec<T>),

@@ -50,8 +50,9 @@ fn allocations_of_steps(threads: usize, steps: u64) -> usize {
 /// not: a run of 210 steps allocates exactly as many times as one of 10.
 #[test]
 fn steps_allocate_nothing() {
-    // One test, so that no other test's allocations fall between the counts.
-    for threads in [1, 2, 3] {
+    // One test, so that no other test's allocations fall between the counts. Two and eight:
+    // the largest thread counts of each size of the hand-overs' parts on the stack.
+    for threads in [1, 2, 3, 8] {
         let (short, long) = (allocations_of_steps(threads, 10), allocations_of_steps(threads, 210));
         assert_eq!(long, short, "{threads} thread(s): {short} allocations in a run of 10 steps, {long} in one of 210");
     }

@@ -26,8 +26,10 @@ fn results_are_bit_identical_for_any_number_of_threads() {
     assert!(one.pairs.len() >= powderdamp_engine::forces::PARALLEL_THRESHOLD, "the parallel path must run");
     assert!(one.forces.totals.n_contacts > 100, "contacts must form: {}", one.forces.totals.n_contacts);
     // Seven blocks: the later blocks find the pairs reaching them through the incidence lists
-    // (`forces::scatter_block`), the others by a pass over the earlier pairs.
-    for threads in [2, 3, 7] {
+    // (`forces::scatter_block`), the others by a pass over the earlier pairs. Two, eight and
+    // nine: each size of the hand-overs' parts (`chunks::PerBlock`: two places, eight, a
+    // vector).
+    for threads in [2, 3, 7, 8, 9] {
         let other = run_with_threads(threads);
         assert_eq!(one.particles.position, other.particles.position, "{threads} threads");
         assert_eq!(one.particles.velocity, other.particles.velocity);
