@@ -79,55 +79,51 @@ def test_one_thread_has_no_processor_capacity_and_the_warning_needs_shared_units
     assert benchmark.round_trip_far({"before": 1e-7, "after": None})
 
 
-@pytest.mark.parametrize("as_json", [False, True])
-def test_bench_warns_where_the_threads_shared_arithmetic_units(monkeypatch, as_json):
+def _bench_on_made_up_processors(monkeypatch, as_json, capacity, round_trip):
+    """`powderdamp bench` on two threads (20 steps) with the processors' measures made up (no
+    timing): `capacity` the work ratio, `round_trip` a function of no argument giving each
+    round-trip measure in turn."""
     from click.testing import CliRunner
 
     from powderdamp import cli
 
-    # A machine whose two processors share one core's units, made up (no timing), and pass a
-    # cache line between them as neighbours do.
-    monkeypatch.setattr(_core, "processor_capacity", lambda threads, seconds=0.1: 1.0)
-    monkeypatch.setattr(_core, "processor_round_trip", lambda trips=20000: 1e-7)
+    monkeypatch.setattr(_core, "processor_capacity", lambda threads, seconds=0.1: capacity)
+    monkeypatch.setattr(_core, "processor_round_trip", lambda trips=20000: round_trip())
     args = ["bench", "--steps", "20", "--repeats", "1", "--threads", "2"] + (["--json"] if as_json else [])
     r = CliRunner().invoke(cli.main, args)
     assert r.exit_code == 0, r.output
+    return r
+
+
+@pytest.mark.parametrize("as_json", [False, True])
+def test_bench_warns_where_the_threads_shared_arithmetic_units(monkeypatch, as_json):
+    # Two processors that share one core's units and pass a cache line as neighbours do.
+    r = _bench_on_made_up_processors(monkeypatch, as_json, 1.0, lambda: 1e-7)
     assert "warning: the 2 threads shared arithmetic units" in r.stderr
     if as_json:
         assert json.loads(r.stdout)["processor_capacity"] == {"before": 1.0, "after": 1.0}
     else:
         assert "2 threads at once did 1.00 x the work of one before the runs, 1.00 x after" in r.stdout
-    monkeypatch.setattr(_core, "processor_capacity", lambda threads, seconds=0.1: 1.9)
-    r = CliRunner().invoke(cli.main, args)
-    assert r.exit_code == 0 and "warning" not in r.stderr, r.stderr
+    r = _bench_on_made_up_processors(monkeypatch, as_json, 1.9, lambda: 1e-7)
+    assert "warning" not in r.stderr, r.stderr
 
 
 @pytest.mark.parametrize("as_json", [False, True])
 def test_bench_warns_where_the_processors_were_far_apart(monkeypatch, as_json):
-    from click.testing import CliRunner
-
-    from powderdamp import cli
-
-    # Two cores of their own, far apart, made up (no timing).
-    monkeypatch.setattr(_core, "processor_capacity", lambda threads, seconds=0.1: 1.9)
-    monkeypatch.setattr(_core, "processor_round_trip", lambda trips=20000: 3.9e-7)
-    args = ["bench", "--steps", "20", "--repeats", "1", "--threads", "2"] + (["--json"] if as_json else [])
-    r = CliRunner().invoke(cli.main, args)
-    assert r.exit_code == 0, r.output
+    # Two cores of their own, far apart.
+    r = _bench_on_made_up_processors(monkeypatch, as_json, 1.9, lambda: 3.9e-7)
     assert "warning: a cache line took over 250 ns" in r.stderr and "390 ns, 390 ns" in r.stderr
     assert "shared arithmetic units" not in r.stderr
     if as_json:
         assert json.loads(r.stdout)["processor_round_trip"] == {"before": 3.9e-7, "after": 3.9e-7}
     else:
         assert "a cache line from one thread to another and back took 390 ns before the runs, 390 ns after" in r.stdout
-    monkeypatch.setattr(_core, "processor_round_trip", lambda trips=20000: None)
-    r = CliRunner().invoke(cli.main, args)
-    assert r.exit_code == 0 and "none completed, none completed" in r.stderr, r.stderr
+    r = _bench_on_made_up_processors(monkeypatch, as_json, 1.9, lambda: None)
+    assert "none completed, none completed" in r.stderr, r.stderr
     # Near before the runs, far after: the warning, with both measures in their order.
     measures = iter([1e-7, 2.6e-7])
-    monkeypatch.setattr(_core, "processor_round_trip", lambda trips=20000: next(measures))
-    r = CliRunner().invoke(cli.main, args)
-    assert r.exit_code == 0 and "(before, after the runs: 100 ns, 260 ns)" in r.stderr, r.stderr
+    r = _bench_on_made_up_processors(monkeypatch, as_json, 1.9, lambda: next(measures))
+    assert "(before, after the runs: 100 ns, 260 ns)" in r.stderr, r.stderr
 
 
 @pytest.mark.parametrize("trips", [0, -1, 10**7 + 1])
