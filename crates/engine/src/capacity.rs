@@ -140,11 +140,13 @@ fn wait_for(line: &Line, value: u64, stop: &AtomicBool, deadline: Instant) -> Op
 
 /// One batch of [`round_trip`]: the seconds a round trip took over the trips completed, up to
 /// `trips`, within `limit`, and how many trips that time covers; None when not one trip
-/// completed in time. The clock is read every
-/// [`TRIPS_BETWEEN_LOOKS`] trips and after each trip whose wait had to yield (a trip of many
-/// microseconds), and the time is that of the trips up to the last reading. A first trip,
-/// untimed and allowed `limit` and a second, lets the other thread wake from the barrier.
+/// completed in time. The clock is read every [`TRIPS_BETWEEN_LOOKS`] trips and after each
+/// trip whose wait had to yield (a trip of many microseconds), and the time is that of the
+/// trips up to the last reading. A first trip, untimed and allowed `limit` and a second, lets
+/// the other thread wake from the barrier.
 fn trip_batch(trips: u64, limit: Duration) -> Option<(f64, u64)> {
+    // Counts up to `trips + 1` pass through the lines.
+    let trips = trips.min(u64::MAX - 1);
     let (there, back) = (Line(AtomicU64::new(0)), Line(AtomicU64::new(0)));
     let stop = AtomicBool::new(false);
     let start = Barrier::new(2);
@@ -153,7 +155,7 @@ fn trip_batch(trips: u64, limit: Duration) -> Option<(f64, u64)> {
             start.wait();
             // Stopped by `stop`; the deadline is a net only.
             let deadline = Instant::now() + limit + Duration::from_secs(1);
-            for k in 1..=trips.saturating_add(1) {
+            for k in 1..=trips + 1 {
                 if wait_for(&there, k, &stop, deadline).is_none() {
                     break;
                 }
@@ -191,8 +193,9 @@ const TRIP_BATCHES: usize = 7;
 
 /// The time a cache line takes from one thread to another and back, s: the median over the
 /// batches (seven, of up to `trips` trips each) that completed one, each batch cut at about
-/// 20 ms (so that a measure takes at most ~0.15 s, also where two threads on one processor
-/// pass the line only when the scheduler switches them). None when no batch completed a trip.
+/// 20 ms (so that a measure takes about 0.15 s at most, also where two threads on one
+/// processor pass the line only when the scheduler switches them, unless the other thread
+/// cannot run at all: then ~1 s a batch). None when no batch completed a trip.
 pub fn round_trip(trips: u64) -> Option<f64> {
     let trips = trips.max(1);
     let mut each: Vec<f64> = (0..TRIP_BATCHES).filter_map(|_| trip_batch(trips, Duration::from_millis(20)).map(|(t, _)| t)).collect();
