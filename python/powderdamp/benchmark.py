@@ -322,14 +322,20 @@ def thread_warnings(capacity: dict | None, trip: dict | None, threads: int) -> l
     or were far apart (each says the thread figures are the host's)."""
     out = [w for w in [capacity_warning(capacity, threads)] if w is not None]
     if round_trip_far(trip):
-        took = ", ".join("none completed" if t is None else f"{t * 1e9:.0f} ns" for t in (trip["before"], trip["after"]))
+        took = ", ".join(_round_trip_words(trip))
         out.append(f"warning: a cache line took over {FAR_ROUND_TRIP * 1e9:.0f} ns from one thread to another and back "
-                   f"(before, after the runs: {took}): the host placed the processors far apart (or the threads took turns on one), which slows the step "
-                   "on several threads, so the thread figures are the host's (docs/performance.md, Twenty-third stop)")
+                   f"(before, after the runs: {took}): the host placed the processors far apart (or the threads took "
+                   "turns on one), which slows the step on several threads, so the thread figures are the host's "
+                   "(docs/performance.md, Twenty-third stop)")
     return out
+
+
+def _round_trip_words(trip: dict) -> list[str]:
+    """The ``before`` and ``after`` of a ``processor_round_trip`` measure, in ns or "none completed"."""
+    return ["none completed" if t is None else f"{t * 1e9:.0f} ns" for t in (trip["before"], trip["after"])]
 
 
 def round_trip_text(trip: dict) -> str:
     """A ``processor_round_trip`` measure in words."""
-    ns = ["none completed" if t is None else f"{t * 1e9:.0f} ns" for t in (trip["before"], trip["after"])]
-    return f"a cache line from one thread to another and back took {ns[0]} before the runs, {ns[1]} after"
+    before, after = _round_trip_words(trip)
+    return f"a cache line from one thread to another and back took {before} before the runs, {after} after"

@@ -331,9 +331,9 @@ fn processor_capacity(py: Python<'_>, threads: i64, seconds: f64) -> PyResult<f6
 
 /// The time a cache line takes from one thread to another and back, s: the median over the
 /// batches (seven, of up to `trips` round trips each, cut at about 20 ms) that completed one
-/// (`powderdamp_engine::capacity::round_trip`); None when none did. About 0.1 µs between neighbouring cores; several times that between
-/// processors far apart, which slows every step on two threads. Measures the machine, not
-/// the engine; the GIL is released meanwhile.
+/// (`powderdamp_engine::capacity::round_trip`); None when none did. About 0.1 µs between
+/// neighbouring cores; several times that between processors far apart, which slows every
+/// step on two threads. Measures the machine, not the engine; the GIL is released meanwhile.
 #[pyfunction]
 #[pyo3(signature = (trips = 20_000))]
 fn processor_round_trip(py: Python<'_>, trips: i64) -> PyResult<Option<f64>> {
