@@ -14,14 +14,7 @@ use powderdamp_engine::capacity;
 const TRIPS: u64 = 20_000;
 
 fn main() {
-    let rounds: usize = match std::env::args().nth(1).map(|s| s.parse()) {
-        None => 5,
-        Some(Ok(n)) if n > 0 => n,
-        Some(_) => {
-            eprintln!("error: ROUNDS must be a whole number above 0");
-            std::process::exit(2);
-        }
-    };
+    let rounds = powderdamp_bench::rounds_arg(5);
     // About half a second a run of the loop on one core.
     let passes = capacity::passes_for(0.5);
     println!("multiply-add loop, {passes} passes; work done in the same time, two threads at once against one alone");

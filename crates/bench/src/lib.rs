@@ -1,5 +1,6 @@
 //! Inputs of the Criterion benchmarks (`benches/kernels.rs`): a contact of the reference shear
-//! cell's size and a cloud of particles at its number density.
+//! cell's size and a cloud of particles at its number density; and the probes' (`examples/`)
+//! rounds argument.
 //!
 //! The reference pair: two 40 µm spheres of the default material, Γa = 0.32 J/m² and
 //! Γr = 3.2 J/m², pressed to α = α_f(Γr) and then moved by a small fraction of α_f per call,
@@ -49,4 +50,17 @@ pub fn reference_cloud() -> (Particles, powderdamp_engine::Domain) {
     }
     let domain = powderdamp_engine::Domain { lo: [0.0; 3], hi: [lx, ly, lz], periodic: [true, false, true] };
     (p, domain)
+}
+
+/// The probes' first argument, ROUNDS (`default` when absent); a value that is not a whole
+/// number above 0 ends the program with a message and exit status 2.
+pub fn rounds_arg(default: usize) -> usize {
+    match std::env::args().nth(1).map(|s| s.parse::<usize>()) {
+        None => default,
+        Some(Ok(n)) if n > 0 => n,
+        Some(_) => {
+            eprintln!("error: ROUNDS must be a whole number above 0");
+            std::process::exit(2);
+        }
+    }
 }
