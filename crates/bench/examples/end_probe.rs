@@ -87,17 +87,27 @@ struct Block {
     reference: [[f64; 4]; 3],
 }
 
-/// Ledger sums lane by lane: work by family, external work, work on the free particles.
+/// The model's ledger sums (work by family, external work, work on the free particles), kept
+/// one of two ways:
+/// - lane by lane (`work`, `external`, `on_free`);
+/// - in the engine's order, particle after particle (`in_order`: `[work N, T, D, external]`
+///   and `[on free, 0, 0, 0]`, the lanes of the engine's two registers).
 #[derive(Clone, Copy, Default)]
 struct LaneSums {
     work: [[f64; 4]; 3],
     external: [f64; 4],
     on_free: [f64; 4],
+    in_order: [[f64; 4]; 2],
 }
 
 impl LaneSums {
-    /// `[work N, work T, work D, external, on free]`, each sum's lanes added in pairs.
-    fn totals(&self) -> [f64; 5] {
+    /// `[work N, work T, work D, external, on free]`: the sums in order, or each sum's lanes
+    /// added in pairs.
+    fn totals(&self, in_order: bool) -> [f64; 5] {
+        if in_order {
+            let [a, b] = self.in_order;
+            return [a[0], a[1], a[2], a[3], b[0]];
+        }
         let add = |a: [f64; 4]| (a[0] + a[1]) + (a[2] + a[3]);
         [add(self.work[0]), add(self.work[1]), add(self.work[2]), add(self.external), add(self.on_free)]
     }
@@ -240,14 +250,17 @@ fn numbers_of(s: &str) -> [f64; 5] {
     [numbers[0], numbers[1], numbers[2], numbers[3], numbers[4]]
 }
 
-/// The model's end of a step over the blocks; whether a particle passed the rebuild limit, and
-/// the count of lanes that would need the wrap's far case.
+/// The model's end of a step over the blocks, its sums in the engine's order where `IN_ORDER`
+/// (each block's terms transposed and added particle after particle, as the engine does), else
+/// lane by lane; whether a particle passed the rebuild limit, and the count of lanes that
+/// would need the wrap's far case.
 #[target_feature(enable = "avx2")]
-fn model_step(blocks: &mut [Block], s: &Step, sums: &mut LaneSums) -> (bool, usize) {
+fn model_step<const IN_ORDER: bool>(blocks: &mut [Block], s: &Step, sums: &mut LaneSums) -> (bool, usize) {
     let zero = F4::splat(0.0);
     let (h, dt) = (F4::splat(s.h), F4::splat(DT));
     let mut work = [F4::new(sums.work[0]), F4::new(sums.work[1]), F4::new(sums.work[2])];
     let (mut external, mut on_free) = (F4::new(sums.external), F4::new(sums.on_free));
+    let mut in_order = [F4::new(sums.in_order[0]), F4::new(sums.in_order[1])];
     let mut moved = zero.gt(zero);
     let mut far = 0;
     for q in blocks.iter_mut() {
@@ -275,18 +288,34 @@ fn model_step(blocks: &mut [Block], s: &Step, sums: &mut LaneSums) -> (bool, usi
             q.w[c] = free.select(w1 + hi * tq, zero).to_array();
         }
         // The ledger's trapezoids (StepSums::add_particle), gravity being zero.
-        let mut on_i = zero;
+        let (mut on_i, mut dw) = (zero, [zero; 3]);
         for m in 0..3 {
             let mean = |c: usize| (F4::new(q.fp[m][c]) + F4::new(q.f[m][c])) * 0.5;
-            let dw = dt * (mean(0) * vbar[0] + mean(1) * vbar[1] + mean(2) * vbar[2]);
-            work[m] = work[m] + dw;
-            on_i = on_i + dw;
+            dw[m] = dt * (mean(0) * vbar[0] + mean(1) * vbar[1] + mean(2) * vbar[2]);
+            on_i = on_i + dw[m];
         }
         let tmean = |c: usize| (F4::new(q.tp[c]) + F4::new(q.t[c])) * 0.5;
         let torque_work = dt * (tmean(0) * wbar[0] + tmean(1) * wbar[1] + tmean(2) * wbar[2]);
-        work[1] = work[1] + free.select(torque_work, zero);
-        external = external + free.select(zero, -on_i);
-        on_free = on_free + free.select(on_i + torque_work, zero);
+        let (torque_term, external_term, on_term) = (free.select(torque_work, zero), free.select(zero, -on_i), free.select(on_i + torque_work, zero));
+        if IN_ORDER {
+            // As `ledger::lanes`: each particle's family works and external work, then its
+            // torque work, and its work on it, particle after particle.
+            let rows = F4::transpose4([dw[0], dw[1], dw[2], external_term]);
+            let torque_rows = F4::transpose4([zero, torque_term, zero, zero]);
+            let on_rows = F4::transpose4([on_term, zero, zero, zero]);
+            for l in 0..4 {
+                in_order[0] = in_order[0] + rows[l];
+                in_order[0] = in_order[0] + torque_rows[l];
+                in_order[1] = in_order[1] + on_rows[l];
+            }
+        } else {
+            for m in 0..3 {
+                work[m] = work[m] + dw[m];
+            }
+            work[1] = work[1] + torque_term;
+            external = external + external_term;
+            on_free = on_free + on_term;
+        }
         // The drift, the wrap's near case and the squared displacement.
         let mut d2 = zero;
         for c in 0..3 {
@@ -313,6 +342,7 @@ fn model_step(blocks: &mut [Block], s: &Step, sums: &mut LaneSums) -> (bool, usi
         sums.work[m] = work[m].to_array();
     }
     (sums.external, sums.on_free) = (external.to_array(), on_free.to_array());
+    sums.in_order = [in_order[0].to_array(), in_order[1].to_array()];
     (moved.any(), far)
 }
 
@@ -336,24 +366,31 @@ fn world_of(p: &Aos) -> World {
     World { domain: domain(), groups: groups(), search }
 }
 
-/// One step of each from the same state: the model's outputs must be the engine's.
+/// One step of the engine and of the model (each order of its sums) from the same state: the
+/// model's per-particle outputs must be the engine's bit for bit, and so must its sums in the
+/// engine's order; its sums lane by lane must agree within 1e-12.
 fn check() {
     let mut p = particles();
-    let mut blocks = blocks_of(&p);
+    let start = blocks_of(&p);
     let world = world_of(&p);
     let engine = numbers_of(&format!("{:?}", engine_step(&mut p, &world)));
-    let mut sums = LaneSums::default();
-    // SAFETY: main checked AVX2.
-    let (_, far) = unsafe { model_step(&mut blocks, &model_constants(), &mut sums) };
-    assert_eq!(far, 0, "a lane beyond the wrap's near case");
     let expect = blocks_of(&p);
-    let bits = |b: &[Block]| b.iter().map(|q| (q.x, q.v, q.w, q.v0, q.w0, q.sv, q.d2)).map(|t| format!("{:?}", t)).collect::<Vec<_>>();
-    let same = bits(&blocks).iter().zip(bits(&expect)).filter(|(a, b)| **a == *b).count();
-    assert_eq!(same, N / 4, "the model's per-particle outputs differ from the engine's");
-    for (k, (a, b)) in sums.totals().iter().zip(engine).enumerate() {
-        assert!((a - b).abs() <= 1e-12 * b.abs().max(1e-300), "sum {k}: model {a:e}, engine {b:e}");
+    let outputs = |b: &[Block]| b.iter().map(|q| format!("{:?}", (q.x, q.v, q.w, q.v0, q.w0, q.sv, q.d2))).collect::<Vec<_>>();
+    for in_order in [true, false] {
+        let (mut blocks, mut sums) = (start.clone(), LaneSums::default());
+        // SAFETY: main checked AVX2.
+        let (_, far) = unsafe { if in_order { model_step::<true>(&mut blocks, &model_constants(), &mut sums) } else { model_step::<false>(&mut blocks, &model_constants(), &mut sums) } };
+        assert_eq!(far, 0, "a lane beyond the wrap's near case");
+        assert!(outputs(&blocks) == outputs(&expect), "the model's per-particle outputs differ from the engine's");
+        for (k, (a, b)) in sums.totals(in_order).iter().zip(engine).enumerate() {
+            if in_order {
+                assert_eq!(a.to_bits(), b.to_bits(), "sum {k} in the engine's order: model {a:e}, engine {b:e}");
+            } else {
+                assert!((a - b).abs() <= 1e-12 * b.abs().max(1e-300), "sum {k} lane by lane: model {a:e}, engine {b:e}");
+            }
+        }
     }
-    println!("check: one step, the model's positions, velocities, spins, copies and displacements bit for bit the engine's, its sums within 1e-12");
+    println!("check: one step, the model's positions, velocities, spins, copies and displacements bit for bit the engine's; its sums in the engine's order bit for bit, lane by lane within 1e-12");
 }
 
 /// Median µs a step of `step` over `rounds` rounds, each step after 4 MiB of other writes when
@@ -393,18 +430,21 @@ fn main() {
         let engine = time(rounds, cold, || {
             black_box(engine_step(&mut p, &world));
         });
-        let mut blocks = blocks_of(&particles());
-        let mut sums = LaneSums::default();
-        let model = time(rounds, cold, || {
-            // SAFETY: AVX2 checked above.
-            black_box(unsafe { model_step(&mut blocks, &s, &mut sums) });
-        });
+        let mut models = [0.0; 2];
+        for (in_order, t) in [true, false].into_iter().zip(&mut models) {
+            let (mut blocks, mut sums) = (blocks_of(&particles()), LaneSums::default());
+            *t = time(rounds, cold, || {
+                // SAFETY: AVX2 checked above.
+                black_box(unsafe { if in_order { model_step::<true>(&mut blocks, &s, &mut sums) } else { model_step::<false>(&mut blocks, &s, &mut sums) } });
+            });
+        }
         let words = if cold { "each after 4 MiB of other writes" } else { "step after step" };
+        let [ordered, lanes] = models;
         println!(
-            "{words}: engine {engine:.2} µs a step ({:.2} ns a particle), blocks of four by component {model:.2} µs ({:.2} ns), {:.2} ×",
+            "{words}: engine {engine:.2} µs a step ({:.2} ns a particle); by component, sums in the engine's order {ordered:.2} µs ({:.2} ×), sums lane by lane {lanes:.2} µs ({:.2} ×)",
             engine * 1e3 / N as f64,
-            model * 1e3 / N as f64,
-            engine / model
+            engine / ordered,
+            engine / lanes
         );
     }
 }
