@@ -15,6 +15,7 @@
 //! - [`capacity`]: how much arithmetic several threads get from the machine against one (for
 //!   the benchmark; it measures the machine, not the engine).
 
+pub mod blocks;
 pub mod capacity;
 pub mod checkpoint;
 pub mod chunks;
@@ -34,6 +35,8 @@ pub mod order;
 pub mod pairs;
 pub mod reaching;
 pub mod particles;
+#[cfg(test)]
+mod random;
 pub mod recording;
 #[cfg(target_arch = "x86_64")]
 pub mod simd;

@@ -44,12 +44,18 @@ impl NeighbourSearch {
     #[inline]
     pub fn displacement2(&self, i: usize, x: Vec3, domain: &Domain) -> f64 {
         let Some(r) = self.reference.get(i) else { return f64::INFINITY };
+        self.displacement2_from(*r, x, domain)
+    }
+
+    /// [`NeighbourSearch::displacement2`] from the position `r` of the last build, m².
+    #[inline]
+    pub fn displacement2_from(&self, r: Vec3, x: Vec3, domain: &Domain) -> f64 {
         // The plain difference is the minimum image unless the particle crossed a periodic
         // boundary; only a large plain difference needs the minimum image.
-        let d = vec3::sub(x, *r);
+        let d = vec3::sub(x, r);
         let plain = vec3::dot(d, d);
         if plain > self.rebuild_limit2() {
-            let d = domain.displacement(*r, x);
+            let d = domain.displacement(r, x);
             vec3::dot(d, d)
         } else {
             plain

@@ -129,6 +129,14 @@ macro_rules! lane_types {
                 }
                 out
             }
+            /// Store the lanes into `out` (straight from the registers).
+            #[inline(always)]
+            pub fn store(self, out: &mut [f64; $n]) {
+                for h in 0..$regs {
+                    // SAFETY: see the module docs; each store writes four of the array's lanes.
+                    unsafe { _mm256_storeu_pd(out[h * PER_REGISTER..].as_mut_ptr(), self.0[h]) };
+                }
+            }
             #[inline(always)]
             pub fn sqrt(self) -> $lanes {
                 per_register!($lanes, _mm256_sqrt_pd, self)

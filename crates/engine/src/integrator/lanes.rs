@@ -203,21 +203,8 @@ mod tests {
     use super::super::{DriftRun, DriftSetup, GroupStep};
     use crate::domain::Domain;
     use crate::neighbours::NeighbourSearch;
+    use crate::random::Lcg;
     use crate::vec3::Vec3;
-
-    /// A linear congruential generator of numbers in [0, 1).
-    struct Lcg(u64);
-
-    impl Lcg {
-        fn next(&mut self) -> f64 {
-            self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (self.0 >> 11) as f64 / (1u64 << 53) as f64
-        }
-        /// `n` vectors, each component `off + sc u`.
-        fn vecs(&mut self, n: usize, sc: f64, off: f64) -> Vec<Vec3> {
-            (0..n).map(|_| [off + sc * self.next(), off + sc * self.next(), off + sc * self.next()]).collect()
-        }
-    }
 
     /// Every output of one run, as bits.
     type Outputs = Vec<Vec<[u64; 3]>>;

@@ -90,7 +90,7 @@ impl DriftSetup<'_> {
 
     /// What [`DriftSetup::kick_drift_one`] takes for every particle of a run.
     #[inline(always)]
-    fn run_steps(&self) -> RunSteps {
+    pub(crate) fn run_steps(&self) -> RunSteps {
         RunSteps { h: 0.5 * self.dt, images: self.domain.images(), limit: self.search.rebuild_limit2() }
     }
 
@@ -101,29 +101,47 @@ impl DriftSetup<'_> {
         let i = r.first + k;
         r.v0[k] = r.v[k];
         r.w0[k] = r.w[k];
-        let im = own.inv_mass[k];
-        // The new position is kept in registers for the rebuild test (read back from
-        // memory, its freshly stored parts would stall the load).
-        let at = if im > 0.0 {
-            let vk = kicked(r.v[k], forces::total_of(&r.force[k]), self.gravity, s.h, im);
-            r.v[k] = vk;
-            r.w[k] = vec3::axpy(r.w[k], s.h * own.inv_inertia[k], r.torque[k]);
-            r.step_velocity[k] = vk;
-            s.images.wrap(vec3::axpy(r.x[k], self.dt, vk))
-        } else if let Some(g) = self.groups.get(own.group[k] as usize) {
-            // A group member goes where its group's motion puts it (as `move_groups`).
-            r.v[k] = g.v;
-            r.w[k] = vec3::ZERO;
-            r.step_velocity[k] = g.v_step;
-            s.images.wrap(vec3::add(own.reference[k], g.d1))
-        } else {
-            r.x[k]
-        };
-        r.x[k] = at;
-        let d2 = self.search.displacement2(i, at, self.domain);
+        let mut p = FirstHalf { x: r.x[k], v: r.v[k], w: r.w[k], step_velocity: r.step_velocity[k] };
+        self.first_half_one(&mut p, (&r.force[k], r.torque[k]), (own.inv_mass[k], own.inv_inertia[k]), (own.group[k], own.reference[k]), s);
+        (r.x[k], r.v[k], r.w[k], r.step_velocity[k]) = (p.x, p.v, p.w, p.step_velocity);
+        let d2 = self.search.displacement2(i, p.x, self.domain);
         r.moved2[k] = d2;
         d2 > s.limit
     }
+
+    /// The first half of a step of one particle, on its values (the arithmetic of
+    /// [`DriftSetup::kick_drift_run`] without the copies and the displacement): a free particle
+    /// (`im` > 0) kicked by its force (by family) and torque and drifted, a group member placed
+    /// where its group's motion puts it (`reference`: its reference position), a particle of no
+    /// group left where it is.
+    #[inline(always)]
+    pub(crate) fn first_half_one(&self, p: &mut FirstHalf, (force, torque): (&[Vec3; MECHANISMS], Vec3), (im, ii): (f64, f64), (group, reference): (u32, Vec3), s: &RunSteps) {
+        // The new position is kept in registers for the rebuild test (read back from
+        // memory, its freshly stored parts would stall the load).
+        if im > 0.0 {
+            let vk = kicked(p.v, forces::total_of(force), self.gravity, s.h, im);
+            p.v = vk;
+            p.w = vec3::axpy(p.w, s.h * ii, torque);
+            p.step_velocity = vk;
+            p.x = s.images.wrap(vec3::axpy(p.x, self.dt, vk));
+        } else if let Some(g) = self.groups.get(group as usize) {
+            // A group member goes where its group's motion puts it (as `move_groups`).
+            p.v = g.v;
+            p.w = vec3::ZERO;
+            p.step_velocity = g.v_step;
+            p.x = s.images.wrap(vec3::add(reference, g.d1));
+        }
+    }
+}
+
+/// One particle's position, velocity, spin and step velocity, for
+/// [`DriftSetup::first_half_one`].
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct FirstHalf {
+    pub x: Vec3,
+    pub v: Vec3,
+    pub w: Vec3,
+    pub step_velocity: Vec3,
 }
 
 /// A run's own slices of [`DriftSetup`]'s per-particle constants (its particle `k` at `k`),
@@ -138,10 +156,10 @@ struct Own<'a> {
 
 /// The constants of a run's drift: the half step (s), the box's periodic constants and the
 /// rebuild limit (m²).
-struct RunSteps {
-    h: f64,
-    images: crate::domain::Images,
-    limit: f64,
+pub(crate) struct RunSteps {
+    pub h: f64,
+    pub images: crate::domain::Images,
+    pub limit: f64,
 }
 
 /// The first half of a velocity-Verlet step of every particle ([`DriftSetup::kick_drift_run`]

@@ -296,6 +296,16 @@ impl StepSums {
         }
     }
 
+    /// The sums as the lanes add to them: `[work N, T, D, external]` and `[on free, kt, kr, 0]`.
+    pub(crate) fn lanes(&self) -> ([f64; 4], [f64; 4]) {
+        ([self.work[0], self.work[1], self.work[2], self.external], [self.on_free, self.kt, self.kr, 0.0])
+    }
+
+    /// The sums from their lanes ([`StepSums::lanes`]).
+    pub(crate) fn set_lanes(&mut self, [w_n, w_t, w_d, external]: [f64; 4], [on_free, kt, kr, _]: [f64; 4]) {
+        (self.work, self.external, self.on_free, self.kt, self.kr) = ([w_n, w_t, w_d], external, on_free, kt, kr);
+    }
+
     fn add(&mut self, o: &StepSums) {
         for k in 0..MECHANISMS {
             self.work[k] += o.work[k];
@@ -364,6 +374,14 @@ impl ParticleRun<'_> {
             inv_mass: self.inv_mass[k],
             inv_inertia: self.inv_inertia[k],
         }
+    }
+}
+
+impl Working {
+    /// Whether each family did work, whether the torques did, and whether the kinetic
+    /// energies are made.
+    pub(crate) fn parts(&self) -> ([bool; MECHANISMS], bool, bool) {
+        (self.mechanisms, self.torques, self.kinetic)
     }
 }
 

@@ -1,0 +1,310 @@
+//! The particles' state at the end of a step in blocks of four, stored by component, and the
+//! end of a step on it (docs/performance.md, "Twenty-fourth stop").
+//!
+//! Each [`Block`] holds every field of four particles, each component's four numbers
+//! together: `x[c][l]` is component `c` of particle `l`'s position. On AVX2 the four
+//! particles of a block are four lanes, and nothing is transposed or spread on the way in.
+//!
+//! [`end_of_step`] makes, for a run of blocks:
+//! - the second half kick and the ledger's sums ([`StepSums::kick_and_add_run`]);
+//! - where drifting ahead, the next step's first half kick, the drift and the squared
+//!   displacement ([`DriftSetup::kick_drift_run`]).
+//!
+//! Each number gets the scalar operations of those functions, in their order, and each
+//! particle's terms are added to the sums particle after particle. So the results are theirs
+//! to the last bit (tested below).
+//!
+//! Not yet the engine's storage: the step still runs on the arrays of [`crate::particles`]
+//! and [`crate::forces`]. docs/decisions.md has the plan; `end_probe` (crates/bench) times this
+//! pass against the engine's.
+
+use crate::chunks::PARTICLE_CHUNK;
+use crate::forces::{self, MECHANISMS};
+use crate::integrator::{self, DriftRun, DriftSetup, FirstHalf};
+use crate::ledger::{ParticleRun, ParticleStep, StepSums, Working};
+use crate::vec3::Vec3;
+
+/// Particles a block.
+pub const BLOCK: usize = 4;
+const _: () = assert!(PARTICLE_CHUNK.is_multiple_of(BLOCK), "a chunk of particles must be whole blocks");
+
+/// A 3-vector of each particle of a block, by component: `[component][particle]`.
+pub type Lanes3 = [[f64; BLOCK]; 3];
+
+/// Four particles' state at the end of a step, by component (module docs).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C, align(64))]
+pub struct Block {
+    /// Positions (m), velocities (m/s), spins (rad/s).
+    pub x: Lanes3,
+    pub v: Lanes3,
+    pub w: Lanes3,
+    /// Velocities and spins at the start of the step.
+    pub v0: Lanes3,
+    pub w0: Lanes3,
+    /// Velocities over the step (m/s).
+    pub step_velocity: Lanes3,
+    /// Squared displacements since the last neighbour build (m²).
+    pub moved2: [f64; BLOCK],
+    /// Forces by family (N) and torques (N m), now and at the step before.
+    pub f_now: [Lanes3; MECHANISMS],
+    pub f_prev: [Lanes3; MECHANISMS],
+    pub t_now: Lanes3,
+    pub t_prev: Lanes3,
+    /// Masses (kg), inverse masses and inverse moments of inertia (zero for a group member).
+    pub mass: [f64; BLOCK],
+    pub inv_mass: [f64; BLOCK],
+    pub inv_inertia: [f64; BLOCK],
+    /// Group index (`particles::FREE` for a free particle).
+    pub group: [u32; BLOCK],
+    /// Positions at the last neighbour build, and the group members' reference positions (m).
+    pub built: Lanes3,
+    pub reference: Lanes3,
+}
+
+/// Particle `l`'s vector of `a`.
+#[inline(always)]
+fn get(a: &Lanes3, l: usize) -> Vec3 {
+    [a[0][l], a[1][l], a[2][l]]
+}
+
+/// Set particle `l`'s vector of `a`.
+#[inline(always)]
+fn set(a: &mut Lanes3, l: usize, v: Vec3) {
+    for c in 0..3 {
+        a[c][l] = v[c];
+    }
+}
+
+/// Particle `l`'s forces by family.
+#[inline(always)]
+fn families(f: &[Lanes3; MECHANISMS], l: usize) -> [Vec3; MECHANISMS] {
+    [get(&f[0], l), get(&f[1], l), get(&f[2], l)]
+}
+
+/// What the end of a step writes of a run of particles, in the engine's arrays (one length):
+/// positions, velocities, spins, their copies at the start of the step and step velocities
+/// (`vectors`, in [`Motion::NAMES`]' order), and squared displacements.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Motion {
+    pub vectors: [Vec<Vec3>; 6],
+    pub moved2: Vec<f64>,
+}
+
+impl Motion {
+    /// The vectors' names, in order.
+    pub const NAMES: [&'static str; 6] = ["x", "v", "w", "v0", "w0", "step_velocity"];
+}
+
+/// What the end of a step reads besides [`Motion`], in the engine's arrays (one length):
+/// forces by family and torques now and at the step before, masses, inverse masses and
+/// inertias, groups, positions at the last neighbour build and the members' references.
+pub struct Given<'a> {
+    pub f_now: &'a [[Vec3; MECHANISMS]],
+    pub f_prev: &'a [[Vec3; MECHANISMS]],
+    pub t_now: &'a [Vec3],
+    pub t_prev: &'a [Vec3],
+    pub mass: &'a [f64],
+    pub inv_mass: &'a [f64],
+    pub inv_inertia: &'a [f64],
+    pub group: &'a [u32],
+    pub built: &'a [Vec3],
+    pub reference: &'a [Vec3],
+}
+
+/// The blocks of a run of particles (the last block's unused places zero).
+pub fn blocks_of(m: &Motion, g: &Given) -> Vec<Block> {
+    let n = m.moved2.len();
+    let vectors = m.vectors.iter().map(Vec::len).chain([g.t_now.len(), g.t_prev.len(), g.built.len(), g.reference.len()]);
+    let others = [g.f_now.len(), g.f_prev.len(), g.mass.len(), g.inv_mass.len(), g.inv_inertia.len(), g.group.len()];
+    assert!(vectors.chain(others).all(|k| k == n), "particle arrays of different lengths");
+    let mut out = vec![Block::default(); n.div_ceil(BLOCK)];
+    for i in 0..n {
+        let (b, l) = (&mut out[i / BLOCK], i % BLOCK);
+        for (to, from) in b.motion_mut().into_iter().zip(&m.vectors) {
+            set(to, l, from[i]);
+        }
+        for (to, from) in [(&mut b.t_now, g.t_now), (&mut b.t_prev, g.t_prev), (&mut b.built, g.built), (&mut b.reference, g.reference)] {
+            set(to, l, from[i]);
+        }
+        for k in 0..MECHANISMS {
+            set(&mut b.f_now[k], l, g.f_now[i][k]);
+            set(&mut b.f_prev[k], l, g.f_prev[i][k]);
+        }
+        (b.moved2[l], b.mass[l], b.inv_mass[l], b.inv_inertia[l], b.group[l]) = (m.moved2[i], g.mass[i], g.inv_mass[i], g.inv_inertia[i], g.group[i]);
+    }
+    out
+}
+
+/// The run's [`Motion`] from its blocks (`n` particles).
+pub fn motion_of(blocks: &[Block], n: usize) -> Motion {
+    let mut m = Motion { vectors: Default::default(), moved2: Vec::with_capacity(n) };
+    for i in 0..n {
+        let (b, l) = (&blocks[i / BLOCK], i % BLOCK);
+        for (to, from) in m.vectors.iter_mut().zip(b.motion()) {
+            to.push(get(from, l));
+        }
+        m.moved2.push(b.moved2[l]);
+    }
+    m
+}
+
+impl Block {
+    /// The [`Motion`] vectors, in its order.
+    fn motion(&self) -> [&Lanes3; 6] {
+        [&self.x, &self.v, &self.w, &self.v0, &self.w0, &self.step_velocity]
+    }
+    fn motion_mut(&mut self) -> [&mut Lanes3; 6] {
+        [&mut self.x, &mut self.v, &mut self.w, &mut self.v0, &mut self.w0, &mut self.step_velocity]
+    }
+}
+
+/// The same end of a step on the engine's arrays, as `system::finish` makes it: per chunk of
+/// [`PARTICLE_CHUNK`] particles, [`StepSums::kick_and_add_run`] into the chunk's sums, then
+/// where drifting ahead [`DriftSetup::kick_drift_run`] (the run being `next`'s particles from
+/// 0). What the blocks are tested and timed against; whether a particle moved beyond the
+/// rebuild limit.
+pub fn end_of_step_on_arrays(m: &mut Motion, g: &Given, e: &EndOfStep, sums: &mut [StepSums]) -> bool {
+    let n = m.moved2.len();
+    let [x, v, w, v0, w0, sv] = &mut m.vectors;
+    let mut moved = false;
+    for (k, at) in (0..n).step_by(PARTICLE_CHUNK).enumerate() {
+        let r = at..(at + PARTICLE_CHUNK).min(n);
+        sums[k] = StepSums::default();
+        let mut run = ParticleRun {
+            v0: &v0[r.clone()],
+            v: &mut v[r.clone()],
+            w0: &w0[r.clone()],
+            w: &mut w[r.clone()],
+            f_prev: &g.f_prev[r.clone()],
+            f_now: &g.f_now[r.clone()],
+            t_prev: &g.t_prev[r.clone()],
+            t_now: &g.t_now[r.clone()],
+            mass: &g.mass[r.clone()],
+            inv_mass: &g.inv_mass[r.clone()],
+            inv_inertia: &g.inv_inertia[r.clone()],
+        };
+        sums[k].kick_and_add_run(&mut run, &e.working, e.gravity, e.dt);
+        if let Some(next) = e.next {
+            let run = DriftRun {
+                first: at,
+                x: &mut x[r.clone()],
+                v: &mut v[r.clone()],
+                w: &mut w[r.clone()],
+                v0: &mut v0[r.clone()],
+                w0: &mut w0[r.clone()],
+                step_velocity: &mut sv[r.clone()],
+                moved2: &mut m.moved2[r.clone()],
+                force: &g.f_now[r.clone()],
+                torque: &g.t_now[r],
+            };
+            moved |= next.kick_drift_run(run);
+        }
+    }
+    moved
+}
+
+/// [`end_of_step`] chunk by chunk of [`PARTICLE_CHUNK`] particles (`n` in all), each chunk's
+/// terms into its sums, as the engine would run it; whether a particle moved beyond the
+/// rebuild limit.
+pub fn end_of_step_by_chunks(blocks: &mut [Block], n: usize, e: &EndOfStep, sums: &mut [StepSums]) -> bool {
+    const PER_CHUNK: usize = PARTICLE_CHUNK / BLOCK;
+    let mut moved = false;
+    for (k, chunk) in blocks.chunks_mut(PER_CHUNK).enumerate() {
+        sums[k] = StepSums::default();
+        moved |= end_of_step(chunk, (n - k * PARTICLE_CHUNK).min(PARTICLE_CHUNK), e, &mut sums[k]);
+    }
+    moved
+}
+
+/// What a run's end of a step reads besides the blocks: the ledger's working mechanisms,
+/// gravity (m/s²) and the step (s), and where drifting ahead the next step's first half
+/// (whose per-particle slices it does not read: the blocks hold them).
+pub struct EndOfStep<'a> {
+    pub working: Working,
+    pub gravity: Vec3,
+    pub dt: f64,
+    pub next: Option<&'a DriftSetup<'a>>,
+}
+
+/// The end of a step of the first `count` particles of `blocks` (module docs), their terms
+/// added to `sums`; whether one moved beyond the rebuild limit. Every particle must have its
+/// position at the last neighbour build (`built`).
+pub fn end_of_step(blocks: &mut [Block], count: usize, e: &EndOfStep, sums: &mut StepSums) -> bool {
+    assert!(count <= BLOCK * blocks.len(), "more particles than the blocks hold");
+    #[cfg(target_arch = "x86_64")]
+    if crate::isa::wide() {
+        // SAFETY: the processor has AVX2 (`isa::wide`).
+        return unsafe { lanes::end_of_step_avx2(blocks, count, e, sums) };
+    }
+    end_of_step_scalar(blocks, count, e, sums)
+}
+
+/// [`end_of_step`] one particle after the other.
+pub(crate) fn end_of_step_scalar(blocks: &mut [Block], count: usize, e: &EndOfStep, sums: &mut StepSums) -> bool {
+    let mut moved = false;
+    for (k, b) in blocks.iter_mut().enumerate() {
+        let lanes = count.saturating_sub(k * BLOCK).min(BLOCK);
+        kick_and_add_scalar(b, lanes, e, sums);
+        if let Some(next) = e.next {
+            moved |= first_half_scalar(b, lanes, next);
+        }
+    }
+    moved
+}
+
+/// The second half kick and the ledger's terms of a block's first `lanes` particles, as
+/// [`StepSums::kick_and_add_run`] makes them one by one.
+fn kick_and_add_scalar(b: &mut Block, lanes: usize, e: &EndOfStep, sums: &mut StepSums) {
+    let h = 0.5 * e.dt;
+    for l in 0..lanes {
+        let (f_now, f_prev) = (families(&b.f_now, l), families(&b.f_prev, l));
+        let (mut v, mut w, t_now) = (get(&b.v, l), get(&b.w, l), get(&b.t_now, l));
+        integrator::kick_one(&mut v, &mut w, forces::total_of(&f_now), t_now, e.gravity, h, b.inv_mass[l], b.inv_inertia[l]);
+        set(&mut b.v, l, v);
+        set(&mut b.w, l, w);
+        let step = ParticleStep {
+            v0: get(&b.v0, l),
+            v1: v,
+            w0: get(&b.w0, l),
+            w1: w,
+            f_prev: &f_prev,
+            f_now: &f_now,
+            t_prev: get(&b.t_prev, l),
+            t_now,
+            mass: b.mass[l],
+            inv_mass: b.inv_mass[l],
+            inv_inertia: b.inv_inertia[l],
+        };
+        sums.add_particle(&step, &e.working, e.gravity, e.dt);
+    }
+}
+
+/// The next step's first half of a block's first `lanes` particles, as
+/// [`DriftSetup::kick_drift_run`] makes it one by one; whether one moved beyond the rebuild
+/// limit.
+fn first_half_scalar(b: &mut Block, lanes: usize, next: &DriftSetup) -> bool {
+    let s = next.run_steps();
+    let mut moved = false;
+    for l in 0..lanes {
+        let (v, w) = (get(&b.v, l), get(&b.w, l));
+        set(&mut b.v0, l, v);
+        set(&mut b.w0, l, w);
+        let mut p = FirstHalf { x: get(&b.x, l), v, w, step_velocity: get(&b.step_velocity, l) };
+        let force = families(&b.f_now, l);
+        next.first_half_one(&mut p, (&force, get(&b.t_now, l)), (b.inv_mass[l], b.inv_inertia[l]), (b.group[l], get(&b.reference, l)), &s);
+        for (to, value) in [(&mut b.x, p.x), (&mut b.v, p.v), (&mut b.w, p.w), (&mut b.step_velocity, p.step_velocity)] {
+            set(to, l, value);
+        }
+        let d2 = next.search.displacement2_from(get(&b.built, l), p.x, next.domain);
+        b.moved2[l] = d2;
+        moved |= d2 > s.limit;
+    }
+    moved
+}
+
+#[cfg(target_arch = "x86_64")]
+mod lanes;
+
+#[cfg(test)]
+mod tests;

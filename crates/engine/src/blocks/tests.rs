@@ -1,0 +1,148 @@
+//! The blocks' end of a step against the engine's, chunk by chunk, on random runs that take
+//! every path: free particles, group members, a particle of no group, positions near the
+//! box's edges and beyond them, displacements beyond the rebuild limit, gravity or none, each
+//! set of working mechanisms, the kinetic energies made or not, drifting ahead or not.
+
+use super::{blocks_of, end_of_step_by_chunks, end_of_step_on_arrays, end_of_step_scalar, motion_of, EndOfStep, Given, Motion, BLOCK};
+use crate::chunks::PARTICLE_CHUNK;
+use crate::domain::Domain;
+use crate::integrator::{DriftSetup, GroupStep};
+use crate::ledger::{Ledger, StepSums};
+use crate::neighbours::NeighbourSearch;
+use crate::particles::FREE;
+use crate::random::Lcg;
+use crate::vec3::Vec3;
+
+/// What a case gives the end of a step besides its motion (the arrays of [`Given`]).
+struct Inputs {
+    f_now: Vec<[Vec3; 3]>,
+    f_prev: Vec<[Vec3; 3]>,
+    t_now: Vec<Vec3>,
+    t_prev: Vec<Vec3>,
+    mass: Vec<f64>,
+    inv_mass: Vec<f64>,
+    inv_inertia: Vec<f64>,
+    group: Vec<u32>,
+    built: Vec<Vec3>,
+    reference: Vec<Vec3>,
+}
+
+impl Inputs {
+    fn given(&self) -> Given<'_> {
+        Given {
+            f_now: &self.f_now,
+            f_prev: &self.f_prev,
+            t_now: &self.t_now,
+            t_prev: &self.t_prev,
+            mass: &self.mass,
+            inv_mass: &self.inv_mass,
+            inv_inertia: &self.inv_inertia,
+            group: &self.group,
+            built: &self.built,
+            reference: &self.reference,
+        }
+    }
+}
+
+fn domain() -> Domain {
+    Domain { lo: [-1e-4, 0.0, 2e-5], hi: [1.9e-3, 1.0, 4.2e-4], periodic: [true, false, true] }
+}
+
+/// `n` particles: free ones in runs and group members between them, a few members elsewhere
+/// and a few particles of no group; positions in the box, at its edges and beyond; positions
+/// at the last build within the rebuild limit, beyond it, and a box length away.
+fn case(g: &mut Lcg, n: usize) -> (Motion, Inputs) {
+    let d = domain();
+    let mut x: Vec<Vec3> = (0..n).map(|_| [0, 1, 2].map(|c| d.lo[c] + (d.hi[c] - d.lo[c]) * g.next())).collect();
+    let families = |g: &mut Lcg| -> Vec<[Vec3; 3]> {
+        let (a, b, c) = (g.vecs(n, 4e-6, -2e-6), g.vecs(n, 2e-6, -1e-6), g.vecs(n, 6e-7, -3e-7));
+        (0..n).map(|i| [a[i], b[i], c[i]]).collect()
+    };
+    let (f_now, f_prev) = (families(g), families(g));
+    let mut built = x.clone();
+    let (mut mass, mut inv_mass, mut inv_inertia, mut group) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![FREE; n]);
+    for i in 0..n {
+        let u = g.next();
+        if u < 0.1 {
+            x[i][0] = d.lo[0] + 1e-9 * (g.next() - 0.5);
+        } else if u < 0.2 {
+            x[i][2] = d.hi[2] - 1e-9 * g.next();
+        } else if u < 0.23 {
+            // More than a box length out (the wrap's general formula).
+            x[i][0] = d.lo[0] - (d.hi[0] - d.lo[0]) * (1.2 + g.next());
+        }
+        let e = g.next();
+        built[i] = if e < 0.8 {
+            [x[i][0] + 1e-6 * (g.next() - 0.5), x[i][1], x[i][2] - 1e-6 * g.next()]
+        } else if e < 0.9 {
+            [x[i][0] + 3e-6, x[i][1], x[i][2]]
+        } else {
+            [x[i][0] - 2e-3, x[i][1], x[i][2]]
+        };
+        mass[i] = 5.8e-10 * (0.5 + g.next());
+        let m = g.next();
+        (inv_mass[i], inv_inertia[i], group[i]) = if (i / 24) % 3 != 1 && m < 0.93 {
+            (1.0 / mass[i], 1.0 / (3.7e-19 * (0.5 + g.next())), FREE)
+        } else if m < 0.985 {
+            (0.0, 0.0, (i % 2) as u32)
+        } else {
+            (0.0, 0.0, 7)
+        };
+    }
+    let reference = (0..n).map(|i| [built[i][0] - 1e-7, built[i][1], built[i][2] + 3e-8]).collect();
+    let motion = Motion { vectors: [x, g.vecs(n, 0.2, -0.1), g.vecs(n, 2e3, -1e3), g.vecs(n, 0.2, -0.1), g.vecs(n, 2e3, -1e3), g.vecs(n, 0.2, -0.1)], moved2: vec![0.0; n] };
+    let inputs = Inputs { t_now: g.vecs(n, 2e-11, -1e-11), t_prev: g.vecs(n, 2e-11, -1e-11), f_now, f_prev, mass, inv_mass, inv_inertia, group, built, reference };
+    (motion, inputs)
+}
+
+/// The bits of every output.
+fn bits(m: &Motion) -> (Vec<Vec<u64>>, Vec<u64>) {
+    (m.vectors.iter().map(|v| v.iter().flatten().map(|z| z.to_bits()).collect()).collect(), m.moved2.iter().map(|d| d.to_bits()).collect())
+}
+
+#[test]
+fn the_blocks_end_a_step_as_the_engine_does_to_the_last_bit() {
+    let mut g = Lcg(11);
+    let groups: Vec<GroupStep> = (0..2).map(|k| GroupStep { d1: [1e-7 * k as f64, 0.0, -3e-8], centre: [0.0; 3], v: [0.1 * k as f64, 0.0, 0.0], v_step: [0.05, 0.0, 0.0] }).collect();
+    let dom = domain();
+    let mut beyond_limit = 0;
+    for case_no in 0..16 {
+        let n = 203 + case_no;
+        let (mut motion, inputs) = case(&mut g, n);
+        let given = inputs.given();
+        let start = blocks_of(&motion, &given);
+        let mut search = NeighbourSearch::new(1e-7, 4e-6);
+        search.reference = inputs.built.clone();
+        let gravity = if case_no % 3 == 0 { [0.0; 3] } else { [0.3, -9.81, 0.1] };
+        let working = Ledger::working_from([case_no % 2 == 0, true, case_no % 4 != 1], [false, case_no % 5 != 2, false], case_no % 3 != 1);
+        let dt = 2e-9;
+        let i = &inputs;
+        let next = DriftSetup { inv_mass: &i.inv_mass, inv_inertia: &i.inv_inertia, group: &i.group, gravity, dt, domain: &dom, groups: &groups, reference: &i.reference, search: &search };
+        let e = EndOfStep { working, gravity, dt, next: (case_no % 7 != 3).then_some(&next) };
+        let chunks = n.div_ceil(PARTICLE_CHUNK);
+        let mut engine_sums = vec![StepSums::default(); chunks];
+        let engine_moved = end_of_step_on_arrays(&mut motion, &given, &e, &mut engine_sums);
+        beyond_limit += motion.moved2.iter().filter(|&&d| d > search.rebuild_limit2()).count();
+        // The blocks: in lanes where the processor has AVX2, and one by one.
+        for way in ["as built", "one by one"] {
+            let (mut blocks, mut sums) = (start.clone(), vec![StepSums::default(); chunks]);
+            let moved = if way == "as built" {
+                end_of_step_by_chunks(&mut blocks, n, &e, &mut sums)
+            } else {
+                let mut moved = false;
+                for (k, chunk) in blocks.chunks_mut(PARTICLE_CHUNK / BLOCK).enumerate() {
+                    moved |= end_of_step_scalar(chunk, (n - k * PARTICLE_CHUNK).min(PARTICLE_CHUNK), &e, &mut sums[k]);
+                }
+                moved
+            };
+            assert_eq!(format!("{sums:?}"), format!("{engine_sums:?}"), "case {case_no}, {way}: the chunks' sums");
+            assert_eq!(moved, engine_moved, "case {case_no}, {way}: the rebuild test");
+            let (got, want) = (bits(&motion_of(&blocks, n)), bits(&motion));
+            for (name, (a, b)) in Motion::NAMES.iter().zip(got.0.iter().zip(&want.0)) {
+                assert!(a == b, "case {case_no}, {way}: {name}");
+            }
+            assert!(got.1 == want.1, "case {case_no}, {way}: moved2");
+        }
+    }
+    assert!(beyond_limit > 0, "some particle beyond the rebuild limit");
+}
