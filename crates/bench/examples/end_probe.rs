@@ -135,7 +135,7 @@ fn check() {
     let (mut engine, mut by_blocks) = (vec![StepSums::default(); chunks], vec![StepSums::default(); chunks]);
     with_setup(&inputs, &world, |e| {
         blocks::end_of_step_on_arrays(&mut motion, &inputs.given(), e, &mut engine);
-        blocks::end_of_step_by_chunks(&mut blocks, N, e, &mut by_blocks);
+        blocks::end_of_step(&mut blocks, N, e, &mut by_blocks);
     });
     assert_eq!(format!("{engine:?}"), format!("{by_blocks:?}"), "the chunks' sums differ");
     let bits = |m: &Motion| format!("{:?}", (m.vectors.iter().flatten().flatten().map(|z| z.to_bits()).collect::<Vec<_>>(), m.moved2.iter().map(|d| d.to_bits()).collect::<Vec<_>>()));
@@ -182,7 +182,7 @@ fn main() {
         let engine = with_setup(&inputs, &world, |e| time(rounds, cold, || black_box(blocks::end_of_step_on_arrays(&mut motion, &given, e, &mut sums))));
         let (motion, inputs) = particles();
         let mut b: Vec<Block> = blocks::blocks_of(&motion, &inputs.given());
-        let by_blocks = with_setup(&inputs, &world, |e| time(rounds, cold, || black_box(blocks::end_of_step_by_chunks(&mut b, N, e, &mut sums))));
+        let by_blocks = with_setup(&inputs, &world, |e| time(rounds, cold, || black_box(blocks::end_of_step(&mut b, N, e, &mut sums))));
         let words = if cold { "each after 4 MiB of other writes" } else { "step after step" };
         println!(
             "{words}: engine's arrays {engine:.2} µs a step ({:.2} ns a particle), blocks by component {by_blocks:.2} µs ({:.2} ns), {:.2} ×",

@@ -204,15 +204,23 @@ pub fn end_of_step_on_arrays(m: &mut Motion, g: &Given, e: &EndOfStep, sums: &mu
     moved
 }
 
-/// [`end_of_step`] chunk by chunk of [`PARTICLE_CHUNK`] particles (`n` in all), each chunk's
-/// terms into its sums, as the engine would run it; whether a particle moved beyond the
-/// rebuild limit.
-pub fn end_of_step_by_chunks(blocks: &mut [Block], n: usize, e: &EndOfStep, sums: &mut [StepSums]) -> bool {
+/// The end of a step of the first `n` particles of `blocks` (module docs), chunk by chunk of
+/// [`PARTICLE_CHUNK`] particles as the engine runs it, each chunk's terms into its sums (from
+/// zero); whether a particle moved beyond the rebuild limit. Every particle must have its
+/// position at the last neighbour build (`built`).
+pub fn end_of_step(blocks: &mut [Block], n: usize, e: &EndOfStep, sums: &mut [StepSums]) -> bool {
     const PER_CHUNK: usize = PARTICLE_CHUNK / BLOCK;
+    let runs = blocks.len().div_ceil(PER_CHUNK);
+    assert!(n <= BLOCK * blocks.len() && sums.len() >= runs, "more particles than the blocks hold, or fewer sums than chunks");
+    sums[..runs].fill(StepSums::default());
+    #[cfg(target_arch = "x86_64")]
+    if crate::isa::wide() {
+        // SAFETY: the processor has AVX2 (`isa::wide`).
+        return unsafe { lanes::end_of_step_avx2(blocks, n, e, (&mut sums[..runs], PER_CHUNK)) };
+    }
     let mut moved = false;
     for (k, chunk) in blocks.chunks_mut(PER_CHUNK).enumerate() {
-        sums[k] = StepSums::default();
-        moved |= end_of_step(chunk, (n - k * PARTICLE_CHUNK).min(PARTICLE_CHUNK), e, &mut sums[k]);
+        moved |= end_of_step_scalar(chunk, n.saturating_sub(k * PARTICLE_CHUNK).min(PARTICLE_CHUNK), e, &mut sums[k]);
     }
     moved
 }
@@ -227,20 +235,7 @@ pub struct EndOfStep<'a> {
     pub next: Option<&'a DriftSetup<'a>>,
 }
 
-/// The end of a step of the first `count` particles of `blocks` (module docs), their terms
-/// added to `sums`; whether one moved beyond the rebuild limit. Every particle must have its
-/// position at the last neighbour build (`built`).
-pub fn end_of_step(blocks: &mut [Block], count: usize, e: &EndOfStep, sums: &mut StepSums) -> bool {
-    assert!(count <= BLOCK * blocks.len(), "more particles than the blocks hold");
-    #[cfg(target_arch = "x86_64")]
-    if crate::isa::wide() {
-        // SAFETY: the processor has AVX2 (`isa::wide`).
-        return unsafe { lanes::end_of_step_avx2(blocks, count, e, sums) };
-    }
-    end_of_step_scalar(blocks, count, e, sums)
-}
-
-/// [`end_of_step`] one particle after the other.
+/// [`end_of_step`] of one chunk's blocks (`count` particles), one particle after the other.
 pub(crate) fn end_of_step_scalar(blocks: &mut [Block], count: usize, e: &EndOfStep, sums: &mut StepSums) -> bool {
     let mut moved = false;
     for (k, b) in blocks.iter_mut().enumerate() {

@@ -39,10 +39,14 @@ fn mean(a: &Lanes3, b: &Lanes3, k: usize) -> F4 {
     (F4::new(a[k]) + F4::new(b[k])) * 0.5
 }
 
+/// [`super::end_of_step`] of the first `count` particles of `blocks`, each run of
+/// `per_chunk` blocks adding to its own sums (`sums[k]` for the `k`-th run), with the
+/// constants made once.
+///
 /// # Safety
 /// The processor must have AVX2.
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn end_of_step_avx2(blocks: &mut [Block], count: usize, e: &EndOfStep, sums: &mut StepSums) -> bool {
+pub(super) unsafe fn end_of_step_avx2(blocks: &mut [Block], count: usize, e: &EndOfStep, (sums, per_chunk): (&mut [StepSums], usize)) -> bool {
     let (mechanisms, torques, kinetic) = e.working.parts();
     let c = Constants {
         mechanisms,
@@ -56,25 +60,27 @@ pub(super) unsafe fn end_of_step_avx2(blocks: &mut [Block], count: usize, e: &En
         wrap: e.next.map(|n| n.domain.images().wrap_constants()).unwrap_or_default(),
         limit: e.next.map_or(0.0, |n| n.run_steps().limit),
     };
-    let (a, b) = sums.lanes();
-    let mut acc = [F4::new(a), F4::new(b)];
     let mut moved = false;
-    for (k, block) in blocks.iter_mut().enumerate() {
-        let lanes = count.saturating_sub(k * BLOCK).min(BLOCK);
-        if lanes < BLOCK {
-            // The last, partly filled block: the scalar code, on the sums as they stand.
-            sums.set_lanes(acc[0].to_array(), acc[1].to_array());
-            kick_and_add_scalar(block, lanes, e, sums);
-            let (a, b) = sums.lanes();
-            acc = [F4::new(a), F4::new(b)];
-            if let Some(next) = e.next {
-                moved |= first_half_scalar(block, lanes, next);
+    for (j, (run, sums)) in blocks.chunks_mut(per_chunk).zip(sums.iter_mut()).enumerate() {
+        let (a, b) = sums.lanes();
+        let mut acc = [F4::new(a), F4::new(b)];
+        for (k, block) in run.iter_mut().enumerate() {
+            let lanes = count.saturating_sub((j * per_chunk + k) * BLOCK).min(BLOCK);
+            if lanes < BLOCK {
+                // The last, partly filled block: the scalar code, on the sums as they stand.
+                sums.set_lanes(acc[0].to_array(), acc[1].to_array());
+                kick_and_add_scalar(block, lanes, e, sums);
+                let (a, b) = sums.lanes();
+                acc = [F4::new(a), F4::new(b)];
+                if let Some(next) = e.next {
+                    moved |= first_half_scalar(block, lanes, next);
+                }
+                continue;
             }
-            continue;
+            moved |= block_end(block, e.next, &c, &mut acc);
         }
-        moved |= block_end(block, e.next, &c, &mut acc);
+        sums.set_lanes(acc[0].to_array(), acc[1].to_array());
     }
-    sums.set_lanes(acc[0].to_array(), acc[1].to_array());
     moved
 }
 

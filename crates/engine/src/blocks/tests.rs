@@ -3,7 +3,7 @@
 //! box's edges and beyond them, displacements beyond the rebuild limit, gravity or none, each
 //! set of working mechanisms, the kinetic energies made or not, drifting ahead or not.
 
-use super::{blocks_of, end_of_step_by_chunks, end_of_step_on_arrays, end_of_step_scalar, motion_of, EndOfStep, Given, Motion, BLOCK};
+use super::{blocks_of, end_of_step, end_of_step_on_arrays, end_of_step_scalar, motion_of, EndOfStep, Given, Motion, BLOCK};
 use crate::chunks::PARTICLE_CHUNK;
 use crate::domain::Domain;
 use crate::integrator::{DriftSetup, GroupStep};
@@ -127,7 +127,7 @@ fn the_blocks_end_a_step_as_the_engine_does_to_the_last_bit() {
         for way in ["as built", "one by one"] {
             let (mut blocks, mut sums) = (start.clone(), vec![StepSums::default(); chunks]);
             let moved = if way == "as built" {
-                end_of_step_by_chunks(&mut blocks, n, &e, &mut sums)
+                end_of_step(&mut blocks, n, &e, &mut sums)
             } else {
                 let mut moved = false;
                 for (k, chunk) in blocks.chunks_mut(PARTICLE_CHUNK / BLOCK).enumerate() {
