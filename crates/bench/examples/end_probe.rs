@@ -168,7 +168,7 @@ fn time<R>(rounds: usize, cold: bool, mut step: impl FnMut() -> R) -> f64 {
 
 fn main() {
     let rounds = powderdamp_bench::rounds_arg(15);
-    if !(std::arch::is_x86_feature_detected!("avx2") && powderdamp_engine::isa::wide()) {
+    if !powderdamp_engine::isa::wide() {
         eprintln!("end_probe needs AVX2 (and POWDERDAMP_BASELINE not set to 1)");
         std::process::exit(2);
     }

@@ -212,6 +212,10 @@ pub fn end_of_step(blocks: &mut [Block], n: usize, e: &EndOfStep, sums: &mut [St
     const PER_CHUNK: usize = PARTICLE_CHUNK / BLOCK;
     let runs = blocks.len().div_ceil(PER_CHUNK);
     assert!(n <= BLOCK * blocks.len() && sums.len() >= runs, "more particles than the blocks hold, or fewer sums than chunks");
+    if let Some(next) = e.next {
+        let same = next.dt.to_bits() == e.dt.to_bits() && next.gravity.map(f64::to_bits) == e.gravity.map(f64::to_bits);
+        assert!(same, "the next step's first half must have this step's dt and gravity");
+    }
     sums[..runs].fill(StepSums::default());
     #[cfg(target_arch = "x86_64")]
     if crate::isa::wide() {
@@ -226,8 +230,10 @@ pub fn end_of_step(blocks: &mut [Block], n: usize, e: &EndOfStep, sums: &mut [St
 }
 
 /// What a run's end of a step reads besides the blocks: the ledger's working mechanisms,
-/// gravity (m/s²) and the step (s), and where drifting ahead the next step's first half
-/// (whose per-particle slices it does not read: the blocks hold them).
+/// gravity (m/s²) and the step (s), and where drifting ahead the next step's first half. The
+/// next step must have the same step and gravity (the lanes make both half kicks from one
+/// kick; [`end_of_step`] checks it). Its per-particle slices are not read: the blocks hold
+/// the inverse masses, groups and references.
 pub struct EndOfStep<'a> {
     pub working: Working,
     pub gravity: Vec3,

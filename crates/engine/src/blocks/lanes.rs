@@ -195,12 +195,12 @@ fn ledger_part(b: &mut Block, c: &Constants, acc: &mut [F4; 2], ahead: Option<&O
     }
     // The ledger's terms (`StepSums::add_particle`).
     let (mut dw, mut on_i) = ([zero; 3], zero);
-    for k in 0..3 {
+    for (k, dw) in dw.iter_mut().enumerate() {
         if c.mechanisms[k] {
             let f = |j: usize| mean(&b.f_prev[k], &b.f_now[k], j);
             let d = c.dt * (f(0) * vbar[0] + f(1) * vbar[1] + f(2) * vbar[2]);
             on_i = on_i + d;
-            dw[k] = d;
+            *dw = d;
         }
     }
     let (mut on, mut torque_work, mut gravity_work) = (on_i, zero, zero);
@@ -258,9 +258,9 @@ fn positions(b: &mut Block, next: &DriftSetup, c: &Constants, vk: [F4; 3], at: O
         };
     }
     let mut d2 = zero;
-    for k in 0..3 {
-        out[k].store(&mut b.x[k]);
-        let d = out[k] - F4::new(b.built[k]);
+    for (k, at) in out.iter().enumerate() {
+        at.store(&mut b.x[k]);
+        let d = *at - F4::new(b.built[k]);
         d2 = d2 + d * d;
     }
     d2.store(&mut b.moved2);

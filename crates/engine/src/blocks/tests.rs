@@ -1,7 +1,7 @@
 //! The blocks' end of a step against the engine's, chunk by chunk, on random runs that take
-//! every path: free particles, group members, a particle of no group, positions near the
-//! box's edges and beyond them, displacements beyond the rebuild limit, gravity or none, each
-//! set of working mechanisms, the kinetic energies made or not, drifting ahead or not.
+//! these paths: free particles, group members, a particle of no group, positions near the
+//! box's edges and beyond them, displacements beyond the rebuild limit, gravity or none, the
+//! families and the torques working or not, the kinetic energies made or not, drifting ahead or not.
 
 use super::{blocks_of, end_of_step, end_of_step_on_arrays, end_of_step_scalar, motion_of, EndOfStep, Given, Motion, BLOCK};
 use crate::chunks::PARTICLE_CHUNK;
@@ -114,7 +114,9 @@ fn the_blocks_end_a_step_as_the_engine_does_to_the_last_bit() {
         let mut search = NeighbourSearch::new(1e-7, 4e-6);
         search.reference = inputs.built.clone();
         let gravity = if case_no % 3 == 0 { [0.0; 3] } else { [0.3, -9.81, 0.1] };
-        let working = Ledger::working_from([case_no % 2 == 0, true, case_no % 4 != 1], [false, case_no % 5 != 2, false], case_no % 3 != 1);
+        // Each family and the torques working or not (the tangential family and the torques
+        // off where neither end of the step has a tangential force).
+        let working = Ledger::working_from([case_no % 2 == 0, case_no % 6 < 4, case_no % 4 != 1], [false, case_no % 5 == 2, false], case_no % 3 != 1);
         let dt = 2e-9;
         let i = &inputs;
         let next = DriftSetup { inv_mass: &i.inv_mass, inv_inertia: &i.inv_inertia, group: &i.group, gravity, dt, domain: &dom, groups: &groups, reference: &i.reference, search: &search };
@@ -145,4 +147,16 @@ fn the_blocks_end_a_step_as_the_engine_does_to_the_last_bit() {
         }
     }
     assert!(beyond_limit > 0, "some particle beyond the rebuild limit");
+}
+
+#[test]
+#[should_panic(expected = "this step's dt and gravity")]
+fn a_next_half_of_another_step_is_refused() {
+    let (motion, inputs) = case(&mut Lcg(3), 8);
+    let mut blocks = blocks_of(&motion, &inputs.given());
+    let (dom, search) = (domain(), NeighbourSearch::new(1e-7, 4e-6));
+    let i = &inputs;
+    let next = DriftSetup { inv_mass: &i.inv_mass, inv_inertia: &i.inv_inertia, group: &i.group, gravity: [0.0; 3], dt: 3e-9, domain: &dom, groups: &[], reference: &i.reference, search: &search };
+    let e = EndOfStep { working: Ledger::working_from([true; 3], [true; 3], false), gravity: [0.0; 3], dt: 2e-9, next: Some(&next) };
+    end_of_step(&mut blocks, 8, &e, &mut [StepSums::default()]);
 }

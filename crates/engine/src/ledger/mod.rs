@@ -297,11 +297,13 @@ impl StepSums {
     }
 
     /// The sums as the lanes add to them: `[work N, T, D, external]` and `[on free, kt, kr, 0]`.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     pub(crate) fn lanes(&self) -> ([f64; 4], [f64; 4]) {
         ([self.work[0], self.work[1], self.work[2], self.external], [self.on_free, self.kt, self.kr, 0.0])
     }
 
     /// The sums from their lanes ([`StepSums::lanes`]).
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     pub(crate) fn set_lanes(&mut self, [w_n, w_t, w_d, external]: [f64; 4], [on_free, kt, kr, _]: [f64; 4]) {
         (self.work, self.external, self.on_free, self.kt, self.kr) = ([w_n, w_t, w_d], external, on_free, kt, kr);
     }
@@ -380,6 +382,7 @@ impl ParticleRun<'_> {
 impl Working {
     /// Whether each family did work, whether the torques did, and whether the kinetic
     /// energies are made.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     pub(crate) fn parts(&self) -> ([bool; MECHANISMS], bool, bool) {
         (self.mechanisms, self.torques, self.kinetic)
     }
