@@ -104,6 +104,8 @@ impl DriftSetup<'_> {
         let mut p = FirstHalf { x: r.x[k], v: r.v[k], w: r.w[k], step_velocity: r.step_velocity[k] };
         self.first_half_one(&mut p, (&r.force[k], r.torque[k]), (own.inv_mass[k], own.inv_inertia[k]), (own.group[k], own.reference[k]), s);
         (r.x[k], r.v[k], r.w[k], r.step_velocity[k]) = (p.x, p.v, p.w, p.step_velocity);
+        // The new position is taken from registers for the rebuild test (read back from
+        // memory, its freshly stored parts would stall the load).
         let d2 = self.search.displacement2(i, p.x, self.domain);
         r.moved2[k] = d2;
         d2 > s.limit
@@ -116,8 +118,6 @@ impl DriftSetup<'_> {
     /// group left where it is.
     #[inline(always)]
     pub(crate) fn first_half_one(&self, p: &mut FirstHalf, (force, torque): (&[Vec3; MECHANISMS], Vec3), (im, ii): (f64, f64), (group, reference): (u32, Vec3), s: &RunSteps) {
-        // The new position is kept in registers for the rebuild test (read back from
-        // memory, its freshly stored parts would stall the load).
         if im > 0.0 {
             let vk = kicked(p.v, forces::total_of(force), self.gravity, s.h, im);
             p.v = vk;

@@ -107,7 +107,8 @@ fn kick_and_add_avx2<const KINETIC: bool>(sums: &mut StepSums, run: &mut Particl
     // The sums in two registers, lane by lane (`[work N, work T, work D, external]` and
     // `[on free, kt, kr, −]`), each added to in the scalar order.
     let zero = F4::splat(0.0);
-    let (mut acc_a, mut acc_b) = (F4::new([sums.work[0], sums.work[1], sums.work[2], sums.external]), F4::new([sums.on_free, sums.kt, sums.kr, 0.0]));
+    let (a, b) = sums.lanes();
+    let (mut acc_a, mut acc_b) = (F4::new(a), F4::new(b));
     for b in 0..count {
         // The second half kick of the free particles (integrator::kick_one).
         let (im, ii) = (F4::new(inv_mass[b]), F4::new(inv_inertia[b]));
@@ -170,8 +171,7 @@ fn kick_and_add_avx2<const KINETIC: bool>(sums: &mut StepSums, run: &mut Particl
             acc_b = acc_b + rows_b[l];
         }
     }
-    let ([w_n, w_t, w_d, external], [on_free, kt, kr, _]) = (acc_a.to_array(), acc_b.to_array());
-    (sums.work, sums.external, sums.on_free, sums.kt, sums.kr) = ([w_n, w_t, w_d], external, on_free, kt, kr);
+    sums.set_lanes(acc_a.to_array(), acc_b.to_array());
     n
 }
 
