@@ -1,14 +1,17 @@
 //! What the end of a step (without the scatter) costs with the particles stored by component
 //! in blocks of four (docs/performance.md, "Twenty-fourth stop"). It times two versions on the
 //! same 832 particles:
-//! - the engine's arrays, chunk by chunk of 32 particles as `system::finish` runs them:
+//! - the arrays' passes, as the engine ran them before the blocks (and as
+//!   `blocks::end_of_step_on_arrays` still does, the blocks' reference), chunk by chunk of 32:
 //!   `StepSums::kick_and_add_run` (the second half kick and the ledger's sums), then
 //!   `DriftSetup::kick_drift_run` (the next step's first half kick, the drift, the wrap and the
 //!   squared displacement since the last neighbour build). Both work on `[f64; 3]` arrays and
 //!   bring four particles into lanes by transposes;
-//! - `blocks::end_of_step` on the same particles in `blocks::Block`s, chunk by chunk too. It does
-//!   the same arithmetic with each component's four numbers together, so nothing is transposed
-//!   on the way in, and adds each particle's terms to the sums in the same order.
+//! - `blocks::end_of_step` on the same particles in `blocks::Block`s, chunk by chunk too, as the
+//!   engine runs it now. It does the same arithmetic with each component's four numbers
+//!   together, so nothing is transposed on the way in, and adds each particle's terms to the
+//!   sums in the same order; it also writes the positions, spins, step velocities and
+//!   displacements into arrays by particle, for the pair loop (`blocks::Drifted`).
 //!
 //! The probe first checks one step from the same state: every per-particle output and every
 //! chunk's sums must be the same bits (the engine's unit test `blocks::tests` checks every
@@ -22,7 +25,7 @@
 //!
 //! `cargo run --release -p powderdamp-bench --example end_probe -- [ROUNDS]` (default 15)
 
-use powderdamp_engine::blocks::{self, Block, EndOfStep, Given, Motion};
+use powderdamp_engine::blocks::{self, Block, Drifted, EndOfStep, Given, Motion};
 use powderdamp_engine::chunks::PARTICLE_CHUNK;
 use powderdamp_engine::domain::Domain;
 use powderdamp_engine::integrator::{DriftSetup, GroupStep};
@@ -122,7 +125,27 @@ fn world_of(i: &Inputs) -> World {
 fn with_setup<R>(i: &Inputs, world: &World, f: impl FnOnce(&EndOfStep) -> R) -> R {
     let g = i.given();
     let next = DriftSetup { inv_mass: g.inv_mass, inv_inertia: g.inv_inertia, group: g.group, gravity: [0.0; 3], dt: DT, domain: &world.domain, groups: &world.groups, reference: g.reference, search: &world.search };
-    f(&EndOfStep { working: Ledger::working_from([true; 3], [true; 3], false), gravity: [0.0; 3], dt: DT, next: Some(&next) })
+    f(&EndOfStep { working: Ledger::working_from([true; 3], [true; 3], false), gravity: [0.0; 3], dt: DT, now: 0, next: Some(&next) })
+}
+
+/// The arrays the blocks' end of a step writes besides the blocks ([`Drifted`]), and its
+/// rebuild flags.
+struct Outputs {
+    moved: Vec<bool>,
+    moved2: Vec<f64>,
+    vectors: [Vec<V>; 3],
+}
+
+impl Outputs {
+    fn new() -> Self {
+        Outputs { moved: vec![false; N.div_ceil(PARTICLE_CHUNK)], moved2: vec![0.0; N], vectors: [0; 3].map(|_| vec![[0.0; 3]; N]) }
+    }
+
+    /// [`blocks::end_of_step`] of `b` into these.
+    fn end_of_step(&mut self, b: &mut [Block], e: &EndOfStep, sums: &mut [StepSums]) -> bool {
+        let [x, w, sv] = &mut self.vectors;
+        blocks::end_of_step(b, N, e, sums, (&mut self.moved, Drifted { moved2: &mut self.moved2, x, w, step_velocity: sv }))
+    }
 }
 
 /// One step of each from the same state: every output and every chunk's sums must be the
@@ -133,13 +156,16 @@ fn check() {
     let mut blocks = blocks::blocks_of(&motion, &inputs.given());
     let chunks = N.div_ceil(PARTICLE_CHUNK);
     let (mut engine, mut by_blocks) = (vec![StepSums::default(); chunks], vec![StepSums::default(); chunks]);
+    let mut out = Outputs::new();
     with_setup(&inputs, &world, |e| {
-        blocks::end_of_step_on_arrays(&mut motion, &inputs.given(), e, &mut engine);
-        blocks::end_of_step(&mut blocks, N, e, &mut by_blocks);
+        blocks::end_of_step_on_arrays(&mut motion, &inputs.given(), e, &mut engine, &mut []);
+        out.end_of_step(&mut blocks, e, &mut by_blocks);
     });
     assert_eq!(format!("{engine:?}"), format!("{by_blocks:?}"), "the chunks' sums differ");
     let bits = |m: &Motion| format!("{:?}", (m.vectors.iter().flatten().flatten().map(|z| z.to_bits()).collect::<Vec<_>>(), m.moved2.iter().map(|d| d.to_bits()).collect::<Vec<_>>()));
-    assert!(bits(&blocks::motion_of(&blocks, N)) == bits(&motion), "the blocks' outputs differ from the engine's");
+    assert!(bits(&blocks::motion_of(&blocks, &out.moved2)) == bits(&motion), "the blocks' outputs differ from the arrays'");
+    let [x, w, sv] = &out.vectors;
+    assert!([x, w, sv] == [&motion.vectors[0], &motion.vectors[2], &motion.vectors[5]], "the drifted arrays differ from the arrays'");
     println!("check: one step, every output and every chunk's sums the same bits in both");
 }
 
@@ -179,13 +205,14 @@ fn main() {
         let world = world_of(&inputs);
         let mut sums = vec![StepSums::default(); chunks];
         let given = inputs.given();
-        let engine = with_setup(&inputs, &world, |e| time(rounds, cold, || black_box(blocks::end_of_step_on_arrays(&mut motion, &given, e, &mut sums))));
+        let engine = with_setup(&inputs, &world, |e| time(rounds, cold, || black_box(blocks::end_of_step_on_arrays(&mut motion, &given, e, &mut sums, &mut []))));
         let (motion, inputs) = particles();
         let mut b: Vec<Block> = blocks::blocks_of(&motion, &inputs.given());
-        let by_blocks = with_setup(&inputs, &world, |e| time(rounds, cold, || black_box(blocks::end_of_step(&mut b, N, e, &mut sums))));
+        let mut out = Outputs::new();
+        let by_blocks = with_setup(&inputs, &world, |e| time(rounds, cold, || black_box(out.end_of_step(&mut b, e, &mut sums))));
         let words = if cold { "each after 4 MiB of other writes" } else { "step after step" };
         println!(
-            "{words}: engine's arrays {engine:.2} µs a step ({:.2} ns a particle), blocks by component {by_blocks:.2} µs ({:.2} ns), {:.2} ×",
+            "{words}: the arrays' passes {engine:.2} µs a step ({:.2} ns a particle), blocks by component {by_blocks:.2} µs ({:.2} ns), {:.2} ×",
             engine * 1e3 / N as f64,
             by_blocks * 1e3 / N as f64,
             engine / by_blocks

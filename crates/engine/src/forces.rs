@@ -11,6 +11,7 @@
 //! Forces are kept per family (normal: JKR or Hamaker; tangential; damping) so that the energy
 //! ledger can book the work of each.
 
+use crate::blocks::{self, Block};
 use crate::chunks::{self, Handed, LaterChunks, PerChunk, PAIR_CHUNK};
 use crate::contact::lanes::{self, LANES};
 use crate::contact::{self, ContactModel, Losses, PairForces, PairGeometry};
@@ -717,13 +718,97 @@ impl PairReads<'_> {
     }
 }
 
+/// Where [`scatter_block`] puts the forces by family and the torques of a run of particles
+/// (indices from the run's first): the engine's arrays, or the blocks ([`BlockForces`]).
+pub trait ForceSink {
+    /// Particles of the run.
+    fn count(&self) -> usize;
+    /// Every force and torque of the run zero.
+    fn clear(&mut self);
+    /// `f += v` (or `f -= v`, with `minus`), component by component, for the force `f` of
+    /// family `m` of particle `k`.
+    fn add_force(&mut self, k: usize, m: usize, v: Vec3, minus: bool);
+    /// `t += v` for the torque `t` of particle `k`.
+    fn add_torque(&mut self, k: usize, v: Vec3);
+}
+
+/// A run's forces and torques in the engine's arrays (the torques at the forces' length).
+pub struct ArrayForces<'a>(pub &'a mut [[Vec3; MECHANISMS]], pub &'a mut [Vec3]);
+
+impl ForceSink for ArrayForces<'_> {
+    #[inline(always)]
+    fn count(&self) -> usize {
+        self.0.len()
+    }
+    #[inline(always)]
+    fn clear(&mut self) {
+        self.0.iter_mut().for_each(|f| *f = [vec3::ZERO; MECHANISMS]);
+        self.1.iter_mut().for_each(|t| *t = vec3::ZERO);
+    }
+    #[inline(always)]
+    fn add_force(&mut self, k: usize, m: usize, v: Vec3, minus: bool) {
+        if minus {
+            vec3::sub_assign(&mut self.0[k][m], v);
+        } else {
+            vec3::add_assign(&mut self.0[k][m], v);
+        }
+    }
+    #[inline(always)]
+    fn add_torque(&mut self, k: usize, v: Vec3) {
+        vec3::add_assign(&mut self.1[k], v);
+    }
+}
+
+/// A run's forces and torques in slot `now` of its blocks ([`Block::f`]): `count` particles
+/// from the first of `blocks` (a run starts a block).
+pub struct BlockForces<'a> {
+    pub blocks: &'a mut [Block],
+    pub count: usize,
+    pub now: usize,
+}
+
+impl ForceSink for BlockForces<'_> {
+    #[inline(always)]
+    fn count(&self) -> usize {
+        self.count
+    }
+    #[inline(always)]
+    fn clear(&mut self) {
+        let (now, used) = (self.now, self.count.div_ceil(blocks::BLOCK));
+        for b in &mut self.blocks[..used] {
+            b.f[now] = Default::default();
+            b.t[now] = Default::default();
+        }
+    }
+    #[inline(always)]
+    fn add_force(&mut self, k: usize, m: usize, v: Vec3, minus: bool) {
+        let (b, l) = blocks::place(k);
+        let f = &mut self.blocks[b].f[self.now][m];
+        for c in 0..3 {
+            if minus {
+                f[c][l] -= v[c];
+            } else {
+                f[c][l] += v[c];
+            }
+        }
+    }
+    #[inline(always)]
+    fn add_torque(&mut self, k: usize, v: Vec3) {
+        let (b, l) = blocks::place(k);
+        let t = &mut self.blocks[b].t[self.now];
+        for c in 0..3 {
+            t[c][l] += v[c];
+        }
+    }
+}
+
 /// Forces and torques onto every particle from the pair results (buffers overwritten), one
 /// pass over the pairs ([`scatter_block`] of all particles).
 pub fn scatter(table: &PairTable, out: &mut Forces) {
-    scatter_block(table, &out.results, 0, &mut out.force, &mut out.torque, None);
+    scatter_block(table, &out.results, 0, &mut ArrayForces(&mut out.force, &mut out.torque), None);
 }
 
-/// Forces and torques onto the particles `first..first + force.len()` (one block; buffers
+/// Forces and torques onto the particles `first..first + to.count()` (one block; buffers
 /// overwritten): first the pairs of earlier blocks that reach them (a pair whose first particle
 /// is before the block: a prefix of the particle's incidence list), then the block's own pairs
 /// (those whose first particle it holds) in ascending order, each added to both its particles
@@ -734,21 +819,11 @@ pub fn scatter(table: &PairTable, out: &mut Forces) {
 /// blocks' pairs that reach this block, listed ([`crate::reaching`]); without it they are
 /// found here.
 #[inline(always)]
-pub fn scatter_block(
-    table: &PairTable,
-    results: &[PairResult],
-    first: usize,
-    force: &mut [[Vec3; MECHANISMS]],
-    torque: &mut [Vec3],
-    reaching: Option<&[u32]>,
-) {
-    let end = first + force.len();
-    // Torques at the forces' length: one index test covers both.
-    let torque = &mut torque[..force.len()];
+pub fn scatter_block<S: ForceSink>(table: &PairTable, results: &[PairResult], first: usize, to: &mut S, reaching: Option<&[u32]>) {
+    let end = first + to.count();
     let keys = &table.keys;
     let own = keys.partition_point(|k| (k[0] as usize) < first)..keys.partition_point(|k| (k[0] as usize) < end);
-    force.iter_mut().for_each(|f| *f = [vec3::ZERO; MECHANISMS]);
-    torque.iter_mut().for_each(|t| *t = vec3::ZERO);
+    to.clear();
     // The earlier blocks' pairs that reach this block, for each particle in pair order (as
     // its incidence list has them): listed, else found by a pass over the earlier pairs' keys
     // while they are few for the block (the block's thread then reads only their keys and the
@@ -757,14 +832,14 @@ pub fn scatter_block(
         for &k in list {
             let (j, r) = (keys[k as usize][1] as usize, &results[k as usize]);
             if r.active {
-                add_terms(r, true, &mut force[j - first], &mut torque[j - first]);
+                add_terms(r, true, to, j - first);
             }
         }
-    } else if own.start <= 8 * force.len() {
+    } else if own.start <= 8 * to.count() {
         for (key, r) in keys[..own.start].iter().zip(&results[..own.start]) {
             let j = key[1] as usize;
             if j >= first && j < end && r.active {
-                add_terms(r, true, &mut force[j - first], &mut torque[j - first]);
+                add_terms(r, true, to, j - first);
             }
         }
     } else {
@@ -775,7 +850,7 @@ pub fn scatter_block(
                     break;
                 }
                 if results[k].active {
-                    add_terms(&results[k], true, &mut force[j - first], &mut torque[j - first]);
+                    add_terms(&results[k], true, to, j - first);
                 }
             }
         }
@@ -785,36 +860,26 @@ pub fn scatter_block(
             continue;
         }
         let (i, j) = (key[0] as usize - first, key[1] as usize);
-        add_terms(r, false, &mut force[i], &mut torque[i]);
+        add_terms(r, false, to, i);
         if j < end {
-            add_terms(r, true, &mut force[j - first], &mut torque[j - first]);
+            add_terms(r, true, to, j - first);
         }
     }
 }
 
 /// Add the terms of an active pair's result to its first particle (`second` false: the force
-/// on i) or its second (the reaction on j).
+/// on i) or its second (the reaction on j), particle `k` of `to`.
 #[inline(always)]
-fn add_terms(r: &PairResult, second: bool, f: &mut [Vec3; MECHANISMS], t: &mut Vec3) {
+fn add_terms<S: ForceSink>(r: &PairResult, second: bool, to: &mut S, k: usize) {
     for (&m, &pn) in NORMAL_PARTS.iter().zip(r.p.iter()) {
         if pn != 0.0 {
-            let fj = vec3::scale(r.n, pn);
-            if second {
-                vec3::add_assign(&mut f[m], fj);
-            } else {
-                vec3::sub_assign(&mut f[m], fj);
-            }
+            to.add_force(k, m, vec3::scale(r.n, pn), !second);
         }
     }
     let tf = r.tangential;
     if tf != vec3::ZERO {
         let nxt = vec3::cross(r.n, tf);
-        if second {
-            vec3::sub_assign(&mut f[TANGENTIAL], tf);
-            vec3::add_assign(t, vec3::scale(nxt, r.arm_j));
-        } else {
-            vec3::add_assign(&mut f[TANGENTIAL], tf);
-            vec3::add_assign(t, vec3::scale(nxt, r.arm_i));
-        }
+        to.add_force(k, TANGENTIAL, tf, second);
+        to.add_torque(k, vec3::scale(nxt, if second { r.arm_j } else { r.arm_i }));
     }
 }

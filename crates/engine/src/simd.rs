@@ -397,6 +397,23 @@ impl Flat12 {
         let s = Flat12([F4::splat(s).0[0]; 3]);
         per_register!(Flat12, _mm256_mul_pd, self, s)
     }
+    /// Four vectors from their components in lanes (`[x, y, z]`, lane `l` of each for vector
+    /// `l`): the inverse of [`Flat12::transpose`].
+    #[inline(always)]
+    pub fn of_components(v: [F4; 3]) -> Flat12 {
+        let [x, y, z] = v.map(|c| c.0[0]);
+        // SAFETY: see the module docs.
+        unsafe {
+            let u0 = _mm256_shuffle_pd::<0b0000>(x, y); // x0 y0 x2 y2
+            let u1 = _mm256_shuffle_pd::<0b1010>(z, x); // z0 x1 z2 x3
+            let u2 = _mm256_shuffle_pd::<0b1111>(y, z); // y1 z1 y3 z3
+            Flat12([
+                _mm256_permute2f128_pd::<0x20>(u0, u1), // x0 y0 z0 x1
+                _mm256_permute2f128_pd::<0x30>(u2, u0), // y1 z1 x2 y2
+                _mm256_permute2f128_pd::<0x31>(u1, u2), // z2 x3 y3 z3
+            ])
+        }
+    }
     /// The components of the four vectors in lanes: `[x, y, z]`, lane `l` of each from vector
     /// `l` (as `to_array` of each would give `[v[0][c], v[1][c], v[2][c], v[3][c]]`).
     #[inline(always)]

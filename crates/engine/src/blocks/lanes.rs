@@ -15,10 +15,10 @@
 //! stored in part 1 are then the scalar code's, or are put back), and for everything when it
 //! is the last, partly filled one.
 
-use super::{first_half_scalar, kick_and_add_scalar, Block, EndOfStep, Lanes3, BLOCK};
+use super::{first_half_scalar, kick_and_add_scalar, Block, Drifted, EndOfStep, Lanes3, BLOCK};
 use crate::integrator::DriftSetup;
 use crate::ledger::StepSums;
-use crate::simd::{F4, M4};
+use crate::simd::{Flat12, F4, M4};
 use crate::vec3::Vec3;
 
 /// A block's 3-vector, in lanes.
@@ -46,7 +46,7 @@ fn mean(a: &Lanes3, b: &Lanes3, k: usize) -> F4 {
 /// # Safety
 /// The processor must have AVX2.
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn end_of_step_avx2(blocks: &mut [Block], count: usize, e: &EndOfStep, (sums, per_chunk): (&mut [StepSums], usize)) -> bool {
+pub(super) unsafe fn end_of_step_avx2(blocks: &mut [Block], count: usize, e: &EndOfStep, (sums, per_chunk): (&mut [StepSums], usize), (moved, mut out): (&mut [bool], Drifted)) -> bool {
     let (mechanisms, torques, kinetic) = e.working.parts();
     let c = Constants {
         mechanisms,
@@ -59,13 +59,18 @@ pub(super) unsafe fn end_of_step_avx2(blocks: &mut [Block], count: usize, e: &En
         dt: e.dt,
         wrap: e.next.map(|n| n.domain.images().wrap_constants()).unwrap_or_default(),
         limit: e.next.map_or(0.0, |n| n.run_steps().limit),
+        now: e.now,
     };
-    let mut moved = false;
+    let mut any = false;
     for (j, (run, sums)) in blocks.chunks_mut(per_chunk).zip(sums.iter_mut()).enumerate() {
         let (a, b) = sums.lanes();
         let mut acc = [F4::new(a), F4::new(b)];
+        let mut chunk_moved = false;
         for (k, block) in run.iter_mut().enumerate() {
-            let lanes = count.saturating_sub((j * per_chunk + k) * BLOCK).min(BLOCK);
+            let at = (j * per_chunk + k) * BLOCK;
+            let lanes = count.saturating_sub(at).min(BLOCK);
+            // The block's drifted arrays, where drifting ahead.
+            let mut part = out.part(at, lanes);
             if lanes < BLOCK {
                 // The last, partly filled block: the scalar code, on the sums as they stand.
                 sums.set_lanes(acc[0].to_array(), acc[1].to_array());
@@ -73,20 +78,24 @@ pub(super) unsafe fn end_of_step_avx2(blocks: &mut [Block], count: usize, e: &En
                 let (a, b) = sums.lanes();
                 acc = [F4::new(a), F4::new(b)];
                 if let Some(next) = e.next {
-                    moved |= first_half_scalar(block, lanes, next);
+                    chunk_moved |= first_half_scalar(block, lanes, next, c.now, &mut part);
                 }
                 continue;
             }
-            moved |= block_end(block, e.next, &c, &mut acc);
+            chunk_moved |= block_end(block, e.next, &c, &mut acc, &mut part);
         }
         sums.set_lanes(acc[0].to_array(), acc[1].to_array());
+        if e.next.is_some() {
+            moved[j] = chunk_moved;
+        }
+        any |= chunk_moved;
     }
-    moved
+    any
 }
 
 /// The constants of a run, in lanes where the lanes need them: the ledger's working
 /// mechanisms, gravity, `g h`, the half step and the step; the box's wrap constants and the
-/// rebuild limit (m²) of the first half, where drifting ahead.
+/// rebuild limit (m²) of the first half, where drifting ahead; the slot of this step's forces.
 struct Constants {
     mechanisms: [bool; 3],
     torques: bool,
@@ -98,6 +107,7 @@ struct Constants {
     dt: f64,
     wrap: ([bool; 3], Vec3, Vec3, Vec3),
     limit: f64,
+    now: usize,
 }
 
 /// The group members of a block, lane by lane: their mask, and their group's velocity, step
@@ -130,7 +140,7 @@ fn members(b: &Block, next: &DriftSetup, free: [bool; BLOCK]) -> Option<Members>
 /// (`[work N, T, D, external]`, `[on free, kt, kr, 0]`) particle after particle; whether a
 /// particle moved beyond the rebuild limit.
 #[inline(always)]
-fn block_end(b: &mut Block, next: Option<&DriftSetup>, c: &Constants, acc: &mut [F4; 2]) -> bool {
+fn block_end(b: &mut Block, next: Option<&DriftSetup>, c: &Constants, acc: &mut [F4; 2], out: &mut Drifted) -> bool {
     let free = F4::new(b.inv_mass).gt(F4::splat(0.0));
     // A particle of no group sends the block's first half to the scalar code.
     let (next, members) = match next {
@@ -138,14 +148,14 @@ fn block_end(b: &mut Block, next: Option<&DriftSetup>, c: &Constants, acc: &mut 
             Some(m) => (Some(n), Some(m)),
             None => {
                 ledger_part(b, c, acc, None);
-                return first_half_scalar(b, BLOCK, n);
+                return first_half_scalar(b, BLOCK, n, c.now, out);
             }
         },
         other => (other, None),
     };
     let vk = ledger_part(b, c, acc, next.map(|_| &members));
     match next {
-        Some(n) => positions(b, n, c, vk, members.map(|m| m.at)),
+        Some(n) => positions(b, n, c, vk, members.map(|m| m.at), out),
         None => false,
     }
 }
@@ -158,14 +168,15 @@ fn block_end(b: &mut Block, next: Option<&DriftSetup>, c: &Constants, acc: &mut 
 fn ledger_part(b: &mut Block, c: &Constants, acc: &mut [F4; 2], ahead: Option<&Option<Members>>) -> [F4; 3] {
     let zero = F4::splat(0.0);
     let (im, ii) = (F4::new(b.inv_mass), F4::new(b.inv_inertia));
+    let (now, prev) = (c.now, 1 - c.now);
     let free = im.gt(zero);
     let (hm, hi) = (c.h * im, c.h * ii);
     let (mut vbar, mut wbar, mut vk, mut kinetic) = ([zero; 3], [zero; 3], [zero; 3], [zero; 2]);
     for k in 0..3 {
         // The second half kick (`integrator::kick_one`), its kicks the next half's too (the
         // forces are the same).
-        let total = (F4::new(b.f_now[0][k]) + F4::new(b.f_now[1][k])) + F4::new(b.f_now[2][k]);
-        let (kick_v, kick_w) = (total * hm + c.gh[k], hi * F4::new(b.t_now[k]));
+        let total = (F4::new(b.f[now][0][k]) + F4::new(b.f[now][1][k])) + F4::new(b.f[now][2][k]);
+        let (kick_v, kick_w) = (total * hm + c.gh[k], hi * F4::new(b.t[now][k]));
         let (vh, wh) = (F4::new(b.v[k]), F4::new(b.w[k]));
         let (v1, w1) = (free.select(vh + kick_v, vh), free.select(wh + kick_w, wh));
         vbar[k] = (F4::new(b.v0[k]) + v1) * 0.5;
@@ -197,7 +208,7 @@ fn ledger_part(b: &mut Block, c: &Constants, acc: &mut [F4; 2], ahead: Option<&O
     let (mut dw, mut on_i) = ([zero; 3], zero);
     for (k, dw) in dw.iter_mut().enumerate() {
         if c.mechanisms[k] {
-            let f = |j: usize| mean(&b.f_prev[k], &b.f_now[k], j);
+            let f = |j: usize| mean(&b.f[prev][k], &b.f[now][k], j);
             let d = c.dt * (f(0) * vbar[0] + f(1) * vbar[1] + f(2) * vbar[2]);
             on_i = on_i + d;
             *dw = d;
@@ -205,7 +216,7 @@ fn ledger_part(b: &mut Block, c: &Constants, acc: &mut [F4; 2], ahead: Option<&O
     }
     let (mut on, mut torque_work, mut gravity_work) = (on_i, zero, zero);
     if c.torques {
-        let t = |j: usize| mean(&b.t_prev, &b.t_now, j);
+        let t = |j: usize| mean(&b.t[prev], &b.t[now], j);
         torque_work = c.dt * (t(0) * wbar[0] + t(1) * wbar[1] + t(2) * wbar[2]);
         on = on + torque_work;
     }
@@ -231,25 +242,25 @@ fn ledger_part(b: &mut Block, c: &Constants, acc: &mut [F4; 2], ahead: Option<&O
 /// moved beyond the rebuild limit. A position beyond the wrap's near case puts the kicked
 /// velocities and spins back and sends the first half to the scalar code.
 #[inline(always)]
-fn positions(b: &mut Block, next: &DriftSetup, c: &Constants, vk: [F4; 3], at: Option<[F4; 3]>) -> bool {
+fn positions(b: &mut Block, next: &DriftSetup, c: &Constants, vk: [F4; 3], at: Option<[F4; 3]>, out: &mut Drifted) -> bool {
     let zero = F4::splat(0.0);
     let free = F4::new(b.inv_mass).gt(zero);
     let (periodic, lo, len, inner) = c.wrap;
     let dt = F4::splat(next.dt);
-    let mut out = [zero; 3];
+    let mut x = [zero; 3];
     for k in 0..3 {
         let a = F4::new(b.x[k]) + dt * vk[k];
         let a = match at {
             None => a,
             Some(at) => free.select(a, at[k]),
         };
-        out[k] = if periodic[k] {
+        x[k] = if periodic[k] {
             let (lo, len, inner) = (F4::splat(lo[k]), F4::splat(len[k]), F4::splat(inner[k]));
             let t = a - lo;
             if !t.lt(inner).and(t.gt(-inner)).all() {
                 // The scalar wrap's general formula, from the kicked velocities and spins.
                 (b.v, b.w) = (b.v0, b.w0);
-                return first_half_scalar(b, BLOCK, next);
+                return first_half_scalar(b, BLOCK, next, c.now, out);
             }
             let t = t.ge(zero).select(t, t + len);
             lo + t.ge(len).select(t - len, t)
@@ -258,12 +269,18 @@ fn positions(b: &mut Block, next: &DriftSetup, c: &Constants, vk: [F4; 3], at: O
         };
     }
     let mut d2 = zero;
-    for (k, at) in out.iter().enumerate() {
+    for (k, at) in x.iter().enumerate() {
         at.store(&mut b.x[k]);
         let d = *at - F4::new(b.built[k]);
         d2 = d2 + d * d;
     }
-    d2.store(&mut b.moved2);
+    // The drifted arrays: the displacements, and the positions, spins and step velocities by
+    // particle (the pair loop's).
+    let moved2: &mut [f64; BLOCK] = (&mut out.moved2[..]).try_into().expect("a whole block's displacements");
+    d2.store(moved2);
+    Flat12::of_components(x).store(&mut out.x[..]);
+    Flat12::of_components(load(&b.w)).store(&mut out.w[..]);
+    Flat12::of_components(load(&b.step_velocity)).store(&mut out.step_velocity[..]);
     let over = d2.gt(F4::splat(c.limit));
     if !over.any() {
         return false;
@@ -273,7 +290,7 @@ fn positions(b: &mut Block, next: &DriftSetup, c: &Constants, vk: [F4; 3], at: O
         if o {
             // The plain difference is beyond the limit: the scalar test, with the minimum image.
             let d2 = next.search.displacement2_from(super::get(&b.built, l), super::get(&b.x, l), next.domain);
-            b.moved2[l] = d2;
+            moved2[l] = d2;
             moved |= d2 > c.limit;
         }
     }

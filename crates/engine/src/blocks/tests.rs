@@ -3,7 +3,7 @@
 //! box's edges and beyond them, displacements beyond the rebuild limit, gravity or none, the
 //! families and the torques working or not, the kinetic energies made or not, drifting ahead or not.
 
-use super::{blocks_of, end_of_step, end_of_step_on_arrays, end_of_step_scalar, motion_of, EndOfStep, Given, Motion, BLOCK};
+use super::{blocks_of, end_of_step, end_of_step_on_arrays, end_of_step_scalar, load, motion_of, unload, Drifted, EndOfStep, Given, Motion, Unloaded, BLOCK};
 use crate::chunks::PARTICLE_CHUNK;
 use crate::domain::Domain;
 use crate::integrator::{DriftSetup, GroupStep};
@@ -110,7 +110,11 @@ fn the_blocks_end_a_step_as_the_engine_does_to_the_last_bit() {
         let n = 203 + case_no;
         let (mut motion, inputs) = case(&mut g, n);
         let given = inputs.given();
-        let start = blocks_of(&motion, &given);
+        // This step's forces in either slot.
+        let now = case_no % 2;
+        let mut start = Vec::new();
+        load(&mut start, motion.vectors.each_ref().map(|v| &v[..]), &given, now);
+        let (start_moved2, start_vectors) = (motion.moved2.clone(), motion.vectors.clone());
         let mut search = NeighbourSearch::new(1e-7, 4e-6);
         search.reference = inputs.built.clone();
         let gravity = if case_no % 3 == 0 { [0.0; 3] } else { [0.3, -9.81, 0.1] };
@@ -120,30 +124,43 @@ fn the_blocks_end_a_step_as_the_engine_does_to_the_last_bit() {
         let dt = 2e-9;
         let i = &inputs;
         let next = DriftSetup { inv_mass: &i.inv_mass, inv_inertia: &i.inv_inertia, group: &i.group, gravity, dt, domain: &dom, groups: &groups, reference: &i.reference, search: &search };
-        let e = EndOfStep { working, gravity, dt, next: (case_no % 7 != 3).then_some(&next) };
+        let e = EndOfStep { working, gravity, dt, now, next: (case_no % 7 != 3).then_some(&next) };
         let chunks = n.div_ceil(PARTICLE_CHUNK);
-        let mut engine_sums = vec![StepSums::default(); chunks];
-        let engine_moved = end_of_step_on_arrays(&mut motion, &given, &e, &mut engine_sums);
+        let (mut engine_sums, mut engine_flags) = (vec![StepSums::default(); chunks], vec![false; chunks]);
+        let engine_moved = end_of_step_on_arrays(&mut motion, &given, &e, &mut engine_sums, &mut engine_flags);
         beyond_limit += motion.moved2.iter().filter(|&&d| d > search.rebuild_limit2()).count();
         // The blocks: in lanes where the processor has AVX2, and one by one.
         for way in ["as built", "one by one"] {
-            let (mut blocks, mut sums) = (start.clone(), vec![StepSums::default(); chunks]);
+            let (mut blocks, mut sums, mut flags) = (start.clone(), vec![StepSums::default(); chunks], vec![false; chunks]);
+            // The drifted arrays, from the start (where not drifting ahead, none).
+            let (mut moved2, [mut x, _, mut w, _, _, mut sv]) = (start_moved2.clone(), start_vectors.clone());
+            let mut out = if e.next.is_some() { Drifted { moved2: &mut moved2, x: &mut x, w: &mut w, step_velocity: &mut sv } } else { Drifted::default() };
             let moved = if way == "as built" {
-                end_of_step(&mut blocks, n, &e, &mut sums)
+                end_of_step(&mut blocks, n, &e, &mut sums, (&mut flags, out))
             } else {
                 let mut moved = false;
                 for (k, chunk) in blocks.chunks_mut(PARTICLE_CHUNK / BLOCK).enumerate() {
-                    moved |= end_of_step_scalar(chunk, (n - k * PARTICLE_CHUNK).min(PARTICLE_CHUNK), &e, &mut sums[k]);
+                    let at = k * PARTICLE_CHUNK;
+                    let count = (n - at).min(PARTICLE_CHUNK);
+                    flags[k] = end_of_step_scalar(chunk, count, &e, &mut sums[k], out.part(at, count));
+                    moved |= flags[k];
                 }
                 moved
             };
             assert_eq!(format!("{sums:?}"), format!("{engine_sums:?}"), "case {case_no}, {way}: the chunks' sums");
             assert_eq!(moved, engine_moved, "case {case_no}, {way}: the rebuild test");
-            let (got, want) = (bits(&motion_of(&blocks, n)), bits(&motion));
+            assert_eq!(flags, engine_flags, "case {case_no}, {way}: each chunk's rebuild test");
+            let (got, want) = (bits(&motion_of(&blocks, &moved2)), bits(&motion));
             for (name, (a, b)) in Motion::NAMES.iter().zip(got.0.iter().zip(&want.0)) {
                 assert!(a == b, "case {case_no}, {way}: {name}");
             }
             assert!(got.1 == want.1, "case {case_no}, {way}: moved2");
+            // The drifted arrays, where drifting ahead: the engine's positions, spins and step
+            // velocities.
+            let drifted = Motion { vectors: [x, vec![], w, vec![], vec![], sv], moved2: vec![] };
+            for c in [0, 2, 5].into_iter().filter(|_| e.next.is_some()) {
+                assert!(bits(&drifted).0[c] == want.0[c], "case {case_no}, {way}: drifted {}", Motion::NAMES[c]);
+            }
         }
     }
     assert!(beyond_limit > 0, "some particle beyond the rebuild limit");
@@ -157,6 +174,29 @@ fn a_next_half_of_another_step_is_refused() {
     let (dom, search) = (domain(), NeighbourSearch::new(1e-7, 4e-6));
     let i = &inputs;
     let next = DriftSetup { inv_mass: &i.inv_mass, inv_inertia: &i.inv_inertia, group: &i.group, gravity: [0.0; 3], dt: 3e-9, domain: &dom, groups: &[], reference: &i.reference, search: &search };
-    let e = EndOfStep { working: Ledger::working_from([true; 3], [true; 3], false), gravity: [0.0; 3], dt: 2e-9, next: Some(&next) };
-    end_of_step(&mut blocks, 8, &e, &mut [StepSums::default()]);
+    let e = EndOfStep { working: Ledger::working_from([true; 3], [true; 3], false), gravity: [0.0; 3], dt: 2e-9, now: 0, next: Some(&next) };
+    let (mut moved2, mut x, mut w, mut sv) = (vec![0.0; 8], vec![[0.0; 3]; 8], vec![[0.0; 3]; 8], vec![[0.0; 3]; 8]);
+    let out = Drifted { moved2: &mut moved2, x: &mut x, w: &mut w, step_velocity: &mut sv };
+    end_of_step(&mut blocks, 8, &e, &mut [StepSums::default()], (&mut [false], out));
+}
+
+#[test]
+fn unloading_gives_back_what_was_loaded_with_the_forces_in_either_slot() {
+    let (motion, inputs) = case(&mut Lcg(5), 37);
+    let n = motion.moved2.len();
+    for now in 0..2 {
+        let mut blocks = Vec::new();
+        load(&mut blocks, motion.vectors.each_ref().map(|v| &v[..]), &inputs.given(), now);
+        let mut out = motion.clone();
+        out.vectors.iter_mut().for_each(|v| v.fill([0.0; 3]));
+        let (mut f_now, mut f_prev) = (vec![[[0.0; 3]; 3]; n], vec![[[0.0; 3]; 3]; n]);
+        let (mut t_now, mut t_prev) = (vec![[0.0; 3]; n], vec![[0.0; 3]; n]);
+        let [a, b, c, d, e, f] = &mut out.vectors;
+        let to = Unloaded { vectors: [a, b, c, d, e, f], f_now: &mut f_now, f_prev: &mut f_prev, t_now: &mut t_now, t_prev: &mut t_prev };
+        unload(&blocks, to, now);
+        assert!(bits(&out) == bits(&motion), "slot {now}: the motion");
+        assert!(f_now == inputs.f_now && f_prev == inputs.f_prev, "slot {now}: the forces");
+        assert!(t_now == inputs.t_now && t_prev == inputs.t_prev, "slot {now}: the torques");
+        assert!(blocks[n / BLOCK].x[0][n % BLOCK..].iter().all(|&z| z == 0.0), "slot {now}: the last block's unused places");
+    }
 }

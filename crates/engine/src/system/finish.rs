@@ -1,23 +1,25 @@
 //! The end of a step, block by block of particles, and the step's pairs and end in one
 //! hand-over to the threads.
 //!
-//! [`finish_block`] is one block's end of a step: the forces from the pairs
-//! ([`forces::scatter_block`]), then per chunk the group members' terms of the recording bin,
-//! every particle's second half kick and ledger sums, and (drifting ahead) the next step's
-//! first half. [`System::pairs_and_finish`] runs the pair loop's blocks and these blocks in
-//! one [`chunks::for_blocks_then`]: each thread goes from its pairs to its particles when the
+//! [`finish_block`] is one block's end of a step, on the particles' [`Block`]s: the forces
+//! from the pairs ([`forces::scatter_block`] into [`BlockForces`]), the group members' terms
+//! of the recording bin chunk by chunk, then every particle's second half kick and ledger sums
+//! and (drifting ahead) the next step's first half ([`blocks::end_of_step`]).
+//! [`System::pairs_and_finish`] runs the pair loop's blocks and these blocks in one
+//! [`chunks::for_blocks_then`]: each thread goes from its pairs to its particles when the
 //! last block of pairs is done, instead of returning to the main thread, which would total
 //! the pairs and post the particles as a second job. On one thread the two phases run one
 //! after the other; the arithmetic per chunk is the same, so the bits are.
 
 use super::System;
+use crate::blocks::{self, Block, Drifted, EndOfStep, LaterBlocks};
 use crate::chunks::{self, Handed, Later, LaterChunks, PerChunk, PhaseBlocks, Strided, PAIR_CHUNK, PARTICLE_CHUNK};
 use std::sync::Mutex;
 use crate::domain::Domain;
-use crate::forces::{self, ForceInputs, Forces, PairPass, PairResult, PairSums, MECHANISMS};
-use crate::integrator::{DriftRun, DriftSetup, GroupStep};
+use crate::forces::{self, BlockForces, ForceInputs, Forces, PairPass, PairResult, PairSums, MECHANISMS};
+use crate::integrator::{DriftSetup, GroupStep};
 use crate::isa;
-use crate::ledger::{Ledger, ParticleRun, StepSums, Working};
+use crate::ledger::{Ledger, StepSums, Working};
 use crate::pairs::PairTable;
 use crate::reaching::Reaching;
 use crate::particles::FREE;
@@ -31,11 +33,6 @@ pub(super) struct FinishReads<'a> {
     /// The earlier blocks' pairs that reach each block, listed for this table and placement.
     pub reaching: &'a Reaching,
     pub results: &'a [PairResult],
-    /// The forces of the step before (the ledger's trapezoids).
-    pub prev: &'a Forces,
-    pub mass: &'a [f64],
-    pub inv_mass: &'a [f64],
-    pub inv_inertia: &'a [f64],
     pub group: &'a [u32],
     pub domain: &'a Domain,
     /// This step's group motion.
@@ -46,19 +43,14 @@ pub(super) struct FinishReads<'a> {
     pub working: Working,
     pub gravity: Vec3,
     pub dt: f64,
+    /// The slot of this step's forces in the blocks ([`Block::f`]).
+    pub now: usize,
 }
 
-/// One block of particles at the end of a step: forces and torques (written), positions,
-/// velocities and spins, the kept velocities, step velocities and displacements, the chunks'
+/// One block of particles at the end of a step: their [`Block`]s (with their count), their
+/// [`Drifted`] arrays (squared displacements, positions, spins, step velocities), the chunks'
 /// ledger sums, their group sums and their rebuild flags.
-pub(super) type FinishPart<'a> = (
-    (&'a mut [[Vec3; MECHANISMS]], &'a mut [Vec3]),
-    (&'a mut [Vec3], &'a mut [Vec3], &'a mut [Vec3]),
-    (&'a mut [Vec3], &'a mut [Vec3], &'a mut [Vec3], &'a mut [f64]),
-    PerChunk<'a, StepSums>,
-    Strided<'a, [Vec3; 2]>,
-    PerChunk<'a, bool>,
-);
+pub(super) type FinishPart<'a> = ((&'a mut [Block], usize), Drifted<'a>, PerChunk<'a, StepSums>, Strided<'a, [Vec3; 2]>, PerChunk<'a, bool>);
 
 /// The end of a step of the particles from `first` (see the module docs).
 pub(super) fn finish_block(r: &FinishReads, first: usize, part: FinishPart) {
@@ -79,63 +71,38 @@ fn finish_block_wide(r: &FinishReads, first: usize, part: FinishPart) {
 
 #[inline(always)]
 fn finish_block_in(r: &FinishReads, first: usize, part: FinishPart) {
-    let ((force, torque), (x, v, w), (v0, w0, sv, d2), sums, gsums, moved) = part;
-    // This block's chunk sums from zero (each block resets its own, on its own thread; the
-    // rebuild flags are set for every chunk below).
-    sums.0.fill(StepSums::default());
+    let ((own, count), drifted, sums, gsums, moved) = part;
+    // This block's group sums from zero (each block resets its own, on its own thread; the
+    // ledger sums and the rebuild flags are set for every chunk by `end_of_step`).
     gsums.0.fill([vec3::ZERO; 2]);
-    let reaching = r.reaching.of_block(first, first + force.len());
-    forces::scatter_block(r.table, r.results, first, force, torque, reaching);
+    let reaching = r.reaching.of_block(first, first + count);
+    let now = r.now;
+    forces::scatter_block(r.table, r.results, first, &mut BlockForces { blocks: own, count, now }, reaching);
     let n_groups = r.n_groups;
-    let group = &r.group[first..first + force.len()];
+    let group = &r.group[first..first + count];
     let images = r.domain.images();
-    // Per chunk: the group members' terms of the recording bin (per chunk as `add_to_bin`
-    // makes them), then every particle's kick and ledger sums, then the next step's first half.
-    for (c, sum) in sums.0.iter_mut().enumerate() {
-        let chunk = c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(force.len());
+    // Per chunk, the group members' terms of the recording bin (per chunk as `add_to_bin`
+    // makes them), before the end of the step moves them.
+    for c in 0..count.div_ceil(PARTICLE_CHUNK) {
+        let chunk = c * PARTICLE_CHUNK..((c + 1) * PARTICLE_CHUNK).min(count);
         // The chunk's members as the set bits of a mask, taken in ascending order.
         let mut members = member_mask(&group[chunk.clone()]);
         while members != 0 {
             let k = chunk.start + members.trailing_zeros() as usize;
             members &= members - 1;
             let g = group[k] as usize;
-            let total = forces::total_of(&force[k]);
-            let t = recording::member_terms(total, torque[k], x[k], r.steps[g].centre, &images);
+            let (b, l) = blocks::place(k);
+            let b = &own[b];
+            let total = forces::total_of(&blocks::families(&b.f[now], l));
+            let t = recording::member_terms(total, blocks::get(&b.t[now], l), blocks::get(&b.x, l), r.steps[g].centre, &images);
             let slot = &mut gsums.0[c * n_groups + g];
             vec3::add_assign(&mut slot[0], t[0]);
             vec3::add_assign(&mut slot[1], t[1]);
         }
-        let at = first + chunk.start..first + chunk.end;
-        let mut run = ParticleRun {
-            v0: &v0[chunk.clone()],
-            v: &mut v[chunk.clone()],
-            w0: &w0[chunk.clone()],
-            w: &mut w[chunk.clone()],
-            f_prev: &r.prev.force[at.clone()],
-            f_now: &force[chunk.clone()],
-            t_prev: &r.prev.torque[at.clone()],
-            t_now: &torque[chunk.clone()],
-            mass: &r.mass[at.clone()],
-            inv_mass: &r.inv_mass[at.clone()],
-            inv_inertia: &r.inv_inertia[at.clone()],
-        };
-        sum.kick_and_add_run(&mut run, &r.working, r.gravity, r.dt);
-        if let Some(setup) = r.next {
-            let run = DriftRun {
-                first: at.start,
-                x: &mut x[chunk.clone()],
-                v: &mut v[chunk.clone()],
-                w: &mut w[chunk.clone()],
-                v0: &mut v0[chunk.clone()],
-                w0: &mut w0[chunk.clone()],
-                step_velocity: &mut sv[chunk.clone()],
-                moved2: &mut d2[chunk.clone()],
-                force: &force[chunk.clone()],
-                torque: &torque[chunk],
-            };
-            moved.0[c] = setup.kick_drift_run(run);
-        }
     }
+    let e = EndOfStep { working: r.working, gravity: r.gravity, dt: r.dt, now, next: r.next };
+    let drifted = if r.next.is_some() { drifted } else { Drifted::default() };
+    blocks::end_of_step(own, count, &e, sums.0, (moved.0, drifted));
 }
 
 /// Bit `b` set where particle `b` of a chunk (at most [`PARTICLE_CHUNK`]) is a group member:
@@ -190,51 +157,40 @@ impl System {
         let mut group_sums = std::mem::take(&mut self.group_sums);
         // What the pairs read and the particles then write, deferred to the second phase.
         // SAFETY: until `for_blocks_then` returns, these items are used by its first phase
-        // alone (the pair loop reads positions, spins, step velocities and displacements), and
-        // taken by the second only (`Later::take` in `second` below).
+        // alone (the pair loop reads positions, spins, step velocities and displacements, and
+        // the blocks not at all), and taken by the second only (`Later::take` in `second`
+        // below).
         let deferred = unsafe {
             let p = &mut self.particles;
-            (later(&mut p.position), later(&mut p.velocity), later(&mut p.omega), later(&mut self.step_velocity), later(&mut self.moved2))
+            (LaterBlocks(later(&mut self.blocks), n), (later(&mut self.moved2), later(&mut p.position), later(&mut p.omega), later(&mut self.step_velocity)))
         };
         // The states out of the table, so that the end of the step may read the table whole.
         let mut states = std::mem::take(&mut self.pairs.states);
         let inputs = ForceInputs {
             particles: &self.particles,
             step_velocity: &self.step_velocity,
+            moved2: &self.moved2,
             domain: &self.config.domain,
             model: &self.config.model,
             constants: &self.constants,
             reach: self.reach,
             dt,
-            moved2: &self.moved2,
             observed,
             clock: self.clocks.as_ref().map(|c| &c[0]),
         };
         let (reads, mut pass) = PairPass::begin(&inputs, (&self.pairs.keys, &mut states), &mut self.forces, &mut self.pair_work, &mut self.reach_skip);
-        let Forces { force, torque, results, pair_costs, .. } = &mut self.forces;
+        let Forces { results, pair_costs, .. } = &mut self.forces;
         let results = Handed::new(&mut results[..]);
         let p = &self.particles;
         let constants = (&p.inv_mass[..], &p.inv_inertia[..], &p.group[..]);
         let next = drift_ahead.then(|| System::drift_setup_of(constants, &self.config, &self.member_reference, &self.search, gravity, dt, &self.next_group_steps));
         let moved: &mut [bool] = if drift_ahead { &mut self.rebuild_flags } else { &mut [] };
-        let (x, v, w, sv, d2) = deferred;
-        let particle_data = (
-            (&mut force[..], &mut torque[..]),
-            (x, v, w),
-            (&mut self.v0[..], &mut self.w0[..], sv, d2),
-            PerChunk(&mut sums[..], PARTICLE_CHUNK),
-            Strided(&mut group_sums[..], PARTICLE_CHUNK, n_groups),
-            PerChunk(moved, PARTICLE_CHUNK),
-        );
+        let particle_data = (deferred.0, deferred.1, PerChunk(&mut sums[..], PARTICLE_CHUNK), Strided(&mut group_sums[..], PARTICLE_CHUNK, n_groups), PerChunk(moved, PARTICLE_CHUNK));
         let prev_any = self.prev_forces.totals.any;
         let base = FinishReads {
             table: &self.pairs,
             reaching: &self.reaching,
             results: &[],
-            prev: &self.prev_forces,
-            mass: &p.mass,
-            inv_mass: &p.inv_mass,
-            inv_inertia: &p.inv_inertia,
             group: &p.group,
             domain: &self.config.domain,
             steps: &self.group_steps,
@@ -243,6 +199,7 @@ impl System {
             working: Ledger::working_from(prev_any, prev_any, observed),
             gravity,
             dt,
+            now: self.slot,
         };
         let clocks = self.clocks.as_ref();
         let (pair_data, pair_sums) = pass.data_handed(results.parts());
@@ -276,11 +233,11 @@ impl System {
             // SAFETY: the second phase: every block of pairs is done (results written, and the
             // deferred items no longer read).
             let r = FinishReads { results: unsafe { results.whole() }, working: Ledger::working_from(prev_any, now, observed), ..base };
-            let (fo, (x, v, w), (v0, w0, sv, d2), su, gs, mv) = part;
+            let (LaterBlocks(own, count), (d2, x, w, sv), su, gs, mv) = part;
             // SAFETY: the second phase: the pair loop, the only other user of these items, is
             // done on every thread.
-            let (x, v, w, sv, d2) = unsafe { (x.take(), v.take(), w.take(), sv.take(), d2.take()) };
-            finish_block(&r, first, (fo, (x, v, w), (v0, w0, sv, d2), su, gs, mv));
+            let (own, drifted) = unsafe { (own.take(), Drifted { moved2: d2.take(), x: x.take(), w: w.take(), step_velocity: sv.take() }) };
+            finish_block(&r, first, ((own, count), drifted, su, gs, mv));
             if first == 0 {
                 let mut costs = costs.lock().unwrap_or_else(|e| e.into_inner());
                 // SAFETY: the second phase: every block's chunk totals are written.
@@ -305,15 +262,9 @@ impl System {
     }
 }
 
-/// A block's part of the end of a step, with the items the pairs read deferred.
-type DeferredPart<'a> = (
-    (&'a mut [[Vec3; MECHANISMS]], &'a mut [Vec3]),
-    (Later<'a, Vec3>, Later<'a, Vec3>, Later<'a, Vec3>),
-    (&'a mut [Vec3], &'a mut [Vec3], Later<'a, Vec3>, Later<'a, f64>),
-    PerChunk<'a, StepSums>,
-    Strided<'a, [Vec3; 2]>,
-    PerChunk<'a, bool>,
-);
+/// A block's part of the end of a step, with its blocks and [`Drifted`] arrays deferred (the
+/// pairs read the arrays).
+type DeferredPart<'a> = (LaterBlocks<'a>, (Later<'a, f64>, Later<'a, Vec3>, Later<'a, Vec3>, Later<'a, Vec3>), PerChunk<'a, StepSums>, Strided<'a, [Vec3; 2]>, PerChunk<'a, bool>);
 
 #[cfg(test)]
 mod tests {

@@ -25,6 +25,7 @@ use crate::timing::{BlockClock, Lap, Phase, PhaseTimes};
 use crate::vec3::{self, Vec3};
 
 mod finish;
+mod loading;
 mod reorder;
 mod rows;
 
@@ -152,6 +153,12 @@ pub struct System {
     /// Scratch of the pair loop.
     #[serde(skip)]
     pair_work: forces::PairScratch,
+    /// The particles' state during a step, and the slot of this step's forces in it (module
+    /// `loading`).
+    #[serde(skip)]
+    blocks: Vec<crate::blocks::Block>,
+    #[serde(skip)]
+    slot: usize,
     pub(crate) bin: Bin,
     /// Re-sorts of the storage order since construction or restore (module `reorder`).
     #[serde(skip)]
@@ -328,6 +335,8 @@ impl System {
             reach_skip: forces::ReachSkip::default(),
             reaching: crate::reaching::Reaching::default(),
             pair_work: forces::PairScratch::default(),
+            blocks: Vec::new(),
+            slot: 0,
             bin: Bin::new(config.groups.len()),
             reorders: 0,
             clocks: None,
@@ -466,6 +475,9 @@ impl System {
             self.moved2 = vec![f64::INFINITY; self.particles.len()];
         }
         self.balance();
+        // On the blocks, this step's forces take the slot of the step before's (module
+        // `loading`); on the arrays, the two swap.
+        self.slot ^= 1;
         self.forces.hand_over(&mut self.prev_forces);
         let t1 = (self.steps + 1) as f64 * dt;
         let time = self.time;
@@ -485,14 +497,21 @@ impl System {
             let xvw = (&mut p.position[..], &mut p.velocity[..], &mut p.omega[..]);
             let kept = (&mut self.v0[..], &mut self.w0[..], &mut self.step_velocity[..]);
             integrator::kick_drift(xvw, kept, &self.prev_forces, &setup, (&mut self.moved2, &mut self.rebuild_flags), &self.partition.particles);
+            self.load_blocks();
         }
         lap.book(&mut self.timing, Phase::Integration);
         if self.search.needs_rebuild(self.particles.len(), &self.rebuild_flags) {
+            // The build reads the arrays, and may re-sort them (module `loading`).
+            self.unload_blocks();
             self.rebuild();
             self.balance();
+            self.load_blocks();
         }
         lap.book(&mut self.timing, Phase::Neighbours);
         self.pairs_and_finish(gravity, dt, (drift_ahead, observed), &mut lap);
+        if !drift_ahead {
+            self.unload_blocks();
+        }
         lap.book(&mut self.timing, Phase::Accumulation);
         self.time = t1;
         self.steps += 1;
@@ -685,6 +704,9 @@ impl System {
             self.advance(drift_ahead && s + 1 < n_steps && !recorded, observed);
             if !self.ledger.is_finite() {
                 // The particles may be half a step further; the run is lost either way.
+                if self.drifted {
+                    self.unload_blocks();
+                }
                 self.drifted = false;
                 return self.check_finite();
             }
