@@ -18,23 +18,30 @@ pub struct Reaching {
     /// particle count and the blocks' end chunks; `None` before the first.
     made_for: Option<((u64, u64, usize), usize)>,
     ends: Vec<usize>,
-    /// Per block after the first: its first and end particle, and its list.
+    /// Per block after the first: its first and end particle, and its list; only the first
+    /// `used` are this placement's (the others are kept, so that a placement of more blocks
+    /// later allocates nothing).
     blocks: Vec<(usize, usize, Vec<u32>)>,
+    used: usize,
 }
 
 impl Reaching {
     /// Make the lists for `table` and the particle blocks ending at chunks `ends` over
     /// `particles` particles, unless they are made for these already. `version` is the
     /// table's (neighbour builds, re-sorts): the keys change only with one of them. Allocates
-    /// only when the table or the number of blocks grows (each list has room for every pair).
+    /// only when the table grows or the number of blocks exceeds every earlier one (each list
+    /// has room for every pair).
     pub fn update(&mut self, table: &PairTable, version: (u64, u64), particles: usize, ends: &[usize]) {
         let made_for = Some(((version.0, version.1, table.len()), particles));
         if self.made_for == made_for && self.ends[..] == *ends {
             return;
         }
         let bound = |c: usize| (c * PARTICLE_CHUNK).min(particles);
-        self.blocks.resize_with(ends.len().saturating_sub(1), Default::default);
-        for (b, block) in self.blocks.iter_mut().enumerate() {
+        self.used = ends.len().saturating_sub(1);
+        if self.blocks.len() < self.used {
+            self.blocks.resize_with(self.used, Default::default);
+        }
+        for (b, block) in self.blocks[..self.used].iter_mut().enumerate() {
             (block.0, block.1) = (bound(ends[b]), bound(ends[b + 1]));
             block.2.clear();
             block.2.reserve(table.len());
@@ -42,7 +49,7 @@ impl Reaching {
         let block_of = |i: usize| ends.partition_point(|&c| bound(c) <= i);
         for (k, key) in table.keys.iter().enumerate() {
             let (bi, bj) = (block_of(key[0] as usize), block_of(key[1] as usize));
-            if bj > bi && bj <= self.blocks.len() {
+            if bj > bi && bj <= self.used {
                 self.blocks[bj - 1].2.push(k as u32);
             }
         }
@@ -53,7 +60,7 @@ impl Reaching {
 
     /// The list of the block `first..end`, if one was made for exactly that block.
     pub fn of_block(&self, first: usize, end: usize) -> Option<&[u32]> {
-        self.blocks.iter().find(|b| b.0 == first && b.1 == end).map(|b| &b.2[..])
+        self.blocks[..self.used].iter().find(|b| b.0 == first && b.1 == end).map(|b| &b.2[..])
     }
 }
 

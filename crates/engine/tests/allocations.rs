@@ -6,23 +6,38 @@ mod common;
 
 use powderdamp_engine::Record;
 use std::alloc::{GlobalAlloc, Layout, System as Heap};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 struct Counting;
 
 static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+/// While set, the sizes (bytes) of the first allocations are kept, `KEPT` counting them: for
+/// the message of a failure.
+static KEEP_SIZES: AtomicBool = AtomicBool::new(false);
+static KEPT: AtomicUsize = AtomicUsize::new(0);
+static SIZES: [AtomicUsize; 16] = [const { AtomicUsize::new(0) }; 16];
+
+/// Count an allocation of `size` bytes.
+fn count(size: usize) {
+    ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+    if KEEP_SIZES.load(Ordering::Relaxed) {
+        if let Some(slot) = SIZES.get(KEPT.fetch_add(1, Ordering::Relaxed)) {
+            slot.store(size, Ordering::Relaxed);
+        }
+    }
+}
 
 // SAFETY: every call goes to the system allocator unchanged; only a count is kept.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count(layout.size());
         unsafe { Heap.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
         unsafe { Heap.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        count(new_size);
         unsafe { Heap.realloc(ptr, layout, new_size) }
     }
 }
@@ -31,19 +46,25 @@ unsafe impl GlobalAlloc for Counting {
 static COUNTING: Counting = Counting;
 
 /// Allocations during `steps` steps of a run (recording nothing), after a first run long
-/// enough for every scratch buffer to be made (two windows of the threads' shares).
-fn allocations_of_steps(threads: usize, steps: u64) -> usize {
+/// enough for every scratch buffer to be made (two windows of the threads' shares), with the
+/// sizes of the first 16 (bytes).
+fn allocations_of_steps(threads: usize, steps: u64) -> (usize, Vec<usize>) {
     // 1 000 touching spheres (10 nm overlaps), slow: no neighbour rebuild in the runs.
     let mut s = common::lattice(10, -10e-9, 0.02, 0.0);
     s.threads = Some(threads);
     let mut rec = Record::default();
     s.run(2 * powderdamp_engine::load_share::WINDOW + 2, 1_000_000, &[], &mut rec).unwrap();
     let (before, builds) = (ALLOCATIONS.load(Ordering::Relaxed), s.search.builds);
+    KEPT.store(0, Ordering::Relaxed);
+    KEEP_SIZES.store(true, Ordering::Relaxed);
     s.run(steps, 1_000_000, &[], &mut rec).unwrap();
-    assert_eq!(s.search.builds, builds, "steps between rebuilds are counted");
+    KEEP_SIZES.store(false, Ordering::Relaxed);
     let after = ALLOCATIONS.load(Ordering::Relaxed);
+    let kept = KEPT.load(Ordering::Relaxed).min(SIZES.len());
+    let sizes = SIZES[..kept].iter().map(|z| z.load(Ordering::Relaxed)).collect();
+    assert_eq!(s.search.builds, builds, "steps between rebuilds are counted");
     assert!(s.forces.totals.n_contacts > 1000, "contacts must form: {}", s.forces.totals.n_contacts);
-    after - before
+    (after - before, sizes)
 }
 
 /// The allocations a run makes once (a few, on several threads) are allowed; a step's are
@@ -53,7 +74,7 @@ fn steps_allocate_nothing() {
     // One test, so that no other test's allocations fall between the counts. Two and eight:
     // the largest thread counts of each size of the hand-overs' parts on the stack.
     for threads in [1, 2, 3, 8] {
-        let (short, long) = (allocations_of_steps(threads, 10), allocations_of_steps(threads, 210));
-        assert_eq!(long, short, "{threads} thread(s): {short} allocations in a run of 10 steps, {long} in one of 210");
+        let ((short, short_sizes), (long, long_sizes)) = (allocations_of_steps(threads, 10), allocations_of_steps(threads, 210));
+        assert_eq!(long, short, "{threads} thread(s): {short} allocations in a run of 10 steps, {long} in one of 210 (the first ones' bytes: {short_sizes:?} and {long_sizes:?})");
     }
 }
