@@ -23,6 +23,10 @@
 //! cell. The magnitudes are small enough that no particle leaves the rebuild limit or the box
 //! over the timed steps.
 //!
+//! It also times the blocks' fill from the arrays and their write-back (`blocks::load`,
+//! `blocks::unload`), which every step that does not start drifted or does not drift ahead
+//! makes (a recorded step, the last of a run).
+//!
 //! `cargo run --release -p powderdamp-bench --example end_probe -- [ROUNDS]` (default 15)
 
 use powderdamp_engine::blocks::{self, Block, Drifted, EndOfStep, Given, Motion};
@@ -192,6 +196,23 @@ fn time<R>(rounds: usize, cold: bool, mut step: impl FnMut() -> R) -> f64 {
     medians[rounds / 2]
 }
 
+/// Times the blocks' fill from the arrays and their write-back (`blocks::load`, `blocks::unload`),
+/// which a step that does not start drifted and one that does not drift ahead make.
+fn fill_and_write_back(rounds: usize) {
+    let (mut motion, inputs) = particles();
+    let mut b: Vec<Block> = blocks::blocks_of(&motion, &inputs.given());
+    let (mut f, mut t) = (inputs.f.clone(), inputs.t.clone());
+    let fill = time(rounds, false, || blocks::load(&mut b, motion.vectors.each_ref().map(|v| &v[..]), &inputs.given(), 0));
+    let back = time(rounds, false, || {
+        let [f_now, f_prev] = &mut f;
+        let [t_now, t_prev] = &mut t;
+        let [a, v, w, v0, w0, sv] = &mut motion.vectors;
+        let to = blocks::Unloaded { vectors: [a, v, w, v0, w0, sv], f_now, f_prev, t_now, t_prev };
+        blocks::unload(&b, to, 0)
+    });
+    println!("fill {fill:.2} µs, write-back {back:.2} µs ({:.2} ns a particle together)", (fill + back) * 1e3 / N as f64);
+}
+
 fn main() {
     let rounds = powderdamp_bench::rounds_arg(15);
     if !powderdamp_engine::isa::wide() {
@@ -200,6 +221,7 @@ fn main() {
     }
     check();
     let chunks = N.div_ceil(PARTICLE_CHUNK);
+    fill_and_write_back(rounds);
     for cold in [false, true] {
         let (mut motion, inputs) = particles();
         let world = world_of(&inputs);

@@ -129,31 +129,85 @@ pub fn blocks_of(m: &Motion, g: &Given) -> Vec<Block> {
 }
 
 /// Fill `out` with the blocks of the particles of the arrays `vectors` ([`Motion`]'s) and
-/// `g`, this step's forces in slot `now`.
+/// `g`, this step's forces in slot `now`. Every place of a particle is written; the last
+/// block's unused places are zero from when `out` got its length.
 pub fn load(out: &mut Vec<Block>, vectors: [&[Vec3]; 6], g: &Given, now: usize) {
     let n = g.mass.len();
-    let built = if g.built.len() == n { Some(g.built) } else { None };
     let vectors_len = vectors.iter().map(|v| v.len()).chain([g.t_now.len(), g.t_prev.len(), g.reference.len()]);
     let others = [g.f_now.len(), g.f_prev.len(), g.mass.len(), g.inv_mass.len(), g.inv_inertia.len(), g.group.len()];
     assert!(vectors_len.chain(others).all(|k| k == n), "particle arrays of different lengths");
     assert!(now < 2, "a force slot is 0 or 1");
-    out.clear();
-    out.resize(n.div_ceil(BLOCK), Block::default());
-    for i in 0..n {
-        let (b, l) = place(i);
-        let b = &mut out[b];
+    if out.len() != n.div_ceil(BLOCK) {
+        out.clear();
+        out.resize(n.div_ceil(BLOCK), Block::default());
+    }
+    #[cfg(target_arch = "x86_64")]
+    if crate::isa::wide() {
+        // SAFETY: the processor has AVX2 (`isa::wide`).
+        return unsafe { lanes::load_avx2(out, vectors, g, now) };
+    }
+    load_in::<false>(out, vectors, g, now);
+}
+
+/// [`load`]'s body; with `WIDE` (only in a copy compiled for AVX2), a whole block's vectors
+/// by transposes.
+#[inline(always)]
+fn load_in<const WIDE: bool>(out: &mut [Block], vectors: [&[Vec3]; 6], g: &Given, now: usize) {
+    let n = g.mass.len();
+    let built = if g.built.len() == n { Some(g.built) } else { None };
+    for (k, b) in out.iter_mut().enumerate() {
+        let r = k * BLOCK..(k * BLOCK + BLOCK).min(n);
         for (to, from) in b.motion_mut().into_iter().zip(&vectors) {
-            set(to, l, from[i]);
+            fill::<WIDE>(to, &from[r.clone()]);
         }
-        set(&mut b.built, l, built.map_or([f64::NAN; 3], |x| x[i]));
-        set(&mut b.t[now], l, g.t_now[i]);
-        set(&mut b.t[1 - now], l, g.t_prev[i]);
-        set(&mut b.reference, l, g.reference[i]);
-        for k in 0..MECHANISMS {
-            set(&mut b.f[now][k], l, g.f_now[i][k]);
-            set(&mut b.f[1 - now][k], l, g.f_prev[i][k]);
+        match built {
+            Some(x) => fill::<WIDE>(&mut b.built, &x[r.clone()]),
+            None => (0..r.len()).for_each(|l| set(&mut b.built, l, [f64::NAN; 3])),
         }
-        (b.mass[l], b.inv_mass[l], b.inv_inertia[l], b.group[l]) = (g.mass[i], g.inv_mass[i], g.inv_inertia[i], g.group[i]);
+        fill::<WIDE>(&mut b.t[now], &g.t_now[r.clone()]);
+        fill::<WIDE>(&mut b.t[1 - now], &g.t_prev[r.clone()]);
+        fill::<WIDE>(&mut b.reference, &g.reference[r.clone()]);
+        for (slot, f) in [(now, g.f_now), (1 - now, g.f_prev)] {
+            for m in 0..MECHANISMS {
+                let mut quad = [[0.0; 3]; BLOCK];
+                for (q, f) in f[r.clone()].iter().enumerate() {
+                    quad[q] = f[m];
+                }
+                fill::<WIDE>(&mut b.f[slot][m], &quad[..r.len()]);
+            }
+        }
+        let l = r.len();
+        b.mass[..l].copy_from_slice(&g.mass[r.clone()]);
+        b.inv_mass[..l].copy_from_slice(&g.inv_mass[r.clone()]);
+        b.inv_inertia[..l].copy_from_slice(&g.inv_inertia[r.clone()]);
+        b.group[..l].copy_from_slice(&g.group[r]);
+    }
+}
+
+/// `to` from a block's vectors `from` (at most [`BLOCK`]; a whole block by a transpose with
+/// `WIDE`).
+#[inline(always)]
+fn fill<const WIDE: bool>(to: &mut Lanes3, from: &[Vec3]) {
+    #[cfg(target_arch = "x86_64")]
+    if WIDE && from.len() == BLOCK {
+        *to = lanes::by_component(from);
+        return;
+    }
+    for (l, v) in from.iter().enumerate() {
+        set(to, l, *v);
+    }
+}
+
+/// A block's vectors `to` (at most [`BLOCK`]) from `from` (a whole block by a transpose with
+/// `WIDE`).
+#[inline(always)]
+fn drain<const WIDE: bool>(from: &Lanes3, to: &mut [Vec3]) {
+    #[cfg(target_arch = "x86_64")]
+    if WIDE && to.len() == BLOCK {
+        return lanes::by_particle(from, to);
+    }
+    for (l, v) in to.iter_mut().enumerate() {
+        *v = get(from, l);
     }
 }
 
@@ -172,15 +226,36 @@ pub fn unload(blocks: &[Block], to: Unloaded, now: usize) {
     let n = to.t_now.len();
     let lens = to.vectors.iter().map(|v| v.len()).chain([to.f_now.len(), to.f_prev.len(), to.t_prev.len()]);
     assert!(lens.into_iter().all(|k| k == n) && n <= BLOCK * blocks.len(), "particle arrays of different lengths");
+    #[cfg(target_arch = "x86_64")]
+    if crate::isa::wide() {
+        // SAFETY: the processor has AVX2 (`isa::wide`).
+        return unsafe { lanes::unload_avx2(blocks, to, now) };
+    }
+    unload_in::<false>(blocks, to, now);
+}
+
+/// [`unload`]'s body; with `WIDE` (only in a copy compiled for AVX2), a whole block's vectors
+/// by transposes.
+#[inline(always)]
+fn unload_in<const WIDE: bool>(blocks: &[Block], to: Unloaded, now: usize) {
+    let n = to.t_now.len();
     let Unloaded { mut vectors, f_now, f_prev, t_now, t_prev } = to;
-    for i in 0..n {
-        let (b, l) = place(i);
-        let b = &blocks[b];
+    for (k, b) in blocks.iter().enumerate().take(n.div_ceil(BLOCK)) {
+        let r = k * BLOCK..(k * BLOCK + BLOCK).min(n);
         for (to, from) in vectors.iter_mut().zip(b.motion()) {
-            to[i] = get(from, l);
+            drain::<WIDE>(from, &mut to[r.clone()]);
         }
-        (t_now[i], t_prev[i]) = (get(&b.t[now], l), get(&b.t[1 - now], l));
-        (f_now[i], f_prev[i]) = (families(&b.f[now], l), families(&b.f[1 - now], l));
+        drain::<WIDE>(&b.t[now], &mut t_now[r.clone()]);
+        drain::<WIDE>(&b.t[1 - now], &mut t_prev[r.clone()]);
+        for (slot, f) in [(now, &mut *f_now), (1 - now, &mut *f_prev)] {
+            for m in 0..MECHANISMS {
+                let mut quad = [[0.0; 3]; BLOCK];
+                drain::<WIDE>(&b.f[slot][m], &mut quad[..r.len()]);
+                for (q, f) in f[r.clone()].iter_mut().enumerate() {
+                    f[m] = quad[q];
+                }
+            }
+        }
     }
 }
 

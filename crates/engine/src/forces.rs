@@ -61,7 +61,9 @@ pub struct PairResult {
 /// Family of each entry of [`PairResult::p`].
 const NORMAL_PARTS: [usize; 2] = [NORMAL, DAMPING];
 
-/// Per-particle force buffers, per family, and per-step totals.
+/// Per-particle force buffers, per family, and per-step totals. Between steps the buffers hold
+/// the last step's forces (`prev_forces` the step before's); during a step they live in the
+/// blocks' two slots (`system::loading`).
 #[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Default)]
 pub struct Forces {
     /// Force on each particle, by family ([`NORMAL`], [`TANGENTIAL`], [`DAMPING`]), N.

@@ -1,5 +1,8 @@
 //! Particle storage: structure of arrays behind one owner.
 //!
+//! These arrays hold the particles between steps; during a step their state lives in
+//! `blocks::Block`s (`system::loading` fills and writes back).
+//!
 //! Free particles integrate by velocity Verlet; members of a rigid group (walls, teeth, piston
 //! discs) follow the group's prescribed motion and have infinite mass (`inv_mass = 0`).
 

@@ -15,7 +15,7 @@
 //! stored in part 1 are then the scalar code's, or are put back), and for everything when it
 //! is the last, partly filled one.
 
-use super::{first_half_scalar, kick_and_add_scalar, Block, Drifted, EndOfStep, Lanes3, BLOCK};
+use super::{first_half_scalar, kick_and_add_scalar, load_in, unload_in, Block, Drifted, EndOfStep, Given, Lanes3, Unloaded, BLOCK};
 use crate::integrator::DriftSetup;
 use crate::ledger::StepSums;
 use crate::simd::{Flat12, F4, M4};
@@ -25,6 +25,37 @@ use crate::vec3::Vec3;
 #[inline(always)]
 fn load(a: &Lanes3) -> [F4; 3] {
     [F4::new(a[0]), F4::new(a[1]), F4::new(a[2])]
+}
+
+/// [`super::load`] compiled for AVX2.
+///
+/// # Safety
+/// The processor must have AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn load_avx2(out: &mut [Block], vectors: [&[Vec3]; 6], g: &Given, now: usize) {
+    load_in::<true>(out, vectors, g, now)
+}
+
+/// [`super::unload`] compiled for AVX2.
+///
+/// # Safety
+/// The processor must have AVX2.
+#[target_feature(enable = "avx2")]
+pub(super) unsafe fn unload_avx2(blocks: &[Block], to: Unloaded, now: usize) {
+    unload_in::<true>(blocks, to, now)
+}
+
+/// A whole block's four vectors by component.
+#[inline(always)]
+pub(super) fn by_component(v: &[Vec3]) -> Lanes3 {
+    let [x, y, z] = Flat12::of(v).transpose();
+    [x.to_array(), y.to_array(), z.to_array()]
+}
+
+/// A whole block's four vectors `v` from their components `a`.
+#[inline(always)]
+pub(super) fn by_particle(a: &Lanes3, v: &mut [Vec3]) {
+    Flat12::of_components(load(a)).store(v)
 }
 
 /// `a·b` as `vec3::dot` sums it.
