@@ -139,11 +139,12 @@ fn wait_for(line: &Line, value: u64, stop: &AtomicBool, deadline: Instant) -> Op
 }
 
 /// One batch of [`round_trip`]: the seconds a round trip took over the trips completed, up to
-/// `trips`, within `limit`, and how many trips that time covers; None when not one trip
-/// completed in time. The clock is read every [`TRIPS_BETWEEN_LOOKS`] trips and after each
-/// trip whose wait had to yield (a trip of many microseconds), and the time is that of the
-/// trips up to the last reading. A first trip, untimed and allowed `limit` and a second, lets
-/// the other thread wake from the barrier.
+/// `trips`, until the first look at the clock past `limit`, and how many trips that time
+/// covers; None when not one trip completed (the other thread did not run for a second). The
+/// clock is read every [`TRIPS_BETWEEN_LOOKS`] trips and after each trip whose wait had to
+/// yield (a trip of many microseconds), and the time is that of the trips up to the last
+/// reading. A first trip, untimed and allowed `limit` and a second, lets the other thread
+/// wake from the barrier.
 fn trip_batch(trips: u64, limit: Duration) -> Option<(f64, u64)> {
     // Counts up to `trips + 1` pass through the lines.
     let trips = trips.min(u64::MAX - 1);
@@ -168,12 +169,16 @@ fn trip_batch(trips: u64, limit: Duration) -> Option<(f64, u64)> {
         let first = wait_for(&back, 1, &stop, Instant::now() + limit + Duration::from_secs(1));
         let t0 = Instant::now();
         let deadline = t0 + limit;
+        // A trip under way at the limit is waited for (up to a second more), so that a batch
+        // ends at a look at the clock, with the trips up to it timed, whenever the other
+        // thread runs at all.
+        let net = deadline + Duration::from_secs(1);
         // The trips timed so far, and when the last of them ended.
         let (mut timed, mut last) = (0, t0);
         if first.is_some() {
             for k in 1..=trips {
                 there.0.store(k + 1, Ordering::Release);
-                let Some(slow) = wait_for(&back, k + 1, &stop, deadline) else { break };
+                let Some(slow) = wait_for(&back, k + 1, &stop, net) else { break };
                 if slow || k % TRIPS_BETWEEN_LOOKS == 0 || k == trips {
                     (timed, last) = (k, Instant::now());
                     if last > deadline {
@@ -229,11 +234,9 @@ mod tests {
     fn a_batch_of_endless_trips_ends_at_its_first_look_past_the_limit() {
         let _alone = alone();
         // With no time allowed, the batch stops at the first reading of the clock: after
-        // TRIPS_BETWEEN_LOOKS trips, or sooner after a trip whose wait had to yield. (A batch
-        // whose wait passes the limit before a reading times nothing: tried again, since the
-        // other tests' threads compete for the processors.)
-        let made = (0..50).find_map(|_| trip_batch(u64::MAX, Duration::ZERO));
-        let (t, timed) = made.expect("a batch timed some trips in fifty");
+        // TRIPS_BETWEEN_LOOKS trips, or sooner after a trip whose wait had to yield, however
+        // busy the processors are with the other tests' threads.
+        let (t, timed) = trip_batch(u64::MAX, Duration::ZERO).expect("a batch with no time allowed still times the trips to its first look");
         assert!((1..=TRIPS_BETWEEN_LOOKS).contains(&timed), "{timed} trips");
         assert!(t > 0.0 && t.is_finite(), "{t}");
     }
