@@ -63,6 +63,13 @@ pub struct Block {
     pub reference: Lanes3,
 }
 
+/// Every force and torque of slot `slot` of `b` zero.
+#[inline(always)]
+pub(crate) fn clear_slot(b: &mut Block, slot: usize) {
+    b.f[slot] = Default::default();
+    b.t[slot] = Default::default();
+}
+
 /// Particle `l`'s vector of `a`.
 #[inline(always)]
 pub(crate) fn get(a: &Lanes3, l: usize) -> Vec3 {
@@ -432,6 +439,7 @@ pub(crate) fn end_of_step_scalar(blocks: &mut [Block], count: usize, e: &EndOfSt
         kick_and_add_scalar(b, lanes, e, sums);
         if let Some(next) = e.next {
             moved |= first_half_scalar(b, lanes, next, e.now, &mut out.part(k * BLOCK, lanes));
+            clear_slot(b, 1 - e.now);
         }
     }
     moved

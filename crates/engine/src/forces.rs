@@ -762,11 +762,13 @@ impl ForceSink for ArrayForces<'_> {
 }
 
 /// A run's forces and torques in slot `now` of its blocks ([`Block::f`]): `count` particles
-/// from the first of `blocks` (a run starts a block).
+/// from the first of `blocks` (a run starts a block); `clear`: the slot is all zero already
+/// (not cleared again).
 pub struct BlockForces<'a> {
     pub blocks: &'a mut [Block],
     pub count: usize,
     pub now: usize,
+    pub clear: bool,
 }
 
 impl ForceSink for BlockForces<'_> {
@@ -776,10 +778,12 @@ impl ForceSink for BlockForces<'_> {
     }
     #[inline(always)]
     fn clear(&mut self) {
-        let (now, used) = (self.now, self.count.div_ceil(blocks::BLOCK));
+        if self.clear {
+            return;
+        }
+        let used = self.count.div_ceil(blocks::BLOCK);
         for b in &mut self.blocks[..used] {
-            b.f[now] = Default::default();
-            b.t[now] = Default::default();
+            blocks::clear_slot(b, self.now);
         }
     }
     #[inline(always)]

@@ -110,10 +110,14 @@ pub(super) unsafe fn end_of_step_avx2(blocks: &mut [Block], count: usize, e: &En
                 acc = [F4::new(a), F4::new(b)];
                 if let Some(next) = e.next {
                     chunk_moved |= first_half_scalar(block, lanes, next, c.now, &mut part);
+                    super::clear_slot(block, 1 - c.now);
                 }
                 continue;
             }
             chunk_moved |= block_end(block, e.next, &c, &mut acc, &mut part);
+            if e.next.is_some() {
+                super::clear_slot(block, 1 - c.now);
+            }
         }
         sums.set_lanes(acc[0].to_array(), acc[1].to_array());
         if e.next.is_some() {

@@ -161,6 +161,13 @@ fn the_blocks_end_a_step_as_the_engine_does_to_the_last_bit() {
             for c in [0, 2, 5].into_iter().filter(|_| e.next.is_some()) {
                 assert!(bits(&drifted).0[c] == want.0[c], "case {case_no}, {way}: drifted {}", Motion::NAMES[c]);
             }
+            // Drifting ahead, the step before's forces are cleared for the next step's scatter
+            // (and this step's kept); otherwise both slots are as loaded.
+            for (b, s) in blocks.iter().zip(&start) {
+                assert!(b.f[now] == s.f[now] && b.t[now] == s.t[now], "case {case_no}, {way}: this step's forces kept");
+                let (f, t) = if e.next.is_some() { (Default::default(), Default::default()) } else { (s.f[1 - now], s.t[1 - now]) };
+                assert!(b.f[1 - now] == f && b.t[1 - now] == t, "case {case_no}, {way}: the step before's forces");
+            }
         }
     }
     assert!(beyond_limit > 0, "some particle beyond the rebuild limit");

@@ -43,8 +43,10 @@ pub(super) struct FinishReads<'a> {
     pub working: Working,
     pub gravity: Vec3,
     pub dt: f64,
-    /// The slot of this step's forces in the blocks ([`Block::f`]).
+    /// The slot of this step's forces in the blocks ([`Block::f`]), and whether it is all
+    /// zero already (cleared by the last step's end, [`blocks::end_of_step`]).
     pub now: usize,
+    pub clear: bool,
 }
 
 /// One block of particles at the end of a step: their [`Block`]s (with their count), their
@@ -77,7 +79,7 @@ fn finish_block_in(r: &FinishReads, first: usize, part: FinishPart) {
     gsums.0.fill([vec3::ZERO; 2]);
     let reaching = r.reaching.of_block(first, first + count);
     let now = r.now;
-    forces::scatter_block(r.table, r.results, first, &mut BlockForces { blocks: own, count, now }, reaching);
+    forces::scatter_block(r.table, r.results, first, &mut BlockForces { blocks: own, count, now, clear: r.clear }, reaching);
     let n_groups = r.n_groups;
     let group = &r.group[first..first + count];
     let images = r.domain.images();
@@ -200,6 +202,7 @@ impl System {
             gravity,
             dt,
             now: self.slot,
+            clear: self.clear_slot == Some(self.slot),
         };
         let clocks = self.clocks.as_ref();
         let (pair_data, pair_sums) = pass.data_handed(results.parts());
@@ -253,6 +256,8 @@ impl System {
             None => pass.end(&mut self.forces),
         }
         self.pairs.states = states;
+        // Drifting ahead, the end of the step cleared the step before's slot, the next step's.
+        self.clear_slot = drift_ahead.then_some(1 - self.slot);
         self.note_worst_overlap();
         if let Some(at) = passed {
             lap.book_until(&mut self.timing, Phase::PairForces, at);

@@ -15,7 +15,9 @@
 //! The two slots of the forces ([`crate::blocks::Block::f`]): slot `slot` holds this step's,
 //! the other the step before's; each step takes the other slot for its own. Filled, the
 //! arrays' `forces` go to slot `slot` and `prev_forces` to the other, as their roles are after
-//! [`crate::forces::Forces::hand_over`].
+//! [`crate::forces::Forces::hand_over`]. A step that drifts ahead clears the step before's
+//! slot block by block at its end, once the ledger has read it (`System::clear_slot`), so the
+//! next step's scatter writes into a zero slot without clearing it first; a fill forgets that.
 
 use super::System;
 use crate::blocks::{self, Given, Unloaded};
@@ -38,6 +40,7 @@ impl System {
         };
         let motion = [&p.position[..], &p.velocity, &p.omega, &self.v0, &self.w0, &self.step_velocity];
         blocks::load(&mut self.blocks, motion, &given, self.slot);
+        self.clear_slot = None;
     }
 
     /// Write the blocks back into the arrays (module docs).

@@ -159,6 +159,11 @@ pub struct System {
     blocks: Vec<crate::blocks::Block>,
     #[serde(skip)]
     slot: usize,
+    /// The slot of the blocks' forces known to be all zero ([`crate::blocks::end_of_step`]
+    /// clears the step before's where it drifts ahead), which the next step's scatter then
+    /// does not clear; none after a fill.
+    #[serde(skip)]
+    clear_slot: Option<usize>,
     pub(crate) bin: Bin,
     /// Re-sorts of the storage order since construction or restore (module `reorder`).
     #[serde(skip)]
@@ -337,6 +342,7 @@ impl System {
             pair_work: forces::PairScratch::default(),
             blocks: Vec::new(),
             slot: 0,
+            clear_slot: None,
             bin: Bin::new(config.groups.len()),
             reorders: 0,
             clocks: None,
