@@ -866,10 +866,32 @@ pub fn scatter_block<S: ForceSink>(table: &PairTable, results: &[PairResult], fi
             continue;
         }
         let (i, j) = (key[0] as usize - first, key[1] as usize);
-        add_terms(r, false, to, i);
         if j < end {
-            add_terms(r, true, to, j - first);
+            add_terms_both(r, to, i, j - first);
+        } else {
+            add_terms(r, false, to, i);
         }
+    }
+}
+
+/// [`add_terms`] to both particles of a pair, `i` and `j` of `to`, each product made once
+/// (each particle receives the terms [`add_terms`] gives it, in the same order).
+#[inline(always)]
+fn add_terms_both<S: ForceSink>(r: &PairResult, to: &mut S, i: usize, j: usize) {
+    for (&m, &pn) in NORMAL_PARTS.iter().zip(r.p.iter()) {
+        if pn != 0.0 {
+            let v = vec3::scale(r.n, pn);
+            to.add_force(i, m, v, true);
+            to.add_force(j, m, v, false);
+        }
+    }
+    let tf = r.tangential;
+    if tf != vec3::ZERO {
+        let nxt = vec3::cross(r.n, tf);
+        to.add_force(i, TANGENTIAL, tf, false);
+        to.add_torque(i, vec3::scale(nxt, r.arm_i));
+        to.add_force(j, TANGENTIAL, tf, true);
+        to.add_torque(j, vec3::scale(nxt, r.arm_j));
     }
 }
 
