@@ -43,9 +43,10 @@ pub(super) struct FinishReads<'a> {
     pub working: Working,
     pub gravity: Vec3,
     pub dt: f64,
-    /// The slot of this step's forces in the blocks ([`Block::f`]), and whether it is all
-    /// zero already (cleared by the last step's end, [`blocks::end_of_step`]).
+    /// The slot of this step's forces in the blocks ([`Block::f`]).
     pub now: usize,
+    /// Whether that slot is all zero already (cleared at the end of the step before,
+    /// [`blocks::end_of_step`]), so that the scatter does not clear it.
     pub clear: bool,
 }
 
