@@ -13,7 +13,7 @@
 
 use crate::blocks::{self, Block};
 use crate::chunks::{self, Handed, LaterChunks, PerChunk, PAIR_CHUNK};
-use crate::contact::lanes::{self, LANES};
+use crate::contact::lanes::{self, LaneGeometry, LANES};
 use crate::contact::{self, ContactModel, Losses, PairForces, PairGeometry};
 use crate::domain::{Domain, Images};
 use crate::isa;
@@ -22,6 +22,7 @@ use crate::pairs::PairTable;
 use crate::timing::BlockClock;
 use crate::particles::{Particles, FREE};
 use crate::vec3::{self, Vec3};
+use std::mem::MaybeUninit;
 
 /// Family index of the per-particle force arrays: the normal force (JKR contact and Hamaker
 /// attraction: a pair has one or the other), the tangential force and viscous damping, which
@@ -146,7 +147,8 @@ pub struct ForceInputs<'a> {
 pub struct PairWork {
     /// Branch vector from i to j, m.
     d: Vec3,
-    g: PairGeometry,
+    /// Approach, m ([`PairGeometry::alpha`]; the rest of the geometry goes to the laws).
+    alpha: f64,
     tally: PairTally,
 }
 
@@ -265,10 +267,11 @@ impl<'a> ByParticle<'a> {
     }
 }
 
-/// The geometry of pair `key` into `w` and its result `r` (normal and lever arms); `false`
-/// (and `r` marked idle) when the pair is out of reach and not in contact.
+/// The geometry of pair `key`, for its laws, with its branch vector and approach in `w` and
+/// its normal and lever arms in its result `r`; `None` (and `r` marked idle) when the pair is
+/// out of reach and not in contact.
 #[inline(always)]
-fn geometry(x: &ForceInputs, p: &ByParticle, images: &Images, key: [u32; 2], s: &contact::PairState, r: &mut PairResult, w: &mut PairWork) -> bool {
+fn geometry(x: &ForceInputs, p: &ByParticle, images: &Images, key: [u32; 2], s: &contact::PairState, r: &mut PairResult, w: &mut PairWork) -> Option<PairGeometry> {
     let (i, j) = p.ends(key);
     let d = images.displacement(p.position[i], p.position[j]);
     let dist2 = vec3::dot(d, d);
@@ -278,7 +281,7 @@ fn geometry(x: &ForceInputs, p: &ByParticle, images: &Images, key: [u32; 2], s: 
     if !s.normal.in_contact && dist2 > far * far {
         r.active = false;
         r.idle = true;
-        return false;
+        return None;
     }
     let dist = dist2.sqrt();
     let alpha = touch - dist;
@@ -289,10 +292,9 @@ fn geometry(x: &ForceInputs, p: &ByParticle, images: &Images, key: [u32; 2], s: 
     let dv = vec3::sub(vj, vi);
     let spin = vec3::add(vec3::scale(p.omega[i], arm_i), vec3::scale(p.omega[j], arm_j));
     let v_contact = vec3::sub(dv, vec3::cross(spin, n));
-    w.d = d;
-    w.g = PairGeometry { n, alpha, slip: vec3::scale(v_contact, x.dt), v_n: vec3::dot(dv, n), dt: x.dt };
+    (w.d, w.alpha) = (d, alpha);
     (r.n, r.arm_i, r.arm_j, r.idle) = (n, arm_i, arm_j, false);
-    true
+    Some(PairGeometry { n, alpha, slip: vec3::scale(v_contact, x.dt), v_n: vec3::dot(dv, n), dt: x.dt })
 }
 
 /// Pairs a [`LaneQueue`] holds before it evaluates them: several sets of lanes, so that the
@@ -306,22 +308,31 @@ const QUEUE: usize = 8 * LANES;
 type LawOutputs<'s> = (&'s mut [contact::PairState], &'s mut [PairResult], &'s mut [PairWork]);
 
 /// Contacts of a block waiting for their lanes: steady ones, or (`reverse`) those reversing
-/// their branch ([`lanes::pair_reverses`]).
+/// their branch ([`lanes::pair_reverses`]), with their geometry by lane (the kernel loads
+/// each field's lanes at once).
 struct LaneQueue {
     pairs: [u32; QUEUE],
+    /// The queued pairs' geometry, set by set, not zeroed first (9 KB of stores a block): the
+    /// queue's `q`-th pair writes lane `q % LANES` of set `q / LANES` when it is pushed, and
+    /// the flush writes the rest of a partly filled set before it reads the set. So no lane is
+    /// read before it is written.
+    geometry: [MaybeUninit<LaneGeometry>; QUEUE / LANES],
     len: usize,
     reverse: bool,
 }
 
 impl LaneQueue {
     fn new(reverse: bool) -> Self {
-        LaneQueue { pairs: [0; QUEUE], len: 0, reverse }
+        LaneQueue { pairs: [0; QUEUE], geometry: [const { MaybeUninit::uninit() }; QUEUE / LANES], len: 0, reverse }
     }
 
-    /// Queue pair `k`, and evaluate the queue when it is full.
+    /// Queue pair `k` of geometry `g`, and evaluate the queue when it is full.
     #[inline(always)]
-    fn push(&mut self, k: usize, x: &ForceInputs, constants: &[PairConstants], (states, results, work): LawOutputs) {
-        self.pairs[self.len] = k as u32;
+    fn push(&mut self, k: usize, g: &PairGeometry, x: &ForceInputs, constants: &[PairConstants], (states, results, work): LawOutputs) {
+        let at = self.len;
+        self.pairs[at] = k as u32;
+        // SAFETY: a set of the queue's own, lane `at % LANES < LANES`.
+        unsafe { LaneGeometry::write(self.geometry[at / LANES].as_mut_ptr(), at % LANES, g) };
         self.len += 1;
         if self.len == QUEUE {
             self.flush(x, constants, (states, results, work));
@@ -336,6 +347,20 @@ impl LaneQueue {
         let mut start = 0;
         while start < len {
             let end = (start + LANES).min(len);
+            let set = &mut self.geometry[start / LANES];
+            if end - start < LANES {
+                // SAFETY: as in `push`; the set's last pushed lane is written, and the lanes
+                // after it, which no push wrote, take its geometry (as its pair fills them).
+                unsafe {
+                    let last = LaneGeometry::read(set.as_ptr(), end - start - 1);
+                    for l in end - start..LANES {
+                        LaneGeometry::write(set.as_mut_ptr(), l, &last);
+                    }
+                }
+            }
+            // SAFETY: every lane of the set is written now: lanes `0..end − start` by the
+            // pushes of pairs `start..end`, the others just above.
+            let geometry = unsafe { set.assume_init_ref() };
             // Plain loops, not `std::array::from_fn` (whose inlining is not certain).
             let mut k = [0; LANES];
             for l in 0..LANES {
@@ -343,14 +368,12 @@ impl LaneQueue {
             }
             let mut s = [&states[k[0]]; LANES];
             let mut c = [&constants[k[0]]; LANES];
-            let mut g = [&work[k[0]].g; LANES];
             for l in 0..LANES {
                 s[l] = &states[k[l]];
                 c[l] = &constants[k[l]];
-                g[l] = &work[k[l]].g;
             }
             // The lanes read the states where they are and hand back what changed.
-            let out = lanes::steady_lanes(x.model, c, g, s, self.reverse, x.observed);
+            let out = lanes::steady_lanes(x.model, c, geometry, s, self.reverse, x.observed);
             for l in 0..end - start {
                 let k = k[l];
                 // A `record` in each branch: one after the branch made the compiler build the
@@ -359,7 +382,7 @@ impl LaneQueue {
                     out.advance(l, &mut states[k]);
                     record(&out.forces(l), &mut results[k], &mut work[k].tally);
                 } else {
-                    let g = work[k].g;
+                    let g = geometry.get(l);
                     let f = contact::interact(x.model, &constants[k], &g, &mut states[k]);
                     record(&f, &mut results[k], &mut work[k].tally);
                 }
@@ -410,26 +433,36 @@ fn evaluate_block(
                 continue;
             }
         }
-        let within = geometry(x, &by, &images, keys[k], &states[k], &mut results[k], &mut work[k]);
-        idle[k] = !within;
-        if !within {
-            continue;
-        }
-        within_list[n_within] = k as u32;
-        n_within += 1;
+        // The geometry in each of the two ways apart, so that the lanes' way keeps it in
+        // registers until it is written into its queue (one copy of it on the stack for both
+        // ways cost 9 instructions a pair).
         if use_lanes && lanes::pair_takes_lanes(&constants[k], &states[k]) {
-            if lanes::pair_reverses(x.model, &constants[k], work[k].g.alpha, &states[k]) {
-                reversing.push(k, x, constants, (states, results, work));
+            // In contact, so within reach: `geometry` is `Some`.
+            let within = geometry(x, &by, &images, keys[k], &states[k], &mut results[k], &mut work[k]);
+            idle[k] = within.is_none();
+            let Some(g) = within else {
+                continue;
+            };
+            within_list[n_within] = k as u32;
+            n_within += 1;
+            if lanes::pair_reverses(x.model, &constants[k], g.alpha, &states[k]) {
+                reversing.push(k, &g, x, constants, (states, results, work));
             } else {
-                queue.push(k, x, constants, (states, results, work));
+                queue.push(k, &g, x, constants, (states, results, work));
             }
             continue;
         }
-        if contact::is_apart(&work[k].g, &states[k]) {
-            let f = contact::apart(x.model, &constants[k], work[k].g.alpha, &mut states[k]);
+        let within = geometry(x, &by, &images, keys[k], &states[k], &mut results[k], &mut work[k]);
+        idle[k] = within.is_none();
+        let Some(g) = within else {
+            continue;
+        };
+        within_list[n_within] = k as u32;
+        n_within += 1;
+        if contact::is_apart(&g, &states[k]) {
+            let f = contact::apart(x.model, &constants[k], g.alpha, &mut states[k]);
             record(&f, &mut results[k], &mut work[k].tally);
         } else {
-            let g = work[k].g;
             let f = contact::interact(x.model, &constants[k], &g, &mut states[k]);
             record(&f, &mut results[k], &mut work[k].tally);
         }
@@ -448,7 +481,7 @@ fn evaluate_block(
             acc = sums[chunk];
         }
         let w = &work[k];
-        acc.add_pair(&by, keys[k], &w.tally, &results[k], w.d, w.g.alpha, x.observed);
+        acc.add_pair(&by, keys[k], &w.tally, &results[k], w.d, w.alpha, x.observed);
     }
     if let Some(last) = sums.get_mut(chunk) {
         *last = acc;

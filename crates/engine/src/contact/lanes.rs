@@ -32,6 +32,89 @@ use std::f64::consts::PI;
 /// Pairs evaluated together.
 pub const LANES: usize = 8;
 
+/// The geometry of [`LANES`] pairs stored by field, each field's lanes side by side, so that
+/// the kernel loads a field's lanes at once instead of gathering them pair by pair (the pair
+/// loop writes each pair's geometry here as it makes it: `forces::LaneQueue`).
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(64))]
+pub struct LaneGeometry {
+    /// [`PairGeometry::alpha`] of each lane, m.
+    pub alpha: [f64; LANES],
+    /// [`PairGeometry::v_n`], m/s.
+    pub v_n: [f64; LANES],
+    /// [`PairGeometry::dt`], s.
+    pub dt: [f64; LANES],
+    /// [`PairGeometry::n`] by component.
+    pub n: [[f64; LANES]; 3],
+    /// [`PairGeometry::slip`] by component, m.
+    pub slip: [[f64; LANES]; 3],
+}
+
+impl LaneGeometry {
+    /// Lane `l` takes `g`.
+    #[inline(always)]
+    pub fn set(&mut self, l: usize, g: &PairGeometry) {
+        (self.alpha[l], self.v_n[l], self.dt[l]) = (g.alpha, g.v_n, g.dt);
+        for k in 0..3 {
+            (self.n[k][l], self.slip[k][l]) = (g.n[k], g.slip[k]);
+        }
+    }
+
+    /// Lane `l` of the sets at `at` takes `g`, the other lanes left as they are (written or
+    /// not): for sets made lane by lane without being zeroed first.
+    ///
+    /// # Safety
+    /// `at` is valid for writes and `l < LANES`.
+    #[inline(always)]
+    pub unsafe fn write(at: *mut LaneGeometry, l: usize, g: &PairGeometry) {
+        assert!(l < LANES, "a lane beyond the set");
+        // SAFETY: `at` is valid for writes (the caller's guarantee); each place is one `f64`
+        // of it (`l < LANES`), written without a reference to the rest.
+        unsafe {
+            let lane = |field: *mut [f64; LANES]| field.cast::<f64>().add(l);
+            lane(std::ptr::addr_of_mut!((*at).alpha)).write(g.alpha);
+            lane(std::ptr::addr_of_mut!((*at).v_n)).write(g.v_n);
+            lane(std::ptr::addr_of_mut!((*at).dt)).write(g.dt);
+            for k in 0..3 {
+                lane(std::ptr::addr_of_mut!((*at).n[k])).write(g.n[k]);
+                lane(std::ptr::addr_of_mut!((*at).slip[k])).write(g.slip[k]);
+            }
+        }
+    }
+
+    /// Lane `l` of the sets at `at`.
+    ///
+    /// # Safety
+    /// `at` is valid for reads, its lane `l < LANES` written (the others need not be).
+    #[inline(always)]
+    pub unsafe fn read(at: *const LaneGeometry, l: usize) -> PairGeometry {
+        assert!(l < LANES, "a lane beyond the set");
+        // SAFETY: as in `write`, for reads of lane `l`, which is written.
+        unsafe {
+            let lane = |field: *const [f64; LANES]| field.cast::<f64>().add(l).read();
+            let (n, slip) = ([0, 1, 2].map(|k| lane(std::ptr::addr_of!((*at).n[k]))), [0, 1, 2].map(|k| lane(std::ptr::addr_of!((*at).slip[k]))));
+            PairGeometry { n, alpha: lane(std::ptr::addr_of!((*at).alpha)), slip, v_n: lane(std::ptr::addr_of!((*at).v_n)), dt: lane(std::ptr::addr_of!((*at).dt)) }
+        }
+    }
+
+    /// Lane `l`'s geometry.
+    #[inline(always)]
+    pub fn get(&self, l: usize) -> PairGeometry {
+        let (n, slip) = ([self.n[0][l], self.n[1][l], self.n[2][l]], [self.slip[0][l], self.slip[1][l], self.slip[2][l]]);
+        PairGeometry { n, alpha: self.alpha[l], slip, v_n: self.v_n[l], dt: self.dt[l] }
+    }
+
+    /// Each lane's pair's geometry.
+    pub fn of(g: [&PairGeometry; LANES]) -> LaneGeometry {
+        let mut out = LaneGeometry::default();
+        for (l, g) in g.into_iter().enumerate() {
+            out.set(l, g);
+        }
+        out
+    }
+
+}
+
 /// Newton steps the lanes take from the warm start before a lane is handed back.
 #[cfg(target_arch = "x86_64")]
 const NEWTON_STEPS: usize = 6;
@@ -56,6 +139,11 @@ impl V3 {
     #[inline(always)]
     fn of(f: impl Fn(usize) -> Vec3) -> V3 {
         V3 { x: F8::from_fn(|l| f(l)[0]), y: F8::from_fn(|l| f(l)[1]), z: F8::from_fn(|l| f(l)[2]) }
+    }
+    /// The lanes of a vector stored by component.
+    #[inline(always)]
+    fn load(a: &[[f64; LANES]; 3]) -> V3 {
+        V3 { x: F8::new(a[0]), y: F8::new(a[1]), z: F8::new(a[2]) }
     }
     #[inline(always)]
     fn lanes(&self) -> [Vec3; LANES] {
@@ -330,9 +418,9 @@ fn critical_force(p: F8, pc: F8, e: F8, g: F8) -> F8 {
 /// the contact's radius), or with `PINNED` contacts of the pinned mode (module docs). The
 /// stored energies are made where `energies`, and are zero otherwise.
 #[inline(always)]
-fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES], energies: bool) -> Steady {
+fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&PairConstants; LANES], g: &LaneGeometry, s: [&PairState; LANES], energies: bool) -> Steady {
     let zero = F8::splat(0.0);
-    let alpha = F8::from_fn(|l| g[l].alpha);
+    let alpha = F8::new(g.alpha);
     let alpha_f_r = F8::from_fn(|l| c[l].alpha_f_r);
     let alpha_turn = F8::from_fn(|l| s[l].normal.alpha_turn);
     let alpha_min_a = F8::from_fn(|l| c[l].curve_a.alpha_min);
@@ -415,7 +503,7 @@ fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&Pa
     let energy_normal = if energies { stored_energy(a, alpha, w, r, e) } else { zero };
 
     // Damping (damping::damping_force).
-    let v_n = F8::from_fn(|l| g[l].v_n);
+    let v_n = F8::new(g.v_n);
     let m_star = F8::from_fn(|l| c[l].m_star);
     let damped = m_star.is_finite().and_not(a.le(zero));
     let p_damping = if model.damping_ratio == 0.0 {
@@ -426,8 +514,8 @@ fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&Pa
 
     // Thornton–Yin (thornton_yin::tangential_force).
     let gs = F8::from_fn(|l| c[l].g_star);
-    let n = V3::of(|l| g[l].n);
-    let slip = V3::of(|l| g[l].slip);
+    let n = V3::load(&g.n);
+    let slip = V3::load(&g.slip);
     let delta0 = V3::of(|l| s[l].tangential.delta);
     let a_prev = F8::from_fn(|l| s[l].tangential.a_prev);
     let t_prev_sq = F8::from_fn(|l| s[l].tangential.t_prev_sq);
@@ -518,7 +606,7 @@ fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&Pa
         (delta, force, t_sq, a_t, peeled, energy_t, loss)
     };
     let friction = 0.0 + loss;
-    let damping = -p_damping * v_n * F8::from_fn(|l| g[l].dt);
+    let damping = -p_damping * v_n * F8::new(g.dt);
 
     Steady {
         ok: normal_ok.and(cbrt_ok).and(taken).to_array(),
@@ -543,19 +631,19 @@ fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&Pa
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn steady_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES], energies: bool) -> Steady {
+fn steady_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: &LaneGeometry, s: [&PairState; LANES], energies: bool) -> Steady {
     lanes_impl::<false, false>(model, c, g, s, energies)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn reversing_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES], energies: bool) -> Steady {
+fn reversing_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: &LaneGeometry, s: [&PairState; LANES], energies: bool) -> Steady {
     lanes_impl::<true, false>(model, c, g, s, energies)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn pinned_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES], energies: bool) -> Steady {
+fn pinned_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: &LaneGeometry, s: [&PairState; LANES], energies: bool) -> Steady {
     lanes_impl::<false, true>(model, c, g, s, energies)
 }
 
@@ -631,7 +719,7 @@ impl Steady {
 /// `energies` (zero otherwise: `forces::ForceInputs::observed`). Without the wide copy
 /// ([`crate::isa::wide`]) no lane takes its pair.
 #[inline]
-pub fn steady_lanes(model: &ContactModel, c: [&PairConstants; LANES], g: [&PairGeometry; LANES], s: [&PairState; LANES], reverse: bool, energies: bool) -> Steady {
+pub fn steady_lanes(model: &ContactModel, c: [&PairConstants; LANES], g: &LaneGeometry, s: [&PairState; LANES], reverse: bool, energies: bool) -> Steady {
     #[cfg(target_arch = "x86_64")]
     if crate::isa::wide() {
         // SAFETY: the processor has AVX2 (`isa::wide`).
@@ -682,7 +770,7 @@ pub fn steady(
     for l in 0..LANES {
         refs[l] = &s[l];
     }
-    let out = steady_lanes(model, c, g, refs, reverse, true);
+    let out = steady_lanes(model, c, &LaneGeometry::of(g), refs, reverse, true);
     let mut f = [PairForces::default(); LANES];
     for l in 0..LANES {
         if out.ok[l] {
