@@ -77,7 +77,7 @@ fn mean(a: &Lanes3, b: &Lanes3, k: usize) -> F4 {
 /// # Safety
 /// The processor must have AVX2.
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn end_of_step_avx2(blocks: &mut [Block], count: usize, e: &EndOfStep, (sums, per_chunk): (&mut [StepSums], usize), (moved, mut out): (&mut [bool], Drifted)) -> bool {
+pub(super) unsafe fn end_of_step_avx2(blocks: &mut [Block], count: usize, e: &EndOfStep, (sums, per_chunk): (&mut [StepSums], usize), (moved, out): (&mut [bool], Drifted)) -> bool {
     let (mechanisms, torques, kinetic) = e.working.parts();
     let c = Constants {
         mechanisms,
@@ -93,6 +93,9 @@ pub(super) unsafe fn end_of_step_avx2(blocks: &mut [Block], count: usize, e: &En
         now: e.now,
     };
     let mut any = false;
+    // The drifted arrays of each whole block (none where not drifting ahead), and those of the
+    // last, partly filled one.
+    let (mut whole, mut rest) = DriftedBlock::cut(out, count);
     for (j, (run, sums)) in blocks.chunks_mut(per_chunk).zip(sums.iter_mut()).enumerate() {
         let (a, b) = sums.lanes();
         let mut acc = [F4::new(a), F4::new(b)];
@@ -100,8 +103,6 @@ pub(super) unsafe fn end_of_step_avx2(blocks: &mut [Block], count: usize, e: &En
         for (k, block) in run.iter_mut().enumerate() {
             let at = (j * per_chunk + k) * BLOCK;
             let lanes = count.saturating_sub(at).min(BLOCK);
-            // The block's drifted arrays, where drifting ahead.
-            let mut part = out.part(at, lanes);
             if lanes < BLOCK {
                 // The last, partly filled block: the scalar code, on the sums as they stand.
                 sums.set_lanes(acc[0].to_array(), acc[1].to_array());
@@ -109,12 +110,13 @@ pub(super) unsafe fn end_of_step_avx2(blocks: &mut [Block], count: usize, e: &En
                 let (a, b) = sums.lanes();
                 acc = [F4::new(a), F4::new(b)];
                 if let Some(next) = e.next {
-                    chunk_moved |= first_half_scalar(block, lanes, next, c.now, &mut part);
+                    chunk_moved |= first_half_scalar(block, lanes, next, c.now, &mut rest.part(0, lanes));
                     super::clear_slot(block, 1 - c.now);
                 }
                 continue;
             }
-            chunk_moved |= block_end(block, e.next, &c, &mut acc, &mut part);
+            let next = e.next.map(|n| (n, whole.next().expect("drifted arrays for every particle (checked by end_of_step)")));
+            chunk_moved |= block_end(block, next, &c, &mut acc);
             if e.next.is_some() {
                 super::clear_slot(block, 1 - c.now);
             }
@@ -171,26 +173,55 @@ fn members(b: &Block, next: &DriftSetup, free: [bool; BLOCK]) -> Option<Members>
     Some(Members { mask: M4::new(free.map(|f| !f)), v: load(&v), v_step: load(&v_step), at: load(&at) })
 }
 
+/// A whole block's [`Drifted`] arrays, each at the block's length.
+struct DriftedBlock<'a> {
+    moved2: &'a mut [f64; BLOCK],
+    x: &'a mut [Vec3; BLOCK],
+    w: &'a mut [Vec3; BLOCK],
+    step_velocity: &'a mut [Vec3; BLOCK],
+}
+
+impl<'a> DriftedBlock<'a> {
+    /// `out`'s first `count` particles (none where `out` is empty) cut into whole blocks, and
+    /// the rest (the last block's, where it is partly filled), so that a block's arrays are
+    /// found without a bounds test each.
+    fn cut(out: Drifted<'a>, count: usize) -> (impl Iterator<Item = DriftedBlock<'a>>, Drifted<'a>) {
+        let n = if out.moved2.is_empty() { 0 } else { count };
+        let (moved2, m_rest) = out.moved2[..n].as_chunks_mut::<BLOCK>();
+        let (x, x_rest) = out.x[..n].as_chunks_mut::<BLOCK>();
+        let (w, w_rest) = out.w[..n].as_chunks_mut::<BLOCK>();
+        let (sv, sv_rest) = out.step_velocity[..n].as_chunks_mut::<BLOCK>();
+        let whole = moved2.iter_mut().zip(x).zip(w).zip(sv).map(|(((moved2, x), w), step_velocity)| DriftedBlock { moved2, x, w, step_velocity });
+        (whole, Drifted { moved2: m_rest, x: x_rest, w: w_rest, step_velocity: sv_rest })
+    }
+
+    /// The block's arrays as [`Drifted`]'s slices.
+    fn as_drifted(&mut self) -> Drifted<'_> {
+        Drifted { moved2: &mut self.moved2[..], x: &mut self.x[..], w: &mut self.w[..], step_velocity: &mut self.step_velocity[..] }
+    }
+}
+
 /// A block's end of a step (module docs), its ledger terms added to the sums' registers `acc`
-/// (`[work N, T, D, external]`, `[on free, kt, kr, 0]`) particle after particle; whether a
-/// particle moved beyond the rebuild limit.
+/// (`[work N, T, D, external]`, `[on free, kt, kr, 0]`) particle after particle, where
+/// drifting ahead (`next`) with the block's drifted arrays; whether a particle moved beyond
+/// the rebuild limit.
 #[inline(always)]
-fn block_end(b: &mut Block, next: Option<&DriftSetup>, c: &Constants, acc: &mut [F4; 2], out: &mut Drifted) -> bool {
+fn block_end(b: &mut Block, next: Option<(&DriftSetup, DriftedBlock)>, c: &Constants, acc: &mut [F4; 2]) -> bool {
     let free = F4::new(b.inv_mass).gt(F4::splat(0.0));
     // A particle of no group sends the block's first half to the scalar code.
     let (next, members) = match next {
-        Some(n) if !free.all() => match members(b, n, free.to_array()) {
-            Some(m) => (Some(n), Some(m)),
+        Some((n, mut out)) if !free.all() => match members(b, n, free.to_array()) {
+            Some(m) => (Some((n, out)), Some(m)),
             None => {
                 ledger_part(b, c, acc, None);
-                return first_half_scalar(b, BLOCK, n, c.now, out);
+                return first_half_scalar(b, BLOCK, n, c.now, &mut out.as_drifted());
             }
         },
         other => (other, None),
     };
-    let vk = ledger_part(b, c, acc, next.map(|_| &members));
+    let vk = ledger_part(b, c, acc, next.as_ref().map(|_| &members));
     match next {
-        Some(n) => positions(b, n, c, vk, members.map(|m| m.at), out),
+        Some((n, mut out)) => positions(b, n, c, vk, members.map(|m| m.at), &mut out),
         None => false,
     }
 }
@@ -277,7 +308,7 @@ fn ledger_part(b: &mut Block, c: &Constants, acc: &mut [F4; 2], ahead: Option<&O
 /// moved beyond the rebuild limit. A position beyond the wrap's near case puts the kicked
 /// velocities and spins back and sends the first half to the scalar code.
 #[inline(always)]
-fn positions(b: &mut Block, next: &DriftSetup, c: &Constants, vk: [F4; 3], at: Option<[F4; 3]>, out: &mut Drifted) -> bool {
+fn positions(b: &mut Block, next: &DriftSetup, c: &Constants, vk: [F4; 3], at: Option<[F4; 3]>, out: &mut DriftedBlock) -> bool {
     let zero = F4::splat(0.0);
     let free = F4::new(b.inv_mass).gt(zero);
     let (periodic, lo, len, inner) = c.wrap;
@@ -295,7 +326,7 @@ fn positions(b: &mut Block, next: &DriftSetup, c: &Constants, vk: [F4; 3], at: O
             if !t.lt(inner).and(t.gt(-inner)).all() {
                 // The scalar wrap's general formula, from the kicked velocities and spins.
                 (b.v, b.w) = (b.v0, b.w0);
-                return first_half_scalar(b, BLOCK, next, c.now, out);
+                return first_half_scalar(b, BLOCK, next, c.now, &mut out.as_drifted());
             }
             let t = t.ge(zero).select(t, t + len);
             lo + t.ge(len).select(t - len, t)
@@ -311,7 +342,7 @@ fn positions(b: &mut Block, next: &DriftSetup, c: &Constants, vk: [F4; 3], at: O
     }
     // The drifted arrays: the displacements, and the positions, spins and step velocities by
     // particle (the pair loop's).
-    let moved2: &mut [f64; BLOCK] = (&mut out.moved2[..]).try_into().expect("a whole block's displacements");
+    let moved2 = &mut *out.moved2;
     d2.store(moved2);
     Flat12::of_components(x).store(&mut out.x[..]);
     Flat12::of_components(load(&b.w)).store(&mut out.w[..]);
