@@ -112,7 +112,6 @@ impl LaneGeometry {
         }
         out
     }
-
 }
 
 /// Newton steps the lanes take from the warm start before a lane is handed back.
@@ -779,4 +778,39 @@ pub fn steady(
         }
     }
     (f, out.ok)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::mem::MaybeUninit;
+
+    /// A geometry whose every number tells its lane and field apart.
+    fn geometry(l: usize) -> PairGeometry {
+        let v = |f: usize| (10 * l + f) as f64;
+        PairGeometry { n: [v(0), v(1), v(2)], alpha: v(3), slip: [v(4), v(5), v(6)], v_n: v(7), dt: v(8) }
+    }
+
+    #[test]
+    fn a_set_written_lane_by_lane_reads_back_each_lane_as_it_was_given() {
+        let given: [PairGeometry; LANES] = std::array::from_fn(geometry);
+        let mut set = MaybeUninit::<LaneGeometry>::uninit();
+        for (l, g) in given.iter().enumerate() {
+            // SAFETY: a set of this test's own, `l < LANES`; lanes `0..=l` are written.
+            unsafe {
+                LaneGeometry::write(set.as_mut_ptr(), l, g);
+                let back = LaneGeometry::read(set.as_ptr(), l);
+                assert_eq!(format!("{back:?}"), format!("{g:?}"), "lane {l} read back");
+            }
+        }
+        // SAFETY: every lane is written.
+        let set = unsafe { set.assume_init() };
+        let of = LaneGeometry::of(std::array::from_fn(|l| &given[l]));
+        for l in 0..LANES {
+            assert_eq!(format!("{:?}", set.get(l)), format!("{:?}", given[l]), "lane {l}");
+            assert_eq!(format!("{:?}", of.get(l)), format!("{:?}", given[l]), "lane {l} of `of`");
+        }
+        assert_eq!(set.n[1][3], 31.0);
+        assert_eq!(set.slip[2][5], 56.0);
+    }
 }
