@@ -39,6 +39,17 @@ are not used:
     .venv/bin/python bench/compare_builds.py before=/tmp/builds/before after=/tmp/builds/after \
         --model one-gamma --steps 40000 --paired 500
 
+With `--series N` (and `--paired`) the lockstep run is made N times, each in a process of its
+own, and each build's `ratio_median` is the median of the N runs' medians (listed in
+`series_ratio_medians`; `runs_us` and `ratio_per_round` hold every segment of every run). Each
+process places its builds' code and data anew, which can favour one build for a whole run:
+two copies of one build gave run medians of 0.982–1.024 (one Γ, ten runs; their median
+1.008) and 0.992–1.013 (the grown network, eight runs; 1.000), so a change of 1–2 % needs the
+median of many runs (docs/performance.md, twenty-seventh stop):
+
+    .venv/bin/python bench/compare_builds.py before=/tmp/builds/before after=/tmp/builds/after \
+        --model one-gamma --steps 20000 --paired 500 --series 12
+
 With `--start FILE` (and `--paired`) every build goes on from a saved state instead (a file
 of `System.to_bytes`, as `bench/long_run.py --save DIR` writes them), with the materials,
 model and box of its model on the packing: the grown network where long runs spend their
@@ -139,8 +150,30 @@ def parser() -> argparse.ArgumentParser:
                    help="run the builds in one process, in lockstep segments of SEGMENT steps, for --steps steps")
     p.add_argument("--start", type=Path, metavar="FILE",
                    help="with --paired: every build goes on from this saved state (System.to_bytes, e.g. bench/long_run.py --save) instead of the packing")
+    p.add_argument("--series", type=int, default=1, metavar="N",
+                   help="with --paired: make the lockstep run N times, each in a process of its own, and take the median of their medians")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     return p
+
+
+def series(argv: list[str], n: int) -> dict:
+    """The result of ``n`` lockstep runs (this script with ``argv``, without ``--series``), each in
+    a process of its own: every segment of every run, and per build the median of the runs'
+    ratio medians (``--series``)."""
+    runs = []
+    for k in range(n):
+        out = subprocess.run([sys.executable, str(Path(__file__).resolve()), *argv, "--json"], capture_output=True, text=True)
+        if out.returncode != 0:
+            sys.exit(f"error: lockstep run {k + 1} of {n} failed:\n{out.stderr.strip()[-2000:]}")
+        runs.append(json.loads(out.stdout))
+    result = {}
+    for name, first in runs[0].items():
+        segments = [t for r in runs for t in r[name]["runs_us"]]
+        medians = [r[name]["ratio_median"] for r in runs]
+        result[name] = {"model": first["model"], "runs_us": segments, "min_us": min(segments), "median_us": statistics.median(segments),
+                        "ratio_per_round": [x for r in runs for x in r[name]["ratio_per_round"]], "ratio_median": statistics.median(medians),
+                        "series_ratio_medians": medians, "start_step": first["start_step"]}
+    return result
 
 
 def main() -> None:
@@ -161,6 +194,8 @@ def main() -> None:
         builds[name] = (Path(where).resolve(), model if at else args.model)
     if len(builds) < 1:
         sys.exit("error: name at least one build (NAME=DIR), or --keep DIR")
+    if args.series < 1 or (args.series > 1 and args.paired is None):
+        sys.exit(f"error: --series must be at least 1, and above 1 only with --paired, got {args.series}")
     runs: dict[str, list[float]] = {name: [] for name in builds}
     rounds: dict[str, list[float]] = {name: [] for name in builds}
     if args.paired is not None:
@@ -168,6 +203,19 @@ def main() -> None:
             sys.exit(f"error: --paired must be from 1 to --steps ({args.steps}), got {args.paired}")
         if args.start is not None and not args.start.is_file():
             sys.exit(f"error: --start {args.start}: no such file")
+        if args.series > 1:
+            argv = sys.argv[1:]
+            at = argv.index("--series") if "--series" in argv else None
+            argv = [a for k, a in enumerate(argv) if at is None or k not in (at, at + 1)]
+            argv = [a for a in argv if not a.startswith("--series=") and a != "--json"]
+            result = series(argv, args.series)
+            if args.json:
+                print(json.dumps(result))
+            else:
+                for name, r in result.items():
+                    print(f"{name} ({r['model']}): over the first, median of {args.series} runs' medians {r['ratio_median']:.3f} "
+                          f"(runs {min(r['series_ratio_medians']):.3f} to {max(r['series_ratio_medians']):.3f})")
+            return
         runs, starts = paired(builds, args)
         rounds = runs
     elif args.start is not None:

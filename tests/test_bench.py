@@ -261,6 +261,16 @@ def test_compare_builds_keeps_builds_and_times_them_interleaved(tmp_path):
     assert d["b"]["ratio_per_round"] == pytest.approx([t / o for t, o in zip(d["b"]["runs_us"], d["a"]["runs_us"])])
     bad = subprocess.run([*script, f"a={tmp_path / 'a'}", "--steps", "10", "--paired", "20"], capture_output=True, text=True)
     assert bad.returncode != 0 and "--paired must be from 1" in bad.stderr
+    # Lockstep runs in processes of their own: the median of their medians, every segment kept.
+    r = subprocess.run(
+        [*script, f"a={tmp_path / 'a'}", f"b={tmp_path / 'b'}", "--steps", "60", "--paired", "30", "--series", "3", "--json"],
+        capture_output=True, text=True, check=True,
+    )
+    s3 = json.loads(r.stdout)
+    assert len(s3["b"]["series_ratio_medians"]) == 3 and len(s3["b"]["runs_us"]) == len(s3["b"]["ratio_per_round"]) == 6
+    assert s3["b"]["ratio_median"] == sorted(s3["b"]["series_ratio_medians"])[1] and s3["a"]["series_ratio_medians"] == [1.0] * 3
+    bad = subprocess.run([*script, f"a={tmp_path / 'a'}", "--series", "2"], capture_output=True, text=True)
+    assert bad.returncode != 0 and "--series" in bad.stderr
     assert d["a"]["start_step"] == d["b"]["start_step"] == 0
     # From a saved state (the grown network of a long run): each build goes on from its step.
     s = benchmark.build(benchmark.read_packing(benchmark.default_packing()), "default")
