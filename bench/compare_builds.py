@@ -157,7 +157,7 @@ def parser() -> argparse.ArgumentParser:
 
 
 def series(argv: list[str], n: int) -> dict:
-    """The result of ``n`` lockstep runs (this script with ``argv``, without ``--series``), each in
+    """The result of ``n`` lockstep runs (this script with ``argv``, which ends in ``--series 1``), each in
     a process of its own: every segment of every run, and per build the median of the runs'
     ratio medians (``--series``)."""
     runs = []
@@ -204,11 +204,9 @@ def main() -> None:
         if args.start is not None and not args.start.is_file():
             sys.exit(f"error: --start {args.start}: no such file")
         if args.series > 1:
-            argv = sys.argv[1:]
-            at = argv.index("--series") if "--series" in argv else None
-            argv = [a for k, a in enumerate(argv) if at is None or k not in (at, at + 1)]
-            argv = [a for a in argv if not a.startswith("--series=") and a != "--json"]
-            result = series(argv, args.series)
+            # Each run is this command with `--series 1` last (the last value counts, however
+            # `--series` was written), so that no run makes runs of its own.
+            result = series([*sys.argv[1:], "--series", "1"], args.series)
             if args.json:
                 print(json.dumps(result))
             else:

@@ -54,10 +54,8 @@ impl LaneGeometry {
     /// Lane `l` takes `g`.
     #[inline(always)]
     pub fn set(&mut self, l: usize, g: &PairGeometry) {
-        (self.alpha[l], self.v_n[l], self.dt[l]) = (g.alpha, g.v_n, g.dt);
-        for k in 0..3 {
-            (self.n[k][l], self.slip[k][l]) = (g.n[k], g.slip[k]);
-        }
+        // SAFETY: a set of its own, valid for writes (`write` tests `l`).
+        unsafe { LaneGeometry::write(self, l, g) }
     }
 
     /// Lane `l` of the sets at `at` takes `g`, the other lanes left as they are (written or
@@ -100,8 +98,8 @@ impl LaneGeometry {
     /// Lane `l`'s geometry.
     #[inline(always)]
     pub fn get(&self, l: usize) -> PairGeometry {
-        let (n, slip) = ([self.n[0][l], self.n[1][l], self.n[2][l]], [self.slip[0][l], self.slip[1][l], self.slip[2][l]]);
-        PairGeometry { n, alpha: self.alpha[l], slip, v_n: self.v_n[l], dt: self.dt[l] }
+        // SAFETY: a whole set, every lane written (`read` tests `l`).
+        unsafe { LaneGeometry::read(self, l) }
     }
 
     /// Each lane's pair's geometry.
