@@ -18,30 +18,50 @@ pub const MIN_SORTED: usize = 256;
 /// `positions`, for cells of size `cell`.
 pub fn spatial_order(positions: &[Vec3], cell: f64) -> Vec<u32> {
     let n = positions.len();
-    let identity: Vec<u32> = (0..n as u32).collect();
     if n <= MIN_SORTED || !(cell.is_finite() && cell > 0.0) {
-        return identity;
+        return (0..n as u32).collect();
     }
-    let mut lo = [f64::INFINITY; 3];
-    let mut hi = [f64::NEG_INFINITY; 3];
-    for x in positions {
-        for k in 0..3 {
-            lo[k] = lo[k].min(x[k]);
-            hi[k] = hi[k].max(x[k]);
+    let grid = Grid::over(positions, cell);
+    // Each key made once (a sort by a key function makes both keys again at every comparison,
+    // a division and a floor per axis each: ~0.2 ms at each neighbour build of 832
+    // particles), sorted with the index after it: the stable sort by key, ties in input order.
+    let mut keyed: Vec<(u64, u32)> = positions.iter().zip(0..).map(|(x, i)| (grid.key(x), i)).collect();
+    keyed.sort_unstable();
+    keyed.into_iter().map(|(_, i)| i).collect()
+}
+
+/// The grid of the order: cells of size `cell` from the positions' low corner, the axis with
+/// the most cells first.
+struct Grid {
+    lo: Vec3,
+    cells: [u64; 3],
+    axes: [usize; 3],
+    cell: f64,
+}
+
+impl Grid {
+    fn over(positions: &[Vec3], cell: f64) -> Grid {
+        let mut lo = [f64::INFINITY; 3];
+        let mut hi = [f64::NEG_INFINITY; 3];
+        for x in positions {
+            for k in 0..3 {
+                lo[k] = lo[k].min(x[k]);
+                hi[k] = hi[k].max(x[k]);
+            }
         }
+        let cells: [u64; 3] = std::array::from_fn(|k| (((hi[k] - lo[k]) / cell).floor() as u64).min(1 << 20) + 1);
+        let mut axes = [0usize, 1, 2];
+        axes.sort_by_key(|&k| std::cmp::Reverse(cells[k])); // stable: ties keep x, y, z
+        Grid { lo, cells, axes, cell }
     }
-    let cells: Vec<u64> = (0..3).map(|k| (((hi[k] - lo[k]) / cell).floor() as u64).min(1 << 20) + 1).collect();
-    let mut axes = [0usize, 1, 2];
-    axes.sort_by_key(|&k| std::cmp::Reverse(cells[k])); // stable: ties keep x, y, z
-    let key = |x: &Vec3| -> u64 {
-        axes.iter().fold(0u64, |acc, &k| {
-            let c = (((x[k] - lo[k]) / cell).floor() as u64).min(cells[k] - 1);
-            acc * cells[k] + c
+
+    /// The cell of `x`, numbered along the axes in order.
+    fn key(&self, x: &Vec3) -> u64 {
+        self.axes.iter().fold(0u64, |acc, &k| {
+            let c = (((x[k] - self.lo[k]) / self.cell).floor() as u64).min(self.cells[k] - 1);
+            acc * self.cells[k] + c
         })
-    };
-    let mut order = identity;
-    order.sort_by_key(|&i| key(&positions[i as usize]));
-    order
+    }
 }
 
 /// The inverse permutation: `rank[order[k]] = k`.
@@ -68,6 +88,26 @@ mod tests {
         for (k, &i) in order.iter().enumerate() {
             assert_eq!(rank[i as usize] as usize, k);
         }
+        // Many particles to a cell, given out of order: by cell, and in input order within one.
+        let mut next = 7u64;
+        let cloud: Vec<Vec3> = (0..2000)
+            .map(|_| {
+                [(); 3].map(|_| {
+                    next = next.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                    (next >> 11) as f64 / (1u64 << 53) as f64
+                })
+            })
+            .collect();
+        let grid = Grid::over(&cloud, 0.2);
+        let order = spatial_order(&cloud, 0.2);
+        assert_eq!(ranks(&order).len(), cloud.len());
+        for w in order.windows(2) {
+            let (a, b) = (grid.key(&cloud[w[0] as usize]), grid.key(&cloud[w[1] as usize]));
+            assert!(a < b || (a == b && w[0] < w[1]), "{w:?}: cells {a} and {b}");
+        }
+        let mut seen = order.clone();
+        seen.sort_unstable();
+        assert_eq!(seen, (0..2000).collect::<Vec<u32>>(), "a permutation");
         // Small systems keep their order.
         assert_eq!(spatial_order(&xs[..10], 1.0), (0..10).collect::<Vec<u32>>());
     }
