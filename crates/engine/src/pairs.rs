@@ -20,6 +20,9 @@ pub struct PairTable {
     pub incidence: Vec<u32>,
 }
 
+/// [`PairTable::rekey`]'s `from` of a pair that was not in the table.
+pub const NEW_PAIR: u32 = u32::MAX;
+
 impl PairTable {
     pub fn len(&self) -> usize {
         self.keys.len()
@@ -35,10 +38,13 @@ impl PairTable {
     }
 
     /// Replace the keys by `new_keys` (sorted), keeping the state of every surviving pair and
-    /// giving new pairs a fresh state. `scratch` is reused to avoid allocation.
-    pub fn rekey(&mut self, new_keys: &mut Vec<[u32; 2]>, scratch: &mut Vec<PairState>) {
+    /// giving new pairs a fresh state; `from[k]` is then the index new pair `k` had before
+    /// ([`NEW_PAIR`] for a pair not in the table before). `scratch` is reused to avoid
+    /// allocation.
+    pub fn rekey(&mut self, new_keys: &mut Vec<[u32; 2]>, scratch: &mut Vec<PairState>, from: &mut Vec<u32>) {
         debug_assert!(new_keys.windows(2).all(|w| w[0] < w[1]));
         scratch.clear();
+        from.clear();
         let mut k = 0;
         for key in new_keys.iter() {
             while k < self.keys.len() && self.keys[k] < *key {
@@ -46,8 +52,10 @@ impl PairTable {
             }
             if k < self.keys.len() && self.keys[k] == *key {
                 scratch.push(self.states[k]);
+                from.push(k as u32);
             } else {
                 scratch.push(PairState::default());
+                from.push(NEW_PAIR);
             }
         }
         std::mem::swap(&mut self.keys, new_keys);
@@ -91,12 +99,14 @@ mod tests {
     fn contact_state_survives_a_rebuild_keyed_by_the_sorted_pair() {
         let mut t = PairTable::default();
         let mut keys = vec![[0, 1], [0, 2], [3, 4]];
-        let mut scratch = Vec::new();
-        t.rekey(&mut keys, &mut scratch);
+        let (mut scratch, mut from) = (Vec::new(), Vec::new());
+        t.rekey(&mut keys, &mut scratch, &mut from);
+        assert_eq!(from, vec![NEW_PAIR; 3]);
         t.states[1].normal.a = 7.0;
         t.states[2].normal.a = 9.0;
         let mut keys = vec![[0, 2], [1, 5], [3, 4]];
-        t.rekey(&mut keys, &mut scratch);
+        t.rekey(&mut keys, &mut scratch, &mut from);
+        assert_eq!(from, vec![1, NEW_PAIR, 2], "where each pair was");
         assert_eq!(t.keys, vec![[0, 2], [1, 5], [3, 4]]);
         assert_eq!(t.states[0].normal.a, 7.0);
         assert_eq!(t.states[1].normal.a, 0.0);
@@ -108,7 +118,7 @@ mod tests {
     #[test]
     fn each_particle_lists_its_pairs_in_ascending_order_with_its_side() {
         let mut t = PairTable::default();
-        t.rekey(&mut vec![[0, 2], [0, 3], [1, 2], [2, 3]], &mut Vec::new());
+        t.rekey(&mut vec![[0, 2], [0, 3], [1, 2], [2, 3]], &mut Vec::new(), &mut Vec::new());
         t.index_particles(5);
         assert_eq!(t.pairs_of(0), &[0, 2]);
         assert_eq!(t.pairs_of(1), &[4]);

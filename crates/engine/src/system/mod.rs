@@ -16,7 +16,7 @@ use crate::contact::PairConstants;
 use crate::material::{sphere_mass, Material, MaterialTable};
 use crate::neighbours::NeighbourSearch;
 use crate::observe::{Probe, Record};
-use crate::pairs::PairTable;
+use crate::pairs::{PairTable, NEW_PAIR};
 use crate::particles::{Particles, FREE};
 use crate::recording;
 use crate::recording::Bin;
@@ -112,6 +112,10 @@ pub struct System {
     key_scratch: Vec<[u32; 2]>,
     #[serde(skip)]
     state_scratch: Vec<crate::contact::PairState>,
+    /// Each pair's index in the table before the last rebuild's rekey, and the constants'
+    /// scratch ([`System::carry_constants`]).
+    #[serde(skip)]
+    carried: (Vec<u32>, Vec<PairConstants>),
     #[serde(skip)]
     step_sums: Vec<crate::ledger::StepSums>,
     /// Reference position of each group member (storage order; unused for free particles), m.
@@ -327,6 +331,7 @@ impl System {
             rank,
             key_scratch: Vec::new(),
             state_scratch: Vec::new(),
+            carried: (Vec::new(), Vec::new()),
             step_sums: Vec::new(),
             member_reference,
             group_steps: Vec::new(),
@@ -419,19 +424,44 @@ impl System {
         let mut keys = std::mem::take(&mut self.key_scratch);
         self.search.build(&self.particles, &self.config.domain, &mut keys);
         self.reorder_if_scattered(&mut keys);
-        self.pairs.rekey(&mut keys, &mut self.state_scratch);
+        let before = self.pairs.len();
+        self.pairs.rekey(&mut keys, &mut self.state_scratch, &mut self.carried.0);
         self.key_scratch = keys;
         self.pairs.index_particles(self.particles.len());
         self.reach_skip.after_build(&self.pairs.keys, &self.particles, &self.config.domain, self.reach);
-        self.remake_constants();
+        if self.constants.len() == before {
+            self.carry_constants();
+        } else {
+            self.remake_constants();
+        }
+    }
+
+    /// The constants of a pair of the table: those it had (`from`, an index into `old`), or
+    /// made ([`NEW_PAIR`]).
+    fn constants_for(&self, [i, j]: [u32; 2], from: u32, old: &[PairConstants]) -> PairConstants {
+        match old.get(from as usize) {
+            Some(c) => *c,
+            None => self.config.model.effective(&self.constants_of(i as usize, j as usize)),
+        }
     }
 
     /// The constants of every pair of the table, in its order.
     fn remake_constants(&mut self) {
         let mut c = std::mem::take(&mut self.constants);
         c.clear();
-        c.extend(self.pairs.keys.iter().map(|&[i, j]| self.config.model.effective(&self.constants_of(i as usize, j as usize))));
+        c.extend(self.pairs.keys.iter().map(|&key| self.constants_for(key, NEW_PAIR, &[])));
         self.constants = c;
+    }
+
+    /// [`System::remake_constants`] after a rekey, each surviving pair keeping its constants:
+    /// those of the same two particles, made from the same numbers, so the same bits; only the
+    /// new pairs' are made (a few per cent of the table at a build, where making them all took
+    /// ~0.15 ms of each build of the reference case).
+    fn carry_constants(&mut self) {
+        let (from, mut c) = std::mem::take(&mut self.carried);
+        c.clear();
+        c.extend(self.pairs.keys.iter().zip(&from).map(|(&key, &k)| self.constants_for(key, k, &self.constants)));
+        self.carried = (from, std::mem::replace(&mut self.constants, c));
     }
 
     /// Evaluate every pair at the current positions, with `slip_dt` the step that led here (0
