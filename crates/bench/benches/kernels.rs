@@ -4,7 +4,7 @@
 //! contact by a small fraction of α_f per call, so warm starts behave as in a run.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use powderdamp_bench::{approach_path, reference_cloud, reference_constants};
+use powderdamp_bench::{approach_path, reference_cloud, reference_constants, reference_packing};
 use powderdamp_engine::contact::hysteresis::{normal_force, NormalState};
 use powderdamp_engine::contact::thornton_yin::{tangential_force, TangentialInput, TangentialState};
 use powderdamp_engine::contact::lanes::{self, LANES};
@@ -132,5 +132,40 @@ fn neighbour_rebuild(cr: &mut Criterion) {
     });
 }
 
-criterion_group!(kernels, jkr_radius, hysteresis_update, thornton_yin, whole_pair, pairs_in_lanes, neighbour_rebuild);
+/// The reference packing in 16 versions, each particle moved by up to ±1 µm along each axis
+/// (a quarter of the skin) and taken in turns: the same packing at every call would let the
+/// processor learn the scan's branches, which a run's builds, each of new positions, cannot.
+fn neighbour_rebuild_of_the_reference_packing(cr: &mut Criterion) {
+    let Some((p, domain)) = reference_packing() else {
+        eprintln!("bench/data/shear_cell_832.csv not readable: no rebuild of the reference packing timed");
+        return;
+    };
+    let mut s: u64 = 99;
+    let mut next = || {
+        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+    };
+    let versions: Vec<_> = (0..16)
+        .map(|_| {
+            let mut q = p.clone();
+            for x in &mut q.position {
+                for c in x.iter_mut() {
+                    *c += 2e-6 * next();
+                }
+            }
+            q
+        })
+        .collect();
+    let mut search = NeighbourSearch::new(100e-9, 3.6e-6);
+    let (mut out, mut k) = (Vec::new(), 0);
+    cr.bench_function("neighbour rebuild (reference packing)", |b| {
+        b.iter(|| {
+            k = (k + 1) % versions.len();
+            search.build(black_box(&versions[k]), &domain, &mut out);
+            out.len()
+        })
+    });
+}
+
+criterion_group!(kernels, jkr_radius, hysteresis_update, thornton_yin, whole_pair, pairs_in_lanes, neighbour_rebuild, neighbour_rebuild_of_the_reference_packing);
 criterion_main!(kernels);

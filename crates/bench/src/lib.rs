@@ -52,6 +52,32 @@ pub fn reference_cloud() -> (Particles, powderdamp_engine::Domain) {
     (p, domain)
 }
 
+/// The reference packing (`bench/data/shear_cell_832.csv`: 832 spheres, the walls' 160 of
+/// radius 50 µm among them) in the spatial order a system stores it in, with its box, or
+/// `None` where the file cannot be read as the benchmark's table (id, group, radius,
+/// density, x, y, z, ...).
+pub fn reference_packing() -> Option<(Particles, powderdamp_engine::Domain)> {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../bench/data/shear_cell_832.csv");
+    let text = std::fs::read_to_string(path).ok()?;
+    let mut rows = Vec::new();
+    for line in text.lines().filter(|l| !l.starts_with('#')).skip(1) {
+        let cells: Vec<&str> = line.split(',').collect();
+        let number = |k: usize| cells.get(k)?.parse::<f64>().ok();
+        rows.push(([number(4)?, number(5)?, number(6)?], number(2)?, cells.get(1)? != &"free"));
+    }
+    let positions: Vec<_> = rows.iter().map(|r| r.0).collect();
+    let r_max = rows.iter().map(|r| r.1).fold(0.0, f64::max);
+    let mut p = Particles::default();
+    for k in powderdamp_engine::order::spatial_order(&positions, 2.2 * r_max) {
+        let (x, r, wall) = rows[k as usize];
+        p.position.push(x);
+        p.radius.push(r);
+        p.group.push(if wall { 0 } else { FREE });
+    }
+    let domain = powderdamp_engine::Domain { lo: [0.0; 3], hi: [2.0e-3, 0.0, 4.0e-4], periodic: [true, false, true] };
+    Some((p, domain))
+}
+
 /// The probes' first argument, ROUNDS (`default` when absent); a value that is not a whole
 /// number above 0 ends the program with a message and exit status 2.
 pub fn rounds_arg(default: usize) -> usize {

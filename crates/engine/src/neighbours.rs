@@ -6,7 +6,7 @@
 //! rebuilt when some particle has moved more than skin/2 since the last build. Pairs of two
 //! group members (wall–wall) are never candidates.
 
-use crate::domain::Domain;
+use crate::domain::{Domain, Images};
 use crate::particles::{Particles, FREE};
 use crate::vec3::{self, Vec3};
 
@@ -21,8 +21,25 @@ pub struct NeighbourSearch {
     /// Number of builds so far.
     pub builds: u64,
     cell_of: Vec<usize>,
+    /// Unused (the build's particles in cell order are in `sorted`), kept empty so that the
+    /// checkpoint layout stays that of `checkpoint::FORMAT` 1.
     order: Vec<usize>,
     cell_start: Vec<usize>,
+    /// Scratch of [`NeighbourSearch::build`]: the particles in cell order.
+    #[serde(skip)]
+    sorted: Vec<Listed>,
+}
+
+/// What the scan of a build reads of a particle, copied in cell order; `shift`: the
+/// periodic image's shift of its cell as seen from the cell scanned (zero in `sorted`).
+#[derive(Debug, Clone, Copy, Default)]
+struct Listed {
+    x: Vec3,
+    shift: Vec3,
+    r: f64,
+    /// Storage index.
+    index: u32,
+    free: bool,
 }
 
 impl NeighbourSearch {
@@ -115,7 +132,12 @@ impl NeighbourSearch {
             size[k] = if domain.periodic[k] { extent[k] / c } else { (extent[k] / c).max(cutoff) };
         }
         let n_cells = cells[0] * cells[1] * cells[2];
+        // A particle outside the box along a periodic axis is placed by its image in it.
+        let images = domain.images();
+        let in_box = |x: &Vec3| (0..3).all(|k| !domain.periodic[k] || (x[k] >= domain.lo[k] && x[k] < domain.hi[k]));
+        let all_in_box = p.position.iter().all(in_box);
         let coord = |x: Vec3, k: usize| -> usize {
+            let x = if all_in_box { x } else { images.wrap(x) };
             let c = ((x[k] - origin[k]) / size[k]).floor();
             if c < 0.0 {
                 0
@@ -135,62 +157,109 @@ impl NeighbourSearch {
         for c in 0..n_cells {
             self.cell_start[c + 1] += self.cell_start[c];
         }
+        // The particles in cell order, each with what the scan reads of it.
         self.order.clear();
-        self.order.resize(n, 0);
+        self.sorted.clear();
+        self.sorted.resize(n, Listed::default());
         let mut fill = self.cell_start.clone();
         for (i, &c) in self.cell_of.iter().enumerate() {
-            self.order[fill[c]] = i;
+            let free = p.group[i] == FREE;
+            self.sorted[fill[c]] = Listed { x: p.position[i], shift: [0.0; 3], r: p.radius[i], index: i as u32, free };
             fill[c] += 1;
         }
-        // Scan each cell against its (deduplicated) neighbour cells.
-        let mut neighbours: Vec<usize> = Vec::with_capacity(27);
+        // Where every periodic axis has three cells or more and every particle lies in the
+        // box, the cells at −1, 0 and +1 along an axis are three different cells, each seen
+        // through one periodic image. A pair within the cut-off (at most a third of a period)
+        // is then seen from its cells through the image of its minimum-image displacement,
+        // and `(b − a) − shift` with its cell's shift (0 or ±L) is the arithmetic of
+        // `Images::displacement` for it, without its tests; a pair seen through another
+        // image is farther than the cut-off either way. Otherwise the cells are
+        // deduplicated and each pair takes the minimum image. The list is the same.
+        let shifted = all_in_box && (0..3).all(|k| !domain.periodic[k] || cells[k] >= 3);
+        // The cells at −1, 0 and +1 from cell `c` along axis `k` (wrapped where periodic,
+        // within the grid otherwise) with the shift of their image, and how many there are.
+        let around = |c: usize, k: usize| -> ([(usize, f64); 3], usize) {
+            let (m, l) = (cells[k], domain.length(k));
+            let mut at = ([(0, 0.0); 3], 0);
+            for v in [c as i64 - 1, c as i64, c as i64 + 1] {
+                at.0[at.1] = if !domain.periodic[k] {
+                    if v < 0 || v >= m as i64 {
+                        continue;
+                    }
+                    (v as usize, 0.0)
+                } else if v < 0 {
+                    (m - 1, l)
+                } else if v as usize >= m {
+                    (v as usize - m, -l)
+                } else {
+                    (v as usize, 0.0)
+                };
+                at.1 += 1;
+            }
+            at
+        };
+        let mut stencil: Vec<(usize, Vec3)> = Vec::with_capacity(27);
+        let mut near: Vec<Listed> = Vec::new();
         for cx in 0..cells[0] {
             for cy in 0..cells[1] {
                 for cz in 0..cells[2] {
                     let c = (cx * cells[1] + cy) * cells[2] + cz;
-                    neighbours.clear();
-                    for ox in -1i64..=1 {
-                        for oy in -1i64..=1 {
-                            for oz in -1i64..=1 {
-                                let mut idx = [0usize; 3];
-                                let mut ok = true;
-                                for (k, (base, off)) in [(cx, ox), (cy, oy), (cz, oz)].into_iter().enumerate() {
-                                    let m = cells[k] as i64;
-                                    let v = base as i64 + off;
-                                    if domain.periodic[k] {
-                                        idx[k] = v.rem_euclid(m) as usize;
-                                    } else if v < 0 || v >= m {
-                                        ok = false;
-                                    } else {
-                                        idx[k] = v as usize;
-                                    }
-                                }
-                                if ok {
-                                    neighbours.push((idx[0] * cells[1] + idx[1]) * cells[2] + idx[2]);
+                    // Each cell against itself and the cells of its stencil after it (this
+                    // cell's particles first): the stencil's relation is symmetric, so each
+                    // pair of cells is scanned once, and each pair of particles seen once.
+                    stencil.clear();
+                    stencil.push((c, [0.0; 3]));
+                    let (xs, ys, zs) = (around(cx, 0), around(cy, 1), around(cz, 2));
+                    for &(x, sx) in &xs.0[..xs.1] {
+                        for &(y, sy) in &ys.0[..ys.1] {
+                            for &(z, sz) in &zs.0[..zs.1] {
+                                let nc = (x * cells[1] + y) * cells[2] + z;
+                                if nc > c {
+                                    stencil.push((nc, [sx, sy, sz]));
                                 }
                             }
                         }
                     }
-                    neighbours.sort_unstable();
-                    neighbours.dedup();
-                    for &i in &self.order[self.cell_start[c]..self.cell_start[c + 1]] {
-                        for &nc in &neighbours {
-                            for &j in &self.order[self.cell_start[nc]..self.cell_start[nc + 1]] {
-                                if j <= i || (p.group[i] != FREE && p.group[j] != FREE) {
-                                    continue;
-                                }
-                                let d = domain.displacement(p.position[i], p.position[j]);
-                                let reach = p.radius[i] + p.radius[j] + self.reach + self.skin;
-                                if vec3::dot(d, d) < reach * reach {
-                                    out.push([i as u32, j as u32]);
-                                }
-                            }
-                        }
+                    if !shifted {
+                        // A cell met along two offsets (an axis of one or two cells) once.
+                        stencil.sort_unstable_by_key(|e| e.0);
+                        stencil.dedup_by_key(|e| e.0);
+                    }
+                    near.clear();
+                    for &(nc, shift) in &stencil {
+                        near.extend(self.sorted[self.cell_start[nc]..self.cell_start[nc + 1]].iter().map(|&b| Listed { shift, ..b }));
+                    }
+                    let own = self.cell_start[c + 1] - self.cell_start[c];
+                    let reach = (self.reach, self.skin);
+                    if shifted {
+                        scan::<true>(&near, own, &images, reach, out);
+                    } else {
+                        scan::<false>(&near, own, &images, reach, out);
                     }
                 }
             }
         }
         out.sort_unstable();
+    }
+}
+
+/// The pairs within the cut-off of each of the first `own` particles of `near` (a cell's, the
+/// cells after it following) with the particles after it, into `out` (keys `[i < j]`), for
+/// a gap `reach.0 + reach.1` (reach and skin) beyond touch; with `SHIFTED` the displacement
+/// is `(b − a) − b.shift` (why, in [`NeighbourSearch::build`]), else the minimum image.
+#[inline(always)]
+fn scan<const SHIFTED: bool>(near: &[Listed], own: usize, images: &Images, (reach, skin): (f64, f64), out: &mut Vec<[u32; 2]>) {
+    for at in 0..own.min(near.len()) {
+        let a = near[at];
+        for b in &near[at + 1..] {
+            // The displacement's square and the sum of the radii are the same bits from
+            // either end (b − a = −(a − b), exactly).
+            let d = if SHIFTED { vec3::sub(vec3::sub(b.x, a.x), b.shift) } else { images.displacement(a.x, b.x) };
+            let cut = a.r + b.r + reach + skin;
+            if (vec3::dot(d, d) < cut * cut) & (a.free | b.free) {
+                out.push([a.index.min(b.index), a.index.max(b.index)]);
+            }
+        }
     }
 }
 
@@ -217,7 +286,12 @@ mod tests {
     #[test]
     fn cell_list_finds_exactly_the_pairs_of_a_brute_force_search() {
         let p = cloud(400, 1.0, 7);
-        for periodic in [[false; 3], [true, false, true], [true; 3]] {
+        // The same cloud with particles a period away from where they were, outside the box.
+        let mut outside = p.clone();
+        for x in outside.position.iter_mut().step_by(7) {
+            x[0] += 1.0;
+        }
+        for (p, periodic) in [(&p, [false; 3]), (&p, [true, false, true]), (&p, [true; 3]), (&outside, [true; 3])] {
             let domain = Domain { lo: [0.0; 3], hi: [1.0; 3], periodic };
             let mut search = NeighbourSearch::new(0.01, 0.02);
             let mut list = Vec::new();
@@ -235,6 +309,31 @@ mod tests {
             assert_eq!(list, brute, "periodic = {periodic:?}");
             assert!(!list.is_empty());
         }
+    }
+
+    #[test]
+    fn periodic_axes_of_one_two_and_three_cells_list_each_pair_once() {
+        // Cut-off 0.13: x 0.3 long (two cells), z 0.2 (one), y 0.4 (three).
+        let mut p = cloud(150, 1.0, 11);
+        for x in &mut p.position {
+            (x[0], x[1], x[2]) = (0.3 * x[0], 0.4 * x[1], 0.2 * x[2]);
+        }
+        let domain = Domain { lo: [0.0; 3], hi: [0.3, 0.4, 0.2], periodic: [true; 3] };
+        let mut search = NeighbourSearch::new(0.01, 0.02);
+        let mut list = Vec::new();
+        search.build(&p, &domain, &mut list);
+        let mut brute = Vec::new();
+        for i in 0..p.len() {
+            for j in i + 1..p.len() {
+                let d = domain.displacement(p.position[i], p.position[j]);
+                let r = p.radius[i] + p.radius[j] + 0.03;
+                if vec3::dot(d, d) < r * r {
+                    brute.push([i as u32, j as u32]);
+                }
+            }
+        }
+        assert_eq!(search.cell_start.len(), 2 * 3 * 1 + 1, "two cells by three by one");
+        assert_eq!(list, brute);
     }
 
     #[test]
