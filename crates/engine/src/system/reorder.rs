@@ -166,6 +166,7 @@ mod tests {
     use crate::observe::{Probe, Record};
     use crate::system::{ParticleInput, SystemConfig};
     use crate::vec3::Vec3;
+    use crate::pairs::NEW_PAIR;
     use crate::Domain;
 
     #[test]
@@ -296,6 +297,22 @@ mod tests {
             assert!(close(x.normal_force, y.normal_force) && close(x.tangential_force, y.tangential_force));
         }
         assert!(rec_sorted.probes.iter().any(|p| p.in_contact && p.tangential_force > 0.0));
+    }
+
+    #[test]
+    fn the_constants_carried_through_builds_and_a_re_sort_are_those_made_afresh() {
+        let mut s = scrambled(cube());
+        run(&mut s, 400, &[]);
+        assert!(s.search.builds > 5 && s.reorders() == 1, "{} builds, {} re-sorts", s.search.builds, s.reorders());
+        // The last build carried some pairs and made others.
+        let from = &s.carried.0;
+        assert_eq!(from.len(), s.pairs.len());
+        assert!(from.iter().any(|&k| k == NEW_PAIR) && from.iter().any(|&k| k != NEW_PAIR), "carried and new pairs");
+        assert_eq!(s.constants.len(), s.pairs.len());
+        for (k, &[i, j]) in s.pairs.keys.iter().enumerate() {
+            let made = s.config.model.effective(&s.constants_of(i as usize, j as usize));
+            assert_eq!(s.constants[k], made, "pair {k} ({i}, {j})");
+        }
     }
 
     #[test]
