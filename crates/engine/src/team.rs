@@ -107,8 +107,10 @@ impl Team {
     /// The team of the run in progress on this thread, if any.
     pub fn current<R>(body: impl FnOnce(Option<&Team>) -> R) -> R {
         let p = CURRENT.with(|c| c.get());
-        // SAFETY: `CURRENT` is set only for the duration of `with_team`'s body on this thread,
-        // during which the `Team` it points to is alive; it is reset before the team is dropped.
+        // SAFETY: `CURRENT` points to a team only for the duration of that team's `with_team`
+        // body on this thread, during which the `Team` is alive (an inner `with_team` sets it
+        // back to the outer team, still alive, as it returns); it is reset before the team is
+        // dropped.
         body(unsafe { p.as_ref() })
     }
 }
@@ -187,10 +189,18 @@ fn helper(shared: &Shared, block: usize) {
 }
 
 /// Run `body` with a team of `threads` threads (this one and `threads − 1` spinning helpers)
-/// set as this thread's current team.
+/// set as this thread's current team (none for one thread); the team current before, if any,
+/// is current again afterwards.
 pub fn with_team<R>(threads: usize, body: impl FnOnce() -> R) -> R {
     let threads = threads.max(1);
     if threads == 1 {
+        struct Restore(*const Team);
+        impl Drop for Restore {
+            fn drop(&mut self) {
+                CURRENT.with(|c| c.set(self.0));
+            }
+        }
+        let _restore = Restore(CURRENT.with(|c| c.replace(std::ptr::null())));
         return body();
     }
     let shared = Shared {
@@ -206,14 +216,15 @@ pub fn with_team<R>(threads: usize, body: impl FnOnce() -> R) -> R {
             let s = &shared;
             scope.spawn(move || helper(s, b));
         }
-        struct Reset<'a>(&'a Shared);
+        // On the way out, the team that was current before (if any) is current again.
+        struct Reset<'a>(&'a Shared, *const Team);
         impl Drop for Reset<'_> {
             fn drop(&mut self) {
-                CURRENT.with(|c| c.set(std::ptr::null()));
+                CURRENT.with(|c| c.set(self.1));
                 self.0.stop.store(true, Ordering::Release);
             }
         }
-        let _reset = Reset(&shared);
+        let _reset = Reset(&shared, CURRENT.with(|c| c.get()));
         CURRENT.with(|c| c.set(&team));
         body()
     })
@@ -223,6 +234,20 @@ pub fn with_team<R>(threads: usize, body: impl FnOnce() -> R) -> R {
 mod tests {
     use super::*;
     use std::sync::Mutex;
+
+    #[test]
+    fn an_inner_team_gives_the_outer_one_back_and_one_thread_has_none() {
+        let threads = || Team::current(|t| t.map(|t| t.threads()));
+        assert_eq!(threads(), None);
+        with_team(3, || {
+            assert_eq!(threads(), Some(3));
+            with_team(2, || assert_eq!(threads(), Some(2)));
+            assert_eq!(threads(), Some(3), "the outer team again");
+            with_team(1, || assert_eq!(threads(), None, "one thread: no team"));
+            assert_eq!(threads(), Some(3));
+        });
+        assert_eq!(threads(), None);
+    }
 
     #[test]
     fn every_block_runs_once_per_job_on_its_own_thread() {

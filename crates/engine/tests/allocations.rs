@@ -1,6 +1,12 @@
 //! A step between neighbour rebuilds allocates nothing once a run is under way, on one thread
 //! and on several (the "no allocation per step"): a counting allocator around the
 //! system allocator. (A rebuild, every ~2 000 steps of the reference case, makes a few.)
+//!
+//! The runs compared share one team of threads, held by the test (`team::with_team`; a run
+//! takes the caller's team of its size): a team of its own would start its helper threads
+//! inside the count, and the standard library's start of a thread allocates a varying number
+//! of times (a map of the threads' stack guards grows by nodes, with the number of threads
+//! alive then: 36 or 38 allocations for eight threads).
 
 mod common;
 
@@ -74,7 +80,8 @@ fn steps_allocate_nothing() {
     // One test, so that no other test's allocations fall between the counts. Two and eight:
     // the largest thread counts of each size of the hand-overs' parts on the stack.
     for threads in [1, 2, 3, 8] {
-        let ((short, short_sizes), (long, long_sizes)) = (allocations_of_steps(threads, 10), allocations_of_steps(threads, 210));
+        let ((short, short_sizes), (long, long_sizes)) =
+            powderdamp_engine::team::with_team(threads, || (allocations_of_steps(threads, 10), allocations_of_steps(threads, 210)));
         assert_eq!(long, short, "{threads} thread(s): {short} allocations in a run of 10 steps, {long} in one of 210 (the first ones' bytes: {short_sizes:?} and {long_sizes:?})");
     }
 }

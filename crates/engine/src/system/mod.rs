@@ -713,10 +713,14 @@ impl System {
             return Err(EngineError::invalid("record_every", "must be >= 1"));
         }
         self.check_probes(probes)?;
-        // A team of spinning threads for the run's parallel phases (module `team`); a system
-        // too small to split runs on this thread alone.
+        // A team of spinning threads for the run's parallel phases (module `team`): the
+        // caller's, when it holds one of this many threads (its helpers are then not started
+        // again), else one for this run; a system too small to split runs on this thread alone.
         let threads = self.run_threads();
         self.ensure_clocks(threads);
+        if threads > 1 && team::Team::current(|t| t.map(|t| t.threads())) == Some(threads) {
+            return self.run_steps(n_steps, record_every, probes, rec);
+        }
         team::with_team(threads, || self.run_steps(n_steps, record_every, probes, rec))
     }
 
