@@ -43,6 +43,8 @@ pub struct LoadShares {
     steps: u64,
     /// Shares set by [`LoadShares::fix`], which the times do not change.
     fixed: bool,
+    /// Times the shares were set (made, fixed or updated): [`LoadShares::version`].
+    version: u64,
     /// Scratch of an update (kept, so that a step allocates nothing): the clock's seconds now
     /// and each block's time in the window.
     now: Vec<f64>,
@@ -61,6 +63,7 @@ impl LoadShares {
             self.start[p] = self.clocks[p].seconds();
         }
         self.steps = 0;
+        self.version += 1;
     }
 
     /// Fix the shares of the pair loop's blocks and of the end of the step's (one per block,
@@ -75,6 +78,13 @@ impl LoadShares {
             self.start[p] = self.clocks[p].seconds();
         }
         self.fixed = true;
+        self.version += 1;
+    }
+
+    /// A number that changes whenever the shares may have changed: a placement made from
+    /// shares of the same version is still theirs.
+    pub fn version(&self) -> u64 {
+        self.version
     }
 
     /// Each block's share of phase `phase` (empty: equal shares).
@@ -102,6 +112,7 @@ impl LoadShares {
             std::mem::swap(&mut self.start[p], &mut self.now);
             update(&mut self.shares[p], &self.took);
         }
+        self.version += 1;
     }
 }
 

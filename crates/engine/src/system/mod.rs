@@ -172,6 +172,10 @@ pub struct System {
     /// Re-sorts of the storage order since construction or restore (module `reorder`).
     #[serde(skip)]
     reorders: u64,
+    /// What the placement was made for (threads, particles, pairs, the table's version, the
+    /// shares' version) and at which step ([`System::balance`]); `None`: none made.
+    #[serde(skip)]
+    placed: Option<((usize, usize, usize, (u64, u64), u64), u64)>,
     /// Each thread's work in the two parallel phases while timed ([`System::set_timing`]).
     #[serde(skip)]
     clocks: Option<Box<[BlockClock; 2]>>,
@@ -350,6 +354,7 @@ impl System {
             clear_slot: None,
             bin: Bin::new(config.groups.len()),
             reorders: 0,
+            placed: None,
             clocks: None,
             config,
         };
@@ -560,6 +565,17 @@ impl System {
         let threads = team::Team::current(|t| t.map_or(1, |t| t.threads()));
         if threads > 1 {
             self.load_shares.ensure(threads);
+            // Made again when what it is made for changes, and at least every
+            // `load_share::WINDOW` steps for the pairs' costs, which drift slowly as contacts
+            // form and break (0.1 µs of each two-thread step of the reference case, 0.4 %).
+            let version = (self.search.builds, self.reorders);
+            let made_for = (threads, self.particles.len(), self.pairs.len(), version, self.load_shares.version());
+            if let Some((was, at)) = self.placed {
+                if was == made_for && self.steps < at + crate::load_share::WINDOW {
+                    return;
+                }
+            }
+            self.placed = Some((made_for, self.steps));
             let costs = self.forces.pair_costs();
             let shares = (self.load_shares.shares(0), self.load_shares.shares(1));
             self.partition.balance(threads, self.particles.len(), self.pairs.len(), costs, shares);
