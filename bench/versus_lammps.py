@@ -180,7 +180,7 @@ def main() -> None:
                 lammps_us.append(us)
                 contacts.setdefault("lammps", c)
             else:
-                r = benchmark.run_benchmark(packing, str(a.packing), a.steps, a.threads, a.model, repeats=1)
+                r = benchmark.run_benchmark(packing, str(a.packing), a.steps, a.threads, a.model, repeats=1, phases=False)
                 us, c = r.us_per_step, r.contacts_per_step
                 ours_us.append(us)
                 contacts.setdefault("powderdamp", c)

@@ -36,7 +36,7 @@ def test_bench_json_has_the_documented_keys_with_consistent_values():
     assert set(worked) == {"pair_forces", "accumulation"}
     for phase, us in worked.items():
         assert len(us) == 2 and min(us) > 0.0, (phase, us)
-        assert max(us) <= d["split"][phase] * d["us_per_step"], (phase, us)
+        assert max(us) <= d["split"][phase] * d["timed_us_per_step"], (phase, us)
     # The processors' capacity around the runs: a work ratio of the two threads against one.
     cap = d["processor_capacity"]
     assert set(cap) == {"before", "after"}
@@ -58,6 +58,16 @@ def test_bench_shows_each_threads_work_on_more_than_one_thread():
     assert line.count(" x the work of one") == 1 and "before the runs" in line and "after" in line
     line = next(l for l in r.stdout.splitlines() if l.startswith("processors: a cache line"))
     assert "before the runs" in line and "after" in line
+
+
+def test_the_repeats_are_not_timed_by_phase_and_the_split_comes_from_one_more_run():
+    pk = benchmark.generated_packing()
+    r = benchmark.run_benchmark(pk, "generated", steps=20, threads=1, repeats=2)
+    assert len(r.us_per_step_runs) == 2 and r.timed_us_per_step > 0.0
+    assert set(r.split) == {"neighbours", "pair_forces", "accumulation", "integration", "recording"}
+    bare = benchmark.run_benchmark(pk, "generated", steps=20, threads=1, repeats=1, phases=False)
+    assert bare.split == {} and bare.thread_us_per_step == {} and bare.timed_us_per_step is None
+    assert len(bare.us_per_step_runs) == 1 and bare.us_per_step > 0.0
 
 
 def test_one_thread_has_no_processor_capacity_and_the_warning_needs_shared_units():

@@ -170,10 +170,11 @@ def build(packing: PackingFile, model: str = "one-gamma") -> System:
 
 @dataclass
 class BenchResult:
-    """Medians over the repeats; ``split`` is the fraction of the step time in each phase;
-    ``thread_us_per_step`` the µs a step each thread worked in each parallel phase
-    (``pair_forces``, ``accumulation``), against the phase's own time
-    ``split[phase] * us_per_step``, which includes the wait for the slowest thread;
+    """Medians over the repeats, whose phases are not timed; ``split`` is the fraction of the
+    step time in each phase, and ``thread_us_per_step`` the µs a step each thread worked in each
+    parallel phase (``pair_forces``, ``accumulation``), both from one more run with its phases
+    timed, of ``timed_us_per_step`` µs a step, against the phase's own time
+    ``split[phase] * timed_us_per_step``, which includes the wait for the slowest thread;
     ``processor_capacity`` (more than one thread) the work ``threads`` threads at once did
     against one alone in a loop of multiply-adds just before and just after the runs
     (``before``, ``after``): near ``threads`` where the processors are cores of their own, near
@@ -200,6 +201,7 @@ class BenchResult:
     warm_up_time: float = 0.0
     warm_up_steps: int = 0
     thread_us_per_step: dict = field(default_factory=dict)
+    timed_us_per_step: float | None = None
     step_code: str = ""
     processor_capacity: dict | None = None
     processor_round_trip: dict | None = None
@@ -216,10 +218,13 @@ def run_benchmark(
     model: str = "one-gamma",
     repeats: int = 3,
     warm_up_time: float = 0.0,
+    phases: bool = True,
 ) -> BenchResult:
     """Time ``repeats`` runs of ``steps`` steps, each from the packing with no contact history,
     or, with ``warm_up_time`` (s) > 0, each from the state after shearing the packing that long
-    (once, untimed): the contact network of a long run rather than the reference window's."""
+    (once, untimed): the contact network of a long run rather than the reference window's.
+    With ``phases``, one more run with its phases timed gives the split and each thread's work
+    (without: ``split`` and ``thread_us_per_step`` empty, ``timed_us_per_step`` None)."""
     if steps < 1:
         raise _core.ParameterError(f"`--steps` must be >= 1, got {steps}")
     if threads < 1:
@@ -236,23 +241,33 @@ def run_benchmark(
         warmed.run(warm_up_steps, record_every=warm_up_steps)
     capacity = {"before": _core.processor_capacity(threads)} if threads > 1 else None
     trip = {"before": _core.processor_round_trip()} if threads > 1 else None
-    per_step, contacts, splits, worked = [], [], [], []
-    for _ in range(repeats):
+    def timed_run(timing: bool) -> tuple[System, float, dict]:
         if warmed is None:
             s = build(packing, model)
         else:
             s = System.from_bytes(warmed.to_bytes(), warmed.materials, warmed.model, warmed.domain)
         s.set_threads(threads)
-        s._inner.set_timing(True)
+        s._inner.set_timing(timing)
         t0 = time.perf_counter()
         rec = s.run(steps, record_every=max(1, steps // 20))
-        wall = time.perf_counter() - t0
+        return s, (time.perf_counter() - t0) / steps, rec
+
+    per_step, contacts = [], []
+    for _ in range(repeats):
+        _, wall, rec = timed_run(False)
         contacts.append(float(np.mean(rec["n_contacts"])))  # sampled 20 times over the run
-        per_step.append(wall / steps)
+        per_step.append(wall)
+    # The split and each thread's work from one more run with its phases timed, apart from the
+    # repeats: reading the clocks costs about 0.3 µs a step on one thread (docs/performance.md,
+    # "Twenty-eighth stop"), which a run that is not timed does not pay.
+    split, worked, timed_us = {}, {}, None
+    if phases:
+        s, timed_wall, _ = timed_run(True)
         times = s._inner.phase_times()
         total = sum(times.values())
-        splits.append({k: v / total for k, v in times.items()})
-        worked.append({k: [t / steps * 1e6 for t in ts] for k, ts in s._inner.thread_times().items()})
+        split = {k: v / total for k, v in times.items()}
+        worked = {k: [t / steps * 1e6 for t in ts] for k, ts in s._inner.thread_times().items()}
+        timed_us = timed_wall * 1e6
     if capacity is not None and trip is not None:
         capacity["after"] = _core.processor_capacity(threads)
         trip["after"] = _core.processor_round_trip()
@@ -265,7 +280,7 @@ def run_benchmark(
         ns_per_contact=us * 1e3 / max(c, 1.0),
         threads=threads,
         model=model,
-        split={k: statistics.median(sp[k] for sp in splits) for k in splits[0]},
+        split=split,
         steps=steps,
         repeats=repeats,
         particles=int(packing.positions.shape[0]),
@@ -273,7 +288,8 @@ def run_benchmark(
         us_per_step_runs=[p * 1e6 for p in per_step],
         warm_up_time=float(warm_up_time),
         warm_up_steps=int(warm_up_steps),
-        thread_us_per_step={k: [statistics.median(w[k][t] for w in worked) for t in range(len(worked[0][k]))] for k in worked[0]},
+        thread_us_per_step=worked,
+        timed_us_per_step=timed_us,
         step_code=_core.step_code(),
         processor_capacity=capacity,
         processor_round_trip=trip,

@@ -169,7 +169,7 @@ def bench(packing, steps, threads, model, repeats, warm_up_time, as_json):
     click.echo(f"{r.particle_steps_per_second:.4g} particle-steps/s, {r.contacts_per_step:.0f} contacts/step, {r.ns_per_contact:.1f} ns/contact")
     click.echo("split: " + ", ".join(f"{k} {100 * v:.0f}%" for k, v in r.split.items()))
     if len(next(iter(r.thread_us_per_step.values()), [])) > 1:
-        parts = (f"{k} {' / '.join(f'{u:.1f}' for u in us)} (phase {r.split[k] * r.us_per_step:.1f})" for k, us in r.thread_us_per_step.items())
+        parts = (f"{k} {' / '.join(f'{u:.1f}' for u in us)} (phase {r.split[k] * r.timed_us_per_step:.1f})" for k, us in r.thread_us_per_step.items())
         click.echo("each thread's work, µs/step: " + ", ".join(parts))
     if r.processor_capacity is not None:
         cap = r.processor_capacity
