@@ -283,6 +283,22 @@ mod tests {
         p
     }
 
+    /// Every pair `[i < j]` whose minimum-image distance is below the sum of the radii and
+    /// `gap`, by a test of every pair.
+    fn brute_force(p: &Particles, domain: &Domain, gap: f64) -> Vec<[u32; 2]> {
+        let mut pairs = Vec::new();
+        for i in 0..p.len() {
+            for j in i + 1..p.len() {
+                let d = domain.displacement(p.position[i], p.position[j]);
+                let r = p.radius[i] + p.radius[j] + gap;
+                if vec3::dot(d, d) < r * r {
+                    pairs.push([i as u32, j as u32]);
+                }
+            }
+        }
+        pairs
+    }
+
     #[test]
     fn cell_list_finds_exactly_the_pairs_of_a_brute_force_search() {
         let p = cloud(400, 1.0, 7);
@@ -296,17 +312,7 @@ mod tests {
             let mut search = NeighbourSearch::new(0.01, 0.02);
             let mut list = Vec::new();
             search.build(&p, &domain, &mut list);
-            let mut brute = Vec::new();
-            for i in 0..p.len() {
-                for j in i + 1..p.len() {
-                    let d = domain.displacement(p.position[i], p.position[j]);
-                    let r = p.radius[i] + p.radius[j] + 0.03;
-                    if vec3::dot(d, d) < r * r {
-                        brute.push([i as u32, j as u32]);
-                    }
-                }
-            }
-            assert_eq!(list, brute, "periodic = {periodic:?}");
+            assert_eq!(list, brute_force(p, &domain, 0.03), "periodic = {periodic:?}");
             assert!(!list.is_empty());
         }
     }
@@ -322,18 +328,8 @@ mod tests {
         let mut search = NeighbourSearch::new(0.01, 0.02);
         let mut list = Vec::new();
         search.build(&p, &domain, &mut list);
-        let mut brute = Vec::new();
-        for i in 0..p.len() {
-            for j in i + 1..p.len() {
-                let d = domain.displacement(p.position[i], p.position[j]);
-                let r = p.radius[i] + p.radius[j] + 0.03;
-                if vec3::dot(d, d) < r * r {
-                    brute.push([i as u32, j as u32]);
-                }
-            }
-        }
         assert_eq!(search.cell_start.len(), 2 * 3 * 1 + 1, "two cells by three by one");
-        assert_eq!(list, brute);
+        assert_eq!(list, brute_force(&p, &domain, 0.03));
     }
 
     #[test]

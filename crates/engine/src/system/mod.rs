@@ -173,9 +173,10 @@ pub struct System {
     #[serde(skip)]
     reorders: u64,
     /// What the placement was made for (threads, particles, pairs, the table's version, the
-    /// shares' version) and at which step ([`System::balance`]); `None`: none made.
+    /// shares' version), at which step, and whether with the costs of this table's pairs
+    /// ([`System::balance`]); `None`: none made.
     #[serde(skip)]
-    placed: Option<((usize, usize, usize, (u64, u64), u64), u64)>,
+    placed: Option<((usize, usize, usize, (u64, u64), u64), u64, bool)>,
     /// Each thread's work in the two parallel phases while timed ([`System::set_timing`]).
     #[serde(skip)]
     clocks: Option<Box<[BlockClock; 2]>>,
@@ -565,21 +566,23 @@ impl System {
         let threads = team::Team::current(|t| t.map_or(1, |t| t.threads()));
         if threads > 1 {
             self.load_shares.ensure(threads);
-            // Made again when what it is made for changes, and at least every
+            // Made again when what it is made for changes, at the step after a new table (whose
+            // first placement had the costs of the table before), and at least every
             // `load_share::WINDOW` steps for the pairs' costs, which drift slowly as contacts
-            // form and break (0.1 µs of each two-thread step of the reference case, 0.4 %).
-            let version = (self.search.builds, self.reorders);
+            // form and break (made at every step, it took 0.06 µs of each two-thread step of
+            // the reference case).
+            let (version, costs) = ((self.search.builds, self.reorders), self.forces.pair_costs());
             let made_for = (threads, self.particles.len(), self.pairs.len(), version, self.load_shares.version());
-            if let Some((was, at)) = self.placed {
-                if was == made_for && self.steps < at + crate::load_share::WINDOW {
+            if let Some((was, at, settled)) = self.placed {
+                if settled && was == made_for && self.steps < at + crate::load_share::WINDOW {
                     return;
                 }
             }
-            self.placed = Some((made_for, self.steps));
-            let costs = self.forces.pair_costs();
+            let settled = self.placed.is_some_and(|(was, _, _)| was.3 == version);
+            self.placed = Some((made_for, self.steps, settled));
             let shares = (self.load_shares.shares(0), self.load_shares.shares(1));
             self.partition.balance(threads, self.particles.len(), self.pairs.len(), costs, shares);
-            self.reaching.update(&self.pairs, (self.search.builds, self.reorders), self.particles.len(), &self.partition.particles);
+            self.reaching.update(&self.pairs, version, self.particles.len(), &self.partition.particles);
         }
     }
 
