@@ -41,14 +41,21 @@ impl Bin {
 /// Each group's `[force, torque]` from per-chunk sums `partials` (chunk-major, `[force,
 /// torque]` per group), combined in chunk order.
 pub(crate) fn combine(partials: &[[Vec3; 2]], n_groups: usize) -> Vec<[Vec3; 2]> {
-    let mut totals = vec![[vec3::ZERO; 2]; n_groups];
+    let mut totals = Vec::new();
+    combine_into(partials, n_groups, &mut totals);
+    totals
+}
+
+/// [`combine`] into `totals` (refilled in place: a step's combine allocates nothing).
+pub(crate) fn combine_into(partials: &[[Vec3; 2]], n_groups: usize, totals: &mut Vec<[Vec3; 2]>) {
+    totals.clear();
+    totals.resize(n_groups, [vec3::ZERO; 2]);
     for chunk in partials.chunks(n_groups.max(1)) {
         for (g, s) in chunk.iter().enumerate() {
             vec3::add_assign(&mut totals[g][0], s[0]);
             vec3::add_assign(&mut totals[g][1], s[1]);
         }
     }
-    totals
 }
 
 /// What a group member at `x` with total force `f` and contact torque `torque` adds to its

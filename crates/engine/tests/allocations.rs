@@ -10,7 +10,7 @@
 
 mod common;
 
-use powderdamp_engine::Record;
+use powderdamp_engine::{Motion, Record};
 use std::alloc::{GlobalAlloc, Layout, System as Heap};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
@@ -54,9 +54,10 @@ static COUNTING: Counting = Counting;
 /// Allocations during `steps` steps of a run (recording nothing), after a first run long
 /// enough for every scratch buffer to be made (two windows of the threads' shares), with the
 /// sizes of the first 16 (bytes).
-fn allocations_of_steps(threads: usize, steps: u64) -> (usize, Vec<usize>) {
-    // 1 000 touching spheres (10 nm overlaps), slow: no neighbour rebuild in the runs.
-    let mut s = common::lattice(10, -10e-9, 0.02, 0.0);
+fn allocations_of_steps(threads: usize, steps: u64, motions: &[Motion]) -> (usize, Vec<usize>) {
+    // 1 000 touching spheres (10 nm overlaps), slow: no neighbour rebuild in the runs; its
+    // first layers the groups of `motions`.
+    let mut s = common::lattice_with_groups(10, -10e-9, 0.02, 0.0, motions);
     s.threads = Some(threads);
     let mut rec = Record::default();
     s.run(2 * powderdamp_engine::load_share::WINDOW + 2, 1_000_000, &[], &mut rec).unwrap();
@@ -79,9 +80,13 @@ fn allocations_of_steps(threads: usize, steps: u64) -> (usize, Vec<usize>) {
 fn steps_allocate_nothing() {
     // One test, so that no other test's allocations fall between the counts. Two and eight:
     // the largest thread counts of each size of the hand-overs' parts on the stack.
-    for threads in [1, 2, 3, 8] {
-        let ((short, short_sizes), (long, long_sizes)) =
-            powderdamp_engine::team::with_team(threads, || (allocations_of_steps(threads, 10), allocations_of_steps(threads, 210)));
-        assert_eq!(long, short, "{threads} thread(s): {short} allocations in a run of 10 steps, {long} in one of 210 (the first ones' bytes: {short_sizes:?} and {long_sizes:?})");
+    // And, on one and two threads, with two layers moved as walls are (two groups).
+    let walls = [Motion::Fixed, Motion::ConstantVelocity { velocity: [0.01, 0.0, 0.0] }];
+    for (threads, motions) in [(1, &[][..]), (2, &[]), (3, &[]), (8, &[]), (1, &walls), (2, &walls)] {
+        let ((short, short_sizes), (long, long_sizes)) = powderdamp_engine::team::with_team(threads, || {
+            (allocations_of_steps(threads, 10, motions), allocations_of_steps(threads, 210, motions))
+        });
+        let groups = motions.len();
+        assert_eq!(long, short, "{threads} thread(s), {groups} groups: {short} allocations in a run of 10 steps, {long} in one of 210 (the first ones' bytes: {short_sizes:?} and {long_sizes:?})");
     }
 }

@@ -131,6 +131,9 @@ pub struct System {
     drifted: bool,
     #[serde(skip)]
     group_sums: Vec<[Vec3; 2]>,
+    /// Each group's `[force, torque]` of the step (scratch of [`System::end_finish`]).
+    #[serde(skip)]
+    group_totals: Vec<[Vec3; 2]>,
     /// Each thread's particles and pairs (module `chunks`).
     #[serde(skip)]
     partition: Partition,
@@ -343,6 +346,7 @@ impl System {
             next_group_steps: Vec::new(),
             drifted: false,
             group_sums: Vec::new(),
+            group_totals: Vec::new(),
             partition: Partition::default(),
             load_shares: Default::default(),
             moved2: vec![f64::INFINITY; n],
@@ -649,11 +653,13 @@ impl System {
         self.drifted = drift_ahead;
         self.ledger.book_step(&sums, &self.forces, observed);
         self.step_sums = sums;
-        let totals = recording::combine(&self.group_sums, self.groups.len());
+        let mut totals = std::mem::take(&mut self.group_totals);
+        recording::combine_into(&self.group_sums, self.groups.len(), &mut totals);
         for (g, t) in self.groups.iter_mut().zip(&totals) {
             g.kick(t[0], dt);
         }
         self.bin.add_step(&totals, &self.forces.totals.virial);
+        self.group_totals = totals;
     }
 
     fn check_finite(&self) -> Result<(), EngineError> {

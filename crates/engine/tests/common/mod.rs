@@ -4,7 +4,7 @@
 
 use powderdamp_engine::contact::{ContactModel, HamakerForm, NormalLaw};
 use powderdamp_engine::system::{ParticleInput, SystemConfig};
-use powderdamp_engine::{Domain, Material, Probe, System};
+use powderdamp_engine::{Domain, Material, Motion, Probe, System};
 
 pub const R: f64 = 40e-6;
 
@@ -111,6 +111,12 @@ pub fn collide(sys: &mut System, stick_steps: u64) -> Outcome {
 /// (negative: overlapping), with deterministic random velocities (each component within
 /// ±`speed`/2, m/s) and spins (within ±`spin`/2, rad/s).
 pub fn lattice(n: usize, gap: f64, speed: f64, spin: f64) -> System {
+    lattice_with_groups(n, gap, speed, spin, &[])
+}
+
+/// [`lattice`] with the layers `j = 0, 1, …` of the second axis given to the groups of
+/// `motions`, one layer each.
+pub fn lattice_with_groups(n: usize, gap: f64, speed: f64, spin: f64, motions: &[Motion]) -> System {
     let spacing = 2.0 * R + gap;
     let l = n as f64 * spacing;
     let mut s: u64 = 12345;
@@ -127,10 +133,11 @@ pub fn lattice(n: usize, gap: f64, speed: f64, spin: f64) -> System {
                 input.omega.push([spin * next(), spin * next(), spin * next()]);
                 input.radius.push(R * (1.0 + 0.002 * next()));
                 input.material.push(0);
-                input.group.push(None);
+                input.group.push((j < motions.len()).then_some(j));
             }
         }
     }
-    let config = SystemConfig { domain: Domain { lo: [0.0; 3], hi: [l; 3], periodic: [true; 3] }, ..Default::default() };
+    let domain = Domain { lo: [0.0; 3], hi: [l; 3], periodic: [true; 3] };
+    let config = SystemConfig { domain, groups: motions.to_vec(), ..Default::default() };
     System::new(config, input).unwrap()
 }
