@@ -80,9 +80,12 @@ fn allocations_of_steps(threads: usize, steps: u64, motions: &[Motion]) -> (usiz
 fn steps_allocate_nothing() {
     // One test, so that no other test's allocations fall between the counts. Two and eight:
     // the largest thread counts of each size of the hand-overs' parts on the stack.
-    // And, on one and two threads, with two layers moved as walls are (two groups).
+    // And, on one and two threads, with two layers moved as walls are (two groups), and with
+    // one layer on a spring (a group integrated from its force: steps without their first
+    // half made ahead).
     let walls = [Motion::Fixed, Motion::ConstantVelocity { velocity: [0.01, 0.0, 0.0] }];
-    for (threads, motions) in [(1, &[][..]), (2, &[]), (3, &[]), (8, &[]), (1, &walls), (2, &walls)] {
+    let spring = [Motion::Spring { axis: 1, mass: 1e-9, stiffness: 1.0, rest: 0.0, velocity: 0.0, start: 0.0 }];
+    for (threads, motions) in [(1, &[][..]), (2, &[]), (3, &[]), (8, &[]), (1, &walls), (2, &walls), (1, &spring), (2, &spring)] {
         let ((short, short_sizes), (long, long_sizes)) = powderdamp_engine::team::with_team(threads, || {
             (allocations_of_steps(threads, 10, motions), allocations_of_steps(threads, 210, motions))
         });
