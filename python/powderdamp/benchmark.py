@@ -241,7 +241,10 @@ def run_benchmark(
         warmed.run(warm_up_steps, record_every=warm_up_steps)
     capacity = {"before": _core.processor_capacity(threads)} if threads > 1 else None
     trip = {"before": _core.processor_round_trip()} if threads > 1 else None
-    def timed_run(timing: bool) -> tuple[System, float, dict]:
+
+    def one_run(timing: bool) -> tuple[System, float, dict]:
+        """A run from the start state, its phases timed where ``timing``: the system, s a
+        step, the record."""
         if warmed is None:
             s = build(packing, model)
         else:
@@ -254,7 +257,7 @@ def run_benchmark(
 
     per_step, contacts = [], []
     for _ in range(repeats):
-        _, wall, rec = timed_run(False)
+        _, wall, rec = one_run(False)
         contacts.append(float(np.mean(rec["n_contacts"])))  # sampled 20 times over the run
         per_step.append(wall)
     # The split and each thread's work from one more run with its phases timed, apart from the
@@ -262,7 +265,7 @@ def run_benchmark(
     # "Twenty-eighth stop"), which a run that is not timed does not pay.
     split, worked, timed_us = {}, {}, None
     if phases:
-        s, timed_wall, _ = timed_run(True)
+        s, timed_wall, _ = one_run(True)
         times = s._inner.phase_times()
         total = sum(times.values())
         split = {k: v / total for k, v in times.items()}
