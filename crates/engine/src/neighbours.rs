@@ -311,7 +311,7 @@ mod tests {
             let domain = Domain { lo: [0.0; 3], hi: [1.0; 3], periodic };
             let mut search = NeighbourSearch::new(0.01, 0.02);
             let mut list = Vec::new();
-            search.build(&p, &domain, &mut list);
+            search.build(p, &domain, &mut list);
             assert_eq!(list, brute_force(p, &domain, 0.03), "periodic = {periodic:?}");
             assert!(!list.is_empty());
         }
@@ -328,7 +328,7 @@ mod tests {
         let mut search = NeighbourSearch::new(0.01, 0.02);
         let mut list = Vec::new();
         search.build(&p, &domain, &mut list);
-        assert_eq!(search.cell_start.len(), 2 * 3 * 1 + 1, "two cells by three by one");
+        assert_eq!(search.cell_start.len(), 2 * 3 + 1, "two cells by three by one");
         assert_eq!(list, brute_force(&p, &domain, 0.03));
     }
 

@@ -63,6 +63,10 @@ impl Default for SystemConfig {
     }
 }
 
+/// What a placement of the threads' work was made for ([`System::balance`]): threads,
+/// particles, pairs, the table's version (neighbour builds, re-sorts) and the shares' version.
+type PlacedFor = (usize, usize, usize, (u64, u64), u64);
+
 /// Initial particle data; `group[i]` is a group index or `None` for a free particle.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ParticleInput {
@@ -179,7 +183,7 @@ pub struct System {
     /// shares' version), at which step, and whether with the costs of this table's pairs
     /// ([`System::balance`]); `None`: none made.
     #[serde(skip)]
-    placed: Option<((usize, usize, usize, (u64, u64), u64), u64, bool)>,
+    placed: Option<(PlacedFor, u64, bool)>,
     /// Each thread's work in the two parallel phases while timed ([`System::set_timing`]).
     #[serde(skip)]
     clocks: Option<Box<[BlockClock; 2]>>,

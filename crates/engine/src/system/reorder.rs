@@ -307,7 +307,7 @@ mod tests {
         // The last build carried some pairs and made others.
         let from = &s.carried.0;
         assert_eq!(from.len(), s.pairs.len());
-        assert!(from.iter().any(|&k| k == NEW_PAIR) && from.iter().any(|&k| k != NEW_PAIR), "carried and new pairs");
+        assert!(from.contains(&NEW_PAIR) && from.iter().any(|&k| k != NEW_PAIR), "carried and new pairs");
         assert_eq!(s.constants.len(), s.pairs.len());
         for (k, &[i, j]) in s.pairs.keys.iter().enumerate() {
             let made = s.config.model.effective(&s.constants_of(i as usize, j as usize));
