@@ -194,13 +194,7 @@ fn helper(shared: &Shared, block: usize) {
 pub fn with_team<R>(threads: usize, body: impl FnOnce() -> R) -> R {
     let threads = threads.max(1);
     if threads == 1 {
-        struct Restore(*const Team);
-        impl Drop for Restore {
-            fn drop(&mut self) {
-                CURRENT.with(|c| c.set(self.0));
-            }
-        }
-        let _restore = Restore(CURRENT.with(|c| c.replace(std::ptr::null())));
+        let _current = Current::set(std::ptr::null());
         return body();
     }
     let shared = Shared {
@@ -216,18 +210,33 @@ pub fn with_team<R>(threads: usize, body: impl FnOnce() -> R) -> R {
             let s = &shared;
             scope.spawn(move || helper(s, b));
         }
-        // On the way out, the team that was current before (if any) is current again.
-        struct Reset<'a>(&'a Shared, *const Team);
-        impl Drop for Reset<'_> {
+        // On the way out (a panic too): the team before current again, then the helpers stopped.
+        struct Stop<'a>(&'a Shared);
+        impl Drop for Stop<'_> {
             fn drop(&mut self) {
-                CURRENT.with(|c| c.set(self.1));
                 self.0.stop.store(true, Ordering::Release);
             }
         }
-        let _reset = Reset(&shared, CURRENT.with(|c| c.get()));
-        CURRENT.with(|c| c.set(&team));
+        let _stop = Stop(&shared);
+        let _current = Current::set(&team);
         body()
     })
+}
+
+/// This thread's current team set to another for as long as it lives, and the one before
+/// given back when it is dropped.
+struct Current(*const Team);
+
+impl Current {
+    fn set(team: *const Team) -> Current {
+        Current(CURRENT.with(|c| c.replace(team)))
+    }
+}
+
+impl Drop for Current {
+    fn drop(&mut self) {
+        CURRENT.with(|c| c.set(self.0));
+    }
 }
 
 #[cfg(test)]
