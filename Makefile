@@ -27,6 +27,7 @@ test: test-rust test-python
 
 test-rust:
 	cargo test --release --locked -p powderdamp-engine
+	cargo test --release --locked -p powderdamp-bench --lib
 
 # The Python tests on two workers (pytest-xdist): most of them wait on subprocesses and files.
 test-python: $(STAMP)

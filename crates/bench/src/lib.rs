@@ -53,9 +53,9 @@ pub fn reference_cloud() -> (Particles, powderdamp_engine::Domain) {
 }
 
 /// The reference packing (`bench/data/shear_cell_832.csv`: 832 spheres, the walls' 160 of
-/// radius 50 µm among them) in the spatial order a system stores it in, with its box, or
-/// `None` where the file cannot be read as the benchmark's table (id, group, radius,
-/// density, x, y, z, ...).
+/// radius 50 µm among them) in the spatial order a system stores it in, with the box of its
+/// header, or `None` where the file cannot be read as the benchmark's table (id, group,
+/// radius, density, x, y, z, ...).
 pub fn reference_packing() -> Option<(Particles, powderdamp_engine::Domain)> {
     let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../bench/data/shear_cell_832.csv");
     let text = std::fs::read_to_string(path).ok()?;
@@ -74,8 +74,24 @@ pub fn reference_packing() -> Option<(Particles, powderdamp_engine::Domain)> {
         p.radius.push(r);
         p.group.push(if wall { 0 } else { FREE });
     }
-    let domain = powderdamp_engine::Domain { lo: [0.0; 3], hi: [2.0e-3, 0.0, 4.0e-4], periodic: [true, false, true] };
-    Some((p, domain))
+    Some((p, box_of(&text)?))
+}
+
+/// The box of the packing's header line `# Box: x in [lo, hi] periodic, z in [lo, hi]
+/// periodic, ...` (the axes it names periodic; the others open).
+fn box_of(text: &str) -> Option<powderdamp_engine::Domain> {
+    let line = text.lines().find(|l| l.starts_with("# Box:"))?;
+    let mut domain = powderdamp_engine::Domain { lo: [0.0; 3], hi: [0.0; 3], periodic: [false; 3] };
+    for (k, axis) in ["x", "y", "z"].into_iter().enumerate() {
+        let key = format!("{axis} in [");
+        let Some(at) = line.find(&key) else { continue };
+        let rest = &line[at + key.len()..];
+        let (interval, after) = rest.split_once(']')?;
+        let (lo, hi) = interval.split_once(',')?;
+        (domain.lo[k], domain.hi[k]) = (lo.trim().parse().ok()?, hi.trim().parse().ok()?);
+        domain.periodic[k] = after.trim_start().starts_with("periodic");
+    }
+    domain.periodic.iter().any(|&p| p).then_some(domain)
 }
 
 /// The probes' first argument, ROUNDS (`default` when absent); a value that is not a whole
@@ -88,5 +104,18 @@ pub fn rounds_arg(default: usize) -> usize {
             eprintln!("error: ROUNDS must be a whole number above 0");
             std::process::exit(2);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_reference_packing_has_the_box_of_its_header() {
+        let (p, domain) = reference_packing().expect("bench/data/shear_cell_832.csv");
+        assert_eq!(p.len(), 832);
+        assert_eq!((domain.hi, domain.periodic), ([2.0e-3, 0.0, 4.0e-4], [true, false, true]));
+        assert!(box_of("# Box: y bounded\n").is_none(), "no periodic axis");
     }
 }
