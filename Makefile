@@ -25,7 +25,9 @@ run: $(STAMP)
 
 test: test-rust test-python
 
+# The Rust sources formatted as rustfmt.toml says (`cargo fmt --all` formats them), then the tests.
 test-rust:
+	cargo fmt --all --check
 	cargo test --release --locked -p powderdamp-engine
 	cargo test --release --locked -p powderdamp-bench --lib
 

@@ -6,8 +6,8 @@
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use powderdamp_bench::{approach_path, reference_cloud, reference_constants, reference_packing};
 use powderdamp_engine::contact::hysteresis::{normal_force, NormalState};
-use powderdamp_engine::contact::thornton_yin::{tangential_force, TangentialInput, TangentialState};
 use powderdamp_engine::contact::lanes::{self, LANES};
+use powderdamp_engine::contact::thornton_yin::{tangential_force, TangentialInput, TangentialState};
 use powderdamp_engine::contact::{interact, ContactModel, PairGeometry, PairState};
 use powderdamp_engine::neighbours::NeighbourSearch;
 
@@ -167,5 +167,14 @@ fn neighbour_rebuild_of_the_reference_packing(cr: &mut Criterion) {
     });
 }
 
-criterion_group!(kernels, jkr_radius, hysteresis_update, thornton_yin, whole_pair, pairs_in_lanes, neighbour_rebuild, neighbour_rebuild_of_the_reference_packing);
+criterion_group!(
+    kernels,
+    jkr_radius,
+    hysteresis_update,
+    thornton_yin,
+    whole_pair,
+    pairs_in_lanes,
+    neighbour_rebuild,
+    neighbour_rebuild_of_the_reference_packing
+);
 criterion_main!(kernels);

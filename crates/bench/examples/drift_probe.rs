@@ -287,9 +287,11 @@ fn main() {
             #[cfg(target_arch = "x86_64")]
             if std::arch::is_x86_feature_detected!("avx2") {
                 // SAFETY: the processor has AVX2.
-                let tb = timed(&mut other, || black_box(unsafe { drift_soa(black_box(&mut b), h, dt, g, &domain, limit) }));
+                let tb =
+                    timed(&mut other, || black_box(unsafe { drift_soa(black_box(&mut b), h, dt, g, &domain, limit) }));
                 // SAFETY: the processor has AVX2.
-                let tc = timed(&mut other, || black_box(unsafe { drift_flat(black_box(&mut a), h, dt, g, &domain, limit) }));
+                let tc =
+                    timed(&mut other, || black_box(unsafe { drift_flat(black_box(&mut a), h, dt, g, &domain, limit) }));
                 println!("round {round}, {how}: AoS scalar {ta:.2} µs, SoA {tb:.2} µs, AoS in AVX2 lanes {tc:.2} µs per drift of {N} particles");
                 continue;
             }

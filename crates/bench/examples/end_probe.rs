@@ -96,7 +96,10 @@ fn particles() -> (Motion, Inputs) {
     let mut g = Lcg(12345);
     let x = g.vecs(1e-3);
     let member = |i: usize| !(WALL..N - WALL).contains(&i);
-    let motion = Motion { vectors: [x.clone(), g.vecs(1e-7), g.vecs(1e-2), g.vecs(1e-7), g.vecs(1e-2), g.vecs(1e-7)], moved2: vec![0.0; N] };
+    let motion = Motion {
+        vectors: [x.clone(), g.vecs(1e-7), g.vecs(1e-2), g.vecs(1e-7), g.vecs(1e-2), g.vecs(1e-7)],
+        moved2: vec![0.0; N],
+    };
     let inputs = Inputs {
         f: [g.families(), g.families()],
         t: [g.vecs(1e-24), g.vecs(1e-24)],
@@ -121,15 +124,36 @@ struct World {
 fn world_of(i: &Inputs) -> World {
     let mut search = NeighbourSearch::new(1e-7, 4e-6);
     search.reference = i.built.clone();
-    let groups = [0.0, 1.0].map(|k| GroupStep { d1: [2e-10 * k, 0.0, 0.0], centre: [0.0; 3], v: [0.1 * k, 0.0, 0.0], v_step: [0.1 * k, 0.0, 0.0] });
+    let groups = [0.0, 1.0].map(|k| GroupStep {
+        d1: [2e-10 * k, 0.0, 0.0],
+        centre: [0.0; 3],
+        v: [0.1 * k, 0.0, 0.0],
+        v_step: [0.1 * k, 0.0, 0.0],
+    });
     World { domain: Domain { lo: [-5e-4; 3], hi: [5e-4; 3], periodic: [true, false, true] }, groups, search }
 }
 
 /// Run `f` with the end of a step's setup for these inputs.
 fn with_setup<R>(i: &Inputs, world: &World, f: impl FnOnce(&EndOfStep) -> R) -> R {
     let g = i.given();
-    let next = DriftSetup { inv_mass: g.inv_mass, inv_inertia: g.inv_inertia, group: g.group, gravity: [0.0; 3], dt: DT, domain: &world.domain, groups: &world.groups, reference: g.reference, search: &world.search };
-    f(&EndOfStep { working: Ledger::working_from([true; 3], [true; 3], false), gravity: [0.0; 3], dt: DT, now: 0, next: Some(&next) })
+    let next = DriftSetup {
+        inv_mass: g.inv_mass,
+        inv_inertia: g.inv_inertia,
+        group: g.group,
+        gravity: [0.0; 3],
+        dt: DT,
+        domain: &world.domain,
+        groups: &world.groups,
+        reference: g.reference,
+        search: &world.search,
+    };
+    f(&EndOfStep {
+        working: Ledger::working_from([true; 3], [true; 3], false),
+        gravity: [0.0; 3],
+        dt: DT,
+        now: 0,
+        next: Some(&next),
+    })
 }
 
 /// The arrays the blocks' end of a step writes besides the blocks ([`Drifted`]), and its
@@ -142,13 +166,23 @@ struct Outputs {
 
 impl Outputs {
     fn new() -> Self {
-        Outputs { moved: vec![false; N.div_ceil(PARTICLE_CHUNK)], moved2: vec![0.0; N], vectors: [0; 3].map(|_| vec![[0.0; 3]; N]) }
+        Outputs {
+            moved: vec![false; N.div_ceil(PARTICLE_CHUNK)],
+            moved2: vec![0.0; N],
+            vectors: [0; 3].map(|_| vec![[0.0; 3]; N]),
+        }
     }
 
     /// [`blocks::end_of_step`] of `b` into these.
     fn end_of_step(&mut self, b: &mut [Block], e: &EndOfStep, sums: &mut [StepSums]) -> bool {
         let [x, w, sv] = &mut self.vectors;
-        blocks::end_of_step(b, N, e, sums, (&mut self.moved, Drifted { moved2: &mut self.moved2, x, w, step_velocity: sv }))
+        blocks::end_of_step(
+            b,
+            N,
+            e,
+            sums,
+            (&mut self.moved, Drifted { moved2: &mut self.moved2, x, w, step_velocity: sv }),
+        )
     }
 }
 
@@ -166,10 +200,24 @@ fn check() {
         out.end_of_step(&mut blocks, e, &mut by_blocks);
     });
     assert_eq!(format!("{engine:?}"), format!("{by_blocks:?}"), "the chunks' sums differ");
-    let bits = |m: &Motion| format!("{:?}", (m.vectors.iter().flatten().flatten().map(|z| z.to_bits()).collect::<Vec<_>>(), m.moved2.iter().map(|d| d.to_bits()).collect::<Vec<_>>()));
-    assert!(bits(&blocks::motion_of(&blocks, &out.moved2)) == bits(&motion), "the blocks' outputs differ from the arrays'");
+    let bits = |m: &Motion| {
+        format!(
+            "{:?}",
+            (
+                m.vectors.iter().flatten().flatten().map(|z| z.to_bits()).collect::<Vec<_>>(),
+                m.moved2.iter().map(|d| d.to_bits()).collect::<Vec<_>>()
+            )
+        )
+    };
+    assert!(
+        bits(&blocks::motion_of(&blocks, &out.moved2)) == bits(&motion),
+        "the blocks' outputs differ from the arrays'"
+    );
     let [x, w, sv] = &out.vectors;
-    assert!([x, w, sv] == [&motion.vectors[0], &motion.vectors[2], &motion.vectors[5]], "the drifted arrays differ from the arrays'");
+    assert!(
+        [x, w, sv] == [&motion.vectors[0], &motion.vectors[2], &motion.vectors[5]],
+        "the drifted arrays differ from the arrays'"
+    );
     println!("check: one step, every output and every chunk's sums the same bits in both");
 }
 
@@ -202,7 +250,8 @@ fn fill_and_write_back(rounds: usize) {
     let (mut motion, inputs) = particles();
     let mut b: Vec<Block> = blocks::blocks_of(&motion, &inputs.given());
     let (mut f, mut t) = (inputs.f.clone(), inputs.t.clone());
-    let fill = time(rounds, false, || blocks::load(&mut b, motion.vectors.each_ref().map(|v| &v[..]), &inputs.given(), 0));
+    let fill =
+        time(rounds, false, || blocks::load(&mut b, motion.vectors.each_ref().map(|v| &v[..]), &inputs.given(), 0));
     let back = time(rounds, false, || {
         let [f_now, f_prev] = &mut f;
         let [t_now, t_prev] = &mut t;
@@ -210,7 +259,10 @@ fn fill_and_write_back(rounds: usize) {
         let to = blocks::Unloaded { vectors: [a, v, w, v0, w0, sv], f_now, f_prev, t_now, t_prev };
         blocks::unload(&b, to, 0)
     });
-    println!("fill {fill:.2} µs, write-back {back:.2} µs ({:.2} ns a particle together)", (fill + back) * 1e3 / N as f64);
+    println!(
+        "fill {fill:.2} µs, write-back {back:.2} µs ({:.2} ns a particle together)",
+        (fill + back) * 1e3 / N as f64
+    );
 }
 
 fn main() {
@@ -227,11 +279,14 @@ fn main() {
         let world = world_of(&inputs);
         let mut sums = vec![StepSums::default(); chunks];
         let given = inputs.given();
-        let engine = with_setup(&inputs, &world, |e| time(rounds, cold, || black_box(blocks::end_of_step_on_arrays(&mut motion, &given, e, &mut sums, &mut []))));
+        let engine = with_setup(&inputs, &world, |e| {
+            time(rounds, cold, || black_box(blocks::end_of_step_on_arrays(&mut motion, &given, e, &mut sums, &mut [])))
+        });
         let (motion, inputs) = particles();
         let mut b: Vec<Block> = blocks::blocks_of(&motion, &inputs.given());
         let mut out = Outputs::new();
-        let by_blocks = with_setup(&inputs, &world, |e| time(rounds, cold, || black_box(out.end_of_step(&mut b, e, &mut sums))));
+        let by_blocks =
+            with_setup(&inputs, &world, |e| time(rounds, cold, || black_box(out.end_of_step(&mut b, e, &mut sums))));
         let words = if cold { "each after 4 MiB of other writes" } else { "step after step" };
         println!(
             "{words}: the arrays' passes {engine:.2} µs a step ({:.2} ns a particle), blocks by component {by_blocks:.2} µs ({:.2} ns), {:.2} ×",

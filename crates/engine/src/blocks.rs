@@ -308,7 +308,13 @@ impl Block {
 /// where drifting ahead [`DriftSetup::kick_drift_run`] (the run being `next`'s particles from
 /// 0). What the blocks are tested and timed against; whether a particle moved beyond the
 /// rebuild limit (and, where `moved` has room, each chunk's answer).
-pub fn end_of_step_on_arrays(m: &mut Motion, g: &Given, e: &EndOfStep, sums: &mut [StepSums], moved: &mut [bool]) -> bool {
+pub fn end_of_step_on_arrays(
+    m: &mut Motion,
+    g: &Given,
+    e: &EndOfStep,
+    sums: &mut [StepSums],
+    moved: &mut [bool],
+) -> bool {
     let n = m.moved2.len();
     let [x, v, w, v0, w0, sv] = &mut m.vectors;
     let mut any = false;
@@ -370,14 +376,20 @@ impl Drifted<'_> {
             return Drifted::default();
         }
         let r = at..at + len;
-        Drifted { moved2: &mut self.moved2[r.clone()], x: &mut self.x[r.clone()], w: &mut self.w[r.clone()], step_velocity: &mut self.step_velocity[r] }
+        Drifted {
+            moved2: &mut self.moved2[r.clone()],
+            x: &mut self.x[r.clone()],
+            w: &mut self.w[r.clone()],
+            step_velocity: &mut self.step_velocity[r],
+        }
     }
 
     /// Particle `l`'s squared displacement and, from block `b`, its position, spin and step
     /// velocity.
     #[inline(always)]
     fn set(&mut self, l: usize, d2: f64, b: &Block) {
-        (self.moved2[l], self.x[l], self.w[l], self.step_velocity[l]) = (d2, get(&b.x, l), get(&b.w, l), get(&b.step_velocity, l));
+        (self.moved2[l], self.x[l], self.w[l], self.step_velocity[l]) =
+            (d2, get(&b.x, l), get(&b.w, l), get(&b.step_velocity, l));
     }
 }
 
@@ -386,14 +398,26 @@ impl Drifted<'_> {
 /// zero); whether a particle moved beyond the rebuild limit, and where drifting ahead each
 /// chunk's answer in `moved` (one per chunk) and the [`Drifted`] arrays (at least `n` each).
 /// Every particle must have its position at the last neighbour build (`built`).
-pub fn end_of_step(blocks: &mut [Block], n: usize, e: &EndOfStep, sums: &mut [StepSums], (moved, mut out): (&mut [bool], Drifted)) -> bool {
+pub fn end_of_step(
+    blocks: &mut [Block],
+    n: usize,
+    e: &EndOfStep,
+    sums: &mut [StepSums],
+    (moved, mut out): (&mut [bool], Drifted),
+) -> bool {
     const PER_CHUNK: usize = PARTICLE_CHUNK / BLOCK;
     let runs = blocks.len().div_ceil(PER_CHUNK);
-    assert!(n <= BLOCK * blocks.len() && sums.len() >= runs, "more particles than the blocks hold, or fewer sums than chunks");
+    assert!(
+        n <= BLOCK * blocks.len() && sums.len() >= runs,
+        "more particles than the blocks hold, or fewer sums than chunks"
+    );
     assert!(e.now < 2, "a force slot is 0 or 1");
     if let Some(next) = e.next {
         let lens = [out.moved2.len(), out.x.len(), out.w.len(), out.step_velocity.len()];
-        assert!(moved.len() >= runs && lens.iter().all(|&k| k >= n), "fewer rebuild flags than chunks, or drifted arrays than particles");
+        assert!(
+            moved.len() >= runs && lens.iter().all(|&k| k >= n),
+            "fewer rebuild flags than chunks, or drifted arrays than particles"
+        );
         let same = next.dt.to_bits() == e.dt.to_bits() && next.gravity.map(f64::to_bits) == e.gravity.map(f64::to_bits);
         assert!(same, "the next step's first half must have this step's dt and gravity");
     }
@@ -432,7 +456,13 @@ pub struct EndOfStep<'a> {
 
 /// [`end_of_step`] of one chunk's blocks (`count` particles), one particle after the other
 /// (`out`: the chunk's [`Drifted`] arrays, where drifting ahead).
-pub(crate) fn end_of_step_scalar(blocks: &mut [Block], count: usize, e: &EndOfStep, sums: &mut StepSums, mut out: Drifted) -> bool {
+pub(crate) fn end_of_step_scalar(
+    blocks: &mut [Block],
+    count: usize,
+    e: &EndOfStep,
+    sums: &mut StepSums,
+    mut out: Drifted,
+) -> bool {
     let mut moved = false;
     for (k, b) in blocks.iter_mut().enumerate() {
         let lanes = count.saturating_sub(k * BLOCK).min(BLOCK);
@@ -452,7 +482,16 @@ fn kick_and_add_scalar(b: &mut Block, lanes: usize, e: &EndOfStep, sums: &mut St
     for l in 0..lanes {
         let (f_now, f_prev) = (families(&b.f[e.now], l), families(&b.f[1 - e.now], l));
         let (mut v, mut w, t_now) = (get(&b.v, l), get(&b.w, l), get(&b.t[e.now], l));
-        integrator::kick_one(&mut v, &mut w, forces::total_of(&f_now), t_now, e.gravity, h, b.inv_mass[l], b.inv_inertia[l]);
+        integrator::kick_one(
+            &mut v,
+            &mut w,
+            forces::total_of(&f_now),
+            t_now,
+            e.gravity,
+            h,
+            b.inv_mass[l],
+            b.inv_inertia[l],
+        );
         set(&mut b.v, l, v);
         set(&mut b.w, l, w);
         let step = ParticleStep {
@@ -485,8 +524,15 @@ fn first_half_scalar(b: &mut Block, lanes: usize, next: &DriftSetup, now: usize,
         set(&mut b.w0, l, w);
         let mut p = FirstHalf { x: get(&b.x, l), v, w, step_velocity: get(&b.step_velocity, l) };
         let force = families(&b.f[now], l);
-        next.first_half_one(&mut p, (&force, get(&b.t[now], l)), (b.inv_mass[l], b.inv_inertia[l]), (b.group[l], get(&b.reference, l)), &s);
-        for (to, value) in [(&mut b.x, p.x), (&mut b.v, p.v), (&mut b.w, p.w), (&mut b.step_velocity, p.step_velocity)] {
+        next.first_half_one(
+            &mut p,
+            (&force, get(&b.t[now], l)),
+            (b.inv_mass[l], b.inv_inertia[l]),
+            (b.group[l], get(&b.reference, l)),
+            &s,
+        );
+        for (to, value) in [(&mut b.x, p.x), (&mut b.v, p.v), (&mut b.w, p.w), (&mut b.step_velocity, p.step_velocity)]
+        {
             set(to, l, value);
         }
         let d2 = next.search.displacement2_from(get(&b.built, l), p.x, next.domain);

@@ -203,7 +203,8 @@ const TRIP_BATCHES: usize = 7;
 /// cannot run at all: then ~1 s a batch). None when no batch completed a trip.
 pub fn round_trip(trips: u64) -> Option<f64> {
     let trips = trips.max(1);
-    let mut each: Vec<f64> = (0..TRIP_BATCHES).filter_map(|_| trip_batch(trips, Duration::from_millis(20)).map(|(t, _)| t)).collect();
+    let mut each: Vec<f64> =
+        (0..TRIP_BATCHES).filter_map(|_| trip_batch(trips, Duration::from_millis(20)).map(|(t, _)| t)).collect();
     if each.is_empty() {
         return None;
     }
@@ -236,7 +237,8 @@ mod tests {
         // With no time allowed, the batch stops at the first reading of the clock: after
         // TRIPS_BETWEEN_LOOKS trips, or sooner after a trip whose wait had to yield, however
         // busy the processors are with the other tests' threads.
-        let (t, timed) = trip_batch(u64::MAX, Duration::ZERO).expect("a batch with no time allowed still times the trips to its first look");
+        let (t, timed) = trip_batch(u64::MAX, Duration::ZERO)
+            .expect("a batch with no time allowed still times the trips to its first look");
         assert!((1..=TRIPS_BETWEEN_LOOKS).contains(&timed), "{timed} trips");
         assert!(t > 0.0 && t.is_finite(), "{t}");
     }

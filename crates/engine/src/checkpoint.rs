@@ -34,8 +34,8 @@ impl System {
         if format != FORMAT {
             return Err(bad(format!("has layout version {format}, this engine reads {FORMAT}")));
         }
-        let (system, used): (System, usize) =
-            bincode::serde::decode_from_slice(&bytes[head..], config()).map_err(|e| bad(format!("cannot be read: {e}")))?;
+        let (system, used): (System, usize) = bincode::serde::decode_from_slice(&bytes[head..], config())
+            .map_err(|e| bad(format!("cannot be read: {e}")))?;
         if head + used != bytes.len() {
             return Err(bad(format!("has {} bytes after its end", bytes.len() - head - used)));
         }

@@ -226,7 +226,12 @@ where
 
 /// [`for_blocks_timed`]'s hand-over to `team`, with room for `N` blocks' parts ([`PerBlock`]).
 #[inline(never)]
-fn run_blocks<S: Split, const N: usize>(team: &Team, data: S, (len, chunk, ends): (usize, usize, &[usize]), timed: &(dyn Fn(usize, usize, S) + Sync)) {
+fn run_blocks<S: Split, const N: usize>(
+    team: &Team,
+    data: S,
+    (len, chunk, ends): (usize, usize, &[usize]),
+    timed: &(dyn Fn(usize, usize, S) + Sync),
+) {
     // Each block is locked once, by the one thread that runs it.
     let parts = block_parts::<S, N>(data, len, chunk, ends, team.threads());
     team.run(&|b| {
@@ -262,7 +267,14 @@ pub fn parallel_both<A, B>(a: &PhaseBlocks<A>, b: &PhaseBlocks<B>) -> bool {
 /// everything, then `fb`. Returns, when `stamp`, when the first block passed the meeting point
 /// (every block's `fa` ends before it and every `fb` starts after it, whichever thread the
 /// system runs first after the meeting).
-pub fn for_blocks_then<A, B, R, FA, FB>(a: PhaseBlocks<A>, b: PhaseBlocks<B>, stamp: bool, combine: fn(R, R) -> R, fa: FA, fb: FB) -> Option<Instant>
+pub fn for_blocks_then<A, B, R, FA, FB>(
+    a: PhaseBlocks<A>,
+    b: PhaseBlocks<B>,
+    stamp: bool,
+    combine: fn(R, R) -> R,
+    fa: FA,
+    fb: FB,
+) -> Option<Instant>
 where
     A: Split,
     B: Split,
@@ -288,7 +300,15 @@ where
 
 /// [`for_blocks_then`]'s hand-over to `team`, with room for `N` blocks' parts ([`PerBlock`]).
 #[inline(never)]
-fn hand_over<A, B, R, FA, FB, const N: usize>(team: &Team, a: PhaseBlocks<A>, b: PhaseBlocks<B>, stamp: bool, combine: fn(R, R) -> R, fa: FA, fb: FB) -> Option<Instant>
+fn hand_over<A, B, R, FA, FB, const N: usize>(
+    team: &Team,
+    a: PhaseBlocks<A>,
+    b: PhaseBlocks<B>,
+    stamp: bool,
+    combine: fn(R, R) -> R,
+    fa: FA,
+    fb: FB,
+) -> Option<Instant>
 where
     A: Split,
     B: Split,
@@ -313,7 +333,8 @@ where
             *first_pass = Some(first_pass.map_or(now, |at: Instant| at.min(now)));
         }
         if let Some((first, data)) = take_part(&parts_b, block) {
-            let all = results.iter().fold(R::default(), |r, s| combine(r, *s.0.lock().unwrap_or_else(|e| e.into_inner())));
+            let all =
+                results.iter().fold(R::default(), |r, s| combine(r, *s.0.lock().unwrap_or_else(|e| e.into_inner())));
             booked(b.clock, b.tally, block, || fb(first, data, all));
         }
     };
@@ -386,7 +407,13 @@ type BlockPart<S> = Slot<Option<(usize, S)>>;
 
 /// `data` cut into one part per block (`ends` as for [`for_blocks`]; equal blocks when it does
 /// not fit), each with its first item, to be taken once by the block's thread.
-fn block_parts<S: Split, const N: usize>(data: S, len: usize, chunk: usize, ends: &[usize], threads: usize) -> PerBlock<BlockPart<S>, N> {
+fn block_parts<S: Split, const N: usize>(
+    data: S,
+    len: usize,
+    chunk: usize,
+    ends: &[usize],
+    threads: usize,
+) -> PerBlock<BlockPart<S>, N> {
     let n = len.div_ceil(chunk);
     let equal: Vec<usize>;
     let ends = if ends.len() == threads && ends.last() == Some(&n) {
@@ -510,7 +537,14 @@ mod tests {
                 let later = unsafe { Later::new(read.as_mut_ptr(), read.len()) };
                 let reads: &[u64] = unsafe { std::slice::from_raw_parts(read.as_ptr(), n_b) };
                 let a = PhaseBlocks { data: handed.parts(), len: n_a, chunk: 64, ends: &[], clock: None, tally: None };
-                let b = PhaseBlocks { data: (later, PerChunk(&mut seen[..], 50)), len: n_b, chunk: 50, ends: &[], clock: None, tally: None };
+                let b = PhaseBlocks {
+                    data: (later, PerChunk(&mut seen[..], 50)),
+                    len: n_b,
+                    chunk: 50,
+                    ends: &[],
+                    clock: None,
+                    tally: None,
+                };
                 for_blocks_then(
                     a,
                     b,
@@ -619,7 +653,14 @@ impl Partition {
     /// `b` taking `pair_shares[b]` and `particle_shares[b]` of them (empty: equal shares).
     /// Called every step of a run on several threads, it allocates nothing once its blocks
     /// have their room (and the shares are given).
-    pub fn balance(&mut self, blocks: usize, n: usize, n_pairs: usize, pair_costs: &[f64], (pair_shares, particle_shares): (&[f64], &[f64])) {
+    pub fn balance(
+        &mut self,
+        blocks: usize,
+        n: usize,
+        n_pairs: usize,
+        pair_costs: &[f64],
+        (pair_shares, particle_shares): (&[f64], &[f64]),
+    ) {
         let (n_pc, n_kc) = (n.div_ceil(PARTICLE_CHUNK), n_pairs.div_ceil(PAIR_CHUNK));
         if blocks <= 1 || n_pc < blocks || n_kc < blocks {
             block_ends_into(&mut self.particles, n_pc, &[1.0], &[]);
@@ -628,7 +669,8 @@ impl Partition {
         }
         let given = |s: &[f64]| s.len() == blocks;
         let equal = if given(pair_shares) && given(particle_shares) { Vec::new() } else { vec![1.0; blocks] };
-        let (pair_shares, particle_shares) = [pair_shares, particle_shares].map(|s| if given(s) { s } else { &equal[..] }).into();
+        let (pair_shares, particle_shares) =
+            [pair_shares, particle_shares].map(|s| if given(s) { s } else { &equal[..] }).into();
         block_ends_into(&mut self.particles, n_pc, particle_shares, &[]);
         block_ends_into(&mut self.pairs, n_kc, pair_shares, pair_costs);
     }

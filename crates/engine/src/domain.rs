@@ -56,7 +56,8 @@ impl Domain {
     /// The periodic axes' constants, for a loop over many particles or pairs.
     #[inline(always)]
     pub fn images(&self) -> Images {
-        let mut m = Images { periodic: self.periodic, lo: self.lo, l: [0.0; 3], h: [0.0; 3], far: [0.0; 3], inner: [0.0; 3] };
+        let mut m =
+            Images { periodic: self.periodic, lo: self.lo, l: [0.0; 3], h: [0.0; 3], far: [0.0; 3], inner: [0.0; 3] };
         for k in 0..3 {
             let l = self.hi[k] - self.lo[k];
             m.l[k] = l;

@@ -14,13 +14,13 @@
 use crate::blocks::{self, Block};
 use crate::chunks::{self, Handed, LaterChunks, PerChunk, PAIR_CHUNK};
 use crate::contact::lanes::{self, LaneGeometry, LANES};
+use crate::contact::PairConstants;
 use crate::contact::{self, ContactModel, Losses, PairForces, PairGeometry};
 use crate::domain::{Domain, Images};
 use crate::isa;
-use crate::contact::PairConstants;
 use crate::pairs::PairTable;
-use crate::timing::BlockClock;
 use crate::particles::{Particles, FREE};
+use crate::timing::BlockClock;
 use crate::vec3::{self, Vec3};
 use std::mem::MaybeUninit;
 
@@ -176,7 +176,12 @@ fn record(f: &PairForces, r: &mut PairResult, t: &mut PairTally) {
     r.a = f.a;
     r.active = f.in_contact || f.p_hamaker != 0.0;
     r.in_contact = f.in_contact;
-    *t = PairTally { energy: [f.energy_normal, f.energy_hamaker, f.energy_tangential], losses: f.losses, reversals: f.reversals, in_contact: f.in_contact };
+    *t = PairTally {
+        energy: [f.energy_normal, f.energy_hamaker, f.energy_tangential],
+        losses: f.losses,
+        reversals: f.reversals,
+        in_contact: f.in_contact,
+    };
 }
 
 /// Pairs certainly out of reach, which the pair loop passes over without their geometry.
@@ -271,7 +276,15 @@ impl<'a> ByParticle<'a> {
 /// its normal and lever arms in its result `r`; `None` (and `r` marked idle) when the pair is
 /// out of reach and not in contact.
 #[inline(always)]
-fn geometry(x: &ForceInputs, p: &ByParticle, images: &Images, key: [u32; 2], s: &contact::PairState, r: &mut PairResult, w: &mut PairWork) -> Option<PairGeometry> {
+fn geometry(
+    x: &ForceInputs,
+    p: &ByParticle,
+    images: &Images,
+    key: [u32; 2],
+    s: &contact::PairState,
+    r: &mut PairResult,
+    w: &mut PairWork,
+) -> Option<PairGeometry> {
     let (i, j) = p.ends(key);
     let d = images.displacement(p.position[i], p.position[j]);
     let dist2 = vec3::dot(d, d);
@@ -328,7 +341,14 @@ impl LaneQueue {
 
     /// Queue pair `k` of geometry `g`, and evaluate the queue when it is full.
     #[inline(always)]
-    fn push(&mut self, k: usize, g: &PairGeometry, x: &ForceInputs, constants: &[PairConstants], (states, results, work): LawOutputs) {
+    fn push(
+        &mut self,
+        k: usize,
+        g: &PairGeometry,
+        x: &ForceInputs,
+        constants: &[PairConstants],
+        (states, results, work): LawOutputs,
+    ) {
         let at = self.len;
         self.pairs[at] = k as u32;
         // SAFETY: a set of the queue's own, lane `at % LANES < LANES`.
@@ -421,7 +441,8 @@ fn evaluate_block(
     let images = x.domain.images();
     // Every per-pair slice at the block's length, so that the loop's indices need no checks.
     let n = states.len();
-    let (keys, constants, idle, results, work) = (&keys[..n], &constants[..n], &mut idle[..n], &mut results[..n], &mut work[..n]);
+    let (keys, constants, idle, results, work) =
+        (&keys[..n], &constants[..n], &mut idle[..n], &mut results[..n], &mut work[..n]);
     let bound = if skips { &bound[..n] } else { bound };
     let by = ByParticle::new(x);
     for k in 0..n {
@@ -522,7 +543,16 @@ impl PairSums {
     /// step ([`ForceInputs::observed`]).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn add_pair(&mut self, p: &ByParticle, key: [u32; 2], t: &PairTally, r: &PairResult, d: Vec3, alpha: f64, observed: bool) {
+    fn add_pair(
+        &mut self,
+        p: &ByParticle,
+        key: [u32; 2],
+        t: &PairTally,
+        r: &PairResult,
+        d: Vec3,
+        alpha: f64,
+        observed: bool,
+    ) {
         self.evaluated += 1;
         self.losses.add(&t.losses);
         self.reversals += t.reversals as u64;
@@ -628,7 +658,8 @@ pub struct PairReads<'a> {
 }
 
 /// A block of pairs: their states, results (`R`), chunk totals (`C`), scratch and idle flags.
-pub type PairPart<'a, R, C = PerChunk<'a, PairSums>> = (&'a mut [contact::PairState], R, C, (&'a mut [PairWork], &'a mut [u32]), &'a mut [bool]);
+pub type PairPart<'a, R, C = PerChunk<'a, PairSums>> =
+    (&'a mut [contact::PairState], R, C, (&'a mut [PairWork], &'a mut [u32]), &'a mut [bool]);
 
 impl<'a> PairPass<'a> {
     /// Size the buffers for the pairs (the table's keys and states).
@@ -678,7 +709,10 @@ impl<'a> PairPass<'a> {
 
     /// [`PairPass::data`] with the chunk totals handed ([`chunks::Handed`]), so that they may
     /// be totalled in the second phase of a [`chunks::for_blocks_then`]; returns them too.
-    pub fn data_handed<R: chunks::Split>(&mut self, results: R) -> (PairPart<'_, R, LaterChunks<'_, PairSums>>, Handed<'_, PairSums>) {
+    pub fn data_handed<R: chunks::Split>(
+        &mut self,
+        results: R,
+    ) -> (PairPart<'_, R, LaterChunks<'_, PairSums>>, Handed<'_, PairSums>) {
         let (ptr, len) = (self.partials.as_mut_ptr(), self.partials.len());
         // SAFETY: the chunk totals stay in `self.partials`, which this borrow of `self` keeps
         // unchanged; they are used through the parts and the handed whole only.
@@ -733,12 +767,22 @@ impl PairReads<'_> {
     /// [`PairReads::evaluate`] compiled with the AVX2 generation's instructions ([`isa`]).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt")]
-    fn evaluate_wide(&self, x: &ForceInputs, first: usize, part: PairPart<'_, &mut [PairResult]>) -> [bool; MECHANISMS] {
+    fn evaluate_wide(
+        &self,
+        x: &ForceInputs,
+        first: usize,
+        part: PairPart<'_, &mut [PairResult]>,
+    ) -> [bool; MECHANISMS] {
         self.evaluate_in(x, first, part)
     }
 
     #[inline(always)]
-    fn evaluate_in(&self, x: &ForceInputs, first: usize, (states, results, sums, work, idle): PairPart<'_, &mut [PairResult]>) -> [bool; MECHANISMS] {
+    fn evaluate_in(
+        &self,
+        x: &ForceInputs,
+        first: usize,
+        (states, results, sums, work, idle): PairPart<'_, &mut [PairResult]>,
+    ) -> [bool; MECHANISMS] {
         let block = first..first + states.len();
         let bound = if self.bound.is_empty() { &[][..] } else { &self.bound[block.clone()] };
         let (keys, constants) = (&self.keys[block.clone()], &x.constants[block]);
@@ -858,7 +902,13 @@ pub fn scatter(table: &PairTable, out: &mut Forces) {
 /// blocks' pairs that reach this block, listed ([`crate::reaching`]); without it they are
 /// found here.
 #[inline(always)]
-pub fn scatter_block<S: ForceSink>(table: &PairTable, results: &[PairResult], first: usize, to: &mut S, reaching: Option<&[u32]>) {
+pub fn scatter_block<S: ForceSink>(
+    table: &PairTable,
+    results: &[PairResult],
+    first: usize,
+    to: &mut S,
+    reaching: Option<&[u32]>,
+) {
     let end = first + to.count();
     let keys = &table.keys;
     let own = keys.partition_point(|k| (k[0] as usize) < first)..keys.partition_point(|k| (k[0] as usize) < end);

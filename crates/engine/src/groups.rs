@@ -146,7 +146,13 @@ pub struct RigidGroup {
 
 impl RigidGroup {
     pub fn new(motion: Motion) -> Self {
-        RigidGroup { motion, members: Vec::new(), reference: Vec::new(), centroid: [0.0; 3], state: DynamicState::default() }
+        RigidGroup {
+            motion,
+            members: Vec::new(),
+            reference: Vec::new(),
+            centroid: [0.0; 3],
+            state: DynamicState::default(),
+        }
     }
 
     fn along(axis: usize, x: f64) -> Vec3 {
@@ -256,7 +262,8 @@ mod tests {
         let (mass, k): (f64, f64) = (2e-6, 40.0);
         let omega = (k / mass).sqrt();
         let x0 = 1e-5;
-        let mut g = RigidGroup::new(Motion::Spring { axis: 1, mass, stiffness: k, rest: -x0, velocity: 0.0, start: 0.0 });
+        let mut g =
+            RigidGroup::new(Motion::Spring { axis: 1, mass, stiffness: k, rest: -x0, velocity: 0.0, start: 0.0 });
         let dt = 2e-3 / omega;
         let e0 = g.structure_energy();
         let period = 2.0 * PI / omega;

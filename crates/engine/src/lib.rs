@@ -33,10 +33,10 @@ pub mod neighbours;
 pub mod observe;
 pub mod order;
 pub mod pairs;
-pub mod reaching;
 pub mod particles;
 #[cfg(test)]
 mod random;
+pub mod reaching;
 pub mod recording;
 #[cfg(target_arch = "x86_64")]
 pub mod simd;
@@ -46,11 +46,11 @@ pub mod timestep;
 pub mod timing;
 pub mod vec3;
 
+pub use contact::PairConstants;
 pub use contact::{ContactModel, HamakerForm, Hysteresis, Separation};
 pub use domain::Domain;
 pub use error::EngineError;
 pub use groups::{Motion, RigidGroup};
-pub use contact::PairConstants;
 pub use material::Material;
 pub use observe::{Probe, Record};
 pub use particles::Particles;

@@ -70,7 +70,10 @@ impl LoadShares {
     /// each positive; normalised here), which the times then no longer change: placements
     /// far from balance for the tests that every placement gives the same bits.
     pub fn fix(&mut self, pairs: &[f64], particles: &[f64]) {
-        assert!(pairs.len() == particles.len() && pairs.iter().chain(particles).all(|&s| s > 0.0), "one positive share per block");
+        assert!(
+            pairs.len() == particles.len() && pairs.iter().chain(particles).all(|&s| s > 0.0),
+            "one positive share per block"
+        );
         for (p, s) in [pairs, particles].into_iter().enumerate() {
             let total: f64 = s.iter().sum();
             self.shares[p] = s.iter().map(|x| x / total).collect();

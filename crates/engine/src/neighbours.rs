@@ -227,7 +227,11 @@ impl NeighbourSearch {
                     }
                     near.clear();
                     for &(nc, shift) in &stencil {
-                        near.extend(self.sorted[self.cell_start[nc]..self.cell_start[nc + 1]].iter().map(|&b| Listed { shift, ..b }));
+                        near.extend(
+                            self.sorted[self.cell_start[nc]..self.cell_start[nc + 1]]
+                                .iter()
+                                .map(|&b| Listed { shift, ..b }),
+                        );
                     }
                     let own = self.cell_start[c + 1] - self.cell_start[c];
                     let reach = (self.reach, self.skin);
@@ -248,7 +252,13 @@ impl NeighbourSearch {
 /// a gap `reach.0 + reach.1` (reach and skin) beyond touch; with `SHIFTED` the displacement
 /// is `(b − a) − b.shift` (why, in [`NeighbourSearch::build`]), else the minimum image.
 #[inline(always)]
-fn scan<const SHIFTED: bool>(near: &[Listed], own: usize, images: &Images, (reach, skin): (f64, f64), out: &mut Vec<[u32; 2]>) {
+fn scan<const SHIFTED: bool>(
+    near: &[Listed],
+    own: usize,
+    images: &Images,
+    (reach, skin): (f64, f64),
+    out: &mut Vec<[u32; 2]>,
+) {
     for at in 0..own.min(near.len()) {
         let a = near[at];
         for b in &near[at + 1..] {

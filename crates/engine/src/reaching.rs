@@ -72,7 +72,9 @@ mod tests {
     fn each_block_lists_the_earlier_pairs_that_reach_it_in_pair_order() {
         let mut table = PairTable::default();
         // 100 particles, pairs between particles up to 40 apart, in key order.
-        let mut keys: Vec<[u32; 2]> = (0..100u32).flat_map(|i| (i + 1..100).filter(move |j| (j - i) % 7 == 3 && j - i < 40).map(move |j| [i, j])).collect();
+        let mut keys: Vec<[u32; 2]> = (0..100u32)
+            .flat_map(|i| (i + 1..100).filter(move |j| (j - i) % 7 == 3 && j - i < 40).map(move |j| [i, j]))
+            .collect();
         table.rekey(&mut keys, &mut Vec::new(), &mut Vec::new());
         table.index_particles(100);
         let ends = [1, 2, 4]; // chunks of 32: blocks 0..32, 32..64, 64..100

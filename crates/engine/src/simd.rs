@@ -180,7 +180,14 @@ macro_rules! lane_types {
                 for h in 0..$regs {
                     let l = h * PER_REGISTER;
                     // SAFETY: see the module docs.
-                    r[h] = unsafe { _mm256_castsi256_pd(_mm256_set_epi64x(-(b[l + 3] as i64), -(b[l + 2] as i64), -(b[l + 1] as i64), -(b[l] as i64))) };
+                    r[h] = unsafe {
+                        _mm256_castsi256_pd(_mm256_set_epi64x(
+                            -(b[l + 3] as i64),
+                            -(b[l + 2] as i64),
+                            -(b[l + 1] as i64),
+                            -(b[l] as i64),
+                        ))
+                    };
                 }
                 $mask(r)
             }
@@ -333,8 +340,14 @@ impl Flat12 {
             // t[q] = [x y z 0] of particle q, into [t0 t0 t0 t1 | t1 t1 t2 t2 | t2 t3 t3 t3].
             Flat12([
                 _mm256_blend_pd::<0b1000>(t[0], _mm256_permute4x64_pd::<0>(t[1])),
-                _mm256_blend_pd::<0b1100>(_mm256_permute4x64_pd::<0b00_00_10_01>(t[1]), _mm256_permute4x64_pd::<0b01_00_00_00>(t[2])),
-                _mm256_blend_pd::<0b1110>(_mm256_permute4x64_pd::<0b00_00_00_10>(t[2]), _mm256_permute4x64_pd::<0b10_01_00_00>(t[3])),
+                _mm256_blend_pd::<0b1100>(
+                    _mm256_permute4x64_pd::<0b00_00_10_01>(t[1]),
+                    _mm256_permute4x64_pd::<0b01_00_00_00>(t[2]),
+                ),
+                _mm256_blend_pd::<0b1110>(
+                    _mm256_permute4x64_pd::<0b00_00_00_10>(t[2]),
+                    _mm256_permute4x64_pd::<0b10_01_00_00>(t[3]),
+                ),
             ])
         }
     }

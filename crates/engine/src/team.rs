@@ -318,7 +318,9 @@ mod tests {
         let second_ran = AtomicBool::new(false);
         let r = catch_unwind(AssertUnwindSafe(|| {
             with_team(2, || {
-                Team::current(|t| t.unwrap().run_two(&|b| assert!(b == 0), &|_| second_ran.store(true, Ordering::SeqCst)))
+                Team::current(|t| {
+                    t.unwrap().run_two(&|b| assert!(b == 0), &|_| second_ran.store(true, Ordering::SeqCst))
+                })
             })
         }));
         assert!(r.is_err(), "the helper's panic reached the caller");

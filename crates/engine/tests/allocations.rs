@@ -85,7 +85,9 @@ fn steps_allocate_nothing() {
     // half made ahead).
     let walls = [Motion::Fixed, Motion::ConstantVelocity { velocity: [0.01, 0.0, 0.0] }];
     let spring = [Motion::Spring { axis: 1, mass: 1e-9, stiffness: 1.0, rest: 0.0, velocity: 0.0, start: 0.0 }];
-    for (threads, motions) in [(1, &[][..]), (2, &[]), (3, &[]), (8, &[]), (1, &walls), (2, &walls), (1, &spring), (2, &spring)] {
+    for (threads, motions) in
+        [(1, &[][..]), (2, &[]), (3, &[]), (8, &[]), (1, &walls), (2, &walls), (1, &spring), (2, &spring)]
+    {
         let ((short, short_sizes), (long, long_sizes)) = powderdamp_engine::team::with_team(threads, || {
             (allocations_of_steps(threads, 10, motions), allocations_of_steps(threads, 210, motions))
         });

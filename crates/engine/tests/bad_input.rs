@@ -73,7 +73,10 @@ fn bad_material_and_time_step_are_rejected_by_name() {
         (Box::new(|c| c.model.damping_ratio = -0.1), "model.damping_ratio"),
         (Box::new(|c| c.gravity[1] = f64::NAN), "gravity[1]"),
         (Box::new(|c| c.skin = Some(0.0)), "skin"),
-        (Box::new(|c| c.groups[0] = Motion::Sinusoid { axis: 4, amplitude: 1e-6, frequency: 1.0, start: 0.0 }), "groups[0].axis"),
+        (
+            Box::new(|c| c.groups[0] = Motion::Sinusoid { axis: 4, amplitude: 1e-6, frequency: 1.0, start: 0.0 }),
+            "groups[0].axis",
+        ),
         (
             Box::new(|c| c.groups[0] = Motion::ConstantVelocity { velocity: [f64::NAN, 0.0, 0.0] }),
             "groups[0].velocity[0]",

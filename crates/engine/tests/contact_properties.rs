@@ -5,7 +5,8 @@
 
 use powderdamp_engine::contact::thornton_yin::SpringRescale;
 use powderdamp_engine::contact::{
-    self, ContactModel, HamakerForm, Hysteresis, NormalLaw, PairConstants, PairGeometry, PairState, Separation, TangentialLaw,
+    self, ContactModel, HamakerForm, Hysteresis, NormalLaw, PairConstants, PairGeometry, PairState, Separation,
+    TangentialLaw,
 };
 use powderdamp_engine::material::{Material, MaterialPair};
 use proptest::prelude::*;

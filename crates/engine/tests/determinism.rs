@@ -121,7 +121,14 @@ fn a_run_records_the_energies_it_would_make_at_every_step() {
         let k = rec.step[row] as usize;
         assert_eq!(all.step[k - 1], k as u64);
         let columns = |r: &powderdamp_engine::Record, i: usize| {
-            let e = [r.kinetic_translational[i], r.kinetic_rotational[i], r.stored_normal[i], r.stored_hamaker[i], r.stored_tangential[i], r.energy_residual[i]];
+            let e = [
+                r.kinetic_translational[i],
+                r.kinetic_rotational[i],
+                r.stored_normal[i],
+                r.stored_hamaker[i],
+                r.stored_tangential[i],
+                r.energy_residual[i],
+            ];
             (e.map(f64::to_bits), r.n_contacts[i], r.n_contacts_free[i])
         };
         assert_eq!(columns(&rec, row), columns(&all, k - 1), "row at step {k}");
@@ -130,5 +137,10 @@ fn a_run_records_the_energies_it_would_make_at_every_step() {
     assert!(every.forces.totals.n_contacts_free > 0, "contacts to count");
     let (a, b) = (every.to_bytes(), sparse.to_bytes());
     let first = a.iter().zip(&b).position(|(x, y)| x != y);
-    assert!(a.len() == b.len() && first.is_none(), "the state after the run: {} and {} bytes, first difference at {first:?}", a.len(), b.len());
+    assert!(
+        a.len() == b.len() && first.is_none(),
+        "the state after the run: {} and {} bytes, first difference at {first:?}",
+        a.len(),
+        b.len()
+    );
 }

@@ -71,7 +71,11 @@ fn check(model: ContactModel, seed: u64) {
             let phase = step as f64 / period * std::f64::consts::TAU;
             let alpha = c.alpha_f_r * (mean + amp * phase.sin() + noise * rng.sym());
             // Turn the normal a little, slip a little (sometimes enough to slide).
-            let n = unit([normals[k][0] + 1e-4 * rng.sym(), normals[k][1] + 1e-4 * rng.sym(), normals[k][2] + 1e-4 * rng.sym()]);
+            let n = unit([
+                normals[k][0] + 1e-4 * rng.sym(),
+                normals[k][1] + 1e-4 * rng.sym(),
+                normals[k][2] + 1e-4 * rng.sym(),
+            ]);
             normals[k] = n;
             let s = slip_scale * slip_scale * 2e-10;
             let slip = [s * rng.sym(), s * rng.sym(), s * rng.sym()];
@@ -80,8 +84,7 @@ fn check(model: ContactModel, seed: u64) {
         // The pairs in contact go through the lanes, LANES at a time, those reversing their
         // branch apart; the scalar law is the reference for every one of them and advances
         // the paths.
-        let ready: Vec<usize> =
-            (0..paths).filter(|&k| lanes::pair_takes_lanes(&consts[k], &states[k])).collect();
+        let ready: Vec<usize> = (0..paths).filter(|&k| lanes::pair_takes_lanes(&consts[k], &states[k])).collect();
         for reverse in [false, true] {
             let group_of: Vec<usize> = ready
                 .iter()
@@ -101,8 +104,15 @@ fn check(model: ContactModel, seed: u64) {
                     count.0 += 1;
                     if ok[l] {
                         count.1 += 1;
-                        assert_eq!(fs.reversals, reverse as u32, "pair {k} at step {step}: a reversal as the queue said");
-                        assert_eq!(bits(&f[l], &s[l]), bits(&fs, &scalar), "pair {k} at step {step} (reversing: {reverse})");
+                        assert_eq!(
+                            fs.reversals, reverse as u32,
+                            "pair {k} at step {step}: a reversal as the queue said"
+                        );
+                        assert_eq!(
+                            bits(&f[l], &s[l]),
+                            bits(&fs, &scalar),
+                            "pair {k} at step {step} (reversing: {reverse})"
+                        );
                     }
                 }
             }
@@ -136,5 +146,13 @@ fn lanes_give_the_scalar_laws_to_the_last_bit() {
     // Pinned hysteresis: the radius held between both curves' roots, the edge's recession
     // booked, Pc of the edge's effective Γ.
     check(ContactModel { hysteresis: Hysteresis::Pinned, ..Default::default() }, 4);
-    check(ContactModel { hysteresis: Hysteresis::Pinned, damping_ratio: 0.3, spring_rescale: SpringRescale::KeepForce, ..Default::default() }, 5);
+    check(
+        ContactModel {
+            hysteresis: Hysteresis::Pinned,
+            damping_ratio: 0.3,
+            spring_rescale: SpringRescale::KeepForce,
+            ..Default::default()
+        },
+        5,
+    );
 }

@@ -10,8 +10,8 @@
 mod common;
 
 use powderdamp_engine::contact::hamaker;
-use powderdamp_engine::contact::HamakerForm;
 use powderdamp_engine::contact::jkr;
+use powderdamp_engine::contact::HamakerForm;
 use powderdamp_engine::observe::Record;
 use powderdamp_engine::vec3;
 
@@ -20,7 +20,10 @@ fn each_pair_result_holds_the_forces_of_its_state() {
     // Overlapping, moving and spinning: contacts load, unload, slide and break.
     let mut s = common::lattice(5, -20e-9, 0.05, 2e3);
     let m = s.config.model;
-    assert!(m.damping_ratio == 0.0 && m.hamaker != HamakerForm::Off, "the default model changed: this test expects no damping and Hamaker on");
+    assert!(
+        m.damping_ratio == 0.0 && m.hamaker != HamakerForm::Off,
+        "the default model changed: this test expects no damping and Hamaker on"
+    );
     let (mut contacts, mut apart, mut rec) = (0, 0, Record::default());
     for _ in 0..6 {
         s.run(50, 50, &[], &mut rec).unwrap();
@@ -46,10 +49,18 @@ fn each_pair_result_holds_the_forces_of_its_state() {
                 assert_eq!(r.p, [jkr, 0.0], "pair {k}: normal and damping forces");
                 let spring = vec3::scale(st.tangential.delta, 8.0 * c.g_star * st.tangential.a_prev);
                 let t = vec3::norm(r.tangential);
-                assert!(vec3::norm(vec3::sub(r.tangential, spring)) <= 1e-12 * t.max(1e-30), "pair {k}: tangential {:?} against {spring:?}", r.tangential);
+                assert!(
+                    vec3::norm(vec3::sub(r.tangential, spring)) <= 1e-12 * t.max(1e-30),
+                    "pair {k}: tangential {:?} against {spring:?}",
+                    r.tangential
+                );
             } else {
                 apart += 1;
-                assert_eq!((r.a, r.tangential, r.p[1]), (0.0, vec3::ZERO, 0.0), "pair {k}: forces of a contact on a pair apart");
+                assert_eq!(
+                    (r.a, r.tangential, r.p[1]),
+                    (0.0, vec3::ZERO, 0.0),
+                    "pair {k}: forces of a contact on a pair apart"
+                );
                 let a_h = hamaker::hamaker_constant(c.gamma_a, m.hamaker_z0);
                 let pull = 0.0 + hamaker::hamaker(-alpha, a_h, c.r_star, m.hamaker_z0, m.hamaker_range, m.hamaker).0;
                 assert_eq!(r.p[0], pull, "pair {k}: the Hamaker force at gap {}", -alpha);

@@ -23,7 +23,11 @@ fn cell() -> System {
         // Just above the bottom wall (0.3 µm apart), a second row 1 µm above the first, and
         // falling onto it faster: they hit, stick, rub and are dragged by the moving wall.
         let layer = (n / 9) as f64;
-        position.push([(i as f64 + 0.5) * 2.0 * rw + 3e-6 * n as f64, 8.83e-5 + layer * 7.8e-5, (k as f64 + 0.5) * 2.0 * rw]);
+        position.push([
+            (i as f64 + 0.5) * 2.0 * rw + 3e-6 * n as f64,
+            8.83e-5 + layer * 7.8e-5,
+            (k as f64 + 0.5) * 2.0 * rw,
+        ]);
         velocity.push([0.05 * ((n % 2) as f64 - 0.5), -0.1 - 0.2 * layer, 0.01]);
         group.push(None);
     }
@@ -51,7 +55,11 @@ fn state_bits(s: &System) -> Vec<u64> {
     let p = &s.particles;
     let mut v: Vec<u64> = p.position.iter().chain(&p.velocity).chain(&p.omega).flatten().map(|x| x.to_bits()).collect();
     v.extend(s.ledger.losses().iter().map(|x| x.to_bits()));
-    v.extend([s.ledger.work_external.to_bits(), s.ledger.residual().to_bits(), s.groups[1].state.displacement.to_bits()]);
+    v.extend([
+        s.ledger.work_external.to_bits(),
+        s.ledger.residual().to_bits(),
+        s.groups[1].state.displacement.to_bits(),
+    ]);
     v
 }
 

@@ -43,7 +43,11 @@ fn a_struck_spring_group_takes_the_energy_and_momentum_the_free_sphere_loses() {
         let total = sys.ledger.kinetic() + sys.ledger.stored() + e_s;
         worst = worst.max((total / e0 - 1.0).abs());
         // The structure's energy is what the ledger says the group did not give the powder.
-        assert!((e_s + sys.ledger.work_external).abs() < 1e-5 * e0, "structure {e_s} vs work {}", sys.ledger.work_external);
+        assert!(
+            (e_s + sys.ledger.work_external).abs() < 1e-5 * e0,
+            "structure {e_s} vs work {}",
+            sys.ledger.work_external
+        );
     }
     assert!(worst < 1e-4, "energy of sphere + structure wandered by {worst}");
     let u = sys.groups[0].state.velocity;

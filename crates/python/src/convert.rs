@@ -119,9 +119,8 @@ fn motion_from_py(name: &str, obj: &Bound<'_, PyAny>) -> PyResult<Motion> {
         &["motion", "velocity", "axis", "amplitude", "frequency", "start", "mass", "stiffness", "rest"],
     )?;
     let kind: String = f.get("motion")?.unwrap_or_else(|| "fixed".to_string());
-    let required = |key: &str| -> PyResult<f64> {
-        f.get::<f64>(key)?.ok_or_else(|| err(format!("`{name}.{key}` is required")))
-    };
+    let required =
+        |key: &str| -> PyResult<f64> { f.get::<f64>(key)?.ok_or_else(|| err(format!("`{name}.{key}` is required"))) };
     match kind.as_str() {
         "fixed" => Ok(Motion::Fixed),
         "constant_velocity" => Ok(Motion::ConstantVelocity {
@@ -253,10 +252,7 @@ pub fn record_to_dict<'py>(
     d.set_item("group_torque", rows3(py, &r.group_torque, rows, n_groups))?;
     d.set_item("group_displacement", rows3(py, &r.group_displacement, rows, n_groups))?;
     d.set_item("group_velocity", rows3(py, &r.group_velocity, rows, n_groups))?;
-    d.set_item(
-        "structure_energy",
-        PyArray1::from_slice(py, &r.structure_energy).reshape([rows, n_groups])?,
-    )?;
+    d.set_item("structure_energy", PyArray1::from_slice(py, &r.structure_energy).reshape([rows, n_groups])?)?;
     d.set_item("virial", tensors(py, &r.virial))?;
     d.set_item("kinetic_tensor", tensors(py, &r.kinetic_tensor))?;
     let probe = |f: &dyn Fn(&powderdamp_engine::observe::ProbeSample) -> f64| -> PyResult<Bound<'py, PyArray2<f64>>> {

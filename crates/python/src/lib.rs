@@ -203,7 +203,11 @@ impl System {
     }
     /// The contacts now: particle indices `i`, `j` (input order, i < j, int64), normal force
     /// (positive repulsive, N) and magnitude of the tangential force (N) of each.
-    fn contacts<'py>(&self, py: Python<'py>) -> (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>) {
+    fn contacts<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> (Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<i64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)
+    {
         let s = &self.inner;
         let (mut i, mut j, mut p, mut t) = (vec![], vec![], vec![], vec![]);
         for (k, key) in s.pairs.keys.iter().enumerate() {

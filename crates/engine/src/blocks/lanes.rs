@@ -15,7 +15,10 @@
 //! stored in part 1 are then the scalar code's, or are put back), and for everything when it
 //! is the last, partly filled one.
 
-use super::{first_half_scalar, kick_and_add_scalar, load_in, unload_in, Block, Drifted, EndOfStep, Given, Lanes3, Unloaded, BLOCK};
+use super::{
+    first_half_scalar, kick_and_add_scalar, load_in, unload_in, Block, Drifted, EndOfStep, Given, Lanes3, Unloaded,
+    BLOCK,
+};
 use crate::integrator::DriftSetup;
 use crate::ledger::StepSums;
 use crate::simd::{Flat12, F4, M4};
@@ -77,7 +80,13 @@ fn mean(a: &Lanes3, b: &Lanes3, k: usize) -> F4 {
 /// # Safety
 /// The processor must have AVX2.
 #[target_feature(enable = "avx2")]
-pub(super) unsafe fn end_of_step_avx2(blocks: &mut [Block], count: usize, e: &EndOfStep, (sums, per_chunk): (&mut [StepSums], usize), (moved, out): (&mut [bool], Drifted)) -> bool {
+pub(super) unsafe fn end_of_step_avx2(
+    blocks: &mut [Block],
+    count: usize,
+    e: &EndOfStep,
+    (sums, per_chunk): (&mut [StepSums], usize),
+    (moved, out): (&mut [bool], Drifted),
+) -> bool {
     let (mechanisms, torques, kinetic) = e.working.parts();
     let c = Constants {
         mechanisms,
@@ -115,7 +124,8 @@ pub(super) unsafe fn end_of_step_avx2(blocks: &mut [Block], count: usize, e: &En
                 }
                 continue;
             }
-            let next = e.next.map(|n| (n, whole.next().expect("drifted arrays for every particle (checked by end_of_step)")));
+            let next =
+                e.next.map(|n| (n, whole.next().expect("drifted arrays for every particle (checked by end_of_step)")));
             chunk_moved |= block_end(block, next, &c, &mut acc);
             if e.next.is_some() {
                 super::clear_slot(block, 1 - c.now);
@@ -191,13 +201,23 @@ impl<'a> DriftedBlock<'a> {
         let (x, x_rest) = out.x[..n].as_chunks_mut::<BLOCK>();
         let (w, w_rest) = out.w[..n].as_chunks_mut::<BLOCK>();
         let (sv, sv_rest) = out.step_velocity[..n].as_chunks_mut::<BLOCK>();
-        let whole = moved2.iter_mut().zip(x).zip(w).zip(sv).map(|(((moved2, x), w), step_velocity)| DriftedBlock { moved2, x, w, step_velocity });
+        let whole = moved2.iter_mut().zip(x).zip(w).zip(sv).map(|(((moved2, x), w), step_velocity)| DriftedBlock {
+            moved2,
+            x,
+            w,
+            step_velocity,
+        });
         (whole, Drifted { moved2: m_rest, x: x_rest, w: w_rest, step_velocity: sv_rest })
     }
 
     /// The block's arrays as [`Drifted`]'s slices.
     fn as_drifted(&mut self) -> Drifted<'_> {
-        Drifted { moved2: &mut self.moved2[..], x: &mut self.x[..], w: &mut self.w[..], step_velocity: &mut self.step_velocity[..] }
+        Drifted {
+            moved2: &mut self.moved2[..],
+            x: &mut self.x[..],
+            w: &mut self.w[..],
+            step_velocity: &mut self.step_velocity[..],
+        }
     }
 }
 
@@ -259,7 +279,9 @@ fn ledger_part(b: &mut Block, c: &Constants, acc: &mut [F4; 2], ahead: Option<&O
                 let (v_next, w_next) = (v1 + kick_v, w1 + kick_w);
                 let (v_next, w_next, sv) = match members {
                     None => (v_next, w_next, v_next),
-                    Some(g) => (g.mask.select(g.v[k], v_next), g.mask.select(zero, w_next), g.mask.select(g.v_step[k], v_next)),
+                    Some(g) => {
+                        (g.mask.select(g.v[k], v_next), g.mask.select(zero, w_next), g.mask.select(g.v_step[k], v_next))
+                    }
                 };
                 v1.store(&mut b.v0[k]);
                 w1.store(&mut b.w0[k]);
@@ -308,7 +330,14 @@ fn ledger_part(b: &mut Block, c: &Constants, acc: &mut [F4; 2], ahead: Option<&O
 /// moved beyond the rebuild limit. A position beyond the wrap's near case puts the kicked
 /// velocities and spins back and sends the first half to the scalar code.
 #[inline(always)]
-fn positions(b: &mut Block, next: &DriftSetup, c: &Constants, vk: [F4; 3], at: Option<[F4; 3]>, out: &mut DriftedBlock) -> bool {
+fn positions(
+    b: &mut Block,
+    next: &DriftSetup,
+    c: &Constants,
+    vk: [F4; 3],
+    at: Option<[F4; 3]>,
+    out: &mut DriftedBlock,
+) -> bool {
     let zero = F4::splat(0.0);
     let free = F4::new(b.inv_mass).gt(zero);
     let (periodic, lo, len, inner) = c.wrap;

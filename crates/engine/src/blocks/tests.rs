@@ -3,7 +3,10 @@
 //! box's edges and beyond them, displacements beyond the rebuild limit, gravity or none, the
 //! families and the torques working or not, the kinetic energies made or not, drifting ahead or not.
 
-use super::{blocks_of, end_of_step, end_of_step_on_arrays, end_of_step_scalar, load, motion_of, unload, Drifted, EndOfStep, Given, Motion, Unloaded, BLOCK};
+use super::{
+    blocks_of, end_of_step, end_of_step_on_arrays, end_of_step_scalar, load, motion_of, unload, Drifted, EndOfStep,
+    Given, Motion, Unloaded, BLOCK,
+};
 use crate::chunks::PARTICLE_CHUNK;
 use crate::domain::Domain;
 use crate::integrator::{DriftSetup, GroupStep};
@@ -60,7 +63,8 @@ fn case(g: &mut Lcg, n: usize) -> (Motion, Inputs) {
     };
     let (f_now, f_prev) = (families(g), families(g));
     let mut built = x.clone();
-    let (mut mass, mut inv_mass, mut inv_inertia, mut group) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![FREE; n]);
+    let (mut mass, mut inv_mass, mut inv_inertia, mut group) =
+        (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![FREE; n]);
     for i in 0..n {
         let u = g.next();
         if u < 0.1 {
@@ -90,20 +94,51 @@ fn case(g: &mut Lcg, n: usize) -> (Motion, Inputs) {
         };
     }
     let reference = (0..n).map(|i| [built[i][0] - 1e-7, built[i][1], built[i][2] + 3e-8]).collect();
-    let motion = Motion { vectors: [x, g.vecs(n, 0.2, -0.1), g.vecs(n, 2e3, -1e3), g.vecs(n, 0.2, -0.1), g.vecs(n, 2e3, -1e3), g.vecs(n, 0.2, -0.1)], moved2: vec![0.0; n] };
-    let inputs = Inputs { t_now: g.vecs(n, 2e-11, -1e-11), t_prev: g.vecs(n, 2e-11, -1e-11), f_now, f_prev, mass, inv_mass, inv_inertia, group, built, reference };
+    let motion = Motion {
+        vectors: [
+            x,
+            g.vecs(n, 0.2, -0.1),
+            g.vecs(n, 2e3, -1e3),
+            g.vecs(n, 0.2, -0.1),
+            g.vecs(n, 2e3, -1e3),
+            g.vecs(n, 0.2, -0.1),
+        ],
+        moved2: vec![0.0; n],
+    };
+    let inputs = Inputs {
+        t_now: g.vecs(n, 2e-11, -1e-11),
+        t_prev: g.vecs(n, 2e-11, -1e-11),
+        f_now,
+        f_prev,
+        mass,
+        inv_mass,
+        inv_inertia,
+        group,
+        built,
+        reference,
+    };
     (motion, inputs)
 }
 
 /// The bits of every output.
 fn bits(m: &Motion) -> (Vec<Vec<u64>>, Vec<u64>) {
-    (m.vectors.iter().map(|v| v.iter().flatten().map(|z| z.to_bits()).collect()).collect(), m.moved2.iter().map(|d| d.to_bits()).collect())
+    (
+        m.vectors.iter().map(|v| v.iter().flatten().map(|z| z.to_bits()).collect()).collect(),
+        m.moved2.iter().map(|d| d.to_bits()).collect(),
+    )
 }
 
 #[test]
 fn the_blocks_end_a_step_as_the_engine_does_to_the_last_bit() {
     let mut g = Lcg(11);
-    let groups: Vec<GroupStep> = (0..2).map(|k| GroupStep { d1: [1e-7 * k as f64, 0.0, -3e-8], centre: [0.0; 3], v: [0.1 * k as f64, 0.0, 0.0], v_step: [0.05, 0.0, 0.0] }).collect();
+    let groups: Vec<GroupStep> = (0..2)
+        .map(|k| GroupStep {
+            d1: [1e-7 * k as f64, 0.0, -3e-8],
+            centre: [0.0; 3],
+            v: [0.1 * k as f64, 0.0, 0.0],
+            v_step: [0.05, 0.0, 0.0],
+        })
+        .collect();
     let dom = domain();
     let mut beyond_limit = 0;
     for case_no in 0..16 {
@@ -120,10 +155,24 @@ fn the_blocks_end_a_step_as_the_engine_does_to_the_last_bit() {
         let gravity = if case_no % 3 == 0 { [0.0; 3] } else { [0.3, -9.81, 0.1] };
         // Each family and the torques working or not (the tangential family and the torques
         // off where neither end of the step has a tangential force).
-        let working = Ledger::working_from([case_no % 2 == 0, case_no % 6 < 4, case_no % 4 != 1], [false, case_no % 5 == 2, false], case_no % 3 != 1);
+        let working = Ledger::working_from(
+            [case_no % 2 == 0, case_no % 6 < 4, case_no % 4 != 1],
+            [false, case_no % 5 == 2, false],
+            case_no % 3 != 1,
+        );
         let dt = 2e-9;
         let i = &inputs;
-        let next = DriftSetup { inv_mass: &i.inv_mass, inv_inertia: &i.inv_inertia, group: &i.group, gravity, dt, domain: &dom, groups: &groups, reference: &i.reference, search: &search };
+        let next = DriftSetup {
+            inv_mass: &i.inv_mass,
+            inv_inertia: &i.inv_inertia,
+            group: &i.group,
+            gravity,
+            dt,
+            domain: &dom,
+            groups: &groups,
+            reference: &i.reference,
+            search: &search,
+        };
         let e = EndOfStep { working, gravity, dt, now, next: (case_no % 7 != 3).then_some(&next) };
         let chunks = n.div_ceil(PARTICLE_CHUNK);
         let (mut engine_sums, mut engine_flags) = (vec![StepSums::default(); chunks], vec![false; chunks]);
@@ -131,10 +180,15 @@ fn the_blocks_end_a_step_as_the_engine_does_to_the_last_bit() {
         beyond_limit += motion.moved2.iter().filter(|&&d| d > search.rebuild_limit2()).count();
         // The blocks: in lanes where the processor has AVX2, and one by one.
         for way in ["as built", "one by one"] {
-            let (mut blocks, mut sums, mut flags) = (start.clone(), vec![StepSums::default(); chunks], vec![false; chunks]);
+            let (mut blocks, mut sums, mut flags) =
+                (start.clone(), vec![StepSums::default(); chunks], vec![false; chunks]);
             // The drifted arrays, from the start (where not drifting ahead, none).
             let (mut moved2, [mut x, _, mut w, _, _, mut sv]) = (start_moved2.clone(), start_vectors.clone());
-            let mut out = if e.next.is_some() { Drifted { moved2: &mut moved2, x: &mut x, w: &mut w, step_velocity: &mut sv } } else { Drifted::default() };
+            let mut out = if e.next.is_some() {
+                Drifted { moved2: &mut moved2, x: &mut x, w: &mut w, step_velocity: &mut sv }
+            } else {
+                Drifted::default()
+            };
             let moved = if way == "as built" {
                 end_of_step(&mut blocks, n, &e, &mut sums, (&mut flags, out))
             } else {
@@ -165,7 +219,11 @@ fn the_blocks_end_a_step_as_the_engine_does_to_the_last_bit() {
             // (and this step's kept); otherwise both slots are as loaded.
             for (b, s) in blocks.iter().zip(&start) {
                 assert!(b.f[now] == s.f[now] && b.t[now] == s.t[now], "case {case_no}, {way}: this step's forces kept");
-                let (f, t) = if e.next.is_some() { (Default::default(), Default::default()) } else { (s.f[1 - now], s.t[1 - now]) };
+                let (f, t) = if e.next.is_some() {
+                    (Default::default(), Default::default())
+                } else {
+                    (s.f[1 - now], s.t[1 - now])
+                };
                 assert!(b.f[1 - now] == f && b.t[1 - now] == t, "case {case_no}, {way}: the step before's forces");
             }
         }
@@ -180,8 +238,24 @@ fn a_next_half_of_another_step_is_refused() {
     let mut blocks = blocks_of(&motion, &inputs.given());
     let (dom, search) = (domain(), NeighbourSearch::new(1e-7, 4e-6));
     let i = &inputs;
-    let next = DriftSetup { inv_mass: &i.inv_mass, inv_inertia: &i.inv_inertia, group: &i.group, gravity: [0.0; 3], dt: 3e-9, domain: &dom, groups: &[], reference: &i.reference, search: &search };
-    let e = EndOfStep { working: Ledger::working_from([true; 3], [true; 3], false), gravity: [0.0; 3], dt: 2e-9, now: 0, next: Some(&next) };
+    let next = DriftSetup {
+        inv_mass: &i.inv_mass,
+        inv_inertia: &i.inv_inertia,
+        group: &i.group,
+        gravity: [0.0; 3],
+        dt: 3e-9,
+        domain: &dom,
+        groups: &[],
+        reference: &i.reference,
+        search: &search,
+    };
+    let e = EndOfStep {
+        working: Ledger::working_from([true; 3], [true; 3], false),
+        gravity: [0.0; 3],
+        dt: 2e-9,
+        now: 0,
+        next: Some(&next),
+    };
     let (mut moved2, mut x, mut w, mut sv) = (vec![0.0; 8], vec![[0.0; 3]; 8], vec![[0.0; 3]; 8], vec![[0.0; 3]; 8]);
     let out = Drifted { moved2: &mut moved2, x: &mut x, w: &mut w, step_velocity: &mut sv };
     end_of_step(&mut blocks, 8, &e, &mut [StepSums::default()], (&mut [false], out));
@@ -199,11 +273,20 @@ fn unloading_gives_back_what_was_loaded_with_the_forces_in_either_slot() {
         let (mut f_now, mut f_prev) = (vec![[[0.0; 3]; 3]; n], vec![[[0.0; 3]; 3]; n]);
         let (mut t_now, mut t_prev) = (vec![[0.0; 3]; n], vec![[0.0; 3]; n]);
         let [a, b, c, d, e, f] = &mut out.vectors;
-        let to = Unloaded { vectors: [a, b, c, d, e, f], f_now: &mut f_now, f_prev: &mut f_prev, t_now: &mut t_now, t_prev: &mut t_prev };
+        let to = Unloaded {
+            vectors: [a, b, c, d, e, f],
+            f_now: &mut f_now,
+            f_prev: &mut f_prev,
+            t_now: &mut t_now,
+            t_prev: &mut t_prev,
+        };
         unload(&blocks, to, now);
         assert!(bits(&out) == bits(&motion), "slot {now}: the motion");
         assert!(f_now == inputs.f_now && f_prev == inputs.f_prev, "slot {now}: the forces");
         assert!(t_now == inputs.t_now && t_prev == inputs.t_prev, "slot {now}: the torques");
-        assert!(blocks[n / BLOCK].x[0][n % BLOCK..].iter().all(|&z| z == 0.0), "slot {now}: the last block's unused places");
+        assert!(
+            blocks[n / BLOCK].x[0][n % BLOCK..].iter().all(|&z| z == 0.0),
+            "slot {now}: the last block's unused places"
+        );
     }
 }

@@ -32,8 +32,8 @@
 //!   (the caller adds the Hamaker energy on the other side of the jump).
 
 use super::jkr::{self, JkrCurve};
-use super::{Hysteresis, Separation};
 use super::PairConstants;
+use super::{Hysteresis, Separation};
 use std::f64::consts::PI;
 
 /// Which JKR curve a switch-mode contact is on.

@@ -140,7 +140,11 @@ impl JkrCurve {
     /// [`JkrCurve::stable_radius`] of several curves, approaches and guesses at once, to the
     /// same bits: the Newton iterations of every root in one loop, so that the core overlaps
     /// their dependent chains of divisions (a branch reversal needs three roots).
-    pub fn stable_radii<const N: usize>(curves: [&JkrCurve; N], alphas: [f64; N], guesses: [f64; N]) -> [Option<f64>; N] {
+    pub fn stable_radii<const N: usize>(
+        curves: [&JkrCurve; N],
+        alphas: [f64; N],
+        guesses: [f64; N],
+    ) -> [Option<f64>; N] {
         let mut out = [None; N];
         let mut state = [(0.0, 0.0); N];
         let mut started = [false; N];

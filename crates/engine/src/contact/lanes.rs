@@ -20,14 +20,16 @@
 //! compares both on random contacts).
 
 use super::hysteresis::Branch;
-use super::{ContactModel, Hysteresis, Losses, PairConstants, PairForces, PairGeometry, PairState, Separation, TangentialLaw};
 use super::thornton_yin::SpringRescale;
+use super::{
+    ContactModel, Hysteresis, Losses, PairConstants, PairForces, PairGeometry, PairState, Separation, TangentialLaw,
+};
 #[cfg(target_arch = "x86_64")]
 use crate::simd::{F8, M8};
-#[cfg(target_arch = "x86_64")]
-use std::ops::Not;
 use crate::vec3::Vec3;
 use std::f64::consts::PI;
+#[cfg(target_arch = "x86_64")]
+use std::ops::Not;
 
 /// Pairs evaluated together.
 pub const LANES: usize = 8;
@@ -90,8 +92,17 @@ impl LaneGeometry {
         // SAFETY: as in `write`, for reads of lane `l`, which is written.
         unsafe {
             let lane = |field: *const [f64; LANES]| field.cast::<f64>().add(l).read();
-            let (n, slip) = ([0, 1, 2].map(|k| lane(std::ptr::addr_of!((*at).n[k]))), [0, 1, 2].map(|k| lane(std::ptr::addr_of!((*at).slip[k]))));
-            PairGeometry { n, alpha: lane(std::ptr::addr_of!((*at).alpha)), slip, v_n: lane(std::ptr::addr_of!((*at).v_n)), dt: lane(std::ptr::addr_of!((*at).dt)) }
+            let (n, slip) = (
+                [0, 1, 2].map(|k| lane(std::ptr::addr_of!((*at).n[k]))),
+                [0, 1, 2].map(|k| lane(std::ptr::addr_of!((*at).slip[k]))),
+            );
+            PairGeometry {
+                n,
+                alpha: lane(std::ptr::addr_of!((*at).alpha)),
+                slip,
+                v_n: lane(std::ptr::addr_of!((*at).v_n)),
+                dt: lane(std::ptr::addr_of!((*at).dt)),
+            }
         }
     }
 
@@ -201,7 +212,8 @@ pub fn pair_takes_lanes(c: &PairConstants, s: &PairState) -> bool {
 /// ([`steady_lanes`] with `reverse`).
 #[inline]
 pub fn pair_reverses(model: &ContactModel, c: &PairConstants, alpha: f64, s: &PairState) -> bool {
-    model.hysteresis == Hysteresis::Switch && super::hysteresis::passes_band(alpha, c, model.reversal_band * c.alpha_f_r, &s.normal)
+    model.hysteresis == Hysteresis::Switch
+        && super::hysteresis::passes_band(alpha, c, model.reversal_band * c.alpha_f_r, &s.normal)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -415,7 +427,13 @@ fn critical_force(p: F8, pc: F8, e: F8, g: F8) -> F8 {
 /// the contact's radius), or with `PINNED` contacts of the pinned mode (module docs). The
 /// stored energies are made where `energies`, and are zero otherwise.
 #[inline(always)]
-fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&PairConstants; LANES], g: &LaneGeometry, s: [&PairState; LANES], energies: bool) -> Steady {
+fn lanes_impl<const REV: bool, const PINNED: bool>(
+    model: &ContactModel,
+    c: [&PairConstants; LANES],
+    g: &LaneGeometry,
+    s: [&PairState; LANES],
+    energies: bool,
+) -> Steady {
     let zero = F8::splat(0.0);
     let alpha = F8::new(g.alpha);
     let alpha_f_r = F8::from_fn(|l| c[l].alpha_f_r);
@@ -470,7 +488,11 @@ fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&Pa
         let (turn_loading, turn_unloading) = (alpha_turn.max(alpha), alpha_turn.min(alpha));
         let stays_loading = alpha.ge(turn_loading - band);
         let reloads = alpha.gt(turn_unloading + band).and(alpha.ge(alpha_min_a));
-        let on_branch = if REV { loading.select_mask(stays_loading.not(), reloads) } else { loading.select_mask(stays_loading, reloads.not()) };
+        let on_branch = if REV {
+            loading.select_mask(stays_loading.not(), reloads)
+        } else {
+            loading.select_mask(stays_loading, reloads.not())
+        };
         let stays = unbroken.and(on_branch).and(alpha.gt(curves.alpha_min));
         let steps = if REV { REVERSAL_NEWTON_STEPS } else { NEWTON_STEPS };
         // The reversal's jump at the step's mid-approach, on both curves (hysteresis::reversal),
@@ -479,11 +501,13 @@ fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&Pa
             let at = (0.5 * (F8::from_fn(|l| s[l].normal.alpha_prev) + alpha)).max(alpha_min_a);
             let old = Curves::of(&c, &loading_lanes);
             let (at_old, at_new) = (at.max(old.alpha_min), at.max(curves.alpha_min));
-            let [root, old_root, new_root] = stable_radii([&curves, &old, &curves], [alpha, at_old, at_new], guess, steps);
+            let [root, old_root, new_root] =
+                stable_radii([&curves, &old, &curves], [alpha, at_old, at_new], guess, steps);
             let (on_old, old_ok) = or_fold(&old, at_old, old_root);
             let (on_new, new_ok) = or_fold(&curves, at_new, new_root);
             let w_of = |on: &[bool; LANES]| F8::from_fn(|l| if on[l] { c[l].curve_a.w } else { c[l].curve_r.w });
-            let jump = stored_energy(on_old, at_old, w_of(&loading_lanes), r, e) - stored_energy(on_new, at_new, w_of(&on_a_lanes), r, e);
+            let jump = stored_energy(on_old, at_old, w_of(&loading_lanes), r, e)
+                - stored_energy(on_new, at_new, w_of(&on_a_lanes), r, e);
             (root, (jump, old_ok.and(new_ok)))
         } else {
             (stable_radius(&curves, alpha, guess, steps), (zero, M8::new([true; LANES])))
@@ -598,7 +622,15 @@ fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&Pa
         let none = V3 { x: zero, y: zero, z: zero };
         let t_sq = gone.select(zero, t_sq);
         let peeled = gone.select_mask(peeling.not(), peeled);
-        (V3::select(gone, &none, &delta), V3::select(gone, &none, &force), t_sq, gone.select(zero, a_t), peeled, gone.select(zero, energy_t), gone.select(before, loss))
+        (
+            V3::select(gone, &none, &delta),
+            V3::select(gone, &none, &force),
+            t_sq,
+            gone.select(zero, a_t),
+            peeled,
+            gone.select(zero, energy_t),
+            gone.select(before, loss),
+        )
     } else {
         (delta, force, t_sq, a_t, peeled, energy_t, loss)
     };
@@ -628,19 +660,37 @@ fn lanes_impl<const REV: bool, const PINNED: bool>(model: &ContactModel, c: [&Pa
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn steady_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: &LaneGeometry, s: [&PairState; LANES], energies: bool) -> Steady {
+fn steady_avx2(
+    model: &ContactModel,
+    c: [&PairConstants; LANES],
+    g: &LaneGeometry,
+    s: [&PairState; LANES],
+    energies: bool,
+) -> Steady {
     lanes_impl::<false, false>(model, c, g, s, energies)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn reversing_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: &LaneGeometry, s: [&PairState; LANES], energies: bool) -> Steady {
+fn reversing_avx2(
+    model: &ContactModel,
+    c: [&PairConstants; LANES],
+    g: &LaneGeometry,
+    s: [&PairState; LANES],
+    energies: bool,
+) -> Steady {
     lanes_impl::<true, false>(model, c, g, s, energies)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn pinned_avx2(model: &ContactModel, c: [&PairConstants; LANES], g: &LaneGeometry, s: [&PairState; LANES], energies: bool) -> Steady {
+fn pinned_avx2(
+    model: &ContactModel,
+    c: [&PairConstants; LANES],
+    g: &LaneGeometry,
+    s: [&PairState; LANES],
+    energies: bool,
+) -> Steady {
     lanes_impl::<false, true>(model, c, g, s, energies)
 }
 
@@ -703,7 +753,13 @@ impl Steady {
             energy_hamaker: 0.0,
             energy_tangential: self.energy_t[l],
             in_contact: true,
-            losses: Losses { hysteresis: self.hysteresis[l], formation: 0.0, rupture: 0.0, friction: self.friction[l], damping: self.damping[l] },
+            losses: Losses {
+                hysteresis: self.hysteresis[l],
+                formation: 0.0,
+                rupture: 0.0,
+                friction: self.friction[l],
+                damping: self.damping[l],
+            },
             reversals: self.reversed as u32,
         }
     }
@@ -716,7 +772,14 @@ impl Steady {
 /// `energies` (zero otherwise: `forces::ForceInputs::observed`). Without the wide copy
 /// ([`crate::isa::wide`]) no lane takes its pair.
 #[inline]
-pub fn steady_lanes(model: &ContactModel, c: [&PairConstants; LANES], g: &LaneGeometry, s: [&PairState; LANES], reverse: bool, energies: bool) -> Steady {
+pub fn steady_lanes(
+    model: &ContactModel,
+    c: [&PairConstants; LANES],
+    g: &LaneGeometry,
+    s: [&PairState; LANES],
+    reverse: bool,
+    energies: bool,
+) -> Steady {
     #[cfg(target_arch = "x86_64")]
     if crate::isa::wide() {
         // SAFETY: the processor has AVX2 (`isa::wide`).

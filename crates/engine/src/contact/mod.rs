@@ -17,13 +17,25 @@ pub mod lanes;
 pub mod thornton_yin;
 
 use crate::error::{require_non_negative, require_positive, EngineError};
-pub use constants::PairConstants;
 use crate::vec3::Vec3;
+pub use constants::PairConstants;
 use hysteresis::{Event, NormalOutput, NormalState};
 use thornton_yin::{SpringRescale, TangentialInput, TangentialState};
 
 /// Normal law.
-#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[derive(
+    serde::Serialize,
+    serde::Deserialize,
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
 #[strum(serialize_all = "snake_case")]
 pub enum NormalLaw {
     /// JKR with adhesion hysteresis (the paper's model).
@@ -34,7 +46,19 @@ pub enum NormalLaw {
 }
 
 /// How Γa and Γr are combined (physics.md §2).
-#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[derive(
+    serde::Serialize,
+    serde::Deserialize,
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
 #[strum(serialize_all = "snake_case")]
 pub enum Hysteresis {
     /// Paper mode: Γa while dα/dt > 0, Γr while dα/dt < 0; the force jumps at reversals.
@@ -45,7 +69,19 @@ pub enum Hysteresis {
 }
 
 /// When an existing contact breaks.
-#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[derive(
+    serde::Serialize,
+    serde::Deserialize,
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
 #[strum(serialize_all = "snake_case")]
 pub enum Separation {
     /// Below −α_f(Γr) (Thornton's rule, the paper's).
@@ -56,7 +92,19 @@ pub enum Separation {
 }
 
 /// Form of the Hamaker attraction before contact.
-#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[derive(
+    serde::Serialize,
+    serde::Deserialize,
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
 #[strum(serialize_all = "snake_case")]
 pub enum HamakerForm {
     Off,
@@ -68,7 +116,19 @@ pub enum HamakerForm {
 }
 
 /// Tangential law.
-#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[derive(
+    serde::Serialize,
+    serde::Deserialize,
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
 #[strum(serialize_all = "snake_case")]
 pub enum TangentialLaw {
     #[default]

@@ -81,7 +81,19 @@ pub struct TangentialOutput {
 }
 
 /// How the spring displacement follows a change of the stiffness radius.
-#[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Copy, PartialEq, Eq, Default, strum::EnumString, strum::IntoStaticStr, strum::VariantNames)]
+#[derive(
+    serde::Serialize,
+    serde::Deserialize,
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    strum::EnumString,
+    strum::IntoStaticStr,
+    strum::VariantNames,
+)]
 #[strum(serialize_all = "snake_case")]
 pub enum SpringRescale {
     /// Keep T on every change (LAMMPS `mindlin/force`); creates energy when `a` shrinks.

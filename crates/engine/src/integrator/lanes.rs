@@ -50,7 +50,16 @@ pub(super) unsafe fn kick_drift_run_avx2(s: &DriftSetup, r: &mut DriftRun) -> bo
         limit: F4::splat(steps.limit),
     };
     let n = r.x.len();
-    let same = [r.v.len(), r.w.len(), r.v0.len(), r.w0.len(), r.step_velocity.len(), r.moved2.len(), r.force.len(), r.torque.len()];
+    let same = [
+        r.v.len(),
+        r.w.len(),
+        r.v0.len(),
+        r.w0.len(),
+        r.step_velocity.len(),
+        r.moved2.len(),
+        r.force.len(),
+        r.torque.len(),
+    ];
     assert!(same.iter().all(|&m| m == n), "a drift run with slices of different lengths");
     // The run's per-particle constants and the positions at the last neighbour build, at its
     // length.
@@ -127,7 +136,8 @@ fn batch(s: &DriftSetup, r: &mut DriftRun, (own, built): (&Own, &[Vec3]), k: usi
     let im = F4::new(four(own.inv_mass, k));
     let free = im.gt(F4::splat(0.0));
     let members = if free.all() { None } else { Some(Members::of(s, own, k, free.to_array())?) };
-    let (v, w, x) = (Flat12::of(quad(r.v, k)).lanes(), Flat12::of(quad(r.w, k)).lanes(), Flat12::of(quad(r.x, k)).lanes());
+    let (v, w, x) =
+        (Flat12::of(quad(r.v, k)).lanes(), Flat12::of(quad(r.w, k)).lanes(), Flat12::of(quad(r.x, k)).lanes());
     let ii = F4::new(four(own.inv_inertia, k));
     let total = Flat12::family_totals(quad(r.force, k)).lanes();
     let vk = v + (total * Flat12::spread(c.h * im).lanes() + c.gh);
@@ -136,7 +146,9 @@ fn batch(s: &DriftSetup, r: &mut DriftRun, (own, built): (&Own, &[Vec3]), k: usi
     // A member's lanes: its group's motion (as the scalar code's).
     let (vk, wk, sv, a) = match &members {
         None => (vk, wk, vk, a),
-        Some(m) => (m.mask.select(m.v, vk), m.mask.select(c.zero, wk), m.mask.select(m.v_step, vk), m.mask.select(m.at, a)),
+        Some(m) => {
+            (m.mask.select(m.v, vk), m.mask.select(c.zero, wk), m.mask.select(m.v_step, vk), m.mask.select(m.at, a))
+        }
     };
     let t = a - c.lo;
     if c.per.and_not(t.lt(c.inner).and(t.gt(c.outer))).any() {
@@ -263,11 +275,13 @@ mod tests {
         let mut search = NeighbourSearch::new(1e-7, 4e-6);
         // Positions in the box (walls and free particles alike), some moved below to its edges
         // and beyond.
-        let mut x: Vec<Vec3> = (0..total).map(|_| [0, 1, 2].map(|c| domain.lo[c] + (domain.hi[c] - domain.lo[c]) * g.next())).collect();
+        let mut x: Vec<Vec3> =
+            (0..total).map(|_| [0, 1, 2].map(|c| domain.lo[c] + (domain.hi[c] - domain.lo[c]) * g.next())).collect();
         let v = g.vecs(total, 0.2, -0.1);
         let w = g.vecs(total, 2e3, -1e3);
         let torque = g.vecs(total, 2e-11, -1e-11);
-        let (normal, tangential, damping) = (g.vecs(total, 4e-6, -2e-6), g.vecs(total, 2e-6, -1e-6), g.vecs(total, 6e-7, -3e-7));
+        let (normal, tangential, damping) =
+            (g.vecs(total, 4e-6, -2e-6), g.vecs(total, 2e-6, -1e-6), g.vecs(total, 6e-7, -3e-7));
         let force: Vec<[Vec3; 3]> = (0..total).map(|i| [normal[i], tangential[i], damping[i]]).collect();
         let mut reference = x.clone();
         let (mut inv_mass, mut inv_inertia, mut group) = (vec![0.0; total], vec![0.0; total], vec![0u32; total]);
@@ -302,8 +316,14 @@ mod tests {
             };
         }
         search.reference = reference;
-        let groups: Vec<GroupStep> =
-            (0..2).map(|k| GroupStep { d1: [1e-7 * k as f64, 0.0, -3e-8], centre: [0.0; 3], v: [0.1 * k as f64, 0.0, 0.0], v_step: [0.05, 0.0, 0.0] }).collect();
+        let groups: Vec<GroupStep> = (0..2)
+            .map(|k| GroupStep {
+                d1: [1e-7 * k as f64, 0.0, -3e-8],
+                centre: [0.0; 3],
+                v: [0.1 * k as f64, 0.0, 0.0],
+                v_step: [0.05, 0.0, 0.0],
+            })
+            .collect();
         // Members' references: most where the group's motion puts them within the rebuild
         // limit of their last build's position (their lanes' plain displacement), the others
         // anywhere in the box.
@@ -311,7 +331,8 @@ mod tests {
         for i in 0..total {
             if let Some(gs) = groups.get(group[i] as usize) {
                 if g.next() < 0.7 {
-                    member_reference[i] = [0, 1, 2].map(|c| search.reference[i][c] - gs.d1[c] + 1e-6 * (g.next() - 0.5));
+                    member_reference[i] =
+                        [0, 1, 2].map(|c| search.reference[i][c] - gs.d1[c] + 1e-6 * (g.next() - 0.5));
                 }
             }
         }
@@ -327,7 +348,15 @@ mod tests {
             search: &search,
         };
         let start = |v: &Vec<Vec3>| v[first..].to_vec();
-        let make = || Run { x: start(&x), v: start(&v), w: start(&w), v0: vec![[0.0; 3]; n], w0: vec![[0.0; 3]; n], sv: vec![[0.0; 3]; n], moved2: vec![0.0; n] };
+        let make = || Run {
+            x: start(&x),
+            v: start(&v),
+            w: start(&w),
+            v0: vec![[0.0; 3]; n],
+            w0: vec![[0.0; 3]; n],
+            sv: vec![[0.0; 3]; n],
+            moved2: vec![0.0; n],
+        };
         let (mut scalar, mut lanes) = (make(), make());
         let (f, t) = (&force[first..], &torque[first..]);
         for step in 0..3 {

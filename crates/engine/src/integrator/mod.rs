@@ -85,7 +85,12 @@ impl DriftSetup<'_> {
     #[inline(always)]
     fn own(&self, r: &DriftRun) -> Own<'_> {
         let at = r.first..r.first + r.x.len();
-        Own { inv_mass: &self.inv_mass[at.clone()], inv_inertia: &self.inv_inertia[at.clone()], group: &self.group[at.clone()], reference: &self.reference[at] }
+        Own {
+            inv_mass: &self.inv_mass[at.clone()],
+            inv_inertia: &self.inv_inertia[at.clone()],
+            group: &self.group[at.clone()],
+            reference: &self.reference[at],
+        }
     }
 
     /// What [`DriftSetup::kick_drift_one`] takes for every particle of a run.
@@ -102,7 +107,13 @@ impl DriftSetup<'_> {
         r.v0[k] = r.v[k];
         r.w0[k] = r.w[k];
         let mut p = FirstHalf { x: r.x[k], v: r.v[k], w: r.w[k], step_velocity: r.step_velocity[k] };
-        self.first_half_one(&mut p, (&r.force[k], r.torque[k]), (own.inv_mass[k], own.inv_inertia[k]), (own.group[k], own.reference[k]), s);
+        self.first_half_one(
+            &mut p,
+            (&r.force[k], r.torque[k]),
+            (own.inv_mass[k], own.inv_inertia[k]),
+            (own.group[k], own.reference[k]),
+            s,
+        );
         (r.x[k], r.v[k], r.w[k], r.step_velocity[k]) = (p.x, p.v, p.w, p.step_velocity);
         // The new position is taken from registers for the rebuild test (read back from
         // memory, its freshly stored parts would stall the load).
@@ -117,7 +128,14 @@ impl DriftSetup<'_> {
     /// where its group's motion puts it (`reference`: its reference position), a particle of no
     /// group left where it is.
     #[inline(always)]
-    pub(crate) fn first_half_one(&self, p: &mut FirstHalf, (force, torque): (&[Vec3; MECHANISMS], Vec3), (im, ii): (f64, f64), (group, reference): (u32, Vec3), s: &RunSteps) {
+    pub(crate) fn first_half_one(
+        &self,
+        p: &mut FirstHalf,
+        (force, torque): (&[Vec3; MECHANISMS], Vec3),
+        (im, ii): (f64, f64),
+        (group, reference): (u32, Vec3),
+        s: &RunSteps,
+    ) {
         if im > 0.0 {
             let vk = kicked(p.v, forces::total_of(force), self.gravity, s.h, im);
             p.v = vk;

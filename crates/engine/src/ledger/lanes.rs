@@ -31,7 +31,13 @@ const _: () = assert!(MECHANISMS == 3 && TANGENTIAL == 1);
 
 /// Kick and add the first `4 ⌊n/4⌋` particles of `run` to `sums` and return how many that is
 /// (none without AVX2: the caller does the rest one by one).
-pub(super) fn kick_and_add_run(sums: &mut StepSums, run: &mut ParticleRun, w: &Working, gravity: Vec3, dt: f64) -> usize {
+pub(super) fn kick_and_add_run(
+    sums: &mut StepSums,
+    run: &mut ParticleRun,
+    w: &Working,
+    gravity: Vec3,
+    dt: f64,
+) -> usize {
     let n = run.len();
     let same = [run.v.len(), run.w0.len(), run.w.len(), run.f_prev.len(), run.f_now.len(), run.t_prev.len()];
     let same_too = [run.t_now.len(), run.mass.len(), run.inv_mass.len(), run.inv_inertia.len()];
@@ -89,17 +95,26 @@ fn batches<T>(x: &[T], n: usize) -> &[[T; BATCH]] {
 }
 
 #[target_feature(enable = "avx2")]
-fn kick_and_add_avx2<const KINETIC: bool>(sums: &mut StepSums, run: &mut ParticleRun, w: &Working, gravity: Vec3, dt: f64) -> usize {
+fn kick_and_add_avx2<const KINETIC: bool>(
+    sums: &mut StepSums,
+    run: &mut ParticleRun,
+    w: &Working,
+    gravity: Vec3,
+    dt: f64,
+) -> usize {
     let n = run.len() / BATCH * BATCH;
     // Every slice as its whole batches, all of one count (no bounds test in the loop).
-    let (v0, w0, f_prev, f_now) = (batches(run.v0, n), batches(run.w0, n), batches(run.f_prev, n), batches(run.f_now, n));
+    let (v0, w0, f_prev, f_now) =
+        (batches(run.v0, n), batches(run.w0, n), batches(run.f_prev, n), batches(run.f_now, n));
     let (t_prev, t_now) = (batches(run.t_prev, n), batches(run.t_now, n));
     let (mass, inv_mass, inv_inertia) = (batches(run.mass, n), batches(run.inv_mass, n), batches(run.inv_inertia, n));
     let v = run.v[..n].as_chunks_mut::<BATCH>().0;
     let wv = run.w[..n].as_chunks_mut::<BATCH>().0;
     let count = v.len();
-    let (v0, w0, f_prev, f_now, t_prev, t_now) = (&v0[..count], &w0[..count], &f_prev[..count], &f_now[..count], &t_prev[..count], &t_now[..count]);
-    let (mass, inv_mass, inv_inertia, wv) = (&mass[..count], &inv_mass[..count], &inv_inertia[..count], &mut wv[..count]);
+    let (v0, w0, f_prev, f_now, t_prev, t_now) =
+        (&v0[..count], &w0[..count], &f_prev[..count], &f_now[..count], &t_prev[..count], &t_now[..count]);
+    let (mass, inv_mass, inv_inertia, wv) =
+        (&mass[..count], &inv_mass[..count], &inv_inertia[..count], &mut wv[..count]);
     let g = [F4::splat(gravity[0]), F4::splat(gravity[1]), F4::splat(gravity[2])];
     let (mechanisms, torques, with_gravity) = (w.mechanisms, w.torques, gravity != vec3::ZERO);
     let h = 0.5 * dt;
@@ -193,15 +208,21 @@ mod tests {
             let n = 3 + case * 5;
             let mut v = |_: usize| -> Vec3 { [draw(&mut st), draw(&mut st), draw(&mut st)] };
             let vecs: Vec<Vec<Vec3>> = (0..6).map(|_| (0..n).map(&mut v).collect()).collect();
-            let fam: Vec<Vec<[Vec3; MECHANISMS]>> = (0..2).map(|_| (0..n).map(|i| [v(i), v(i), v(i)]).collect()).collect();
+            let fam: Vec<Vec<[Vec3; MECHANISMS]>> =
+                (0..2).map(|_| (0..n).map(|i| [v(i), v(i), v(i)]).collect()).collect();
             let mass: Vec<f64> = (0..n).map(|_| 1.0 + draw(&mut st).abs()).collect();
             // Group members (no inverse mass): every third particle, or (every third case, with
             // and without the tangential family and the torques) one in eleven, so that many
             // batches hold free particles only.
             let member = |i: usize| if case % 3 != 1 { i % 3 == 1 } else { i % 11 == 5 };
-            let inv_mass: Vec<f64> = mass.iter().enumerate().map(|(i, m)| if member(i) { 0.0 } else { 1.0 / m }).collect();
+            let inv_mass: Vec<f64> =
+                mass.iter().enumerate().map(|(i, m)| if member(i) { 0.0 } else { 1.0 / m }).collect();
             let inv_inertia: Vec<f64> = mass.iter().map(|m| 2.5 / m).collect();
-            let working = Working { mechanisms: [true, case % 2 == 0, case % 3 != 0], torques: case % 4 != 1, kinetic: case % 6 != 2 };
+            let working = Working {
+                mechanisms: [true, case % 2 == 0, case % 3 != 0],
+                torques: case % 4 != 1,
+                kinetic: case % 6 != 2,
+            };
             let gravity = if case % 5 == 0 { vec3::ZERO } else { [0.0, -9.81, 0.1] };
             let dt = 2e-3;
             // The scalar loop: kick_one, then add_particle, particle after particle.
@@ -209,7 +230,16 @@ mod tests {
             let mut scalar = StepSums::default();
             for k in 0..n {
                 let total = crate::forces::total_of(&fam[1][k]);
-                crate::integrator::kick_one(&mut v_scalar[k], &mut w_scalar[k], total, vecs[5][k], gravity, 0.5 * dt, inv_mass[k], inv_inertia[k]);
+                crate::integrator::kick_one(
+                    &mut v_scalar[k],
+                    &mut w_scalar[k],
+                    total,
+                    vecs[5][k],
+                    gravity,
+                    0.5 * dt,
+                    inv_mass[k],
+                    inv_inertia[k],
+                );
                 let step = super::super::ParticleStep {
                     v0: vecs[0][k],
                     v1: v_scalar[k],

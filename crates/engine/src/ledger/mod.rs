@@ -111,8 +111,17 @@ impl Ledger {
     /// non-finite (a velocity through `F̄·v̄` wherever any family works, `0·∞` being NaN), so
     /// this is the run's guard at every step (`System::run`).
     pub fn is_finite(&self) -> bool {
-        let running = [self.work_external, self.work_on_free, self.absorbed_normal, self.absorbed_tangential, self.absorbed_damping];
-        self.kinetic().is_finite() && self.stored().is_finite() && self.dissipated().is_finite() && running.iter().all(|x| x.is_finite())
+        let running = [
+            self.work_external,
+            self.work_on_free,
+            self.absorbed_normal,
+            self.absorbed_tangential,
+            self.absorbed_damping,
+        ];
+        self.kinetic().is_finite()
+            && self.stored().is_finite()
+            && self.dissipated().is_finite()
+            && running.iter().all(|x| x.is_finite())
     }
     pub fn stored(&self) -> f64 {
         self.stored_normal + self.stored_hamaker + self.stored_tangential
@@ -189,7 +198,11 @@ impl Ledger {
     /// any pair exerted at the step before and now; with the kinetic energies made where
     /// `observed` ([`Working::kinetic`]).
     pub fn working_from(prev: [bool; MECHANISMS], now: [bool; MECHANISMS], observed: bool) -> Working {
-        Working { mechanisms: std::array::from_fn(|k| prev[k] || now[k]), torques: prev[TANGENTIAL] || now[TANGENTIAL], kinetic: observed }
+        Working {
+            mechanisms: std::array::from_fn(|k| prev[k] || now[k]),
+            torques: prev[TANGENTIAL] || now[TANGENTIAL],
+            kinetic: observed,
+        }
     }
 
     /// Book one step (see the module docs) from the per-chunk sums of the particles

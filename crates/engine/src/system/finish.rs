@@ -14,18 +14,18 @@
 use super::System;
 use crate::blocks::{self, Block, Drifted, EndOfStep, LaterBlocks};
 use crate::chunks::{self, Handed, Later, LaterChunks, PerChunk, PhaseBlocks, Strided, PAIR_CHUNK, PARTICLE_CHUNK};
-use std::sync::Mutex;
 use crate::domain::Domain;
 use crate::forces::{self, BlockForces, ForceInputs, Forces, PairPass, PairResult, PairSums, MECHANISMS};
 use crate::integrator::{DriftSetup, GroupStep};
 use crate::isa;
 use crate::ledger::{Ledger, StepSums, Working};
 use crate::pairs::PairTable;
-use crate::reaching::Reaching;
 use crate::particles::FREE;
+use crate::reaching::Reaching;
 use crate::recording;
 use crate::timing::{Lap, Phase};
 use crate::vec3::{self, Vec3};
+use std::sync::Mutex;
 
 /// What every block of the end of a step reads.
 pub(super) struct FinishReads<'a> {
@@ -53,7 +53,8 @@ pub(super) struct FinishReads<'a> {
 /// One block of particles at the end of a step: their [`Block`]s (with their count), their
 /// [`Drifted`] arrays (squared displacements, positions, spins, step velocities), the chunks'
 /// ledger sums, their group sums and their rebuild flags.
-pub(super) type FinishPart<'a> = ((&'a mut [Block], usize), Drifted<'a>, PerChunk<'a, StepSums>, Strided<'a, [Vec3; 2]>, PerChunk<'a, bool>);
+pub(super) type FinishPart<'a> =
+    ((&'a mut [Block], usize), Drifted<'a>, PerChunk<'a, StepSums>, Strided<'a, [Vec3; 2]>, PerChunk<'a, bool>);
 
 /// The end of a step of the particles from `first` (see the module docs).
 pub(super) fn finish_block(r: &FinishReads, first: usize, part: FinishPart) {
@@ -80,7 +81,13 @@ fn finish_block_in(r: &FinishReads, first: usize, part: FinishPart) {
     gsums.0.fill([vec3::ZERO; 2]);
     let reaching = r.reaching.of_block(first, first + count);
     let now = r.now;
-    forces::scatter_block(r.table, r.results, first, &mut BlockForces { blocks: own, count, now, clear: r.clear }, reaching);
+    forces::scatter_block(
+        r.table,
+        r.results,
+        first,
+        &mut BlockForces { blocks: own, count, now, clear: r.clear },
+        reaching,
+    );
     let n_groups = r.n_groups;
     let group = &r.group[first..first + count];
     let images = r.domain.images();
@@ -97,7 +104,13 @@ fn finish_block_in(r: &FinishReads, first: usize, part: FinishPart) {
             let (b, l) = blocks::place(k);
             let b = &own[b];
             let total = forces::total_of(&blocks::families(&b.f[now], l));
-            let t = recording::member_terms(total, blocks::get(&b.t[now], l), blocks::get(&b.x, l), r.steps[g].centre, &images);
+            let t = recording::member_terms(
+                total,
+                blocks::get(&b.t[now], l),
+                blocks::get(&b.x, l),
+                r.steps[g].centre,
+                &images,
+            );
             let slot = &mut gsums.0[c * n_groups + g];
             vec3::add_assign(&mut slot[0], t[0]);
             vec3::add_assign(&mut slot[1], t[1]);
@@ -153,7 +166,13 @@ impl System {
     /// the two in one hand-over to the threads (module docs; on one thread, one after the
     /// other). The time up to where the main thread leaves its pairs is booked to the pair
     /// forces.
-    pub(super) fn pairs_and_finish(&mut self, gravity: Vec3, dt: f64, (drift_ahead, observed): (bool, bool), lap: &mut Lap) {
+    pub(super) fn pairs_and_finish(
+        &mut self,
+        gravity: Vec3,
+        dt: f64,
+        (drift_ahead, observed): (bool, bool),
+        lap: &mut Lap,
+    ) {
         let n = self.particles.len();
         let mut sums = self.start_finish(dt, drift_ahead);
         let n_groups = self.groups.len();
@@ -165,7 +184,10 @@ impl System {
         // below).
         let deferred = unsafe {
             let p = &mut self.particles;
-            (LaterBlocks(later(&mut self.blocks), n), (later(&mut self.moved2), later(&mut p.position), later(&mut p.omega), later(&mut self.step_velocity)))
+            (
+                LaterBlocks(later(&mut self.blocks), n),
+                (later(&mut self.moved2), later(&mut p.position), later(&mut p.omega), later(&mut self.step_velocity)),
+            )
         };
         // The states out of the table, so that the end of the step may read the table whole.
         let mut states = std::mem::take(&mut self.pairs.states);
@@ -181,14 +203,36 @@ impl System {
             observed,
             clock: self.clocks.as_ref().map(|c| &c[0]),
         };
-        let (reads, mut pass) = PairPass::begin(&inputs, (&self.pairs.keys, &mut states), &mut self.forces, &mut self.pair_work, &mut self.reach_skip);
+        let (reads, mut pass) = PairPass::begin(
+            &inputs,
+            (&self.pairs.keys, &mut states),
+            &mut self.forces,
+            &mut self.pair_work,
+            &mut self.reach_skip,
+        );
         let Forces { results, pair_costs, .. } = &mut self.forces;
         let results = Handed::new(&mut results[..]);
         let p = &self.particles;
         let constants = (&p.inv_mass[..], &p.inv_inertia[..], &p.group[..]);
-        let next = drift_ahead.then(|| System::drift_setup_of(constants, &self.config, &self.member_reference, &self.search, gravity, dt, &self.next_group_steps));
+        let next = drift_ahead.then(|| {
+            System::drift_setup_of(
+                constants,
+                &self.config,
+                &self.member_reference,
+                &self.search,
+                gravity,
+                dt,
+                &self.next_group_steps,
+            )
+        });
         let moved: &mut [bool] = if drift_ahead { &mut self.rebuild_flags } else { &mut [] };
-        let particle_data = (deferred.0, deferred.1, PerChunk(&mut sums[..], PARTICLE_CHUNK), Strided(&mut group_sums[..], PARTICLE_CHUNK, n_groups), PerChunk(moved, PARTICLE_CHUNK));
+        let particle_data = (
+            deferred.0,
+            deferred.1,
+            PerChunk(&mut sums[..], PARTICLE_CHUNK),
+            Strided(&mut group_sums[..], PARTICLE_CHUNK, n_groups),
+            PerChunk(moved, PARTICLE_CHUNK),
+        );
         let prev_any = self.prev_forces.totals.any;
         let base = FinishReads {
             table: &self.pairs,
@@ -227,7 +271,12 @@ impl System {
             clock: clocks.map(|c| &c[1]),
             tally: Some(self.load_shares.clock(1)),
         };
-        let first = |first: usize, (st, res, su, wk, idle): forces::PairPart<'_, Later<'_, PairResult>, LaterChunks<'_, PairSums>>| {
+        let first = |first: usize,
+                     (st, res, su, wk, idle): forces::PairPart<
+            '_,
+            Later<'_, PairResult>,
+            LaterChunks<'_, PairSums>,
+        >| {
             // SAFETY: parts of `results` and of the chunk totals, taken in the first phase,
             // where only their block writes them.
             let (res, su) = unsafe { (res.take(), PerChunk(su.0.take(), su.1)) };
@@ -236,11 +285,17 @@ impl System {
         let second = |first: usize, part: DeferredPart, now: [bool; MECHANISMS]| {
             // SAFETY: the second phase: every block of pairs is done (results written, and the
             // deferred items no longer read).
-            let r = FinishReads { results: unsafe { results.whole() }, working: Ledger::working_from(prev_any, now, observed), ..base };
+            let r = FinishReads {
+                results: unsafe { results.whole() },
+                working: Ledger::working_from(prev_any, now, observed),
+                ..base
+            };
             let (LaterBlocks(own, count), (d2, x, w, sv), su, gs, mv) = part;
             // SAFETY: the second phase: the pair loop, the only other user of these items, is
             // done on every thread.
-            let (own, drifted) = unsafe { (own.take(), Drifted { moved2: d2.take(), x: x.take(), w: w.take(), step_velocity: sv.take() }) };
+            let (own, drifted) = unsafe {
+                (own.take(), Drifted { moved2: d2.take(), x: x.take(), w: w.take(), step_velocity: sv.take() })
+            };
             finish_block(&r, first, ((own, count), drifted, su, gs, mv));
             if first == 0 {
                 let mut costs = costs.lock().unwrap_or_else(|e| e.into_inner());
@@ -270,7 +325,13 @@ impl System {
 
 /// A block's part of the end of a step, with its blocks and [`Drifted`] arrays deferred (the
 /// pairs read the arrays).
-type DeferredPart<'a> = (LaterBlocks<'a>, (Later<'a, f64>, Later<'a, Vec3>, Later<'a, Vec3>, Later<'a, Vec3>), PerChunk<'a, StepSums>, Strided<'a, [Vec3; 2]>, PerChunk<'a, bool>);
+type DeferredPart<'a> = (
+    LaterBlocks<'a>,
+    (Later<'a, f64>, Later<'a, Vec3>, Later<'a, Vec3>, Later<'a, Vec3>),
+    PerChunk<'a, StepSums>,
+    Strided<'a, [Vec3; 2]>,
+    PerChunk<'a, bool>,
+);
 
 #[cfg(test)]
 mod tests {
@@ -284,7 +345,11 @@ mod tests {
                 let group: Vec<u32> = (0..len)
                     .map(|_| {
                         state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-                        if (state >> 33) % 3 == 0 { ((state >> 40) % 4) as u32 } else { FREE }
+                        if (state >> 33) % 3 == 0 {
+                            ((state >> 40) % 4) as u32
+                        } else {
+                            FREE
+                        }
                     })
                     .collect();
                 let plain = group.iter().enumerate().fold(0u64, |m, (b, &g)| m | (u64::from(g != FREE) << b));

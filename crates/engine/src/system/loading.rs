@@ -47,7 +47,14 @@ impl System {
     pub(super) fn unload_blocks(&mut self) {
         let p = &mut self.particles;
         let to = Unloaded {
-            vectors: [&mut p.position, &mut p.velocity, &mut p.omega, &mut self.v0, &mut self.w0, &mut self.step_velocity],
+            vectors: [
+                &mut p.position,
+                &mut p.velocity,
+                &mut p.omega,
+                &mut self.v0,
+                &mut self.w0,
+                &mut self.step_velocity,
+            ],
             f_now: &mut self.forces.force,
             f_prev: &mut self.prev_forces.force,
             t_now: &mut self.forces.torque,

@@ -6,13 +6,13 @@
 
 use crate::chunks::{self, Partition, MIN_PARALLEL, PARTICLE_CHUNK};
 use crate::contact::ContactModel;
+use crate::contact::PairConstants;
 use crate::domain::Domain;
 use crate::error::{require_finite, require_positive, EngineError};
 use crate::forces::{self, ForceInputs, Forces};
 use crate::groups::{Motion, RigidGroup};
 use crate::integrator::{self, GroupStep};
 use crate::ledger::{self, Ledger};
-use crate::contact::PairConstants;
 use crate::material::{sphere_mass, Material, MaterialTable};
 use crate::neighbours::NeighbourSearch;
 use crate::observe::{Probe, Record};
@@ -272,11 +272,7 @@ impl System {
             p.material.push(m as u32);
             p.group.push(input.group[i].map(|g| g as u32).unwrap_or(FREE));
         }
-        let mut groups: Vec<RigidGroup> = config
-            .groups
-            .iter()
-            .map(|m| RigidGroup::new(*m))
-            .collect();
+        let mut groups: Vec<RigidGroup> = config.groups.iter().map(|m| RigidGroup::new(*m)).collect();
         let mut member_reference = vec![vec3::ZERO; n];
         for (k, &i) in order.iter().enumerate() {
             if let Some(g) = input.group[i as usize] {
@@ -543,10 +539,25 @@ impl System {
             self.group_steps.extend(self.groups.iter().map(|g| GroupStep::new(g, time, t1)));
             let p = &mut self.particles;
             let constants = (&p.inv_mass[..], &p.inv_inertia[..], &p.group[..]);
-            let setup = Self::drift_setup_of(constants, &self.config, &self.member_reference, &self.search, gravity, dt, &self.group_steps);
+            let setup = Self::drift_setup_of(
+                constants,
+                &self.config,
+                &self.member_reference,
+                &self.search,
+                gravity,
+                dt,
+                &self.group_steps,
+            );
             let xvw = (&mut p.position[..], &mut p.velocity[..], &mut p.omega[..]);
             let kept = (&mut self.v0[..], &mut self.w0[..], &mut self.step_velocity[..]);
-            integrator::kick_drift(xvw, kept, &self.prev_forces, &setup, (&mut self.moved2, &mut self.rebuild_flags), &self.partition.particles);
+            integrator::kick_drift(
+                xvw,
+                kept,
+                &self.prev_forces,
+                &setup,
+                (&mut self.moved2, &mut self.rebuild_flags),
+                &self.partition.particles,
+            );
             self.load_blocks();
         }
         lap.book(&mut self.timing, Phase::Integration);

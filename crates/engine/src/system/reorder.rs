@@ -164,9 +164,9 @@ mod tests {
     use super::*;
     use crate::groups::Motion;
     use crate::observe::{Probe, Record};
+    use crate::pairs::NEW_PAIR;
     use crate::system::{ParticleInput, SystemConfig};
     use crate::vec3::Vec3;
-    use crate::pairs::NEW_PAIR;
     use crate::Domain;
 
     #[test]
