@@ -11,7 +11,10 @@
 
 use crate::team::Team;
 use crate::timing::BlockClock;
+use std::cell::UnsafeCell;
 use std::marker::PhantomData;
+use std::mem::MaybeUninit;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -232,8 +235,9 @@ fn run_blocks<S: Split, const N: usize>(
     (len, chunk, ends): (usize, usize, &[usize]),
     timed: &(dyn Fn(usize, usize, S) + Sync),
 ) {
-    // Each block is locked once, by the one thread that runs it.
-    let parts = block_parts::<S, N>(data, len, chunk, ends, team.threads());
+    // Each block's part is taken once, by the one thread that runs it.
+    let mut parts = PerBlock::<_, N>::new(team.threads(), |_| BlockPart::empty());
+    block_parts(data, (len, chunk, ends), &mut parts);
     team.run(&|b| {
         if let Some((first, data)) = take_part(&parts, b) {
             timed(b, first, data);
@@ -316,8 +320,12 @@ where
     FA: Fn(usize, A) -> R + Sync,
     FB: Fn(usize, B, R) + Sync,
 {
-    let parts_a = block_parts::<A, N>(a.data, a.len, a.chunk, a.ends, team.threads());
-    let parts_b = block_parts::<B, N>(b.data, b.len, b.chunk, b.ends, team.threads());
+    let (mut parts_a, mut parts_b) = (
+        PerBlock::<_, N>::new(team.threads(), |_| BlockPart::empty()),
+        PerBlock::<_, N>::new(team.threads(), |_| BlockPart::empty()),
+    );
+    block_parts(a.data, (a.len, a.chunk, a.ends), &mut parts_a);
+    block_parts(b.data, (b.len, b.chunk, b.ends), &mut parts_b);
     let results = PerBlock::<_, N>::new(team.threads(), |_| Slot(Mutex::new(R::default())));
     let passed = Mutex::new(None);
     let first = |block: usize| {
@@ -401,19 +409,56 @@ impl<T, const N: usize> std::ops::Deref for PerBlock<T, N> {
     }
 }
 
-/// A block's part of the data: its first item and its items, taken once by its thread, on
-/// cache lines of its own (the threads take their parts at the same time).
-type BlockPart<S> = Slot<Option<(usize, S)>>;
+impl<T, const N: usize> std::ops::DerefMut for PerBlock<T, N> {
+    #[inline(always)]
+    fn deref_mut(&mut self) -> &mut [T] {
+        match self {
+            PerBlock::Few(items, n) => &mut items[..*n],
+            PerBlock::Many(items) => items,
+        }
+    }
+}
+
+/// A block's part of the data: its first item and its items, written in its place by the
+/// posting thread ([`block_parts`]) and taken once by the block's thread, on cache lines of its
+/// own (the threads take their parts at the same time). Written and taken in place, a part is
+/// moved twice a hand-over; held as an `Option` in a `Mutex` in an array made and returned by
+/// value, it was moved about eight times, each a call of `memcpy` of its 100–170 bytes
+/// (docs/performance.md, "Twenty-ninth stop").
+#[repr(align(128))]
+struct BlockPart<S> {
+    first: usize,
+    data: UnsafeCell<MaybeUninit<S>>,
+    /// Whether `data` holds a part not taken yet.
+    held: AtomicBool,
+}
+
+// SAFETY: a part is written only before the hand-over (through `&mut`), and taken once, by one
+// thread ([`take_part`]'s swap of `held`), which then owns it: it is sent, as an `S` is.
+unsafe impl<S: Send> Sync for BlockPart<S> {}
+
+impl<S> BlockPart<S> {
+    fn empty() -> Self {
+        BlockPart { first: 0, data: UnsafeCell::new(MaybeUninit::uninit()), held: AtomicBool::new(false) }
+    }
+
+    fn put(&mut self, first: usize, data: S) {
+        const { assert!(!std::mem::needs_drop::<S>(), "a part must need no drop: one never taken is left") };
+        self.first = first;
+        self.data.get_mut().write(data);
+        *self.held.get_mut() = true;
+    }
+}
 
 /// `data` cut into one part per block (`ends` as for [`for_blocks`]; equal blocks when it does
-/// not fit), each with its first item, to be taken once by the block's thread.
+/// not fit), each with its first item, written into `parts` (one place per thread, empty), to be
+/// taken once by the block's thread.
 fn block_parts<S: Split, const N: usize>(
     data: S,
-    len: usize,
-    chunk: usize,
-    ends: &[usize],
-    threads: usize,
-) -> PerBlock<BlockPart<S>, N> {
+    (len, chunk, ends): (usize, usize, &[usize]),
+    parts: &mut PerBlock<BlockPart<S>, N>,
+) {
+    let threads = parts.len();
     let n = len.div_ceil(chunk);
     let equal: Vec<usize>;
     let ends = if ends.len() == threads && ends.last() == Some(&n) {
@@ -422,23 +467,27 @@ fn block_parts<S: Split, const N: usize>(
         equal = block_ends(n, threads.min(n), &[]);
         &equal
     };
-    let mut rest = Some(data);
+    let mut rest = data;
     let mut first = 0;
-    PerBlock::new(ends.len(), |b| {
-        let (Some(data), Some(&end_chunk)) = (rest.take(), ends.get(b)) else {
-            return Slot(Mutex::new(None));
-        };
+    for (b, &end_chunk) in ends.iter().enumerate() {
+        if b + 1 == ends.len() {
+            // The last block: the rest (its end is the items' end).
+            parts[b].put(first, rest);
+            return;
+        }
         let end = (end_chunk * chunk).clamp(first, len);
-        let (head, tail) = data.split_at(end - first);
-        let part = Slot(Mutex::new(Some((first, head))));
-        (rest, first) = (Some(tail), end);
-        part
-    })
+        let (head, tail) = rest.split_at(end - first);
+        parts[b].put(first, head);
+        (rest, first) = (tail, end);
+    }
 }
 
 /// Block `b`'s part, once.
 fn take_part<S>(parts: &[BlockPart<S>], b: usize) -> Option<(usize, S)> {
-    parts.get(b).and_then(|m| m.0.lock().unwrap_or_else(|e| e.into_inner()).take())
+    let part = parts.get(b)?;
+    // SAFETY: `held` was set after the part was written, before the hand-over; the swap lets
+    // one caller only read it out, and nothing reads it after.
+    part.held.swap(false, Ordering::Acquire).then(|| (part.first, unsafe { (*part.data.get()).assume_init_read() }))
 }
 
 /// End chunk of each of `blocks` blocks over `n` chunks: equal counts, or equal sums of
@@ -633,6 +682,24 @@ mod tests {
             let bad: Vec<usize> = (0..1000).filter(|&i| other.0[i] != one.0[i]).collect();
             assert!(bad.is_empty(), "{t} threads: items {:?}", &bad[..bad.len().min(5)]);
             assert_eq!(other.1, one.1, "{t} threads");
+        }
+    }
+
+    #[test]
+    fn each_block_part_covers_its_items_and_is_taken_once() {
+        let mut items: Vec<u32> = (0..100).collect();
+        for (threads, ends) in [(2, vec![1, 4]), (3, vec![1, 2, 4]), (3, vec![2, 4]), (9, vec![])] {
+            let mut parts = PerBlock::<BlockPart<&mut [u32]>, 2>::new(threads, |_| BlockPart::empty());
+            block_parts(&mut items[..], (100, 32, &ends), &mut parts);
+            let mut seen = Vec::new();
+            for b in 0..threads {
+                if let Some((first, part)) = take_part(&parts, b) {
+                    assert_eq!(part.first().copied(), Some(first as u32), "{threads} threads, block {b}");
+                    seen.extend(part.iter().copied());
+                }
+                assert!(take_part(&parts, b).is_none(), "{threads} threads: block {b} taken twice");
+            }
+            assert_eq!(seen, (0..100).collect::<Vec<_>>(), "{threads} threads, ends {ends:?}");
         }
     }
 }
