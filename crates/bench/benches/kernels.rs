@@ -4,7 +4,7 @@
 //! contact by a small fraction of α_f per call, so warm starts behave as in a run.
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
-use powderdamp_bench::{approach_path, reference_cloud, reference_constants, reference_packing};
+use powderdamp_bench::{approach_path, reference_cloud, reference_constants, reference_packing, uniform};
 use powderdamp_engine::contact::hysteresis::{normal_force, NormalState};
 use powderdamp_engine::contact::lanes::{self, LANES};
 use powderdamp_engine::contact::thornton_yin::{tangential_force, TangentialInput, TangentialState};
@@ -140,11 +140,8 @@ fn neighbour_rebuild_of_the_reference_packing(cr: &mut Criterion) {
         eprintln!("bench/data/shear_cell_832.csv not readable: no rebuild of the reference packing timed");
         return;
     };
-    let mut s: u64 = 99;
-    let mut next = || {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-    };
+    let mut u = uniform(99);
+    let mut next = || u() - 0.5;
     let versions: Vec<_> = (0..16)
         .map(|_| {
             let mut q = p.clone();

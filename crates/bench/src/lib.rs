@@ -23,17 +23,22 @@ pub fn approach_path(c: &PairConstants, k: usize) -> f64 {
     c.alpha_f_r * (1.0 + 0.01 * phase.sin())
 }
 
+/// Numbers in [0, 1) from a linear congruential generator seeded with `seed` (the same on
+/// every machine and run).
+pub fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+    move || {
+        seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
 /// 832 spheres (radius 36–44 µm) jittered about a lattice in the reference cell's box
 /// (2.0 × 0.567 × 0.4 mm, periodic in x and z), deterministic.
 pub fn reference_cloud() -> (Particles, powderdamp_engine::Domain) {
     let (lx, ly, lz) = (2.0e-3, 0.567e-3, 0.4e-3);
     let (nx, ny, nz) = (26, 8, 4);
     let mut p = Particles::default();
-    let mut s: u64 = 12345;
-    let mut next = || {
-        s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-        (s >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut next = uniform(12345);
     for i in 0..nx {
         for j in 0..ny {
             for k in 0..nz {

@@ -89,15 +89,7 @@ mod tests {
             assert_eq!(rank[i as usize] as usize, k);
         }
         // Many particles to a cell, given out of order: by cell, and in input order within one.
-        let mut next = 7u64;
-        let cloud: Vec<Vec3> = (0..2000)
-            .map(|_| {
-                [(); 3].map(|_| {
-                    next = next.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-                    (next >> 11) as f64 / (1u64 << 53) as f64
-                })
-            })
-            .collect();
+        let cloud = crate::random::Lcg(7).vecs(2000, 1.0, 0.0);
         let grid = Grid::over(&cloud, 0.2);
         let order = spatial_order(&cloud, 0.2);
         assert_eq!(ranks(&order).len(), cloud.len());
