@@ -5,6 +5,9 @@ from typing import Any, Optional, Sequence
 import numpy as np
 import numpy.typing as npt
 
+# Default Verlet skin as a fraction of the smallest radius (System's `skin`).
+DEFAULT_SKIN: float
+
 class ParameterError(ValueError):
     """A parameter is out of its allowed range (the message names it)."""
 

@@ -151,7 +151,7 @@ class System:
     model : :class:`ContactModel`.
     dt : time step, s (default 2e-9, the paper's).
     gravity : m/s^2 on free particles (default none).
-    skin : Verlet skin of the neighbour list, m (default 0.1 x smallest radius).
+    skin : Verlet skin of the neighbour list, m (default ``_core.DEFAULT_SKIN`` = 0.03 x smallest radius).
     """
 
     def __init__(

@@ -54,4 +54,4 @@ pub use groups::{Motion, RigidGroup};
 pub use material::Material;
 pub use observe::{Probe, Record};
 pub use particles::Particles;
-pub use system::{System, SystemConfig};
+pub use system::{System, SystemConfig, DEFAULT_SKIN};

@@ -4,11 +4,15 @@
 //! `reach` is the largest gap at which any pair can interact: the JKR neck of the receding
 //! branch (α_f(Γr)) and the Hamaker range, taken explicitly from the contact model. The list is
 //! rebuilt when some particle has moved more than skin/2 since the last build. Pairs of two
-//! group members (wall–wall) are never candidates.
+//! group members (wall–wall) are never candidates. The scan reads the particles in cell order
+//! by component, four candidates at a time where the processor has AVX2 ([`scan`]).
 
-use crate::domain::{Domain, Images};
+use crate::domain::Domain;
 use crate::particles::{Particles, FREE};
 use crate::vec3::{self, Vec3};
+
+mod scan;
+use scan::{Columns, Run};
 
 #[derive(serde::Serialize, serde::Deserialize, Debug, Clone, Default)]
 pub struct NeighbourSearch {
@@ -25,21 +29,15 @@ pub struct NeighbourSearch {
     /// checkpoint layout stays that of `checkpoint::FORMAT` 1.
     order: Vec<usize>,
     cell_start: Vec<usize>,
-    /// Scratch of [`NeighbourSearch::build`]: the particles in cell order.
+    /// Scratch of [`NeighbourSearch::build`]: the particles in cell order, and the runs of
+    /// a cell and its stencil's cells.
     #[serde(skip)]
-    sorted: Vec<Listed>,
-}
-
-/// What the scan of a build reads of a particle, copied in cell order; `shift`: the
-/// periodic image's shift of its cell as seen from the cell scanned (zero in `sorted`).
-#[derive(Debug, Clone, Copy, Default)]
-struct Listed {
-    x: Vec3,
-    shift: Vec3,
-    r: f64,
-    /// Storage index.
-    index: u32,
-    free: bool,
+    sorted: Columns,
+    #[serde(skip)]
+    runs: Vec<Run>,
+    /// Scratch of [`NeighbourSearch::build`]: the keys as numbers, to sort them.
+    #[serde(skip)]
+    keys: Vec<u64>,
 }
 
 impl NeighbourSearch {
@@ -138,7 +136,8 @@ impl NeighbourSearch {
         let all_in_box = p.position.iter().all(in_box);
         let coord = |x: Vec3, k: usize| -> usize {
             let x = if all_in_box { x } else { images.wrap(x) };
-            let c = ((x[k] - origin[k]) / size[k]).floor();
+            // Truncation is the floor for c ≥ 0 (and a NaN goes to cell 0 either way).
+            let c = (x[k] - origin[k]) / size[k];
             if c < 0.0 {
                 0
             } else {
@@ -159,12 +158,10 @@ impl NeighbourSearch {
         }
         // The particles in cell order, each with what the scan reads of it.
         self.order.clear();
-        self.sorted.clear();
-        self.sorted.resize(n, Listed::default());
+        self.sorted.resize(n);
         let mut fill = self.cell_start.clone();
         for (i, &c) in self.cell_of.iter().enumerate() {
-            let free = p.group[i] == FREE;
-            self.sorted[fill[c]] = Listed { x: p.position[i], shift: [0.0; 3], r: p.radius[i], index: i as u32, free };
+            self.sorted.set(fill[c], p.position[i], p.radius[i], i as u32, p.group[i] == FREE);
             fill[c] += 1;
         }
         // Where every periodic axis has three cells or more and every particle lies in the
@@ -199,7 +196,8 @@ impl NeighbourSearch {
             at
         };
         let mut stencil: Vec<(usize, Vec3)> = Vec::with_capacity(27);
-        let mut near: Vec<Listed> = Vec::new();
+        let wide = crate::isa::wide();
+        let gap = (self.reach, self.skin);
         for cx in 0..cells[0] {
             for cy in 0..cells[1] {
                 for cz in 0..cells[2] {
@@ -225,51 +223,28 @@ impl NeighbourSearch {
                         stencil.sort_unstable_by_key(|e| e.0);
                         stencil.dedup_by_key(|e| e.0);
                     }
-                    near.clear();
-                    for &(nc, shift) in &stencil {
-                        near.extend(
-                            self.sorted[self.cell_start[nc]..self.cell_start[nc + 1]]
-                                .iter()
-                                .map(|&b| Listed { shift, ..b }),
-                        );
-                    }
-                    let own = self.cell_start[c + 1] - self.cell_start[c];
-                    let reach = (self.reach, self.skin);
-                    if shifted {
-                        scan::<true>(&near, own, &images, reach, out);
+                    scan::runs_of(&stencil, &self.cell_start, &mut self.runs);
+                    let own = self.cell_start[c]..self.cell_start[c + 1];
+                    if !shifted {
+                        scan::scan_images(&self.sorted, own, &self.runs, &images, gap, out);
+                    } else if wide {
+                        #[cfg(target_arch = "x86_64")]
+                        // SAFETY: `isa::wide` found AVX2 (and the rest of x86-64-v3).
+                        unsafe {
+                            scan::scan_shifted_wide(&self.sorted, own, &self.runs, gap, out)
+                        };
                     } else {
-                        scan::<false>(&near, own, &images, reach, out);
+                        scan::scan_shifted(&self.sorted, own, &self.runs, gap, out);
                     }
                 }
             }
         }
-        out.sort_unstable();
-    }
-}
-
-/// The pairs within the cut-off of each of the first `own` particles of `near` (a cell's, the
-/// cells after it following) with the particles after it, into `out` (keys `[i < j]`), for
-/// a gap `reach.0 + reach.1` (reach and skin) beyond touch; with `SHIFTED` the displacement
-/// is `(b − a) − b.shift` (why, in [`NeighbourSearch::build`]), else the minimum image.
-#[inline(always)]
-fn scan<const SHIFTED: bool>(
-    near: &[Listed],
-    own: usize,
-    images: &Images,
-    (reach, skin): (f64, f64),
-    out: &mut Vec<[u32; 2]>,
-) {
-    for at in 0..own.min(near.len()) {
-        let a = near[at];
-        for b in &near[at + 1..] {
-            // The displacement's square and the sum of the radii are the same bits from
-            // either end (b − a = −(a − b), exactly).
-            let d = if SHIFTED { vec3::sub(vec3::sub(b.x, a.x), b.shift) } else { images.displacement(a.x, b.x) };
-            let cut = a.r + b.r + reach + skin;
-            if (vec3::dot(d, d) < cut * cut) & (a.free | b.free) {
-                out.push([a.index.min(b.index), a.index.max(b.index)]);
-            }
-        }
+        // Sorted as one number each (`i·2³² + j`, the keys' order): about twice as fast.
+        self.keys.clear();
+        self.keys.extend(out.iter().map(|&[i, j]| (i as u64) << 32 | j as u64));
+        self.keys.sort_unstable();
+        out.clear();
+        out.extend(self.keys.iter().map(|&k| [(k >> 32) as u32, k as u32]));
     }
 }
 

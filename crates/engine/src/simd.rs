@@ -193,7 +193,7 @@ macro_rules! lane_types {
             }
             /// One bit a lane, lane 0 lowest.
             #[inline(always)]
-            fn bits(self) -> u32 {
+            pub fn bits(self) -> u32 {
                 let mut bits = 0;
                 for h in 0..$regs {
                     // SAFETY: see the module docs.
@@ -285,6 +285,18 @@ unsafe fn family_sum(f: *const f64) -> __m256d {
 }
 
 impl F4 {
+    /// The first `min(v.len(), 4)` numbers of `v` in the first lanes, zeros in the others (a
+    /// masked load: nothing beyond `v` is read).
+    #[inline(always)]
+    pub fn load_first(v: &[f64]) -> F4 {
+        let n = v.len().min(4) as i64;
+        // SAFETY: see the module docs; the mask lets the load read lanes 0..n of `v` only.
+        unsafe {
+            let mask = _mm256_cmpgt_epi64(_mm256_set1_epi64x(n), _mm256_set_epi64x(3, 2, 1, 0));
+            F4([_mm256_maskload_pd(v.as_ptr(), mask)])
+        }
+    }
+
     /// The 4 × 4 transpose: lane `l` of output `c` is lane `c` of input `l`.
     #[inline(always)]
     pub fn transpose4(r: [F4; 4]) -> [F4; 4] {

@@ -1,6 +1,6 @@
 //! A step between neighbour rebuilds allocates nothing once a run is under way, on one thread
 //! and on several (the "no allocation per step"): a counting allocator around the
-//! system allocator. (A rebuild, every ~2 000 steps of the reference case, makes a few.)
+//! system allocator. (A rebuild, every ~600 steps of the reference case, makes a few.)
 //!
 //! The runs compared share one team of threads, held by the test (`team::with_team`; a run
 //! takes the caller's team of its size): a team of its own would start its helper threads

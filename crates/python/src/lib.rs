@@ -366,6 +366,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(step_code, m)?)?;
     m.add_function(wrap_pyfunction!(processor_capacity, m)?)?;
     m.add_function(wrap_pyfunction!(processor_round_trip, m)?)?;
+    m.add("DEFAULT_SKIN", powderdamp_engine::DEFAULT_SKIN)?;
     m.add("ParameterError", m.py().get_type::<ParameterError>())?;
     m.add("SimulationError", m.py().get_type::<SimulationError>())?;
     Ok(())

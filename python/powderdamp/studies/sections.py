@@ -7,6 +7,7 @@ from typing import Literal
 
 from pydantic import model_validator
 
+from .._core import DEFAULT_SKIN
 from ..options import FieldProblem, Section, option
 from ..packing import SizeDistribution
 
@@ -71,7 +72,7 @@ def check_box(n_x: int, n_z: int, wall_radius: float, powder: PowderOptions) -> 
     (``2(2R + reach + skin)``, R the largest radius, engine) and four of the largest free
     particles (packing): refuse a shorter one naming ``cell.n_x`` or ``cell.n_z``."""
     r = max(wall_radius, powder.largest_radius()) if powder.solid_fraction > 0 else wall_radius
-    need = 2 * (2 * r + 0.1 * min(wall_radius, powder.mean_radius) + 1e-6)
+    need = 2 * (2 * r + DEFAULT_SKIN * min(wall_radius, powder.mean_radius) + 1e-6)
     if powder.solid_fraction > 0:
         need = max(need, 4 * powder.largest_radius() * 1.0001)
     n_min = math.floor(need / (2 * wall_radius)) + 1

@@ -31,6 +31,16 @@ mod rows;
 
 pub use reorder::REORDER_SPREAD;
 
+/// Default Verlet skin, as a fraction of the smallest radius (`SystemConfig::skin`). A pair
+/// is listed within `R_i + R_j + reach + skin`, and the list is rebuilt when a particle has
+/// moved half the skin: a thinner skin lists fewer pairs that every step tests and passes
+/// over, and rebuilds more often. On the reference shear cell (walls at 0.1 m/s), 0.03 takes
+/// about 4 % of the instructions off a step against 0.1 for three times the rebuilds (one
+/// every ~600 steps), and gives the same bits: a pair out of reach and out of contact keeps
+/// no state that its laws read again (docs/decisions.md, docs/performance.md, "Thirtieth
+/// stop"). Flows much faster than ~1 m/s rebuild so often that a larger skin pays.
+pub const DEFAULT_SKIN: f64 = 0.03;
+
 /// Everything but the particles.
 #[derive(serde::Serialize, serde::Deserialize, Debug, Clone, PartialEq)]
 pub struct SystemConfig {
@@ -42,7 +52,7 @@ pub struct SystemConfig {
     pub dt: f64,
     /// Gravitational acceleration on free particles, m/s² (default 0: none in the paper).
     pub gravity: Vec3,
-    /// Verlet skin, m (default 0.1 × the smallest radius).
+    /// Verlet skin, m (default [`DEFAULT_SKIN`] × the smallest radius).
     pub skin: Option<f64>,
     /// Motion law of each rigid group.
     pub groups: Vec<Motion>,
@@ -293,7 +303,7 @@ impl System {
         let materials = MaterialTable::new(&config.materials);
         let r_min = p.radius.iter().cloned().fold(f64::INFINITY, f64::min);
         let r_max = p.radius.iter().cloned().fold(0.0, f64::max);
-        let skin = config.skin.unwrap_or(0.1 * if r_min.is_finite() { r_min } else { 1.0 });
+        let skin = config.skin.unwrap_or(DEFAULT_SKIN * if r_min.is_finite() { r_min } else { 1.0 });
         require_positive("skin", skin)?;
         // Reach: the largest interaction gap of any pair of materials at the largest R*.
         let reach = materials
