@@ -99,8 +99,9 @@ fn within_shifted(p: &Columns, a: usize, b: usize, shift: Vec3, (reach, skin): (
 }
 
 /// The pairs within the cut-off of each particle `a` of `own` (the scanned cell's, where the
-/// first of `runs` starts) with the particles it meets ([`from`]), into `out`, for a gap `reach + skin` beyond touch, each pair's
-/// displacement `(b − a) − shift` with its run's shift.
+/// first of `runs` starts) with the particles it meets ([`from`]), into `out`, for a gap
+/// `reach + skin` beyond touch, each pair's displacement `(b − a) − shift` with its run's
+/// shift.
 pub(super) fn scan_shifted(p: &Columns, own: Range<usize>, runs: &[Run], gap: (f64, f64), out: &mut Vec<[u32; 2]>) {
     for a in own {
         for (k, run) in runs.iter().enumerate() {
