@@ -11,8 +11,10 @@ LAMMPS runs the issue's simpler model on the same packing: `pair_style granular`
 JKR (E, ν and the work of adhesion Γ = 0.32 J/m² of powderdamp's one-Γ material), a Mindlin
 tangential spring with a Coulomb cap (μ = 0.3), no damping, no Hamaker, no rolling or twisting
 resistance; the bottom wall's spheres fixed, the top wall's moved at 0.1 m/s along x (`fix
-move`), wall–wall pairs excluded, the free spheres by `fix nve/sphere`; dt = 2 ns, a 4 µm
-neighbour skin, one OpenMP thread a rank. LAMMPS is not a dependency of powderdamp:
+move`), wall–wall pairs excluded, the free spheres by `fix nve/sphere`; dt = 2 ns, the
+neighbour skin powderdamp takes by default (`_core.DEFAULT_SKIN` times the smallest radius:
+1.08 µm on the reference packing; a thinner skin speeds LAMMPS up as it does powderdamp), one
+OpenMP thread a rank. LAMMPS is not a dependency of powderdamp:
 give its `lmp` executable with `--lmp`, e.g. from `python3 -m venv /tmp/lammps &&
 /tmp/lammps/bin/pip install lammps mpich` (the wheel's `lmp`, which is what
 docs/performance.md's figures used):
@@ -42,11 +44,14 @@ from pathlib import Path
 
 import numpy as np
 
-from powderdamp import benchmark
+from powderdamp import _core, benchmark
 
 PACKING = benchmark.default_packing()
-SKIN = 4e-6
-"""LAMMPS neighbour skin, m (a tenth of the smallest free radius)."""
+def skin(packing: benchmark.PackingFile) -> float:
+    """LAMMPS's neighbour skin, m: powderdamp's default for the packing."""
+    return _core.DEFAULT_SKIN * float(np.min(packing.radii))
+
+
 LAMMPS_TYPES = {0: 1, 1: 2, -1: 3}
 """powderdamp group index (bottom wall, top wall, free) -> LAMMPS atom type."""
 
@@ -55,8 +60,8 @@ def lammps_data(packing: benchmark.PackingFile) -> str:
     """The packing as a LAMMPS data file (`atom_style sphere`: id type diameter density x y z)."""
     d = packing.domain
     density = benchmark.material_and_model("one-gamma")[0].density  # the benchmark's one material
-    ylo = float(np.min(packing.positions[:, 1] - packing.radii)) - SKIN
-    yhi = float(np.max(packing.positions[:, 1] + packing.radii)) + SKIN
+    ylo = float(np.min(packing.positions[:, 1] - packing.radii)) - skin(packing)
+    yhi = float(np.max(packing.positions[:, 1] + packing.radii)) + skin(packing)
     n = len(packing.radii)
     lines = ["reference shear cell (powderdamp bench/versus_lammps.py)", "", f"{n} atoms", "3 atom types", "",
              f"{d.lo[0]!r} {d.hi[0]!r} xlo xhi", f"{ylo!r} {yhi!r} ylo yhi", f"{d.lo[2]!r} {d.hi[2]!r} zlo zhi",
@@ -71,7 +76,7 @@ def lammps_data(packing: benchmark.PackingFile) -> str:
     return "\n".join(lines) + "\n"
 
 
-def lammps_input(data_file: str, steps: int) -> str:
+def lammps_input(data_file: str, steps: int, skin: float) -> str:
     """The LAMMPS input: the simpler model of the speed issue on the benchmark's material."""
     m, _ = benchmark.material_and_model("one-gamma")
     every = max(1, steps // 20)
@@ -85,7 +90,7 @@ group top type 2
 group free type 3
 pair_style granular
 pair_coeff * * jkr {m.young!r} 0.0 {m.poisson!r} {m.gamma_a!r} tangential mindlin NULL 0.0 {m.friction!r}
-neighbor {SKIN!r} bin
+neighbor {skin!r} bin
 neigh_modify delay 0 every 1 check yes exclude type 1 1 exclude type 2 2 exclude type 1 2
 timestep {benchmark.DT!r}
 fix free_motion free nve/sphere
@@ -116,7 +121,7 @@ def run_lammps(lmp: list[str], packing: benchmark.PackingFile, steps: int) -> tu
     with tempfile.TemporaryDirectory(prefix="powderdamp-lammps-") as tmp:
         data = Path(tmp) / "shear_cell.data"
         data.write_text(lammps_data(packing))
-        (Path(tmp) / "in.shear").write_text(lammps_input(str(data), steps))
+        (Path(tmp) / "in.shear").write_text(lammps_input(str(data), steps, skin(packing)))
         env = dict(os.environ, OMP_NUM_THREADS="1")
         try:
             r = subprocess.run([*lmp, "-in", "in.shear", "-log", "none"], cwd=tmp, env=env, capture_output=True, text=True)
