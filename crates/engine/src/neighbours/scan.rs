@@ -90,23 +90,35 @@ fn push(p: &Columns, a: usize, b: usize, out: &mut Vec<[u32; 2]>) {
     }
 }
 
-/// Whether particles `a` and `b` of `p` are within the cut-off, `b` seen through `shift`.
+/// Whether particles `a` and `b` of `p`, `d` apart, are within the cut-off.
 #[inline(always)]
-fn within_shifted(p: &Columns, a: usize, b: usize, shift: Vec3, (reach, skin): (f64, f64)) -> bool {
-    let d = vec3::sub(vec3::sub(p.position(b), p.position(a)), shift);
+fn within(p: &Columns, a: usize, b: usize, d: Vec3, (reach, skin): (f64, f64)) -> bool {
     let cut = p.r[a] + p.r[b] + reach + skin;
     vec3::dot(d, d) < cut * cut
 }
 
+/// The displacement from `a` to `b` seen through `shift`: `(b − a) − shift`.
+#[inline(always)]
+fn shifted(a: Vec3, b: Vec3, shift: Vec3) -> Vec3 {
+    vec3::sub(vec3::sub(b, a), shift)
+}
+
 /// The pairs within the cut-off of each particle `a` of `own` (the scanned cell's, where the
 /// first of `runs` starts) with the particles it meets ([`from`]), into `out`, for a gap
-/// `reach + skin` beyond touch, each pair's displacement `(b − a) − shift` with its run's
-/// shift.
-pub(super) fn scan_shifted(p: &Columns, own: Range<usize>, runs: &[Run], gap: (f64, f64), out: &mut Vec<[u32; 2]>) {
+/// `reach + skin` beyond touch, each pair's displacement `displacement(a, b, shift)` with its
+/// run's shift.
+#[inline(always)]
+fn scan_with(
+    p: &Columns,
+    (own, runs): (Range<usize>, &[Run]),
+    gap: (f64, f64),
+    displacement: impl Fn(Vec3, Vec3, Vec3) -> Vec3,
+    out: &mut Vec<[u32; 2]>,
+) {
     for a in own {
         for (k, run) in runs.iter().enumerate() {
             for b in from(runs, k, a)..run.end {
-                if within_shifted(p, a, b, run.shift, gap) {
+                if within(p, a, b, displacement(p.position(a), p.position(b), run.shift), gap) {
                     push(p, a, b, out);
                 }
             }
@@ -114,28 +126,23 @@ pub(super) fn scan_shifted(p: &Columns, own: Range<usize>, runs: &[Run], gap: (f
     }
 }
 
-/// [`scan_shifted`] with the minimum image's displacement instead of the shifts.
+/// [`scan_with`] with each pair's displacement `(b − a) − shift`.
+pub(super) fn scan_shifted(p: &Columns, own: Range<usize>, runs: &[Run], gap: (f64, f64), out: &mut Vec<[u32; 2]>) {
+    scan_with(p, (own, runs), gap, shifted, out)
+}
+
+/// [`scan_with`] with each pair's minimum-image displacement (the shifts not used). The
+/// displacement's square and the sum of the radii are the same bits from either end
+/// (b − a = −(a − b), exactly).
 pub(super) fn scan_images(
     p: &Columns,
     own: Range<usize>,
     runs: &[Run],
     images: &Images,
-    (reach, skin): (f64, f64),
+    gap: (f64, f64),
     out: &mut Vec<[u32; 2]>,
 ) {
-    for a in own {
-        for k in 0..runs.len() {
-            for b in from(runs, k, a)..runs[k].end {
-                // The displacement's square and the sum of the radii are the same bits from
-                // either end (b − a = −(a − b), exactly).
-                let d = images.displacement(p.position(a), p.position(b));
-                let cut = p.r[a] + p.r[b] + reach + skin;
-                if vec3::dot(d, d) < cut * cut {
-                    push(p, a, b, out);
-                }
-            }
-        }
-    }
+    scan_with(p, (own, runs), gap, |a, b, _| images.displacement(a, b), out)
 }
 
 /// [`scan_shifted`] four pairs at a time in AVX2 lanes (the same pairs, in the same order).
@@ -170,8 +177,8 @@ pub(super) unsafe fn scan_shifted_wide(
                     (F4::load_first(lanes.0[2]) - ax[2]) - s[2],
                 ];
                 let cut = ((ar + F4::load_first(lanes.1)) + reach) + skin;
-                let within = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).lt(cut * cut).bits();
-                let mut bits = within & ((1 << (run.end - b).min(4)) - 1);
+                let inside = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).lt(cut * cut).bits();
+                let mut bits = inside & ((1 << (run.end - b).min(4)) - 1);
                 while bits != 0 {
                     push(p, a, b + bits.trailing_zeros() as usize, out);
                     bits &= bits - 1;
