@@ -24,6 +24,8 @@ use crate::timing::BlockClock;
 use crate::vec3::{self, Vec3};
 use std::mem::MaybeUninit;
 
+pub mod scatter_lanes;
+
 /// Family index of the per-particle force arrays: the normal force (JKR contact and Hamaker
 /// attraction: a pair has one or the other), the tangential force and viscous damping, which
 /// the energy ledger books apart.
@@ -811,6 +813,41 @@ pub trait ForceSink {
     fn add_torque(&mut self, k: usize, v: Vec3);
 }
 
+/// What [`scatter_block`] adds the pairs' terms to: the particles `0..count()` of a run.
+/// Every [`ForceSink`] is one ([`add_terms`]); [`scatter_lanes::LaneForces`] sums in registers.
+pub trait PairSink {
+    /// Particles of the run.
+    fn count(&self) -> usize;
+    /// Every force and torque of the run zero.
+    fn clear(&mut self);
+    /// An active pair's terms to both its particles, `i` and `j` of the run.
+    fn pair_both(&mut self, r: &PairResult, i: usize, j: usize);
+    /// An active pair's terms to its first particle (`second` false) or its second, `k` of
+    /// the run.
+    fn pair_one(&mut self, r: &PairResult, second: bool, k: usize);
+    /// After the last pair: the sums where they belong.
+    fn done(&mut self) {}
+}
+
+impl<S: ForceSink> PairSink for S {
+    #[inline(always)]
+    fn count(&self) -> usize {
+        ForceSink::count(self)
+    }
+    #[inline(always)]
+    fn clear(&mut self) {
+        ForceSink::clear(self)
+    }
+    #[inline(always)]
+    fn pair_both(&mut self, r: &PairResult, i: usize, j: usize) {
+        add_terms_both(r, self, i, j)
+    }
+    #[inline(always)]
+    fn pair_one(&mut self, r: &PairResult, second: bool, k: usize) {
+        add_terms(r, second, self, k)
+    }
+}
+
 /// A run's forces and torques in the engine's arrays (the torques at the forces' length).
 pub struct ArrayForces<'a>(pub &'a mut [[Vec3; MECHANISMS]], pub &'a mut [Vec3]);
 
@@ -902,7 +939,7 @@ pub fn scatter(table: &PairTable, out: &mut Forces) {
 /// blocks' pairs that reach this block, listed ([`crate::reaching`]); without it they are
 /// found here.
 #[inline(always)]
-pub fn scatter_block<S: ForceSink>(
+pub fn scatter_block<S: PairSink>(
     table: &PairTable,
     results: &[PairResult],
     first: usize,
@@ -921,14 +958,14 @@ pub fn scatter_block<S: ForceSink>(
         for &k in list {
             let (j, r) = (keys[k as usize][1] as usize, &results[k as usize]);
             if r.active {
-                add_terms(r, true, to, j - first);
+                to.pair_one(r, true, j - first);
             }
         }
     } else if own.start <= 8 * to.count() {
         for (key, r) in keys[..own.start].iter().zip(&results[..own.start]) {
             let j = key[1] as usize;
             if j >= first && j < end && r.active {
-                add_terms(r, true, to, j - first);
+                to.pair_one(r, true, j - first);
             }
         }
     } else {
@@ -939,7 +976,7 @@ pub fn scatter_block<S: ForceSink>(
                     break;
                 }
                 if results[k].active {
-                    add_terms(&results[k], true, to, j - first);
+                    to.pair_one(&results[k], true, j - first);
                 }
             }
         }
@@ -950,11 +987,12 @@ pub fn scatter_block<S: ForceSink>(
         }
         let (i, j) = (key[0] as usize - first, key[1] as usize);
         if j < end {
-            add_terms_both(r, to, i, j - first);
+            to.pair_both(r, i, j - first);
         } else {
-            add_terms(r, false, to, i);
+            to.pair_one(r, false, i);
         }
     }
+    to.done();
 }
 
 /// [`add_terms`] to both particles of a pair, `i` and `j` of `to`, each product made once

@@ -39,6 +39,34 @@ fn results_are_bit_identical_for_any_number_of_threads() {
     }
 }
 
+/// The scatter in registers (`forces::scatter_lanes`), which a run takes where the pairs are
+/// dense, gives the bits of the scalar scatter, on one thread and on several.
+#[test]
+fn the_scatter_in_registers_changes_no_bit() {
+    let run = |threads: usize, lanes: Option<bool>| {
+        // Pressed together: each particle touches its lattice neighbours (3 contacts each).
+        let mut s = common::lattice(11, -2e-9, 0.5, 1e3);
+        s.threads = Some(threads);
+        s.choose_scatter(lanes);
+        let mut rec = powderdamp_engine::Record::default();
+        s.run(120, 40, &[], &mut rec).unwrap();
+        s
+    };
+    let plain = run(1, Some(false));
+    let (contacts, n) = (plain.forces.totals.n_contacts, plain.particles.len());
+    assert!(contacts >= n, "a dense packing, where the run chooses the registers: {contacts} contacts, {n} particles");
+    for (threads, lanes) in [(1, None), (1, Some(true)), (2, None), (3, None), (2, Some(false))] {
+        let other = run(threads, lanes);
+        let what = format!("{threads} threads, {lanes:?}");
+        assert_eq!(plain.particles.position, other.particles.position, "{what}");
+        assert_eq!(plain.particles.velocity, other.particles.velocity, "{what}");
+        assert_eq!(plain.particles.omega, other.particles.omega, "{what}");
+        assert_eq!(plain.forces.force, other.forces.force, "{what}");
+        assert_eq!(plain.forces.torque, other.forces.torque, "{what}");
+        assert_eq!(plain.ledger, other.ledger, "{what}");
+    }
+}
+
 /// Each thread's share of a phase follows the times of its blocks (`load_share`); wherever
 /// the blocks' ends fall, the bits are those of one thread.
 #[test]

@@ -2,7 +2,8 @@
 //! hand-over to the threads.
 //!
 //! [`finish_block`] is one block's end of a step, on the particles' [`Block`]s: the forces
-//! from the pairs ([`forces::scatter_block`] into [`BlockForces`]), the group members' terms
+//! from the pairs ([`forces::scatter_block`] into [`BlockForces`], or summed in registers
+//! where the pairs are dense, [`forces::scatter_lanes`]), the group members' terms
 //! of the recording bin chunk by chunk, then every particle's second half kick and ledger sums
 //! and (drifting ahead) the next step's first half ([`blocks::end_of_step`]).
 //! [`System::pairs_and_finish`] runs the pair loop's blocks and these blocks in one
@@ -15,6 +16,7 @@ use super::System;
 use crate::blocks::{self, Block, Drifted, EndOfStep, LaterBlocks};
 use crate::chunks::{self, Handed, Later, LaterChunks, PerChunk, PhaseBlocks, Strided, PAIR_CHUNK, PARTICLE_CHUNK};
 use crate::domain::Domain;
+use crate::forces::scatter_lanes::Terms;
 use crate::forces::{self, BlockForces, ForceInputs, Forces, PairPass, PairResult, PairSums, MECHANISMS};
 use crate::integrator::{DriftSetup, GroupStep};
 use crate::isa;
@@ -48,13 +50,35 @@ pub(super) struct FinishReads<'a> {
     /// Whether that slot is all zero already (cleared at the end of the step before,
     /// [`blocks::end_of_step`]), so that the scatter does not clear it.
     pub clear: bool,
+    /// Whether the scatter sums in registers ([`forces::scatter_lanes`], where compiled with
+    /// AVX2; the same bits either way): [`lanes_scatter_pays`].
+    pub lanes_scatter: bool,
 }
 
-/// One block of particles at the end of a step: their [`Block`]s (with their count), their
-/// [`Drifted`] arrays (squared displacements, positions, spins, step velocities), the chunks'
-/// ledger sums, their group sums and their rebuild flags.
-pub(super) type FinishPart<'a> =
-    ((&'a mut [Block], usize), Drifted<'a>, PerChunk<'a, StepSums>, Strided<'a, [Vec3; 2]>, PerChunk<'a, bool>);
+/// Whether the scatter in registers ([`forces::scatter_lanes`]) is the faster for `contacts`
+/// contacts (the last step's) on `particles` particles. It saves about a third of the
+/// scalar scatter's instructions a pair but costs a pass of 4 × 4 transposes over every
+/// particle, so it pays only where a particle has many pairs: at one contact a particle and
+/// more (docs/performance.md, "Thirty-first stop": 4.6 % faster in the grown network of 1.8
+/// contacts a particle, 3 % slower on the reference window's 0.6).
+pub(super) fn lanes_scatter_pays(contacts: usize, particles: usize) -> bool {
+    contacts >= particles
+}
+
+/// One block of particles at the end of a step: their [`Block`]s (with their count) and the
+/// scatter's sums by block ([`BlockTerms`]), their [`Drifted`] arrays (squared
+/// displacements, positions, spins, step velocities), the chunks' ledger sums, their group
+/// sums and their rebuild flags.
+pub(super) type FinishPart<'a> = (
+    ((&'a mut [Block], usize), PerChunk<'a, BlockTerms>),
+    Drifted<'a>,
+    PerChunk<'a, StepSums>,
+    Strided<'a, [Vec3; 2]>,
+    PerChunk<'a, bool>,
+);
+
+/// The scatter's sums of a block of particles ([`forces::scatter_lanes`]).
+pub(super) type BlockTerms = [Terms; blocks::BLOCK];
 
 /// The end of a step of the particles from `first` (see the module docs).
 pub(super) fn finish_block(r: &FinishReads, first: usize, part: FinishPart) {
@@ -63,31 +87,44 @@ pub(super) fn finish_block(r: &FinishReads, first: usize, part: FinishPart) {
         // SAFETY: the processor has the features it is compiled with (`isa::wide`).
         return unsafe { finish_block_wide(r, first, part) };
     }
-    finish_block_in(r, first, part)
+    finish_block_in::<false>(r, first, part)
 }
 
 /// [`finish_block`] compiled with the AVX2 generation's instructions ([`isa`]).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma,bmi1,bmi2,lzcnt")]
 fn finish_block_wide(r: &FinishReads, first: usize, part: FinishPart) {
-    finish_block_in(r, first, part)
+    finish_block_in::<true>(r, first, part)
 }
 
 #[inline(always)]
-fn finish_block_in(r: &FinishReads, first: usize, part: FinishPart) {
-    let ((own, count), drifted, sums, gsums, moved) = part;
+fn finish_block_in<const WIDE: bool>(r: &FinishReads, first: usize, part: FinishPart) {
+    let (((own, count), terms), drifted, sums, gsums, moved) = part;
     // This block's group sums from zero (each block resets its own, on its own thread; the
     // ledger sums and the rebuild flags are set for every chunk by `end_of_step`).
     gsums.0.fill([vec3::ZERO; 2]);
     let reaching = r.reaching.of_block(first, first + count);
     let now = r.now;
-    forces::scatter_block(
-        r.table,
-        r.results,
-        first,
-        &mut BlockForces { blocks: own, count, now, clear: r.clear },
-        reaching,
-    );
+    let terms = terms.0.as_flattened_mut();
+    if WIDE && r.lanes_scatter {
+        // The sums in registers' layout, then into the blocks (the same bits).
+        #[cfg(target_arch = "x86_64")]
+        forces::scatter_block(
+            r.table,
+            r.results,
+            first,
+            &mut forces::scatter_lanes::LaneForces { terms, blocks: own, count, now },
+            reaching,
+        );
+    } else {
+        forces::scatter_block(
+            r.table,
+            r.results,
+            first,
+            &mut BlockForces { blocks: own, count, now, clear: r.clear },
+            reaching,
+        );
+    }
     let n_groups = r.n_groups;
     let group = &r.group[first..first + count];
     let images = r.domain.images();
@@ -162,6 +199,13 @@ unsafe fn later<'a, T>(v: &mut Vec<T>) -> Later<'a, T> {
 }
 
 impl System {
+    /// Whether a run's scatter sums in registers: `Some` to choose (tests), `None` where it
+    /// pays ([`lanes_scatter_pays`], the default). Either gives the same bits.
+    #[doc(hidden)]
+    pub fn choose_scatter(&mut self, lanes: Option<bool>) {
+        self.scatter_choice = lanes;
+    }
+
     /// Evaluate the pairs (as [`System::evaluate_pairs`] with the step `dt`) and end the step,
     /// the two in one hand-over to the threads (module docs; on one thread, one after the
     /// other). The time up to where the main thread leaves its pairs is booked to the pair
@@ -175,6 +219,7 @@ impl System {
     ) {
         let n = self.particles.len();
         let mut sums = self.start_finish(dt, drift_ahead);
+        let lanes_scatter = self.scatter_choice.unwrap_or_else(|| lanes_scatter_pays(self.forces.totals.n_contacts, n));
         let n_groups = self.groups.len();
         let mut group_sums = std::mem::take(&mut self.group_sums);
         // What the pairs read and the particles then write, deferred to the second phase.
@@ -226,8 +271,9 @@ impl System {
             )
         });
         let moved: &mut [bool] = if drift_ahead { &mut self.rebuild_flags } else { &mut [] };
+        self.scatter_terms.resize(n.div_ceil(blocks::BLOCK), Default::default());
         let particle_data = (
-            deferred.0,
+            (deferred.0, PerChunk(&mut self.scatter_terms[..], blocks::BLOCK)),
             deferred.1,
             PerChunk(&mut sums[..], PARTICLE_CHUNK),
             Strided(&mut group_sums[..], PARTICLE_CHUNK, n_groups),
@@ -248,6 +294,7 @@ impl System {
             dt,
             now: self.slot,
             clear: self.clear_slot == Some(self.slot),
+            lanes_scatter,
         };
         let clocks = self.clocks.as_ref();
         let (pair_data, pair_sums) = pass.data_handed(results.parts());
@@ -290,13 +337,13 @@ impl System {
                 working: Ledger::working_from(prev_any, now, observed),
                 ..base
             };
-            let (LaterBlocks(own, count), (d2, x, w, sv), su, gs, mv) = part;
+            let ((LaterBlocks(own, count), terms), (d2, x, w, sv), su, gs, mv) = part;
             // SAFETY: the second phase: the pair loop, the only other user of these items, is
             // done on every thread.
             let (own, drifted) = unsafe {
                 (own.take(), Drifted { moved2: d2.take(), x: x.take(), w: w.take(), step_velocity: sv.take() })
             };
-            finish_block(&r, first, ((own, count), drifted, su, gs, mv));
+            finish_block(&r, first, (((own, count), terms), drifted, su, gs, mv));
             if first == 0 {
                 let mut costs = costs.lock().unwrap_or_else(|e| e.into_inner());
                 // SAFETY: the second phase: every block's chunk totals are written.
@@ -326,7 +373,7 @@ impl System {
 /// A block's part of the end of a step, with its blocks and [`Drifted`] arrays deferred (the
 /// pairs read the arrays).
 type DeferredPart<'a> = (
-    LaterBlocks<'a>,
+    (LaterBlocks<'a>, PerChunk<'a, BlockTerms>),
     (Later<'a, f64>, Later<'a, Vec3>, Later<'a, Vec3>, Later<'a, Vec3>),
     PerChunk<'a, StepSums>,
     Strided<'a, [Vec3; 2]>,

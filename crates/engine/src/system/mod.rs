@@ -178,6 +178,12 @@ pub struct System {
     /// `loading`).
     #[serde(skip)]
     blocks: Vec<crate::blocks::Block>,
+    /// The scatter's sums, by block of particles, and whether it sums in registers (`None`:
+    /// where it pays, module `finish`).
+    #[serde(skip)]
+    scatter_terms: Vec<finish::BlockTerms>,
+    #[serde(skip)]
+    scatter_choice: Option<bool>,
     #[serde(skip)]
     slot: usize,
     /// The slot of the blocks' forces known to be all zero ([`crate::blocks::end_of_step`]
@@ -365,6 +371,8 @@ impl System {
             reaching: crate::reaching::Reaching::default(),
             pair_work: forces::PairScratch::default(),
             blocks: Vec::new(),
+            scatter_terms: Vec::new(),
+            scatter_choice: None,
             slot: 0,
             clear_slot: None,
             bin: Bin::new(config.groups.len()),
