@@ -128,6 +128,9 @@ pub struct ForceInputs<'a> {
     pub domain: &'a Domain,
     pub model: &'a ContactModel,
     pub constants: &'a [PairConstants],
+    /// Per pair: whether its constants take the lanes ([`lanes::constants_take_lanes`] of
+    /// `constants`, at their length).
+    pub lanes_ok: &'a [bool],
     /// Largest gap at which a pair interacts, m.
     pub reach: f64,
     pub dt: f64,
@@ -426,7 +429,7 @@ impl LaneQueue {
 fn evaluate_block(
     x: &ForceInputs,
     keys: &[[u32; 2]],
-    constants: &[PairConstants],
+    (constants, lanes_ok): (&[PairConstants], &[bool]),
     bound: &[f64],
     idle: &mut [bool],
     states: &mut [contact::PairState],
@@ -445,6 +448,7 @@ fn evaluate_block(
     let n = states.len();
     let (keys, constants, idle, results, work) =
         (&keys[..n], &constants[..n], &mut idle[..n], &mut results[..n], &mut work[..n]);
+    let lanes_ok = &lanes_ok[..n];
     let bound = if skips { &bound[..n] } else { bound };
     let by = ByParticle::new(x);
     for k in 0..n {
@@ -459,7 +463,7 @@ fn evaluate_block(
         // The geometry in each of the two ways apart, so that the lanes' way keeps it in
         // registers until it is written into its queue (one copy of it on the stack for both
         // ways cost 9 instructions a pair).
-        if use_lanes && lanes::pair_takes_lanes(&constants[k], &states[k]) {
+        if use_lanes && lanes_ok[k] && states[k].normal.in_contact {
             // In contact, so within reach: `geometry` is `Some`.
             let within = geometry(x, &by, &images, keys[k], &states[k], &mut results[k], &mut work[k]);
             idle[k] = within.is_none();
@@ -787,8 +791,8 @@ impl PairReads<'_> {
     ) -> [bool; MECHANISMS] {
         let block = first..first + states.len();
         let bound = if self.bound.is_empty() { &[][..] } else { &self.bound[block.clone()] };
-        let (keys, constants) = (&self.keys[block.clone()], &x.constants[block]);
-        evaluate_block(x, keys, constants, bound, idle, states, results, sums.0, work);
+        let (keys, constants, lanes_ok) = (&self.keys[block.clone()], &x.constants[block.clone()], &x.lanes_ok[block]);
+        evaluate_block(x, keys, (constants, lanes_ok), bound, idle, states, results, sums.0, work);
         let mut any = [false; MECHANISMS];
         for s in sums.0.iter() {
             for k in 0..MECHANISMS {

@@ -200,10 +200,18 @@ pub fn model_takes_lanes(m: &ContactModel) -> bool {
         && crate::isa::wide()
 }
 
-/// Whether a pair can go to the lanes: in contact, adhesive on both branches, with friction.
+/// Whether a pair can go to the lanes: in contact, and its constants take them
+/// ([`constants_take_lanes`]).
 #[inline]
 pub fn pair_takes_lanes(c: &PairConstants, s: &PairState) -> bool {
-    s.normal.in_contact && c.curve_a.w > 0.0 && c.curve_r.w > 0.0 && c.friction > 0.0
+    s.normal.in_contact && constants_take_lanes(c)
+}
+
+/// Whether a pair's constants take the lanes: adhesive on both branches, with friction. The
+/// pair loop reads it made once a table (`ForceInputs::lanes_ok`).
+#[inline]
+pub fn constants_take_lanes(c: &PairConstants) -> bool {
+    c.curve_a.w > 0.0 && c.curve_r.w > 0.0 && c.friction > 0.0
 }
 
 /// Whether a pair that goes to the lanes ([`pair_takes_lanes`]) at approach `alpha` reverses

@@ -218,6 +218,7 @@ impl System {
         lap: &mut Lap,
     ) {
         let n = self.particles.len();
+        self.lanes_known();
         let mut sums = self.start_finish(dt, drift_ahead);
         let lanes_scatter = self.scatter_choice.unwrap_or_else(|| lanes_scatter_pays(self.forces.totals.n_contacts, n));
         let n_groups = self.groups.len();
@@ -243,6 +244,7 @@ impl System {
             domain: &self.config.domain,
             model: &self.config.model,
             constants: &self.constants,
+            lanes_ok: &self.lanes_ok,
             reach: self.reach,
             dt,
             observed,

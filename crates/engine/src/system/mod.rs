@@ -130,6 +130,10 @@ pub struct System {
     /// scratch ([`System::carry_constants`]).
     #[serde(skip)]
     carried: (Vec<u32>, Vec<PairConstants>),
+    /// Per pair: whether its constants take the contact lanes, made with the constants
+    /// ([`System::note_lanes`]; after a restore, at the first step).
+    #[serde(skip)]
+    lanes_ok: Vec<bool>,
     #[serde(skip)]
     step_sums: Vec<crate::ledger::StepSums>,
     /// Reference position of each group member (storage order; unused for free particles), m.
@@ -337,6 +341,7 @@ impl System {
             groups,
             pairs: PairTable::default(),
             constants: Vec::new(),
+            lanes_ok: Vec::new(),
             search,
             prev_forces: forces.clone(),
             forces,
@@ -479,6 +484,22 @@ impl System {
         c.clear();
         c.extend(self.pairs.keys.iter().map(|&key| self.constants_for(key, NEW_PAIR, &[])));
         self.constants = c;
+        self.note_lanes();
+    }
+
+    /// Each pair's [`crate::contact::lanes::constants_take_lanes`], for the constants as they
+    /// are (made again wherever the constants are).
+    fn note_lanes(&mut self) {
+        self.lanes_ok.clear();
+        self.lanes_ok.extend(self.constants.iter().map(crate::contact::lanes::constants_take_lanes));
+    }
+
+    /// The pairs' [`System::note_lanes`] made where they are not at the constants' length
+    /// (after a restore), before the pair loop reads them.
+    fn lanes_known(&mut self) {
+        if self.lanes_ok.len() != self.constants.len() {
+            self.note_lanes();
+        }
     }
 
     /// [`System::remake_constants`] after a rekey, each surviving pair keeping its constants:
@@ -490,17 +511,20 @@ impl System {
         c.clear();
         c.extend(self.pairs.keys.iter().zip(&from).map(|(&key, &k)| self.constants_for(key, k, &self.constants)));
         self.carried = (from, std::mem::replace(&mut self.constants, c));
+        self.note_lanes();
     }
 
     /// Evaluate every pair at the current positions, with `slip_dt` the step that led here (0
     /// at the start), on this step's blocks of pairs.
     fn evaluate_pairs(&mut self, slip_dt: f64) {
+        self.lanes_known();
         let inputs = ForceInputs {
             particles: &self.particles,
             step_velocity: &self.step_velocity,
             domain: &self.config.domain,
             model: &self.config.model,
             constants: &self.constants,
+            lanes_ok: &self.lanes_ok,
             reach: self.reach,
             dt: slip_dt,
             moved2: &self.moved2,
@@ -818,5 +842,73 @@ impl System {
             }
         }
         self.check_finite()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::contact::lanes::constants_take_lanes;
+
+    /// 6³ spheres 20 nm apart on a periodic lattice, moving and spinning, of two materials
+    /// in turn, the second without friction (its pairs take the scalar laws, not the lanes),
+    /// with a skin of 40 nm so that the list is rebuilt every few tens of steps.
+    fn two_materials() -> System {
+        let (n, r) = (6, 40e-6);
+        let spacing = 2.0 * r + 20e-9;
+        let mut input = ParticleInput::default();
+        let mut s: u64 = 5;
+        let mut next = || {
+            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for i in 0..n * n * n {
+            let (a, b, c) = (i / (n * n), (i / n) % n, i % n);
+            input.position.push([a as f64 * spacing, b as f64 * spacing, c as f64 * spacing]);
+            input.velocity.push([0.6 * next(), 0.6 * next(), 0.6 * next()]);
+            input.omega.push([2e3 * next(), 2e3 * next(), 2e3 * next()]);
+            input.radius.push(r * (1.0 + 0.01 * next()));
+            input.material.push(i % 2);
+            input.group.push(None);
+        }
+        let l = n as f64 * spacing;
+        let config = SystemConfig {
+            materials: vec![Material::default(), Material { friction: 0.0, ..Material::default() }],
+            domain: Domain { lo: [0.0; 3], hi: [l; 3], periodic: [true; 3] },
+            skin: Some(40e-9),
+            ..Default::default()
+        };
+        System::new(config, input).unwrap()
+    }
+
+    /// The pair loop's flags follow the constants: one a pair, each its constants'
+    /// `constants_take_lanes`, some set and some not.
+    fn check_flags(s: &System, when: &str) {
+        assert_eq!(s.lanes_ok.len(), s.constants.len(), "{when}: a flag a pair");
+        for (k, (&ok, c)) in s.lanes_ok.iter().zip(&s.constants).enumerate() {
+            assert_eq!(ok, constants_take_lanes(c), "{when}: pair {k}");
+        }
+        assert!(s.lanes_ok.contains(&true) && s.lanes_ok.contains(&false), "{when}: both kinds of pair");
+    }
+
+    #[test]
+    fn each_pair_knows_whether_its_constants_take_the_lanes() {
+        let mut s = two_materials();
+        check_flags(&s, "built");
+        let mut rec = crate::observe::Record::default();
+        let mut rebuilt = 0;
+        for step in 0..300 {
+            let (builds, pairs) = (s.search.builds, s.pairs.len());
+            s.run(1, 1, &[], &mut rec).unwrap();
+            if s.search.builds > builds {
+                check_flags(&s, &format!("rebuilt at step {step}"));
+                rebuilt += usize::from(s.pairs.len() == pairs);
+            }
+        }
+        assert!(rebuilt > 1, "the list must be rebuilt with as many pairs as before: {rebuilt} times");
+        let mut restored = System::from_bytes(&s.to_bytes()).unwrap();
+        assert!(restored.lanes_ok.is_empty(), "a checkpoint holds no flags");
+        restored.run(1, 1, &[], &mut rec).unwrap();
+        check_flags(&restored, "restored");
     }
 }
