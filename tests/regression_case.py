@@ -12,6 +12,8 @@ import json
 import numpy as np
 
 from powderdamp import benchmark
+from powderdamp.config import ContactModel, Material
+from powderdamp.system import System
 
 STEPS = 2000
 RECORD_EVERY = 100
@@ -35,6 +37,44 @@ def observables(model: str, threads: int = 1) -> dict:
     out["n_contacts"] = [int(c) for c in rec["n_contacts"]]
     out["group_force_top"] = [float(v).hex() for v in rec["group_force"][-1, 1]]
     for name in ("group_force", "virial", "energy_residual", "dissipated_friction", "dissipated_hysteresis"):
+        out[f"series_{name}"] = digest(rec[name])
+    out["positions"] = digest(s.positions())
+    out["velocities"] = digest(s.velocities())
+    out["omegas"] = digest(s.omegas())
+    return out
+
+
+# Four materials in turn over the reference packing: the one-Γ material, and three that give
+# pairs the contact lanes decline (`contact::lanes::constants_take_lanes`; a pair's Γ and μ are
+# the geometric means of its particles'): without friction, without adhesion, adhesive only
+# while receding.
+MIXED = (
+    Material(gamma_a=0.32, gamma_r=0.32, friction=0.3),
+    Material(gamma_a=0.32, gamma_r=0.32, friction=0.0),
+    Material(gamma_a=0.0, gamma_r=0.0, friction=0.3),
+    Material(gamma_a=0.0, gamma_r=0.32, friction=0.3),
+)
+
+
+def mixed_observables(steps: int = STEPS) -> dict:
+    """Digests of the final state of the reference run with the materials of ``MIXED`` in turn
+    (the default contact model), and the contacts at its end by their constants: ``declined``
+    (friction or Γa zero) and ``taken``."""
+    p = benchmark.read_packing(benchmark.default_packing())
+    n = len(p.radii)
+    # Scrambled, since neighbours in the packing's order are a few indices apart.
+    kinds = (np.arange(n) * 40503) % 65536 // (65536 // len(MIXED))
+    s = System(
+        p.positions, p.radii, velocities=p.velocities, omegas=p.omegas, group_index=p.group_index,
+        groups=[benchmark.fixed(), benchmark.constant_velocity([benchmark.WALL_SPEED, 0.0, 0.0])],
+        domain=p.domain, materials=list(MIXED), material_index=kinds,
+        model=ContactModel(), dt=benchmark.DT,
+    )
+    rec = s.run(steps, RECORD_EVERY)
+    c = s.contacts()
+    full = (kinds[c["i"]] == 0) & (kinds[c["j"]] == 0)
+    out = {"taken": int(full.sum()), "declined": int((~full).sum())}
+    for name in ("energy_residual", "dissipated_friction", "dissipated_hysteresis", "virial"):
         out[f"series_{name}"] = digest(rec[name])
     out["positions"] = digest(s.positions())
     out["velocities"] = digest(s.velocities())
