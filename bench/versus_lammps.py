@@ -47,7 +47,9 @@ import numpy as np
 from powderdamp import _core, benchmark
 
 PACKING = benchmark.default_packing()
-def skin(packing: benchmark.PackingFile) -> float:
+
+
+def lammps_skin(packing: benchmark.PackingFile) -> float:
     """LAMMPS's neighbour skin, m: powderdamp's default for the packing."""
     return _core.DEFAULT_SKIN * float(np.min(packing.radii))
 
@@ -60,8 +62,9 @@ def lammps_data(packing: benchmark.PackingFile) -> str:
     """The packing as a LAMMPS data file (`atom_style sphere`: id type diameter density x y z)."""
     d = packing.domain
     density = benchmark.material_and_model("one-gamma")[0].density  # the benchmark's one material
-    ylo = float(np.min(packing.positions[:, 1] - packing.radii)) - skin(packing)
-    yhi = float(np.max(packing.positions[:, 1] + packing.radii)) + skin(packing)
+    skin = lammps_skin(packing)
+    ylo = float(np.min(packing.positions[:, 1] - packing.radii)) - skin
+    yhi = float(np.max(packing.positions[:, 1] + packing.radii)) + skin
     n = len(packing.radii)
     lines = ["reference shear cell (powderdamp bench/versus_lammps.py)", "", f"{n} atoms", "3 atom types", "",
              f"{d.lo[0]!r} {d.hi[0]!r} xlo xhi", f"{ylo!r} {yhi!r} ylo yhi", f"{d.lo[2]!r} {d.hi[2]!r} zlo zhi",
@@ -121,7 +124,7 @@ def run_lammps(lmp: list[str], packing: benchmark.PackingFile, steps: int) -> tu
     with tempfile.TemporaryDirectory(prefix="powderdamp-lammps-") as tmp:
         data = Path(tmp) / "shear_cell.data"
         data.write_text(lammps_data(packing))
-        (Path(tmp) / "in.shear").write_text(lammps_input(str(data), steps, skin(packing)))
+        (Path(tmp) / "in.shear").write_text(lammps_input(str(data), steps, lammps_skin(packing)))
         env = dict(os.environ, OMP_NUM_THREADS="1")
         try:
             r = subprocess.run([*lmp, "-in", "in.shear", "-log", "none"], cwd=tmp, env=env, capture_output=True, text=True)

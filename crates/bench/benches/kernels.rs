@@ -122,6 +122,8 @@ fn pairs_in_lanes(cr: &mut Criterion) {
 
 fn neighbour_rebuild(cr: &mut Criterion) {
     let (p, domain) = reference_cloud();
+    // The skin of earlier stops (0.1 R_min), not today's default: the figures compare across
+    // stops (docs/performance.md, thirtieth stop).
     let mut search = NeighbourSearch::new(100e-9, 3.6e-6);
     let mut out = Vec::new();
     cr.bench_function("neighbour rebuild (832 particles)", |b| {
@@ -153,6 +155,8 @@ fn neighbour_rebuild_of_the_reference_packing(cr: &mut Criterion) {
             q
         })
         .collect();
+    // The skin of earlier stops (0.1 R_min), not today's default: the figures compare across
+    // stops (docs/performance.md, thirtieth stop).
     let mut search = NeighbourSearch::new(100e-9, 3.6e-6);
     let (mut out, mut k) = (Vec::new(), 0);
     cr.bench_function("neighbour rebuild (reference packing)", |b| {

@@ -5,7 +5,9 @@
 //! branch (α_f(Γr)) and the Hamaker range, taken explicitly from the contact model. The list is
 //! rebuilt when some particle has moved more than skin/2 since the last build. Pairs of two
 //! group members (wall–wall) are never candidates. The scan reads the particles in cell order
-//! by component, four candidates at a time where the processor has AVX2 ([`scan`]).
+//! by component, four candidates at a time where the processor has AVX2 ([`scan`]); a periodic axis
+//! of fewer than three cells, or a particle outside the box, takes the scalar scan with the
+//! minimum image instead.
 
 use crate::domain::Domain;
 use crate::particles::{Particles, FREE};
@@ -253,12 +255,9 @@ mod tests {
     use super::*;
 
     fn cloud(n: usize, l: f64, seed: u64) -> Particles {
-        // A small deterministic LCG: positions in [0, l)³.
-        let mut s = seed;
-        let mut next = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+        // Positions in [0, l)³.
+        let mut u = crate::random::Lcg(seed);
+        let mut next = || u.next();
         let mut p = Particles::default();
         for _ in 0..n {
             p.position.push([next() * l, next() * l, next() * l]);

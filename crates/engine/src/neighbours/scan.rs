@@ -226,9 +226,11 @@ mod tests {
             let mut scalar = Vec::new();
             scan_shifted(&p, 0..n / 8, &runs, gap, &mut scalar);
             assert!(scalar.len() > 2 || n < 10, "n = {n}: few pairs found ({})", scalar.len());
-            if crate::isa::wide() {
+            // The processor's features, not `isa::wide`, which `POWDERDAMP_BASELINE` turns off.
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
                 let mut lanes = Vec::new();
-                // SAFETY: `isa::wide` found AVX2.
+                // SAFETY: the processor has AVX2 (above).
                 unsafe { scan_shifted_wide(&p, 0..n / 8, &runs, gap, &mut lanes) };
                 assert_eq!(lanes, scalar, "n = {n}");
             }
