@@ -23,6 +23,17 @@ bytes, not instructions. `--json` prints one object: `model`, `steps` ([A, B]), 
 state file or null), `total_per_step` (from callgrind's totals) and `functions` (name:
 self instructions a step, largest first; they add up to the total), and with `--function`
 `lines` (`file`, `line`, `per_step`, largest first).
+
+`--cache` adds callgrind's cache simulation (the host's first-level caches and its second
+level, which valgrind calls the last, as Linux gives them: 32 KB and 512 KB on this project's
+Zen 3 host) and prints the data-cache misses a step, reads and writes together, in all and by
+function: `misses` in the JSON object, `{"l1": {"total": N, "functions": {name: N}}, "l2":
+...}`, with the caches simulated in `caches` (bytes, ways, line bytes). The simulation has no
+prefetcher and counts misses, not what they cost; it says how much data a
+step moves between the levels and where, not how long that takes (docs/performance.md,
+thirty-second stop):
+
+    .venv/bin/python bench/instructions.py --model one-gamma --cache
 """
 
 from __future__ import annotations
@@ -37,6 +48,32 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+# The cache simulation (`--cache`): valgrind's first-level caches and its last level, here the
+# second (size, ways, line bytes), from the host where Linux says (`host_caches`), else these;
+# and the events whose sums are each level's data misses.
+CACHES = {"I1": (32768, 8, 64), "D1": (32768, 8, 64), "LL": (524288, 8, 64)}
+CACHE_INDEX = {"I1": (1, "Instruction"), "D1": (1, "Data"), "LL": (2, "Unified")}
+MISS_EVENTS = {"l1": ("D1mr", "D1mw"), "l2": ("DLmr", "DLmw")}
+
+
+def host_caches(sysfs: Path = Path("/sys/devices/system/cpu/cpu0/cache")) -> dict[str, tuple[int, int, int]]:
+    """The first processor's caches as valgrind takes them (bytes, ways, line bytes): its
+    first-level instruction and data caches and its second level, each from `sysfs` where it
+    is there, else from ``CACHES``."""
+    found = dict(CACHES)
+    for index in sorted(sysfs.glob("index*")):
+        try:
+            level, kind = int((index / "level").read_text()), (index / "type").read_text().strip()
+            size = (index / "size").read_text().strip()
+            ways, line = int((index / "ways_of_associativity").read_text()), int((index / "coherency_line_size").read_text())
+        except (OSError, ValueError):
+            continue
+        scale = {"K": 1024, "M": 1024 * 1024}.get(size[-1], 1)
+        for name, at in CACHE_INDEX.items():
+            if at == (level, kind):
+                found[name] = (int(size.rstrip("KM")) * scale, ways, line)
+    return found
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKING = ROOT / "bench" / "data" / "shear_cell_832.csv"
@@ -57,7 +94,8 @@ def child(args: argparse.Namespace) -> None:
 
 def measure(steps: int, args: argparse.Namespace, out: Path) -> None:
     """Run `steps` steps under callgrind, its counts by instruction and line into `out`."""
-    cmd = ["valgrind", "--tool=callgrind", "--dump-instr=yes", "--dump-line=yes", f"--callgrind-out-file={out}",
+    cache = ["--cache-sim=yes", *(f"--{k}={','.join(map(str, v))}" for k, v in host_caches().items())] if args.cache else []
+    cmd = ["valgrind", "--tool=callgrind", "--dump-instr=yes", "--dump-line=yes", *cache, f"--callgrind-out-file={out}",
            sys.executable, str(Path(__file__).resolve()), "--child", str(steps), "--model", args.model,
            "--packing", str(args.packing)]
     if args.start is not None:
@@ -72,14 +110,29 @@ def measure(steps: int, args: argparse.Namespace, out: Path) -> None:
         sys.exit(f"error: the run of {steps} steps under callgrind failed:\n{r.stderr.strip()[-2000:]}")
 
 
-def self_costs(path: Path, chosen: str | None) -> tuple[int, collections.Counter, collections.Counter]:
-    """The instructions of a callgrind file made with `--dump-instr=yes --dump-line=yes`
-    (positions `instr line`, names compressed): its total (its `totals:` or `summary:` line),
-    the self instructions by function, and those of the functions whose names contain
-    `chosen` by (file, line)."""
+class Costs:
+    """What a callgrind file holds of a run: its total instructions, the self instructions by
+    function and by (file, line) of the chosen functions, and with the cache simulation the
+    data misses of each level (``l1``, ``l2``: ``MISS_EVENTS``) in all and by function."""
+
+    def __init__(self) -> None:
+        self.total = 0
+        self.by_fn: collections.Counter = collections.Counter()
+        self.by_line: collections.Counter = collections.Counter()
+        self.miss_total: collections.Counter = collections.Counter()
+        self.misses = {k: collections.Counter() for k in MISS_EVENTS}
+
+
+def self_costs(path: Path, chosen: str | None) -> Costs:
+    """The costs of a callgrind file made with `--dump-instr=yes --dump-line=yes` (positions
+    `instr line`, names compressed; events as its `events:` line names them, instructions
+    first): the totals from its `totals:` or `summary:` line, the self costs by function, and
+    the instructions of the functions whose names contain `chosen` by (file, line)."""
     names: dict[str, dict[str, str]] = {"fl": {}, "fn": {}}
-    by_fn: collections.Counter = collections.Counter()
-    by_line: collections.Counter = collections.Counter()
+    c = Costs()
+    by_fn, by_line = c.by_fn, c.by_line
+    # Each cost column's level of the miss counts (None: not a data miss).
+    level: list[str | None] = []
 
     def name(kind: str, text: str) -> str:
         m = re.match(r"\((\d+)\)(?: (.*))?$", text)
@@ -99,7 +152,6 @@ def self_costs(path: Path, chosen: str | None) -> tuple[int, collections.Counter
     fn = file = inlined = None
     instr = line = 0
     after_call = False
-    total = 0
     with open(path) as f:
         for text in f:
             text = text.rstrip("\n")
@@ -117,6 +169,10 @@ def self_costs(path: Path, chosen: str | None) -> tuple[int, collections.Counter
                     by_fn[fn] += int(t[2])
                     if chosen is not None and chosen in fn:
                         by_line[(inlined or file, line)] += int(t[2])
+                    if len(t) > 3:
+                        for lv, v in zip(level[1:], t[3:]):
+                            if lv is not None:
+                                c.misses[lv][fn] += int(v)
             elif text.startswith("fl="):
                 file, inlined = name("fl", text[3:]), None
             elif text.startswith(("fi=", "fe=")):
@@ -129,9 +185,16 @@ def self_costs(path: Path, chosen: str | None) -> tuple[int, collections.Counter
                 name("fl", text[4:])
             elif text.startswith("calls="):
                 after_call = True
+            elif text.startswith("events:"):
+                level = [next((lv for lv, evs in MISS_EVENTS.items() if e in evs), None) for e in text.split()[1:]]
             elif text.startswith(("totals:", "summary:")):
-                total = int(text.split()[1])
-    return total, by_fn, by_line
+                t = text.split()[1:]
+                c.total = int(t[0])
+                c.miss_total.clear()
+                for lv, v in zip(level, t):
+                    if lv is not None:
+                        c.miss_total[lv] += int(v)
+    return c
 
 
 def source_line(file: str, line: int) -> str:
@@ -162,6 +225,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--function", help="count by source line the functions whose names contain this")
     p.add_argument("--top", type=int, default=25, help="rows printed (default 25)")
     p.add_argument("--packing", type=Path, default=PACKING, help="packing file (default: the reference case)")
+    p.add_argument("--cache", action="store_true", help="also the data-cache misses a step (callgrind's cache simulation)")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--child", type=int, help=argparse.SUPPRESS)
     return p
@@ -193,10 +257,18 @@ def main() -> None:
             out = Path(tmp) / f"callgrind.{n}"
             measure(n, args, out)
             counts.append(self_costs(out, args.function))
-    (ta, fa, la), (tb, fb, lb) = counts
+    ca, cb = counts
+    (ta, fa, la), (tb, fb, lb) = (ca.total, ca.by_fn, ca.by_line), (cb.total, cb.by_fn, cb.by_line)
     per = lambda x, y: (y - x) / (b - a)  # noqa: E731
     functions = sorted(((per(fa.get(k, 0), fb.get(k, 0)), k) for k in fa.keys() | fb.keys()), reverse=True)
     total = per(ta, tb)
+    misses = None
+    if args.cache:
+        misses = {}
+        for lv in MISS_EVENTS:
+            ma, mb = ca.misses[lv], cb.misses[lv]
+            by = sorted(((per(ma.get(k, 0), mb.get(k, 0)), k) for k in ma.keys() | mb.keys()), reverse=True)
+            misses[lv] = {"total": per(ca.miss_total[lv], cb.miss_total[lv]), "functions": {k: v for v, k in by if v != 0}}
     lines = []
     if args.function:
         lines = sorted(((per(la.get(k, 0), lb.get(k, 0)), k) for k in la.keys() | lb.keys()), reverse=True)
@@ -207,11 +279,19 @@ def main() -> None:
             "model": args.model, "steps": [a, b], "start": str(args.start) if args.start else None,
             "total_per_step": total, "functions": {k: v for v, k in functions if v != 0},
             "lines": [{"file": f, "line": ln, "per_step": v} for v, (f, ln) in lines if v != 0],
+            **({"misses": misses, "caches": host_caches()} if misses is not None else {}),
         }))
         return
     print(f"{args.model}, steps {a} and {b}{f' from {args.start}' if args.start else ''}: {total / 1e3:.1f} k instructions a step")
     for v, k in [r for r in functions if r[0] != 0][: args.top]:
         print(f"{v / 1e3:9.2f} k  {k}")
+    if misses is not None:
+        c = host_caches()
+        print(f"\ndata-cache misses a step: L1 {misses['l1']['total'] / 1e3:.1f} k, L2 {misses['l2']['total'] / 1e3:.2f} k"
+              f" (simulated: L1 {c['D1'][0] // 1024} KB, L2 {c['LL'][0] // 1024} KB)")
+        l1, l2 = misses["l1"]["functions"], misses["l2"]["functions"]
+        for k in list(l1)[: args.top]:
+            print(f"{l1[k] / 1e3:9.2f} k L1 {l2.get(k, 0) / 1e3:9.2f} k L2  {k}")
     if lines:
         chosen = sum(v for v, _ in lines)
         print(f"\nby source line, functions containing {args.function!r}: {chosen / 1e3:.1f} k a step")

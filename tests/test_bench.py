@@ -442,7 +442,7 @@ def test_versus_lammps_times_both_codes_in_turns_and_refuses_what_it_cannot_run(
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
 def test_instructions_counts_a_step_by_function_and_by_line():
     script = [sys.executable, str(Path(__file__).resolve().parents[1] / "bench" / "instructions.py")]
-    r = subprocess.run([*script, "--steps", "1,3", "--function", "evaluate", "--json"], capture_output=True, text=True, check=True)
+    r = subprocess.run([*script, "--steps", "1,3", "--function", "evaluate", "--cache", "--json"], capture_output=True, text=True, check=True)
     out = json.loads(r.stdout)
     assert out["model"] == "one-gamma" and out["steps"] == [1, 3] and out["start"] is None
     functions = out["functions"]
@@ -456,6 +456,15 @@ def test_instructions_counts_a_step_by_function_and_by_line():
     # The lines of the chosen functions add up to those functions' own counts.
     chosen = sum(n for f, n in functions.items() if "evaluate" in f)
     assert sum(row["per_step"] for row in out["lines"]) == pytest.approx(chosen, rel=1e-9)
+    # The cache simulation's data misses: each level's functions add up to its total, the pair
+    # loop misses the first level (a step's data are some hundred KB, the cache 32 KB), and the
+    # second level, 1 MB, misses less.
+    misses = out["misses"]
+    for level in ("l1", "l2"):
+        assert sum(misses[level]["functions"].values()) == pytest.approx(misses[level]["total"], rel=1e-9), level
+    assert 1e3 < misses["l1"]["total"] < 1e6
+    assert 0 <= misses["l2"]["total"] < misses["l1"]["total"]
+    assert any("PairReads::evaluate" in f and n > 1e3 for f, n in misses["l1"]["functions"].items())
 
 
 def test_instructions_refuses_bad_options_before_it_runs_anything():
@@ -463,3 +472,19 @@ def test_instructions_refuses_bad_options_before_it_runs_anything():
     for bad in (["--steps", "3,1"], ["--steps", "5"], ["--top", "0"], ["--start", "/no/such/state.bin"], ["--build", "/"]):
         r = subprocess.run([*script, *bad], capture_output=True, text=True)
         assert r.returncode == 2 and "error" in r.stderr and "Traceback" not in r.stderr, bad
+
+
+def test_instructions_simulates_the_caches_linux_reports(tmp_path):
+    spec = importlib.util.spec_from_file_location("instructions", Path(__file__).resolve().parents[1] / "bench" / "instructions.py")
+    instructions = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(instructions)
+    for name, (level, kind, size, ways) in {"index0": (1, "Data", "48K", 12), "index2": (2, "Unified", "2M", 16),
+                                            "index3": (3, "Unified", "32768K", 16)}.items():
+        d = tmp_path / name
+        d.mkdir()
+        for f, v in (("level", level), ("type", kind), ("size", size), ("ways_of_associativity", ways), ("coherency_line_size", 64)):
+            (d / f).write_text(f"{v}\n")
+    (tmp_path / "index1").mkdir()  # unreadable: the default stays
+    caches = instructions.host_caches(tmp_path)
+    assert caches == {"I1": instructions.CACHES["I1"], "D1": (48 * 1024, 12, 64), "LL": (2 * 1024 * 1024, 16, 64)}
+    assert instructions.host_caches(tmp_path / "none") == instructions.CACHES
