@@ -857,11 +857,8 @@ mod tests {
         let (n, r) = (6, 40e-6);
         let spacing = 2.0 * r + 20e-9;
         let mut input = ParticleInput::default();
-        let mut s: u64 = 5;
-        let mut next = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut u = crate::random::Lcg(5);
+        let mut next = || u.next() - 0.5;
         for i in 0..n * n * n {
             let (a, b, c) = (i / (n * n), (i / n) % n, i % n);
             input.position.push([a as f64 * spacing, b as f64 * spacing, c as f64 * spacing]);
