@@ -458,7 +458,7 @@ def test_instructions_counts_a_step_by_function_and_by_line():
     assert sum(row["per_step"] for row in out["lines"]) == pytest.approx(chosen, rel=1e-9)
     # The cache simulation's data misses: each level's functions add up to its total, the pair
     # loop misses the first level (a step's data are some hundred KB, the cache 32 KB), and the
-    # second level, 1 MB, misses less.
+    # second level (the host's, hundreds of KB or more) misses less.
     misses = out["misses"]
     for level in ("l1", "l2"):
         assert sum(misses[level]["functions"].values()) == pytest.approx(misses[level]["total"], rel=1e-9), level
