@@ -75,7 +75,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "python" / "powderdamp"
-PACKING = ROOT / "bench" / "data" / "shear_cell_832.csv"
+PACKING = ROOT / "python" / "powderdamp" / "data" / "shear_cell_832.csv"
 MODELS = ["one-gamma", "default", "pinned"]
 
 

@@ -76,7 +76,7 @@ def host_caches(sysfs: Path = Path("/sys/devices/system/cpu/cpu0/cache")) -> dic
     return found
 
 ROOT = Path(__file__).resolve().parent.parent
-PACKING = ROOT / "bench" / "data" / "shear_cell_832.csv"
+PACKING = ROOT / "python" / "powderdamp" / "data" / "shear_cell_832.csv"
 MODELS = ["one-gamma", "default", "pinned"]
 
 

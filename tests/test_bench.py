@@ -188,6 +188,23 @@ def test_reference_packing_is_read_with_its_box_and_groups():
     assert np.all(p.radii > 0)
 
 
+def test_the_reference_packing_ships_in_the_package(tmp_path, monkeypatch):
+    # `powderdamp bench` times the reference case from any install, not a generated packing:
+    # the file is package data (maturin puts it into the wheel), found beside the module even
+    # where the package lies away from a checkout, and it is the shared reference.
+    here = Path(benchmark.__file__).resolve().parent
+    assert benchmark.default_packing() == here / "data" / benchmark.PACKING_NAME
+    copy = tmp_path / "site" / "powderdamp"
+    shutil.copytree(here / "data", copy / "data")
+    monkeypatch.setattr(benchmark, "__file__", str(copy / "benchmark.py"))
+    assert benchmark.default_packing() == copy / "data" / benchmark.PACKING_NAME
+    (copy / "data" / benchmark.PACKING_NAME).unlink()
+    assert benchmark.default_packing() is None
+    shared = Path(__file__).resolve().parents[2] / "shared" / "bench" / benchmark.PACKING_NAME
+    if shared.is_file():
+        assert (here / "data" / benchmark.PACKING_NAME).read_bytes() == shared.read_bytes()
+
+
 def test_a_packing_without_a_periodic_box_is_refused(tmp_path):
     f = tmp_path / "p.csv"
     f.write_text("# no box\nid,group,radius,density,x,y,z,vx,vy,vz,wx,wy,wz\n1,free,1e-5,2700,0,0,0,0,0,0,0,0,0\n")

@@ -1,4 +1,5 @@
-"""The reference benchmark: the settled shear-cell packing of ``bench/data/shear_cell_832.csv``.
+"""The reference benchmark: the settled shear-cell packing ``shear_cell_832.csv``, shipped in
+the package (``powderdamp/data``).
 
 Reference case (docs/performance.md): 672 free spheres between two 20 x 4 particle walls
 (832 particles), phi = 0.488; default material, top wall at 0.1 m/s along x, dt = 2 ns,
@@ -41,9 +42,10 @@ _GROUPS = {"wall_bottom": 0, "wall_top": 1, "free": -1}
 
 
 def default_packing() -> Path | None:
-    """The reference packing: the repository's copy, else ``../shared/bench``; None if absent."""
-    root = Path(__file__).resolve().parents[2]
-    for p in (root / "bench" / "data" / PACKING_NAME, root.parent / "shared" / "bench" / PACKING_NAME):
+    """The reference packing: the package's copy (``powderdamp/data``, in every install), else
+    ``../shared/bench`` beside a checkout; None if neither is there."""
+    here = Path(__file__).resolve().parent
+    for p in (here / "data" / PACKING_NAME, here.parents[1].parent / "shared" / "bench" / PACKING_NAME):
         if p.is_file():
             return p
     return None

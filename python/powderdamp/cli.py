@@ -129,7 +129,7 @@ def _register_studies():
 
 
 @main.command()
-@click.option("--packing", type=click.Path(dir_okay=False, exists=True), default=None, help="Packing CSV [bench/data/shear_cell_832.csv; a generated equivalent when absent].")
+@click.option("--packing", type=click.Path(dir_okay=False, exists=True), default=None, help="Packing CSV [the reference packing shipped in the package, powderdamp/data/shear_cell_832.csv].")
 @click.option("--steps", type=int, default=20000, show_default=True, help="Steps per timed run.")
 @click.option("--threads", type=int, default=1, show_default=True, help="Threads of each run (more than the machine's cores warns: several times slower).")
 @click.option("--model", type=click.Choice(["one-gamma", "default", "pinned"]), default="one-gamma", show_default=True, help="one-gamma: Γa = Γr = 0.32 J/m²; default: the default material (Γr = 3.2 J/m²) and model; pinned: the default material with pinned hysteresis (recommended for design, docs/decisions.md).")

@@ -139,7 +139,7 @@ fn neighbour_rebuild(cr: &mut Criterion) {
 /// processor learn the scan's branches, which a run's builds, each of new positions, cannot.
 fn neighbour_rebuild_of_the_reference_packing(cr: &mut Criterion) {
     let Some((p, domain)) = reference_packing() else {
-        eprintln!("bench/data/shear_cell_832.csv not readable: no rebuild of the reference packing timed");
+        eprintln!("python/powderdamp/data/shear_cell_832.csv not readable: no rebuild of the reference packing timed");
         return;
     };
     let mut u = uniform(99);

@@ -57,12 +57,12 @@ pub fn reference_cloud() -> (Particles, powderdamp_engine::Domain) {
     (p, domain)
 }
 
-/// The reference packing (`bench/data/shear_cell_832.csv`: 832 spheres, the walls' 160 of
+/// The reference packing (`python/powderdamp/data/shear_cell_832.csv`: 832 spheres, the walls' 160 of
 /// radius 50 µm among them) in the spatial order a system stores it in, with the box of its
 /// header, or `None` where the file cannot be read as the benchmark's table (id, group,
 /// radius, density, x, y, z, ...).
 pub fn reference_packing() -> Option<(Particles, powderdamp_engine::Domain)> {
-    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../bench/data/shear_cell_832.csv");
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../python/powderdamp/data/shear_cell_832.csv");
     let text = std::fs::read_to_string(path).ok()?;
     let mut rows = Vec::new();
     for line in text.lines().filter(|l| !l.starts_with('#')).skip(1) {
@@ -118,7 +118,7 @@ mod tests {
 
     #[test]
     fn the_reference_packing_has_the_box_of_its_header() {
-        let (p, domain) = reference_packing().expect("bench/data/shear_cell_832.csv");
+        let (p, domain) = reference_packing().expect("python/powderdamp/data/shear_cell_832.csv");
         assert_eq!(p.len(), 832);
         assert_eq!((domain.hi, domain.periodic), ([2.0e-3, 0.0, 4.0e-4], [true, false, true]));
         assert!(box_of("# Box: y bounded\n").is_none(), "no periodic axis");
