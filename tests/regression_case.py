@@ -12,8 +12,7 @@ import json
 import numpy as np
 
 from powderdamp import benchmark
-from powderdamp.config import ContactModel, Material
-from powderdamp.system import System
+from powderdamp.config import Material
 
 STEPS = 2000
 RECORD_EVERY = 100
@@ -64,12 +63,8 @@ def mixed_observables(steps: int = STEPS) -> dict:
     n = len(p.radii)
     # Scrambled, since neighbours in the packing's order are a few indices apart.
     kinds = (np.arange(n) * 40503) % 65536 // (65536 // len(MIXED))
-    s = System(
-        p.positions, p.radii, velocities=p.velocities, omegas=p.omegas, group_index=p.group_index,
-        groups=[benchmark.fixed(), benchmark.constant_velocity([benchmark.WALL_SPEED, 0.0, 0.0])],
-        domain=p.domain, materials=list(MIXED), material_index=kinds,
-        model=ContactModel(), dt=benchmark.DT,
-    )
+    # The default contact model (the `default` benchmark's), with the materials of `MIXED`.
+    s = benchmark.build(p, "default", materials=list(MIXED), material_index=kinds)
     rec = s.run(steps, RECORD_EVERY)
     c = s.contacts()
     full = (kinds[c["i"]] == 0) & (kinds[c["j"]] == 0)

@@ -153,8 +153,15 @@ def generated_packing(seed: int = 0) -> PackingFile:
     )
 
 
-def build(packing: PackingFile, model: str = "one-gamma") -> System:
-    """The benchmark system on ``packing``: fresh contacts, bottom wall fixed, top wall moving."""
+def build(
+    packing: PackingFile,
+    model: str = "one-gamma",
+    materials: list[Material] | None = None,
+    material_index: np.ndarray | None = None,
+) -> System:
+    """The benchmark system on ``packing``: fresh contacts, bottom wall fixed, top wall moving;
+    ``model``'s material and contact model, or its contact model with ``materials`` given to
+    the particles by ``material_index`` (as :class:`System` takes them)."""
     material, contact = material_and_model(model)
     return System(
         packing.positions,
@@ -164,7 +171,8 @@ def build(packing: PackingFile, model: str = "one-gamma") -> System:
         group_index=packing.group_index,
         groups=[fixed(), constant_velocity([WALL_SPEED, 0.0, 0.0])],
         domain=packing.domain,
-        materials=[material],
+        materials=[material] if materials is None else materials,
+        material_index=material_index,
         model=contact,
         dt=DT,
     )
