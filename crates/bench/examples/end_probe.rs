@@ -153,6 +153,7 @@ fn with_setup<R>(i: &Inputs, world: &World, f: impl FnOnce(&EndOfStep) -> R) -> 
         dt: DT,
         now: 0,
         next: Some(&next),
+        clear_next: true,
     })
 }
 

@@ -452,6 +452,10 @@ pub struct EndOfStep<'a> {
     pub dt: f64,
     pub now: usize,
     pub next: Option<&'a DriftSetup<'a>>,
+    /// Where drifting ahead, whether the step before's slot (the next step's) is cleared once
+    /// the ledger has read it; not where the next step's scatter writes the whole slot
+    /// (`forces::scatter_lanes`), and then the scalar scatter clears it if it runs instead.
+    pub clear_next: bool,
 }
 
 /// [`end_of_step`] of one chunk's blocks (`count` particles), one particle after the other
@@ -469,7 +473,9 @@ pub(crate) fn end_of_step_scalar(
         kick_and_add_scalar(b, lanes, e, sums);
         if let Some(next) = e.next {
             moved |= first_half_scalar(b, lanes, next, e.now, &mut out.part(k * BLOCK, lanes));
-            clear_slot(b, 1 - e.now);
+            if e.clear_next {
+                clear_slot(b, 1 - e.now);
+            }
         }
     }
     moved

@@ -40,30 +40,37 @@ fn results_are_bit_identical_for_any_number_of_threads() {
 }
 
 /// The scatter in registers (`forces::scatter_lanes`), which a run takes where the pairs are
-/// dense, gives the bits of the scalar scatter, on one thread and on several.
+/// dense, gives the bits of the scalar scatter, on one thread and on several; and so do the two
+/// in turns, step by step: a step in registers leaves the next step's force slot uncleared
+/// (the scatter in registers writes it whole), which the scalar scatter of the step after must
+/// clear first.
 #[test]
 fn the_scatter_in_registers_changes_no_bit() {
-    let run = |threads: usize, lanes: Option<bool>| {
+    let run = |threads: usize, choose: &dyn Fn(&mut System)| {
         // Pressed together: each particle touches its lattice neighbours (3 contacts each).
         let mut s = common::lattice(11, -2e-9, 0.5, 1e3);
         s.threads = Some(threads);
-        s.choose_scatter(lanes);
+        choose(&mut s);
         let mut rec = powderdamp_engine::Record::default();
         s.run(120, 40, &[], &mut rec).unwrap();
         s
     };
-    let plain = run(1, Some(false));
+    let plain = run(1, &|s| s.choose_scatter(Some(false)));
     let (contacts, n) = (plain.forces.totals.n_contacts, plain.particles.len());
     assert!(contacts >= n, "a dense packing, where the run chooses the registers: {contacts} contacts, {n} particles");
-    for (threads, lanes) in [(1, None), (1, Some(true)), (2, None), (3, None), (2, Some(false))] {
-        let other = run(threads, lanes);
-        let what = format!("{threads} threads, {lanes:?}");
+    let check = |other: &System, what: &str| {
         assert_eq!(plain.particles.position, other.particles.position, "{what}");
         assert_eq!(plain.particles.velocity, other.particles.velocity, "{what}");
         assert_eq!(plain.particles.omega, other.particles.omega, "{what}");
         assert_eq!(plain.forces.force, other.forces.force, "{what}");
         assert_eq!(plain.forces.torque, other.forces.torque, "{what}");
         assert_eq!(plain.ledger, other.ledger, "{what}");
+    };
+    for (threads, lanes) in [(1, None), (1, Some(true)), (2, None), (3, None), (2, Some(false))] {
+        check(&run(threads, &|s| s.choose_scatter(lanes)), &format!("{threads} threads, {lanes:?}"));
+    }
+    for threads in [1, 2] {
+        check(&run(threads, &|s| s.scatter_in_turns()), &format!("{threads} threads, in turns"));
     }
 }
 

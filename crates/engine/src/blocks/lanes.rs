@@ -120,14 +120,16 @@ pub(super) unsafe fn end_of_step_avx2(
                 acc = [F4::new(a), F4::new(b)];
                 if let Some(next) = e.next {
                     chunk_moved |= first_half_scalar(block, lanes, next, c.now, &mut rest.part(0, lanes));
-                    super::clear_slot(block, 1 - c.now);
+                    if e.clear_next {
+                        super::clear_slot(block, 1 - c.now);
+                    }
                 }
                 continue;
             }
             let next =
                 e.next.map(|n| (n, whole.next().expect("drifted arrays for every particle (checked by end_of_step)")));
             chunk_moved |= block_end(block, next, &c, &mut acc);
-            if e.next.is_some() {
+            if e.next.is_some() && e.clear_next {
                 super::clear_slot(block, 1 - c.now);
             }
         }

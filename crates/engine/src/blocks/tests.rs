@@ -173,7 +173,7 @@ fn the_blocks_end_a_step_as_the_engine_does_to_the_last_bit() {
             reference: &i.reference,
             search: &search,
         };
-        let e = EndOfStep { working, gravity, dt, now, next: (case_no % 7 != 3).then_some(&next) };
+        let e = EndOfStep { working, gravity, dt, now, next: (case_no % 7 != 3).then_some(&next), clear_next: true };
         let chunks = n.div_ceil(PARTICLE_CHUNK);
         let (mut engine_sums, mut engine_flags) = (vec![StepSums::default(); chunks], vec![false; chunks]);
         let engine_moved = end_of_step_on_arrays(&mut motion, &given, &e, &mut engine_sums, &mut engine_flags);
@@ -255,6 +255,7 @@ fn a_next_half_of_another_step_is_refused() {
         dt: 2e-9,
         now: 0,
         next: Some(&next),
+        clear_next: true,
     };
     let (mut moved2, mut x, mut w, mut sv) = (vec![0.0; 8], vec![[0.0; 3]; 8], vec![[0.0; 3]; 8], vec![[0.0; 3]; 8]);
     let out = Drifted { moved2: &mut moved2, x: &mut x, w: &mut w, step_velocity: &mut sv };

@@ -53,6 +53,10 @@ pub(super) struct FinishReads<'a> {
     /// Whether the scatter sums in registers ([`forces::scatter_lanes`], where compiled with
     /// AVX2; the same bits either way): [`lanes_scatter_pays`].
     pub lanes_scatter: bool,
+    /// Whether the end of the step clears the step before's slot where drifting ahead
+    /// ([`blocks::EndOfStep::clear_next`]): not where this step's scatter sums in registers,
+    /// which the next step's most likely does too (the contacts change slowly).
+    pub clear_next: bool,
 }
 
 /// Whether the scatter in registers ([`forces::scatter_lanes`]) is the faster for `contacts`
@@ -153,7 +157,7 @@ fn finish_block_in<const WIDE: bool>(r: &FinishReads, first: usize, part: Finish
             vec3::add_assign(&mut slot[1], t[1]);
         }
     }
-    let e = EndOfStep { working: r.working, gravity: r.gravity, dt: r.dt, now, next: r.next };
+    let e = EndOfStep { working: r.working, gravity: r.gravity, dt: r.dt, now, next: r.next, clear_next: r.clear_next };
     let drifted = if r.next.is_some() { drifted } else { Drifted::default() };
     blocks::end_of_step(own, count, &e, sums.0, (moved.0, drifted));
 }
@@ -206,6 +210,13 @@ impl System {
         self.scatter_choice = lanes;
     }
 
+    /// A run's scatter in registers at even steps and scalar at odd ones (tests: a slot the
+    /// one leaves uncleared is the other's to write).
+    #[doc(hidden)]
+    pub fn scatter_in_turns(&mut self) {
+        self.scatter_turns = true;
+    }
+
     /// Evaluate the pairs (as [`System::evaluate_pairs`] with the step `dt`) and end the step,
     /// the two in one hand-over to the threads (module docs; on one thread, one after the
     /// other). The time up to where the main thread leaves its pairs is booked to the pair
@@ -220,7 +231,14 @@ impl System {
         let n = self.particles.len();
         self.lanes_known();
         let mut sums = self.start_finish(dt, drift_ahead);
-        let lanes_scatter = self.scatter_choice.unwrap_or_else(|| lanes_scatter_pays(self.forces.totals.n_contacts, n));
+        let lanes_scatter = match self.scatter_choice {
+            _ if self.scatter_turns => self.steps.is_multiple_of(2),
+            Some(lanes) => lanes,
+            None => lanes_scatter_pays(self.forces.totals.n_contacts, n),
+        };
+        // Where the scatter writes the whole slot in registers, the slot it will write next is
+        // not cleared first (the scatter's code where compiled with AVX2: `finish_block`).
+        let clear_next = !(lanes_scatter && isa::wide());
         let n_groups = self.groups.len();
         let mut group_sums = std::mem::take(&mut self.group_sums);
         // What the pairs read and the particles then write, deferred to the second phase.
@@ -297,6 +315,7 @@ impl System {
             now: self.slot,
             clear: self.clear_slot == Some(self.slot),
             lanes_scatter,
+            clear_next,
         };
         let clocks = self.clocks.as_ref();
         let (pair_data, pair_sums) = pass.data_handed(results.parts());
@@ -361,8 +380,9 @@ impl System {
             None => pass.end(&mut self.forces),
         }
         self.pairs.states = states;
-        // Drifting ahead, the end of the step cleared the step before's slot, the next step's.
-        self.clear_slot = drift_ahead.then_some(1 - self.slot);
+        // Drifting ahead, the end of the step cleared the step before's slot, the next step's
+        // (unless the scatter in registers is to write it whole).
+        self.clear_slot = (drift_ahead && clear_next).then_some(1 - self.slot);
         self.note_worst_overlap();
         if let Some(at) = passed {
             lap.book_until(&mut self.timing, Phase::PairForces, at);

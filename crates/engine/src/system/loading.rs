@@ -18,6 +18,8 @@
 //! [`crate::forces::Forces::hand_over`]. A step that drifts ahead clears the step before's
 //! slot block by block at its end, once the ledger has read it (`System::clear_slot`), so the
 //! next step's scatter writes into a zero slot without clearing it first; a fill forgets that.
+//! Where its scatter is the one in registers, which writes a slot whole, it leaves the slot as
+//! it is, and a scalar scatter of the next step clears it ([`crate::blocks::EndOfStep::clear_next`]).
 
 use super::System;
 use crate::blocks::{self, Given, Unloaded};

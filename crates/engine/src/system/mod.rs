@@ -188,6 +188,9 @@ pub struct System {
     scatter_terms: Vec<finish::BlockTerms>,
     #[serde(skip)]
     scatter_choice: Option<bool>,
+    /// The scatter in registers and the scalar one in turns, step by step (tests).
+    #[serde(skip)]
+    scatter_turns: bool,
     #[serde(skip)]
     slot: usize,
     /// The slot of the blocks' forces known to be all zero ([`crate::blocks::end_of_step`]
@@ -378,6 +381,7 @@ impl System {
             blocks: Vec::new(),
             scatter_terms: Vec::new(),
             scatter_choice: None,
+            scatter_turns: false,
             slot: 0,
             clear_slot: None,
             bin: Bin::new(config.groups.len()),
