@@ -231,10 +231,10 @@ impl System {
         let n = self.particles.len();
         self.lanes_known();
         let mut sums = self.start_finish(dt, drift_ahead);
-        let lanes_scatter = match self.scatter_choice {
-            _ if self.scatter_turns => self.steps.is_multiple_of(2),
-            Some(lanes) => lanes,
-            None => lanes_scatter_pays(self.forces.totals.n_contacts, n),
+        let lanes_scatter = if self.scatter_turns {
+            self.steps.is_multiple_of(2)
+        } else {
+            self.scatter_choice.unwrap_or_else(|| lanes_scatter_pays(self.forces.totals.n_contacts, n))
         };
         // Where the scatter writes the whole slot in registers, the slot it will write next is
         // not cleared first (the scatter's code where compiled with AVX2: `finish_block`).
