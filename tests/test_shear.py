@@ -176,9 +176,10 @@ def test_results_are_bit_identical_for_any_number_of_threads():
 
 @pytest.mark.validate
 def test_settled_reference_cell_reaches_a_steady_state_where_wall_and_bulk_stress_agree():
-    # The settled reference packing (python/powderdamp/data, docs/performance.md) with the default material
-    # and model, top wall at 0.1 m/s, 5 ms (1.1 strain; about 8 minutes here): it is steady
-    # from about 1.3 ms (measured 10.1 ± 0.3 kPa). A loose packing would need tens of ms.
+    # The settled reference packing (python/powderdamp/data, docs/performance.md) with the
+    # default material and model, top wall at 0.1 m/s, 5 ms (1.1 strain; about 8 minutes here):
+    # it is steady from about 1.3 ms (measured 10.1 ± 0.3 kPa). A loose packing would need tens
+    # of ms.
     from powderdamp import benchmark
 
     system = benchmark.build(benchmark.read_packing(benchmark.default_packing()), "default")

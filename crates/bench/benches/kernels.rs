@@ -120,11 +120,16 @@ fn pairs_in_lanes(cr: &mut Criterion) {
     });
 }
 
+/// The neighbour search the rebuild benchmarks time: a reach of 100 nm and the skin of earlier
+/// stops (3.6 µm, 0.1 R_min), not today's default, so that the figures compare across stops
+/// (docs/performance.md, thirtieth stop).
+fn search_of_earlier_stops() -> NeighbourSearch {
+    NeighbourSearch::new(100e-9, 3.6e-6)
+}
+
 fn neighbour_rebuild(cr: &mut Criterion) {
     let (p, domain) = reference_cloud();
-    // The skin of earlier stops (0.1 R_min), not today's default: the figures compare across
-    // stops (docs/performance.md, thirtieth stop).
-    let mut search = NeighbourSearch::new(100e-9, 3.6e-6);
+    let mut search = search_of_earlier_stops();
     let mut out = Vec::new();
     cr.bench_function("neighbour rebuild (832 particles)", |b| {
         b.iter(|| {
@@ -155,9 +160,7 @@ fn neighbour_rebuild_of_the_reference_packing(cr: &mut Criterion) {
             q
         })
         .collect();
-    // The skin of earlier stops (0.1 R_min), not today's default: the figures compare across
-    // stops (docs/performance.md, thirtieth stop).
-    let mut search = NeighbourSearch::new(100e-9, 3.6e-6);
+    let mut search = search_of_earlier_stops();
     let (mut out, mut k) = (Vec::new(), 0);
     cr.bench_function("neighbour rebuild (reference packing)", |b| {
         b.iter(|| {
