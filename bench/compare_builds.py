@@ -33,7 +33,7 @@ until `--steps` steps; a round is then a segment, and `runs_us` holds each segme
 Builds that give the same bits do the same work segment by segment, and the host's drift
 cancels within a fraction of a second: two copies of one build gave median ratios of
 0.984–1.016 in ten series here, on a day when the per-round ratios of separate processes
-swung from 0.5 to 1.6 (docs/performance.md, seventeenth stop). `--repeats` and `--rounds`
+swung from 0.5 to 1.6 (docs/performance-log.md, seventeenth stop). `--repeats` and `--rounds`
 are not used:
 
     .venv/bin/python bench/compare_builds.py before=/tmp/builds/before after=/tmp/builds/after \
@@ -45,7 +45,7 @@ own, and each build's `ratio_median` is the median of the N runs' medians (liste
 process places its builds' code and data anew, which can favour one build for a whole run:
 two copies of one build gave run medians of 0.982–1.024 (one Γ, ten runs; their median
 1.008) and 0.992–1.013 (the grown network, eight runs; 1.000), so a change of 1–2 % needs the
-median of many runs (docs/performance.md, twenty-seventh stop):
+median of many runs (docs/performance-log.md, twenty-seventh stop):
 
     .venv/bin/python bench/compare_builds.py before=/tmp/builds/before after=/tmp/builds/after \
         --model one-gamma --steps 20000 --paired 500 --series 12

@@ -30,7 +30,7 @@ Zen 3 host) and prints the data-cache misses a step, reads and writes together, 
 function: `misses` in the JSON object, `{"l1": {"total": N, "functions": {name: N}}, "l2":
 ...}`, with the caches simulated in `caches` (bytes, ways, line bytes). The simulation has no
 prefetcher and counts misses, not what they cost; it says how much data a
-step moves between the levels and where, not how long that takes (docs/performance.md,
+step moves between the levels and where, not how long that takes (docs/performance-log.md,
 thirty-second stop):
 
     .venv/bin/python bench/instructions.py --model one-gamma --cache

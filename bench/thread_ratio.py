@@ -16,7 +16,7 @@ quartile and median µs per step and, per quad, the ratio of A's time to B's:
 in a loop of multiply-adds, before the first segment and after the last (`threads`, `before`,
 `after`; null when both counts are one). Near the thread count the processors are cores of
 their own; near 1 they share one core's arithmetic units, and the ratio is then the host's
-(docs/performance.md, "Twenty-second stop"), of which it warns on stderr; and
+(docs/performance-log.md, "Twenty-second stop"), of which it warns on stderr; and
 `processor_round_trip`: the seconds a cache line took from one thread to another and back,
 before and after (`before`, `after`; null when both counts are one, or for a measure that
 completed no trip). Above 250 ns the host placed the processors far apart, which slows the

@@ -189,12 +189,12 @@ class BenchResult:
     against one alone in a loop of multiply-adds just before and just after the runs
     (``before``, ``after``): near ``threads`` where the processors are cores of their own, near
     1 where they share one core's arithmetic units and no thread count can run the step much
-    faster (docs/performance.md, "Twenty-second stop"); None on one thread.
+    faster (docs/performance-log.md, "Twenty-second stop"); None on one thread.
     ``processor_round_trip`` (more than one thread) the seconds a cache line took from one
     thread to another and back, just before and just after the runs (``before``, ``after``;
     None where no trip completed): about 1e-7 s between neighbouring cores, several times
     that where the host placed the processors far apart, which slows the step on several
-    threads (docs/performance.md, "Twenty-third stop"); None on one thread."""
+    threads (docs/performance-log.md, "Twenty-third stop"); None on one thread."""
 
     us_per_step: float
     particle_steps_per_second: float
@@ -271,7 +271,7 @@ def run_benchmark(
         contacts.append(float(np.mean(rec["n_contacts"])))  # sampled 20 times over the run
         per_step.append(wall)
     # The split and each thread's work from one more run with its phases timed, apart from the
-    # repeats: reading the clocks costs about 0.3 µs a step on one thread (docs/performance.md,
+    # repeats: reading the clocks costs about 0.3 µs a step on one thread (docs/performance-log.md,
     # "Twenty-eighth stop"), which a run that is not timed does not pay.
     split, worked, timed_us = {}, {}, None
     if phases:
@@ -329,7 +329,7 @@ def capacity_warning(capacity: dict | None, threads: int) -> str | None:
         return None
     return (f"warning: the {threads} threads shared arithmetic units (under {SHARED_CAPACITY:g} x {threads} the work of one "
             "in a multiply-add loop): more threads cannot run the step much faster here, so the thread figures are the "
-            "host's (docs/performance.md, Twenty-second stop)")
+            "host's (docs/performance-log.md, Twenty-second stop)")
 
 
 FAR_ROUND_TRIP = 250e-9
@@ -355,7 +355,7 @@ def thread_warnings(capacity: dict | None, trip: dict | None, threads: int) -> l
         out.append(f"warning: a cache line took over {FAR_ROUND_TRIP * 1e9:.0f} ns from one thread to another and back "
                    f"(before, after the runs: {took}): the host placed the processors far apart (or the threads took "
                    "turns on one), which slows the step on several threads, so the thread figures are the host's "
-                   "(docs/performance.md, Twenty-third stop)")
+                   "(docs/performance-log.md, Twenty-third stop)")
     return out
 
 

@@ -122,7 +122,7 @@ fn pairs_in_lanes(cr: &mut Criterion) {
 
 /// The neighbour search the rebuild benchmarks time: a reach of 100 nm and the skin of earlier
 /// stops (3.6 µm, 0.1 R_min), not today's default, so that the figures compare across stops
-/// (docs/performance.md, thirtieth stop).
+/// (docs/performance-log.md, thirtieth stop).
 fn search_of_earlier_stops() -> NeighbourSearch {
     NeighbourSearch::new(100e-9, 3.6e-6)
 }

@@ -1,7 +1,7 @@
 //! Whether this machine's processors are cores of their own or share one core's arithmetic
 //! units, round after round (the host's placement can change between minutes): the work two
 //! threads at once do against one alone, from [`powderdamp_engine::capacity`] — near 2 × on
-//! two cores, near 1 × where they share one (docs/performance.md, "Twenty-second stop"); and
+//! two cores, near 1 × where they share one (docs/performance-log.md, "Twenty-second stop"); and
 //! the time a cache line takes from one thread to the other and back, which on processors far
 //! apart (two core complexes or sockets) is several times that of neighbours and slows the
 //! two-thread step with it ("Twenty-third stop").

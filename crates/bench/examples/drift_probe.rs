@@ -1,4 +1,4 @@
-//! What limits the drift (docs/performance.md, sixth stop): the arithmetic of the engine's
+//! What limits the drift (docs/performance-log.md, sixth stop): the arithmetic of the engine's
 //! first half kick and drift (`integrator::kick_drift_run`: the kick with the three force
 //! families, the spin kick, the copies of v and ω, the drift, the wrap into a box periodic
 //! along x and z, the squared displacement since a reference and the rebuild test) on 832

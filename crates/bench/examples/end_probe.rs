@@ -1,5 +1,5 @@
 //! What the end of a step (without the scatter) costs with the particles stored by component
-//! in blocks of four (docs/performance.md, "Twenty-fourth stop"). It times two versions on the
+//! in blocks of four (docs/performance-log.md, "Twenty-fourth stop"). It times two versions on the
 //! same 832 particles:
 //! - the arrays' passes, as the engine ran them before the blocks (and as
 //!   `blocks::end_of_step_on_arrays` still does, the blocks' reference), chunk by chunk of 32:

@@ -1,5 +1,5 @@
 //! The particles' state at the end of a step in blocks of four, stored by component, and the
-//! end of a step on it (docs/performance.md, "Twenty-fourth stop" and "Twenty-fifth stop").
+//! end of a step on it (docs/performance-log.md, "Twenty-fourth stop" and "Twenty-fifth stop").
 //!
 //! Each [`Block`] holds every field of four particles, each component's four numbers
 //! together: `x[c][l]` is component `c` of particle `l`'s position. On AVX2 the four

@@ -3,7 +3,7 @@
 //! A virtual machine's processors may be cores of their own or share one core's arithmetic
 //! units (hyperthreads of one core, or virtual processors that the host runs on one). The
 //! step keeps those units busy on one thread, so where they are shared no thread count runs it
-//! much faster than one (docs/performance.md, "Twenty-second stop"). [`work_over_one`] runs a
+//! much faster than one (docs/performance-log.md, "Twenty-second stop"). [`work_over_one`] runs a
 //! loop of independent multiplies and adds, bound by the units' throughput, on one thread alone,
 //! then on `threads` threads at once (started together), then alone again, and returns the work
 //! the threads did in the time the slowest took over the work of the faster lone run: near
@@ -16,7 +16,7 @@
 //! times longer to reach the other. The two-thread step hands cache lines between the threads
 //! at every step (the particles and pairs at the blocks' interfaces, the job's parts), so it
 //! slows with that time: 27 µs a step at a 100 ns round trip, 52 µs at 390 ns, in minutes
-//! when [`work_over_one`] was 1.9–2.0 both times (docs/performance.md, "Twenty-third stop").
+//! when [`work_over_one`] was 1.9–2.0 both times (docs/performance-log.md, "Twenty-third stop").
 //! [`round_trip`] measures it: two threads pass a count back and forth through two cache
 //! lines, each spinning until it sees the other's write.
 

@@ -378,7 +378,7 @@ const FEW_BLOCKS: usize = 8;
 /// 2 for two threads and [`FEW_BLOCKS`] for more, each in a function of its own, so that two
 /// threads make, move and keep two places of each phase's parts, not eight (the main thread's
 /// cutting of the data into the parts was most of the ~1 µs it took before it could post the
-/// job; with two places the one-Γ two-thread step is 0.3–0.5 µs shorter, docs/performance.md,
+/// job; with two places the one-Γ two-thread step is 0.3–0.5 µs shorter, docs/performance-log.md,
 /// "Twenty-third stop").
 enum PerBlock<T, const N: usize> {
     Few([T; N], usize),
@@ -424,7 +424,7 @@ impl<T, const N: usize> std::ops::DerefMut for PerBlock<T, N> {
 /// own (the threads take their parts at the same time). Written and taken in place, a part is
 /// moved twice a hand-over; held as an `Option` in a `Mutex` in an array made and returned by
 /// value, it was moved about eight times, each a call of `memcpy` of its 100–170 bytes
-/// (docs/performance.md, "Twenty-ninth stop").
+/// (docs/performance-log.md, "Twenty-ninth stop").
 #[repr(align(128))]
 struct BlockPart<S> {
     first: usize,

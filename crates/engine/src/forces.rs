@@ -318,7 +318,7 @@ fn geometry(
 /// Pairs a [`LaneQueue`] holds before it evaluates them: several sets of lanes, so that the
 /// lanes' kernel runs that many times in a row. Its code and the pair loop's do not both fit in
 /// the 32 KB first-level instruction cache, and each of the kernel's calls from the pair loop
-/// would fetch most of it again (docs/performance.md, nineteenth stop). Each pair's laws read
+/// would fetch most of it again (docs/performance-log.md, nineteenth stop). Each pair's laws read
 /// and write only that pair's state, so when they run changes no bit.
 const QUEUE: usize = 8 * LANES;
 

@@ -3,7 +3,7 @@
 //! processor has them (checked once, at run time).
 //!
 //! The second copy is the same source: what changes is the encoding (three-operand VEX
-//! instructions need fewer register copies: 7 % fewer instructions a step; docs/performance.md,
+//! instructions need fewer register copies: 7 % fewer instructions a step; docs/performance-log.md,
 //! thirteenth stop), never the arithmetic. Rust does not fuse a multiply with an add unless
 //! asked (`mul_add`), so enabling FMA changes no result: both copies give the same bits. The
 //! AVX2 lanes of the contact laws, the ledger and the drift run with the wide copy only, so

@@ -5,7 +5,7 @@
 //! slowest block. Balanced by estimated cost alone, the blocks are not equal in time: on the
 //! 832-particle reference case (two threads) the helper's block took 21.9 against 19.8 µs a
 //! step in the pair loop and 18.0 against 13.3 µs in the end of the step, however the
-//! particles were counted (docs/performance.md, fourteenth stop): the block after another
+//! particles were counted (docs/performance-log.md, fourteenth stop): the block after another
 //! reads what the other core wrote (the results of the pairs across the boundary, the
 //! particles it drifted), and starts each phase later.
 //!

@@ -4,7 +4,8 @@
 //! the axis with the most cells varying slowest; ties keep the input order. Pairs, listed by
 //! their first particle, then touch nearby memory, and when the particle and pair loops are
 //! split between threads by index range, most pairs have both particles in one thread's range
-//! (docs/performance.md). Systems of at most [`MIN_SORTED`] particles keep the input order.
+//! (docs/performance-log.md, "Seventh stop"). Systems of at most [`MIN_SORTED`] particles keep
+//! the input order.
 //!
 //! The order is internal: [`crate::System`] takes and gives particle indices in input order
 //! (`rank` maps input → storage, `order` storage → input).

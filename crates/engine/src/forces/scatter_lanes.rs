@@ -14,7 +14,7 @@
 //! its terms are; tested in `tests` below, the lanes against the scalar code).
 //!
 //! The transposes cost a pass over every particle, so a run takes this scatter only where a
-//! particle has many pairs (`system::finish`, `lanes_scatter_pays`; docs/performance.md,
+//! particle has many pairs (`system::finish`, `lanes_scatter_pays`; docs/performance-log.md,
 //! "Thirty-first stop").
 
 #[cfg(target_arch = "x86_64")]

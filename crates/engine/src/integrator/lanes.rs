@@ -17,7 +17,7 @@
 //! ([`crate::neighbours::NeighbourSearch::displacement2`]).
 //! The numbers stay in their storage order (no transpose in and out but the one for the
 //! squared displacements): in component lanes the batch's thirty live values spilled to the
-//! stack (docs/performance.md, sixteenth stop).
+//! stack (docs/performance-log.md, sixteenth stop).
 
 use super::{DriftRun, DriftSetup, Own};
 use crate::simd::{Flat12, F12, F4, M12};

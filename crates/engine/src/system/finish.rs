@@ -63,7 +63,7 @@ pub(super) struct FinishReads<'a> {
 /// contacts (the last step's) on `particles` particles. It saves about a third of the
 /// scalar scatter's instructions a pair but costs a pass of 4 × 4 transposes over every
 /// particle, so it pays only where a particle has many pairs: at one contact a particle and
-/// more (docs/performance.md, "Thirty-first stop": 4.6 % faster in the grown network of 1.8
+/// more (docs/performance-log.md, "Thirty-first stop": 4.6 % faster in the grown network of 1.8
 /// contacts a particle, 3 % slower on the reference window's 0.6).
 pub(super) fn lanes_scatter_pays(contacts: usize, particles: usize) -> bool {
     contacts >= particles

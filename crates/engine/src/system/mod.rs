@@ -37,7 +37,7 @@ pub use reorder::REORDER_SPREAD;
 /// over, and rebuilds more often. On the reference shear cell (walls at 0.1 m/s), 0.03 takes
 /// about 4 % of the instructions off a step against 0.1 for three times the rebuilds (one
 /// every ~600 steps), and gives the same bits: a pair out of reach and out of contact keeps
-/// no state that its laws read again (docs/decisions.md, docs/performance.md, "Thirtieth
+/// no state that its laws read again (docs/decisions.md, docs/performance-log.md, "Thirtieth
 /// stop"). Flows much faster than ~1 m/s rebuild so often that a larger skin pays.
 pub const DEFAULT_SKIN: f64 = 0.03;
 

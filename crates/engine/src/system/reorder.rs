@@ -6,7 +6,8 @@
 //! each other: after a strain γ, particles of one slab at heights y and y + h lie γh apart
 //! along the flow, so storage neighbours are no longer space neighbours and the threads'
 //! blocks interleave; on two threads the reference cell with its order sheared by γ = 11 (a
-//! paper-length run) took 52–59 µs a step against 38–41 at γ = 0 (docs/performance.md).
+//! paper-length run) took 52–59 µs a step against 38–41 at γ = 0 (docs/performance-log.md,
+//! "Seventh stop").
 //!
 //! At each build the mean index distance of the candidate pairs, `spread = Σ|i − j| / N`, is
 //! compared with the spread the spatial order of the current positions would give; beyond
