@@ -43,8 +43,10 @@ MIN_TABOR = 5.0
 
 
 COST_PER_PARTICLE_STEP = 1.5e-7
-"""Wall-clock seconds per particle and step on the 2-core development machine (measured on the
-832-particle reference cell, default model: 123 µs/step, docs/performance.md)."""
+"""Wall-clock seconds per particle and step on one thread of the 2-core development machine:
+the 832-particle reference cell with the default model takes 0.9e-7 in its first 20 000 steps
+and 1.7e-7 once its contact network has grown (docs/performance.md, "What a run costs"), where
+long runs spend their steps."""
 PACKING_SECONDS_PER_PARTICLE = 5e-3
 """Wall-clock seconds of the packing per free particle there (the default piston: 1368 in 6.5 s)."""
 MAX_FREE_PARTICLES = 50_000
