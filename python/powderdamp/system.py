@@ -96,9 +96,10 @@ def cores() -> int:
 
 def warn_if_oversubscribed(threads: int) -> None:
     """Warn when ``threads`` exceeds :func:`cores`. A run's helper threads spin between the
-    phases of a step (docs/performance-log.md, "First stop"); sharing cores, they wait for
-    each other's time slices, and the run is several times slower (4 threads on 2 cores: about
-    8 times). Results are the same for any thread count, so it is a warning, not an error."""
+    phases of a step (docs/performance-log.md, "First stop: where the time went"); sharing
+    cores, they wait for each other's time slices, and the run is several times slower (4
+    threads on 2 cores: about 8 times). Results are the same for any thread count, so it is a
+    warning, not an error."""
     n = cores()
     if threads > n:
         warnings.warn(
@@ -321,8 +322,8 @@ class System:
     def set_threads(self, threads: int | None) -> None:
         """Run on ``threads`` threads from now on (``None``: one per core). While a run is in
         progress its helper threads spin between the phases of a step
-        (docs/performance-log.md, "First stop"); more threads than cores warn
-        (:class:`OversubscribedWarning`): they would make the run several times slower."""
+        (docs/performance-log.md, "First stop: where the time went"); more threads than cores
+        warn (:class:`OversubscribedWarning`): they would make the run several times slower."""
         if threads is not None:
             try:
                 whole = not isinstance(threads, bool) and float(threads).is_integer() and threads >= 1

@@ -752,7 +752,8 @@ pub fn totals_of(partials: &[PairSums], costs: &mut Vec<f64>) -> PairSums {
     for p in partials {
         total.add(p);
     }
-    // A pair within reach costs about 25 times one out of reach (Criterion, docs/performance.md).
+    // A pair within reach costs about 25 times one out of reach: an estimate that only places the
+    // threads' blocks of pairs (no result depends on it).
     costs.clear();
     costs.extend(partials.iter().map(|p| PAIR_CHUNK as f64 + 25.0 * p.evaluated as f64));
     total
