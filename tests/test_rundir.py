@@ -42,6 +42,21 @@ def test_a_second_run_into_a_directory_is_refused_or_replaces_it_whole(tmp_path)
     assert not (out / LOCK).exists()
 
 
+def test_replace_never_empties_a_directory_that_holds_no_run(tmp_path):
+    mine = tmp_path / "mine"
+    (mine / "sub").mkdir(parents=True)
+    (mine / "thesis.tex").write_text("the user's")
+    (mine / "sub" / "data.bin").write_text("x")
+    args = ["collide", "--velocity", "0.5", "--gamma-a", "0", "--gamma-r", "0", "--quiet"]
+    r = cli(*args, "--out", str(mine), "--replace")
+    assert r.returncode == 2 and "not a powderdamp run" in r.stderr, r.stderr
+    assert (mine / "thesis.tex").exists() and (mine / "sub" / "data.bin").exists(), "nothing of the user's removed"
+    with pytest.raises(ParameterError, match="is empty"):
+        RunDirectory("", replace=True)
+    r = cli(*args, "--out", "", "--replace")
+    assert r.returncode == 2 and "is empty" in r.stderr, r.stderr
+
+
 def test_a_directory_in_use_is_refused_naming_the_run_that_holds_it(tmp_path):
     with RunDirectory(tmp_path / "busy"):
         with pytest.raises(ParameterError, match=rf"in use by another run \(process {os.getpid()}"):

@@ -96,7 +96,8 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
 
 CHECK_HELP = "Validate the options, print the resolved scenario (TOML) and stop without running."
 QUIET_HELP = "No progress bar (there is none either when standard error is not a terminal)."
-REPLACE_HELP = "Replace an earlier run in the output directory, whole (without it, a directory that holds files is refused)."
+REPLACE_HELP = ("Replace an earlier run in the output directory, whole (without it, a directory that holds files is "
+                "refused; a directory that holds no run, no scenario.toml or sweep.toml, is refused even with it).")
 
 
 def _study_command(study):

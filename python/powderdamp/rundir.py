@@ -2,9 +2,10 @@
 
 A run owns its directory while it runs: a lock file (``.powderdamp.lock``, created exclusively,
 holding the process id, host and start time) makes a second run into it fail, naming the
-first. A directory that already holds files is refused unless the run is asked to replace it,
-and then the old contents go as a whole before anything new is written, so a directory never
-mixes two runs. Every file is written to a temporary name and renamed into place
+first. A directory that already holds files is refused unless the run is asked to replace it
+and it holds an earlier run (:data:`RUN_MARKERS`); then the old contents go as a whole before
+anything new is written, so a directory never mixes two runs, and a directory of other files is
+never emptied. Every file is written to a temporary name and renamed into place
 (:func:`atomic_write`): a reader, or an interrupted run, never sees half a file.
 """
 
@@ -20,6 +21,11 @@ from pathlib import Path
 from ._core import ParameterError
 
 LOCK = ".powderdamp.lock"
+
+#: The files a run or a sweep writes first (``scenario.toml``, ``sweep.toml``): a directory holding
+#: one of them is a powderdamp run, which ``--replace`` may remove; any other directory with files
+#: in it is the user's, and is never emptied.
+RUN_MARKERS = ("scenario.toml", "sweep.toml")
 
 
 def atomic_write(path: Path, data: str | bytes) -> Path:
@@ -50,6 +56,8 @@ class RunDirectory:
 
     def __init__(self, path: str | Path, replace: bool = False, flag: str = "--out", resume: bool = False,
                  marker: str = "scenario.toml"):
+        if not str(path).strip():
+            raise ParameterError(f"`{flag}` is empty: give the run's directory")
         self.path = Path(path)
         self.marker = marker  # the file a run to resume must have left (a sweep: sweep.toml)
         self.replace = replace
@@ -83,8 +91,13 @@ class RunDirectory:
         if self.resume and not (self.path / self.marker).exists():
             self._refuse(f"holds no run to resume (no {self.marker})")
         if self.path.exists() and any(self.path.iterdir()) and not self.resume:
+            names = ", ".join(sorted(p.name for p in self.path.iterdir())[:4])
+            if not any((self.path / m).exists() for m in RUN_MARKERS):
+                self._refuse(
+                    f"holds files that are not a powderdamp run ({names}, …; no {' or '.join(RUN_MARKERS)}): "
+                    f"choose another directory (--replace removes only an earlier run)"
+                )
             if not self.replace:
-                names = ", ".join(sorted(p.name for p in self.path.iterdir())[:4])
                 self._refuse(f"already holds a run ({names}, …): add --replace to replace it whole, or choose another directory")
             for p in self.path.iterdir():
                 shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
