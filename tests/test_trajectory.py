@@ -89,6 +89,11 @@ def test_every_cell_run_writes_a_final_state_and_a_snapshot_and_the_command_draw
     assert r.returncode == 0 and (out / "snapshot_final_coordination.png").exists()
     r = run("snapshot", str(out), "--step", "100")
     assert r.returncode == 2 and "--trajectory-every" in r.stderr
+    r = run("snapshot", str(out), "--out", str(tmp_path / "nodir" / "x.png"))
+    assert r.returncode == 2 and "does not exist" in r.stderr and "Traceback" not in r.stderr, r.stderr
+    r = run("snapshot", str(out), "--out", str(tmp_path / "x.png"))
+    assert r.returncode == 0 and (tmp_path / "x.png").stat().st_size > 10_000
+    assert not [p for p in tmp_path.iterdir() if ".tmp-" in p.name], "no temporary file left"
 
 
 def test_a_collision_writes_frames_every_n_steps_and_its_final_state(tmp_path):

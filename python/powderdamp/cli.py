@@ -30,6 +30,10 @@ def _friendly_errors(fn):
             raise click.UsageError(str(e)) from None
         except _core.SimulationError as e:
             raise click.ClickException(str(e)) from None
+        except OSError as e:
+            # A file the system would not read or write: say which, not a traceback.
+            where = f"{e.filename}: " if e.filename else ""
+            raise click.ClickException(f"{where}{e.strerror or e}") from None
 
     return wrapper
 
@@ -263,6 +267,8 @@ def snapshot_cmd(run_dir, step, colour, out):
     frame = snapshot.frame_of(Path(run_dir), step)
     name = frame.stem.removeprefix("frame_").lstrip("0") or ("end" if frame.name == "final.vtp" else "0")
     path = Path(out) if out else Path(run_dir) / f"snapshot_{name}_{colour}.png"
+    if not path.parent.is_dir():
+        raise _core.ParameterError(f"`--out` {out}: directory {path.parent} does not exist: create it or choose another")
     snapshot.render(snapshot.read_frame(frame), path, colour, f"{run_dir}: {frame.name}, coloured by {colour}")
     click.echo(f"wrote {path}")
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import matplotlib
@@ -13,13 +14,26 @@ import numpy as np  # noqa: E402
 from . import _core  # noqa: E402
 
 
+def save_figure(fig, path: Path, dpi: int) -> Path:
+    """Write ``fig`` to ``path`` (its format from the suffix, PNG without one) through a temporary
+    name in the same directory and a rename, as every file of a run is written, and close it."""
+    path = Path(path)
+    fmt = path.suffix.lstrip(".").lower() or "png"
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        fig.savefig(tmp, dpi=dpi, format=fmt)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+        plt.close(fig)
+    return path
+
+
 def _save(fig, ax, path: Path, legend: bool = True) -> Path:
     if legend:
         ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, 130)
 
 
 def force_approach_loop(path: Path, results, gamma_a: float, gamma_r: float, r_star: float, e_star: float) -> Path:
@@ -105,9 +119,7 @@ def disc_motion(path: Path, series: dict, release_row: int) -> Path:
     lines2 = ax2.get_legend_handles_labels()
     ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], fontsize=8, loc="upper left")
     fig.tight_layout()
-    fig.savefig(path, dpi=130)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, 130)
 
 
 def force_loop(path: Path, series: dict, windows, disc_area: float, summary: dict) -> Path:

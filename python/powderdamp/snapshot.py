@@ -19,6 +19,7 @@ import numpy as np  # noqa: E402
 from matplotlib.collections import EllipseCollection  # noqa: E402
 
 from ._core import ParameterError  # noqa: E402
+from .plots import save_figure  # noqa: E402
 
 COLOURS = ("speed", "group", "coordination", "force")
 
@@ -98,6 +99,4 @@ def render(frame: dict, path: Path, colour: str = "speed", title: str = "") -> P
     sm = plt.cm.ScalarMappable(norm=norm, cmap=cmap)
     fig.colorbar(sm, ax=ax, label=label, shrink=0.8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save_figure(fig, path, 110)
