@@ -59,3 +59,23 @@ def test_collide_without_adhesion_plots_in_physical_units(tmp_path):
     assert (tmp_path / "loop.png").stat().st_size > 0
     header = (tmp_path / "history.csv").read_text().splitlines()[0]
     assert "P_over_Pc" not in header and "normal_force_N" in header
+
+
+def test_check_with_json_prints_one_object_for_studies_sweeps_and_figures(tmp_path):
+    from pathlib import Path
+
+    scenarios = Path(__file__).resolve().parents[1] / "scenarios"
+    p = run_cli("collide", "--check", "--json", "--out", str(tmp_path / "c"))
+    assert p.returncode == 0, p.stderr
+    obj = json.loads(p.stdout)
+    assert set(obj) == {"scenario", "diagnostics", "estimate", "out"} and obj["scenario"]["study"] == "collision"
+    assert not (tmp_path / "c").exists(), "nothing written"
+    p = run_cli("sweep", str(scenarios / "fig1_collision.toml"), "--check", "--json", "--out", str(tmp_path / "s"))
+    assert p.returncode == 0, p.stderr
+    obj = json.loads(p.stdout)
+    assert obj["study"] == "collision" and len(obj["points"]) > 1 and all({"name", "values"} == set(q) for q in obj["points"])
+    p = run_cli("reproduce", "fig1", "--check", "--json", "--out", str(tmp_path / "r"))
+    assert p.returncode == 0, p.stderr
+    obj = json.loads(p.stdout)
+    assert obj["figures"]["fig1"]["study"] == "collision" and obj["figures"]["fig1"]["runs"] == len(json.loads(
+        run_cli("sweep", str(scenarios / "fig1_collision.toml"), "--check", "--json").stdout)["points"])

@@ -77,6 +77,9 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
             for line in [*preflight.lines(diag), preflight.cost_line(cost)]:
                 click.echo(line, err=True)
     if check:
+        if as_json:
+            click.echo(to_json(_check_object(scenario, diag, cost) | {"out": str(out)}))
+            return
         click.echo(scenario.to_toml(), nl=False)
         click.echo(f"# valid {study.name} scenario; would write to {out}", err=True)
         return
@@ -98,7 +101,14 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
     click.echo(f"wrote {outdir}/ ({', '.join([*result.files, 'result.json', 'scenario.toml'])})")
 
 
-CHECK_HELP = "Validate the options, print the resolved scenario (TOML) and stop without running."
+CHECK_HELP = ("Validate the options, print the resolved scenario (TOML; with --json one object: scenario, diagnostics, "
+              "estimate, out) and stop without running.")
+
+
+def _check_object(scenario, diag, cost) -> dict:
+    """What `check --json` and a study's `--check --json` print: the resolved scenario, its
+    diagnostics and the estimate of its cost."""
+    return {"scenario": scenario.model_dump(by_alias=True), "diagnostics": diag, "estimate": cost}
 QUIET_HELP = "No progress bar (there is none either when standard error is not a terminal)."
 REPLACE_HELP = ("Replace an earlier run in the output directory, whole (without it, a directory that holds files is "
                 "refused; a directory that holds no run, no scenario.toml or sweep.toml, is refused even with it).")
@@ -118,7 +128,7 @@ def _study_command(study):
     fn = click.option("--quiet", is_flag=True, help=QUIET_HELP)(fn)
     fn = click.option("--replace", is_flag=True, help=REPLACE_HELP)(fn)
     fn = click.option("--check", is_flag=True, help=CHECK_HELP)(fn)
-    fn = click.option("--json", "as_json", is_flag=True, help="Print one JSON object (SI units).")(fn)
+    fn = click.option("--json", "as_json", is_flag=True, help=study.json_help)(fn)
     fn = click.option("--out", type=click.Path(file_okay=False), default=study.default_out, show_default=True, help="Output directory.")(fn)
     for o in reversed(options(study)):
         fn = o(fn)
@@ -290,7 +300,7 @@ def check_file(scenario_file, as_json):
         diag = study.preflight(scenario)
     cost = study.estimate(scenario)
     if as_json:
-        click.echo(to_json({"scenario": scenario.model_dump(by_alias=True), "diagnostics": diag, "estimate": cost}))
+        click.echo(to_json(_check_object(scenario, diag, cost)))
         return
     click.echo(scenario.to_toml())
     for line in [*preflight.lines(diag), preflight.cost_line(cost)]:
@@ -347,7 +357,7 @@ WORKERS_HELP = "Worker processes of the LocalCluster, one thread each [one per c
 @click.option("--workers", type=click.IntRange(min=1), default=None, help=WORKERS_HELP)
 @click.option("--out", type=click.Path(file_okay=False), default=None, help="Sweep directory [runs/sweep-<file name>].")
 @click.option("--quick", is_flag=True, help="Apply the file's [sweep.quick] overrides (a short run).")
-@click.option("--check", is_flag=True, help="List the points and stop (nothing is run).")
+@click.option("--check", is_flag=True, help="List the points and stop (nothing is run; with --json one object: study, points, out).")
 @click.option("--replace", is_flag=True, help="Replace a different sweep in the directory, whole.")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--quiet", is_flag=True, help=QUIET_HELP)
@@ -362,6 +372,10 @@ def sweep_cmd(scenario_file, vary, repeats, scheduler, workers, out, quick, chec
     s = sweep.load(scenario_file, list(vary), repeats, quick)
     out = Path(out or f"runs/sweep-{Path(scenario_file).stem}")
     if check:
+        if as_json:
+            points = [{"name": p.name, "values": dict(p.values)} for p in s.points]
+            click.echo(to_json({"study": s.base.study, "points": points, "out": str(out)}))
+            return
         for p in s.points:
             click.echo(f"{p.name}: " + ", ".join(f"{k} = {v}" for k, v in p.values.items()))
         click.echo(f"# {len(s.points)} runs of the {s.base.study} study; would write to {out}", err=True)
@@ -390,7 +404,7 @@ def sweep_cmd(scenario_file, vary, repeats, scheduler, workers, out, quick, chec
 @click.option("--workers", type=click.IntRange(min=1), default=None, help=WORKERS_HELP)
 @click.option("--out", type=click.Path(file_okay=False), default=None, help="Output directory [runs/reproduce, runs/reproduce-quick with --quick].")
 @click.option("--replace", is_flag=True, help="Replace different sweeps in the output directory, whole.")
-@click.option("--check", is_flag=True, help="List the figures' runs and stop (nothing is run).")
+@click.option("--check", is_flag=True, help="List the figures' runs and stop (nothing is run; with --json one object: figures, out).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
 @click.option("--quiet", is_flag=True, help=QUIET_HELP)
 @_friendly_errors
@@ -403,9 +417,16 @@ def reproduce_cmd(figures, quick, scheduler, workers, out, replace, check, as_js
 
     out = Path(out or ("runs/reproduce-quick" if quick else "runs/reproduce"))
     if check:
+        listed = {}
         for name in reproduce.names(list(figures)):
             s = reproduce.load_figure(reproduce.FIGURES[name], quick)
-            click.echo(f"{name}: {len(s.points)} run(s) of the {s.base.study} study ({reproduce.FIGURES[name].file}); {reproduce.run_length(s)}")
+            listed[name] = {"runs": len(s.points), "study": s.base.study, "file": reproduce.FIGURES[name].file,
+                            "run_length": reproduce.run_length(s)}
+        if as_json:
+            click.echo(to_json({"figures": listed, "out": str(out)}))
+            return
+        for name, f in listed.items():
+            click.echo(f"{name}: {f['runs']} run(s) of the {f['study']} study ({f['file']}); {f['run_length']}")
         click.echo(f"# would write to {out}", err=True)
         return
     progress = not (as_json or quiet) and sys.stderr.isatty()

@@ -62,6 +62,8 @@ class Study:
     """The time series' keys → the columns of its file (for ``report``)."""
     resumable: bool = False
     """Whether ``run`` checkpoints and can continue with ``RunContext.resume``."""
+    json_help: str = "Print one JSON object (SI units)."
+    """The help of the command's ``--json``: what it prints."""
     estimate: Callable[[Scenario], dict] | None = None
     """Particle counts, steps and estimated wall clock of a run (:func:`preflight.estimate`);
     refuses cells too large to pack."""

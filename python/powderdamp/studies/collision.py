@@ -447,6 +447,7 @@ STUDY = Study(
     writes the contact history (CSV) and the loop P/Pc against α/α_f (Pc, α_f of Γr; in µN
     against nm without adhesion).""",
     default_out="runs/collide",
+    json_help="Print one JSON object (SI units); with --velocities, a list of them, one per velocity.",
     characteristic=characteristic,
     estimate=estimate,
     resumable=True,
