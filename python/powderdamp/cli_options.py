@@ -29,13 +29,15 @@ def _base(annotation):
 def _floats(ctx, param, value):
     if value is None:
         return None
+    items = [v.strip() for v in value.split(",")]
+    if not any(items):
+        raise click.BadParameter("give at least one value")
+    if not all(items):
+        raise click.BadParameter(f"an empty value in '{value}': give numbers separated by single commas")
     try:
-        out = [float(v) for v in value.split(",") if v.strip()]
+        return [float(v) for v in items]
     except ValueError:
         raise click.BadParameter(f"expected a comma-separated list of numbers, got '{value}'") from None
-    if not out:
-        raise click.BadParameter("give at least one value")
-    return out
 
 
 def _click_type(annotation):

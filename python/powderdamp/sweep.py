@@ -203,6 +203,8 @@ def build(base: Scenario, options: SweepOptions, quick: bool = False) -> Sweep:
 
     cls = type(base)
     data = base.model_dump(by_alias=True)
+    if quick and not options.quick:
+        raise _core.ParameterError("`--quick`: the file has no [sweep.quick] table (the short runs' overrides): add one, or leave out --quick")
     if quick:
         for k, v in options.quick.items():
             _set(data, k, _coerce(cls, k, v))
@@ -264,7 +266,7 @@ def load(path: str | Path, vary: list[str] = (), repeats: int | None = None, qui
         raise _core.ParameterError(f"{path}: `sweep` must be a table")
     options = validate(SweepOptions, table, name_of=lambda loc: "sweep." + ".".join(map(str, loc)))
     more = dict(parse_vary(v) for v in vary)
-    options = options.model_copy(update={"vary": {**options.vary, **more}, **({"repeats": repeats} if repeats else {})})
+    options = options.model_copy(update={"vary": {**options.vary, **more}, **({"repeats": repeats} if repeats is not None else {})})
     if options.repeats < 1:
         raise _core.ParameterError(f"`--repeats` must be >= 1, got {options.repeats}")
     return build(from_dict(data), options, quick)
