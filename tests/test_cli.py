@@ -79,3 +79,17 @@ def test_check_with_json_prints_one_object_for_studies_sweeps_and_figures(tmp_pa
     obj = json.loads(p.stdout)
     assert obj["figures"]["fig1"]["study"] == "collision" and obj["figures"]["fig1"]["runs"] == len(json.loads(
         run_cli("sweep", str(scenarios / "fig1_collision.toml"), "--check", "--json").stdout)["points"])
+
+
+def test_the_time_step_the_refusal_names_passes_every_check_and_a_warning_is_printed_once(tmp_path):
+    import re
+
+    p = run_cli("collide", "--dt", "1e-3", "--check")
+    assert p.returncode == 2 and "--dt" in p.stderr, p.stderr
+    bound = re.search(r"`--dt` <= ([0-9.e+-]+) s", p.stderr).group(1)
+    p = run_cli("collide", "--dt", bound, "--check")
+    assert p.returncode == 0, p.stderr
+    p = run_cli("collide", "--quiet", "--out", str(tmp_path / "c"))
+    assert p.returncode == 0, p.stderr
+    warned = [line for line in p.stderr.splitlines() if line.startswith("warning:")]
+    assert len(warned) == len(set(warned)) == 1 and "steps resolve alpha_f" in warned[0], p.stderr

@@ -39,11 +39,14 @@ def _friendly_errors(fn):
 
 
 @contextlib.contextmanager
-def _warnings_to_stderr():
-    """Print each distinct warning once, on standard error, as soon as it is raised."""
+def _warnings_to_stderr(skip: tuple = ()):
+    """Print each distinct warning once, on standard error, as soon as it is raised; warnings of
+    the categories ``skip`` not at all."""
     seen = set()
 
     def show(message, category, filename, lineno, file=None, line=None):
+        if issubclass(category, skip):
+            return
         if str(message) not in seen:
             seen.add(str(message))
             click.echo(f"warning: {message}", err=True)
@@ -88,7 +91,9 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
 
     progress = not (as_json or quiet) and sys.stderr.isatty()
     try:
-        with _warnings_to_stderr():
+        # The checks before the run printed their warnings; the run's own (for library callers)
+        # would repeat them with the keys' names.
+        with _warnings_to_stderr(skip=() if resume else (preflight.PreflightWarning,)):
             result, outdir = run_in_directory(study, scenario, out, None if resume else diag, replace, resume, progress)
     except Interrupted as e:
         click.echo(f"Interrupted: {e}", err=True)

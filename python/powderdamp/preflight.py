@@ -131,6 +131,9 @@ def check(d: dict, c: Characteristic, name_of=lambda key: key) -> list[str]:
     ``name_of``); return the warnings."""
     speed = " × ".join(f"`{name_of(k)}`" for k in c.speed_keys)
     v = d["characteristic_speed"]
+    # The largest step that both the travel and the Hertz contact time allow: each refusal
+    # below names it, so that following one message does not run into the other.
+    dt_max = min(MAX_TRAVEL * d["radius"] / v, d["hertz_contact_time"] / MIN_STEPS_PER_CONTACT)
     if d["overlap_over_r_star"] > MAX_OVERLAP:
         safe = v * (MAX_OVERLAP / d["overlap_over_r_star"]) ** 1.25
         raise ParameterError(
@@ -141,13 +144,13 @@ def check(d: dict, c: Characteristic, name_of=lambda key: key) -> list[str]:
     if d["travel_per_step_over_radius"] > MAX_TRAVEL:
         raise ParameterError(
             f"{speed}: at {v:.3g} m/s a particle travels {100 * d['travel_per_step_over_radius']:.3g} % of its radius per step "
-            f"(at most {100 * MAX_TRAVEL:g} %); use `{name_of(c.dt_key)}` <= {MAX_TRAVEL * d['radius'] / v:.3g} s or a lower speed"
+            f"(at most {100 * MAX_TRAVEL:g} %); use `{name_of(c.dt_key)}` <= {dt_max:.3g} s or a lower speed"
         )
     if d["steps_per_contact"] < MIN_STEPS_PER_CONTACT:
         raise ParameterError(
             f"`{name_of(c.dt_key)}` = {d['dt']:.3g} s does not resolve the Hertz contact time {d['hertz_contact_time']:.3g} s "
             f"at the characteristic speed {v:.3g} m/s ({d['steps_per_contact']:.3g} steps, at least {MIN_STEPS_PER_CONTACT} needed): "
-            f"use `{name_of(c.dt_key)}` <= {d['hertz_contact_time'] / MIN_STEPS_PER_CONTACT:.3g} s"
+            f"use `{name_of(c.dt_key)}` <= {dt_max:.3g} s"
         )
     out = []
     if d["dt_over_rayleigh_time"] > RAYLEIGH_FRACTION:
@@ -156,7 +159,7 @@ def check(d: dict, c: Characteristic, name_of=lambda key: key) -> list[str]:
     if n is not None and n < MIN_STEPS_ACROSS_ALPHA_F:
         out.append(
             f"only {n:.1f} steps resolve alpha_f(gamma_a) = {d['alpha_f_a']:.3g} m at {d['impact_speed']:.3g} m/s "
-            f"(fewer than {MIN_STEPS_ACROSS_ALPHA_F}); reduce dt"
+            f"(fewer than {MIN_STEPS_ACROSS_ALPHA_F}); `{name_of(c.dt_key)}` <= {d['dt'] * n / MIN_STEPS_ACROSS_ALPHA_F:.3g} s resolves it"
         )
     if d["tabor_parameter"] is not None and d["tabor_parameter"] < MIN_TABOR:
         out.append(f"Tabor parameter {d['tabor_parameter']:.3g} < {MIN_TABOR:g}: the adhesion is DMT-like and JKR may overstate the pull-off force")
@@ -176,14 +179,18 @@ def lines(d: dict) -> list[str]:
     ]
 
 
+class PreflightWarning(UserWarning):
+    """A coarse resolution found by the checks before a run (:func:`run_checks`)."""
+
+
 def run_checks(material, model, dt: float, c: Characteristic, name_of=lambda key: key) -> dict:
-    """Diagnose, refuse what cannot be resolved, warn (``warnings.warn``) about the coarse;
-    the diagnostics."""
+    """Diagnose, refuse what cannot be resolved, warn (``warnings.warn``, a
+    :class:`PreflightWarning`) about the coarse; the diagnostics."""
     import warnings
 
     d = diagnostics(material, model, dt, c)
     for msg in check(d, c, name_of):
-        warnings.warn(msg, stacklevel=3)
+        warnings.warn(msg, PreflightWarning, stacklevel=3)
     return d
 
 

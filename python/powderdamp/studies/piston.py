@@ -141,7 +141,10 @@ class PistonScenario(Scenario):
         chamber = 0.5 * (c.height - disc_layers(d, rw) * 2 * rw)
         need = 2 * self.powder.largest_radius() + (m.amplitude if m.drive == "prescribed" else m.initial_displacement)
         if chamber < need:
-            raise FieldProblem("cell.height", f"= {c.height} m leaves {chamber:.3g} m on each side of the disc, less than a particle diameter plus the disc's travel ({need:.3g} m)")
+            travel = "amplitude" if m.drive == "prescribed" else "initial displacement"
+            height = c.height + 2 * (need - chamber)
+            raise FieldProblem("cell.height", f"= {c.height} m leaves {chamber:.3g} m on each side of the disc, less than a particle diameter "
+                                              f"plus the disc's travel, its {travel} ({need:.3g} m): raise it to at least {height:.3g} m, or lower the {travel}")
         return self
 
     def period(self) -> float:
