@@ -212,6 +212,9 @@ def test_a_packing_without_a_periodic_box_is_refused(tmp_path):
         benchmark.read_packing(f)
 
 
+BOXED = "# x in [0, 1e-3] periodic, z in [0, 1e-3] periodic\nid,group,radius,density,x,y,z,vx,vy,vz,wx,wy,wz\n"
+
+
 @pytest.mark.parametrize("text, message", [
     ("", "no column row"),
     ("# only a header\n", "no column row"),
@@ -219,6 +222,10 @@ def test_a_packing_without_a_periodic_box_is_refused(tmp_path):
     ("id,group,radius,density,x,y,z,vx,vy,vz,wx,wy,wz\n1,free,1e-5,2700,0,0\n", "particle row 1 has 6 cells, the column row 13"),
     ("id,group,radius,density,x,y,z,vx,vy,vz,wx,wy,wz\n1,free,1e-5,2700,0,0,0,0,0,0,0,0,0\n2,free,1e-5,2700,0,abc,0,0,0,0,0,0,0\n",
      "particle row 2, column y: 'abc' is not a number"),
+    (BOXED + "1,free,-1e-5,2700,0,0,0,0,0,0,0,0,0\n", "particle row 1: radius -1e-05 must be a number > 0 m"),
+    (BOXED + "1,free,1e-5,2700,2e-3,0,0,0,0,0,0,0,0\n", "particle row 1 lies at x = 0.002 m, outside the periodic box"),
+    (BOXED + "1,wall_bottom,1e-5,2700,0,0,0,0,0,0,0,0,0\n2,wall_top,1e-5,2700,0,4e-4,0,0,0,0,0,0,0\n"
+     "3,free,1e-5,2700,5e-4,1,5e-4,0,0,0,0,0,0\n", "particle row 3 lies at y = 1 m, outside the walls"),
 ])
 def test_a_broken_packing_file_is_refused_with_where_it_is_broken(tmp_path, text, message):
     f = tmp_path / "p.csv"

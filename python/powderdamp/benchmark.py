@@ -112,7 +112,7 @@ def read_packing(path: str | Path) -> PackingFile:
                     raise ValueError(f"{path}: particle row {k + 1}, column {n}: {r[col[n]]!r} is not a number") from None
         return out
 
-    return PackingFile(
+    packing = PackingFile(
         positions=num("x", "y", "z"),
         velocities=num("vx", "vy", "vz"),
         omegas=num("wx", "wy", "wz"),
@@ -120,6 +120,33 @@ def read_packing(path: str | Path) -> PackingFile:
         group_index=group,
         domain=_box(header, path),
     )
+    _check_placed(packing, path)
+    return packing
+
+
+def _check_placed(p: PackingFile, path: Path) -> None:
+    """Refuse, naming the row, a radius that is not a positive number, a position that is not a
+    number, a particle outside the box along a periodic axis, and a free particle outside the
+    walls' span along the bounded one."""
+    for k, r in enumerate(p.radii):
+        if not (np.isfinite(r) and r > 0):
+            raise ValueError(f"{path}: particle row {k + 1}: radius {r} must be a number > 0 m")
+    for k, x in enumerate(p.positions):
+        if not np.all(np.isfinite(x)):
+            raise ValueError(f"{path}: particle row {k + 1}: position {list(x)} is not three numbers")
+    d = p.domain
+    walls = p.positions[p.group_index >= 0]
+    for a, axis in enumerate("xyz"):
+        if d.periodic[a]:
+            lo, hi, what = d.lo[a], d.hi[a], "the periodic box"
+        elif len(walls):
+            lo, hi, what = walls[:, a].min(), walls[:, a].max(), "the walls"
+        else:
+            continue
+        for k in np.flatnonzero((p.positions[:, a] < lo) | (p.positions[:, a] > hi)):
+            if d.periodic[a] or p.group_index[k] < 0:
+                raise ValueError(f"{path}: particle row {k + 1} lies at {axis} = {p.positions[k, a]:.6g} m, outside "
+                                 f"{what} ({axis} in [{lo:.6g}, {hi:.6g}] m)")
 
 
 def material_and_model(model: str) -> tuple[Material, ContactModel]:
