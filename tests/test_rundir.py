@@ -189,6 +189,9 @@ def test_a_collision_run_interrupted_between_speeds_resumes_with_the_ones_left(t
     for name in ("history_V0.3.csv", "history_V0.4.csv", "history_V0.5.csv"):
         assert (out / name).read_bytes() == (tmp_path / "straight" / name).read_bytes(), name
     assert not list(out.glob("*.partial.h5")), "a finished run keeps no partial collisions"
+    r = cli("resume", str(out))
+    assert r.returncode == 2 and "has finished" in r.stderr, r.stderr
+    assert json.loads((out / "result.json").read_text()) == json.loads(straight.stdout), "a finished run is left as it was"
 
 
 PISTON = {"schema": 1, "study": "piston", "cell": {"n_x": 4, "n_z": 4, "height": 6e-4}, "disc": {"opening": 2e-4},

@@ -230,6 +230,9 @@ def resume_run(run_dir, as_json, quiet):
     study = studies.get(scenario.study)
     if not study.resumable:
         raise _core.ParameterError(f"a {study.name} run cannot be resumed (it is short and keeps no checkpoint): run it again")
+    if (Path(run_dir) / "result.json").exists():
+        again = f"`powderdamp report {run_dir}` shows it again" if study.report else "its result.json holds the result"
+        raise _core.ParameterError(f"{run_dir}: the run there has finished (its result.json is written): nothing to resume; {again}")
     execute(study, scenario, run_dir, as_json, resume=True, quiet=quiet)
 
 
