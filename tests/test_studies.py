@@ -24,7 +24,7 @@ def test_every_study_is_registered_under_its_scenario_name():
     assert set(studies.STUDIES) == {"collision", "shear", "piston"}
     for name, study in studies.STUDIES.items():
         assert study.scenario().study == name
-    with pytest.raises(ParameterError, match="'collision', 'shear', 'piston'"):
+    with pytest.raises(ParameterError, match='"collision", "shear", "piston"'):
         studies.get("pistons")
 
 

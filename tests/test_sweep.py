@@ -60,8 +60,8 @@ def test_the_grid_is_the_product_of_the_varied_values_with_seeds_for_repeats(tmp
         __import__("powderdamp.scenario").scenario.load(_file(tmp_path, base + table))
     with pytest.raises(ParameterError, match="must be >= 1, got 0"):
         sw.load(_file(tmp_path, base + table), [], repeats=0)
-    with pytest.raises(ParameterError, match=r"no \[sweep.quick\] table"):
-        sw.load(_file(tmp_path, base), ["powder.solid_fraction=0.45,0.5"], quick=True)
+    r = cli("sweep", str(_file(tmp_path, base)), "--vary", "powder.solid_fraction=0.45,0.5", "--quick", "--check")
+    assert r.returncode == 2 and "no [sweep.quick] table" in r.stderr, r.stderr
 
 
 def test_a_sweep_on_two_workers_gives_the_points_run_one_by_one_bit_for_bit(tmp_path):

@@ -378,6 +378,10 @@ def sweep_cmd(scenario_file, vary, repeats, scheduler, workers, out, quick, chec
     from . import sweep, sweep_run
 
     s = sweep.load(scenario_file, list(vary), repeats, quick)
+    if quick and not s.options.quick:
+        # (`reproduce --quick` runs such a figure as it is: a collision is short already.)
+        raise _core.ParameterError(f"`--quick`: {scenario_file} has no [sweep.quick] table (the short runs' overrides): "
+                                   f"add one, or leave out --quick")
     out = Path(out or f"runs/sweep-{Path(scenario_file).stem}")
     if check:
         if as_json:

@@ -115,10 +115,21 @@ def _allowed(model: type[BaseModel], loc: tuple) -> list[str]:
     return [f.alias or k for k, f in m.model_fields.items()]
 
 
+def as_toml(value) -> str:
+    """A value as a scenario file writes it (``true``, ``"text"``, ``0.5``), for messages."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(as_toml(v) for v in value) + "]"
+    return repr(value)
+
+
 def _describe(err: dict) -> str:
     t, ctx = err["type"], err.get("ctx") or {}
     got = err.get("input")
-    shown = f", got {got!r}" if not isinstance(got, dict) else ""
+    shown = f", got {as_toml(got)}" if not isinstance(got, dict) else ""
     if t in ("int_type", "int_parsing", "int_from_float"):
         return f"must be an integer{shown}"
     if t in ("float_type", "float_parsing"):

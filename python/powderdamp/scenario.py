@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from ._core import ParameterError
-from .options import SCHEMA_VERSION, Scenario, validate
+from .options import SCHEMA_VERSION, Scenario, as_toml, validate
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -28,8 +28,10 @@ def from_dict(data: dict) -> Scenario:
     if not isinstance(data, dict):
         raise ParameterError("a scenario must be a table of keys")
     schema = data.get("schema")
+    if "schema" not in data:
+        raise ParameterError(f"`schema` is missing: a scenario file starts with `schema = {SCHEMA_VERSION}`")
     if type(schema) is not int or schema != SCHEMA_VERSION:
-        raise ParameterError(f"`schema` must be the integer {SCHEMA_VERSION}, got {schema!r}")
+        raise ParameterError(f"`schema` must be the integer {SCHEMA_VERSION}, got {as_toml(schema)}")
     study = studies.get(data.get("study"))
     return validate(study.scenario, data)
 

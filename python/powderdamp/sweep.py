@@ -203,8 +203,6 @@ def build(base: Scenario, options: SweepOptions, quick: bool = False) -> Sweep:
 
     cls = type(base)
     data = base.model_dump(by_alias=True)
-    if quick and not options.quick:
-        raise _core.ParameterError("`--quick`: the file has no [sweep.quick] table (the short runs' overrides): add one, or leave out --quick")
     if quick:
         for k, v in options.quick.items():
             _set(data, k, _coerce(cls, k, v))

@@ -6,7 +6,7 @@ To add a study, write one module in this package (options, builder, run loop, re
 
 from __future__ import annotations
 
-from ..options import ParameterError
+from ..options import ParameterError, as_toml
 from .base import RunContext, Study, StudyResult
 from . import collision, piston, shear
 
@@ -16,8 +16,11 @@ STUDIES: dict[str, Study] = {m.STUDY.name: m.STUDY for m in (collision, shear, p
 
 def get(name) -> Study:
     """The study of a scenario's ``study`` value, or a :class:`ParameterError` naming the choices."""
+    choices = ", ".join(as_toml(k) for k in STUDIES)
+    if name is None:
+        raise ParameterError(f"`study` is missing: give one of {choices} (`study = \"shear\"`)")
     if not isinstance(name, str) or name not in STUDIES:
-        raise ParameterError(f"`study` must be one of {', '.join(repr(k) for k in STUDIES)}, got {name!r}")
+        raise ParameterError(f"`study` must be one of {choices}, got {as_toml(name)}")
     return STUDIES[name]
 
 
