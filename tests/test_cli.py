@@ -93,3 +93,10 @@ def test_the_time_step_the_refusal_names_passes_every_check_and_a_warning_is_pri
     assert p.returncode == 0, p.stderr
     warned = [line for line in p.stderr.splitlines() if line.startswith("warning:")]
     assert len(warned) == len(set(warned)) == 1 and "steps resolve alpha_f" in warned[0], p.stderr
+
+
+def test_with_json_a_refused_input_still_prints_one_object_naming_the_error(tmp_path):
+    p = run_cli("collide", "--dt", "1e-3", "--json", "--out", str(tmp_path / "c"))
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    obj = json.loads(p.stdout)
+    assert obj["status"] == 2 and "`--dt` <=" in obj["error"] and obj["error"] in p.stderr

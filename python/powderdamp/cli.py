@@ -20,20 +20,28 @@ from .outputs import to_json, write_json
 
 
 def _friendly_errors(fn):
-    """Turn engine and parameter errors into a one-line message and exit status 2."""
+    """Turn engine and parameter errors into a one-line message and exit status 2 (a run stopped
+    by a guard, or a file the system refused: 1). With ``--json`` the message is also printed as
+    one JSON object on standard output, ``{"error": message, "status": exit status}``, so that a
+    script reading it always has one object to parse."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        def fail(exc: click.ClickException):
+            if kwargs.get("as_json"):
+                click.echo(to_json({"error": exc.message, "status": exc.exit_code}))
+            raise exc from None
+
         try:
             return fn(*args, **kwargs)
         except (_core.ParameterError, ValueError) as e:
-            raise click.UsageError(str(e)) from None
+            fail(click.UsageError(str(e)))
         except _core.SimulationError as e:
-            raise click.ClickException(str(e)) from None
+            fail(click.ClickException(str(e)))
         except OSError as e:
             # A file the system would not read or write: say which, not a traceback.
             where = f"{e.filename}: " if e.filename else ""
-            raise click.ClickException(f"{where}{e.strerror or e}") from None
+            fail(click.ClickException(f"{where}{e.strerror or e}"))
 
     return wrapper
 
@@ -96,7 +104,10 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
         with _warnings_to_stderr(skip=() if resume else (preflight.PreflightWarning,)):
             result, outdir = run_in_directory(study, scenario, out, None if resume else diag, replace, resume, progress)
     except Interrupted as e:
-        click.echo(f"Interrupted: {e}", err=True)
+        why = str(e)  # "interrupted (SIGINT) at step …; checkpoint written: continue with …"
+        click.echo(why[:1].upper() + why[1:], err=True)
+        if as_json:
+            click.echo(to_json({"error": why, "status": 130}))
         raise SystemExit(130) from None
     if as_json:
         click.echo(to_json(result.summary))
