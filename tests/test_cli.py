@@ -100,3 +100,12 @@ def test_with_json_a_refused_input_still_prints_one_object_naming_the_error(tmp_
     assert p.returncode == 2 and "Traceback" not in p.stderr
     obj = json.loads(p.stdout)
     assert obj["status"] == 2 and "`--dt` <=" in obj["error"] and obj["error"] in p.stderr
+
+
+def test_a_true_or_false_key_is_a_switch_with_its_negation_and_defaults_in_the_help_read_as_in_a_file():
+    on = run_cli("shear", "--contact-network", "--check")
+    off = run_cli("shear", "--no-contact-network", "--check")
+    assert on.returncode == off.returncode == 0, on.stderr + off.stderr
+    assert "contact_network = true" in on.stdout and "contact_network = false" in off.stdout
+    text = " ".join(run_cli("shear", "--help").stdout.split())
+    assert "--contact-network / --no-contact-network" in text and "(default false)" in text and "(default 6.895e+10)" in text

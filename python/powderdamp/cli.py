@@ -65,7 +65,13 @@ def _warnings_to_stderr(skip: tuple = ()):
         yield
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+ENVIRONMENT_HELP = """\b
+Environment:
+  POWDERDAMP_THREADS=N   threads of every run (a whole number >= 1; default one per core)
+  POWDERDAMP_BASELINE=1  the step's baseline x86-64 code instead of AVX2 (same bits; a check)"""
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]}, epilog=ENVIRONMENT_HELP)
 @click.version_option(package_name="powderdamp")
 def main():
     """powderdamp: particle dynamics of adhesive powders for powder dampers (SI units)."""

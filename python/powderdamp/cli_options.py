@@ -79,7 +79,12 @@ def _help(model: type[Section], name: str) -> str:
     doc = " ".join((f.description or "").split())
     u = field_unit(model, name)
     default = f.default
-    shown = "none" if default is None else (",".join(map(str, default)) if isinstance(default, list) else default)
+    def show(v) -> str:
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        return f"{v:.12g}" if isinstance(v, float) else str(v)
+
+    shown = "none" if default is None else (",".join(map(show, default)) if isinstance(default, list) else show(default))
     unit_text = f" [{u}]" if u not in ("1", "") else ""
     return f"{doc}{unit_text} (default {shown})"
 
@@ -89,6 +94,11 @@ def options(study):
     decorators = []
     for flag, (section, name) in flags(study).items():
         model = study.scenario.sections()[section]
+        if _base(model.model_fields[name].annotation) is bool:
+            # A switch: --contact-network / --no-contact-network (left out: the file's or the default).
+            names = (f"{flag}/--no-{flag.removeprefix('--')}", f"{section}__{name}")
+            decorators.append(click.option(*names, default=None, help=_help(model, name)))
+            continue
         kw = _click_type(model.model_fields[name].annotation)
         decorators.append(click.option(flag, f"{section}__{name}", default=None, help=_help(model, name), **kw))
     return decorators
