@@ -82,7 +82,9 @@ def _help(model: type[Section], name: str) -> str:
     def show(v) -> str:
         if isinstance(v, bool):
             return "true" if v else "false"
-        return f"{v:.12g}" if isinstance(v, float) else str(v)
+        if isinstance(v, float):
+            return f"{v:.6g}" if float(f"{v:.6g}") == v else repr(v)  # 6.895e+10, not 68950000000.0
+        return str(v)
 
     shown = "none" if default is None else (",".join(map(show, default)) if isinstance(default, list) else show(default))
     unit_text = f" [{u}]" if u not in ("1", "") else ""
