@@ -167,7 +167,7 @@ def _register_studies():
 
 @main.command()
 @click.option("--packing", type=click.Path(dir_okay=False, exists=True), default=None, help="Packing CSV [the reference packing shipped in the package, powderdamp/data/shear_cell_832.csv].")
-@click.option("--steps", type=int, default=20000, show_default=True, help="Steps per timed run.")
+@click.option("--steps", type=int, default=20000, show_default=True, help="Steps per timed run. [steps]")
 @click.option("--threads", type=int, default=1, show_default=True, help="Threads of each run (more than the machine's cores warns: several times slower).")
 @click.option("--model", type=click.Choice(["one-gamma", "default", "pinned"]), default="one-gamma", show_default=True, help="one-gamma: Γa = Γr = 0.32 J/m²; default: the default material (Γr = 3.2 J/m²) and model; pinned: the default material with pinned hysteresis (recommended for design, docs/decisions.md).")
 @click.option("--repeats", type=int, default=3, show_default=True, help="Timed runs; the median is reported.")
@@ -194,7 +194,8 @@ def bench(packing, steps, threads, model, repeats, warm_up_time, as_json):
         pk, label = benchmark.read_packing(path), str(path)
     if warm_up_time > 0 and not as_json:
         click.echo(f"shearing for {warm_up_time:g} s first (untimed)...", err=True)
-    r = benchmark.run_benchmark(pk, label, steps=steps, threads=threads, model=model, repeats=repeats, warm_up_time=warm_up_time)
+    with _warnings_to_stderr():
+        r = benchmark.run_benchmark(pk, label, steps=steps, threads=threads, model=model, repeats=repeats, warm_up_time=warm_up_time)
     for warning in benchmark.thread_warnings(r.processor_capacity, r.processor_round_trip, threads):
         click.echo(warning, err=True)
     if as_json:
