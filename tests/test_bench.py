@@ -512,3 +512,12 @@ def test_instructions_simulates_the_caches_linux_reports(tmp_path):
     caches = instructions.host_caches(tmp_path)
     assert caches == {"I1": instructions.CACHES["I1"], "D1": (48 * 1024, 12, 64), "LL": (2 * 1024 * 1024, 16, 64)}
     assert instructions.host_caches(tmp_path / "none") == instructions.CACHES
+
+
+def test_an_overlap_in_a_packing_file_names_its_rows(tmp_path):
+    f = tmp_path / "p.csv"
+    f.write_text(BOXED + "1,wall_bottom,1e-5,2700,0,0,0,0,0,0,0,0,0\n2,wall_top,1e-5,2700,0,4e-4,0,0,0,0,0,0,0\n"
+                 "3,free,1e-5,2700,5e-4,2e-4,5e-4,0,0,0,0,0,0\n4,free,1e-5,2700,5e-4,2.05e-4,5e-4,0,0,0,0,0,0\n")
+    r = subprocess.run([sys.executable, "-m", "powderdamp", "bench", "--packing", str(f), "--steps", "10", "--repeats", "1"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "particles 2 and 3 (rows 3 and 4 of" in r.stderr and "Traceback" not in r.stderr, r.stderr

@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import inspect
+import re
 import sys
 import warnings
 from pathlib import Path
@@ -194,8 +195,15 @@ def bench(packing, steps, threads, model, repeats, warm_up_time, as_json):
         pk, label = benchmark.read_packing(path), str(path)
     if warm_up_time > 0 and not as_json:
         click.echo(f"shearing for {warm_up_time:g} s first (untimed)...", err=True)
-    with _warnings_to_stderr():
-        r = benchmark.run_benchmark(pk, label, steps=steps, threads=threads, model=model, repeats=repeats, warm_up_time=warm_up_time)
+    try:
+        with _warnings_to_stderr():
+            r = benchmark.run_benchmark(pk, label, steps=steps, threads=threads, model=model, repeats=repeats, warm_up_time=warm_up_time)
+    except _core.ParameterError as e:
+        if path is None:
+            raise
+        # The engine counts particles from 0 in the file's order: name the file's rows too.
+        rows = lambda m: f"particles {m[1]} and {m[2]} (rows {int(m[1]) + 1} and {int(m[2]) + 1} of {path})"  # noqa: E731
+        raise _core.ParameterError(re.sub(r"particles (\d+) and (\d+)", rows, str(e))) from None
     for warning in benchmark.thread_warnings(r.processor_capacity, r.processor_round_trip, threads):
         click.echo(warning, err=True)
     if as_json:
