@@ -61,6 +61,8 @@ def test_a_directory_in_use_is_refused_naming_the_run_that_holds_it(tmp_path):
     with RunDirectory(tmp_path / "busy"):
         with pytest.raises(ParameterError, match=rf"in use by another run \(process {os.getpid()}"):
             RunDirectory(tmp_path / "busy", replace=True).__enter__()
+        with pytest.raises(ParameterError, match=r"`RUN_DIR` .*in use by another run"):
+            RunDirectory(tmp_path / "busy", resume=True, flag="RUN_DIR").check()
     # A lock left by a process that no longer exists is stale: the directory is free again.
     d = tmp_path / "stale"
     d.mkdir()
@@ -219,8 +221,11 @@ def _interrupt_and_resume(tmp_path, scenario, sig, rows_at):
     assert time.time() - t < 5, "answered within the chunk under way"
     assert proc.returncode == 130 and "powderdamp resume" in err and "Traceback" not in err, err
     assert (out / "checkpoint.h5").exists() and not (out / "result.json").exists()
+    assert cli("report", str(out)).returncode == 0 and (out / "report.json").exists(), "a report of the partial run"
     r = cli("resume", str(out), "--json")
     assert r.returncode == 0, r.stderr
+    assert f"resuming {out} from its checkpoint at step" in r.stderr, r.stderr
+    assert not (out / "report.json").exists(), "the partial run's report goes when the run finishes"
     assert (out / "timeseries.csv").read_bytes() == (straight / "timeseries.csv").read_bytes()
     assert _stable(json.loads(r.stdout)) == _stable(json.loads((straight / "result.json").read_text()))
     assert not (out / "checkpoint.h5").exists()
@@ -253,7 +258,8 @@ def test_a_damaged_checkpoint_falls_back_to_the_one_before(tmp_path):
     data = bytearray((tmp_path / "checkpoint.h5").read_bytes())
     data[len(data) // 2] ^= 0xFF
     (tmp_path / "checkpoint.h5").write_bytes(bytes(data))
-    state, steps, rows, facts = read_checkpoint(tmp_path)
+    with pytest.warns(UserWarning, match=r"checkpoint.h5 is damaged .*resuming from checkpoint.prev.h5"):
+        state, steps, rows, facts = read_checkpoint(tmp_path)
     assert steps == 0 and facts == {"a": 1}
     (tmp_path / "checkpoint.prev.h5").unlink()
     with pytest.raises(ParameterError, match="no sound checkpoint"):

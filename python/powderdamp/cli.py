@@ -10,6 +10,7 @@ import contextlib
 import functools
 import inspect
 import re
+import shlex
 import sys
 import warnings
 from pathlib import Path
@@ -87,7 +88,11 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
     the summary as JSON or as the study's report. With ``check``, print the resolved scenario
     and the diagnostics and stop (nothing is run or written)."""
     from . import preflight
+    from .rundir import RunDirectory
 
+    if not check:
+        # A directory the run cannot take is refused before the diagnostics are printed.
+        RunDirectory(out, replace=replace, resume=resume, flag="RUN_DIR" if resume else "--out").check()
     if not resume:
         with _warnings_to_stderr():
             diag = study.preflight(scenario, name_of or (lambda key: key))
@@ -360,6 +365,11 @@ if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
 
 
+def _this_command() -> str:
+    """The command line that started this process, as it would be typed again."""
+    return " ".join(["powderdamp", *map(shlex.quote, sys.argv[1:])])
+
+
 @contextlib.contextmanager
 def _sweep_interrupts(again: str):
     """Ctrl-C (or SIGTERM) stops a sweep and its workers; say what is kept and how to go on."""
@@ -372,7 +382,7 @@ def _sweep_interrupts(again: str):
     try:
         yield
     except KeyboardInterrupt:
-        click.echo(f"Interrupted: finished points are kept and running ones resume from their checkpoints; run {again} again to go on",
+        click.echo(f"Interrupted: finished points are kept and running ones resume from their checkpoints; run `{again}` again to go on",
                    err=True)
         raise SystemExit(130) from None
     finally:
@@ -419,7 +429,7 @@ def sweep_cmd(scenario_file, vary, repeats, scheduler, workers, out, quick, chec
         click.echo(f"# {len(s.points)} runs of the {s.base.study} study; would write to {out}", err=True)
         return
     progress = not (as_json or quiet) and sys.stderr.isatty()
-    with _sweep_interrupts(f"powderdamp sweep {scenario_file} … --out {out}"):
+    with _sweep_interrupts(_this_command()):
         r = sweep_run.run(s, out, scheduler=scheduler, workers=workers, replace=replace, progress=progress)
     if as_json:
         click.echo(to_json(r.summary(out)))
@@ -468,7 +478,7 @@ def reproduce_cmd(figures, quick, scheduler, workers, out, replace, check, as_js
         click.echo(f"# would write to {out}", err=True)
         return
     progress = not (as_json or quiet) and sys.stderr.isatty()
-    with _sweep_interrupts("the same command"):
+    with _sweep_interrupts(_this_command()):
         report = reproduce.reproduce(list(figures), out, quick=quick, scheduler=scheduler, workers=workers, progress=progress, replace=replace)
     if as_json:
         click.echo(to_json(reproduce.summary(report)))

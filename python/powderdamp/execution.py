@@ -24,7 +24,7 @@ def run_in_directory(study, scenario, out, diagnostics: dict | None = None, repl
     written); a bad input found only once the run started leaves nothing behind."""
     from .studies import RunContext
 
-    with RunDirectory(out, replace=replace, resume=resume) as rd:
+    with RunDirectory(out, replace=replace, resume=resume, flag="RUN_DIR" if resume else "--out") as rd:
         outdir = rd.path
         if not resume:
             atomic_write(outdir / "scenario.toml", scenario.to_toml())
@@ -37,6 +37,8 @@ def run_in_directory(study, scenario, out, diagnostics: dict | None = None, repl
                 rd.discard()
             raise
         write_json(outdir / "result.json", result.summary)
+        # A report made while the run went on (`powderdamp report`) is of a partial run.
+        (outdir / "report.json").unlink(missing_ok=True)
         for name in (CHECKPOINT, PREVIOUS):
             (outdir / name).unlink(missing_ok=True)
     return result, Path(outdir)

@@ -79,7 +79,10 @@ class RunDirectory:
             return None
         return info
 
-    def __enter__(self) -> "RunDirectory":
+    def check(self) -> None:
+        """Refuse now what taking the directory would refuse (in use, a file, no run to resume,
+        files without ``replace`` or that are no run), without taking it: a command checks this
+        before it prints anything else."""
         if self.path.exists() and not self.path.is_dir():
             self._refuse("is a file, not a directory")
         holder = self._holder() if self.path.exists() else None
@@ -99,6 +102,10 @@ class RunDirectory:
                 )
             if not self.replace:
                 self._refuse(f"already holds a run ({names}, …): add --replace to replace it whole, or choose another directory")
+
+    def __enter__(self) -> "RunDirectory":
+        self.check()
+        if self.path.exists() and any(self.path.iterdir()) and not self.resume:
             for p in self.path.iterdir():
                 shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
         try:

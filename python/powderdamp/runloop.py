@@ -16,6 +16,7 @@ import hashlib
 import json
 import os
 import signal
+import sys
 import threading
 import time
 from contextlib import contextmanager
@@ -77,7 +78,10 @@ def write_checkpoint(outdir: Path, system, rows: int, attrs: dict) -> Path:
 
 
 def read_checkpoint(outdir: Path) -> tuple[bytes, int, int, dict]:
-    """State bytes, steps, rows and study facts of the newest sound checkpoint in ``outdir``."""
+    """State bytes, steps, rows and study facts of the newest sound checkpoint in ``outdir``; a
+    damaged newer one is passed over with a warning naming why."""
+    import warnings
+
     problems = []
     for name in (CHECKPOINT, PREVIOUS):
         p = outdir / name
@@ -88,9 +92,12 @@ def read_checkpoint(outdir: Path) -> tuple[bytes, int, int, dict]:
                 state = f["state"][()].tobytes()
                 if hashlib.sha256(state).hexdigest() != f.attrs["sha256"]:
                     raise ValueError("its checksum does not match")
-                return state, int(f.attrs["steps"]), int(f.attrs["rows"]), json.loads(f.attrs["study"])
+                found = state, int(f.attrs["steps"]), int(f.attrs["rows"]), json.loads(f.attrs["study"])
+            if problems:
+                warnings.warn(f"{problems[0]}: resuming from {name}, the checkpoint before it", stacklevel=2)
+            return found
         except (OSError, KeyError, ValueError) as e:
-            problems.append(f"{name}: {e}")
+            problems.append(f"{name} is damaged ({e})")
     raise ParameterError(f"{outdir}: no sound checkpoint to resume from ({'; '.join(problems) or 'none written'})")
 
 
@@ -104,8 +111,10 @@ def resume_from(outdir: Path, series_file: Path | None, columns: dict, material,
     the study's facts of the interrupted run in ``outdir``."""
     from .system import System
 
-    state, _, rows, facts = read_checkpoint(outdir)
+    state, steps, rows, facts = read_checkpoint(outdir)
     system = System.from_bytes(state, materials=[material], model=model)
+    # Where the run goes on from, on standard error (as a collision's kept speeds are).
+    print(f"resuming {outdir} from its checkpoint at step {steps} ({rows} rows recorded)", file=sys.stderr)
     return system, SeriesFile.reopen(series_file, columns, rows), facts
 
 
