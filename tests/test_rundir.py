@@ -55,6 +55,15 @@ def test_replace_never_empties_a_directory_that_holds_no_run(tmp_path):
         RunDirectory("", replace=True)
     r = cli(*args, "--out", "", "--replace")
     assert r.returncode == 2 and "is empty" in r.stderr, r.stderr
+    # A run killed before its scenario.toml was in place left its stale lock and a temporary
+    # file: that is a run's directory, which --replace takes (a sweep's rerun does).
+    killed = tmp_path / "killed"
+    killed.mkdir()
+    (killed / LOCK).write_text(json.dumps({"pid": 2**22 + 12345, "host": __import__("socket").gethostname(), "started": "then"}))
+    (killed / ".scenario.toml.tmp-4242").write_text("half")
+    with RunDirectory(killed, replace=True):
+        pass
+    assert not (killed / ".scenario.toml.tmp-4242").exists()
 
 
 def test_a_directory_in_use_is_refused_naming_the_run_that_holds_it(tmp_path):

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import socket
 import time
@@ -26,6 +27,9 @@ LOCK = ".powderdamp.lock"
 #: one of them is a powderdamp run, which ``--replace`` may remove; any other directory with files
 #: in it is the user's, and is never emptied.
 RUN_MARKERS = ("scenario.toml", "sweep.toml")
+
+#: The temporary name :func:`atomic_write` writes a file under before its rename.
+TEMPORARY = re.compile(r"\..+\.tmp-\d+")
 
 
 def atomic_write(path: Path, data: str | bytes) -> Path:
@@ -85,6 +89,10 @@ class RunDirectory:
         before it prints anything else."""
         if self.path.exists() and not self.path.is_dir():
             self._refuse("is a file, not a directory")
+        # A run killed before its scenario.toml was in place leaves its lock (stale) or the
+        # temporary names of its first files: a run's directory all the same.
+        ours = self.path.exists() and ((self.path / LOCK).exists() or any(
+            (self.path / m).exists() for m in RUN_MARKERS) or all(TEMPORARY.fullmatch(p.name) for p in self.path.iterdir()))
         holder = self._holder() if self.path.exists() else None
         if holder is not None:
             self._refuse(
@@ -95,7 +103,7 @@ class RunDirectory:
             self._refuse(f"holds no run to resume (no {self.marker})")
         if self.path.exists() and any(self.path.iterdir()) and not self.resume:
             names = ", ".join(sorted(p.name for p in self.path.iterdir())[:4])
-            if not any((self.path / m).exists() for m in RUN_MARKERS):
+            if not ours:
                 self._refuse(
                     f"holds files that are not a powderdamp run ({names}, …; no {' or '.join(RUN_MARKERS)}): "
                     f"choose another directory (--replace removes only an earlier run)"
