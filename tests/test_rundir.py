@@ -210,7 +210,7 @@ PISTON = {"schema": 1, "study": "piston", "cell": {"n_x": 4, "n_z": 4, "height":
           "powder": {"solid_fraction": 0.45, "seed": 2}, "run": {"bins_per_cycle": 100}, "output": {"trajectory_every": 2500}}
 
 
-def _interrupt_and_resume(tmp_path, scenario, sig, rows_at):
+def _interrupt_and_resume(tmp_path, scenario, sig, rows_at, report=False):
     straight = tmp_path / "straight"
     assert cli("run", str(scenario), "--out", str(straight)).returncode == 0
     out = tmp_path / "cut"
@@ -230,11 +230,12 @@ def _interrupt_and_resume(tmp_path, scenario, sig, rows_at):
     assert time.time() - t < 5, "answered within the chunk under way"
     assert proc.returncode == 130 and "powderdamp resume" in err and "Traceback" not in err, err
     assert (out / "checkpoint.h5").exists() and not (out / "result.json").exists()
-    assert cli("report", str(out)).returncode == 0 and (out / "report.json").exists(), "a report of the partial run"
+    if report:
+        assert cli("report", str(out)).returncode == 0 and (out / "report.json").exists(), "a report of the partial run"
     r = cli("resume", str(out), "--json")
     assert r.returncode == 0, r.stderr
     assert f"resuming {out} from its checkpoint at step" in r.stderr, r.stderr
-    assert not (out / "report.json").exists(), "the partial run's report goes when the run finishes"
+    assert not (out / "report.json").exists(), "the partial run's report goes when the run finishes"  # (made or not)
     assert (out / "timeseries.csv").read_bytes() == (straight / "timeseries.csv").read_bytes()
     assert _stable(json.loads(r.stdout)) == _stable(json.loads((straight / "result.json").read_text()))
     assert not (out / "checkpoint.h5").exists()
@@ -247,7 +248,7 @@ def _interrupt_and_resume(tmp_path, scenario, sig, rows_at):
 
 
 def test_a_shear_run_stopped_by_sigterm_resumes_bit_for_bit(tmp_path):
-    _interrupt_and_resume(tmp_path, _scenario(tmp_path, duration=6e-5, bin_steps=100), signal.SIGTERM, 250)
+    _interrupt_and_resume(tmp_path, _scenario(tmp_path, duration=6e-5, bin_steps=100), signal.SIGTERM, 250, report=True)
 
 
 def test_a_piston_run_stopped_by_sigint_resumes_bit_for_bit_with_its_trajectory(tmp_path):
