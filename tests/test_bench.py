@@ -463,6 +463,7 @@ def test_versus_lammps_times_both_codes_in_turns_and_refuses_what_it_cannot_run(
     assert out["threads"] == 2 and (tmp_path / "ranks").read_text() == "ranks 2\n"
 
 
+@pytest.mark.validate  # 95 s under callgrind's cache simulation: a check of a benchmark tool, in `make validate`
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
 def test_instructions_counts_a_step_by_function_and_by_line():
     script = [sys.executable, str(Path(__file__).resolve().parents[1] / "bench" / "instructions.py")]
