@@ -92,7 +92,7 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
 
     if not check:
         # A directory the run cannot take is refused before the diagnostics are printed.
-        RunDirectory(out, replace=replace, resume=resume, flag="RUN_DIR" if resume else "--out").check()
+        RunDirectory(out, replace=replace, resume=resume).check()
     if not resume:
         with _warnings_to_stderr():
             diag = study.preflight(scenario, name_of or (lambda key: key))
@@ -137,6 +137,8 @@ def _check_object(scenario, diag, cost) -> dict:
     """What `check --json` and a study's `--check --json` print: the resolved scenario, its
     diagnostics and the estimate of its cost."""
     return {"scenario": scenario.model_dump(by_alias=True), "diagnostics": diag, "estimate": cost}
+
+
 QUIET_HELP = "No progress bar (there is none either when standard error is not a terminal)."
 REPLACE_HELP = ("Replace an earlier run in the output directory, whole (without it, a directory that holds files is "
                 "refused; a directory that holds no run, no scenario.toml or sweep.toml, is refused even with it).")

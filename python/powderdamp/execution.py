@@ -24,7 +24,7 @@ def run_in_directory(study, scenario, out, diagnostics: dict | None = None, repl
     written); a bad input found only once the run started leaves nothing behind."""
     from .studies import RunContext
 
-    with RunDirectory(out, replace=replace, resume=resume, flag="RUN_DIR" if resume else "--out") as rd:
+    with RunDirectory(out, replace=replace, resume=resume) as rd:
         outdir = rd.path
         if not resume:
             atomic_write(outdir / "scenario.toml", scenario.to_toml())

@@ -12,6 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from . import _core  # noqa: E402
+from .rundir import temporary_path  # noqa: E402
 
 
 def save_figure(fig, path: Path, dpi: int) -> Path:
@@ -19,7 +20,7 @@ def save_figure(fig, path: Path, dpi: int) -> Path:
     name in the same directory and a rename, as every file of a run is written, and close it."""
     path = Path(path)
     fmt = path.suffix.lstrip(".").lower() or "png"
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp = temporary_path(path)
     try:
         fig.savefig(tmp, dpi=dpi, format=fmt)
         os.replace(tmp, path)

@@ -28,14 +28,20 @@ LOCK = ".powderdamp.lock"
 #: in it is the user's, and is never emptied.
 RUN_MARKERS = ("scenario.toml", "sweep.toml")
 
-#: The temporary name :func:`atomic_write` writes a file under before its rename.
+#: The temporary names of :func:`temporary_path`.
 TEMPORARY = re.compile(r"\..+\.tmp-\d+")
+
+
+def temporary_path(path: Path) -> Path:
+    """The temporary name in ``path``'s directory that a file is written under before its rename
+    (:data:`TEMPORARY` matches it)."""
+    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
 
 
 def atomic_write(path: Path, data: str | bytes) -> Path:
     """Write ``data`` to ``path`` through a temporary name in the same directory and a rename."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    tmp = temporary_path(path)
     with open(tmp, "wb") as f:
         f.write(data.encode() if isinstance(data, str) else data)
         f.flush()
@@ -58,8 +64,9 @@ class RunDirectory:
     """The directory of one run (a context manager holding its lock). ``replace``: remove what
     an earlier run left there first; otherwise a directory with files in it is refused."""
 
-    def __init__(self, path: str | Path, replace: bool = False, flag: str = "--out", resume: bool = False,
+    def __init__(self, path: str | Path, replace: bool = False, flag: str | None = None, resume: bool = False,
                  marker: str = "scenario.toml"):
+        flag = flag or ("RUN_DIR" if resume else "--out")  # how the command names the directory
         if not str(path).strip():
             raise ParameterError(f"`{flag}` is empty: give the run's directory")
         self.path = Path(path)
