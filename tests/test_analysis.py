@@ -45,6 +45,15 @@ def test_growing_fluctuations_are_not_steady():
     assert steady_state_start(x) is None
 
 
+def test_a_series_without_any_fluctuation_is_not_steady():
+    # A stress still exactly zero (a run stopped before any particle reached the wall) has
+    # nothing to judge a steady state by; nor has a flat line after a transient.
+    assert steady_state_start(np.zeros(2000)) is None
+    assert steady_state_start(np.r_[np.linspace(1, 0, 500), np.zeros(1500)]) is None
+    rng = np.random.default_rng(6)
+    assert steady_state_start(rng.normal(0, 1e-9, 2000)) == 0
+
+
 def test_a_slowly_rising_series_is_not_steady_and_the_trend_says_so():
     # The failure the trend test prevents: a stress still growing, by about its noise, over
     # the window (the old half-means test called such runs steady).

@@ -102,6 +102,19 @@ def test_with_json_a_refused_input_still_prints_one_object_naming_the_error(tmp_
     assert obj["status"] == 2 and "`--dt` <=" in obj["error"] and obj["error"] in p.stderr
 
 
+def test_with_json_clicks_own_refusals_also_print_one_object(tmp_path):
+    """An option's type, a missing directory, an unknown option: click refuses them before the
+    command runs, and with --json they still give one object (without it, stdout stays empty)."""
+    for args in (["report", str(tmp_path / "missing"), "--json"], ["collide", "--dt", "abc", "--json"],
+                 ["shear", "--no-such-flag", "--json"]):
+        p = run_cli(*args)
+        assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr
+        obj = json.loads(p.stdout)
+        assert obj["status"] == 2 and obj["error"] in p.stderr, (args, obj, p.stderr)
+    p = run_cli("report", str(tmp_path / "missing"))
+    assert p.returncode == 2 and p.stdout == ""
+
+
 def test_a_true_or_false_key_is_a_switch_with_its_negation_and_defaults_in_the_help_read_as_in_a_file():
     on = run_cli("shear", "--contact-network", "--check")
     off = run_cli("shear", "--no-contact-network", "--check")

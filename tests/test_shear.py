@@ -238,3 +238,19 @@ def test_shear_without_adhesion_runs_and_books_only_friction():
     d = run_shear(from_dict(s)).summary["dissipated"]
     assert d["friction"] > 0
     assert d["hysteresis"] == d["formation"] == d["rupture"] == 0.0
+
+
+def test_a_run_with_no_stress_on_the_wall_yet_is_reported_as_not_steady():
+    """A partial run reported before any particle reached the top wall: its stress is exactly
+    zero, which is no steady state (it was called steady)."""
+    from powderdamp.studies.shear import report, summarise
+    from powderdamp.system import MECHANISMS
+
+    n = 200
+    zeros = np.zeros(n)
+    series = {"time": np.arange(1, n + 1) * 5e-7, "shear_stress": zeros, "normal_stress": zeros,
+              "bulk_shear_stress": zeros, "work_external": zeros, "energy_residual": zeros,
+              **{f"dissipated_{m}": zeros for m in MECHANISMS}}
+    summary, i0 = summarise(ShearScenario(), series, {"solid_fraction": 0.5, "n_particles": 10})
+    assert i0 is None and summary["steady"] is False and summary["steady_from"] is None
+    assert "no stress on the top wall yet" in report(summary)[0]

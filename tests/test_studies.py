@@ -118,3 +118,12 @@ def test_check_validates_without_running(tmp_path):
     r = cli("run", str(ROOT / "scenarios" / "quick.toml"), "--check", "--out", str(tmp_path / "o"))
     assert r.returncode == 0, r.stderr
     assert 'study = "shear"' in r.stdout and not (tmp_path / "o").exists()
+
+
+def test_the_estimate_before_a_run_reads_in_the_unit_that_fits_it():
+    """A run of seconds was announced as "run ~0.0 min"; the estimate now picks s, min or h."""
+    from powderdamp.preflight import cost_line, duration_text
+
+    assert [duration_text(x) for x in (0.04, 3.21, 42.0, 600.0, 36000.0)] == ["0.04 s", "3.2 s", "42 s", "10.0 min", "10.0 h"]
+    line = cost_line({"free_particles": 2, "wall_particles": 0, "steps": 1000, "packing_seconds": 0.0, "run_seconds": 0.3})
+    assert "run ~0.3 s here" in line

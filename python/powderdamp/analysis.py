@@ -61,14 +61,18 @@ def trend(x) -> tuple[float, float]:
 
 
 def is_steady(x) -> bool:
-    """Whether the window ``x`` has no trend and no growing fluctuations."""
+    """Whether the window ``x`` has no trend and no growing fluctuations. A window without any
+    fluctuation (a stress that is still exactly zero, no particle having reached the wall) gives
+    nothing to judge by and is not steady."""
     x = np.asarray(x, dtype=float)
     if x.size < MIN_SAMPLES:
         return False
     b, se = trend(x)
     h = x.size // 2
     s1, s2 = x[:h].std(), x[h:].std()
-    same_spread = max(s1, s2) <= SPREAD_RATIO * min(s1, s2) or max(s1, s2) == 0.0
+    if max(s1, s2) == 0.0:
+        return False
+    same_spread = max(s1, s2) <= SPREAD_RATIO * min(s1, s2)
     no_trend = abs(b) <= TREND_SIGMAS * se or b == 0.0
     return bool(no_trend and same_spread)
 

@@ -23,29 +23,59 @@ from .outputs import to_json, write_json
 
 def _friendly_errors(fn):
     """Turn engine and parameter errors into a one-line message and exit status 2 (a run stopped
-    by a guard, or a file the system refused: 1). With ``--json`` the message is also printed as
-    one JSON object on standard output, ``{"error": message, "status": exit status}``, so that a
-    script reading it always has one object to parse."""
+    by a guard, or a file the system refused: 1); with ``--json`` the group prints it also as
+    JSON (``_error_as_json``)."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
-        def fail(exc: click.ClickException):
-            if kwargs.get("as_json"):
-                click.echo(to_json({"error": exc.message, "status": exc.exit_code}))
-            raise exc from None
-
         try:
             return fn(*args, **kwargs)
         except (_core.ParameterError, ValueError) as e:
-            fail(click.UsageError(str(e)))
+            raise click.UsageError(str(e)) from None
         except _core.SimulationError as e:
-            fail(click.ClickException(str(e)))
+            raise click.ClickException(str(e)) from None
         except OSError as e:
             # A file the system would not read or write: say which, not a traceback.
             where = f"{e.filename}: " if e.filename else ""
-            fail(click.ClickException(f"{where}{e.strerror or e}"))
+            raise click.ClickException(f"{where}{e.strerror or e}") from None
 
     return wrapper
+
+
+def _asks_for_json(args) -> bool:
+    """Whether a command line asks for ``--json`` (before a ``--`` that ends its options)."""
+    args = list(args)
+    return "--json" in args[: args.index("--")] if "--" in args else "--json" in args
+
+
+@contextlib.contextmanager
+def _error_as_json(args):
+    """With ``--json`` on the command line, print every refusal, click's own (an option's type,
+    a missing file, an unknown option) and the commands', also as one JSON object on standard
+    output, ``{"error": message, "status": exit status}``, so that a script reading it always
+    has one object to parse. click then prints the message on standard error as usual."""
+    try:
+        yield
+    except click.ClickException as e:
+        if _asks_for_json(args) and not getattr(e, "printed_as_json", False):
+            click.echo(to_json({"error": e.format_message(), "status": e.exit_code}))
+            e.printed_as_json = True
+        raise
+
+
+class _Group(click.Group):
+    """The command group, whose refusals, with ``--json``, are also printed as JSON (above)."""
+
+    def make_context(self, info_name, args, parent=None, **extra):
+        argv = list(args)
+        with _error_as_json(argv):
+            ctx = super().make_context(info_name, args, parent, **extra)
+        ctx.meta["powderdamp.argv"] = argv
+        return ctx
+
+    def invoke(self, ctx):
+        with _error_as_json(ctx.meta.get("powderdamp.argv", ())):
+            return super().invoke(ctx)
 
 
 @contextlib.contextmanager
@@ -73,7 +103,7 @@ Environment:
   POWDERDAMP_BASELINE=1  the step's baseline x86-64 code instead of AVX2 (same bits; a check)"""
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"]}, epilog=ENVIRONMENT_HELP)
+@click.group(cls=_Group, context_settings={"help_option_names": ["-h", "--help"]}, epilog=ENVIRONMENT_HELP)
 @click.version_option(package_name="powderdamp")
 def main():
     """powderdamp: particle dynamics of adhesive powders for powder dampers (SI units)."""

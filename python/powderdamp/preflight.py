@@ -194,9 +194,19 @@ def run_checks(material, model, dt: float, c: Characteristic, name_of=lambda key
     return d
 
 
+def duration_text(seconds: float) -> str:
+    """A duration for a terminal, in the unit that reads best: s below 90 s, min below 90 min,
+    else h."""
+    if seconds < 90:
+        return f"{seconds:.2g} s" if seconds < 10 else f"{seconds:.0f} s"
+    if seconds < 90 * 60:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
 def cost_line(e: dict) -> str:
     """The estimate of a run for a terminal."""
     return (
         f"about {e['free_particles']} free and {e['wall_particles']} wall particles, {e['steps']:.3g} steps: "
-        f"packing ~{e['packing_seconds']:.0f} s, run ~{e['run_seconds'] / 60:.1f} min here (estimate)"
+        f"packing ~{duration_text(e['packing_seconds'])}, run ~{duration_text(e['run_seconds'])} here (estimate)"
     )

@@ -108,7 +108,7 @@ class PistonRunOptions(Section):
 
     dt: float = option(2e-9, "s", gt=0)
     """Time step."""
-    bins_per_cycle: int = option(400, "1", ge=16)
+    bins_per_cycle: int = option(400, "rows per cycle", ge=16)
     """Recorded rows per cycle (forces are averaged over a row)."""
 
 

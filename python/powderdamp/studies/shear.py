@@ -326,7 +326,12 @@ def run(s: ShearScenario, ctx: RunContext) -> StudyResult:
 def report(s: dict) -> list[str]:
     """Terminal lines of a shear summary."""
     trend_ = f"trend {s['shear_stress_trend']:.3g} ± {s['shear_stress_trend_stderr']:.2g} Pa/s"
-    steady = f"steady from {s['steady_from']:.3g} s, {trend_}" if s["steady"] else f"NOT steady: mean over the second half, {trend_}; run longer"
+    if s["steady"]:
+        steady = f"steady from {s['steady_from']:.3g} s, {trend_}"
+    elif s["shear_stress_mean"] == 0.0 and s["shear_stress_stderr"] == 0.0:
+        steady = "NOT steady: no stress on the top wall yet; run longer"
+    else:
+        steady = f"NOT steady: mean over the second half, {trend_}; run longer"
     lines = [f"shear stress  {s['shear_stress_mean']:.4g} ± {s['shear_stress_stderr']:.2g} Pa   ({steady})"]
     if s["equilibration_from"] is not None:
         lines.append(f"cross-check: pymbar detect_equilibration puts the start at {s['equilibration_from']:.3g} s")
