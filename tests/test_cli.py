@@ -122,3 +122,14 @@ def test_a_true_or_false_key_is_a_switch_with_its_negation_and_defaults_in_the_h
     assert "contact_network = true" in on.stdout and "contact_network = false" in off.stdout
     text = " ".join(run_cli("shear", "--help").stdout.split())
     assert "--contact-network / --no-contact-network" in text and "(default false)" in text and "(default 6.895e+10)" in text
+
+
+def test_every_command_is_there_whichever_module_starts_the_program():
+    """`python -m powderdamp.cli` ran main() before the last commands were defined (sweep and
+    reproduce were missing)."""
+    names = {"sweep", "reproduce", "collide", "bench"}
+    for module in ("powderdamp", "powderdamp.cli"):
+        p = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True, timeout=60)
+        assert p.returncode == 0, p.stderr
+        listed = {line.split()[0] for line in p.stdout.split("Commands:")[1].splitlines() if line.startswith("  ") and line.split()}
+        assert names <= listed, (module, listed)

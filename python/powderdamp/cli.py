@@ -393,9 +393,6 @@ def schema(study, markdown):
 
 _register_studies()
 
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
-
 
 def _this_command() -> str:
     """The command line that started this process, as it would be typed again."""
@@ -520,3 +517,7 @@ def reproduce_cmd(figures, quick, scheduler, workers, out, replace, check, as_js
         click.echo(f"wrote {out}/REPRODUCTION.md ({report['elapsed_seconds'] / 60:.1f} min)")
     if any(f["failed"] for f in report["figures"].values()):
         raise SystemExit(1)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
