@@ -152,3 +152,16 @@ def test_loop_area_and_ledger_dissipation_agree_to_the_integration_error_once_th
     assert worst[2e-9] < 0.02
     assert worst[1e-9] < 0.01
     assert worst[1e-9] < 0.75 * worst[2e-9]
+
+
+def test_the_estimate_counts_the_steps_the_run_takes():
+    """The estimate counted cycles + 1 whole periods for either drive; the prescribed drive runs
+    a quarter period and the cycles after the settling (3.29 M steps by default, not 3.82 M)."""
+    s = piston.PistonScenario()
+    m, dt = s.motion, s.run.dt
+    expected = (m.settle + s.period() / 4 + m.cycles * s.period()) / dt
+    _, bin_steps, _ = piston.steps_of(s)
+    assert abs(piston.estimate(s)["steps"] - expected) <= 2 * bin_steps
+    free = from_dict({"schema": 1, "study": "piston", "motion": {"drive": "free"}})
+    expected = (free.motion.settle + (free.motion.cycles + 1) * free.period()) / free.run.dt
+    assert abs(piston.estimate(free)["steps"] - expected) <= 2 * piston.steps_of(free)[1]

@@ -112,13 +112,17 @@ def test_a_killed_sweep_run_again_finishes_only_the_missing_points(tmp_path):
 def test_a_point_that_fails_is_recorded_and_the_others_finish(tmp_path):
     f = _file(tmp_path, "schema = 1\nstudy = \"collision\"\n")
     out = tmp_path / "sweep"
-    r = cli("sweep", str(f), "--vary", "collision.velocity=0.5,1e-6,1", "--workers", "2", "--out", str(out))
+    # A speed too slow to meet is known before anything runs: the whole sweep is refused.
+    early = cli("sweep", str(f), "--vary", "collision.velocity=0.5,1e-6,1", "--workers", "2", "--out", str(out))
+    assert early.returncode == 2 and "too slow" in early.stderr and not out.exists(), early.stderr
+    # A stuck pair of the switch model that ends with more energy is found only by running it.
+    r = cli("sweep", str(f), "--vary", "collision.velocity=0.5,0.005,1", "--workers", "2", "--out", str(out))
     assert r.returncode == 1 and "Traceback" not in r.stderr, r.stderr
     rows = list(csv.DictReader(open(out / "results.csv")))
     assert [row["status"] for row in rows] == ["done", "failed", "done"]
-    assert "too slow" in rows[1]["error"] and rows[0]["restitution"] and rows[2]["restitution"]
-    assert "too slow" in json.loads((out / "points" / rows[1]["name"] / "error.json").read_text())["error"]
-    again = cli("sweep", str(f), "--vary", "collision.velocity=0.5,2e-6", "--out", str(out))
+    assert "more energy" in rows[1]["error"] and rows[0]["restitution"] and rows[2]["restitution"]
+    assert "more energy" in json.loads((out / "points" / rows[1]["name"] / "error.json").read_text())["error"]
+    again = cli("sweep", str(f), "--vary", "collision.velocity=0.5,0.006", "--out", str(out))
     assert again.returncode == 2 and "different sweep" in again.stderr
 
 

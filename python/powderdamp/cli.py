@@ -126,7 +126,7 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
     if not resume:
         with _warnings_to_stderr():
             diag = study.preflight(scenario, name_of or (lambda key: key))
-            cost = study.estimate(scenario)
+            cost = study.estimate(scenario, name_of or (lambda key: key))
             for line in [*preflight.lines(diag), preflight.cost_line(cost)]:
                 click.echo(line, err=True)
     if check:

@@ -65,15 +65,18 @@ def estimate(free_particles: int, wall_particles: int, steps: int) -> dict:
     }
 
 
-def free_particles(volume: float, solid_fraction: float, distribution) -> int:
+def free_particles(volume: float, solid_fraction: float, distribution, name_of=lambda key: key,
+                   size_keys: tuple[str, ...] = ("cell.n_x", "cell.n_z")) -> int:
     """Free particles of a packing at ``solid_fraction`` of ``volume`` (m³), refused beyond
-    :data:`MAX_FREE_PARTICLES` naming ``powder.solid_fraction`` and the size of the cell."""
+    :data:`MAX_FREE_PARTICLES` naming ``powder.solid_fraction`` and the keys of the cell's size
+    ``size_keys`` (as ``name_of`` names them: a flag on the command line)."""
     n = int(round(solid_fraction * volume / distribution.mean_volume()))
     if n > MAX_FREE_PARTICLES:
+        size = ", ".join(f"`{name_of(k)}`" for k in size_keys)
         raise ParameterError(
             f"the cell would hold about {n} free particles (more than {MAX_FREE_PARTICLES}): packing them would take about "
             f"{PACKING_SECONDS_PER_PARTICLE * n / 60:.0f} min here and every step {COST_PER_PARTICLE_STEP * n * 1e3:.1f} ms; "
-            f"make the cell smaller (its lattice counts or height) or `powder.solid_fraction` lower"
+            f"make the cell smaller ({size}) or `{name_of('powder.solid_fraction')}` lower"
         )
     return n
 

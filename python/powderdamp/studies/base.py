@@ -64,9 +64,13 @@ class Study:
     """Whether ``run`` checkpoints and can continue with ``RunContext.resume``."""
     json_help: str = "Print one JSON object (SI units)."
     """The help of the command's ``--json``: what it prints."""
-    estimate: Callable[[Scenario], dict] | None = None
-    """Particle counts, steps and estimated wall clock of a run (:func:`preflight.estimate`);
-    refuses cells too large to pack."""
+    estimate: Callable[..., dict] | None = None
+    """``estimate(scenario, name_of)``: particle counts, steps and estimated wall clock of a run
+    (:func:`preflight.estimate`); refuses cells too large to pack, naming the keys by
+    ``name_of``."""
+    refuse: Callable[[Scenario, Callable[[str], str]], None] | None = None
+    """``refuse(scenario, name_of)``: what the study refuses before a run beyond the time
+    step's checks, raising a ParameterError that names the keys by ``name_of``."""
 
     def preflight(self, scenario: Scenario, name_of=lambda key: key) -> dict:
         """Check the scenario before it runs (refusing what the step cannot resolve, warning
@@ -74,4 +78,7 @@ class Study:
         from ..preflight import run_checks
 
         c = self.characteristic(scenario)
-        return run_checks(scenario.material, scenario.contact, scenario.run.dt, c, name_of)
+        diagnostics = run_checks(scenario.material, scenario.contact, scenario.run.dt, c, name_of)
+        if self.refuse is not None:
+            self.refuse(scenario, name_of)
+        return diagnostics

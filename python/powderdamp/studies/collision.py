@@ -147,6 +147,23 @@ def _pair(radius, gap, vn, vt, material, model, dt):
     return System(positions, [radius, radius], velocities=velocities, materials=[material], model=model, dt=dt)
 
 
+def _start(radius, vn, vt, material, model, dt):
+    """A pair far apart (whose constants a collision reads) and the gap a collision starts
+    at: just out of reach, two steps of approach more."""
+    probe = _pair(radius, 4.0 * radius, vn, vt, material, model, dt)
+    return probe, 1.01 * probe.reach + 2.0 * vn * dt + 1e-12
+
+
+def _refuse_too_slow(what: str, velocity: float, vn: float, gap0: float, dt: float, dt_key: str) -> None:
+    """Refuse a normal speed ``vn`` at which the spheres would take more than MAX_STEPS to
+    close the start gap ``gap0`` (``what`` names the speed's key, ``dt_key`` the step's)."""
+    if gap0 / (vn * dt) > MAX_STEPS:
+        raise _core.ParameterError(
+            f"{what} = {velocity} m/s is too slow: the spheres would need {gap0 / (vn * dt):.3g} steps to meet "
+            f"(at most {MAX_STEPS}); use a normal speed of at least {gap0 / (MAX_STEPS * dt):.3g} m/s or a larger {dt_key}"
+        )
+
+
 def collide(
     velocity: float = _DEFAULT.collision.velocity,
     angle: float = _DEFAULT.collision.angle,
@@ -183,17 +200,12 @@ def collide(
     vn, vt = velocity * math.cos(theta), velocity * math.sin(theta)
     if warn:
         run_checks(material, model, dt, Characteristic(radius=radius, speed=vn, speed_keys=("collision.velocity",)))
-    probe = _pair(radius, 4.0 * radius, vn, vt, material, model, dt)
+    probe, gap0 = _start(radius, vn, vt, material, model, dt)
     c = probe.pair_constants(0, 1)
     reach = probe.reach
-    gap0 = 1.01 * reach + 2.0 * vn * dt + 1e-12
+    _refuse_too_slow("`velocity`", velocity, vn, gap0, dt, "`dt`")
     system = _pair(radius, gap0, vn, vt, material, model, dt)
     e0 = system.ledger()["initial_kinetic"]
-    if gap0 / (vn * dt) > MAX_STEPS:
-        raise _core.ParameterError(
-            f"`velocity` = {velocity} m/s is too slow: the spheres would need {gap0 / (vn * dt):.3g} steps to meet "
-            f"(at most {MAX_STEPS}); use a normal speed of at least {gap0 / (MAX_STEPS * dt):.3g} m/s or a larger `dt`"
-        )
     t_hertz = hertz_contact_time(vn, c["m_star"], c["r_star"], c["e_star"])
     stick_time = STICK_CONTACT_TIMES * t_hertz
     chunk = max(100, int(t_hertz / dt / 4))
@@ -297,6 +309,17 @@ def _result(system, history, velocity, angle, vn, vt, stuck, e0, c, contact_time
     )
 
 
+def refuse(s: CollisionScenario, name_of) -> None:
+    """What the checks before a run refuse beyond the time step's resolution: a speed too slow
+    for the spheres to meet within MAX_STEPS (the slowest; ``name_of`` names the keys)."""
+    v = min(s.collision.speeds())
+    vn, vt = v * math.cos(math.radians(s.collision.angle)), v * math.sin(math.radians(s.collision.angle))
+    _, gap0 = _start(s.collision.radius, vn, vt, s.material, s.contact, s.run.dt)
+    key = "collision.velocities" if s.collision.velocities else "collision.velocity"
+    what = f"`{name_of(key)}`" if not s.collision.velocities else f"the slowest of `{name_of(key)}`"
+    _refuse_too_slow(what, v, vn, gap0, s.run.dt, f"`{name_of('run.dt')}`")
+
+
 def characteristic(s: CollisionScenario) -> Characteristic:
     """The sphere radius and the fastest normal impact speed."""
     key = "collision.velocities" if s.collision.velocities else "collision.velocity"
@@ -304,7 +327,7 @@ def characteristic(s: CollisionScenario) -> Characteristic:
     return Characteristic(radius=s.collision.radius, speed=vn, speed_keys=(key,))
 
 
-def estimate(s: CollisionScenario) -> dict:
+def estimate(s: CollisionScenario, name_of=lambda key: key) -> dict:
     """Two particles; at most STICK_CONTACT_TIMES Hertz contact times per speed (a pair that
     sticks), fewer steps when it rebounds."""
     from ..preflight import diagnostics, estimate as preflight_estimate
@@ -449,6 +472,7 @@ STUDY = Study(
     default_out="runs/collide",
     json_help="Print one JSON object (SI units); with --velocities, a list of them, one per velocity.",
     characteristic=characteristic,
+    refuse=refuse,
     estimate=estimate,
     resumable=True,
 )

@@ -160,12 +160,12 @@ def characteristic(s: PistonScenario) -> Characteristic:
     return Characteristic(s.powder.mean_radius, 2 * math.pi * m.natural_frequency * m.initial_displacement, ("motion.natural_frequency", "motion.initial_displacement"))
 
 
-def estimate(s: PistonScenario) -> dict:
+def estimate(s: PistonScenario, name_of=lambda key: key) -> dict:
     """Particle counts, steps and the estimated wall clock (:func:`preflight.estimate`)."""
     pc = build_cell(s)
-    n = free_particles(pc.cell.free_volume, s.powder.solid_fraction, s.powder.size_distribution())
-    steps = s.motion.settle / s.run.dt + (s.motion.cycles + 1) * s.period() / s.run.dt
-    return preflight_estimate(n, len(pc.cell.wall_positions), int(steps))
+    n = free_particles(pc.cell.free_volume, s.powder.solid_fraction, s.powder.size_distribution(), name_of,
+                       ("cell.n_x", "cell.n_z", "cell.height"))
+    return preflight_estimate(n, len(pc.cell.wall_positions), rows_of(s) * steps_of(s)[1])
 
 
 def disc_layers(d: DiscOptions, wall_radius: float) -> int:
@@ -208,6 +208,17 @@ def steps_of(s: PistonScenario) -> tuple[int, int, int]:
     per_cycle = s.period() / s.run.dt
     bin_steps = max(1, int(round(per_cycle / s.run.bins_per_cycle)))
     return int(round(s.motion.settle / s.run.dt / bin_steps)), bin_steps, max(1, int(round(per_cycle / bin_steps)))
+
+
+def rows_of(s: PistonScenario) -> int:
+    """Rows a run records after its first (each ``bin_steps`` steps, :func:`steps_of`): the
+    settling, then with the prescribed drive a quarter period to the first upper turning point
+    and the cycles; with the free drive a cycle more, room for the last turning point of a
+    damped, slower oscillation."""
+    settle_rows, _, rows_per_cycle = steps_of(s)
+    if s.motion.drive == "prescribed":
+        return settle_rows + int(round(rows_per_cycle / 4)) + s.motion.cycles * rows_per_cycle + 1
+    return settle_rows + (s.motion.cycles + 1) * rows_per_cycle
 
 
 def settling_velocities(n: int, speed: float, seed: int) -> np.ndarray:
@@ -395,10 +406,7 @@ def simulate(s: PistonScenario, progress: bool = False, empty: bool = False, ser
     pc = build_cell(s)
     n_wall = len(pc.cell.wall_positions)
     settle_rows, bin_steps, rows_per_cycle = steps_of(s)
-    if s.motion.drive == "prescribed":  # a quarter period to the first upper turning point
-        rows = settle_rows + int(round(rows_per_cycle / 4)) + s.motion.cycles * rows_per_cycle + 1
-    else:  # room for the last turning point of a damped, slower oscillation
-        rows = settle_rows + (s.motion.cycles + 1) * rows_per_cycle
+    rows = rows_of(s)
     if resume:
         system, out, facts = resume_from(outdir, series_file, SERIES_COLUMNS, s.material, s.contact)
     else:

@@ -127,10 +127,11 @@ def characteristic(s: ShearScenario) -> Characteristic:
     return Characteristic(s.powder.mean_radius, v, ("cell.wall_speed",), impact_speed=v * 2 * s.powder.mean_radius / s.cell.gap)
 
 
-def estimate(s: ShearScenario) -> dict:
+def estimate(s: ShearScenario, name_of=lambda key: key) -> dict:
     """Particle counts, steps and the estimated wall clock (:func:`preflight.estimate`)."""
     cell = build_cell(s.cell)
-    n = free_particles(cell.free_volume, s.powder.solid_fraction, s.powder.size_distribution())
+    n = free_particles(cell.free_volume, s.powder.solid_fraction, s.powder.size_distribution(), name_of,
+                       ("cell.n_x", "cell.n_z", "cell.gap"))
     return preflight_estimate(n, len(cell.wall_positions), int(round(s.run.duration / s.run.dt)))
 
 
