@@ -133,3 +133,11 @@ def test_every_command_is_there_whichever_module_starts_the_program():
         assert p.returncode == 0, p.stderr
         listed = {line.split()[0] for line in p.stdout.split("Commands:")[1].splitlines() if line.startswith("  ") and line.split()}
         assert names <= listed, (module, listed)
+
+
+def test_a_wall_at_rest_is_checked_against_the_rayleigh_time_only_not_a_traceback():
+    """`shear --wall-speed 0` divided by the characteristic speed (ZeroDivisionError)."""
+    p = run_cli("shear", "--wall-speed", "0", "--check", "--json")
+    assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr
+    assert "Rayleigh time only" in p.stderr
+    assert json.loads(p.stdout)["diagnostics"]["steps_per_contact"] is None

@@ -66,6 +66,18 @@ def test_oblique_collision_reports_tangential_restitution_and_spin():
     assert r.dissipated["friction"] > 0.0
 
 
+def test_an_elastic_oblique_rebound_is_read_where_the_pair_left_the_reach():
+    """Frictionless Hertz spheres at 80°: no energy is lost, so e_n² cos²θ + e_t² sin²θ = 1, and
+    e_n ≤ 1. Read on the line of centres at the end of the run (turned while the spheres pass
+    each other), e_n was 1.05 and the identity 1 − 6e-4."""
+    theta = math.radians(80.0)
+    r = collide(velocity=5.0, angle=80.0, model=ContactModel(normal="hertz", tangential="off"))
+    assert r.dissipated["total"] == 0.0 and not r.stuck
+    assert 0.99 < r.restitution <= 1.0
+    energy = (r.restitution * math.cos(theta)) ** 2 + (r.tangential_restitution * math.sin(theta)) ** 2
+    assert energy == pytest.approx(1.0, abs=2e-5)
+
+
 def test_pinned_mode_dissipates_less_than_switch_mode_at_high_speed():
     # Pinned unloading runs at fixed contact radius above the Γr curve until it meets it;
     # switch mode drops onto the Γr curve at once: the pinned loop encloses less area.
@@ -98,3 +110,18 @@ def test_bad_collision_input_raises_parameter_error_naming_the_parameter(kwargs,
 def test_coarse_time_step_is_warned_about():
     with pytest.warns(UserWarning, match="steps resolve alpha_f"):
         collide(velocity=0.22, dt=2e-9)
+
+
+def test_the_pull_off_force_rule_gives_the_pair_the_energy_of_the_well_and_is_warned(recwarn):
+    """Breaking at −0.48 α_f(Γr) (LAMMPS's rule), inside the adhesive well, gives the pair the
+    contact's stored energy there: the ledger books it as a negative rupture of about
+    −0.38 Pc·α_f, where Thornton's rule releases +(4/45) Pc·α_f."""
+    from powderdamp.preflight import PreflightWarning
+
+    lammps = collide(velocity=1.0, model=ContactModel(separation="pull_off_force"))
+    thornton = collide(velocity=1.0)
+    scale = lammps.pull_off_force * lammps.alpha_f
+    assert -0.40 < lammps.dissipated["rupture"] / scale < -0.36
+    assert thornton.dissipated["rupture"] / scale == pytest.approx(4 / 45, rel=2e-3)
+    assert lammps.restitution > thornton.restitution
+    assert any(issubclass(w.category, PreflightWarning) and "negative rupture" in str(w.message) for w in recwarn)

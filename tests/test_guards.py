@@ -127,3 +127,15 @@ def test_a_collision_that_ends_with_more_energy_than_it_began_is_an_error_not_a_
         collide(velocity=0.01, warn=False)
     r = collide(velocity=0.01, hysteresis="pinned", warn=False)
     assert r.stuck and r.dissipated["total"] > 0
+
+
+def test_a_collision_whose_ledger_does_not_close_is_an_error_not_a_result():
+    # keep_force stores energy in the tangential spring as the contact shrinks: at 0.22 m/s and
+    # 60° the residual is 16 % of the energy through the pair (it exited 0 with −0.53 of the
+    # impact energy); the cells stop at 10 % (run_guard.MAX_RESIDUAL), and so now does a collision.
+    from powderdamp.studies.collision import collide
+
+    with pytest.raises(SimulationError, match="residual.*keep_force"):
+        collide(velocity=0.22, angle=60.0, model=ContactModel(spring_rescale="keep_force"), warn=False)
+    r = collide(velocity=0.22, angle=60.0, warn=False)
+    assert abs(r.energy_residual) < 1e-2

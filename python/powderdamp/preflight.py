@@ -136,7 +136,7 @@ def check(d: dict, c: Characteristic, name_of=lambda key: key) -> list[str]:
     v = d["characteristic_speed"]
     # The largest step that both the travel and the Hertz contact time allow: each refusal
     # below names it, so that following one message does not run into the other.
-    dt_max = min(MAX_TRAVEL * d["radius"] / v, d["hertz_contact_time"] / MIN_STEPS_PER_CONTACT)
+    dt_max = min(MAX_TRAVEL * d["radius"] / v if v > 0 else math.inf, d["hertz_contact_time"] / MIN_STEPS_PER_CONTACT)
     if d["overlap_over_r_star"] > MAX_OVERLAP:
         safe = v * (MAX_OVERLAP / d["overlap_over_r_star"]) ** 1.25
         raise ParameterError(
@@ -156,6 +156,8 @@ def check(d: dict, c: Characteristic, name_of=lambda key: key) -> list[str]:
             f"use `{name_of(c.dt_key)}` <= {dt_max:.3g} s"
         )
     out = []
+    if v == 0:
+        out.append(f"{speed} = 0 gives no characteristic speed: the time step is checked against the Rayleigh time only")
     if d["dt_over_rayleigh_time"] > RAYLEIGH_FRACTION:
         out.append(f"dt = {d['dt']:.3g} s exceeds {RAYLEIGH_FRACTION} x the Rayleigh time {d['rayleigh_time']:.3g} s")
     n = d["steps_across_alpha_f_a"]
@@ -192,7 +194,14 @@ def run_checks(material, model, dt: float, c: Characteristic, name_of=lambda key
     import warnings
 
     d = diagnostics(material, model, dt, c)
-    for msg in check(d, c, name_of):
+    messages = check(d, c, name_of)
+    if model.separation == "pull_off_force" and model.normal == "jkr" and material.gamma_r > 0:
+        messages.append(
+            f"`{name_of('contact.separation')}` = \"pull_off_force\" breaks a contact at −0.48 α_f(Γr), inside the adhesive well, "
+            f"where its stored energy is about −0.38 Pc·α_f: each break gives that energy to the pair, booked as negative "
+            f"rupture dissipation (docs/models.md §3); the default \"alpha_f\" breaks where the contact has released it"
+        )
+    for msg in messages:
         warnings.warn(msg, PreflightWarning, stacklevel=3)
     return d
 

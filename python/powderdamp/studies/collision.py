@@ -33,7 +33,7 @@ from ..preflight import Characteristic, run_checks
 from ..options import Scenario, Section, option, validate
 from ..outputs import write_csv
 from ..runloop import Interrupted, stop_signals
-from ..system import System, concat_records, dissipation
+from ..system import MECHANISMS, System, concat_records, dissipation
 from .base import RunContext, Study, StudyResult
 from .sections import TrajectoryOptions
 
@@ -275,19 +275,39 @@ def collide(
             f"at each unloading → loading reversal, and a pair stuck at this low impact energy ended on the advancing "
             f"branch; the result is not physical: use the pinned reading (`--hysteresis pinned`, `contact.hysteresis = \"pinned\"`: a continuous force) or a higher speed"
         )
+    _refuse_residual(system.ledger(), velocity, model)
     touched = math.isfinite(max_alpha[True])
-    return _result(system, history, velocity, angle, vn, vt, stuck, e0, c, contact_time, max_alpha[touched])
+    return _result(system, history, velocity, angle, vn, vt, stuck, e0, c, contact_time, max_alpha[touched], 2 * radius + reach)
 
 
-def _result(system, history, velocity, angle, vn, vt, stuck, e0, c, contact_time, max_alpha) -> CollisionResult:
+def line_of_centres_at(d: np.ndarray, dv: np.ndarray, distance: float) -> np.ndarray:
+    """The unit line of centres when the pair, now at separation ``d`` and flying apart freely
+    at relative velocity ``dv``, was last at ``distance`` (where it left the reach of every
+    force): the smallest τ ≥ 0 with |d − dv τ| = distance. After the pair leaves the reach its
+    centres move in straight lines, but the line between them keeps turning while they pass
+    each other, so the rebound's normal velocity taken on the line at the end of the run mixes
+    in the tangential (an elastic oblique impact read e = 1.05)."""
+    a, b, c = float(dv @ dv), -2.0 * float(d @ dv), float(d @ d) - distance**2
+    disc = b * b - 4.0 * a * c
+    tau = (-b - math.sqrt(disc)) / (2.0 * a) if a > 0.0 and c > 0.0 and disc >= 0.0 else 0.0
+    at = d - dv * max(tau, 0.0)
+    return at / np.linalg.norm(at)
+
+
+def _result(system, history, velocity, angle, vn, vt, stuck, e0, c, contact_time, max_alpha, reach_distance) -> CollisionResult:
     x = system.positions()
     v = system.velocities()
-    n = (x[1] - x[0]) / np.linalg.norm(x[1] - x[0])
     dv = v[1] - v[0]
+    # The normal and tangential rebound are read on the line of centres where the pair left
+    # the reach (``line_of_centres_at``); a stuck pair's, now.
+    n = line_of_centres_at(x[1] - x[0], dv, reach_distance) if not stuck else (x[1] - x[0]) / np.linalg.norm(x[1] - x[0])
     vn_final = float(np.dot(dv, n))
     # Signed: along the initial relative tangential velocity of the centres (−y here, since
-    # sphere 1 moves at −vt/2 and sphere 0 at +vt/2), so a reversal shows as a negative ratio.
-    vt_final = float(-np.dot(dv - np.dot(dv, n) * n, [0.0, 1.0, 0.0]))
+    # sphere 1 moves at −vt/2 and sphere 0 at +vt/2), taken square to n, so a reversal shows as
+    # a negative ratio.
+    y = np.array([0.0, 1.0, 0.0])
+    t = y - np.dot(y, n) * n
+    vt_final = float(-np.dot(dv - np.dot(dv, n) * n, t / np.linalg.norm(t)))
     ledger = system.ledger()
     dissipated = dissipation(ledger)
     return CollisionResult(
@@ -307,6 +327,23 @@ def _result(system, history, velocity, angle, vn, vt, stuck, e0, c, contact_time
         history=history,
         ledger=ledger,
     )
+
+
+def _refuse_residual(ledger: dict, velocity: float, model: ContactModel) -> None:
+    """Stop a collision whose ledger does not close to within the cells' bound
+    (``run_guard.MAX_RESIDUAL`` of the energy through the pair): its numbers are not physical."""
+    from ..run_guard import MAX_RESIDUAL
+
+    scale = abs(ledger["initial_kinetic"]) + abs(ledger["initial_stored"]) + sum(abs(ledger[f"dissipated_{m}"]) for m in MECHANISMS)
+    if scale > 0 and abs(ledger["residual"]) > MAX_RESIDUAL * scale:
+        cause = ("`contact.spring_rescale = \"keep_force\"` stores energy in the tangential spring without work as the "
+                 "contact shrinks (docs/models.md): use \"passive\"" if model.spring_rescale == "keep_force"
+                 else "the integration is not resolving the contact: reduce dt")
+        raise _core.SimulationError(
+            f"the collision at {velocity} m/s ended with an energy ledger residual of {ledger['residual']:.3g} J, "
+            f"{100 * abs(ledger['residual']) / scale:.1f} % of the energy through the pair (at most {100 * MAX_RESIDUAL:g} %); "
+            f"likely cause: {cause}"
+        )
 
 
 def refuse(s: CollisionScenario, name_of) -> None:
