@@ -1,6 +1,7 @@
 """Block averaging and steady-state detection on series with known answers."""
 
 import numpy as np
+import pytest
 
 from powderdamp.analysis import block_average, equilibration_start, steady_state_start, trend
 
@@ -52,6 +53,20 @@ def test_a_series_without_any_fluctuation_is_not_steady():
     assert steady_state_start(np.r_[np.linspace(1, 0, 500), np.zeros(1500)]) is None
     rng = np.random.default_rng(6)
     assert steady_state_start(rng.normal(0, 1e-9, 2000)) == 0
+
+
+def test_a_window_is_steady_only_where_every_series_given_is():
+    # A stress whose noise hides the start-up beside a kinetic energy still rising over the
+    # first half: steady by the stress alone from its first row, by both only after the rise.
+    rng = np.random.default_rng(7)
+    t = np.arange(2000)
+    tau = 1.0 + rng.normal(0, 1.0, t.size)
+    ke = np.minimum(t / 1000.0, 1.0) + rng.normal(0, 0.01, t.size)
+    assert steady_state_start(tau) <= 200
+    i0 = steady_state_start(tau, ke)
+    assert i0 is not None and 1000 <= i0 <= 1200
+    with pytest.raises(ValueError, match="differ in length"):
+        steady_state_start(tau, ke[:-1])
 
 
 def test_a_slowly_rising_series_is_not_steady_and_the_trend_says_so():

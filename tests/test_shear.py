@@ -248,7 +248,7 @@ def test_a_run_with_no_stress_on_the_wall_yet_is_reported_as_not_steady():
 
     n = 200
     zeros = np.zeros(n)
-    series = {"time": np.arange(1, n + 1) * 5e-7, "shear_stress": zeros, "normal_stress": zeros,
+    series = {"time": np.arange(1, n + 1) * 5e-7, "shear_stress": zeros, "normal_stress": zeros, "kinetic_energy": zeros,
               "bulk_shear_stress": zeros, "work_external": zeros, "energy_residual": zeros,
               **{f"dissipated_{m}": zeros for m in MECHANISMS}}
     summary, i0 = summarise(ShearScenario(), series, {"solid_fraction": 0.5, "n_particles": 10})

@@ -12,7 +12,8 @@
 - :func:`steady_state_start`: the earliest start (on a grid of fractions of the series) after
   which the window is steady: its slope is consistent with zero (``|b| ≤ TREND_SIGMAS se_b``)
   and its fluctuations do not grow (standard deviations of the two halves within a factor
-  ``SPREAD_RATIO``). None when no start on the grid passes: the run is not steady.
+  ``SPREAD_RATIO``), in each of the series given (a shear run: the wall's stress and the
+  powder's kinetic energy). None when no start on the grid passes: the run is not steady.
 - :func:`equilibration_start`: the start chosen by pymbar's ``detect_equilibration``
   (Chodera, J. Chem. Theory Comput. 12, 1799, 2016; maximum number of effectively
   uncorrelated samples), reported beside ours as a cross-check.
@@ -77,14 +78,18 @@ def is_steady(x) -> bool:
     return bool(no_trend and same_spread)
 
 
-def steady_state_start(x) -> int | None:
-    """Index from which ``x`` is steady (no trend), or None if it never is on the grid."""
-    x = np.asarray(x, dtype=float)
+def steady_state_start(x, *others) -> int | None:
+    """Index from which ``x``, and each series of ``others`` (of the same length), is steady
+    (no trend), or None if they never are on the grid."""
+    series = [np.asarray(s, dtype=float) for s in (x, *others)]
+    n = series[0].size
+    if any(s.size != n for s in series):
+        raise ValueError("steady_state_start: the series differ in length")
     for f in START_GRID:
-        i0 = int(round(f * x.size))
-        if x.size - i0 < MIN_SAMPLES:
+        i0 = int(round(f * n))
+        if n - i0 < MIN_SAMPLES:
             break
-        if is_steady(x[i0:]):
+        if all(is_steady(s[i0:]) for s in series):
             return i0
     return None
 

@@ -271,7 +271,10 @@ def summarise(s: ShearScenario, series: dict, facts: dict) -> tuple[dict, int | 
     facts (``solid_fraction``, ``n_particles``), and the first row of the steady window; a
     finished, interrupted or partial run alike."""
     tau = series["shear_stress"]
-    i0 = steady_state_start(tau)
+    # Steady where the wall's stress and the powder's kinetic energy both are: τ's noise can
+    # hide the powder still gathering speed (a 0.2 ms run from rest was steady from its first
+    # row by τ alone, its kinetic energy rising throughout).
+    i0 = steady_state_start(tau, series["kinetic_energy"])
     window = slice(i0 if i0 is not None else len(tau) // 2, None)
     bin_time = s.run.bin_steps * s.run.dt
     slope, slope_err = trend(tau[window])
