@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .packing import Packing, SizeDistribution, generate_packing, obstacle_volume_in_slab
+from .packing import Packing, PackingError, SizeDistribution, generate_packing, obstacle_volume_in_slab
 
 
 @dataclass
@@ -132,6 +132,13 @@ def pack_free(cell: Cell, solid_fraction: float, distribution: SizeDistribution,
             cell.lx, cell.lz, 0.0, y_top, solid_fraction * free_volume / packing_volume,
             distribution=distribution, seed=seed, obstacles=(cell.wall_positions, radii), progress=None if bar is None else report,
         )
+    except PackingError as e:
+        # In the cell's terms: the packer's own target is scaled to the slab it fills.
+        raise ValueError(
+            f"could not pack {e.n} free particles at `powder.solid_fraction` = {solid_fraction:g} of this cell's free volume: "
+            f"the largest overlap got down to {e.best:.3g} of the smaller radius only (at most {e.max_overlap:g}); "
+            f"lower `powder.solid_fraction`, or give the particles more room (a wider cell, fewer or lower teeth)"
+        ) from None
     finally:
         if bar is not None:
             bar.close()

@@ -385,6 +385,15 @@ def _max_relative_overlap(p, r, lx, lz, y_lo, y_box):
     return max(0.0, float(rel.max()))
 
 
+class PackingError(ValueError):
+    """A packing that did not reach its overlap bound: its spheres ``n``, the largest overlap
+    ``best`` it got down to and the bound ``max_overlap`` (fractions of the smaller radius)."""
+
+    def __init__(self, message: str, n: int, best: float, max_overlap: float):
+        super().__init__(message)
+        self.n, self.best, self.max_overlap = n, best, max_overlap
+
+
 def generate_packing(
     lx: float,
     lz: float,
@@ -635,10 +644,11 @@ def generate_packing(
                 p_ref = None  # cut-off grew: rebuild the pair list
 
     if not converged:
-        raise ValueError(
+        raise PackingError(
             f"could not reach max_overlap={max_overlap:g} for solid_fraction={target:g} "
             f"({n} spheres) within max_iterations={max_iterations}: the largest overlap got down to "
-            f"{best:.3g} of the smaller radius only; lower solid_fraction or raise max_iterations"
+            f"{best:.3g} of the smaller radius only; lower solid_fraction or raise max_iterations",
+            n, best, max_overlap,
         )
 
     # ---- output in the exact box -------------------------------------------
