@@ -136,6 +136,14 @@ def test_piston_command_prints_the_documented_keys_and_writes_its_plots(tmp_path
             assert (out / "decay.png").stat().st_size > 0
         for f in ("timeseries.csv", "disc_motion.png", "force_loop.png", "result.json", "scenario.toml"):
             assert (out / f).stat().st_size > 0
+        # `report` re-makes the same summary from the files, but for the wall clock (the free
+        # drive's mass and stiffness were missing from it).
+        rep = subprocess.run([sys.executable, "-m", "powderdamp", "report", str(out), "--json"], capture_output=True, text=True, timeout=600)
+        assert rep.returncode == 0, rep.stderr
+        again = json.loads(rep.stdout)
+        assert set(again) >= set(obj) - {"wall_clock"}, set(obj) - set(again)
+        for k in set(obj) - {"wall_clock", "packing_seconds", "steps_per_second"}:
+            assert again[k] == obj[k], k
 
 
 @pytest.mark.validate

@@ -124,6 +124,56 @@ def test_a_point_that_fails_is_recorded_and_the_others_finish(tmp_path):
     assert "more energy" in json.loads((out / "points" / rows[1]["name"] / "error.json").read_text())["error"]
     again = cli("sweep", str(f), "--vary", "collision.velocity=0.5,0.006", "--out", str(out))
     assert again.returncode == 2 and "different sweep" in again.stderr
+    # With --json the exit status says the same (it was 0), and the failed point runs afresh
+    # (it was resumed from its checkpoint).
+    j = cli("sweep", str(f), "--vary", "collision.velocity=0.5,0.005,1", "--workers", "1", "--out", str(out), "--json")
+    assert j.returncode == 1, j.stderr
+    summary = json.loads(j.stdout)
+    assert summary["failed"] == 1 and summary["reused"] == 2 and summary["resumed"] == 0
+    assert "resuming" not in j.stderr
+
+
+def test_a_sweep_refuses_what_would_vary_nothing_and_reads_its_values_by_type(tmp_path):
+    """Keys the runs do not read, a key given twice, and whole numbers for reals."""
+    listed = _file(tmp_path, "schema = 1\nstudy = \"collision\"\n[collision]\nvelocities = [0.5, 1.0]\n", "v.toml")
+    r = cli("sweep", str(listed), "--vary", "collision.velocity=0.3,2", "--check")
+    assert r.returncode == 2 and "sets `collision.velocities`" in r.stderr, r.stderr
+    piston = ROOT / "scenarios" / "piston.toml"
+    with pytest.raises(ParameterError, match="motion.mass.*does not read it"):
+        sw.load(piston, ["motion.mass=1e-3,2e-3"])
+    assert len(sw.load(piston, ["motion.drive=prescribed,free", "motion.mass=1e-3,2e-3"]).points) == 4
+    with pytest.raises(ParameterError, match="given more than once"):
+        sw.load(listed, ["collision.angle=0", "collision.angle=10,20"])
+    base = _file(tmp_path, "schema = 1\nstudy = \"collision\"\n")
+    assert sw.load(base, ["collision.velocity=0.5,1"]).identity() == sw.load(base, ["collision.velocity=0.5,1.0"]).identity()
+
+
+def test_a_sweep_over_words_and_a_misspelled_output_are_told_not_crashed(tmp_path):
+    base = _file(tmp_path, "schema = 1\nstudy = \"collision\"\n")
+    words = cli("sweep", str(base), "--vary", "contact.hysteresis=switch,pinned", "--vary", "collision.velocity=0.5",
+                "--workers", "1", "--out", str(tmp_path / "w"), "--json")
+    assert words.returncode == 0, words.stderr
+    summary = json.loads(words.stdout)
+    assert summary["done"] == 2 and summary["plot"] is None  # no axis of words (it crashed after the runs)
+    typo = _file(tmp_path, "schema = 1\nstudy = \"collision\"\n[sweep]\noutput = \"restituton\"\n", "t.toml")
+    r = cli("sweep", str(typo), "--vary", "collision.velocity=0.5", "--workers", "1", "--out", str(tmp_path / "t"), "--json")
+    assert r.returncode == 2 and "did you mean `restitution`" in json.loads(r.stdout)["error"], r.stdout + r.stderr
+    assert (tmp_path / "t" / "results.csv").exists()
+
+
+def test_a_scheduler_that_does_not_answer_leaves_no_sweep_behind(tmp_path, monkeypatch):
+    import socket
+
+    from powderdamp import sweep_run
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]  # nothing listens there once the socket is closed
+    monkeypatch.setattr(sweep_run, "SCHEDULER_TIMEOUT", "1s")
+    f = _file(tmp_path, "schema = 1\nstudy = \"collision\"\n")
+    with pytest.raises(ParameterError, match="no dask scheduler answered"):
+        sweep_run.run(sw.load(f, ["collision.velocity=0.5"]), tmp_path / "s", scheduler=f"tcp://127.0.0.1:{port}")
+    assert not (tmp_path / "s" / "sweep.toml").exists()
 
 
 def test_a_sweep_runs_on_an_existing_scheduler(tmp_path):

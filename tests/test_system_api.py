@@ -207,3 +207,28 @@ def test_particles_keep_their_input_indices_when_a_sheared_run_re_sorts_them():
     expect[:, 0] %= box
     np.testing.assert_allclose(s.positions(), expect, rtol=0, atol=1e-12)
     np.testing.assert_array_equal(s.velocities(), v)
+
+
+def test_the_api_refuses_what_it_cannot_read_instead_of_guessing():
+    """`run(10.7)` ran 10 steps; `collide(True)` ran at 1 m/s and a numpy speed was refused;
+    `with_overrides` with an unknown section raised KeyError."""
+    import numpy as np
+
+    from powderdamp import ParameterError, System
+    from powderdamp.scenario import with_overrides
+    from powderdamp.studies.collision import collide
+    from powderdamp.studies.shear import ShearScenario
+
+    s = System([[0.0, 0.0, 0.0], [1e-3, 0.0, 0.0]], [4e-5, 4e-5])
+    with pytest.raises(ParameterError, match="`n_steps` must be a whole number, got 10.7"):
+        s.run(10.7)
+    s.run(np.int64(3))
+    s.run(2.0)
+    assert s.steps == 5
+    with pytest.raises(ParameterError, match="`velocity` must be a finite speed"):
+        collide(True)
+    with pytest.raises(ParameterError, match="`angle` must lie"):
+        collide(0.5, "10")
+    assert collide(np.float64(0.5), warn=False).restitution == collide(0.5, warn=False).restitution
+    with pytest.raises(ParameterError, match="`cel`: not a section of a shear scenario"):
+        with_overrides(ShearScenario(), cel={"gap": 1e-3})

@@ -143,10 +143,12 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
     try:
         # The checks before the run printed their warnings; the run's own (for library callers)
         # would repeat them with the keys' names.
-        with _warnings_to_stderr(skip=() if resume else (preflight.PreflightWarning,)):
+        with _warnings_to_stderr(skip=() if resume else (preflight.PreflightWarning,)), _terminate_as_interrupt():
             result, outdir = run_in_directory(study, scenario, out, None if resume else diag, replace, resume, progress)
-    except Interrupted as e:
-        why = str(e)  # "interrupted (SIGINT) at step …; checkpoint written: continue with …"
+    except (Interrupted, KeyboardInterrupt) as e:
+        # "interrupted (SIGINT) at step …; checkpoint written: continue with …", or a signal
+        # outside the run's own handling (while it packs, or writes its outputs at the end).
+        why = str(e) if isinstance(e, Interrupted) else _interrupted_outside_the_run(out)
         click.echo(why[:1].upper() + why[1:], err=True)
         if as_json:
             click.echo(to_json({"error": why, "status": 130}))
@@ -157,6 +159,31 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
     for line in result.lines:
         click.echo(line)
     click.echo(f"wrote {outdir}/ ({', '.join([*result.files, 'result.json', 'scenario.toml'])})")
+
+
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """SIGTERM raises KeyboardInterrupt, as SIGINT does, where the run's own handlers
+    (``runloop.stop_signals``) are not in place, so that either ends the command the same way."""
+    import signal
+
+    def terminate(signum, frame):
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGTERM, terminate)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, old)
+
+
+def _interrupted_outside_the_run(out) -> str:
+    """What to say of a run interrupted outside its steps: how it can go on."""
+    from .execution import can_resume
+
+    if can_resume(Path(out)):
+        return f"interrupted before the run had written all its outputs: continue with `powderdamp resume {out}`"
+    return f"interrupted before the run could keep anything to continue from: run it again (with --replace into {out})"
 
 
 CHECK_HELP = ("Validate the options, print the resolved scenario (TOML; with --json one object: scenario, diagnostics, "
@@ -460,8 +487,11 @@ def sweep_cmd(scenario_file, vary, repeats, scheduler, workers, out, quick, chec
     progress = not (as_json or quiet) and sys.stderr.isatty()
     with _sweep_interrupts(_this_command()):
         r = sweep_run.run(s, out, scheduler=scheduler, workers=workers, replace=replace, progress=progress)
+    sweep.check_output(s, r.rows)
     if as_json:
         click.echo(to_json(r.summary(out)))
+        if r.counts["failed"]:
+            raise SystemExit(1)
         return
     for row in r.rows:
         value = row.get(s.output)

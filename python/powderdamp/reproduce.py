@@ -192,9 +192,11 @@ def _figure(out: Path, fig: Figure, s, run) -> dict:
         v = Verdict(v.shown and bool(slow) and not fast, f"rebounds: {v.statistic}; stuck at {done[0]['collision.velocity']:g} m/s: {slow}, at {done[-1]['collision.velocity']:g} m/s: {fast}")
     plot = None
     if fig.copy and done:
-        own = [r for r in done if fig.point and r.get(fig.point[0]) == fig.point[1]] or done
-        src = out / Path(fig.file).stem / sweep.POINTS / own[0]["name"] / fig.copy
-        if src.exists():
+        # Only the paper's own point's plot (a failed point leaves the figure out, rather
+        # than showing another point's as if it were the paper's).
+        own = [r for r in done if fig.point and r.get(fig.point[0]) == fig.point[1]] if fig.point else done
+        src = out / Path(fig.file).stem / sweep.POINTS / own[0]["name"] / fig.copy if own else None
+        if src is not None and src.exists():
             plot = f"{fig.name}.png"
             shutil.copyfile(src, out / plot)
     if fig.trend != "positive" and keys and series:

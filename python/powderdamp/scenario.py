@@ -64,6 +64,11 @@ def with_overrides(s: Scenario, **sections) -> Scenario:
     ``with_overrides(s, cell={"gap": 1e-3})``."""
     data = s.model_dump(by_alias=True)
     for k, v in sections.items():
+        if not isinstance(data.get(k), dict):
+            known = ", ".join(name for name, value in data.items() if isinstance(value, dict))
+            raise ParameterError(f"`{k}`: not a section of a {s.study} scenario (its sections: {known})")
         if v:
+            if not isinstance(v, dict):
+                raise ParameterError(f"`{k}`: give a dict of its fields, got {v!r}")
             data[k] = {**data[k], **v}
     return validate(type(s), data)

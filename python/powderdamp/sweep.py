@@ -97,7 +97,9 @@ class Sweep:
     def identity(self) -> str:
         """What decides the runs (the base scenario, the varied values, the repeats), not how
         they are plotted: a rerun into a sweep directory must have the same."""
-        return json.dumps([self.base.to_toml(), self.options.vary, self.options.repeats])
+        cls = type(self.base)
+        vary = {k: [_coerce(cls, k, v) for v in values] for k, values in self.options.vary.items()}
+        return json.dumps([self.base.to_toml(), vary, self.options.repeats])
 
     def definition(self) -> str:
         """The TOML of the sweep (the base scenario and its [sweep] table), stored in the
@@ -243,7 +245,39 @@ def build(base: Scenario, options: SweepOptions, quick: bool = False) -> Sweep:
                 raise _core.ParameterError(f"the point {at}: {e}") from None
             name = "_".join([f"{i:03d}", *(_slug(k, v) for k, v in values.items())] + ([f"r{r}"] if options.repeats > 1 else []))
             sweep.points.append(Point(index=i, values=values, repeat=r, name=name, scenario=scenario))
+    # A varied key that no point's run reads (another key takes its place) would repeat one run.
+    inert = [study_inert_keys(p.scenario) for p in sweep.points]
+    for k in options.vary:
+        if all(k in i for i in inert):
+            raise _core.ParameterError(f"`--vary {k}`: {inert[0][k]}, so the runs would not vary")
     return sweep
+
+
+def check_output(sweep: Sweep, rows: list[dict]) -> None:
+    """Refuse an output key (``sweep.output``) that no finished point's summary has, naming
+    the keys it could be: the points are kept, and the corrected sweep reuses them."""
+    done = [r for r in rows if r["status"] == "done"]
+    if not done or any(sweep.output in r for r in done):
+        return
+    import difflib
+
+    skip = {"point", "name", "repeat", "status", "error", "reused", "resumed", "seconds", *sweep.options.vary}
+    keys = sorted(k for k, v in done[0].items() if k not in skip and isinstance(v, (int, float)) and not isinstance(v, bool))
+    close = difflib.get_close_matches(sweep.output, keys, n=1)
+    hint = f"did you mean `{close[0]}`? " if close else ""
+    raise _core.ParameterError(
+        f"`sweep.output` = \"{sweep.output}\": no point's summary has it ({hint}its numbers: {', '.join(keys)}); "
+        f"correct it and run the sweep again: its points are reused"
+    )
+
+
+def study_inert_keys(base: Scenario) -> dict[str, str]:
+    """The keys of ``base`` that its runs do not read (the study's ``inert_keys``), each with
+    the reason: varying one would run the same point again and again."""
+    from . import studies
+
+    inert = studies.get(base.study).inert_keys
+    return inert(base) if inert is not None else {}
 
 
 def _preflight(study, scenario) -> None:
@@ -263,7 +297,11 @@ def load(path: str | Path, vary: list[str] = (), repeats: int | None = None, qui
     if not isinstance(table, dict):
         raise _core.ParameterError(f"{path}: `sweep` must be a table")
     options = validate(SweepOptions, table, name_of=lambda loc: "sweep." + ".".join(map(str, loc)))
-    more = dict(parse_vary(v) for v in vary)
+    given = [parse_vary(v) for v in vary]
+    twice = sorted({k for k, _ in given if sum(k == kk for kk, _ in given) > 1})
+    if twice:
+        raise _core.ParameterError(f"`--vary {twice[0]}` is given more than once: give all its values in one --vary")
+    more = dict(given)
     options = options.model_copy(update={"vary": {**options.vary, **more}, **({"repeats": repeats} if repeats is not None else {})})
     if options.repeats < 1:
         raise _core.ParameterError(f"`--repeats` must be >= 1, got {options.repeats}")
@@ -320,9 +358,11 @@ def plot_sweep(out: Path, sweep: Sweep, rows: list[dict], output: str | None = N
     from .plots import errorbar_plot
 
     output = output or sweep.output
-    series = aggregate(sweep, rows, output)
     keys = list(sweep.options.vary)
-    if not keys or not series:
+    if not keys or not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in sweep.options.vary[keys[0]]):
+        return None  # nothing varied, or the first key's values are not numbers (an axis needs them)
+    series = aggregate(sweep, rows, output)
+    if not series:
         return None
     name = name or f"{output.replace('.', '_')}.png"
     cls = type(sweep.base)

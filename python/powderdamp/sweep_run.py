@@ -23,6 +23,8 @@ from .outputs import to_json, write_json
 from .rundir import RunDirectory, atomic_write
 from .sweep import POINTS, SEED_KEY, SWEEP_FILE, Point, Sweep, load, plot_sweep
 
+SCHEDULER_TIMEOUT = "20s"
+"""How long a sweep waits for the dask scheduler at ``--scheduler`` to answer."""
 IN_USE_WAIT = 15
 """Seconds a point waits for its directory to be let go by another process (a worker of a sweep
 that was just killed lingers until it sees its parent gone) before it fails."""
@@ -45,7 +47,7 @@ def run_point(scenario_toml: str, outdir: str) -> dict:
     try:
         scenario = from_dict(tomllib.loads(scenario_toml))
         study = studies.get(scenario.study)
-        resume = can_resume(out)
+        resume = can_resume(out) and not (out / "error.json").exists()  # a failed point runs afresh
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             diagnostics = None if resume else study.preflight(scenario)
@@ -77,7 +79,7 @@ def _client(scheduler: str | None, workers: int | None):
 
     if scheduler:
         try:
-            return Client(scheduler, timeout="20s"), None
+            return Client(scheduler, timeout=SCHEDULER_TIMEOUT), None
         except (OSError, TimeoutError) as e:
             raise _core.ParameterError(f"`--scheduler {scheduler}`: no dask scheduler answered ({e})") from None
     n = workers or os.cpu_count() or 1
@@ -95,7 +97,8 @@ class SweepRun:
     counts: dict
 
     def summary(self, out: Path) -> dict:
-        return {"out": str(out), **self.counts, "table": "results.csv", "plot": self.files[-1] if self.files else None, "results": self.rows}
+        plot = next((f for f in self.files if f.endswith(".png")), None)
+        return {"out": str(out), **self.counts, "table": "results.csv", "plot": plot, "results": self.rows}
 
 
 def run(sweep: Sweep, out: str | Path, scheduler: str | None = None, workers: int | None = None, replace: bool = False,
@@ -130,9 +133,15 @@ def run_many(jobs: list[tuple[Sweep, Path]], scheduler: str | None = None, worke
 
     rows: list[dict[str, dict]] = [{} for _ in jobs]
     with ExitStack() as stack:
+        # A scheduler is reached before any directory is taken (one that does not answer
+        # leaves nothing behind); a LocalCluster is started after (a refused directory then
+        # costs no start-up).
+        remote = _client(scheduler, workers) if scheduler else None
+        if remote is not None:
+            stack.callback(remote[0].close)
         for sweep, out in jobs:
             _claim(stack, sweep, Path(out), replace)
-        client, cluster = _client(scheduler, workers)
+        client, cluster = remote or _client(None, workers)
         bar = None
         try:
             futures = {}

@@ -136,6 +136,18 @@ def _settings_from_environment(inner) -> None:
         inner.set_threads(int(value))
 
 
+
+def _whole(name: str, value) -> int:
+    """``value`` as a whole number, refused (ParameterError naming ``name``) when it is not one:
+    ``run(10.7)`` ran 10 steps."""
+    import numbers
+
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        if isinstance(value, numbers.Real) and not isinstance(value, bool) and float(value).is_integer():
+            return int(value)
+        raise _core.ParameterError(f"`{name}` must be a whole number, got {value!r}")
+    return int(value)
+
 class System:
     """A particle system. All quantities SI.
 
@@ -366,8 +378,8 @@ class System:
         runs, check guards, answer interruptions); a string it returns is shown beside the
         progress bar (the live value of the main observable). Neither changes the result.
         """
-        n_steps = int(n_steps)
-        record_every = int(record_every)
+        n_steps = _whole("n_steps", n_steps)
+        record_every = _whole("record_every", record_every)
         if n_steps < 0:
             raise _core.ParameterError(f"`n_steps` must be >= 0, got {n_steps}")
         if record_every < 1:

@@ -68,6 +68,9 @@ class Study:
     """``estimate(scenario, name_of)``: particle counts, steps and estimated wall clock of a run
     (:func:`preflight.estimate`); refuses cells too large to pack, naming the keys by
     ``name_of``."""
+    inert_keys: Callable[[Scenario], dict[str, str]] | None = None
+    """``inert_keys(scenario)``: the keys its runs do not read (``{"section.field": why}``),
+    which a sweep refuses to vary."""
     refuse: Callable[[Scenario, Callable[[str], str]], None] | None = None
     """``refuse(scenario, name_of)``: what the study refuses before a run beyond the time
     step's checks, raising a ParameterError that names the keys by ``name_of``."""

@@ -142,6 +142,13 @@ def hertz_contact_time(v: float, m_star: float, r_star: float, e_star: float) ->
     return _core.hertz_contact_time(v, m_star, r_star, e_star)
 
 
+def _real(x) -> bool:
+    """A real number (numpy's included), not a bool."""
+    import numbers
+
+    return isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_))
+
+
 def _pair(radius, gap, vn, vt, material, model, dt):
     positions, velocities = sphere_pair(radius, gap, vn, vt)
     return System(positions, [radius, radius], velocities=velocities, materials=[material], model=model, dt=dt)
@@ -187,10 +194,11 @@ def collide(
     collision (raising :class:`~powderdamp.runloop.Interrupted`) when it returns a message.
     ``frames`` (a :class:`~powderdamp.trajectory.Trajectory`) receives a frame every
     ``frame_every`` steps (none when 0) and the final state."""
-    if not (isinstance(velocity, (int, float)) and math.isfinite(velocity) and velocity > 0):
-        raise _core.ParameterError(f"`velocity` must be a finite speed > 0 m/s, got {velocity}")
-    if not (math.isfinite(angle) and 0.0 <= angle < 90.0):
-        raise _core.ParameterError(f"`angle` must lie in [0, 90) degrees, got {angle}")
+    if not (_real(velocity) and math.isfinite(velocity) and velocity > 0):
+        raise _core.ParameterError(f"`velocity` must be a finite speed > 0 m/s, got {velocity!r}")
+    if not (_real(angle) and math.isfinite(angle) and 0.0 <= angle < 90.0):
+        raise _core.ParameterError(f"`angle` must lie in [0, 90) degrees, got {angle!r}")
+    velocity, angle = float(velocity), float(angle)
     material = material or Material()
     model = model or ContactModel()
     pick = lambda **kw: {k: v for k, v in kw.items() if v is not None}  # noqa: E731
@@ -357,6 +365,13 @@ def refuse(s: CollisionScenario, name_of) -> None:
     _refuse_too_slow(what, v, vn, gap0, s.run.dt, f"`{name_of('run.dt')}`")
 
 
+def inert_keys(s: CollisionScenario) -> dict[str, str]:
+    """With ``collision.velocities`` set, ``collision.velocity`` is not read."""
+    if s.collision.velocities:
+        return {"collision.velocity": "the scenario sets `collision.velocities`, which the runs take instead (remove it to vary one speed)"}
+    return {}
+
+
 def characteristic(s: CollisionScenario) -> Characteristic:
     """The sphere radius and the fastest normal impact speed."""
     key = "collision.velocities" if s.collision.velocities else "collision.velocity"
@@ -510,6 +525,7 @@ STUDY = Study(
     json_help="Print one JSON object (SI units); with --velocities, a list of them, one per velocity.",
     characteristic=characteristic,
     refuse=refuse,
+    inert_keys=inert_keys,
     estimate=estimate,
     resumable=True,
 )

@@ -152,6 +152,18 @@ class PistonScenario(Scenario):
         return 1.0 / (m.frequency if m.drive == "prescribed" else m.natural_frequency)
 
 
+FREE_DRIVE_KEYS = ("motion.mass", "motion.natural_frequency", "motion.initial_displacement")
+PRESCRIBED_DRIVE_KEYS = ("motion.frequency", "motion.amplitude")
+
+
+def inert_keys(s: PistonScenario) -> dict[str, str]:
+    """The keys of the drive not chosen (``motion.drive``), which the runs do not read."""
+    prescribed = s.motion.drive == "prescribed"
+    keys = FREE_DRIVE_KEYS if prescribed else PRESCRIBED_DRIVE_KEYS
+    why = f"`motion.drive` is \"{s.motion.drive}\", which does not read it (it belongs to the {'free' if prescribed else 'prescribed'} drive)"
+    return {k: why for k in keys}
+
+
 def characteristic(s: PistonScenario) -> Characteristic:
     """The mean free radius and the disc's peak speed (2πfA, free drive 2πf_n X)."""
     m = s.motion
@@ -469,18 +481,8 @@ def run(s: PistonScenario, ctx: RunContext) -> StudyResult:
     snapshot.render(snapshot.read_frame(ctx.outdir / "final.vtp"), ctx.outdir / "snapshot.png", "speed", "Piston unit at the end of the run, coloured by speed")
     if s.motion.drive == "free":
         empty, _ = simulate(s, empty=True)
-        rest = -s.motion.initial_displacement
-        r = facts["settle_rows"]
-        delta = log_decrement(series["disc_position"], rest, turning_points(series["disc_position"], r)[: s.motion.cycles + 1])
-        delta0 = log_decrement(empty["disc_position"], rest, turning_points(empty["disc_position"], r)[: s.motion.cycles + 1])
-        summary.update(
-            log_decrement=delta,
-            damping_ratio=damping_ratio(delta),
-            damping_ratio_empty=damping_ratio(delta0),
-            mass=facts["mass"],
-            stiffness=facts["stiffness"],
-        )
-        plots.free_decay(ctx.outdir / "decay.png", series, empty, rest, summary)
+        summary.update(free_drive_summary(s, series, facts["settle_rows"], damping_ratio(free_log_decrement(s, empty, facts["settle_rows"]))))
+        plots.free_decay(ctx.outdir / "decay.png", series, empty, -s.motion.initial_displacement, summary)
         files.append("decay.png")
     led = facts["ledger"]
     summary["energy_residual"] = led["residual"] / led["work_external"] if led["work_external"] else led["residual"]
@@ -491,6 +493,19 @@ def run(s: PistonScenario, ctx: RunContext) -> StudyResult:
     windows = cycle_windows(s, series, r0, facts["rows_per_cycle"])
     plots.force_loop(ctx.outdir / "force_loop.png", series, windows, facts["disc_area"], summary)
     return StudyResult(summary, report(summary), files)
+
+
+def free_log_decrement(s: PistonScenario, series: dict, settle_rows: int) -> float | None:
+    """The free drive's logarithmic decrement over its turning points after the release."""
+    x = series["disc_position"]
+    return log_decrement(x, -s.motion.initial_displacement, turning_points(x, settle_rows)[: s.motion.cycles + 1])
+
+
+def free_drive_summary(s: PistonScenario, series: dict, settle_rows: int, damping_ratio_empty: float | None) -> dict:
+    """The free drive's keys of a summary: decrement, damping ratios, mass and stiffness."""
+    delta = free_log_decrement(s, series, settle_rows)
+    return {"log_decrement": delta, "damping_ratio": damping_ratio(delta), "damping_ratio_empty": damping_ratio_empty,
+            "mass": s.motion.mass, "stiffness": spring_stiffness(s)}
 
 
 def report_run(s: PistonScenario, outdir: Path, series: dict, facts: dict) -> StudyResult:
@@ -504,11 +519,9 @@ def report_run(s: PistonScenario, outdir: Path, series: dict, facts: dict) -> St
     summary = {"solid_fraction": facts["solid_fraction"], "n_particles": facts["n_particles"], "drive": s.motion.drive,
                **analyse(s, series, settle_rows, rows_per_cycle, extra)}
     if s.motion.drive == "free":
-        rest = -s.motion.initial_displacement
-        delta = log_decrement(series["disc_position"], rest, turning_points(series["disc_position"], settle_rows)[: s.motion.cycles + 1])
         old = outdir / "result.json"
         empty = json.loads(old.read_text()).get("damping_ratio_empty") if old.exists() else None
-        summary.update(log_decrement=delta, damping_ratio=damping_ratio(delta), damping_ratio_empty=empty)
+        summary.update(free_drive_summary(s, series, settle_rows, empty))
     work, residual = float(series["work_external"][-1]), float(series["energy_residual"][-1])
     summary["energy_residual"] = residual / work if work else residual
     summary["wall_clock"] = None
@@ -554,6 +567,7 @@ STUDY = Study(
     default_out="runs/piston",
     cli_names={"disc.thickness": "--disc-thickness", "cell.height": "--height"},
     characteristic=characteristic,
+    inert_keys=inert_keys,
     resumable=True,
     report=report_run,
     report_columns=SERIES_COLUMNS,
