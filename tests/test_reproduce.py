@@ -53,3 +53,25 @@ def test_reproduce_fig1_writes_the_report_with_its_verdict(tmp_path):
     assert "## fig1" in text and "shown" in text and "(fig1.png)" in text
     assert (tmp_path / "fig1.png").stat().st_size > 1000 and (tmp_path / "fig1_dissipated_total.png").exists()
     assert json.loads((tmp_path / "reproduction.json").read_text())["figures"]["fig1"]["shown"]
+
+
+def test_fig9_is_shown_only_where_the_loop_area_is_the_ledgers_dissipation(tmp_path):
+    """Fig. 9 claims the loop's area is the energy dissipated per cycle: a positive energy alone
+    (what was judged, as for Fig. 8) cannot fail where the two disagree."""
+    from types import SimpleNamespace
+
+    from powderdamp.reproduce import FIGURES, _figure, load_figure
+
+    fig = FIGURES["fig9"]
+    s = load_figure(fig, quick=True)
+    point = next(p for p in s.points if p.values["powder.solid_fraction"] == 0.5)
+
+    def verdict(overall):
+        row = {"status": "done", "name": point.name, "powder.solid_fraction": 0.5, "energy_per_cycle_mean": 1e-8,
+               "energy_per_cycle_stderr": 1e-9, "loop_area_vs_ledger_overall": overall}
+        run = SimpleNamespace(rows=[row], counts={"points": 1, "failed": 0})
+        return _figure(tmp_path, fig, s, run)
+
+    assert verdict(-0.085)["shown"] and "-8.5 %" in verdict(-0.085)["statistic"]
+    assert not verdict(0.3)["shown"]
+    assert not verdict(None)["shown"]  # a point without the check (an older run's result.json)

@@ -52,6 +52,14 @@ class Figure:
     point: tuple[str, float] | None = None
     """The paper's own point of the sweep (key, value): the figure drawn from its run, and the
     point a ``positive`` trend is judged on."""
+    agree: str | None = None
+    """A relative difference of the paper's point (a summary key) that must lie within
+    ``AGREEMENT`` too for the figure to be shown: what its claim equates."""
+
+
+AGREEMENT = 0.1
+"""Largest |relative difference| of a figure's ``agree`` key (Fig. 9: the loop's area against
+the ledger's dissipation, over the cycles together)."""
 
 
 FIGURES: dict[str, Figure] = {
@@ -71,7 +79,7 @@ FIGURES: dict[str, Figure] = {
                copy="disc_motion.png", point=("powder.solid_fraction", 0.5)),
         Figure("fig9", "fig10_piston_solid_fraction.toml", "positive",
                "Force per area against disc position makes a loop; its area is the energy dissipated per cycle.",
-               copy="force_loop.png", point=("powder.solid_fraction", 0.5)),
+               copy="force_loop.png", point=("powder.solid_fraction", 0.5), agree="loop_area_vs_ledger_overall"),
         Figure("fig10", "fig10_piston_solid_fraction.toml", "increasing",
                "Energy dissipated per cycle grows with the solid fraction from 0.35 to 0.55 (700 Hz).", mechanisms=True),
     )
@@ -186,6 +194,11 @@ def _figure(out: Path, fig: Figure, s, run) -> dict:
     e = series[0].err if series else np.array([])
     v = judge(fig.trend, x, y, e, s.options.log_x, s.options.log_y)
     done = [r for r in run.rows if r["status"] == "done"]
+    if fig.agree and rows:
+        d = rows[0].get(fig.agree)
+        ok = isinstance(d, (int, float)) and abs(d) <= AGREEMENT
+        said = f"{100 * d:+.1f} %" if isinstance(d, (int, float)) else "–"
+        v = Verdict(v.shown and ok, f"{v.statistic}; {fig.agree} {said} (within ±{100 * AGREEMENT:g} %: {'yes' if ok else 'no'})")
     extra = []
     if fig.name == "fig1" and done:
         slow, fast = done[0].get("stuck"), done[-1].get("stuck")
@@ -242,8 +255,12 @@ def _table(f: dict, s, rows: list[dict]) -> list[str]:
     """The points of a figure: the varied value, the output and its error bar, and per study
     what says whether the point is sound (shear: where its steady window starts; collision:
     whether the pair stuck)."""
+    from .sweep import axis_label
+
     extra = {"shear": ("steady_from", "steady from (s)"), "collision": ("stuck", "stuck")}.get(s.base.study)
-    head = [f["key"], f["output"], "error bar", *([extra[1]] if extra else [])]
+    output = axis_label(type(s.base), f["output"])
+    unit = output[len(f["output"]):]  # " (Pa)", or nothing for a ratio
+    head = [axis_label(type(s.base), f["key"]), output, f"error bar{unit}", *([extra[1]] if extra else [])]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
         cells = [_num(r[f["key"]]), _num(r[f["output"]]), _num(r.get(s.error)) if s.error else "–"]

@@ -366,16 +366,21 @@ def analyse(s: PistonScenario, series: dict, settle_rows: int, rows_per_cycle: i
     windows = cycle_windows(s, series, settle_rows, rows_per_cycle)
     m = s.motion
     d = series["dissipated"]
-    energies, checks, amps, mech = [], [], [], []
+    energies, ledgers, checks, amps, mech = [], [], [], [], []
     for i0, i1 in windows:
         e = loop_work(series, i0, i1)
         led = float(d[i1] - d[i0])
         energies.append(e)
+        ledgers.append(led)
         checks.append((e - led) / led if led != 0 else (0.0 if e == 0 else math.inf))
         y = series["disc_position"][i0 : i1 + 1]
         amps.append(0.5 * float(y.max() - y.min()))
         mech.append({k: float(series[f"dissipated_{k}"][i1] - series[f"dissipated_{k}"][i0]) for k in MECHANISMS})
     later = energies[1:]
+    # Over all the cycles after the first together, the powder's energies at the windows' ends
+    # cancel but for the first and the last: the loop's area against what the ledger booked.
+    booked = sum(ledgers[1:])
+    overall = (sum(later) - booked) / booked if later and booked != 0 else None
     omega = 2 * math.pi / s.period()
     mean = float(np.mean(later)) if later else None
     stderr = float(np.std(later, ddof=1) / math.sqrt(len(later))) if len(later) > 1 else None
@@ -399,6 +404,7 @@ def analyse(s: PistonScenario, series: dict, settle_rows: int, rows_per_cycle: i
         "energy_per_cycle_stderr": stderr,
         "loop_area_vs_ledger": checks[1:],
         "loop_area_vs_ledger_first_cycle": checks[0] if checks else None,
+        "loop_area_vs_ledger_overall": overall,
         "amplitude": amp,
         "equivalent_damping": c_eq,
         "in_phase_stiffness": k_in,
