@@ -127,3 +127,15 @@ def test_the_estimate_before_a_run_reads_in_the_unit_that_fits_it():
     assert [duration_text(x) for x in (0.04, 3.21, 42.0, 600.0, 36000.0)] == ["0.04 s", "3.2 s", "42 s", "10.0 min", "10.0 h"]
     line = cost_line({"free_particles": 2, "wall_particles": 0, "steps": 1000, "packing_seconds": 0.0, "run_seconds": 0.3})
     assert "run ~0.3 s here" in line
+
+
+def test_json_output_has_no_minus_zero_and_no_non_finite_numbers():
+    """An empty piston's energy of the first cycle read −0.0; NaN is not JSON."""
+    import json as _json
+
+    import numpy as np
+
+    from powderdamp.outputs import to_json
+
+    text = to_json({"e": -0.0, "n": np.float64(-0.0), "bad": float("nan"), "list": [np.inf, -2.5]})
+    assert "-0.0" not in text and _json.loads(text) == {"e": 0.0, "n": 0.0, "bad": None, "list": [None, -2.5]}

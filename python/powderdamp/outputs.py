@@ -29,7 +29,7 @@ def _clean(obj):
     if isinstance(obj, (list, tuple)):
         return [_clean(v) for v in obj]
     if isinstance(obj, (np.floating, float)):
-        v = float(obj)
+        v = float(obj) + 0.0  # −0.0 (an empty piston's energy) reads as 0.0
         return v if math.isfinite(v) else None
     if isinstance(obj, np.integer):
         return int(obj)
@@ -39,7 +39,7 @@ def _clean(obj):
 
 
 def to_json(obj) -> str:
-    """JSON text with numpy scalars converted and non-finite numbers as null."""
+    """JSON text with numpy scalars converted, non-finite numbers as null and −0.0 as 0.0."""
     return json.dumps(_clean(obj), indent=2)
 
 
