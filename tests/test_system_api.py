@@ -232,3 +232,19 @@ def test_the_api_refuses_what_it_cannot_read_instead_of_guessing():
     assert collide(np.float64(0.5), warn=False).restitution == collide(0.5, warn=False).restitution
     with pytest.raises(ParameterError, match="`cel`: not a section of a shear scenario"):
         with_overrides(ShearScenario(), cel={"gap": 1e-3})
+
+
+def test_indices_must_be_whole_and_a_spring_stable_at_the_time_step():
+    """A material index of 0.9 was taken as 0 and a group index of −2 as free; a spring group
+    with ω·dt ≥ 2 blew up to NaN without an error."""
+    from powderdamp.system import spring
+
+    pos, radii = [[0.0, 0.0, 0.0], [1e-5, 0.0, 0.0]], [1e-6, 1e-6]
+    with pytest.raises(ParameterError, match="`material_index` must hold whole numbers"):
+        System(pos, radii, material_index=[0, 0.9])
+    with pytest.raises(ParameterError, match="`group_index` must be >= -1"):
+        System(pos, radii, group_index=[-2, -1])
+    with pytest.raises(ParameterError, match=r"`groups\[0\]`: the spring's ω·dt = 6.32"):
+        System(pos, radii, groups=[spring(0, mass=1e-16, stiffness=1000.0, velocity=1.0)])
+    s = System(pos, radii, groups=[spring(0, mass=1e-6, stiffness=1000.0, velocity=1.0)], material_index=[0.0, 0.0])
+    s.run(10)

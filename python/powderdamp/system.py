@@ -7,6 +7,7 @@ returns the recorded observables as numpy arrays; see :meth:`System.run` for the
 
 from __future__ import annotations
 
+import math
 import os
 
 import sys
@@ -66,6 +67,35 @@ def spring(axis: int, mass: float, stiffness: float, rest: float = 0.0, velocity
         "motion": "spring", "axis": int(axis), "mass": float(mass), "stiffness": float(stiffness),
         "rest": float(rest), "velocity": float(velocity), "start": float(start),
     }
+
+
+def _indices(name: str, a, lowest: int) -> np.ndarray:
+    """Whole-number indices (``lowest`` and up), refused naming ``name`` otherwise: 0.9 was
+    taken as 0 and a group index of −2 as a free particle."""
+    arr = np.asarray(a)
+    if arr.dtype.kind not in "iuf" or arr.dtype == bool:
+        raise _core.ParameterError(f"`{name}` must hold whole numbers, got an array of {arr.dtype}")
+    if arr.dtype.kind == "f" and not (np.isfinite(arr).all() and (arr == np.round(arr)).all()):
+        raise _core.ParameterError(f"`{name}` must hold whole numbers, got {arr[~(arr == np.round(arr))][:1].tolist()}")
+    if arr.size and arr.min() < lowest:
+        raise _core.ParameterError(f"`{name}` must be >= {lowest}{' (−1: a free particle)' if lowest == -1 else ''}, got {arr.min()}")
+    return np.ascontiguousarray(arr, dtype=np.int64)
+
+
+def _check_springs(groups, dt) -> None:
+    """Refuse a spring group whose velocity-Verlet step is unstable, ω dt ≥ 2 with
+    ω = sqrt(k/M): it blew up to NaN without an error (no member) or ran on to inf."""
+    for g, group in enumerate(groups):
+        if not isinstance(group, dict) or group.get("motion") != "spring":
+            continue
+        m, k = group.get("mass"), group.get("stiffness")
+        if isinstance(m, (int, float)) and isinstance(k, (int, float)) and m > 0 and k > 0 and math.isfinite(m * k):
+            w = math.sqrt(k / m)
+            if w * float(dt) >= 2.0:
+                raise _core.ParameterError(
+                    f"`groups[{g}]`: the spring's ω·dt = {w * float(dt):.3g} (ω = sqrt(stiffness/mass) = {w:.3g} rad/s) is at least 2, "
+                    f"where its integration is unstable: use dt < {2.0 / w:.3g} s (well below, for accuracy) or a softer spring or heavier mass"
+                )
 
 
 def _vec3s(name: str, a, n: int) -> np.ndarray:
@@ -191,8 +221,9 @@ class System:
         rad = np.ascontiguousarray(radii, dtype=np.float64).reshape(-1)
         if rad.shape != (n,):
             raise _core.ParameterError(f"`radii` must have shape ({n},), got {rad.shape}")
-        mat = np.zeros(n, dtype=np.int64) if material_index is None else np.ascontiguousarray(material_index, dtype=np.int64)
-        grp = np.full(n, -1, dtype=np.int64) if group_index is None else np.ascontiguousarray(group_index, dtype=np.int64)
+        mat = np.zeros(n, dtype=np.int64) if material_index is None else _indices("material_index", material_index, 0)
+        grp = np.full(n, -1, dtype=np.int64) if group_index is None else _indices("group_index", group_index, -1)
+        _check_springs(groups, dt)
         self.materials = list(materials)
         self.model = model
         self.domain = domain
