@@ -248,3 +248,17 @@ def test_indices_must_be_whole_and_a_spring_stable_at_the_time_step():
         System(pos, radii, groups=[spring(0, mass=1e-16, stiffness=1000.0, velocity=1.0)])
     s = System(pos, radii, groups=[spring(0, mass=1e-6, stiffness=1000.0, velocity=1.0)], material_index=[0.0, 0.0])
     s.run(10)
+
+
+def test_a_damaged_state_is_refused_by_its_checksum_not_run():
+    """A byte set to 0xff in a state's bytes loaded and then panicked or looped for ever in
+    the JKR root-finder (a constant of the wrong sign)."""
+    s = System([[0.0, 0.0, 0.0], [2e-6 - 1e-9, 0.0, 0.0]], [1e-6, 1e-6])
+    s.run(10, 5)
+    good = s.to_bytes()
+    for at in (785 % len(good), len(good) // 2, len(good) - 1):
+        bad = bytearray(good)
+        bad[at] ^= 0xFF
+        with pytest.raises(ParameterError, match="checkpoint"):
+            System.from_bytes(bytes(bad))
+    System.from_bytes(good).run(1, 1)

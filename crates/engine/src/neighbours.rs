@@ -28,7 +28,7 @@ pub struct NeighbourSearch {
     pub builds: u64,
     cell_of: Vec<usize>,
     /// Unused (the build's particles in cell order are in `sorted`), kept empty so that the
-    /// checkpoint layout stays that of `checkpoint::FORMAT` 1.
+    /// checkpoint layout stays that of `checkpoint::FORMAT` 1 (2 only adds a checksum before it).
     order: Vec<usize>,
     cell_start: Vec<usize>,
     /// Scratch of [`NeighbourSearch::build`]: the particles in cell order, and the runs of

@@ -92,4 +92,22 @@ fn a_damaged_or_foreign_checkpoint_is_refused() {
     other[0] ^= 0xff;
     let err = System::from_bytes(&other).unwrap_err().to_string();
     assert!(err.contains("layout version"), "{err}");
+    // A flipped bit anywhere in the state is refused by its checksum (it could load a state
+    // that panicked or looped when run).
+    for at in [12, bytes.len() / 3, bytes.len() / 2, bytes.len() - 1] {
+        let mut flipped = bytes.clone();
+        flipped[at] ^= 0x10;
+        let err = System::from_bytes(&flipped).expect_err("a damaged state").to_string();
+        assert!(err.contains("checksum") || err.contains("cannot be read"), "{at}: {err}");
+    }
+}
+
+#[test]
+fn a_checkpoint_of_layout_1_without_its_checksum_still_reads() {
+    // Version 1: the version, then the state (version 2 puts an 8-byte checksum between).
+    let bytes = cell().to_bytes();
+    let mut v1 = 1u32.to_le_bytes().to_vec();
+    v1.extend_from_slice(&bytes[12..]);
+    let old = System::from_bytes(&v1).expect("a layout-1 checkpoint reads");
+    assert_eq!(state_bits(&old), state_bits(&System::from_bytes(&bytes).unwrap()));
 }
