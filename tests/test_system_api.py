@@ -262,3 +262,12 @@ def test_a_damaged_state_is_refused_by_its_checksum_not_run():
         with pytest.raises(ParameterError, match="checkpoint"):
             System.from_bytes(bytes(bad))
     System.from_bytes(good).run(1, 1)
+
+
+def test_plain_dicts_for_the_models_and_one_particle_twice_are_refused_by_name():
+    pos, radii = [[0.0, 0.0, 0.0], [1e-5, 0.0, 0.0]], [1e-6, 1e-6]
+    for kw, name in (({"materials": [{"young": 1e9}]}, "materials\\[0\\]"), ({"model": {}}, "model"), ({"domain": {}}, "domain")):
+        with pytest.raises(ParameterError, match=f"`{name}` must be a powderdamp"):
+            System(pos, radii, **kw)
+    with pytest.raises(ParameterError, match="two particles"):
+        System(pos, radii).pair_constants(0, 0)

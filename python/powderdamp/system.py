@@ -178,6 +178,16 @@ def _whole(name: str, value) -> int:
         raise _core.ParameterError(f"`{name}` must be a whole number, got {value!r}")
     return int(value)
 
+
+def _of_type(name: str, value, cls):
+    """``value`` if it is a ``cls``, else a ParameterError naming ``name`` (a plain dict gave
+    "'dict' object has no attribute 'to_dict'")."""
+    if not isinstance(value, cls):
+        raise _core.ParameterError(f"`{name}` must be a powderdamp.{cls.__name__}, got {type(value).__name__} "
+                                   f"(e.g. {cls.__name__}(**{{...}}))")
+    return value
+
+
 class System:
     """A particle system. All quantities SI.
 
@@ -224,9 +234,9 @@ class System:
         mat = np.zeros(n, dtype=np.int64) if material_index is None else _indices("material_index", material_index, 0)
         grp = np.full(n, -1, dtype=np.int64) if group_index is None else _indices("group_index", group_index, -1)
         _check_springs(groups, dt)
-        self.materials = list(materials)
-        self.model = model
-        self.domain = domain
+        self.materials = [_of_type(f"materials[{k}]", m, Material) for k, m in enumerate(materials)]
+        self.model = _of_type("model", model, ContactModel)
+        self.domain = _of_type("domain", domain, Domain)
         self._inner = _core.System(
             pos,
             rad,
@@ -350,6 +360,9 @@ class System:
 
     def pair_constants(self, i: int, j: int) -> dict:
         """R*, m*, E*, G*, Γa, Γr, μ, Pc and α_f of both branches for the pair (i, j)."""
+        i, j = _whole("i", i), _whole("j", j)
+        if i == j:
+            raise _core.ParameterError(f"`i` and `j` must be two particles, got {i} twice")
         return self._inner.pair_constants(i, j)
 
     def sample(self, probes: Iterable[tuple[int, int]] = ()) -> dict:
