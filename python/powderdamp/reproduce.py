@@ -207,7 +207,7 @@ def _figure(out: Path, fig: Figure, s, run) -> dict:
     if fig.copy and done:
         # Only the paper's own point's plot (a failed point leaves the figure out, rather
         # than showing another point's as if it were the paper's).
-        own = [r for r in done if fig.point and r.get(fig.point[0]) == fig.point[1]] if fig.point else done
+        own = [r for r in done if r.get(fig.point[0]) == fig.point[1]] if fig.point else done
         src = out / Path(fig.file).stem / sweep.POINTS / own[0]["name"] / fig.copy if own else None
         if src is not None and src.exists():
             plot = f"{fig.name}.png"

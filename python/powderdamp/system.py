@@ -73,10 +73,12 @@ def _indices(name: str, a, lowest: int) -> np.ndarray:
     """Whole-number indices (``lowest`` and up), refused naming ``name`` otherwise: 0.9 was
     taken as 0 and a group index of −2 as a free particle."""
     arr = np.asarray(a)
-    if arr.dtype.kind not in "iuf" or arr.dtype == bool:
+    if arr.dtype.kind not in "iuf":  # not bools, text or objects
         raise _core.ParameterError(f"`{name}` must hold whole numbers, got an array of {arr.dtype}")
-    if arr.dtype.kind == "f" and not (np.isfinite(arr).all() and (arr == np.round(arr)).all()):
-        raise _core.ParameterError(f"`{name}` must hold whole numbers, got {arr[~(arr == np.round(arr))][:1].tolist()}")
+    if arr.dtype.kind == "f":
+        bad = arr[~np.isfinite(arr) | (arr != np.round(arr))]
+        if bad.size:
+            raise _core.ParameterError(f"`{name}` must hold whole numbers, got {bad[:1].tolist()}")
     if arr.size and arr.min() < lowest:
         raise _core.ParameterError(f"`{name}` must be >= {lowest}{' (−1: a free particle)' if lowest == -1 else ''}, got {arr.min()}")
     return np.ascontiguousarray(arr, dtype=np.int64)
@@ -172,9 +174,9 @@ def _whole(name: str, value) -> int:
     ``run(10.7)`` ran 10 steps."""
     import numbers
 
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        if isinstance(value, numbers.Real) and not isinstance(value, bool) and float(value).is_integer():
-            return int(value)
+    whole = not isinstance(value, bool) and (
+        isinstance(value, numbers.Integral) or (isinstance(value, numbers.Real) and float(value).is_integer()))
+    if not whole:
         raise _core.ParameterError(f"`{name}` must be a whole number, got {value!r}")
     return int(value)
 

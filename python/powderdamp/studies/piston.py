@@ -487,7 +487,8 @@ def run(s: PistonScenario, ctx: RunContext) -> StudyResult:
     snapshot.render(snapshot.read_frame(ctx.outdir / "final.vtp"), ctx.outdir / "snapshot.png", "speed", "Piston unit at the end of the run, coloured by speed")
     if s.motion.drive == "free":
         empty, _ = simulate(s, empty=True)
-        summary.update(free_drive_summary(s, series, facts["settle_rows"], damping_ratio(free_log_decrement(s, empty, facts["settle_rows"]))))
+        empty_ratio = damping_ratio(free_log_decrement(s, empty, facts["settle_rows"]))
+        summary.update(free_drive_summary(s, series, facts["settle_rows"], empty_ratio))
         plots.free_decay(ctx.outdir / "decay.png", series, empty, -s.motion.initial_displacement, summary)
         files.append("decay.png")
     led = facts["ledger"]
