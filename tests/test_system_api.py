@@ -271,3 +271,61 @@ def test_plain_dicts_for_the_models_and_one_particle_twice_are_refused_by_name()
             System(pos, radii, **kw)
     with pytest.raises(ParameterError, match="two particles"):
         System(pos, radii).pair_constants(0, 0)
+
+
+def test_a_time_step_beyond_the_rayleigh_time_warns_and_the_papers_does_not():
+    """At dt = 1e-6 s two 40 µm spheres pass through each other and nothing said so."""
+    import warnings
+
+    from powderdamp import TimeStepWarning
+    from powderdamp.system import RAYLEIGH_FRACTION
+
+    with pytest.warns(TimeStepWarning, match=r"smallest particle \(radius 4e-05 m, materials\[0\]\)"):
+        two_spheres(dt=1e-6)
+    t_r = 40e-6 * np.pi * np.sqrt(2700.0 / 25.92e9) / (0.1631 * 0.33 + 0.8766)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        two_spheres(dt=0.99 * RAYLEIGH_FRACTION * t_r)
+        two_spheres(dt=1e-6, warn_time_step=False)
+    with pytest.warns(TimeStepWarning):
+        two_spheres(dt=1.01 * RAYLEIGH_FRACTION * t_r)
+
+
+def test_a_radius_without_a_finite_mass_and_an_overflowing_box_are_refused():
+    """1e-120 m gave a zero mass (an infinite inverse), 1e300 m an infinite one; a periodic
+    box from -1e308 to 1e308 m has an infinite length, and every wrap was NaN."""
+    for r in (1e-120, 1e300):
+        with pytest.raises(ParameterError, match=r"`radius\[1\]`.*mass"):
+            System([[0.0, 0.0, 0.0], [1e302, 0.0, 0.0]], [40e-6, r])
+    box = Domain(lo=(-1e308, 0.0, 0.0), hi=(1e308, 1.0, 1.0), periodic=(True, False, False))
+    with pytest.raises(ParameterError, match="overflows"):
+        System([[0.0, 0.0, 0.0], [1e-3, 0.0, 0.0]], [40e-6, 40e-6], domain=box)
+
+
+def test_counts_and_indices_out_of_range_are_refused_by_name_not_overflow():
+    """Each of these raised a bare OverflowError, or took a probe (0, 1.5) as (0, 1)."""
+    s = two_spheres()
+    for call, name in (
+        (lambda: s.run(2**70), "n_steps"),
+        (lambda: s.run(1, 2**70), "record_every"),
+        (lambda: s.set_threads(2**70), "threads"),
+        (lambda: s.pair_constants(0, 2**70), "j"),
+        (lambda: s.pair_constants(-1, 1), "i"),
+        (lambda: s.run(1, 1, probes=[(0, -1)]), r"probes\[0\]\[1\]"),
+        (lambda: s.run(1, 1, probes=[(0, 1.5)]), r"probes\[0\]\[1\]"),
+        (lambda: s.run(1, 1, probes=[0]), r"probes\[0\]"),
+        (lambda: s.sample(probes=[(1, 1)]), r"probes\[0\]"),
+    ):
+        with pytest.raises(ParameterError, match=f"`{name}`"):
+            call()
+    assert s.steps == 0
+    assert s.run(1, 1, probes=[(0, 1.0)])["probe_alpha"].shape == (1, 1)
+
+
+def test_a_group_that_is_not_a_motion_law_is_refused_naming_it():
+    pos, radii = [[0.0, 0.0, 0.0], [1e-4, 0.0, 0.0]], [40e-6, 40e-6]
+    for groups in (["fixed"], [fixed(), None]):
+        with pytest.raises(ParameterError, match=rf"`groups\[{len(groups) - 1}\]` must be a motion law"):
+            System(pos, radii, group_index=[0, -1], groups=groups)
+    with pytest.raises(ParameterError, match="`groups` must be a list"):
+        System(pos, radii, groups=fixed())

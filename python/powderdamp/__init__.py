@@ -16,7 +16,7 @@ for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS"):
 
 from ._core import ParameterError, SimulationError
 from .config import ContactModel, Material
-from .system import Domain, OversubscribedWarning, System, constant_velocity, fixed, sinusoid, spring
+from .system import Domain, OversubscribedWarning, System, TimeStepWarning, constant_velocity, fixed, sinusoid, spring
 
 __all__ = [
     "ContactModel",
@@ -26,6 +26,7 @@ __all__ = [
     "ParameterError",
     "SimulationError",
     "System",
+    "TimeStepWarning",
     "constant_velocity",
     "fixed",
     "sinusoid",

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 from . import _core
 from ._core import ParameterError
+from .system import RAYLEIGH_FRACTION  # dt above this fraction of the Rayleigh time is warned about
 
 MIN_STEPS_PER_CONTACT = 10
 """Fewest steps per Hertz contact time at the characteristic speed (refused below)."""
@@ -34,8 +35,6 @@ MAX_OVERLAP = 0.1
 """Largest Hertz overlap of an impact at the characteristic speed, as a fraction of R* (refused above)."""
 MAX_TRAVEL = 0.05
 """Largest travel per step at the characteristic speed, as a fraction of the radius (refused above)."""
-RAYLEIGH_FRACTION = 0.1
-"""dt above this fraction of the Rayleigh time is warned about."""
 MIN_STEPS_ACROSS_ALPHA_F = 10
 """Fewer steps across α_f(Γa) at the characteristic speed are warned about."""
 MIN_TABOR = 5.0
@@ -99,7 +98,8 @@ def diagnostics(material, model, dt: float, c: Characteristic) -> dict:
     from .system import System
 
     r = c.radius
-    pair = System([[0.0, 0.0, 0.0], [4 * r, 0.0, 0.0]], [r, r], materials=[material], model=model, dt=dt).pair_constants(0, 1)
+    pair = System([[0.0, 0.0, 0.0], [4 * r, 0.0, 0.0]], [r, r], materials=[material], model=model, dt=dt,
+                  warn_time_step=False).pair_constants(0, 1)
     v = abs(c.speed)
     vi = abs(c.impact_speed) if c.impact_speed is not None else v
     t_c = _core.hertz_contact_time(v, pair["m_star"], pair["r_star"], pair["e_star"]) if v > 0 else math.inf

@@ -84,6 +84,24 @@ def _indices(name: str, a, lowest: int) -> np.ndarray:
     return np.ascontiguousarray(arr, dtype=np.int64)
 
 
+def _groups(groups) -> list[dict]:
+    """The groups' motion laws as dicts, refused naming the entry when one is not a mapping
+    (``groups=["fixed"]`` gave "dictionary update sequence element #0 has length 1")."""
+    from collections.abc import Mapping
+
+    if isinstance(groups, (str, bytes, Mapping)):
+        raise _core.ParameterError(f"`groups` must be a list of motion laws, got {type(groups).__name__}")
+    out = []
+    for k, g in enumerate(groups):
+        if not isinstance(g, Mapping):
+            raise _core.ParameterError(
+                f"`groups[{k}]` must be a motion law made by fixed(), constant_velocity(), sinusoid() or spring() "
+                f"(a dict), got {g!r}"
+            )
+        out.append(dict(g))
+    return out
+
+
 def _check_springs(groups, dt) -> None:
     """Refuse a spring group whose velocity-Verlet step is unstable, ω dt ≥ 2 with
     ω = sqrt(k/M): it blew up to NaN without an error (no member) or ran on to inf."""
@@ -100,6 +118,38 @@ def _check_springs(groups, dt) -> None:
                 )
 
 
+class TimeStepWarning(UserWarning):
+    """A time step above :data:`RAYLEIGH_FRACTION` of the smallest particle's Rayleigh time."""
+
+
+RAYLEIGH_FRACTION = 0.1
+"""dt above this fraction of the smallest particle's Rayleigh time warns
+(:class:`TimeStepWarning`; the studies' checks before a run use the same fraction,
+``preflight.RAYLEIGH_FRACTION``)."""
+
+
+def _warn_if_coarse(dt: float, radii: np.ndarray, material_index: np.ndarray, materials) -> None:
+    """Warn when ``dt`` exceeds :data:`RAYLEIGH_FRACTION` of the Rayleigh time
+    ``T_R = πR sqrt(ρ/G)/(0.1631ν + 0.8766)`` of the smallest particle of any material: at
+    1e-6 s the default spheres pass through each other, and nothing else says so."""
+    worst = None
+    for m, material in enumerate(materials):
+        here = radii[material_index == m]
+        if here.size and isinstance(material, Material):
+            t_r = _core.rayleigh_time(float(here.min()), material.density, material.shear, material.poisson)
+            if worst is None or t_r < worst[0]:
+                worst = (t_r, float(here.min()), m)
+    if worst is not None and math.isfinite(dt) and dt > RAYLEIGH_FRACTION * worst[0]:
+        t_r, r, m = worst
+        warnings.warn(
+            f"dt = {dt:.3g} s is {dt / t_r:.3g} of the Rayleigh time {t_r:.3g} s of the smallest particle (radius {r:.3g} m, "
+            f"materials[{m}]); above {RAYLEIGH_FRACTION} of it contacts are not resolved and spheres may pass through each "
+            f"other: use dt <= {RAYLEIGH_FRACTION * t_r:.3g} s",
+            TimeStepWarning,
+            stacklevel=3,
+        )
+
+
 def _vec3s(name: str, a, n: int) -> np.ndarray:
     if a is None:
         return np.zeros((n, 3))
@@ -112,6 +162,11 @@ def _vec3s(name: str, a, n: int) -> np.ndarray:
 THREADS_VARIABLE = "POWDERDAMP_THREADS"
 """Environment variable: threads of every system made in this process (default one per core;
 a sweep's workers set 1, sweep.py). Results are bit-identical for any thread count."""
+
+
+MOST_THREADS = 1024
+"""Most threads a system takes (the engine's limit for its processor probes); more than
+:func:`cores` already warn (:class:`OversubscribedWarning`)."""
 
 
 class OversubscribedWarning(UserWarning):
@@ -169,16 +224,42 @@ def _settings_from_environment(inner) -> None:
 
 
 
-def _whole(name: str, value) -> int:
-    """``value`` as a whole number, refused (ParameterError naming ``name``) when it is not one:
-    ``run(10.7)`` ran 10 steps."""
+LARGEST_COUNT = 2**63 - 1
+"""Largest whole number the engine takes (steps, rows, threads, indices): beyond it the
+conversion raised a bare OverflowError that did not name the argument."""
+
+
+def _whole(name: str, value, lowest: int | None = None, below: int | None = None) -> int:
+    """``value`` as a whole number, refused (ParameterError naming ``name``) when it is not one
+    (``run(10.7)`` ran 10 steps), is below ``lowest``, or is not below ``below`` (default: beyond
+    :data:`LARGEST_COUNT`)."""
     import numbers
 
     whole = not isinstance(value, bool) and (
         isinstance(value, numbers.Integral) or (isinstance(value, numbers.Real) and float(value).is_integer()))
     if not whole:
         raise _core.ParameterError(f"`{name}` must be a whole number, got {value!r}")
-    return int(value)
+    value = int(value)
+    if lowest is not None and value < lowest:
+        raise _core.ParameterError(f"`{name}` must be >= {lowest}, got {value}")
+    if below is not None and value >= below:
+        raise _core.ParameterError(f"`{name}` must be in {0 if lowest is None else lowest}..{below - 1}, got {value}")
+    if abs(value) > LARGEST_COUNT:
+        raise _core.ParameterError(f"`{name}` must be at most {LARGEST_COUNT}, got {value}")
+    return value
+
+
+def _pair(name: str, pair, n: int) -> tuple[int, int]:
+    """Two distinct particle indices in ``0..n``, refused naming ``name`` otherwise (a probe
+    ``(0, 1.5)`` was the pair (0, 1), and a negative index a bare OverflowError)."""
+    try:
+        i, j = pair
+    except (TypeError, ValueError):
+        raise _core.ParameterError(f"`{name}` must be a pair of particle indices (i, j), got {pair!r}") from None
+    i, j = _whole(f"{name}[0]", i, 0, n), _whole(f"{name}[1]", j, 0, n)
+    if i == j:
+        raise _core.ParameterError(f"`{name}` must be two particles, got {i} twice")
+    return i, j
 
 
 def _of_type(name: str, value, cls):
@@ -207,6 +288,9 @@ class System:
     dt : time step, s (default 2e-9, the paper's).
     gravity : m/s^2 on free particles (default none).
     skin : Verlet skin of the neighbour list, m (default ``_core.DEFAULT_SKIN`` = 0.03 x smallest radius).
+    warn_time_step : warn (:class:`TimeStepWarning`) when dt exceeds ``RAYLEIGH_FRACTION`` of
+        the smallest particle's Rayleigh time (default True; the studies, which check dt
+        before the run at their characteristic speed, pass False).
     """
 
     def __init__(
@@ -225,6 +309,7 @@ class System:
         dt: float = 2e-9,
         gravity: Sequence[float] = (0.0, 0.0, 0.0),
         skin: float | None = None,
+        warn_time_step: bool = True,
     ):
         pos = np.ascontiguousarray(positions, dtype=np.float64)
         if pos.ndim != 2 or pos.shape[1] != 3:
@@ -235,6 +320,7 @@ class System:
             raise _core.ParameterError(f"`radii` must have shape ({n},), got {rad.shape}")
         mat = np.zeros(n, dtype=np.int64) if material_index is None else _indices("material_index", material_index, 0)
         grp = np.full(n, -1, dtype=np.int64) if group_index is None else _indices("group_index", group_index, -1)
+        groups = _groups(groups)
         _check_springs(groups, dt)
         self.materials = [_of_type(f"materials[{k}]", m, Material) for k, m in enumerate(materials)]
         self.model = _of_type("model", model, ContactModel)
@@ -247,7 +333,7 @@ class System:
             mat,
             grp,
             [m.to_dict() for m in self.materials],
-            [dict(g) for g in groups],
+            groups,
             domain.to_dict(),
             model.to_dict(),
             float(dt),
@@ -255,6 +341,8 @@ class System:
             None if skin is None else float(skin),
         )
         _settings_from_environment(self._inner)
+        if warn_time_step:
+            _warn_if_coarse(float(dt), rad, mat, self.materials)
 
     # -- checkpoints -----------------------------------------------------------------------
     def to_bytes(self) -> bytes:
@@ -362,14 +450,18 @@ class System:
 
     def pair_constants(self, i: int, j: int) -> dict:
         """R*, m*, E*, G*, Γa, Γr, μ, Pc and α_f of both branches for the pair (i, j)."""
-        i, j = _whole("i", i), _whole("j", j)
+        n = self.n_particles
+        i, j = _whole("i", i, 0, n), _whole("j", j, 0, n)
         if i == j:
             raise _core.ParameterError(f"`i` and `j` must be two particles, got {i} twice")
         return self._inner.pair_constants(i, j)
 
     def sample(self, probes: Iterable[tuple[int, int]] = ()) -> dict:
         """One row of observables for the current state (arrays of length 1)."""
-        return self._inner.sample(list(probes))
+        return self._inner.sample(self._probes(probes))
+
+    def _probes(self, probes: Iterable[tuple[int, int]]) -> list[tuple[int, int]]:
+        return [_pair(f"probes[{k}]", p, self.n_particles) for k, p in enumerate(probes)]
 
     @property
     def threads(self) -> int:
@@ -384,12 +476,9 @@ class System:
         warn (:class:`OversubscribedWarning`): they would make the run several times slower."""
         if threads is not None:
             try:
-                whole = not isinstance(threads, bool) and float(threads).is_integer() and threads >= 1
-            except (TypeError, ValueError):
-                whole = False
-            if not whole:
-                raise _core.ParameterError(f"`threads` must be a whole number >= 1 (or None: one per core), got {threads!r}")
-            threads = int(threads)
+                threads = _whole("threads", threads, 1, MOST_THREADS + 1)
+            except _core.ParameterError as e:
+                raise _core.ParameterError(f"{e} (or None: one per core)") from None
             warn_if_oversubscribed(threads)
         self._inner.set_threads(threads)
 
@@ -424,13 +513,9 @@ class System:
         runs, check guards, answer interruptions); a string it returns is shown beside the
         progress bar (the live value of the main observable). Neither changes the result.
         """
-        n_steps = _whole("n_steps", n_steps)
-        record_every = _whole("record_every", record_every)
-        if n_steps < 0:
-            raise _core.ParameterError(f"`n_steps` must be >= 0, got {n_steps}")
-        if record_every < 1:
-            raise _core.ParameterError(f"`record_every` must be >= 1, got {record_every}")
-        probes = [(int(i), int(j)) for i, j in probes]
+        n_steps = _whole("n_steps", n_steps, 0)
+        record_every = _whole("record_every", record_every, 1)
+        probes = self._probes(probes)
         if n_steps == 0 or (not progress and on_chunk is None):
             return self._inner.run(n_steps, record_every, probes)
         from tqdm import tqdm

@@ -31,6 +31,13 @@ impl Domain {
                     format!("a periodic axis needs hi > lo, got lo = {} m, hi = {} m", self.lo[k], self.hi[k]),
                 ));
             }
+            // hi − lo of two finite bounds can overflow to inf, and every wrap would be NaN.
+            if self.periodic[k] && !self.length(k).is_finite() {
+                return Err(EngineError::invalid(
+                    format!("domain.hi[{k}]"),
+                    format!("the periodic length hi − lo overflows, got lo = {} m, hi = {} m", self.lo[k], self.hi[k]),
+                ));
+            }
         }
         Ok(())
     }

@@ -151,7 +151,8 @@ def _real(x) -> bool:
 
 def _pair(radius, gap, vn, vt, material, model, dt):
     positions, velocities = sphere_pair(radius, gap, vn, vt)
-    return System(positions, [radius, radius], velocities=velocities, materials=[material], model=model, dt=dt)
+    return System(positions, [radius, radius], velocities=velocities, materials=[material], model=model, dt=dt,
+                  warn_time_step=False)
 
 
 def _start(radius, vn, vt, material, model, dt):

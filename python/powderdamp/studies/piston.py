@@ -269,6 +269,7 @@ def build_system(s: PistonScenario, empty: bool = False, progress: bool = False)
         materials=[s.material],
         model=s.contact,
         dt=s.run.dt,
+        warn_time_step=False,  # checked before the run (preflight)
     )
     return system, pc, achieved, len(packing.radii)
 

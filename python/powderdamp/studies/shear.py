@@ -170,6 +170,7 @@ def build_system(s: ShearScenario, progress: bool = False):
         materials=[s.material],
         model=s.contact,
         dt=s.run.dt,
+        warn_time_step=False,  # checked before the run (preflight)
     )
     return system, cell, achieved, packing
 

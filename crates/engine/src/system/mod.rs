@@ -219,6 +219,25 @@ fn check_vec(name: &str, i: usize, v: Vec3) -> Result<(), EngineError> {
     Ok(())
 }
 
+/// Refuse a radius whose mass or moment of inertia is not a finite positive number with its
+/// material's density (1e300 m gives an infinite mass, 1e-120 m a zero one): the particle's
+/// inverse mass would be 0 or inf and every number of the run NaN or frozen.
+fn check_inertia(i: usize, radius: f64, density: f64) -> Result<(), EngineError> {
+    let mass = sphere_mass(density, radius);
+    let inertia = 0.4 * mass * radius * radius;
+    let fine = |x: f64| x.is_finite() && x > 0.0 && (1.0 / x).is_finite();
+    if fine(mass) && fine(inertia) {
+        return Ok(());
+    }
+    Err(EngineError::invalid(
+        format!("radius[{i}]"),
+        format!(
+            "{radius} m gives a mass of {mass} kg and a moment of inertia of {inertia} kg m² with density {density} kg/m³: \
+             both must be finite and > 0 (and their inverses finite)"
+        ),
+    ))
+}
+
 impl System {
     pub fn new(config: SystemConfig, input: ParticleInput) -> Result<Self, EngineError> {
         require_positive("dt", config.dt)?;
@@ -264,6 +283,7 @@ impl System {
                     format!("no material {m} (have {})", config.materials.len()),
                 ));
             }
+            check_inertia(i, input.radius[i], config.materials[m].density)?;
             if let Some(g) = input.group[i] {
                 if g >= config.groups.len() {
                     return Err(EngineError::invalid(
