@@ -75,3 +75,27 @@ def test_fig9_is_shown_only_where_the_loop_area_is_the_ledgers_dissipation(tmp_p
     assert verdict(-0.085)["shown"] and "-8.5 %" in verdict(-0.085)["statistic"]
     assert not verdict(0.3)["shown"]
     assert not verdict(None)["shown"]  # a point without the check (an older run's result.json)
+
+
+def test_a_shear_figure_is_judged_on_its_steady_points_only(tmp_path):
+    """A point without a steady window reports its second half's mean, not the steady stress
+    the paper plots: it counted for the claim (the quick Fig. 4 was "shown" with three of its
+    five points not steady)."""
+    from types import SimpleNamespace
+
+    from powderdamp.reproduce import _figure, load_figure
+
+    fig = FIGURES["fig3"]
+    s = load_figure(fig, quick=True)
+    by_x = {p.values["powder.solid_fraction"]: p.name for p in s.points}
+
+    def verdict(steady):
+        rows = [{"status": "done", "name": by_x[x], "powder.solid_fraction": x, "shear_stress_mean": tau,
+                 "shear_stress_stderr": 0.02 * tau, "steady": ok}
+                for x, tau, ok in zip((0.35, 0.4, 0.45), (1e3, 2e3, 4e3), steady)]
+        return _figure(tmp_path, fig, s, SimpleNamespace(rows=rows, counts={"points": 3, "failed": 0}))
+
+    assert verdict([True, True, True])["shown"]
+    two = verdict([True, False, True])
+    assert two["shown"] and two["x"] == [0.35, 0.45] and "left out: powder.solid_fraction = 0.4" in two["statistic"]
+    assert not verdict([False, True, False])["shown"]  # one steady point: no trend to judge

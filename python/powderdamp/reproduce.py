@@ -149,6 +149,16 @@ def judge(trend: str, x, y, err, log_x: bool = False, log_y: bool = False) -> Ve
     raise ValueError(f"unknown trend {trend!r}")
 
 
+def steady_rows(rows: list[dict], key: str | None) -> tuple[list[dict], list[str]]:
+    """The rows a trend is judged on, and the ``key`` values of those left out: a finished
+    shear point that found no steady window (``steady`` false) reports the mean of its run's
+    second half, not the steady stress the paper plots, so it is shown in the table and the
+    plot but does not count for or against the paper's claim."""
+    out = [r for r in rows if not (r["status"] == "done" and r.get("steady") is False)]
+    left = [_num(r.get(key)) for r in rows if r not in out] if key else []
+    return out, left
+
+
 def load_figure(fig: Figure, quick: bool):
     from . import sweep
 
@@ -187,12 +197,15 @@ def _figure(out: Path, fig: Figure, s, run) -> dict:
         rows = [r for r in rows if r["status"] == "done" and not r.get("stuck")]
     if fig.trend == "positive" and fig.point:  # judged on the paper's own point
         rows = [r for r in rows if r.get(fig.point[0]) == fig.point[1]]
-    series = sweep.aggregate(s, rows)
     keys = list(s.options.vary)
+    rows, unsteady = steady_rows(rows, keys[0] if keys else None)
+    series = sweep.aggregate(s, rows)
     x = series[0].x if series else np.array([])
     y = series[0].y if series else np.array([])
     e = series[0].err if series else np.array([])
     v = judge(fig.trend, x, y, e, s.options.log_x, s.options.log_y)
+    if unsteady:
+        v = Verdict(v.shown, f"{v.statistic} (judged on the steady points; not steady, left out: {keys[0]} = {', '.join(unsteady)})")
     done = [r for r in run.rows if r["status"] == "done"]
     if fig.agree and rows:
         d = rows[0].get(fig.agree)
