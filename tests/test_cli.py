@@ -4,6 +4,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 KEYS = {
     "velocity", "stuck", "restitution", "tangential_restitution", "rebound_spin",
     "max_approach", "contact_duration", "dissipated", "energy_residual",
@@ -141,3 +143,16 @@ def test_a_wall_at_rest_is_checked_against_the_rayleigh_time_only_not_a_tracebac
     assert p.returncode == 0 and "Traceback" not in p.stderr, p.stderr
     assert "Rayleigh time only" in p.stderr
     assert json.loads(p.stdout)["diagnostics"]["steps_per_contact"] is None
+
+
+def test_the_rayleigh_time_checked_is_that_of_the_smallest_particle_drawn():
+    """dt was checked against the mean radius's Rayleigh time: a uniform width of 0.95 draws
+    spheres of 2 µm, whose Rayleigh time (2.2 ns) the paper's 2 ns does not resolve, and
+    nothing said so."""
+    p = run_cli("shear", "--width", "0.95", "--check", "--json")
+    assert p.returncode == 0, p.stderr
+    d = json.loads(p.stdout)["diagnostics"]
+    assert d["rayleigh_radius"] == pytest.approx(40e-6 * 0.05)
+    assert "Rayleigh time 2.18e-09 s of the smallest particle (radius 2e-06 m)" in p.stderr
+    p = run_cli("shear", "--check", "--json")  # the default width 0.1: 36 µm, 0.05 of its Rayleigh time
+    assert "exceeds" not in p.stderr and json.loads(p.stdout)["diagnostics"]["rayleigh_radius"] == pytest.approx(36e-6)

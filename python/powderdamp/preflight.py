@@ -6,7 +6,8 @@ characteristic speed v of the study (collision: the normal impact speed; shear: 
 piston: the disc's peak speed):
 
 - Hertz contact time ``t_c(v)`` and largest approach ``α_max(v)`` of a head-on impact;
-- Rayleigh time ``T_R = πR sqrt(ρ/G)/(0.1631ν + 0.8766)``;
+- Rayleigh time ``T_R = πR sqrt(ρ/G)/(0.1631ν + 0.8766)`` of the smallest radius the study
+  draws (the shortest);
 - steps across α_f(Γa) at the typical impact speed (v unless the study says otherwise),
   ``α_f(Γa)/(v dt)``;
 - Tabor parameter ``μ_T = (R* w²/(E*² z0³))^(1/3)`` with ``w = 2Γa`` and z0 the Hamaker gap
@@ -91,6 +92,9 @@ class Characteristic:
     dt_key: str = "run.dt"
     impact_speed: float | None = None
     """Typical impact speed for the α_f warning (default: ``speed``, the fastest)."""
+    smallest_radius: float | None = None
+    """The smallest radius the study draws, m, whose Rayleigh time (the shortest) dt is
+    checked against (default: ``radius``)."""
 
 
 def diagnostics(material, model, dt: float, c: Characteristic) -> dict:
@@ -104,7 +108,8 @@ def diagnostics(material, model, dt: float, c: Characteristic) -> dict:
     vi = abs(c.impact_speed) if c.impact_speed is not None else v
     t_c = _core.hertz_contact_time(v, pair["m_star"], pair["r_star"], pair["e_star"]) if v > 0 else math.inf
     a_max = _core.hertz_max_approach(v, pair["m_star"], pair["r_star"], pair["e_star"]) if v > 0 else 0.0
-    t_r = _core.rayleigh_time(r, material.density, material.shear, material.poisson)
+    r_small = c.smallest_radius if c.smallest_radius is not None else r
+    t_r = _core.rayleigh_time(r_small, material.density, material.shear, material.poisson)
     w = 2 * material.gamma_a
     adhesive = model.normal == "jkr" and w > 0
     tabor = (pair["r_star"] * w * w / (pair["e_star"] ** 2 * model.hamaker_z0**3)) ** (1 / 3) if adhesive else None
@@ -113,6 +118,7 @@ def diagnostics(material, model, dt: float, c: Characteristic) -> dict:
         "characteristic_speed": v,
         "radius": r,
         "rayleigh_time": t_r,
+        "rayleigh_radius": r_small,
         "dt_over_rayleigh_time": dt / t_r,
         "hertz_contact_time": t_c,
         "steps_per_contact": t_c / dt,
@@ -159,7 +165,8 @@ def check(d: dict, c: Characteristic, name_of=lambda key: key) -> list[str]:
     if v == 0:
         out.append(f"{speed} = 0 gives no characteristic speed: the time step is checked against the Rayleigh time only")
     if d["dt_over_rayleigh_time"] > RAYLEIGH_FRACTION:
-        out.append(f"dt = {d['dt']:.3g} s exceeds {RAYLEIGH_FRACTION} x the Rayleigh time {d['rayleigh_time']:.3g} s")
+        out.append(f"dt = {d['dt']:.3g} s exceeds {RAYLEIGH_FRACTION} x the Rayleigh time {d['rayleigh_time']:.3g} s "
+                   f"of the smallest particle (radius {d['rayleigh_radius']:.3g} m)")
     n = d["steps_across_alpha_f_a"]
     if n is not None and n < MIN_STEPS_ACROSS_ALPHA_F:
         out.append(

@@ -168,8 +168,10 @@ def characteristic(s: PistonScenario) -> Characteristic:
     """The mean free radius and the disc's peak speed (2πfA, free drive 2πf_n X)."""
     m = s.motion
     if m.drive == "prescribed":
-        return Characteristic(s.powder.mean_radius, 2 * math.pi * m.frequency * m.amplitude, ("motion.frequency", "motion.amplitude"))
-    return Characteristic(s.powder.mean_radius, 2 * math.pi * m.natural_frequency * m.initial_displacement, ("motion.natural_frequency", "motion.initial_displacement"))
+        return Characteristic(s.powder.mean_radius, 2 * math.pi * m.frequency * m.amplitude, ("motion.frequency", "motion.amplitude"),
+                              smallest_radius=min(s.powder.smallest_radius(), s.cell.wall_radius))
+    return Characteristic(s.powder.mean_radius, 2 * math.pi * m.natural_frequency * m.initial_displacement, ("motion.natural_frequency", "motion.initial_displacement"),
+                          smallest_radius=min(s.powder.smallest_radius(), s.cell.wall_radius))
 
 
 def estimate(s: PistonScenario, name_of=lambda key: key) -> dict:

@@ -40,6 +40,17 @@ class PowderOptions(Section):
     def size_distribution(self) -> SizeDistribution:
         return SizeDistribution(kind=self.distribution, mean_radius=self.mean_radius, width=self.width)
 
+    def smallest_radius(self) -> float:
+        """The smallest radius the distribution draws, m (a lognormal's −3.5 σ point, as
+        :meth:`largest_radius` takes its top): the Rayleigh time of the checks before a run is
+        this particle's, the shortest."""
+        d = self.size_distribution()
+        if d.kind == "monodisperse":
+            return self.mean_radius
+        if d.kind == "uniform":
+            return self.mean_radius * (1.0 - self.width)
+        return self.mean_radius * math.exp(-self.width**2 / 2 - 3.5 * self.width)  # median · e^(−3.5 σ)
+
     def largest_radius(self) -> float:
         """The largest radius the distribution draws, m (a lognormal's 3.5 σ point, drawn once
         in about 4000 particles, for its unbounded tail)."""

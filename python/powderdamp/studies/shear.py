@@ -124,7 +124,8 @@ def characteristic(s: ShearScenario) -> Characteristic:
     teeth at up to the wall speed); typical impacts at the speed of neighbours one diameter
     apart in the mean shear profile, |wall_speed| · 2 mean_radius / gap."""
     v = abs(s.cell.wall_speed)
-    return Characteristic(s.powder.mean_radius, v, ("cell.wall_speed",), impact_speed=v * 2 * s.powder.mean_radius / s.cell.gap)
+    return Characteristic(s.powder.mean_radius, v, ("cell.wall_speed",), impact_speed=v * 2 * s.powder.mean_radius / s.cell.gap,
+                          smallest_radius=min(s.powder.smallest_radius(), s.cell.wall_radius))
 
 
 def estimate(s: ShearScenario, name_of=lambda key: key) -> dict:
