@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from powderdamp import ParameterError
-from powderdamp.rundir import LOCK, RunDirectory, atomic_write
+from powderdamp.rundir import LOCK, RunDirectory, atomic_write, foreign_entries
 from powderdamp.scenario import from_dict
 from powderdamp.series import read_series
 from powderdamp.studies.shear import SERIES_COLUMNS, run_shear
@@ -34,9 +34,14 @@ def test_a_second_run_into_a_directory_is_refused_or_replaces_it_whole(tmp_path)
     r = cli(*args)
     assert r.returncode == 2 and "already holds a run" in r.stderr and "--replace" in r.stderr
     assert (out / "mine.txt").exists(), "a refused run touches nothing"
+    # A file of the user's beside the run's: --replace removes only a run's own files, so it
+    # refuses (it removed mine.txt, and a project folder holding a scenario.toml, whole).
+    r = cli(*args, "--replace", "--velocity", "0.4")
+    assert r.returncode == 2 and "no run writes (mine.txt)" in r.stderr, r.stderr
+    assert (out / "mine.txt").exists() and (out / "result.json").exists(), "a refused run touches nothing"
+    (out / "mine.txt").unlink()
     r = cli(*args, "--replace", "--velocity", "0.4")
     assert r.returncode == 0, r.stderr
-    assert not (out / "mine.txt").exists(), "replaced whole"
     assert json.loads((out / "result.json").read_text())["velocity"] == 0.4
     assert "velocity = 0.4" in (out / "scenario.toml").read_text()
     assert not (out / LOCK).exists()
@@ -50,6 +55,11 @@ def test_replace_never_empties_a_directory_that_holds_no_run(tmp_path):
     args = ["collide", "--velocity", "0.5", "--gamma-a", "0", "--gamma-r", "0", "--quiet"]
     r = cli(*args, "--out", str(mine), "--replace")
     assert r.returncode == 2 and "not a powderdamp run" in r.stderr, r.stderr
+    assert (mine / "thesis.tex").exists() and (mine / "sub" / "data.bin").exists(), "nothing of the user's removed"
+    # A project folder holding a scenario file of the user's is not a run either.
+    (mine / "scenario.toml").write_text((ROOT / "scenarios" / "quick.toml").read_text())
+    r = cli(*args, "--out", str(mine), "--replace")
+    assert r.returncode == 2 and "no run writes (sub, thesis.tex)" in r.stderr, r.stderr
     assert (mine / "thesis.tex").exists() and (mine / "sub" / "data.bin").exists(), "nothing of the user's removed"
     with pytest.raises(ParameterError, match="is empty"):
         RunDirectory("", replace=True)
@@ -200,6 +210,7 @@ def test_a_collision_run_interrupted_between_speeds_resumes_with_the_ones_left(t
     for name in ("history_V0.3.csv", "history_V0.4.csv", "history_V0.5.csv"):
         assert (out / name).read_bytes() == (tmp_path / "straight" / name).read_bytes(), name
     assert not list(out.glob("*.partial.h5")), "a finished run keeps no partial collisions"
+    assert foreign_entries(out) == [], "every file a run writes is one --replace may remove"
     r = cli("resume", str(out))
     assert r.returncode == 2 and "has finished" in r.stderr, r.stderr
     assert json.loads((out / "result.json").read_text()) == json.loads(straight.stdout), "a finished run is left as it was"
@@ -239,6 +250,7 @@ def _interrupt_and_resume(tmp_path, scenario, sig, rows_at, report=False):
     assert (out / "timeseries.csv").read_bytes() == (straight / "timeseries.csv").read_bytes()
     assert _stable(json.loads(r.stdout)) == _stable(json.loads((straight / "result.json").read_text()))
     assert not (out / "checkpoint.h5").exists()
+    assert foreign_entries(out) == [] and foreign_entries(straight) == [], "every file a run writes is one --replace may remove"
     if (straight / "trajectory.lammpstrj").exists():
         assert (out / "trajectory.lammpstrj").read_bytes() == (straight / "trajectory.lammpstrj").read_bytes()
         assert (out / "trajectory.pvd").read_bytes() == (straight / "trajectory.pvd").read_bytes()

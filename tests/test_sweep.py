@@ -83,6 +83,9 @@ def test_a_sweep_on_two_workers_gives_the_points_run_one_by_one_bit_for_bit(tmp_
         assert _stable(json.loads(one.stdout)) == _stable(json.loads((point / "result.json").read_text()))
         assert float(row["shear_stress_mean"]) == json.loads(one.stdout)["shear_stress_mean"]
     assert (out / "shear_stress_mean.png").stat().st_size > 1000
+    from powderdamp.rundir import foreign_entries
+
+    assert foreign_entries(out) == [] and all(foreign_entries(p) == [] for p in (out / "points").iterdir())
 
 
 def test_a_killed_sweep_run_again_finishes_only_the_missing_points(tmp_path):

@@ -3,9 +3,9 @@
 A run owns its directory while it runs: a lock file (``.powderdamp.lock``, created exclusively,
 holding the process id, host and start time) makes a second run into it fail, naming the
 first. A directory that already holds files is refused unless the run is asked to replace it
-and it holds an earlier run (:data:`RUN_MARKERS`); then the old contents go as a whole before
-anything new is written, so a directory never mixes two runs, and a directory of other files is
-never emptied. Every file is written to a temporary name and renamed into place
+and it holds an earlier run (:data:`RUN_MARKERS`) and nothing else (:data:`RUN_OUTPUTS`); then
+the old contents go as a whole before anything new is written, so a directory never mixes two
+runs, and no file of the user's is ever removed. Every file is written to a temporary name and renamed into place
 (:func:`atomic_write`): a reader, or an interrupted run, never sees half a file.
 """
 
@@ -30,6 +30,23 @@ RUN_MARKERS = ("scenario.toml", "sweep.toml")
 
 #: The temporary names of :func:`temporary_path`.
 TEMPORARY = re.compile(r"\..+\.tmp-\d+")
+
+#: The names a run or a sweep writes in its directory (the studies' files, docs/rundirs.md; a
+#: collision's per-speed directories `V<speed>`; a sweep's `points`): ``--replace`` removes a
+#: directory's contents only when every entry is one of these, so a file of the user's beside a
+#: run's (or a project folder that happens to hold a ``scenario.toml``) is never removed.
+RUN_OUTPUTS = re.compile(
+    r"scenario\.toml|sweep\.toml|diagnostics\.json|result\.json|report\.json|error\.json|results\.(csv|json)"
+    r"|timeseries\.(h5|csv)|checkpoint(\.prev)?\.h5|final\.vtp|trajectory\.(pvd|lammpstrj)|frames|points"
+    r"|history(_V[0-9.e+-]+)?\.csv|collision_\d+\.partial\.h5|V[0-9.e+-]+|[^/]+\.png"
+)
+
+
+def foreign_entries(path: Path) -> list[str]:
+    """The entries of directory ``path`` that no run writes (:data:`RUN_OUTPUTS`, the lock, the
+    temporary names), sorted."""
+    return sorted(p.name for p in path.iterdir()
+                  if not (p.name == LOCK or TEMPORARY.fullmatch(p.name) or RUN_OUTPUTS.fullmatch(p.name)))
 
 
 def temporary_path(path: Path) -> Path:
@@ -117,6 +134,13 @@ class RunDirectory:
                 )
             if not self.replace:
                 self._refuse(f"already holds a run ({names}, …): add --replace to replace it whole, or choose another directory")
+            foreign = foreign_entries(self.path)
+            if foreign:
+                shown = ", ".join(foreign[:4]) + (", …" if len(foreign) > 4 else "")
+                self._refuse(
+                    f"holds files that no run writes ({shown}) beside a run's: --replace removes only a run's own files, "
+                    f"so move them out or choose another directory"
+                )
 
     def __enter__(self) -> "RunDirectory":
         self.check()
