@@ -88,6 +88,17 @@ def test_a_directory_in_use_is_refused_naming_the_run_that_holds_it(tmp_path):
     (d / LOCK).write_text(json.dumps({"pid": 2**22 + 12345, "host": __import__("socket").gethostname(), "started": "then"}))
     with RunDirectory(d):
         pass
+    # An empty lock (a kill between its creation and its writing) blocked the directory for
+    # ever ("another run took it a moment ago"); one just made is still respected.
+    (d / "scenario.toml").write_text("")
+    (d / LOCK).write_text("")
+    with pytest.raises(ParameterError, match="a moment ago"):
+        RunDirectory(d, resume=True).__enter__()
+    old = time.time() - 60
+    os.utime(d / LOCK, (old, old))
+    with RunDirectory(d, resume=True):
+        pass
+    assert not (d / LOCK).exists()
 
 
 def test_files_are_written_whole_or_not_at_all(tmp_path):
@@ -243,6 +254,10 @@ def _interrupt_and_resume(tmp_path, scenario, sig, rows_at, report=False):
     assert (out / "checkpoint.h5").exists() and not (out / "result.json").exists()
     if report:
         assert cli("report", str(out)).returncode == 0 and (out / "report.json").exists(), "a report of the partial run"
+    import shutil
+
+    interrupted = tmp_path / "interrupted"
+    shutil.copytree(out, interrupted)
     r = cli("resume", str(out), "--json")
     assert r.returncode == 0, r.stderr
     assert f"resuming {out} from its checkpoint at step" in r.stderr, r.stderr
@@ -257,6 +272,7 @@ def _interrupt_and_resume(tmp_path, scenario, sig, rows_at, report=False):
         for f in (straight / "frames").iterdir():
             assert (out / "frames" / f.name).read_bytes() == f.read_bytes(), f.name
         assert len(list((out / "frames").iterdir())) == len(list((straight / "frames").iterdir()))
+    return straight, interrupted
 
 
 def test_a_shear_run_stopped_by_sigterm_resumes_bit_for_bit(tmp_path):
@@ -266,7 +282,55 @@ def test_a_shear_run_stopped_by_sigterm_resumes_bit_for_bit(tmp_path):
 def test_a_piston_run_stopped_by_sigint_resumes_bit_for_bit_with_its_trajectory(tmp_path):
     p = tmp_path / "piston.toml"
     p.write_text(from_dict(PISTON).to_toml())
-    _interrupt_and_resume(tmp_path, p, signal.SIGINT, 120)
+    straight, interrupted = _interrupt_and_resume(tmp_path, p, signal.SIGINT, 120)
+    _damaged_runs_are_refused_or_resumed(tmp_path, straight, interrupted)
+
+
+def _damaged_runs_are_refused_or_resumed(tmp_path, straight, interrupted):
+    """What a kill or a damaged file leaves: a last frame of the dump torn while it was appended
+    resumes to the same files (it kept the torn frame, or raised IndexError); a truncated time series is refused at
+    once (`report` and `resume` hung in HDF5's SWMR retries, deaf to SIGTERM); a series shorter
+    than its checkpoint is refused (it resumed with a gap of rows); a damaged trajectory.pvd is
+    refused by name (a ParseError traceback, and no JSON); a scenario.toml changed since the run
+    started is refused (a changed dt was ignored, a changed bin mixed two rates in one series)."""
+    import shutil
+
+    import h5py
+
+    def variant(name, damage):
+        d = tmp_path / name
+        shutil.copytree(interrupted, d)
+        damage(d)
+        return d
+
+    torn = variant("torn", lambda d: (d / "trajectory.lammpstrj").open("a").write("ITEM: TIMESTEP\n12"))
+    r = cli("resume", str(torn), "--json")
+    assert r.returncode == 0, r.stderr
+    assert (torn / "trajectory.lammpstrj").read_bytes() == (straight / "trajectory.lammpstrj").read_bytes()
+
+    def truncate(d):
+        with open(d / "timeseries.h5", "r+b") as f:
+            f.truncate(20000)
+
+    def shorten(d):
+        with h5py.File(d / "timeseries.h5", "r+") as f:
+            for k in f:
+                f[k].resize((10,))
+
+    def edit(d):  # a scenario changed after the run started: its dt was ignored, its bins mixed two rates
+        p = d / "scenario.toml"
+        p.write_text(p.read_text().replace("dt = 2e-09", "dt = 1e-09"))
+
+    for name, damage, said, status in (("truncated", truncate, "timeseries.h5: is damaged", 1),
+                                       ("short", shorten, "timeseries.h5: holds 10 rows where the checkpoint", 1),
+                                       ("pvd", lambda d: (d / "trajectory.pvd").write_text("<VTKFile"), "trajectory.pvd: is damaged", 1),
+                                       ("edited", edit, "scenario.toml has changed since the run started", 2)):
+        d = variant(name, damage)
+        for command in (("resume", str(d), "--json"), ("report", str(d), "--json")) if name == "truncated" else (("resume", str(d), "--json"),):
+            r = cli(*command, timeout=60)
+            assert r.returncode == status and said in r.stderr and "Traceback" not in r.stderr, (name, command, r.stderr)
+            assert json.loads(r.stdout)["status"] == status, (name, r.stdout)
+    assert (tmp_path / "edited" / "checkpoint.h5").exists() and not (tmp_path / "edited" / "result.json").exists()
 
 
 def test_a_damaged_checkpoint_falls_back_to_the_one_before(tmp_path):
@@ -286,6 +350,22 @@ def test_a_damaged_checkpoint_falls_back_to_the_one_before(tmp_path):
     (tmp_path / "checkpoint.prev.h5").unlink()
     with pytest.raises(ParameterError, match="no sound checkpoint"):
         read_checkpoint(tmp_path)
+    # A state whose file checksum was made after the damage (the engine's own checksum fails):
+    # it was taken, and refused only when the run was built from it, the sound one not tried.
+    import hashlib
+
+    import h5py
+
+    write_checkpoint(tmp_path, s, 3, {"a": 2})
+    s.run(10)
+    write_checkpoint(tmp_path, s, 6, {"a": 3})
+    with h5py.File(tmp_path / "checkpoint.h5", "r+") as f:
+        state = bytearray(f["state"][()].tobytes())
+        state[len(state) // 2] ^= 0xFF
+        f["state"][...] = np.frombuffer(bytes(state), dtype=np.uint8)
+        f.attrs["sha256"] = hashlib.sha256(bytes(state)).hexdigest()
+    with pytest.warns(UserWarning, match=r"checkpoint.h5 is damaged .*checksum.*resuming from checkpoint.prev.h5"):
+        assert read_checkpoint(tmp_path)[3] == {"a": 2}
 
 
 def test_checkpoints_every_n_steps_land_on_whole_rows_and_leave_the_run_unchanged(tmp_path, monkeypatch):

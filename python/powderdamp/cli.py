@@ -340,8 +340,11 @@ def report_cmd(run_dir, as_json):
     run_dir = Path(run_dir)
     scenario = load(run_dir / "scenario.toml")
     study = studies.get(scenario.study)
-    if study.report is None or not (run_dir / "timeseries.h5").exists():
+    if study.report is None:
         raise _core.ParameterError(f"{run_dir}: no time series to report on (a {study.name} run keeps its results in result.json)")
+    if not (run_dir / "timeseries.h5").exists():
+        raise _core.ParameterError(f"{run_dir}: no time series to report on: the run wrote none before it stopped "
+                                   f"(it stopped while packing, or before its first rows)")
     columns, attrs = read_series(run_dir / "timeseries.h5")
     names = {v: k for k, v in study.report_columns.items()}
     series = {names[k]: v for k, v in columns.items() if k in names}

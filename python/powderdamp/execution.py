@@ -27,8 +27,12 @@ def run_in_directory(study, scenario, out, diagnostics: dict | None = None, repl
     with RunDirectory(out, replace=replace, resume=resume) as rd:
         outdir = rd.path
         if not resume:
-            atomic_write(outdir / "scenario.toml", scenario.to_toml())
+            text = scenario.to_toml()
+            atomic_write(outdir / STARTED, text)
+            atomic_write(outdir / "scenario.toml", text)
             write_json(outdir / "diagnostics.json", diagnostics or {})
+        else:
+            check_unchanged(outdir)
         ctx = RunContext(outdir=outdir, progress=progress, provenance=provenance(scenario), resume=resume)
         try:
             result = study.run(scenario, ctx)
@@ -42,6 +46,25 @@ def run_in_directory(study, scenario, out, diagnostics: dict | None = None, repl
         for name in (CHECKPOINT, PREVIOUS):
             (outdir / name).unlink(missing_ok=True)
     return result, Path(outdir)
+
+
+STARTED = ".scenario.toml.started"
+"""The scenario a run started with, kept beside ``scenario.toml`` so that a resume can tell
+when that file has been changed since (:func:`check_unchanged`)."""
+
+
+def check_unchanged(outdir: Path) -> None:
+    """Refuse to resume a run whose ``scenario.toml`` differs from the one it started with: the
+    run goes on from its checkpointed state, so a changed dt, bin or material was ignored or
+    mixed two recording rates into one series, and the directory then described another run.
+    (A run started before this check kept no copy and is not checked.)"""
+    started = Path(outdir) / STARTED
+    if started.exists() and started.read_bytes() != (Path(outdir) / "scenario.toml").read_bytes():
+        raise _core.ParameterError(
+            f"`RUN_DIR` {outdir}: scenario.toml has changed since the run started, and a resumed run goes on from its "
+            f"checkpoint as the run it was: put it back (the run's own is {STARTED} there), or run the new scenario "
+            f"afresh (--replace, or another directory)"
+        )
 
 
 def can_resume(outdir: Path) -> bool:

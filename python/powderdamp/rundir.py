@@ -28,6 +28,9 @@ LOCK = ".powderdamp.lock"
 #: in it is the user's, and is never emptied.
 RUN_MARKERS = ("scenario.toml", "sweep.toml")
 
+#: Seconds after which a lock that holds no readable holder is taken for stale (:meth:`RunDirectory._holder`).
+UNREADABLE_LOCK_SECONDS = 10.0
+
 #: The temporary names of :func:`temporary_path`.
 TEMPORARY = re.compile(r"\..+\.tmp-\d+")
 
@@ -36,7 +39,7 @@ TEMPORARY = re.compile(r"\..+\.tmp-\d+")
 #: directory's contents only when every entry is one of these, so a file of the user's beside a
 #: run's (or a project folder that happens to hold a ``scenario.toml``) is never removed.
 RUN_OUTPUTS = re.compile(
-    r"scenario\.toml|sweep\.toml|diagnostics\.json|result\.json|report\.json|error\.json|results\.(csv|json)"
+    r"scenario\.toml|\.scenario\.toml\.started|sweep\.toml|diagnostics\.json|result\.json|report\.json|error\.json|results\.(csv|json)"
     r"|timeseries\.(h5|csv)|checkpoint(\.prev)?\.h5|final\.vtp|trajectory\.(pvd|lammpstrj)|frames|points"
     r"|history(_V[0-9.e+-]+)?\.csv|collision_\d+\.partial\.h5|V[0-9.e+-]+|[^/]+\.png"
 )
@@ -101,6 +104,17 @@ class RunDirectory:
         try:
             info = json.loads(lock.read_text())
         except (OSError, ValueError):
+            # Unreadable: being written this moment, or left so by a kill between its creation
+            # and its writing (every later take of the directory then failed): stale once older
+            # than the moment its writing takes.
+            try:
+                if time.time() - lock.stat().st_mtime > UNREADABLE_LOCK_SECONDS:
+                    lock.unlink(missing_ok=True)
+            except OSError:
+                pass
+            return None
+        if not isinstance(info, dict):
+            lock.unlink(missing_ok=True)
             return None
         if info.get("host") == socket.gethostname() and not _alive(int(info.get("pid", 0))):
             lock.unlink(missing_ok=True)  # a run that died without cleaning up

@@ -25,6 +25,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from . import _core
 from ._core import ParameterError
 from .series import SeriesFile
 
@@ -93,10 +94,11 @@ def read_checkpoint(outdir: Path) -> tuple[bytes, int, int, dict]:
                 if hashlib.sha256(state).hexdigest() != f.attrs["sha256"]:
                     raise ValueError("its checksum does not match")
                 found = state, int(f.attrs["steps"]), int(f.attrs["rows"]), json.loads(f.attrs["study"])
+            _core.System.from_bytes(state)  # the engine's own check of the state (its checksum, its layout)
             if problems:
                 warnings.warn(f"{problems[0]}: resuming from {name}, the checkpoint before it", stacklevel=2)
             return found
-        except (OSError, KeyError, ValueError) as e:
+        except (OSError, KeyError, ValueError, ParameterError) as e:
             problems.append(f"{name} is damaged ({e})")
     raise ParameterError(f"{outdir}: no sound checkpoint to resume from ({'; '.join(problems) or 'none written'})")
 

@@ -88,6 +88,10 @@ class SeriesFile:
         HDF5's in-use flags and could not be written again."""
         path = Path(path)
         old, attrs = read_series(path)
+        held = min((len(old.get(name, ())) for name in columns.values()), default=0)
+        if held < rows:
+            raise OSError(0, f"holds {held} rows where the checkpoint was made after {rows}: the series is damaged and "
+                             f"the run cannot be continued; run the scenario again with --replace", str(path))
         tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
         self = cls(tmp, columns, {k: v for k, v in attrs.items() if k != "complete"})
         self.append({key: old[name][:rows] for key, name in columns.items()})
@@ -152,11 +156,26 @@ def _mark_complete(path: Path) -> None:
             delay = min(2 * delay, 0.05)
 
 
+def _open_for_reading(path: Path):
+    """``path`` open for reading: plainly when no writer has it open (HDF5 then checks its
+    length, so a truncated file is refused at once), else in SWMR mode (a run still writing it,
+    or one killed while it did). A truncated file opened in SWMR mode made HDF5 retry its reads
+    for ever (`report` and `resume` hung, deaf to SIGTERM)."""
+    try:
+        return h5py.File(path, "r")
+    except OSError as e:
+        if "truncated file" in str(e):
+            raise OSError(0, f"is damaged ({e}): it is shorter than HDF5 wrote it", str(path)) from None
+        if "already open for write" not in str(e):
+            raise
+    return h5py.File(path, "r", swmr=True)
+
+
 def read_series(path: Path) -> tuple[dict[str, np.ndarray], dict]:
     """The columns (by dataset name) and the attributes of a series file, even one still being
     written or left by an interrupted run: the rows every column holds (a run killed between
     the columns of one append leaves some a chunk longer)."""
-    with h5py.File(path, "r", swmr=True) as f:
+    with _open_for_reading(Path(path)) as f:
         columns = {k: f[k][()] for k in f.keys()}
         attrs = dict(f.attrs)
     n = min((len(c) for c in columns.values()), default=0)

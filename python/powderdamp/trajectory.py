@@ -30,6 +30,28 @@ def _array(name: str, values: np.ndarray, components: int = 1, kind: str = "Floa
     return f'<DataArray type="{kind}" Name={quoteattr(name)} NumberOfComponents="{components}" format="ascii">{flat}</DataArray>'
 
 
+def _frames_up_to(lines: list[str], step: int) -> list[str]:
+    """The lines of the dump's whole frames at steps up to ``step``, from the start: a frame
+    is ``ITEM: TIMESTEP``, its step, ``ITEM: NUMBER OF ATOMS``, N, the box (four lines), the
+    atoms' header and N rows; the first frame that is later or not whole (a kill while it was
+    appended) ends what is kept."""
+    kept, at = [], 0
+    while at < len(lines):
+        head = lines[at : at + 9]
+        try:
+            whole = (len(head) == 9 and head[0] == "ITEM: TIMESTEP\n" and head[2] == "ITEM: NUMBER OF ATOMS\n"
+                     and head[8].startswith("ITEM: ATOMS") and all(x.endswith("\n") for x in head))
+            k, n = (int(head[1]), int(head[3])) if whole else (None, 0)
+        except ValueError:
+            whole = False
+        end = at + 9 + n
+        if not whole or k > step or end > len(lines) or not lines[end - 1].endswith("\n"):
+            break
+        kept += lines[at:end]
+        at = end
+    return kept
+
+
 class Trajectory:
     """Frames of one run in ``outdir`` (see the module doc); ``contact_network`` adds the
     contacts as lines."""
@@ -47,29 +69,29 @@ class Trajectory:
 
     def resume(self, step: int) -> None:
         """Continue the frames of an interrupted run from its checkpoint at ``step``: frames
-        written after it are dropped (the run writes them again)."""
+        written after it are dropped (the run writes them again), and with them a last frame
+        of the dump torn by a kill while it was appended. A damaged index (``trajectory.pvd``,
+        written whole, so only by something else) is refused (OSError naming it)."""
         import xml.etree.ElementTree as ET
 
         pvd = self.outdir / "trajectory.pvd"
         if pvd.exists():
-            for ds in ET.parse(pvd).getroot().iter("DataSet"):
-                k = int(Path(ds.get("file")).stem.removeprefix("frame_"))
+            try:
+                entries = [(int(Path(ds.get("file")).stem.removeprefix("frame_")), float(ds.get("timestep")), ds.get("file"))
+                           for ds in ET.parse(pvd).getroot().iter("DataSet")]
+            except (ET.ParseError, TypeError, ValueError) as e:
+                raise OSError(0, f"is damaged ({e}): its frames cannot be continued; run the scenario again with --replace",
+                              str(pvd)) from None
+            for k, t, file in entries:
                 if k <= step:
-                    self.index.append((float(ds.get("timestep")), ds.get("file")))
+                    self.index.append((t, file))
                     self.steps.append(k)
                 else:
-                    (self.outdir / ds.get("file")).unlink(missing_ok=True)
+                    (self.outdir / file).unlink(missing_ok=True)
             atomic_write(pvd, self._pvd())
         dump = self.outdir / "trajectory.lammpstrj"
         if dump.exists():
-            kept, keep = [], True
-            lines = dump.read_text().splitlines(keepends=True)
-            for n, line in enumerate(lines):
-                if line.startswith("ITEM: TIMESTEP"):
-                    keep = int(lines[n + 1]) <= step
-                if keep:
-                    kept.append(line)
-            atomic_write(dump, "".join(kept))
+            atomic_write(dump, "".join(_frames_up_to(dump.read_text().splitlines(keepends=True), step)))
 
     def write_final(self, system) -> Path:
         """Write the state at the end of the run as ``final.vtp`` (with the contact network)."""
