@@ -74,6 +74,14 @@ def test_replace_never_empties_a_directory_that_holds_no_run(tmp_path):
     with RunDirectory(killed, replace=True):
         pass
     assert not (killed / ".scenario.toml.tmp-4242").exists()
+    # What the run's other writers leave under their temporary names when killed is the run's too
+    # (--replace refused them as the user's, and a sweep's point then failed for good).
+    (killed / "scenario.toml").write_text("")
+    for name in (".checkpoint.h5.tmp", ".collision_0.partial.h5.tmp", ".timeseries.h5.new-77", "..timeseries.h5.tmp-7.new-7"):
+        (killed / name).write_text("half")
+    with RunDirectory(killed, replace=True):
+        pass
+    assert list(killed.iterdir()) == [], "removed, and the lock let go"
 
 
 def test_a_directory_in_use_is_refused_naming_the_run_that_holds_it(tmp_path):

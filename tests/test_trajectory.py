@@ -71,6 +71,30 @@ def test_a_resumed_trajectory_drops_the_frames_after_its_checkpoint(tmp_path):
     assert [int(dump[k + 1]) for k, line in enumerate(dump) if line == "ITEM: TIMESTEP"] == [0, 100]
 
 
+def test_a_frame_the_dump_lost_to_a_kill_is_dropped_everywhere_and_written_again(tmp_path):
+    """A kill while the dump was appended (the last thing a frame writes) at the checkpoint's
+    own step kept the frame in trajectory.pvd, so the resumed run never wrote it again and the
+    dump lacked it; a damaged first frame raised UnboundLocalError."""
+    from powderdamp.trajectory import _frames_up_to
+
+    s = a_cell()
+    t = Trajectory(tmp_path, np.zeros(18, dtype=int), ((0, 1), (0, 1), (0, 1)))
+    for _ in range(3):
+        t.write(s)
+        s.run(100)
+    whole = (tmp_path / "trajectory.lammpstrj").read_text()
+    cut = whole[: whole.rindex("ITEM: TIMESTEP") + 200]  # frame 200 torn within its atoms
+    (tmp_path / "trajectory.lammpstrj").write_text(cut)
+    again = Trajectory(tmp_path, np.zeros(18, dtype=int), ((0, 1), (0, 1), (0, 1)))
+    again.resume(200)
+    assert again.steps == [0, 100] and len(list((tmp_path / "frames").iterdir())) == 2
+    assert (tmp_path / "trajectory.lammpstrj").read_text() == whole[: whole.rindex("ITEM: TIMESTEP")]
+    lines = whole.splitlines(keepends=True)
+    assert _frames_up_to(["ITEM: TIMESTEP\n", "x\n", *lines[2:]], 500) == []
+    assert _frames_up_to(lines[:3] + ["-5\n"] + lines[4:], 500) == []
+    assert "".join(_frames_up_to(lines, 500)) == whole
+
+
 def test_every_cell_run_writes_a_final_state_and_a_snapshot_and_the_command_draws_any_frame(tmp_path):
     import subprocess
     import sys

@@ -28,8 +28,8 @@ def run_in_directory(study, scenario, out, diagnostics: dict | None = None, repl
         outdir = rd.path
         if not resume:
             text = scenario.to_toml()
+            atomic_write(outdir / "scenario.toml", text)  # first: the marker of a run's directory
             atomic_write(outdir / STARTED, text)
-            atomic_write(outdir / "scenario.toml", text)
             write_json(outdir / "diagnostics.json", diagnostics or {})
         else:
             check_unchanged(outdir)

@@ -166,7 +166,8 @@ def check(d: dict, c: Characteristic, name_of=lambda key: key) -> list[str]:
         out.append(f"{speed} = 0 gives no characteristic speed: the time step is checked against the Rayleigh time only")
     if d["dt_over_rayleigh_time"] > RAYLEIGH_FRACTION:
         out.append(f"dt = {d['dt']:.3g} s exceeds {RAYLEIGH_FRACTION} x the Rayleigh time {d['rayleigh_time']:.3g} s "
-                   f"of the smallest particle (radius {d['rayleigh_radius']:.3g} m)")
+                   f"of the smallest particle (radius {d['rayleigh_radius']:.3g} m): "
+                   f"`{name_of(c.dt_key)}` <= {RAYLEIGH_FRACTION * d['rayleigh_time']:.3g} s resolves it")
     n = d["steps_across_alpha_f_a"]
     if n is not None and n < MIN_STEPS_ACROSS_ALPHA_F:
         out.append(

@@ -155,7 +155,7 @@ def steady_rows(rows: list[dict], key: str | None) -> tuple[list[dict], list[str
     second half, not the steady stress the paper plots, so it is shown in the table and the
     plot but does not count for or against the paper's claim."""
     out = [r for r in rows if not (r["status"] == "done" and r.get("steady") is False)]
-    left = [_num(r.get(key)) for r in rows if r not in out] if key else []
+    left = list(dict.fromkeys(_num(r.get(key)) for r in rows if r not in out)) if key else []  # once per value (repeats)
     return out, left
 
 

@@ -5,7 +5,7 @@ holding the process id, host and start time) makes a second run into it fail, na
 first. A directory that already holds files is refused unless the run is asked to replace it
 and it holds an earlier run (:data:`RUN_MARKERS`) and nothing else (:data:`RUN_OUTPUTS`); then
 the old contents go as a whole before anything new is written, so a directory never mixes two
-runs, and no file of the user's is ever removed. Every file is written to a temporary name and renamed into place
+runs, and no file by a name that runs do not write is ever removed. Every file is written to a temporary name and renamed into place
 (:func:`atomic_write`): a reader, or an interrupted run, never sees half a file.
 """
 
@@ -31,17 +31,22 @@ RUN_MARKERS = ("scenario.toml", "sweep.toml")
 #: Seconds after which a lock that holds no readable holder is taken for stale (:meth:`RunDirectory._holder`).
 UNREADABLE_LOCK_SECONDS = 10.0
 
-#: The temporary names of :func:`temporary_path`.
-TEMPORARY = re.compile(r"\..+\.tmp-\d+")
+#: The temporary names of :func:`temporary_path`, and those a run's other writers use until
+#: their rename (``.checkpoint.h5.tmp``, ``.collision_<i>.partial.h5.tmp``,
+#: ``.timeseries.h5.new-<pid>``), left behind by a kill.
+TEMPORARY = re.compile(r"\..+\.(tmp(-\d+)?|new-\d+)")
 
 #: The names a run or a sweep writes in its directory (the studies' files, docs/rundirs.md; a
-#: collision's per-speed directories `V<speed>`; a sweep's `points`): ``--replace`` removes a
-#: directory's contents only when every entry is one of these, so a file of the user's beside a
-#: run's (or a project folder that happens to hold a ``scenario.toml``) is never removed.
+#: collision's per-speed directories `V<speed>`; a sweep's `points`; `timeseries.partial.csv`
+#: of runs made before the time series went to HDF5): ``--replace`` removes a directory's
+#: contents only when every entry has one of these names, so a file of the user's by another
+#: name beside a run's (or in a project folder that happens to hold a ``scenario.toml``) is
+#: never removed. (A PNG, or an entry of ``frames/``, ``points/``, ``V<speed>/``, is taken for
+#: the run's.)
 RUN_OUTPUTS = re.compile(
     r"scenario\.toml|\.scenario\.toml\.started|sweep\.toml|diagnostics\.json|result\.json|report\.json|error\.json|results\.(csv|json)"
     r"|timeseries\.(h5|csv)|checkpoint(\.prev)?\.h5|final\.vtp|trajectory\.(pvd|lammpstrj)|frames|points"
-    r"|history(_V[0-9.e+-]+)?\.csv|collision_\d+\.partial\.h5|V[0-9.e+-]+|[^/]+\.png"
+    r"|history(_V[0-9.e+-]+)?\.csv|collision_\d+\.partial\.h5|timeseries\.partial\.csv|V[0-9.e+-]+|[^/]+\.png"
 )
 
 

@@ -89,7 +89,7 @@ def _groups(groups) -> list[dict]:
     (``groups=["fixed"]`` gave "dictionary update sequence element #0 has length 1")."""
     from collections.abc import Mapping
 
-    if isinstance(groups, (str, bytes, Mapping)):
+    if groups is None or isinstance(groups, (str, bytes, Mapping)) or not hasattr(groups, "__iter__"):
         raise _core.ParameterError(f"`groups` must be a list of motion laws, got {type(groups).__name__}")
     out = []
     for k, g in enumerate(groups):
@@ -162,11 +162,6 @@ def _vec3s(name: str, a, n: int) -> np.ndarray:
 THREADS_VARIABLE = "POWDERDAMP_THREADS"
 """Environment variable: threads of every system made in this process (default one per core;
 a sweep's workers set 1, sweep.py). Results are bit-identical for any thread count."""
-
-
-MOST_THREADS = 1024
-"""Most threads a system takes (the engine's limit for its processor probes); more than
-:func:`cores` already warn (:class:`OversubscribedWarning`)."""
 
 
 class OversubscribedWarning(UserWarning):
@@ -243,9 +238,11 @@ def _whole(name: str, value, lowest: int | None = None, below: int | None = None
     if lowest is not None and value < lowest:
         raise _core.ParameterError(f"`{name}` must be >= {lowest}, got {value}")
     if below is not None and value >= below:
+        if below <= (lowest or 0):
+            raise _core.ParameterError(f"`{name}`: there is none to name (the system holds no particles), got {value}")
         raise _core.ParameterError(f"`{name}` must be in {0 if lowest is None else lowest}..{below - 1}, got {value}")
     if abs(value) > LARGEST_COUNT:
-        raise _core.ParameterError(f"`{name}` must be at most {LARGEST_COUNT}, got {value}")
+        raise _core.ParameterError(f"`{name}` must be at most {LARGEST_COUNT} (2^63 − 1), got {float(value):.3e}")
     return value
 
 
@@ -476,7 +473,7 @@ class System:
         warn (:class:`OversubscribedWarning`): they would make the run several times slower."""
         if threads is not None:
             try:
-                threads = _whole("threads", threads, 1, MOST_THREADS + 1)
+                threads = _whole("threads", threads, 1)
             except _core.ParameterError as e:
                 raise _core.ParameterError(f"{e} (or None: one per core)") from None
             warn_if_oversubscribed(threads)

@@ -38,14 +38,14 @@ def _frames_up_to(lines: list[str], step: int) -> list[str]:
     kept, at = [], 0
     while at < len(lines):
         head = lines[at : at + 9]
+        whole = (len(head) == 9 and head[0] == "ITEM: TIMESTEP\n" and head[2] == "ITEM: NUMBER OF ATOMS\n"
+                 and head[8].startswith("ITEM: ATOMS") and all(x.endswith("\n") for x in head))
         try:
-            whole = (len(head) == 9 and head[0] == "ITEM: TIMESTEP\n" and head[2] == "ITEM: NUMBER OF ATOMS\n"
-                     and head[8].startswith("ITEM: ATOMS") and all(x.endswith("\n") for x in head))
-            k, n = (int(head[1]), int(head[3])) if whole else (None, 0)
+            k, n = (int(head[1]), int(head[3])) if whole else (0, 0)
         except ValueError:
-            whole = False
+            whole, k, n = False, 0, 0
         end = at + 9 + n
-        if not whole or k > step or end > len(lines) or not lines[end - 1].endswith("\n"):
+        if not whole or n < 0 or k > step or end > len(lines) or not lines[end - 1].endswith("\n"):
             break
         kept += lines[at:end]
         at = end
@@ -74,7 +74,8 @@ class Trajectory:
         written whole, so only by something else) is refused (OSError naming it)."""
         import xml.etree.ElementTree as ET
 
-        pvd = self.outdir / "trajectory.pvd"
+        pvd, dump = self.outdir / "trajectory.pvd", self.outdir / "trajectory.lammpstrj"
+        kept = _frames_up_to(dump.read_text().splitlines(keepends=True), step) if dump.exists() else None
         if pvd.exists():
             try:
                 entries = [(int(Path(ds.get("file")).stem.removeprefix("frame_")), float(ds.get("timestep")), ds.get("file"))
@@ -82,16 +83,18 @@ class Trajectory:
             except (ET.ParseError, TypeError, ValueError) as e:
                 raise OSError(0, f"is damaged ({e}): its frames cannot be continued; run the scenario again with --replace",
                               str(pvd)) from None
+            # A frame the dump lost (torn while appended, the last thing a frame writes) is
+            # dropped here too, so that the run writes it again.
+            in_dump = None if kept is None else {int(kept[n + 1]) for n, line in enumerate(kept) if line == "ITEM: TIMESTEP\n"}
             for k, t, file in entries:
-                if k <= step:
+                if k <= step and (in_dump is None or k in in_dump):
                     self.index.append((t, file))
                     self.steps.append(k)
                 else:
                     (self.outdir / file).unlink(missing_ok=True)
             atomic_write(pvd, self._pvd())
-        dump = self.outdir / "trajectory.lammpstrj"
-        if dump.exists():
-            atomic_write(dump, "".join(_frames_up_to(dump.read_text().splitlines(keepends=True), step)))
+        if kept is not None:
+            atomic_write(dump, "".join(kept))
 
     def write_final(self, system) -> Path:
         """Write the state at the end of the run as ``final.vtp`` (with the contact network)."""

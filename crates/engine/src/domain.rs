@@ -35,7 +35,10 @@ impl Domain {
             if self.periodic[k] && !self.length(k).is_finite() {
                 return Err(EngineError::invalid(
                     format!("domain.hi[{k}]"),
-                    format!("the periodic length hi − lo overflows, got lo = {} m, hi = {} m", self.lo[k], self.hi[k]),
+                    format!(
+                        "the periodic length hi − lo overflows, got lo = {:e} m, hi = {:e} m",
+                        self.lo[k], self.hi[k]
+                    ),
                 ));
             }
         }

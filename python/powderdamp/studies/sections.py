@@ -41,9 +41,9 @@ class PowderOptions(Section):
         return SizeDistribution(kind=self.distribution, mean_radius=self.mean_radius, width=self.width)
 
     def smallest_radius(self) -> float:
-        """The smallest radius the distribution draws, m (a lognormal's −3.5 σ point, as
-        :meth:`largest_radius` takes its top): the Rayleigh time of the checks before a run is
-        this particle's, the shortest."""
+        """The smallest radius the distribution draws, m (a lognormal's −3.5 σ point, median ·
+        e^(−3.5 σ), below which about one draw in 4000 falls): the Rayleigh time of the checks
+        before a run is this particle's, the shortest."""
         d = self.size_distribution()
         if d.kind == "monodisperse":
             return self.mean_radius

@@ -232,7 +232,7 @@ fn check_inertia(i: usize, radius: f64, density: f64) -> Result<(), EngineError>
     Err(EngineError::invalid(
         format!("radius[{i}]"),
         format!(
-            "{radius} m gives a mass of {mass} kg and a moment of inertia of {inertia} kg m² with density {density} kg/m³: \
+            "{radius:e} m gives a mass of {mass:e} kg and a moment of inertia of {inertia:e} kg m² with density {density} kg/m³: \
              both must be finite and > 0 (and their inverses finite)"
         ),
     ))
