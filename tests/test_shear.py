@@ -254,3 +254,20 @@ def test_a_run_with_no_stress_on_the_wall_yet_is_reported_as_not_steady():
     summary, i0 = summarise(ShearScenario(), series, {"solid_fraction": 0.5, "n_particles": 10})
     assert i0 is None and summary["steady"] is False and summary["steady_from"] is None
     assert "no stress on the top wall yet" in report(summary)[0]
+
+
+def test_the_system_warns_of_the_time_step_only_where_the_packing_drew_below_the_checked_radius(monkeypatch):
+    """The checks before the run take the smallest radius the powder draws; a packing that drew
+    a smaller one (a lognormal's tail) is checked again by the system itself."""
+    from pathlib import Path
+
+    from powderdamp import TimeStepWarning
+    from powderdamp.studies.sections import PowderOptions
+
+    s = with_overrides(load(Path(__file__).resolve().parents[1] / "scenarios" / "quick.toml"), run={"dt": 5e-9})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", TimeStepWarning)
+        build_system(s)  # uniform: nothing below mean·(1 − width), already checked
+    monkeypatch.setattr(PowderOptions, "smallest_radius", lambda self: 1.0)  # as if every sphere were below it
+    with pytest.warns(TimeStepWarning, match="smallest particle"):
+        build_system(s)

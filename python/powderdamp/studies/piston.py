@@ -271,7 +271,9 @@ def build_system(s: PistonScenario, empty: bool = False, progress: bool = False)
         materials=[s.material],
         model=s.contact,
         dt=s.run.dt,
-        warn_time_step=False,  # checked before the run (preflight)
+        # Checked before the run (preflight) at the smallest radius the powder draws; the
+        # system warns again only where the packing drew a smaller one (a lognormal's tail).
+        warn_time_step=bool(len(packing.radii)) and float(np.min(packing.radii)) < s.powder.smallest_radius(),
     )
     return system, pc, achieved, len(packing.radii)
 
