@@ -287,7 +287,7 @@ class System:
     skin : Verlet skin of the neighbour list, m (default ``_core.DEFAULT_SKIN`` = 0.03 x smallest radius).
     warn_time_step : warn (:class:`TimeStepWarning`) when dt exceeds ``RAYLEIGH_FRACTION`` of
         the smallest particle's Rayleigh time (default True; the studies, which check dt
-        before the run at their characteristic speed, pass False).
+        before the run, pass False unless the packing drew a sphere below the radius checked).
     """
 
     def __init__(
