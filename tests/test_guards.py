@@ -27,6 +27,7 @@ def cell_with(free_positions, free_radii, free_velocities, dt):
         groups=[fixed()],
         domain=Domain(hi=(4e-4, 0.0, 4e-4), periodic=(True, False, True)),
         dt=dt,
+        warn_time_step=False,  # the guards' tests build unresolved runs on purpose
     )
     guard = run_guard.RunGuard(system, 0.0, 6e-4, np.arange(system.n_particles) >= n)
     return system, guard

@@ -234,6 +234,7 @@ def test_the_api_refuses_what_it_cannot_read_instead_of_guessing():
         with_overrides(ShearScenario(), cel={"gap": 1e-3})
 
 
+@pytest.mark.filterwarnings("ignore::powderdamp.TimeStepWarning")  # 1 µm spheres at 2 ns, on purpose
 def test_indices_must_be_whole_and_a_spring_stable_at_the_time_step():
     """A material index of 0.9 was taken as 0 and a group index of −2 as free; a spring group
     with ω·dt ≥ 2 blew up to NaN without an error."""
@@ -250,6 +251,7 @@ def test_indices_must_be_whole_and_a_spring_stable_at_the_time_step():
     s.run(10)
 
 
+@pytest.mark.filterwarnings("ignore::powderdamp.TimeStepWarning")  # 1 µm spheres at 2 ns, on purpose
 def test_a_damaged_state_is_refused_by_its_checksum_not_run():
     """A byte set to 0xff in a state's bytes loaded and then panicked or looped for ever in
     the JKR root-finder (a constant of the wrong sign)."""
@@ -264,6 +266,7 @@ def test_a_damaged_state_is_refused_by_its_checksum_not_run():
     System.from_bytes(good).run(1, 1)
 
 
+@pytest.mark.filterwarnings("ignore::powderdamp.TimeStepWarning")  # 1 µm spheres at 2 ns, on purpose
 def test_plain_dicts_for_the_models_and_one_particle_twice_are_refused_by_name():
     pos, radii = [[0.0, 0.0, 0.0], [1e-5, 0.0, 0.0]], [1e-6, 1e-6]
     for kw, name in (({"materials": [{"young": 1e9}]}, "materials\\[0\\]"), ({"model": {}}, "model"), ({"domain": {}}, "domain")):
