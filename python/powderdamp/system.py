@@ -106,7 +106,7 @@ def _check_springs(groups, dt) -> None:
     """Refuse a spring group whose velocity-Verlet step is unstable, ω dt ≥ 2 with
     ω = sqrt(k/M): it blew up to NaN without an error (no member) or ran on to inf."""
     for g, group in enumerate(groups):
-        if not isinstance(group, dict) or group.get("motion") != "spring":
+        if group.get("motion") != "spring":  # every group a dict (`_groups`)
             continue
         m, k = group.get("mass"), group.get("stiffness")
         if isinstance(m, (int, float)) and isinstance(k, (int, float)) and m > 0 and k > 0 and math.isfinite(m * k):
@@ -135,7 +135,7 @@ def _warn_if_coarse(dt: float, radii: np.ndarray, material_index: np.ndarray, ma
     worst = None
     for m, material in enumerate(materials):
         here = radii[material_index == m]
-        if here.size and isinstance(material, Material):
+        if here.size:
             t_r = _core.rayleigh_time(float(here.min()), material.density, material.shear, material.poisson)
             if worst is None or t_r < worst[0]:
                 worst = (t_r, float(here.min()), m)
@@ -246,14 +246,16 @@ def _whole(name: str, value, lowest: int | None = None, below: int | None = None
     return value
 
 
-def _pair(name: str, pair, n: int) -> tuple[int, int]:
-    """Two distinct particle indices in ``0..n``, refused naming ``name`` otherwise (a probe
-    ``(0, 1.5)`` was the pair (0, 1), and a negative index a bare OverflowError)."""
+def _pair(name: str, pair, n: int, names: tuple[str, str] | None = None) -> tuple[int, int]:
+    """Two distinct particle indices in ``0..n``, refused naming ``name`` otherwise (its
+    entries ``name[0]`` and ``name[1]``, or ``names``); a probe ``(0, 1.5)`` was the pair
+    (0, 1), and a negative index a bare OverflowError."""
     try:
         i, j = pair
     except (TypeError, ValueError):
         raise _core.ParameterError(f"`{name}` must be a pair of particle indices (i, j), got {pair!r}") from None
-    i, j = _whole(f"{name}[0]", i, 0, n), _whole(f"{name}[1]", j, 0, n)
+    ni, nj = names or (f"{name}[0]", f"{name}[1]")
+    i, j = _whole(ni, i, 0, n), _whole(nj, j, 0, n)
     if i == j:
         raise _core.ParameterError(f"`{name}` must be two particles, got {i} twice")
     return i, j
@@ -447,10 +449,7 @@ class System:
 
     def pair_constants(self, i: int, j: int) -> dict:
         """R*, m*, E*, G*, Γa, Γr, μ, Pc and α_f of both branches for the pair (i, j)."""
-        n = self.n_particles
-        i, j = _whole("i", i, 0, n), _whole("j", j, 0, n)
-        if i == j:
-            raise _core.ParameterError(f"`i` and `j` must be two particles, got {i} twice")
+        i, j = _pair("i` and `j", (i, j), self.n_particles, names=("i", "j"))
         return self._inner.pair_constants(i, j)
 
     def sample(self, probes: Iterable[tuple[int, int]] = ()) -> dict:

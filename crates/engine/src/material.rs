@@ -121,6 +121,11 @@ pub fn sphere_mass(density: f64, radius: f64) -> f64 {
     density * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3)
 }
 
+/// Moment of inertia of a solid sphere of `mass` and `radius` about a diameter, (2/5) m R², kg m².
+pub fn sphere_inertia(mass: f64, radius: f64) -> f64 {
+    0.4 * mass * radius * radius
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -167,11 +167,12 @@ def inert_keys(s: PistonScenario) -> dict[str, str]:
 def characteristic(s: PistonScenario) -> Characteristic:
     """The mean free radius and the disc's peak speed (2πfA, free drive 2πf_n X)."""
     m = s.motion
+    smallest = min(s.powder.smallest_radius(), s.cell.wall_radius)
     if m.drive == "prescribed":
         return Characteristic(s.powder.mean_radius, 2 * math.pi * m.frequency * m.amplitude, ("motion.frequency", "motion.amplitude"),
-                              smallest_radius=min(s.powder.smallest_radius(), s.cell.wall_radius))
+                              smallest_radius=smallest)
     return Characteristic(s.powder.mean_radius, 2 * math.pi * m.natural_frequency * m.initial_displacement, ("motion.natural_frequency", "motion.initial_displacement"),
-                          smallest_radius=min(s.powder.smallest_radius(), s.cell.wall_radius))
+                          smallest_radius=smallest)
 
 
 def estimate(s: PistonScenario, name_of=lambda key: key) -> dict:
@@ -273,7 +274,7 @@ def build_system(s: PistonScenario, empty: bool = False, progress: bool = False)
         dt=s.run.dt,
         # Checked before the run (preflight) at the smallest radius the powder draws; the
         # system warns again only where the packing drew a smaller one (a lognormal's tail).
-        warn_time_step=bool(len(packing.radii)) and float(np.min(packing.radii)) < s.powder.smallest_radius(),
+        warn_time_step=s.powder.drew_below_smallest(packing.radii),
     )
     return system, pc, achieved, len(packing.radii)
 

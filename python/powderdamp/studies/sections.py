@@ -51,6 +51,11 @@ class PowderOptions(Section):
             return self.mean_radius * (1.0 - self.width)
         return self.mean_radius * math.exp(-self.width**2 / 2 - 3.5 * self.width)  # median · e^(−3.5 σ)
 
+    def drew_below_smallest(self, radii) -> bool:
+        """Whether a packing's ``radii`` hold one below :meth:`smallest_radius` (a lognormal's
+        tail), which the checks before the run did not see."""
+        return len(radii) > 0 and float(min(radii)) < self.smallest_radius()
+
     def largest_radius(self) -> float:
         """The largest radius the distribution draws, m (a lognormal's 3.5 σ point, drawn once
         in about 4000 particles, for its unbounded tail)."""

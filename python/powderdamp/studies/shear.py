@@ -173,7 +173,7 @@ def build_system(s: ShearScenario, progress: bool = False):
         dt=s.run.dt,
         # Checked before the run (preflight) at the smallest radius the powder draws; the
         # system warns again only where the packing drew a smaller one (a lognormal's tail).
-        warn_time_step=bool(len(packing.radii)) and float(np.min(packing.radii)) < s.powder.smallest_radius(),
+        warn_time_step=s.powder.drew_below_smallest(packing.radii),
     )
     return system, cell, achieved, packing
 

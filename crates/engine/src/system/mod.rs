@@ -13,7 +13,7 @@ use crate::forces::{self, ForceInputs, Forces};
 use crate::groups::{Motion, RigidGroup};
 use crate::integrator::{self, GroupStep};
 use crate::ledger::{self, Ledger};
-use crate::material::{sphere_mass, Material, MaterialTable};
+use crate::material::{sphere_inertia, sphere_mass, Material, MaterialTable};
 use crate::neighbours::NeighbourSearch;
 use crate::observe::{Probe, Record};
 use crate::pairs::{PairTable, NEW_PAIR};
@@ -224,7 +224,7 @@ fn check_vec(name: &str, i: usize, v: Vec3) -> Result<(), EngineError> {
 /// inverse mass would be 0 or inf and every number of the run NaN or frozen.
 fn check_inertia(i: usize, radius: f64, density: f64) -> Result<(), EngineError> {
     let mass = sphere_mass(density, radius);
-    let inertia = 0.4 * mass * radius * radius;
+    let inertia = sphere_inertia(mass, radius);
     let fine = |x: f64| x.is_finite() && x > 0.0 && (1.0 / x).is_finite();
     if fine(mass) && fine(inertia) {
         return Ok(());
@@ -311,7 +311,7 @@ impl System {
             p.radius.push(r);
             p.mass.push(mass);
             p.inv_mass.push(if free { 1.0 / mass } else { 0.0 });
-            p.inv_inertia.push(if free { 1.0 / (0.4 * mass * r * r) } else { 0.0 });
+            p.inv_inertia.push(if free { 1.0 / sphere_inertia(mass, r) } else { 0.0 });
             p.material.push(m as u32);
             p.group.push(input.group[i].map(|g| g as u32).unwrap_or(FREE));
         }
