@@ -329,8 +329,20 @@ def _damaged_runs_are_refused_or_resumed(tmp_path, straight, interrupted):
         p = d / "scenario.toml"
         p.write_text(p.read_text().replace("dt = 2e-09", "dt = 1e-09"))
 
+    # A series behind checkpoint.h5 but not behind the one before resumes from that one, to the
+    # same files (it was refused though the older checkpoint could continue it).
+    behind = variant("behind", shorten)
+    r = cli("resume", str(behind), "--json")
+    assert r.returncode == 0 and "checkpoint.h5 cannot be resumed from (it was made after" in r.stderr, r.stderr
+    for name in ("timeseries.csv", "trajectory.lammpstrj"):
+        assert (behind / name).read_bytes() == (straight / name).read_bytes(), name
+
+    def shorten_both(d):
+        shorten(d)
+        (d / "checkpoint.prev.h5").unlink()
+
     for name, damage, said, status in (("truncated", truncate, "timeseries.h5: is damaged", 1),
-                                       ("short", shorten, "timeseries.h5: holds 10 rows where the checkpoint", 1),
+                                       ("short", shorten_both, "timeseries.h5: holds 10 rows where the checkpoint", 1),
                                        ("pvd", lambda d: (d / "trajectory.pvd").write_text("<VTKFile"), "trajectory.pvd: is damaged", 1),
                                        ("edited", edit, "scenario.toml has changed since the run started", 2)):
         d = variant(name, damage)
@@ -352,7 +364,7 @@ def test_a_damaged_checkpoint_falls_back_to_the_one_before(tmp_path):
     data = bytearray((tmp_path / "checkpoint.h5").read_bytes())
     data[len(data) // 2] ^= 0xFF
     (tmp_path / "checkpoint.h5").write_bytes(bytes(data))
-    with pytest.warns(UserWarning, match=r"checkpoint.h5 is damaged .*resuming from checkpoint.prev.h5"):
+    with pytest.warns(UserWarning, match=r"checkpoint.h5 cannot be resumed from \(it is damaged: its checksum.*resuming from checkpoint.prev.h5"):
         state, steps, rows, facts = read_checkpoint(tmp_path)
     assert steps == 0 and facts == {"a": 1}
     (tmp_path / "checkpoint.prev.h5").unlink()
@@ -372,8 +384,24 @@ def test_a_damaged_checkpoint_falls_back_to_the_one_before(tmp_path):
         state[len(state) // 2] ^= 0xFF
         f["state"][...] = np.frombuffer(bytes(state), dtype=np.uint8)
         f.attrs["sha256"] = hashlib.sha256(bytes(state)).hexdigest()
-    with pytest.warns(UserWarning, match=r"checkpoint.h5 is damaged .*checksum.*resuming from checkpoint.prev.h5"):
+    with pytest.warns(UserWarning, match=r"checkpoint.h5 cannot be resumed from .*is damaged: its checksum.*resuming from checkpoint.prev.h5"):
         assert read_checkpoint(tmp_path)[3] == {"a": 2}
+    # A state of another layout version (another powderdamp wrote it) is said to be so, not damaged.
+    with h5py.File(tmp_path / "checkpoint.h5", "r+") as f:
+        state = bytearray(s.to_bytes())
+        assert state[0] == 2, "the layout version leads the state, one byte"
+        state[0] = 9
+        f["state"][...] = np.frombuffer(bytes(state), dtype=np.uint8)
+        f.attrs["sha256"] = hashlib.sha256(bytes(state)).hexdigest()
+    with pytest.warns(UserWarning, match=r"has layout version 9 \(written by another version of powderdamp\)"):
+        assert read_checkpoint(tmp_path)[3] == {"a": 2}
+    # One made after more rows than the series holds is passed over for the one before; when
+    # both are, the newest is returned (the series' reopening refuses it, naming the series).
+    write_checkpoint(tmp_path, s, 4, {"a": 4})
+    write_checkpoint(tmp_path, s, 6, {"a": 5})
+    with pytest.warns(UserWarning, match=r"checkpoint.h5 cannot be resumed from \(it was made after 6 rows"):
+        assert read_checkpoint(tmp_path, 5)[3] == {"a": 4}
+    assert read_checkpoint(tmp_path, 3)[3] == {"a": 5}
 
 
 def test_checkpoints_every_n_steps_land_on_whole_rows_and_leave_the_run_unchanged(tmp_path, monkeypatch):

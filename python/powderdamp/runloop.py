@@ -27,7 +27,7 @@ import numpy as np
 
 from . import _core
 from ._core import ParameterError
-from .series import SeriesFile
+from .series import SeriesFile, held_rows
 
 CHECKPOINT = "checkpoint.h5"
 PREVIOUS = "checkpoint.prev.h5"
@@ -78,12 +78,15 @@ def write_checkpoint(outdir: Path, system, rows: int, attrs: dict) -> Path:
     return path
 
 
-def read_checkpoint(outdir: Path) -> tuple[bytes, int, int, dict]:
-    """State bytes, steps, rows and study facts of the newest sound checkpoint in ``outdir``; a
-    damaged newer one is passed over with a warning naming why."""
+def read_checkpoint(outdir: Path, rows_at_most: int | None = None) -> tuple[bytes, int, int, dict]:
+    """State bytes, steps, rows and study facts of the newest sound checkpoint in ``outdir``
+    made after at most ``rows_at_most`` rows (the rows its time series holds; None: any); a
+    newer one that is damaged, of another layout or ahead of the series is passed over with a
+    warning naming why. When every sound one is ahead of the series, the newest is returned
+    (the series' reopening then refuses it, naming the series)."""
     import warnings
 
-    problems = []
+    problems, ahead = [], None
     for name in (CHECKPOINT, PREVIOUS):
         p = outdir / name
         if not p.exists():
@@ -92,14 +95,22 @@ def read_checkpoint(outdir: Path) -> tuple[bytes, int, int, dict]:
             with h5py.File(p, "r") as f:
                 state = f["state"][()].tobytes()
                 if hashlib.sha256(state).hexdigest() != f.attrs["sha256"]:
-                    raise ValueError("its checksum does not match")
+                    raise ValueError("it is damaged: its checksum does not match")
                 found = state, int(f.attrs["steps"]), int(f.attrs["rows"]), json.loads(f.attrs["study"])
             _core.System.from_bytes(state)  # the engine's own check of the state (its checksum, its layout)
-            if problems:
-                warnings.warn(f"{problems[0]}: resuming from {name}, the checkpoint before it", stacklevel=2)
-            return found
         except (OSError, KeyError, ValueError, ParameterError) as e:
-            problems.append(f"{name} is damaged ({e})")
+            problems.append(f"{name} cannot be resumed from ({e})")
+            continue
+        if rows_at_most is not None and found[2] > rows_at_most:
+            problems.append(f"{name} cannot be resumed from (it was made after {found[2]} rows of the time series, "
+                            f"which holds {rows_at_most})")
+            ahead = ahead or found
+            continue
+        if problems:
+            warnings.warn(f"{problems[0]}: resuming from {name}, the checkpoint before it", stacklevel=2)
+        return found
+    if ahead is not None:
+        return ahead
     raise ParameterError(f"{outdir}: no sound checkpoint to resume from ({'; '.join(problems) or 'none written'})")
 
 
@@ -113,7 +124,8 @@ def resume_from(outdir: Path, series_file: Path | None, columns: dict, material,
     the study's facts of the interrupted run in ``outdir``."""
     from .system import System
 
-    state, steps, rows, facts = read_checkpoint(outdir)
+    held = held_rows(series_file, columns) if series_file is not None and series_file.exists() else None
+    state, steps, rows, facts = read_checkpoint(outdir, held)
     system = System.from_bytes(state, materials=[material], model=model)
     # Where the run goes on from, on standard error (as a collision's kept speeds are).
     print(f"resuming {outdir} from its checkpoint at step {steps} ({rows} rows recorded)", file=sys.stderr)

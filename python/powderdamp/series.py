@@ -88,7 +88,7 @@ class SeriesFile:
         HDF5's in-use flags and could not be written again."""
         path = Path(path)
         old, attrs = read_series(path)
-        held = min((len(old.get(name, ())) for name in columns.values()), default=0)
+        held = _held(old, columns)
         if held < rows:
             raise OSError(0, f"holds {held} rows where the checkpoint was made after {rows}: the series is damaged and "
                              f"the run cannot be continued; run the scenario again with --replace", str(path))
@@ -169,6 +169,16 @@ def _open_for_reading(path: Path):
         if "already open for write" not in str(e):
             raise
     return h5py.File(path, "r", swmr=True)
+
+
+def _held(old: dict[str, np.ndarray], columns: dict[str, str]) -> int:
+    """Rows that every one of ``columns`` holds in the read columns ``old`` (0 where one is missing)."""
+    return min((len(old.get(name, ())) for name in columns.values()), default=0)
+
+
+def held_rows(path: Path, columns: dict[str, str]) -> int:
+    """Rows that every one of ``columns`` holds in the series file at ``path``."""
+    return _held(read_series(path)[0], columns)
 
 
 def read_series(path: Path) -> tuple[dict[str, np.ndarray], dict]:

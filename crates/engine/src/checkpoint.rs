@@ -42,7 +42,9 @@ impl System {
         let (format, mut head): (u32, usize) =
             bincode::serde::decode_from_slice(bytes, config()).map_err(|e| bad(format!("cannot be read: {e}")))?;
         if format != FORMAT && format != 1 {
-            return Err(bad(format!("has layout version {format}, this engine reads {FORMAT} and 1")));
+            return Err(bad(format!(
+                "has layout version {format} (written by another version of powderdamp); this engine reads {FORMAT} and 1"
+            )));
         }
         if format == FORMAT {
             let (sum, used): (u64, usize) = bincode::serde::decode_from_slice(&bytes[head..], config())
