@@ -266,6 +266,12 @@ def _interrupt_and_resume(tmp_path, scenario, sig, rows_at, report=False):
 
     interrupted = tmp_path / "interrupted"
     shutil.copytree(out, interrupted)
+    import h5py
+
+    with h5py.File(interrupted / "checkpoint.prev.h5") as f:  # the one at the run's start, after its packing
+        study = json.loads(f.attrs["study"])
+    if "packing_seconds" in study:  # the shear cell's: the packing counts in the run's wall clock (it was left out)
+        assert study["wall_clock"] >= study["packing_seconds"] > 0, study
     r = cli("resume", str(out), "--json")
     assert r.returncode == 0, r.stderr
     assert f"resuming {out} from its checkpoint at step" in r.stderr, r.stderr

@@ -137,11 +137,12 @@ class ChunkedRun:
     rows go through ``observe`` into ``series`` (a :class:`SeriesFile`), then ``guard``;
     checkpoints every ``checkpoint_minutes`` of wall clock, every ``checkpoint_every`` steps
     (rounded to whole rows; 0: none by steps) and on SIGINT/SIGTERM into ``outdir`` (none when
-    ``outdir`` is None)."""
+    ``outdir`` is None). Its wall clock counts from ``started`` (a ``time.perf_counter()``; None:
+    now), and a resumed run's from the wall clock its checkpoint says."""
 
     def __init__(self, system, total_steps: int, record_every: int, observe, series: SeriesFile | None, guard=None,
                  outdir: Path | None = None, attrs: dict | None = None, frames=None, frame_every: int = 0, status=None,
-                 checkpoint_minutes: float = CHECKPOINT_MINUTES, checkpoint_every: int = 0):
+                 checkpoint_minutes: float = CHECKPOINT_MINUTES, checkpoint_every: int = 0, started: float | None = None):
         self.system, self.total, self.every = system, int(total_steps), int(record_every)
         self.observe, self.series, self.guard = observe, series, guard
         self.outdir, self.attrs = outdir, dict(attrs or {})
@@ -153,7 +154,9 @@ class ChunkedRun:
         self.final = frames  # writes final.vtp at the end (snapshot.py draws it)
         self.frame_every = _whole_rows(frame_every, self.every) if self.frames is not None else 0
         self.checkpoint_every = _whole_rows(checkpoint_every, self.every) if outdir is not None else 0
-        self.started = time.perf_counter()
+        # The session's clock from ``started`` (``time.perf_counter()``: the study's start, so
+        # that its packing counts too), else from now.
+        self.started = time.perf_counter() if started is None else started
         self.before = float(self.attrs.get("wall_clock", 0.0))
 
     @property

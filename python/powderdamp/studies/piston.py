@@ -448,7 +448,8 @@ def simulate(s: PistonScenario, progress: bool = False, empty: bool = False, ser
             frames.resume(system.steps)
     runner = ChunkedRun(system, rows * bin_steps, bin_steps, observe, out, guard, outdir, facts, frames, s.output.trajectory_every,
                         status=lambda r: f"disc {1e6 * r['disc_position'][-1]:+.1f} µm, force {1e3 * r['disc_force'][-1]:+.3g} mN",
-                        checkpoint_minutes=s.output.checkpoint_minutes, checkpoint_every=s.output.checkpoint_every)
+                        checkpoint_minutes=s.output.checkpoint_minutes, checkpoint_every=s.output.checkpoint_every,
+                        started=t0)
     if not resume:  # row 0: the start (row i is the state after i·bin_steps steps; row settle_rows the release)
         first = observe(system.sample())
         out.append(first) if out is not None else runner.kept.append(first)

@@ -254,7 +254,8 @@ def run_shear(s: ShearScenario, progress: bool = False, series_file: Path | None
             frames.resume(system.steps)
     runner = ChunkedRun(system, total, s.run.bin_steps, lambda rec: observe(rec, cell, n_free), out, guard, outdir, facts,
                         frames, s.output.trajectory_every, status=lambda rows: f"τ {rows['shear_stress'][-1]:.3g} Pa",
-                        checkpoint_minutes=s.output.checkpoint_minutes, checkpoint_every=s.output.checkpoint_every)
+                        checkpoint_minutes=s.output.checkpoint_minutes, checkpoint_every=s.output.checkpoint_every,
+                        started=t0)
     steps_before, t_run = system.steps, time.perf_counter()
     try:
         runner.run(progress)
