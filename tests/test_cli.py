@@ -150,9 +150,14 @@ def test_the_rayleigh_time_checked_is_that_of_the_smallest_particle_drawn():
     spheres of 2 µm, whose Rayleigh time (2.2 ns) the paper's 2 ns does not resolve, and
     nothing said so."""
     p = run_cli("shear", "--width", "0.95", "--check", "--json")
+    # Two of them meet for 19 ns at the wall speed (t_c ∝ R): 9.6 steps, refused (it was
+    # judged for the mean radius, 173 steps).
+    assert p.returncode == 2 and "Hertz contact time 1.93e-08 s of two spheres of radius 2e-06 m (the smallest drawn)" in p.stderr, p.stderr
+    p = run_cli("shear", "--width", "0.95", "--dt", "1.9e-9", "--check", "--json")
     assert p.returncode == 0, p.stderr
     d = json.loads(p.stdout)["diagnostics"]
     assert d["rayleigh_radius"] == pytest.approx(40e-6 * 0.05)
     assert "Rayleigh time 2.18e-09 s of the smallest particle (radius 2e-06 m)" in p.stderr
+    assert d["travel_per_step_over_radius"] == pytest.approx(0.1 * 1.9e-9 / 2e-6)
     p = run_cli("shear", "--check", "--json")  # the default width 0.1: 36 µm, 0.05 of its Rayleigh time
     assert "exceeds" not in p.stderr and json.loads(p.stdout)["diagnostics"]["rayleigh_radius"] == pytest.approx(36e-6)

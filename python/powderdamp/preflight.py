@@ -5,9 +5,11 @@ For two free particles of the study's typical radius R (pair constants from the 
 characteristic speed v of the study (collision: the normal impact speed; shear: the wall speed;
 piston: the disc's peak speed):
 
-- Hertz contact time ``t_c(v)`` and largest approach ``α_max(v)`` of a head-on impact;
-- Rayleigh time ``T_R = πR sqrt(ρ/G)/(0.1631ν + 0.8766)`` of the smallest radius the study
-  draws (the shortest);
+- Hertz contact time ``t_c(v)`` of a head-on impact of two spheres of the smallest radius the
+  study draws (the shortest, ``t_c ∝ R``), and largest approach ``α_max(v)`` of the typical
+  pair (``α_max/R*`` does not depend on R);
+- Rayleigh time ``T_R = πR sqrt(ρ/G)/(0.1631ν + 0.8766)`` of the smallest radius (the
+  shortest);
 - steps across α_f(Γa) at the typical impact speed (v unless the study says otherwise),
   ``α_f(Γa)/(v dt)``;
 - Tabor parameter ``μ_T = (R* w²/(E*² z0³))^(1/3)`` with ``w = 2Γa`` and z0 the Hamaker gap
@@ -17,7 +19,7 @@ piston: the disc's peak speed):
 Refused (a :class:`ParameterError` naming the key, with the largest safe value):
 fewer than ``MIN_STEPS_PER_CONTACT`` steps per Hertz contact time (``run.dt``); an impact whose
 Hertz overlap would exceed ``MAX_OVERLAP`` of R* (the speed's key); a travel per step beyond
-``MAX_TRAVEL`` of R (the speed's key). Warned: dt above 0.1 T_R, fewer than 10 steps across
+``MAX_TRAVEL`` of the smallest radius (the speed's key). Warned: dt above 0.1 T_R, fewer than 10 steps across
 α_f(Γa), a Tabor parameter below 5.
 """
 
@@ -101,14 +103,19 @@ def diagnostics(material, model, dt: float, c: Characteristic) -> dict:
     """The numbers of the module doc, SI, for ``material`` and ``model`` at ``c``."""
     from .system import System
 
+    def pair_of(r):
+        return System([[0.0, 0.0, 0.0], [4 * r, 0.0, 0.0]], [r, r], materials=[material], model=model, dt=dt,
+                      warn_time_step=False).pair_constants(0, 1)
+
     r = c.radius
-    pair = System([[0.0, 0.0, 0.0], [4 * r, 0.0, 0.0]], [r, r], materials=[material], model=model, dt=dt,
-                  warn_time_step=False).pair_constants(0, 1)
+    pair = pair_of(r)
+    r_small = c.smallest_radius if c.smallest_radius is not None else r
+    # The two smallest spheres meet for the shortest time (t_c ∝ R at one speed).
+    small = pair if r_small == r else pair_of(r_small)
     v = abs(c.speed)
     vi = abs(c.impact_speed) if c.impact_speed is not None else v
-    t_c = _core.hertz_contact_time(v, pair["m_star"], pair["r_star"], pair["e_star"]) if v > 0 else math.inf
+    t_c = _core.hertz_contact_time(v, small["m_star"], small["r_star"], small["e_star"]) if v > 0 else math.inf
     a_max = _core.hertz_max_approach(v, pair["m_star"], pair["r_star"], pair["e_star"]) if v > 0 else 0.0
-    r_small = c.smallest_radius if c.smallest_radius is not None else r
     t_r = _core.rayleigh_time(r_small, material.density, material.shear, material.poisson)
     w = 2 * material.gamma_a
     adhesive = model.normal == "jkr" and w > 0
@@ -124,7 +131,7 @@ def diagnostics(material, model, dt: float, c: Characteristic) -> dict:
         "steps_per_contact": t_c / dt,
         "hertz_max_approach": a_max,
         "overlap_over_r_star": a_max / pair["r_star"],
-        "travel_per_step_over_radius": v * dt / r,
+        "travel_per_step_over_radius": v * dt / r_small,
         "impact_speed": vi,
         "steps_across_alpha_f_a": pair["alpha_f_a"] / (vi * dt) if vi > 0 and pair["alpha_f_a"] > 0 else None,
         "tabor_parameter": tabor,
@@ -142,7 +149,8 @@ def check(d: dict, c: Characteristic, name_of=lambda key: key) -> list[str]:
     v = d["characteristic_speed"]
     # The largest step that both the travel and the Hertz contact time allow: each refusal
     # below names it, so that following one message does not run into the other.
-    dt_max = min(MAX_TRAVEL * d["radius"] / v if v > 0 else math.inf, d["hertz_contact_time"] / MIN_STEPS_PER_CONTACT)
+    smallest = " (the smallest drawn)" if d["rayleigh_radius"] != d["radius"] else ""
+    dt_max = min(MAX_TRAVEL * d["rayleigh_radius"] / v if v > 0 else math.inf, d["hertz_contact_time"] / MIN_STEPS_PER_CONTACT)
     if d["overlap_over_r_star"] > MAX_OVERLAP:
         safe = v * (MAX_OVERLAP / d["overlap_over_r_star"]) ** 1.25
         raise ParameterError(
@@ -152,13 +160,14 @@ def check(d: dict, c: Characteristic, name_of=lambda key: key) -> list[str]:
         )
     if d["travel_per_step_over_radius"] > MAX_TRAVEL:
         raise ParameterError(
-            f"{speed}: at {v:.3g} m/s a particle travels {100 * d['travel_per_step_over_radius']:.3g} % of its radius per step "
+            f"{speed}: at {v:.3g} m/s a particle of radius {d['rayleigh_radius']:.3g} m{smallest} travels "
+            f"{100 * d['travel_per_step_over_radius']:.3g} % of its radius per step "
             f"(at most {100 * MAX_TRAVEL:g} %); use `{name_of(c.dt_key)}` <= {dt_max:.3g} s or a lower speed"
         )
     if d["steps_per_contact"] < MIN_STEPS_PER_CONTACT:
         raise ParameterError(
             f"`{name_of(c.dt_key)}` = {d['dt']:.3g} s does not resolve the Hertz contact time {d['hertz_contact_time']:.3g} s "
-            f"at the characteristic speed {v:.3g} m/s ({d['steps_per_contact']:.3g} steps, at least {MIN_STEPS_PER_CONTACT} needed): "
+            f"of two spheres of radius {d['rayleigh_radius']:.3g} m{smallest} at the characteristic speed {v:.3g} m/s ({d['steps_per_contact']:.3g} steps, at least {MIN_STEPS_PER_CONTACT} needed): "
             f"use `{name_of(c.dt_key)}` <= {dt_max:.3g} s"
         )
     out = []
