@@ -161,3 +161,24 @@ def test_the_rayleigh_time_checked_is_that_of_the_smallest_particle_drawn():
     assert d["travel_per_step_over_radius"] == pytest.approx(0.1 * 1.9e-9 / 2e-6)
     p = run_cli("shear", "--check", "--json")  # the default width 0.1: 36 µm, 0.05 of its Rayleigh time
     assert "exceeds" not in p.stderr and json.loads(p.stdout)["diagnostics"]["rayleigh_radius"] == pytest.approx(36e-6)
+
+
+def test_sizes_a_run_cannot_use_are_refused_by_their_key_before_anything_is_built(tmp_path):
+    """A wall of n_x = 1e8 sites took the machine's memory before the particle count was
+    checked (1e10: a numpy MemoryError traceback); a seed of 2^64 was taken and then failed in
+    HDF5 (a traceback, a run directory left); a Hamaker cut-off longer than the box passed
+    `check` and was refused by the engine as `domain.hi[0]`; a duration of exactly 16 rows was
+    refused by its rounding."""
+    for study in ("shear", "piston"):
+        p = run_cli(study, "--n-x", "10000000000", "--check", "--json")
+        assert p.returncode == 2 and "Traceback" not in p.stderr, p.stderr
+        assert "`--n-x` gives a wall of 10000000000 × " in json.loads(p.stdout)["error"]
+    p = run_cli("shear", "--seed", str(2**64), "--check", "--json")
+    assert p.returncode == 2 and "`--seed` must be <= 9223372036854775807" in json.loads(p.stdout)["error"], p.stderr
+    f = tmp_path / "range.toml"
+    f.write_text('schema = 1\nstudy = "shear"\n[cell]\nn_x = 10\n[contact]\nhamaker_range = 1e-3\n')
+    p = run_cli("check", str(f))
+    assert p.returncode == 2 and "`cell.n_x` = 10" in p.stderr and "`contact.hamaker_range`) of 0.001 m: at least 23" in p.stderr, p.stderr
+    # 1.6e-5 s / 2e-9 s = 8000 steps: 16 rows of 500, as the run counts them.
+    assert run_cli("shear", "--duration", "1.6e-5", "--check").returncode == 0
+    assert "fewer than 16 rows" in run_cli("shear", "--duration", "1.59e-5", "--check").stderr

@@ -164,6 +164,10 @@ def test_more_threads_than_cores_warn_and_at_most_as_many_do_not(monkeypatch):
     monkeypatch.setenv(system_module.THREADS_VARIABLE, "3")
     with pytest.warns(powderdamp.OversubscribedWarning, match="3 threads on 2 core"):
         two_spheres()
+    monkeypatch.setenv(system_module.THREADS_VARIABLE, "99999999999999999999")  # a bare OverflowError
+    with pytest.raises(ParameterError, match="`POWDERDAMP_THREADS` must be at most"):
+        two_spheres()
+    monkeypatch.setenv(system_module.THREADS_VARIABLE, "3")
     for bad in (0, -1, 2.5, True, "two"):
         with pytest.raises(ParameterError, match="threads"):
             s.set_threads(bad)

@@ -214,8 +214,9 @@ def _settings_from_environment(inner) -> None:
     if value:
         if not value.isdigit() or int(value) < 1:
             raise _core.ParameterError(f"{THREADS_VARIABLE} must be a whole number >= 1, got {value!r}")
-        warn_if_oversubscribed(int(value))
-        inner.set_threads(int(value))
+        threads = _whole(THREADS_VARIABLE, int(value), 1)  # 1e20 was a bare OverflowError
+        warn_if_oversubscribed(threads)
+        inner.set_threads(threads)
 
 
 

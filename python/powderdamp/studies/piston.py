@@ -130,7 +130,7 @@ class PistonScenario(Scenario):
     def _geometry_fits(self) -> "PistonScenario":
         c, d, m = self.cell, self.disc, self.motion
         rw = c.wall_radius
-        check_box(c.n_x, c.n_z, rw, self.powder)
+        check_box(c.n_x, c.n_z, rw, self.powder, self.contact.hamaker_range)
         steps = (m.settle + (m.cycles + 1) * self.period()) / self.run.dt
         if steps > MAX_RUN_STEPS:
             key = "motion.frequency" if m.drive == "prescribed" else "motion.natural_frequency"

@@ -11,6 +11,9 @@ from .._core import DEFAULT_SKIN
 from ..options import FieldProblem, Section, option
 from ..packing import SizeDistribution
 
+MAX_WALL_SITES = 50_000
+"""Largest wall lattice, n_x × n_z sites a wall (as the free particles' limit, preflight.py)."""
+
 
 class PowderOptions(Section):
     """Free particles (section ``[powder]``)."""
@@ -26,7 +29,7 @@ class PowderOptions(Section):
     """Mean radius of the free particles."""
     width: float = option(0.1, "1", ge=0)
     """Relative width of the size distribution ([0, 1) when uniform; ignored when monodisperse)."""
-    seed: int = option(0, "1", ge=0)
+    seed: int = option(0, "1", ge=0, le=2**63 - 1)
     """Seed of the packing (same seed, same packing)."""
 
     @model_validator(mode="after")
@@ -83,21 +86,32 @@ class OutputOptions(TrajectoryOptions):
     0 writes none by steps."""
 
 
-def check_box(n_x: int, n_z: int, wall_radius: float, powder: PowderOptions) -> None:
+def check_box(n_x: int, n_z: int, wall_radius: float, powder: PowderOptions, hamaker_range: float) -> None:
     """A periodic box of ``n × 2 wall_radius`` must hold the neighbour cutoff twice over
-    (``2(2R + reach + skin)``, R the largest radius, engine) and four of the largest free
-    particles (packing): refuse a shorter one naming ``cell.n_x`` or ``cell.n_z``."""
+    (``2(2R + reach + skin)``, R the largest radius, the reach the larger of ``hamaker_range``
+    and 1 µm for α_f; engine) and four of the largest free particles (packing): refuse a
+    shorter one naming ``cell.n_x`` or ``cell.n_z``. A wall of more than
+    :data:`MAX_WALL_SITES` lattice sites is refused before any is made (n_x = 1e8 took
+    the machine's memory building the walls before the particle count was checked)."""
+    if n_x * n_z > MAX_WALL_SITES:
+        raise FieldProblem(
+            "cell.n_x",
+            f"gives a wall of {n_x} × {n_z} = {n_x * n_z:.3g} lattice sites, more than {MAX_WALL_SITES} (a cell this large "
+            f"would take hours a simulated millisecond here): make `cell.n_x` or `cell.n_z` smaller",
+        )
     r = max(wall_radius, powder.largest_radius()) if powder.solid_fraction > 0 else wall_radius
-    need = 2 * (2 * r + DEFAULT_SKIN * min(wall_radius, powder.mean_radius) + 1e-6)
+    reach = max(hamaker_range, 1e-6)
+    need = 2 * (2 * r + DEFAULT_SKIN * min(wall_radius, powder.mean_radius) + reach)
     if powder.solid_fraction > 0:
         need = max(need, 4 * powder.largest_radius() * 1.0001)
     n_min = math.floor(need / (2 * wall_radius)) + 1
+    why = f" and a Hamaker cut-off (`contact.hamaker_range`) of {hamaker_range:.3g} m" if hamaker_range > 1e-6 else ""
     for key, n in (("n_x", n_x), ("n_z", n_z)):
         if n < n_min:
             raise FieldProblem(
                 f"cell.{key}",
                 f"= {n} gives a periodic length of {n * 2 * wall_radius:.3g} m, too short for particles of radius up to "
-                f"{r:.3g} m: at least {n_min}",
+                f"{r:.3g} m{why}: at least {n_min}",
             )
 
 

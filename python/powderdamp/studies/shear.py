@@ -93,7 +93,7 @@ class ShearRunOptions(Section):
     def _enough_bins(self) -> "ShearRunOptions":
         if self.duration / self.dt > MAX_RUN_STEPS:
             raise FieldProblem("duration", f"= {self.duration} s is {self.duration / self.dt:.3g} steps of {self.dt} s, more than {MAX_RUN_STEPS:.0e}: shorten it")
-        if self.duration < 16 * self.bin_steps * self.dt:
+        if round(self.duration / self.dt) // self.bin_steps < 16:  # as the run counts its rows
             raise FieldProblem("duration", f"= {self.duration} s gives fewer than 16 rows of {self.bin_steps} steps: lengthen it or shorten bin_steps")
         return self
 
@@ -115,7 +115,7 @@ class ShearScenario(Scenario):
         r_max = self.powder.largest_radius()
         if self.cell.gap < 2 * r_max:
             raise FieldProblem("cell.gap", f"= {self.cell.gap} m is narrower than the largest free particle (diameter {2 * r_max:.3g} m)")
-        check_box(self.cell.n_x, self.cell.n_z, self.cell.wall_radius, self.powder)
+        check_box(self.cell.n_x, self.cell.n_z, self.cell.wall_radius, self.powder, self.contact.hamaker_range)
         return self
 
 
