@@ -425,3 +425,26 @@ def test_checkpoints_every_n_steps_land_on_whole_rows_and_leave_the_run_unchange
     assert written == list(range(0, total, 600)), "one at the start, then every 600 steps, none at the very end"
     for k, v in plain.series.items():
         assert np.array_equal(v, cut.series[k]), k
+
+
+def test_an_interruption_is_answered_within_a_long_recorded_bin(tmp_path):
+    """A chunk of the run was at least one recorded row: with 2e6 steps a row (a minute here)
+    SIGINT was answered only at the row's end. It is answered within the chunk under way now,
+    and the checkpoint it writes lies inside the bin (no row recorded yet)."""
+    from powderdamp.runloop import read_checkpoint
+
+    out = tmp_path / "long_bins"
+    proc = subprocess.Popen([sys.executable, "-m", "powderdamp", "shear", "--n-x", "10", "--n-z", "4", "--gap", "3e-4",
+                             "--wall-speed", "1", "--dt", "1e-9", "--bin-steps", "2000000", "--duration", "0.032",
+                             "--out", str(out)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not (out / "checkpoint.h5").exists():
+        time.sleep(0.05)
+    time.sleep(2.0)
+    t = time.time()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert time.time() - t < 5, "answered within the chunk under way"
+    assert proc.returncode == 130 and "powderdamp resume" in err, err
+    _, steps, rows, _ = read_checkpoint(out)
+    assert rows == 0 and 0 < steps < 2_000_000, (steps, rows)

@@ -336,3 +336,31 @@ def test_a_group_that_is_not_a_motion_law_is_refused_naming_it():
             System(pos, radii, group_index=[0, -1], groups=groups)
     with pytest.raises(ParameterError, match="`groups` must be a list"):
         System(pos, radii, groups=fixed())
+
+
+def test_a_run_of_long_bins_is_chunked_within_its_bins_to_the_same_bits(monkeypatch):
+    """A chunk was at least one recorded row: a bin of 2e6 steps made an interruption wait for
+    a minute. Chunks now end within a bin where a row takes longer than CHUNK_SECONDS (their
+    records empty); the rows are those of the run in one piece, bit for bit."""
+    import powderdamp.system as system_module
+
+    plain = two_spheres(dt=1e-9).run(50_000, record_every=20_000, probes=[(0, 1)])
+    monkeypatch.setattr(system_module, "CHUNK_SECONDS", 1e-4)
+    chunks = []
+    cut = two_spheres(dt=1e-9).run(50_000, record_every=20_000, probes=[(0, 1)], on_chunk=lambda r: chunks.append(len(r["time"])))
+    assert len(chunks) > 5 and chunks.count(0) > 2 and sum(chunks) == 2, chunks
+    assert set(cut) == set(plain)
+    for k in plain:
+        assert np.array_equal(cut[k], plain[k]), k
+
+
+def test_a_state_saved_within_a_bin_continues_its_bin_bit_for_bit():
+    """An interruption within a long bin checkpoints the open bin (its sums so far): the run
+    continued from that state records the rows of the run that never stopped."""
+    plain = two_spheres(dt=1e-9).run(50_000, record_every=20_000, probes=[(0, 1)])
+    a = two_spheres(dt=1e-9)
+    first = a.run(30_000, record_every=20_000, probes=[(0, 1)])
+    b = System.from_bytes(a.to_bytes())
+    rest = b.run(20_000, record_every=20_000, probes=[(0, 1)])
+    for k in plain:
+        assert np.array_equal(np.concatenate([first[k], rest[k]]), plain[k]), k

@@ -181,13 +181,15 @@ class ChunkedRun:
 
         def on_chunk(rec):
             nonlocal last
-            rows = self.observe(rec)
-            if self.series is not None:
-                self.series.append(rows)
-            else:
-                self.kept.append(rows)
-            if self.guard is not None:
-                self.guard(rec)
+            rows = None
+            if len(rec["time"]):  # a chunk within one long bin records no row (System.run)
+                rows = self.observe(rec)
+                if self.series is not None:
+                    self.series.append(rows)
+                else:
+                    self.kept.append(rows)
+                if self.guard is not None:
+                    self.guard(rec)
             if "signal" in flag:
                 self.checkpoint()
                 raise Interrupted(
@@ -197,7 +199,7 @@ class ChunkedRun:
             if self.outdir is not None and time.monotonic() - last > 60 * self.checkpoint_minutes:
                 self.checkpoint()
                 last = time.monotonic()
-            return self.status(rows) if self.status is not None else None
+            return self.status(rows) if self.status is not None and rows is not None else None
 
         with stop_signals(flag):
             if self.outdir is not None and not (self.outdir / CHECKPOINT).exists():

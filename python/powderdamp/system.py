@@ -518,18 +518,24 @@ class System:
         from tqdm import tqdm
 
         # About 100 chunks, each at most CHUNK_SECONDS of wall clock (so that an interruption
-        # is answered within about that); the chunking never changes a result.
-        most = max(1, n_steps // record_every // 100)
-        rows_per_chunk = 1
+        # is answered within about that), of whole rows where a row takes less; a row that
+        # takes longer is run in parts (the open bin carries over: a chunk of no row, whose
+        # record is empty; a bin of 2e6 steps made Ctrl-C wait a minute). The chunking never
+        # changes a result.
+        most = max(1, n_steps // 100)
+        per_chunk = min(record_every, 1000)
         parts = []
         done = 0
         with tqdm(total=n_steps, unit="step", file=sys.stderr, leave=False, mininterval=0.5, disable=not progress) as bar:
             while done < n_steps:
-                k = min(rows_per_chunk * record_every, n_steps - done)
+                k = min(per_chunk, n_steps - done)
                 t0 = time.perf_counter()
                 parts.append(self._inner.run(k, record_every, probes))
                 elapsed = time.perf_counter() - t0
-                rows_per_chunk = max(1, min(most, 4 * rows_per_chunk, int(rows_per_chunk * CHUNK_SECONDS / max(elapsed, 1e-6))))
+                fit = min(most, 4 * per_chunk, int(per_chunk * CHUNK_SECONDS / max(elapsed, 1e-6)))
+                # Whole rows once a row fits in a chunk; otherwise what fits, up to the bin's end.
+                step = record_every if fit >= record_every else 1
+                per_chunk = max(1, fit // step * step)
                 done += k
                 bar.update(k)
                 if on_chunk is not None:
