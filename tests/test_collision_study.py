@@ -125,3 +125,35 @@ def test_the_pull_off_force_rule_gives_the_pair_the_energy_of_the_well_and_is_wa
     assert thornton.dissipated["rupture"] / scale == pytest.approx(4 / 45, rel=2e-3)
     assert lammps.restitution > thornton.restitution
     assert any(issubclass(w.category, PreflightWarning) and "negative rupture" in str(w.message) for w in recwarn)
+
+
+@pytest.mark.filterwarnings("ignore:only")
+def test_the_contact_is_followed_at_every_step_whatever_the_history_rows():
+    """`contact_duration` and `max_approach` were read from the history's rows: at
+    record_every = 1000 a 0.5 m/s impact read as no contact (duration 0, approach −1e-7 m),
+    and a stuck pair's duration grew with record_every (9.9e-6 s at 1, 4e-3 s at 1e6, and a
+    record_every of 1e9 ran for ever). The history keeps the rows at its multiples, the same
+    values as the every-step history."""
+    import numpy as np
+
+    for kw in ({"velocity": 0.5, "gamma_r": 0.32}, {"velocity": 0.22}):
+        fine = collide(**kw)
+        for every in (7, 1000, 10**9):
+            coarse = collide(**kw, record_every=every)
+            assert (coarse.contact_duration, coarse.max_approach, coarse.restitution, coarse.stuck) == (
+                fine.contact_duration, fine.max_approach, fine.restitution, fine.stuck), (kw, every)
+            kept = fine.history["step"] % every == 0
+            for k, v in coarse.history.items():
+                assert np.array_equal(v, fine.history[k][kept]), (kw, every, k)
+    assert fine.stuck and fine.contact_duration < 2e-5
+
+
+def test_a_grazing_pass_that_never_touches_has_no_restitution():
+    """At 89.99° the spheres only feel the Hamaker pull (never in contact), and the normal
+    restitution read 6.3 and the tangential 1.0000127."""
+    r = collide(velocity=0.22, angle=89.99)
+    assert not r.touched and r.contact_duration == 0.0 and r.max_approach < 0
+    assert r.restitution is None and r.tangential_restitution is None
+    assert r.summary()["touched"] is False
+    head_on = collide(velocity=0.5, gamma_r=0.32)
+    assert head_on.touched and head_on.restitution > 0.9

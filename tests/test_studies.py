@@ -81,6 +81,10 @@ def test_every_scenario_file_in_the_repository_is_valid():
         ({"schema": 1, "study": "shear", "cell": {"teeth": 11}}, "`cell.teeth`"),
         ({"schema": 1, "study": "collision", "collision": {"angle": 90}}, "`collision.angle` must be < 90"),
         ({"schema": 1, "study": "collision", "collision": {"velocities": []}}, "`collision.velocities`"),
+        # Files are named by speed (V0.1/): the second speed's overwrote the first's.
+        ({"schema": 1, "study": "collision", "collision": {"velocities": [0.1, 0.1000000001]}}, "and 0.1000000001 would write the same files"),
+        ({"schema": 1, "study": "collision", "collision": {"velocities": [0.1, 0.1]}}, "would write the same files"),
+        ({"schema": 1, "study": "collision", "collision": {"velocity": 0.3, "velocities": [0.1]}}, "not both"),
         ({"schema": 1, "study": "collision", "cell": {}}, "unknown key `cell`"),
         ({"schema": 1, "study": "piston", "disc": {"opening": 1.0}}, "`disc.opening`"),
         ({"schema": 1, "study": "piston", "cell": {"height": 2e-4}}, "`cell.height`"),

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 
@@ -79,7 +80,7 @@ def restitution_vs_speed(path: Path, results, theory=None) -> Path:
     """Normal restitution against impact speed; `theory` = (speeds, e) to overlay."""
     fig, ax = plt.subplots(figsize=(5.5, 4))
     v = [r.velocity for r in results]
-    e = [r.restitution for r in results]
+    e = [math.nan if r.restitution is None else r.restitution for r in results]  # None: never touched
     ax.plot(v, e, "o-", label="simulation")
     if theory is not None:
         ax.plot(theory[0], theory[1], "--", color="grey", label="single-Γ JKR theory")

@@ -5,10 +5,14 @@ line of centres (normal component V cos θ, tangential V sin θ), starting just 
 of any interaction. The run ends when the pair has separated beyond that reach, or is declared
 stuck when it has stayed in contact for ``STICK_CONTACT_TIMES`` Hertz contact times.
 
-Reported (SI): ``stuck``; ``restitution`` e = −v_n'/v_n of the centres' relative normal
-velocity (0 when stuck); ``tangential_restitution`` = v_t'/v_t of the centres' relative
-tangential velocity, signed (negative if it reversed; None for a head-on impact); ``rebound_spin`` |ω| of one sphere after
-the impact, rad/s; ``max_approach`` α_max, m; ``contact_duration``, s; ``dissipated`` by
+Reported (SI): ``stuck``; ``touched`` (whether the spheres came into contact at all: a
+grazing pass may only feel the Hamaker pull); ``restitution`` e = −v_n'/v_n of the centres'
+relative normal velocity (0 when stuck, None when they never touched);
+``tangential_restitution`` = v_t'/v_t of the centres' relative tangential velocity, signed
+(negative if it reversed; None for a head-on impact or without contact); ``rebound_spin`` |ω|
+of one sphere after the impact, rad/s; ``max_approach`` α_max (the largest approach in contact,
+or the closest approach, negative, without), m; ``contact_duration``, s (both followed at every
+step, whatever ``record_every``); ``dissipated`` by
 mechanism, J; ``energy_residual``, the ledger residual relative to the initial kinetic energy.
 """
 
@@ -22,7 +26,7 @@ import sys
 from dataclasses import dataclass, field
 from typing import Literal
 
-from pydantic import field_validator
+from pydantic import field_validator, model_validator
 
 import numpy as np
 
@@ -30,7 +34,7 @@ from .. import _core
 from ..config import ContactModel, Material
 from ..geometry import sphere_pair
 from ..preflight import Characteristic, run_checks
-from ..options import Scenario, Section, option, validate
+from ..options import FieldProblem, Scenario, Section, option, validate
 from ..outputs import write_csv
 from ..runloop import Interrupted, stop_signals
 from ..system import MECHANISMS, System, concat_records, dissipation
@@ -60,7 +64,19 @@ class CollisionOptions(Section):
             bad = [x for x in v if not (math.isfinite(x) and x > 0)]
             if bad:
                 raise ValueError(f"every speed must be a finite number > 0 m/s, got {bad[0]}")
+            seen = {}
+            for x in v:  # each speed's files are named by it (`V{speed:g}/`, `history_V{speed:g}.csv`)
+                if f"{x:g}" in seen:
+                    raise ValueError(f"speeds {seen[f'{x:g}']} and {x} would write the same files (V{x:g}): "
+                                     f"give each speed once, differing within its first 6 digits")
+                seen[f"{x:g}"] = x
         return v
+
+    @model_validator(mode="after")
+    def _one_way_to_give_the_speed(self) -> "CollisionOptions":
+        if self.velocities is not None and "velocity" in self.model_fields_set:
+            raise FieldProblem("velocities", "replaces velocity: give one speed or several, not both")
+        return self
 
     def speeds(self) -> list[float]:
         return list(self.velocities) if self.velocities else [self.velocity]
@@ -106,7 +122,8 @@ class CollisionResult:
     velocity: float
     angle: float
     stuck: bool
-    restitution: float
+    touched: bool
+    restitution: float | None
     tangential_restitution: float | None
     rebound_spin: float
     max_approach: float
@@ -125,6 +142,7 @@ class CollisionResult:
             "velocity": self.velocity,
             "angle": self.angle,
             "stuck": self.stuck,
+            "touched": self.touched,
             "restitution": self.restitution,
             "tangential_restitution": self.tangential_restitution,
             "rebound_spin": self.rebound_spin,
@@ -218,7 +236,10 @@ def collide(
     t_hertz = hertz_contact_time(vn, c["m_star"], c["r_star"], c["e_star"])
     stick_time = STICK_CONTACT_TIMES * t_hertz
     chunk = max(100, int(t_hertz / dt / 4))
-    chunk = max(record_every, chunk - chunk % record_every)
+    # The contact is followed at every step (its duration and largest approach do not depend
+    # on the history's rows: at record_every = 1000 a 0.5 m/s impact read as no contact); the
+    # history keeps the rows at multiples of `record_every` (the same values: probes and
+    # energies are sampled at the row's step).
     parts = [system.sample([(0, 1)])]
     rows = 1
     contact_since = None
@@ -235,25 +256,25 @@ def collide(
                 f"the pair neither separated nor stayed in contact for {STICK_CONTACT_TIMES:g} contact times"
             )
         n = chunk if not frame_every else min(chunk, frame_every - system.steps % frame_every)
-        rec = system.run(n, record_every, [(0, 1)])
+        rec = system.run(n, 1, [(0, 1)])
         if frame_every and system.steps % frame_every == 0:
             frames.write(system)
         if stop is not None and (why := stop()):
             raise Interrupted(why)
         in_contact = rec["probe_in_contact"][:, 0] > 0
-        contact_time += in_contact.sum() * record_every * dt
+        contact_time += in_contact.sum() * dt
         alpha = rec["probe_alpha"][:, 0]
         max_alpha[False] = max(max_alpha[False], float(alpha.max()))
         if in_contact.any():
             max_alpha[True] = max(max_alpha[True], float(alpha[in_contact].max()))
-        parts.append(rec)
-        rows += len(rec["time"])
-        if rows > MAX_ROWS:  # thin the history: every other row, and record half as often
+        kept = rec["step"] % record_every == 0
+        parts.append({k: v[kept] for k, v in rec.items()})
+        rows += int(kept.sum())
+        if rows > MAX_ROWS:  # thin the history: every other row, and keep half as many
             history = concat_records(parts)
             parts = [{k: v[::2] for k, v in history.items()}]
             rows = len(parts[0]["time"])
             record_every *= 2
-            chunk = max(chunk, record_every) - max(chunk, record_every) % record_every
         if in_contact[-1]:
             breaks = np.flatnonzero(~in_contact)
             if breaks.size:
@@ -286,7 +307,8 @@ def collide(
         )
     _refuse_residual(system.ledger(), velocity, model)
     touched = math.isfinite(max_alpha[True])
-    return _result(system, history, velocity, angle, vn, vt, stuck, e0, c, contact_time, max_alpha[touched], 2 * radius + reach)
+    return _result(system, history, velocity, angle, vn, vt, stuck, e0, c, contact_time, max_alpha[touched], 2 * radius + reach,
+                   touched)
 
 
 def line_of_centres_at(d: np.ndarray, dv: np.ndarray, distance: float) -> np.ndarray:
@@ -303,7 +325,8 @@ def line_of_centres_at(d: np.ndarray, dv: np.ndarray, distance: float) -> np.nda
     return at / np.linalg.norm(at)
 
 
-def _result(system, history, velocity, angle, vn, vt, stuck, e0, c, contact_time, max_alpha, reach_distance) -> CollisionResult:
+def _result(system, history, velocity, angle, vn, vt, stuck, e0, c, contact_time, max_alpha, reach_distance,
+            touched) -> CollisionResult:
     x = system.positions()
     v = system.velocities()
     dv = v[1] - v[0]
@@ -323,8 +346,11 @@ def _result(system, history, velocity, angle, vn, vt, stuck, e0, c, contact_time
         velocity=float(velocity),
         angle=float(angle),
         stuck=bool(stuck),
-        restitution=0.0 if stuck else max(0.0, vn_final / vn),
-        tangential_restitution=None if (stuck or vt == 0.0) else vt_final / vt,
+        # A pair that never touched (a grazing pass, pulled by the Hamaker force only) has no
+        # restitution: at 89.99° the ratio read 6.3.
+        touched=bool(touched),
+        restitution=None if not touched else 0.0 if stuck else max(0.0, vn_final / vn),
+        tangential_restitution=None if (stuck or vt == 0.0 or not touched) else vt_final / vt,
         rebound_spin=float(np.linalg.norm(system.omegas()[0])),
         max_approach=max_alpha,
         contact_duration=float(contact_time),
@@ -431,7 +457,9 @@ def _load_done(path) -> CollisionResult | None:
     try:
         with h5py.File(path, "r") as f:
             history = {k: f["history"][k][()] for k in f["history"]}
-            return CollisionResult(**json.loads(f.attrs["summary"]), constants=json.loads(f.attrs["constants"]), history=history)
+            summary = json.loads(f.attrs["summary"])
+            summary.setdefault("touched", True)  # kept before `touched` was reported (each had a restitution)
+            return CollisionResult(**summary, constants=json.loads(f.attrs["constants"]), history=history)
     except (OSError, KeyError, ValueError, TypeError):
         return None
 
@@ -480,7 +508,7 @@ def run(s: CollisionScenario, ctx: RunContext) -> StudyResult:
                 print(f"speed {i + 1} of {len(speeds)} ({v:g} m/s): kept from the interrupted run", file=sys.stderr)
             results.append(r)
     for v, r in zip(speeds, results):
-        name = "history.csv" if len(speeds) == 1 else f"history_V{v:g}.csv"
+        name = "history.csv" if len(speeds) == 1 else f"history_V{v:g}.csv"  # unique: CollisionOptions._speeds
         write_csv(ctx.outdir / name, history_columns(r))
         files.append(name)
     for v in speeds:
@@ -504,8 +532,9 @@ def report(summaries: list[dict]) -> list[str]:
     lines = [f"{'V (m/s)':>9} {'stuck':>6} {'e':>8} {'e_t':>8} {'spin (rad/s)':>13} {'α_max (m)':>11} {'t_c (s)':>10} {'dissipated (J)':>15} {'residual':>9}"]
     for s in summaries:
         et = "-" if s["tangential_restitution"] is None else f"{s['tangential_restitution']:.4f}"
+        e = "no contact" if s["restitution"] is None else f"{s['restitution']:.4f}"
         lines.append(
-            f"{s['velocity']:9.4g} {str(s['stuck']):>6} {s['restitution']:8.4f} {et:>8} {s['rebound_spin']:13.4g} "
+            f"{s['velocity']:9.4g} {str(s['stuck']):>6} {e:>8} {et:>8} {s['rebound_spin']:13.4g} "
             f"{s['max_approach']:11.4g} {s['contact_duration']:10.4g} {s['dissipated']['total']:15.4g} {s['energy_residual']:9.1e}"
         )
     return lines
