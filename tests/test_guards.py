@@ -140,3 +140,22 @@ def test_a_collision_whose_ledger_does_not_close_is_an_error_not_a_result():
         collide(velocity=0.22, angle=60.0, model=ContactModel(spring_rescale="keep_force"), warn=False)
     r = collide(velocity=0.22, angle=60.0, warn=False)
     assert abs(r.energy_residual) < 1e-2
+
+
+def test_the_residual_is_judged_against_at_least_one_contacts_break_energy():
+    """In a run's first steps little energy has gone through: a residual of 1e-15 J (1e-4 of
+    one contact's Pc·α_f) was 21 % of it, and whether the run stopped hung on its bin_steps."""
+    def two_free(ledger):
+        s = fake(ledger)
+        s.positions = lambda: np.array([[1e-4, 3e-4, 1e-4], [2e-4, 3e-4, 1e-4]])
+        s.radii = lambda: np.array([4e-5, 4e-5])
+        s.pair_constants = lambda i, j: {"pc_r": 6e-4, "alpha_f_r": 1.3e-8}  # 7.8e-12 J
+        return s
+
+    early = dict(LEDGER, work_external=4.5e-15, residual=-9.4e-16)
+    run_guard.RunGuard(two_free(early), 0.0, 1e-3, np.array([True, True]))(rows(dissipated_friction=np.array([0.0])))
+    with pytest.raises(SimulationError, match="residual reached"):
+        run_guard.RunGuard(fake(early), 0.0, 1e-3, np.array([True]))(rows(dissipated_friction=np.array([0.0])))
+    wrong = dict(LEDGER, work_external=4.5e-15, residual=1e-12)  # 13 % of one contact's
+    with pytest.raises(SimulationError, match="residual reached 1e-12 J"):
+        run_guard.RunGuard(two_free(wrong), 0.0, 1e-3, np.array([True, True]))(rows(dissipated_friction=np.array([0.0])))

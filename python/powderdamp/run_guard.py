@@ -9,7 +9,8 @@ Checked (the engine itself stops on a non-finite state):
 - a loss that must only grow and decreases: friction and damping always, hysteresis in pinned
   mode (switch mode books a negative increment at each unloading → loading reversal, ledger.md;
   formation and rupture are signed by definition);
-- the ledger's residual beyond ``MAX_RESIDUAL`` of the energy that went through the system.
+- the ledger's residual beyond ``MAX_RESIDUAL`` of the energy that went through the system (at
+  least one contact's break energy Pc·α_f).
 
 The study writes what was recorded before the guard is called, so a stopped run keeps its data.
 """
@@ -44,6 +45,14 @@ class RunGuard:
         self.free = np.asarray(free, dtype=bool)
         self.radii = system.radii()
         self.monotone = ("friction", "damping", *(("hysteresis",) if system.model.hysteresis == "pinned" else ()))
+        # The least energy the residual is judged against: one contact's break energy Pc·α_f
+        # (Γr) of two free particles. In a run's first steps little energy has gone through,
+        # and a residual of 1e-15 J, 1e-4 of one contact's, was 21 % of it: the guard's verdict
+        # then hung on whether a recorded row fell on that instant (bin_steps 1 stopped the run,
+        # 5 did not).
+        first = np.flatnonzero(self.free)[:2]
+        c = system.pair_constants(int(first[0]), int(first[1])) if len(first) == 2 else {}
+        self.least = abs(c.get("pc_r", 0.0) * c.get("alpha_f_r", 0.0))
         self.last = {m: 0.0 for m in self.monotone}
 
     def __call__(self, rec: dict) -> None:
@@ -82,6 +91,7 @@ class RunGuard:
                 f"driving; use `contact.hysteresis = \"pinned\"`"
             )
         scale = abs(led["work_external"]) + sum(abs(led[f"dissipated_{m}"]) for m in MECHANISMS) + abs(led["initial_kinetic"]) + abs(led["initial_stored"])
+        scale = max(scale, self.least)
         if scale > 0 and abs(led["residual"]) > MAX_RESIDUAL * scale:
             raise SimulationError(
                 f"the energy ledger's residual reached {led['residual']:.3g} J, {100 * abs(led['residual']) / scale:.1f} % of the "
