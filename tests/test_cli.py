@@ -182,3 +182,11 @@ def test_sizes_a_run_cannot_use_are_refused_by_their_key_before_anything_is_buil
     # 1.6e-5 s / 2e-9 s = 8000 steps: 16 rows of 500, as the run counts them.
     assert run_cli("shear", "--duration", "1.6e-5", "--check").returncode == 0
     assert "fewer than 16 rows" in run_cli("shear", "--duration", "1.59e-5", "--check").stderr
+
+
+def test_the_pistons_settling_speed_is_checked_as_its_drive_is():
+    """`motion.settle_speed` was never checked: at 100 m/s the run exited 0 with a residual of
+    −194 times the disc's work."""
+    p = run_cli("piston", "--settle-speed", "100", "--check", "--json")
+    assert p.returncode == 2 and "`--settle-speed` gives a characteristic speed of 100 m/s" in json.loads(p.stdout)["error"], p.stderr
+    assert run_cli("piston", "--settle-speed", "0.5", "--check").returncode == 0

@@ -165,14 +165,18 @@ def inert_keys(s: PistonScenario) -> dict[str, str]:
 
 
 def characteristic(s: PistonScenario) -> Characteristic:
-    """The mean free radius and the disc's peak speed (2πfA, free drive 2πf_n X)."""
+    """The mean free radius and the faster of the disc's peak speed (2πfA, free drive 2πf_n X)
+    and the particles' settling speed (`motion.settle_speed`: at 100 m/s the run exited 0 with
+    a residual of −194 times the disc's work, and nothing checked it)."""
     m = s.motion
     smallest = min(s.powder.smallest_radius(), s.cell.wall_radius)
     if m.drive == "prescribed":
-        return Characteristic(s.powder.mean_radius, 2 * math.pi * m.frequency * m.amplitude, ("motion.frequency", "motion.amplitude"),
-                              smallest_radius=smallest)
-    return Characteristic(s.powder.mean_radius, 2 * math.pi * m.natural_frequency * m.initial_displacement, ("motion.natural_frequency", "motion.initial_displacement"),
-                          smallest_radius=smallest)
+        v, keys = 2 * math.pi * m.frequency * m.amplitude, ("motion.frequency", "motion.amplitude")
+    else:
+        v, keys = 2 * math.pi * m.natural_frequency * m.initial_displacement, ("motion.natural_frequency", "motion.initial_displacement")
+    if m.settle_speed > v:
+        v, keys = m.settle_speed, ("motion.settle_speed",)
+    return Characteristic(s.powder.mean_radius, v, keys, smallest_radius=smallest)
 
 
 def estimate(s: PistonScenario, name_of=lambda key: key) -> dict:
