@@ -190,3 +190,12 @@ def test_the_pistons_settling_speed_is_checked_as_its_drive_is():
     p = run_cli("piston", "--settle-speed", "100", "--check", "--json")
     assert p.returncode == 2 and "`--settle-speed` gives a characteristic speed of 100 m/s" in json.loads(p.stdout)["error"], p.stderr
     assert run_cli("piston", "--settle-speed", "0.5", "--check").returncode == 0
+
+
+def test_a_damping_ratio_the_step_does_not_resolve_is_refused_by_its_key():
+    """ζ = 100 ran the shear cell to a 30 % residual and 1e6 threw a particle 43 m away, each
+    stopped with advice to reduce dt that did not name the damping."""
+    p = run_cli("shear", "--damping-ratio", "100", "--check", "--json")
+    assert p.returncode == 2 and "`--damping-ratio` = 100 damps a contact faster than the step resolves" in json.loads(p.stdout)["error"]
+    assert "at most 2.76 at `--dt` = 2e-09 s" in json.loads(p.stdout)["error"], p.stdout
+    assert run_cli("shear", "--damping-ratio", "1", "--check").returncode == 0

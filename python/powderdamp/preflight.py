@@ -19,7 +19,8 @@ piston: the disc's peak speed):
 Refused (a :class:`ParameterError` naming the key, with the largest safe value):
 fewer than ``MIN_STEPS_PER_CONTACT`` steps per Hertz contact time (``run.dt``); an impact whose
 Hertz overlap would exceed ``MAX_OVERLAP`` of R* (the speed's key); a travel per step beyond
-``MAX_TRAVEL`` of the smallest radius (the speed's key). Warned: dt above 0.1 T_R, fewer than 10 steps across
+``MAX_TRAVEL`` of the smallest radius (the speed's key); a damping ratio ζ with
+``ζ π dt / t_c`` beyond ``MAX_DAMPING_STEP`` (``contact.damping_ratio``). Warned: dt above 0.1 T_R, fewer than 10 steps across
 α_f(Γa), a Tabor parameter below 5.
 """
 
@@ -38,6 +39,10 @@ MAX_OVERLAP = 0.1
 """Largest Hertz overlap of an impact at the characteristic speed, as a fraction of R* (refused above)."""
 MAX_TRAVEL = 0.05
 """Largest travel per step at the characteristic speed, as a fraction of the radius (refused above)."""
+MAX_DAMPING_STEP = 0.05
+"""Largest ζ ω dt of the normal damping, ω ≈ π/t_c (stable below 1, refused above this): the
+ledger's residual grows with it, −2.2 % at ζ = 1 (ζ ω dt = 0.022) and −8 % at ζ = 4 for a
+0.5 m/s collision at 2 ns (140 steps a contact)."""
 MIN_STEPS_ACROSS_ALPHA_F = 10
 """Fewer steps across α_f(Γa) at the characteristic speed are warned about."""
 MIN_TABOR = 5.0
@@ -205,6 +210,21 @@ class PreflightWarning(UserWarning):
     """A coarse resolution found by the checks before a run (:func:`run_checks`)."""
 
 
+def _check_damping(zeta: float, d: dict, name_of) -> None:
+    """Refuse a damping ratio the step does not resolve: the damping force's explicit update
+    is stable for ζ ω dt < 1, ω ≈ π/t_c of the contact, and accurate only well within it, so ζ is
+    refused above ``MAX_DAMPING_STEP · steps_per_contact / π`` (ζ = 100 at the shear cell's
+    2 ns ran to a residual of 30 %, 1e6 threw a particle 43 m, and neither named the key)."""
+    if zeta == 0 or not math.isfinite(d["steps_per_contact"]):
+        return
+    most = MAX_DAMPING_STEP * d["steps_per_contact"] / math.pi
+    if zeta > most:
+        raise ParameterError(
+            f"`{name_of('contact.damping_ratio')}` = {zeta:.3g} damps a contact faster than the step resolves "
+            f"({d['steps_per_contact']:.3g} steps per Hertz contact time): at most {most:.3g} at `{name_of('run.dt')}` = {d['dt']:.3g} s"
+        )
+
+
 def run_checks(material, model, dt: float, c: Characteristic, name_of=lambda key: key) -> dict:
     """Diagnose, refuse what cannot be resolved, warn (``warnings.warn``, a
     :class:`PreflightWarning`) about the coarse; the diagnostics."""
@@ -212,6 +232,7 @@ def run_checks(material, model, dt: float, c: Characteristic, name_of=lambda key
 
     d = diagnostics(material, model, dt, c)
     messages = check(d, c, name_of)
+    _check_damping(model.damping_ratio, d, name_of)
     if model.separation == "pull_off_force" and model.normal == "jkr" and material.gamma_r > 0:
         messages.append(
             f"`{name_of('contact.separation')}` = \"pull_off_force\" breaks a contact at −0.48 α_f(Γr), inside the adhesive well, "
