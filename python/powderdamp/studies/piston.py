@@ -109,7 +109,7 @@ class PistonRunOptions(Section):
     dt: float = option(2e-9, "s", gt=0)
     """Time step."""
     bins_per_cycle: int = option(400, "rows per cycle", ge=16)
-    """Recorded rows per cycle (forces are averaged over a row)."""
+    """Recorded rows per cycle (forces are averaged over a row); at most the steps of a cycle."""
 
 
 class PistonScenario(Scenario):
@@ -135,6 +135,10 @@ class PistonScenario(Scenario):
         if steps > MAX_RUN_STEPS:
             key = "motion.frequency" if m.drive == "prescribed" else "motion.natural_frequency"
             raise FieldProblem(key, f"gives a run of {steps:.3g} steps (settling and {m.cycles} cycles of {self.period():.3g} s at dt = {self.run.dt} s), more than {MAX_RUN_STEPS:.0e}: raise it or run fewer cycles")
+        per_cycle = self.period() / self.run.dt
+        if self.run.bins_per_cycle > per_cycle:  # a row is at least a step: it was capped silently
+            raise FieldProblem("run.bins_per_cycle", f"= {self.run.bins_per_cycle} rows is more than the {per_cycle:.4g} steps of a cycle "
+                                                      f"at dt = {self.run.dt} s: at most {int(per_cycle)}")
         side = min(c.n_x, c.n_z) * 2 * rw
         if d.opening > side - 2 * rw:
             raise FieldProblem("disc.opening", f"= {d.opening} m leaves no disc: at most {side - 2 * rw:.3g} m in this box")
