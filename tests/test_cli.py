@@ -199,3 +199,24 @@ def test_a_damping_ratio_the_step_does_not_resolve_is_refused_by_its_key():
     assert p.returncode == 2 and "`--damping-ratio` = 100 damps a contact faster than the step resolves" in json.loads(p.stdout)["error"]
     assert "at most 2.76 at `--dt` = 2e-09 s" in json.loads(p.stdout)["error"], p.stdout
     assert run_cli("shear", "--damping-ratio", "1", "--check").returncode == 0
+
+
+def test_messages_name_what_to_change(tmp_path):
+    """A lognormal width of 3 blamed `cell.gap` alone; a radius of 1e-300 m reached the engine
+    as `radius[0]`; a file with a byte-order mark was "not valid TOML"; `report` of a folder
+    that holds no run said "scenario file not found: DIR/scenario.toml"; a shear modulus
+    inconsistent with E and ν passed unremarked."""
+    p = run_cli("shear", "--distribution", "lognormal", "--width", "3", "--check")
+    assert p.returncode == 2 and "lognormal `powder.width` = 3" in p.stderr, p.stderr
+    p = run_cli("collide", "--radius", "1e-300", "--check")
+    assert p.returncode == 2 and "`--radius` must be >= 1e-09" in p.stderr, p.stderr
+    f = tmp_path / "bom.toml"
+    f.write_bytes(b'\xef\xbb\xbfschema = 1\nstudy = "collision"\n')
+    assert run_cli("check", str(f)).returncode == 0
+    (tmp_path / "empty").mkdir()
+    for command in ("report", "resume"):
+        p = run_cli(command, str(tmp_path / "empty"))
+        assert p.returncode == 2 and "is not a run directory: it holds no scenario.toml" in p.stderr, p.stderr
+    p = run_cli("collide", "--shear", "1e10", "--check")
+    assert p.returncode == 0 and "`--shear` = 1e+10 Pa is not E/(2(1 + ν)) = 2.592e+10 Pa" in p.stderr, p.stderr
+    assert "isotropic" not in run_cli("collide", "--check").stderr

@@ -305,6 +305,19 @@ def run_file(scenario_file, out, as_json, check, replace, quiet):
     execute(studies.get(scenario.study), scenario, out or f"runs/{Path(scenario_file).stem}", as_json, check, replace=replace, quiet=quiet)
 
 
+def _run_scenario(run_dir):
+    """The scenario of the run directory ``run_dir``, refused naming the directory when it
+    holds none (it read "scenario file not found: DIR/scenario.toml")."""
+    from .scenario import load
+
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise _core.ParameterError(f"{run_dir}: no such run directory")
+    if not (run_dir / "scenario.toml").exists():
+        raise _core.ParameterError(f"{run_dir} is not a run directory: it holds no scenario.toml (a run writes one when it starts)")
+    return load(run_dir / "scenario.toml")
+
+
 @main.command("resume")
 @click.argument("run_dir", type=click.Path(file_okay=False))
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
@@ -314,9 +327,8 @@ def resume_run(run_dir, as_json, quiet):
     """Continue an interrupted run in RUN_DIR from its checkpoint (written every few minutes
     and on SIGINT/SIGTERM); the result is bit for bit that of a run that never stopped."""
     from . import studies
-    from .scenario import load
 
-    scenario = load(Path(run_dir) / "scenario.toml")
+    scenario = _run_scenario(run_dir)
     study = studies.get(scenario.study)
     if not study.resumable:
         raise _core.ParameterError(f"a {study.name} run cannot be resumed (it is short and keeps no checkpoint): run it again")
@@ -334,11 +346,10 @@ def report_cmd(run_dir, as_json):
     """Re-make the plots and the summary of a run from its files: finished, interrupted or
     partial (the rows written so far). Writes report.json beside result.json."""
     from . import studies
-    from .scenario import load
     from .series import read_series
 
     run_dir = Path(run_dir)
-    scenario = load(run_dir / "scenario.toml")
+    scenario = _run_scenario(run_dir)
     study = studies.get(scenario.study)
     if study.report is None:
         raise _core.ParameterError(f"{run_dir}: no time series to report on (a {study.name} run keeps its results in result.json)")

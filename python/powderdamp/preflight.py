@@ -21,7 +21,7 @@ fewer than ``MIN_STEPS_PER_CONTACT`` steps per Hertz contact time (``run.dt``); 
 Hertz overlap would exceed ``MAX_OVERLAP`` of R* (the speed's key); a travel per step beyond
 ``MAX_TRAVEL`` of the smallest radius (the speed's key); a damping ratio ζ with
 ``ζ π dt / t_c`` beyond ``MAX_DAMPING_STEP`` (``contact.damping_ratio``). Warned: dt above 0.1 T_R, fewer than 10 steps across
-α_f(Γa), a Tabor parameter below 5.
+α_f(Γa), a Tabor parameter below 5, a shear modulus other than E/(2(1 + ν)).
 """
 
 from __future__ import annotations
@@ -45,6 +45,8 @@ ledger's residual grows with it, −2.2 % at ζ = 1 (ζ ω dt = 0.022) and −8 
 0.5 m/s collision at 2 ns (140 steps a contact)."""
 MIN_STEPS_ACROSS_ALPHA_F = 10
 """Fewer steps across α_f(Γa) at the characteristic speed are warned about."""
+ELASTIC_MISMATCH = 0.01
+"""Largest relative difference of the shear modulus from E/(2(1 + ν)) (warned above)."""
 MIN_TABOR = 5.0
 """JKR describes the contact above this Tabor parameter (warned below)."""
 
@@ -238,6 +240,13 @@ def run_checks(material, model, dt: float, c: Characteristic, name_of=lambda key
             f"`{name_of('contact.separation')}` = \"pull_off_force\" breaks a contact at −0.48 α_f(Γr), inside the adhesive well, "
             f"where its stored energy is about −0.38 Pc·α_f: each break gives that energy to the pair, booked as negative "
             f"rupture dissipation (docs/models.md §3); the default \"alpha_f\" breaks where the contact has released it"
+        )
+    isotropic = material.young / (2 * (1 + material.poisson))
+    if abs(material.shear / isotropic - 1) > ELASTIC_MISMATCH:
+        messages.append(
+            f"`{name_of('material.shear')}` = {material.shear:.4g} Pa is not E/(2(1 + ν)) = {isotropic:.4g} Pa of an isotropic "
+            f"solid of `{name_of('material.young')}` and `{name_of('material.poisson')}`: the normal law takes E and ν, the "
+            f"tangential stiffness and the Rayleigh time G; set the three consistently"
         )
     for msg in messages:
         warnings.warn(msg, PreflightWarning, stacklevel=3)

@@ -40,7 +40,7 @@ def read_toml(path: str | Path) -> dict:
     """The parsed TOML of a scenario file, with errors a user can act on."""
     p = Path(path)
     try:
-        return tomllib.loads(p.read_text())
+        return tomllib.loads(p.read_text(encoding="utf-8-sig"))  # a byte-order mark (some editors write one) read as TOML
     except FileNotFoundError:
         raise ParameterError(f"scenario file not found: {p}") from None
     except IsADirectoryError:

@@ -39,7 +39,7 @@ from ..outputs import write_csv
 from ..runloop import Interrupted, stop_signals
 from ..system import MECHANISMS, System, concat_records, dissipation
 from .base import RunContext, Study, StudyResult
-from .sections import TrajectoryOptions
+from .sections import MIN_RADIUS, TrajectoryOptions
 
 
 class CollisionOptions(Section):
@@ -52,7 +52,7 @@ class CollisionOptions(Section):
     (replaces velocity)."""
     angle: float = option(0.0, "degrees", ge=0, lt=90)
     """Impact angle from the line of centres (normal component V cos θ, tangential V sin θ)."""
-    radius: float = option(40e-6, "m", gt=0)
+    radius: float = option(40e-6, "m", ge=MIN_RADIUS)
     """Radius of each sphere."""
 
     @field_validator("velocities")

@@ -50,7 +50,7 @@ from ..series import SeriesFile
 from ..system import MECHANISMS, Domain, System, fixed, sinusoid, spring
 from ..trajectory import Trajectory
 from .base import RunContext, Study, StudyResult
-from .sections import OutputOptions, PowderOptions, check_box
+from .sections import MIN_RADIUS, OutputOptions, PowderOptions, check_box
 
 BOTTOM, TOP, DISC = 0, 1, 2
 
@@ -62,7 +62,7 @@ class PistonCellOptions(Section):
     """Wall-lattice pitches along x (L_x = 2 n_x wall_radius)."""
     n_z: int = option(8, "1", ge=3)
     """Wall-lattice pitches along z (L_z = 2 n_z wall_radius)."""
-    wall_radius: float = option(50e-6, "m", gt=0)
+    wall_radius: float = option(50e-6, "m", ge=MIN_RADIUS)
     """Radius R_w of the wall and disc particles."""
     height: float = option(1.2e-3, "m", gt=0)
     """Distance between the planes tangent to the bottom and top walls."""

@@ -11,6 +11,9 @@ from .._core import DEFAULT_SKIN
 from ..options import FieldProblem, Section, option
 from ..packing import SizeDistribution
 
+MIN_RADIUS = 1e-9
+"""Smallest particle radius, m: the contact laws are continuum mechanics (a sphere of 1 nm is a
+few hundred atoms); below, 1e-300 m reached the engine as a zero mass, refused as `radius[0]`."""
 MAX_WALL_SITES = 50_000
 """Largest wall lattice, n_x × n_z sites a wall (as the free particles' limit, preflight.py)."""
 
@@ -25,7 +28,7 @@ class PowderOptions(Section):
     distribution: Literal["monodisperse", "uniform", "lognormal"] = option("uniform")
     """Size distribution: monodisperse (all mean_radius), uniform (mean_radius·(1 ± width)) or
     lognormal (σ of ln r = width)."""
-    mean_radius: float = option(40e-6, "m", gt=0)
+    mean_radius: float = option(40e-6, "m", ge=MIN_RADIUS)
     """Mean radius of the free particles."""
     width: float = option(0.1, "1", ge=0)
     """Relative width of the size distribution ([0, 1) when uniform; ignored when monodisperse)."""
@@ -58,6 +61,12 @@ class PowderOptions(Section):
         """Whether a packing's ``radii`` hold one below :meth:`smallest_radius` (a lognormal's
         tail), which the checks before the run did not see."""
         return len(radii) > 0 and float(min(radii)) < self.smallest_radius()
+
+    def sizes_text(self) -> str:
+        """How the distribution sets its sizes, by its keys (for messages about its largest)."""
+        if self.distribution == "monodisperse":
+            return f"`powder.mean_radius` = {self.mean_radius:.3g} m"
+        return f"`powder.mean_radius` = {self.mean_radius:.3g} m, {self.distribution} `powder.width` = {self.width:g}"
 
     def largest_radius(self) -> float:
         """The largest radius the distribution draws, m (a lognormal's 3.5 σ point, drawn once

@@ -42,7 +42,7 @@ from ..series import SeriesFile
 from ..system import MECHANISMS, Domain, System, constant_velocity, dissipation, fixed
 from ..trajectory import Trajectory
 from .base import RunContext, Study, StudyResult
-from .sections import OutputOptions, PowderOptions, check_box
+from .sections import MIN_RADIUS, OutputOptions, PowderOptions, check_box
 
 BOTTOM, TOP = 0, 1
 
@@ -54,7 +54,7 @@ class CellOptions(Section):
     """Wall particles along x (the box length is L_x = 2 n_x wall_radius)."""
     n_z: int = option(4, "1", ge=1)
     """Wall particles along z (L_z = 2 n_z wall_radius)."""
-    wall_radius: float = option(50e-6, "m", gt=0)
+    wall_radius: float = option(50e-6, "m", ge=MIN_RADIUS)
     """Radius R_w of the wall particles."""
     gap: float = option(0.5e-3, "m", gt=0)
     """Distance between the planes tangent to the two walls."""
@@ -114,7 +114,8 @@ class ShearScenario(Scenario):
     def _particles_fit(self) -> "ShearScenario":
         r_max = self.powder.largest_radius()
         if self.cell.gap < 2 * r_max:
-            raise FieldProblem("cell.gap", f"= {self.cell.gap} m is narrower than the largest free particle (diameter {2 * r_max:.3g} m)")
+            raise FieldProblem("cell.gap", f"= {self.cell.gap} m is narrower than the largest free particle (diameter {2 * r_max:.3g} m, "
+                                           f"from {self.powder.sizes_text()}): widen the gap or make the particles smaller")
         check_box(self.cell.n_x, self.cell.n_z, self.cell.wall_radius, self.powder, self.contact.hamaker_range)
         return self
 
