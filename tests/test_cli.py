@@ -220,3 +220,11 @@ def test_messages_name_what_to_change(tmp_path):
     p = run_cli("collide", "--shear", "1e10", "--check")
     assert p.returncode == 0 and "`--shear` = 1e+10 Pa is not E/(2(1 + ν)) = 2.592e+10 Pa" in p.stderr, p.stderr
     assert "isotropic" not in run_cli("collide", "--check").stderr
+
+
+def test_more_rows_a_cycle_than_it_has_steps_are_refused_after_the_drives_checks():
+    """`--bins-per-cycle 10000000` (714 286 steps a cycle) was capped at a row a step, silently."""
+    p = run_cli("piston", "--bins-per-cycle", "10000000", "--check", "--json")
+    assert p.returncode == 2 and "`--bins-per-cycle` = 10000000 rows is more than the 7.143e+05 steps" in json.loads(p.stdout)["error"]
+    p = run_cli("piston", "--frequency", "1e8", "--check")  # a drive too fast is named as such first
+    assert p.returncode == 2 and "`--frequency` × `--amplitude`" in p.stderr, p.stderr

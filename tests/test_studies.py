@@ -84,11 +84,9 @@ def test_every_scenario_file_in_the_repository_is_valid():
         # Files are named by speed (V0.1/): the second speed's overwrote the first's.
         ({"schema": 1, "study": "collision", "collision": {"velocities": [0.1, 0.1000000001]}}, "and 0.1000000001 would write the same files"),
         ({"schema": 1, "study": "collision", "collision": {"velocities": [0.1, 0.1]}}, "would write the same files"),
-        ({"schema": 1, "study": "collision", "collision": {"velocity": 0.3, "velocities": [0.1]}}, "not both"),
         ({"schema": 1, "study": "collision", "cell": {}}, "unknown key `cell`"),
         ({"schema": 1, "study": "piston", "disc": {"opening": 1.0}}, "`disc.opening`"),
         ({"schema": 1, "study": "piston", "cell": {"height": 2e-4}}, "`cell.height`"),
-        ({"schema": 1, "study": "piston", "run": {"bins_per_cycle": 10_000_000}}, "`run.bins_per_cycle` = 10000000 rows is more than the 7.143e"),
         ({"schema": 1, "study": "piston", "motion": {"drive": "kicked"}}, "`motion.drive` must be one of"),
         ({"schema": 1, "study": "shear", "contact": {"normal": "hertz", "separation": "pull_off_force"}}, "`contact.separation`"),
         ({"schema": 1, "study": "shear", "material": {"young": float("inf")}}, "`material.young` must be a finite number"),

@@ -26,7 +26,7 @@ import sys
 from dataclasses import dataclass, field
 from typing import Literal
 
-from pydantic import field_validator, model_validator
+from pydantic import field_validator
 
 import numpy as np
 
@@ -34,7 +34,7 @@ from .. import _core
 from ..config import ContactModel, Material
 from ..geometry import sphere_pair
 from ..preflight import Characteristic, run_checks
-from ..options import FieldProblem, Scenario, Section, option, validate
+from ..options import Scenario, Section, option, validate
 from ..outputs import write_csv
 from ..runloop import Interrupted, stop_signals
 from ..system import MECHANISMS, System, concat_records, dissipation
@@ -71,12 +71,6 @@ class CollisionOptions(Section):
                                      f"give each speed once, differing within its first 6 digits")
                 seen[f"{x:g}"] = x
         return v
-
-    @model_validator(mode="after")
-    def _one_way_to_give_the_speed(self) -> "CollisionOptions":
-        if self.velocities is not None and "velocity" in self.model_fields_set:
-            raise FieldProblem("velocities", "replaces velocity: give one speed or several, not both")
-        return self
 
     def speeds(self) -> list[float]:
         return list(self.velocities) if self.velocities else [self.velocity]

@@ -38,6 +38,7 @@ from typing import Literal
 import numpy as np
 from pydantic import model_validator
 
+from .._core import ParameterError
 from ..config import ContactModel, Material
 from ..geometry import Cell, layer, pack_free, perforated_plate
 from ..options import MAX_RUN_STEPS, FieldProblem, Scenario, Section, option
@@ -135,10 +136,6 @@ class PistonScenario(Scenario):
         if steps > MAX_RUN_STEPS:
             key = "motion.frequency" if m.drive == "prescribed" else "motion.natural_frequency"
             raise FieldProblem(key, f"gives a run of {steps:.3g} steps (settling and {m.cycles} cycles of {self.period():.3g} s at dt = {self.run.dt} s), more than {MAX_RUN_STEPS:.0e}: raise it or run fewer cycles")
-        per_cycle = self.period() / self.run.dt
-        if self.run.bins_per_cycle > per_cycle:  # a row is at least a step: it was capped silently
-            raise FieldProblem("run.bins_per_cycle", f"= {self.run.bins_per_cycle} rows is more than the {per_cycle:.4g} steps of a cycle "
-                                                      f"at dt = {self.run.dt} s: at most {int(per_cycle)}")
         side = min(c.n_x, c.n_z) * 2 * rw
         if d.opening > side - 2 * rw:
             raise FieldProblem("disc.opening", f"= {d.opening} m leaves no disc: at most {side - 2 * rw:.3g} m in this box")
@@ -166,6 +163,16 @@ def inert_keys(s: PistonScenario) -> dict[str, str]:
     keys = FREE_DRIVE_KEYS if prescribed else PRESCRIBED_DRIVE_KEYS
     why = f"`motion.drive` is \"{s.motion.drive}\", which does not read it (it belongs to the {'free' if prescribed else 'prescribed'} drive)"
     return {k: why for k in keys}
+
+
+def refuse(s: PistonScenario, name_of=lambda key: key) -> None:
+    """What the checks before a run refuse beyond the time step's checks (after them, so that
+    a drive too fast is named as such): more rows a cycle than it has steps (a row is at least
+    a step: it was capped silently)."""
+    per_cycle = s.period() / s.run.dt
+    if s.run.bins_per_cycle > per_cycle:
+        raise ParameterError(f"`{name_of('run.bins_per_cycle')}` = {s.run.bins_per_cycle} rows is more than the {per_cycle:.4g} steps "
+                             f"of a cycle at `{name_of('run.dt')}` = {s.run.dt} s: at most {int(per_cycle)}")
 
 
 def characteristic(s: PistonScenario) -> Characteristic:
@@ -443,6 +450,7 @@ def simulate(s: PistonScenario, progress: bool = False, empty: bool = False, ser
         system, out, facts = resume_from(outdir, series_file, SERIES_COLUMNS, s.material, s.contact)
     else:
         run_checks(s.material, s.contact, s.run.dt, characteristic(s))
+        refuse(s)
         system, pc, achieved, n_free = build_system(s, empty=empty, progress=progress)
         facts = {"solid_fraction": achieved, "n_particles": n_free}
         out = SeriesFile(series_file, SERIES_COLUMNS, {**(provenance or {}), **facts}) if series_file is not None else None
@@ -590,6 +598,7 @@ STUDY = Study(
     cli_names={"disc.thickness": "--disc-thickness", "cell.height": "--height"},
     characteristic=characteristic,
     inert_keys=inert_keys,
+    refuse=refuse,
     resumable=True,
     report=report_run,
     report_columns=SERIES_COLUMNS,
