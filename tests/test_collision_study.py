@@ -148,6 +148,7 @@ def test_the_contact_is_followed_at_every_step_whatever_the_history_rows():
     assert fine.stuck and fine.contact_duration < 2e-5
 
 
+@pytest.mark.filterwarnings("ignore:only")
 def test_a_grazing_pass_that_never_touches_has_no_restitution():
     """At 89.99° the spheres only feel the Hamaker pull (never in contact), and the normal
     restitution read 6.3 and the tangential 1.0000127."""
@@ -157,3 +158,15 @@ def test_a_grazing_pass_that_never_touches_has_no_restitution():
     assert r.summary()["touched"] is False
     head_on = collide(velocity=0.5, gamma_r=0.32)
     assert head_on.touched and head_on.restitution > 0.9
+
+
+@pytest.mark.filterwarnings("ignore:only")
+def test_a_hertz_collision_reports_no_adhesion():
+    """`normal = "hertz"` has no adhesion whatever the material's Γ, yet the result reported the
+    material's Pc and α_f of Γr (6.03e-4 N, 1.32e-8 m) and normalised its history by them."""
+    from powderdamp.studies.collision import history_columns
+
+    r = collide(velocity=0.5, model=ContactModel(normal="hertz"))
+    assert r.pull_off_force == 0.0 and r.alpha_f == 0.0
+    assert "P_over_Pc" not in history_columns(r)
+    assert collide(velocity=0.5).pull_off_force > 0
