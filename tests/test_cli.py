@@ -228,3 +228,14 @@ def test_more_rows_a_cycle_than_it_has_steps_are_refused_after_the_drives_checks
     assert p.returncode == 2 and "`--bins-per-cycle` = 10000000 rows is more than the 7.143e+05 steps" in json.loads(p.stdout)["error"]
     p = run_cli("piston", "--frequency", "1e8", "--check")  # a drive too fast is named as such first
     assert p.returncode == 2 and "`--frequency` × `--amplitude`" in p.stderr, p.stderr
+
+
+def test_snapshot_points_to_a_collisions_speeds_and_names_a_file_in_the_way(tmp_path):
+    out = tmp_path / "speeds"
+    assert run_cli("collide", "--velocities", "0.5,1.0", "--gamma-r", "0.32", "--out", str(out)).returncode == 0
+    p = run_cli("snapshot", str(out))
+    assert p.returncode == 2 and f"its frames are by speed: draw one of {out / 'V0.5'}, {out / 'V1'}" in p.stderr, p.stderr
+    (tmp_path / "afile").write_text("")
+    p = run_cli("snapshot", str(out / "V0.5"), "--out", str(tmp_path / "afile" / "x.png"))
+    assert p.returncode == 2 and "afile is a file, not a directory" in p.stderr, p.stderr
+    assert run_cli("snapshot", str(out / "V0.5")).returncode == 0

@@ -390,7 +390,8 @@ def snapshot_cmd(run_dir, step, colour, out):
     name = frame.stem.removeprefix("frame_").lstrip("0") or ("end" if frame.name == "final.vtp" else "0")
     path = Path(out) if out else Path(run_dir) / f"snapshot_{name}_{colour}.png"
     if not path.parent.is_dir():
-        raise _core.ParameterError(f"`--out` {out}: directory {path.parent} does not exist: create it or choose another")
+        what = "is a file, not a directory" if path.parent.exists() else "does not exist"
+        raise _core.ParameterError(f"`--out` {out}: {path.parent} {what}: create the directory or choose another")
     snapshot.render(snapshot.read_frame(frame), path, colour, f"{run_dir}: {frame.name}, coloured by {colour}")
     click.echo(f"wrote {path}")
 
