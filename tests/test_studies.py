@@ -85,6 +85,9 @@ def test_every_scenario_file_in_the_repository_is_valid():
         ({"schema": 1, "study": "collision", "collision": {"velocities": [0.1, 0.1000000001]}}, "and 0.1000000001 would write the same files"),
         ({"schema": 1, "study": "collision", "collision": {"velocities": [0.1, 0.1]}}, "would write the same files"),
         ({"schema": 1, "study": "collision", "cell": {}}, "unknown key `cell`"),
+        # What was given, as TOML writes it (a table was not shown, a date as Python's repr).
+        ({"schema": 1, "study": "shear", "cell": {"gap": {"a": 1}}}, "`cell.gap` must be a number, got {a = 1}"),
+        ({"schema": 1, "study": "shear", "cell": {"gap": __import__("datetime").date(1979, 5, 27)}}, "got 1979-05-27 (a date or time"),
         ({"schema": 1, "study": "piston", "disc": {"opening": 1.0}}, "`disc.opening`"),
         ({"schema": 1, "study": "piston", "cell": {"height": 2e-4}}, "`cell.height`"),
         ({"schema": 1, "study": "piston", "motion": {"drive": "kicked"}}, "`motion.drive` must be one of"),

@@ -123,13 +123,18 @@ def as_toml(value) -> str:
         return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(as_toml(v) for v in value) + "]"
+    if isinstance(value, dict):  # an inline table (or a [[section]]'s entry)
+        return "{" + ", ".join(f"{k} = {as_toml(v)}" for k, v in value.items()) + "}"
+    if hasattr(value, "isoformat"):  # a TOML date or time
+        return f"{value.isoformat()} (a date or time)"
     return repr(value)
 
 
 def _describe(err: dict) -> str:
     t, ctx = err["type"], err.get("ctx") or {}
     got = err.get("input")
-    shown = f", got {as_toml(got)}" if not isinstance(got, dict) else ""
+    text = as_toml(got)
+    shown = f", got {text if len(text) <= 80 else text[:77] + '…'}"
     if t in ("int_type", "int_parsing", "int_from_float"):
         return f"must be an integer{shown}"
     if t in ("float_type", "float_parsing"):
