@@ -152,7 +152,7 @@ def test_the_rayleigh_time_checked_is_that_of_the_smallest_particle_drawn():
     p = run_cli("shear", "--width", "0.95", "--check", "--json")
     # Two of them meet for 19 ns at the wall speed (t_c ∝ R): 9.6 steps, refused (it was
     # judged for the mean radius, 173 steps).
-    assert p.returncode == 2 and "Hertz contact time 1.93e-08 s of two spheres of radius 2e-06 m (the smallest drawn)" in p.stderr, p.stderr
+    assert p.returncode == 2 and "Hertz contact time 1.93e-08 s of two spheres of radius 2e-06 m (the smallest in the cell)" in p.stderr, p.stderr
     p = run_cli("shear", "--width", "0.95", "--dt", "1.9e-9", "--check", "--json")
     assert p.returncode == 0, p.stderr
     d = json.loads(p.stdout)["diagnostics"]
@@ -179,6 +179,8 @@ def test_sizes_a_run_cannot_use_are_refused_by_their_key_before_anything_is_buil
     f.write_text('schema = 1\nstudy = "shear"\n[cell]\nn_x = 10\n[contact]\nhamaker_range = 1e-3\n')
     p = run_cli("check", str(f))
     assert p.returncode == 2 and "`cell.n_x` = 10" in p.stderr and "`contact.hamaker_range`) of 0.001 m: at least 23" in p.stderr, p.stderr
+    f.write_text('schema = 1\nstudy = "shear"\n[cell]\nn_x = 10\n[contact]\nhamaker = "off"\nhamaker_range = 1e-3\n')
+    assert run_cli("check", str(f)).returncode == 0, "without a Hamaker force its cut-off is no reach (as the engine takes it)"
     # 1.6e-5 s / 2e-9 s = 8000 steps: 16 rows of 500, as the run counts them.
     assert run_cli("shear", "--duration", "1.6e-5", "--check").returncode == 0
     assert "fewer than 16 rows" in run_cli("shear", "--duration", "1.59e-5", "--check").stderr

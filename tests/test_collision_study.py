@@ -133,7 +133,7 @@ def test_the_contact_is_followed_at_every_step_whatever_the_history_rows():
     record_every = 1000 a 0.5 m/s impact read as no contact (duration 0, approach −1e-7 m),
     and a stuck pair's duration grew with record_every (9.9e-6 s at 1, 4e-3 s at 1e6, and a
     record_every of 1e9 ran for ever). The history keeps the rows at its multiples, the same
-    values as the every-step history."""
+    values as the every-step history, and ends on the final state."""
     import numpy as np
 
     for kw in ({"velocity": 0.5, "gamma_r": 0.32}, {"velocity": 0.22}):
@@ -143,6 +143,7 @@ def test_the_contact_is_followed_at_every_step_whatever_the_history_rows():
             assert (coarse.contact_duration, coarse.max_approach, coarse.restitution, coarse.stuck) == (
                 fine.contact_duration, fine.max_approach, fine.restitution, fine.stuck), (kw, every)
             kept = fine.history["step"] % every == 0
+            kept[-1] = True  # and the final state
             for k, v in coarse.history.items():
                 assert np.array_equal(v, fine.history[k][kept]), (kw, every, k)
     assert fine.stuck and fine.contact_duration < 2e-5

@@ -159,3 +159,9 @@ def test_the_residual_is_judged_against_at_least_one_contacts_break_energy():
     wrong = dict(LEDGER, work_external=4.5e-15, residual=1e-12)  # 13 % of one contact's
     with pytest.raises(SimulationError, match="residual reached 1e-12 J"):
         run_guard.RunGuard(two_free(wrong), 0.0, 1e-3, np.array([True, True]))(rows(dissipated_friction=np.array([0.0])))
+
+
+def test_the_guard_passes_over_a_chunk_that_records_no_row():
+    """A chunk within a long bin records no row (System.run): the guard read its last row (IndexError)."""
+    g = run_guard.RunGuard(fake(LEDGER), 0.0, 1e-3, np.array([True]))
+    assert g({k: v[:0] for k, v in rows(dissipated_friction=np.array([1e-12])).items()}) is None

@@ -340,6 +340,7 @@ def _damaged_runs_are_refused_or_resumed(tmp_path, straight, interrupted):
     behind = variant("behind", shorten)
     r = cli("resume", str(behind), "--json")
     assert r.returncode == 0 and "checkpoint.h5 cannot be resumed from (it was made after" in r.stderr, r.stderr
+    assert not (behind / "checkpoint.h5").exists() and not (behind / "checkpoint.prev.h5").exists(), "a finished run removes both"
     for name in ("timeseries.csv", "trajectory.lammpstrj"):
         assert (behind / name).read_bytes() == (straight / name).read_bytes(), name
 
@@ -408,6 +409,15 @@ def test_a_damaged_checkpoint_falls_back_to_the_one_before(tmp_path):
     with pytest.warns(UserWarning, match=r"checkpoint.h5 cannot be resumed from \(it was made after 6 rows"):
         assert read_checkpoint(tmp_path, 5)[3] == {"a": 4}
     assert read_checkpoint(tmp_path, 3)[3] == {"a": 5}
+    # A resume sets the one passed over aside: its next checkpoint would have rotated it into
+    # checkpoint.prev.h5, newer than the checkpoint it writes.
+    with pytest.warns(UserWarning, match="resuming from checkpoint.prev.h5"):
+        assert read_checkpoint(tmp_path, 5, discard_newer=True)[3] == {"a": 4}
+    assert not (tmp_path / "checkpoint.h5").exists()
+    write_checkpoint(tmp_path, s, 4, {"a": 6})
+    assert read_checkpoint(tmp_path)[3] == {"a": 6}
+    (tmp_path / "checkpoint.h5").unlink()
+    assert read_checkpoint(tmp_path)[3] == {"a": 4}
 
 
 def test_checkpoints_every_n_steps_land_on_whole_rows_and_leave_the_run_unchanged(tmp_path, monkeypatch):

@@ -156,7 +156,7 @@ def check(d: dict, c: Characteristic, name_of=lambda key: key) -> list[str]:
     v = d["characteristic_speed"]
     # The largest step that both the travel and the Hertz contact time allow: each refusal
     # below names it, so that following one message does not run into the other.
-    smallest = " (the smallest drawn)" if d["rayleigh_radius"] != d["radius"] else ""
+    smallest = " (the smallest in the cell)" if d["rayleigh_radius"] != d["radius"] else ""
     dt_max = min(MAX_TRAVEL * d["rayleigh_radius"] / v if v > 0 else math.inf, d["hertz_contact_time"] / MIN_STEPS_PER_CONTACT)
     if d["overlap_over_r_star"] > MAX_OVERLAP:
         safe = v * (MAX_OVERLAP / d["overlap_over_r_star"]) ** 1.25

@@ -50,12 +50,16 @@ class RunGuard:
         # and a residual of 1e-15 J, 1e-4 of one contact's, was 21 % of it: the guard's verdict
         # then hung on whether a recorded row fell on that instant (bin_steps 1 stopped the run,
         # 5 did not).
+        # Hertz has no adhesion whatever the material's Γ (the engine's law ignores it).
         first = np.flatnonzero(self.free)[:2]
-        c = system.pair_constants(int(first[0]), int(first[1])) if len(first) == 2 else {}
+        adhesive = len(first) == 2 and system.model.normal == "jkr"
+        c = system.pair_constants(int(first[0]), int(first[1])) if adhesive else {}
         self.least = abs(c.get("pc_r", 0.0) * c.get("alpha_f_r", 0.0))
         self.last = {m: 0.0 for m in self.monotone}
 
     def __call__(self, rec: dict) -> None:
+        if not len(rec["step"]):  # a chunk within one long bin records no row (System.run)
+            return
         step = int(rec["step"][-1])
         t = float(rec["time"][-1])
         where = f"at step {step} (t = {t:.4g} s)"

@@ -78,12 +78,14 @@ def write_checkpoint(outdir: Path, system, rows: int, attrs: dict) -> Path:
     return path
 
 
-def read_checkpoint(outdir: Path, rows_at_most: int | None = None) -> tuple[bytes, int, int, dict]:
+def read_checkpoint(outdir: Path, rows_at_most: int | None = None, discard_newer: bool = False) -> tuple[bytes, int, int, dict]:
     """State bytes, steps, rows and study facts of the newest sound checkpoint in ``outdir``
     made after at most ``rows_at_most`` rows (the rows its time series holds; None: any); a
     newer one that is damaged, of another layout or ahead of the series is passed over with a
-    warning naming why. When every sound one is ahead of the series, the newest is returned
-    (the series' reopening then refuses it, naming the series)."""
+    warning naming why (with ``discard_newer``, a resume's, that one is removed: the run's next
+    checkpoint would otherwise rotate it into ``checkpoint.prev.h5``, older than the one it
+    writes). When every sound one is ahead of the series, the newest is returned (the series'
+    reopening then refuses it, naming the series)."""
     import warnings
 
     problems, ahead = [], None
@@ -108,6 +110,8 @@ def read_checkpoint(outdir: Path, rows_at_most: int | None = None) -> tuple[byte
             continue
         if problems:
             warnings.warn(f"{problems[0]}: resuming from {name}, the checkpoint before it", stacklevel=2)
+            if discard_newer:
+                (outdir / CHECKPOINT).unlink(missing_ok=True)
         return found
     if ahead is not None:
         return ahead
@@ -125,7 +129,7 @@ def resume_from(outdir: Path, series_file: Path | None, columns: dict, material,
     from .system import System
 
     held = held_rows(series_file, columns) if series_file is not None and series_file.exists() else None
-    state, steps, rows, facts = read_checkpoint(outdir, held)
+    state, steps, rows, facts = read_checkpoint(outdir, held, discard_newer=True)
     system = System.from_bytes(state, materials=[material], model=model)
     # Where the run goes on from, on standard error (as a collision's kept speeds are).
     print(f"resuming {outdir} from its checkpoint at step {steps} ({rows} rows recorded)", file=sys.stderr)

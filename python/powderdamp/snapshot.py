@@ -8,6 +8,7 @@ run writes at its end) with the standard library's XML parser.
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -39,6 +40,14 @@ def read_frame(path: Path) -> dict:
     return out
 
 
+def _speed_of(folder: str) -> float:
+    """The speed a collision's `V<speed>` folder is named by (m/s; others last)."""
+    try:
+        return float(folder[1:])
+    except ValueError:
+        return math.inf
+
+
 def frame_of(run_dir: Path, step: int | None) -> Path:
     """The frame of ``run_dir`` at ``step`` (the nearest one written), or the final state."""
     frames = sorted((run_dir / "frames").glob("frame_*.vtp")) if (run_dir / "frames").exists() else []
@@ -47,7 +56,8 @@ def frame_of(run_dir: Path, step: int | None) -> Path:
             return run_dir / "final.vtp"
         if frames:
             return frames[-1]
-        per_speed = sorted(d.name for d in run_dir.glob("V*") if (d / "final.vtp").exists())
+        per_speed = [d.name for d in run_dir.glob("V*") if (d / "final.vtp").exists()]
+        per_speed.sort(key=_speed_of)
         if per_speed:  # a collision of several speeds keeps each one's frames in V<speed>/
             raise ParameterError(f"{run_dir}: its frames are by speed: draw one of {', '.join(str(run_dir / d) for d in per_speed[:4])}"
                                  f"{', …' if len(per_speed) > 4 else ''}")

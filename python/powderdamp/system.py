@@ -505,7 +505,8 @@ class System:
         ``probe_in_contact`` (0/1), each (rows, probes).
 
         With ``progress`` a progress bar goes to standard error; with ``on_chunk`` the run is
-        split into chunks (at least 100, each at most ``CHUNK_SECONDS`` of wall clock) and the
+        split into chunks (about 100 of whole rows, each at most ``CHUNK_SECONDS`` of wall clock;
+        where a row takes longer, chunks of part of a row, whose record holds no row) and the
         callable receives each chunk's rows as they come (to save partial results of long
         runs, check guards, answer interruptions); a string it returns is shown beside the
         progress bar (the live value of the main observable). Neither changes the result.
@@ -532,10 +533,12 @@ class System:
                 t0 = time.perf_counter()
                 parts.append(self._inner.run(k, record_every, probes))
                 elapsed = time.perf_counter() - t0
-                fit = min(most, 4 * per_chunk, int(per_chunk * CHUNK_SECONDS / max(elapsed, 1e-6)))
-                # Whole rows once a row fits in a chunk; otherwise what fits, up to the bin's end.
-                step = record_every if fit >= record_every else 1
-                per_chunk = max(1, fit // step * step)
+                fit = int(k * CHUNK_SECONDS / max(elapsed, 1e-6))
+                if fit >= record_every:  # a row takes less than CHUNK_SECONDS: whole rows, at least one
+                    rows = min(max(most, record_every), 4 * per_chunk, fit) // record_every
+                    per_chunk = max(1, rows) * record_every
+                else:  # what fits of a row (the chunks need not end on the rows: rows go by step count)
+                    per_chunk = max(1, min(4 * per_chunk, fit))
                 done += k
                 bar.update(k)
                 if on_chunk is not None:

@@ -287,6 +287,8 @@ def collide(
         separating = np.dot(v[1] - v[0], d) > 0
         if gap > reach and separating:
             break
+    if parts[-1]["step"].size == 0 or int(parts[-1]["step"][-1]) != system.steps:
+        parts.append(system.sample([(0, 1)]))  # the history ends on the final state, at any record_every
     history = concat_records(parts)
     if frames is not None:
         frames.write_final(system)
@@ -529,7 +531,7 @@ def report(summaries: list[dict]) -> list[str]:
     lines = [f"{'V (m/s)':>9} {'stuck':>6} {'e':>8} {'e_t':>8} {'spin (rad/s)':>13} {'α_max (m)':>11} {'t_c (s)':>10} {'dissipated (J)':>15} {'residual':>9}"]
     for s in summaries:
         et = "-" if s["tangential_restitution"] is None else f"{s['tangential_restitution']:.4f}"
-        e = "no contact" if s["restitution"] is None else f"{s['restitution']:.4f}"
+        e = "none" if s["restitution"] is None else f"{s['restitution']:.4f}"  # never touched
         lines.append(
             f"{s['velocity']:9.4g} {str(s['stuck']):>6} {e:>8} {et:>8} {s['rebound_spin']:13.4g} "
             f"{s['max_approach']:11.4g} {s['contact_duration']:10.4g} {s['dissipated']['total']:15.4g} {s['energy_residual']:9.1e}"

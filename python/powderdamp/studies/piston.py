@@ -51,7 +51,7 @@ from ..series import SeriesFile
 from ..system import MECHANISMS, Domain, System, fixed, sinusoid, spring
 from ..trajectory import Trajectory
 from .base import RunContext, Study, StudyResult
-from .sections import MIN_RADIUS, OutputOptions, PowderOptions, check_box
+from .sections import MIN_RADIUS, OutputOptions, PowderOptions, check_box, hamaker_reach
 
 BOTTOM, TOP, DISC = 0, 1, 2
 
@@ -131,7 +131,7 @@ class PistonScenario(Scenario):
     def _geometry_fits(self) -> "PistonScenario":
         c, d, m = self.cell, self.disc, self.motion
         rw = c.wall_radius
-        check_box(c.n_x, c.n_z, rw, self.powder, self.contact.hamaker_range)
+        check_box(c.n_x, c.n_z, rw, self.powder, hamaker_reach(self.contact, self.material))
         steps = (m.settle + (m.cycles + 1) * self.period()) / self.run.dt
         if steps > MAX_RUN_STEPS:
             key = "motion.frequency" if m.drive == "prescribed" else "motion.natural_frequency"

@@ -95,6 +95,13 @@ class OutputOptions(TrajectoryOptions):
     0 writes none by steps."""
 
 
+def hamaker_reach(contact, material) -> float:
+    """The gap out to which the Hamaker force acts, m, as the engine takes it: its cut-off
+    `contact.hamaker_range`, or 0 where there is none (Hamaker off, no Γa, or Hertz)."""
+    on = contact.hamaker != "off" and contact.normal == "jkr" and material.gamma_a > 0
+    return contact.hamaker_range if on else 0.0
+
+
 def check_box(n_x: int, n_z: int, wall_radius: float, powder: PowderOptions, hamaker_range: float) -> None:
     """A periodic box of ``n × 2 wall_radius`` must hold the neighbour cutoff twice over
     (``2(2R + reach + skin)``, R the largest radius, the reach the larger of ``hamaker_range``
@@ -104,7 +111,7 @@ def check_box(n_x: int, n_z: int, wall_radius: float, powder: PowderOptions, ham
     the machine's memory building the walls before the particle count was checked)."""
     if n_x * n_z > MAX_WALL_SITES:
         raise FieldProblem(
-            "cell.n_x",
+            "cell.n_x" if n_x >= n_z else "cell.n_z",
             f"gives a wall of {n_x} × {n_z} = {n_x * n_z:.3g} lattice sites, more than {MAX_WALL_SITES} (a cell this large "
             f"would take hours a simulated millisecond here): make `cell.n_x` or `cell.n_z` smaller",
         )
