@@ -241,3 +241,13 @@ def test_snapshot_points_to_a_collisions_speeds_and_names_a_file_in_the_way(tmp_
     p = run_cli("snapshot", str(out / "V0.5"), "--out", str(tmp_path / "afile" / "x.png"))
     assert p.returncode == 2 and "afile is a file, not a directory" in p.stderr, p.stderr
     assert run_cli("snapshot", str(out / "V0.5")).returncode == 0
+
+
+def test_the_wrote_line_lists_what_the_run_directory_holds(tmp_path):
+    """It was a list kept beside the writers, and left out diagnostics.json and the trajectory files."""
+    p = run_cli("collide", "--trajectory-every", "100", "--out", str(tmp_path / "c"))
+    assert p.returncode == 0, p.stderr
+    line = p.stdout.strip().splitlines()[-1]
+    held = sorted(f"{q.name}/" if q.is_dir() else q.name for q in (tmp_path / "c").iterdir() if not q.name.startswith("."))
+    assert line == f"wrote {tmp_path / 'c'}/ ({', '.join(held)})"
+    assert {"diagnostics.json", "trajectory.pvd", "frames/"} <= set(held)

@@ -158,7 +158,10 @@ def execute(study, scenario, out, as_json: bool, check: bool = False, name_of=No
         return
     for line in result.lines:
         click.echo(line)
-    click.echo(f"wrote {outdir}/ ({', '.join([*result.files, 'result.json', 'scenario.toml'])})")
+    # What the run directory holds now (it holds only this run's: rundir.py), not a list kept
+    # beside the writers (it left out diagnostics.json and the trajectory files).
+    written = sorted(f"{p.name}/" if p.is_dir() else p.name for p in Path(outdir).iterdir() if not p.name.startswith("."))
+    click.echo(f"wrote {outdir}/ ({', '.join(written)})")
 
 
 @contextlib.contextmanager
