@@ -161,7 +161,13 @@ def test_the_residual_is_judged_against_at_least_one_contacts_break_energy():
         run_guard.RunGuard(two_free(wrong), 0.0, 1e-3, np.array([True, True]))(rows(dissipated_friction=np.array([0.0])))
 
 
-def test_the_guard_passes_over_a_chunk_that_records_no_row():
-    """A chunk within a long bin records no row (System.run): the guard read its last row (IndexError)."""
-    g = run_guard.RunGuard(fake(LEDGER), 0.0, 1e-3, np.array([True]))
-    assert g({k: v[:0] for k, v in rows(dissipated_friction=np.array([1e-12])).items()}) is None
+def test_the_guard_checks_the_state_after_a_chunk_that_records_no_row():
+    """A chunk within a long bin records no row (System.run): the guard read its last row
+    (IndexError); it now checks the state at the system's step all the same."""
+    empty = {k: v[:0] for k, v in rows(dissipated_friction=np.array([1e-12])).items()}
+    s = fake(LEDGER)
+    s.steps, s.time = 700, 1.4e-6
+    assert run_guard.RunGuard(s, 0.0, 1e-3, np.array([True]))(empty) is None
+    s.positions = lambda: np.array([[1e-4, 5e-3, 1e-4]])  # beyond the top wall
+    with pytest.raises(SimulationError, match=r"escaped the walls at step 700 \(t = 1.4e-06 s\)"):
+        run_guard.RunGuard(s, 0.0, 1e-3, np.array([True]))(empty)

@@ -1,5 +1,7 @@
-"""Guards during a run: checks after every chunk of a cell's run that stop it with a message
-saying what went wrong, where, at which step, the likely cause and the fix.
+"""Guards during a run: checks after every chunk of a cell's run (also a chunk within a long
+recorded bin, which records no row: the state is checked, the losses' series once its rows
+come) that stop it with a message saying what went wrong, where, at which step, the likely
+cause and the fix.
 
 Checked (the engine itself stops on a non-finite state):
 - an overlap of two particles beyond ``MAX_OVERLAP`` of the smaller radius at any step (the
@@ -58,15 +60,16 @@ class RunGuard:
         self.last = {m: 0.0 for m in self.monotone}
 
     def __call__(self, rec: dict) -> None:
-        if not len(rec["step"]):  # a chunk within one long bin records no row (System.run)
-            return
-        step = int(rec["step"][-1])
-        t = float(rec["time"][-1])
+        # A chunk within one long bin records no row (System.run): the state is checked all
+        # the same, the losses' series when its rows come.
+        rows = len(rec["step"]) > 0
+        step, t = (int(rec["step"][-1]), float(rec["time"][-1])) if rows else (self.system.steps, self.system.time)
         where = f"at step {step} (t = {t:.4g} s)"
         # The most specific cause first: an overlap or an escape also ruins the energy books.
         self._overlap(where)
         self._escape(self.system.positions(), where)
-        self._losses(rec, where)
+        if rows:
+            self._losses(rec, where)
         self._residual(rec, where)
 
     def _losses(self, rec, where):

@@ -192,8 +192,8 @@ class ChunkedRun:
                     self.series.append(rows)
                 else:
                     self.kept.append(rows)
-                if self.guard is not None:
-                    self.guard(rec)
+            if self.guard is not None:  # before any checkpoint: a state the guards refuse is not kept
+                self.guard(rec)
             if "signal" in flag:
                 self.checkpoint()
                 raise Interrupted(
