@@ -84,6 +84,12 @@ class ContactModel(Section):
 
     CHOICES: ClassVar[dict] = CHOICES
 
+    @property
+    def adhesive(self) -> bool:
+        """Whether the normal law has adhesion (JKR): Hertz has none whatever the material's Γ
+        (the engine's laws take its Γ as 0)."""
+        return self.normal == "jkr"
+
     @field_validator("hamaker_range")
     @classmethod
     def _range_beyond_cap(cls, v: float, info: ValidationInfo) -> float:

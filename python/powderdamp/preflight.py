@@ -125,7 +125,7 @@ def diagnostics(material, model, dt: float, c: Characteristic) -> dict:
     a_max = _core.hertz_max_approach(v, pair["m_star"], pair["r_star"], pair["e_star"]) if v > 0 else 0.0
     t_r = _core.rayleigh_time(r_small, material.density, material.shear, material.poisson)
     w = 2 * material.gamma_a
-    adhesive = model.normal == "jkr" and w > 0
+    adhesive = model.adhesive and w > 0
     tabor = (pair["r_star"] * w * w / (pair["e_star"] ** 2 * model.hamaker_z0**3)) ** (1 / 3) if adhesive else None
     return {
         "dt": dt,
@@ -235,7 +235,7 @@ def run_checks(material, model, dt: float, c: Characteristic, name_of=lambda key
     d = diagnostics(material, model, dt, c)
     messages = check(d, c, name_of)
     _check_damping(model.damping_ratio, d, name_of)
-    if model.separation == "pull_off_force" and model.normal == "jkr" and material.gamma_r > 0:
+    if model.separation == "pull_off_force" and model.adhesive and material.gamma_r > 0:
         messages.append(
             f"`{name_of('contact.separation')}` = \"pull_off_force\" breaks a contact at −0.48 α_f(Γr), inside the adhesive well, "
             f"where its stored energy is about −0.38 Pc·α_f: each break gives that energy to the pair, booked as negative "

@@ -48,15 +48,15 @@ class RunGuard:
         self.radii = system.radii()
         self.monotone = ("friction", "damping", *(("hysteresis",) if system.model.hysteresis == "pinned" else ()))
         # The least energy the residual is judged against: one contact's break energy Pc·α_f
-        # (Γr) of two free particles. In a run's first steps little energy has gone through,
-        # and a residual of 1e-15 J, 1e-4 of one contact's, was 21 % of it: the guard's verdict
-        # then hung on whether a recorded row fell on that instant (bin_steps 1 stopped the run,
-        # 5 did not).
-        # Hertz has no adhesion whatever the material's Γ (the engine's law ignores it).
+        # (Γr) of two free particles (none without adhesion). In a run's first steps little
+        # energy has gone through, and a residual of 1e-15 J, 1e-4 of one contact's, was 21 %
+        # of it: the guard's verdict then hung on whether a recorded row fell on that instant
+        # (bin_steps 1 stopped the run, 5 did not).
         first = np.flatnonzero(self.free)[:2]
-        adhesive = len(first) == 2 and system.model.normal == "jkr"
-        c = system.pair_constants(int(first[0]), int(first[1])) if adhesive else {}
-        self.least = abs(c.get("pc_r", 0.0) * c.get("alpha_f_r", 0.0))
+        self.least = 0.0
+        if len(first) == 2 and system.model.adhesive:
+            c = system.pair_constants(int(first[0]), int(first[1]))
+            self.least = c["pc_r"] * c["alpha_f_r"]
         self.last = {m: 0.0 for m in self.monotone}
 
     def __call__(self, rec: dict) -> None:

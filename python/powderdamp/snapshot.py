@@ -56,8 +56,7 @@ def frame_of(run_dir: Path, step: int | None) -> Path:
             return run_dir / "final.vtp"
         if frames:
             return frames[-1]
-        per_speed = [d.name for d in run_dir.glob("V*") if (d / "final.vtp").exists()]
-        per_speed.sort(key=_speed_of)
+        per_speed = sorted((d.name for d in run_dir.glob("V*") if (d / "final.vtp").exists()), key=_speed_of)
         if per_speed:  # a collision of several speeds keeps each one's frames in V<speed>/
             raise ParameterError(f"{run_dir}: its frames are by speed: draw one of {', '.join(str(run_dir / d) for d in per_speed[:4])}"
                                  f"{', …' if len(per_speed) > 4 else ''}")

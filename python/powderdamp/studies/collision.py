@@ -323,7 +323,6 @@ def line_of_centres_at(d: np.ndarray, dv: np.ndarray, distance: float) -> np.nda
 
 def _result(system, history, velocity, angle, vn, vt, stuck, e0, c, contact_time, max_alpha, reach_distance,
             touched) -> CollisionResult:
-    adhesive = system.model.normal == "jkr"
     x = system.positions()
     v = system.velocities()
     dv = v[1] - v[0]
@@ -354,8 +353,8 @@ def _result(system, history, velocity, angle, vn, vt, stuck, e0, c, contact_time
         dissipated=dissipated,
         energy_residual=ledger["residual"] / e0,
         # Hertz has no adhesion whatever the material's Γ (its Pc and α_f are 0, as the law's).
-        pull_off_force=c["pc_r"] if adhesive else 0.0,
-        alpha_f=c["alpha_f_r"] if adhesive else 0.0,
+        pull_off_force=c["pc_r"] if system.model.adhesive else 0.0,
+        alpha_f=c["alpha_f_r"] if system.model.adhesive else 0.0,
         constants=c,
         history=history,
         ledger=ledger,
@@ -514,7 +513,7 @@ def run(s: CollisionScenario, ctx: RunContext) -> StudyResult:
         snapshot.render(snapshot.read_frame(d / "final.vtp"), d / "snapshot.png", "speed", f"The pair after the collision at {v:g} m/s")
     files += ["final.vtp", "snapshot.png"] if len(speeds) == 1 else [f"V{v:g}/" for v in speeds]
     c = results[0].constants
-    gammas = (s.material.gamma_a, s.material.gamma_r) if s.contact.normal == "jkr" else (0.0, 0.0)  # Hertz: no adhesion
+    gammas = (s.material.gamma_a, s.material.gamma_r) if s.contact.adhesive else (0.0, 0.0)
     plots.force_approach_loop(ctx.outdir / "loop.png", results, *gammas, c["r_star"], c["e_star"])
     files.append("loop.png")
     if len(results) > 1:

@@ -43,7 +43,7 @@ from ..config import ContactModel, Material
 from ..geometry import Cell, layer, pack_free, perforated_plate
 from ..options import MAX_RUN_STEPS, FieldProblem, Scenario, Section, option
 from ..outputs import write_csv
-from ..preflight import Characteristic, free_particles, run_checks
+from ..preflight import Characteristic, free_particles
 from ..preflight import estimate as preflight_estimate
 from ..run_guard import RunGuard
 from ..runloop import ChunkedRun, resume_from
@@ -51,7 +51,7 @@ from ..series import SeriesFile
 from ..system import MECHANISMS, Domain, System, fixed, sinusoid, spring
 from ..trajectory import Trajectory
 from .base import RunContext, Study, StudyResult
-from .sections import MIN_RADIUS, OutputOptions, PowderOptions, check_box, hamaker_reach
+from .sections import MIN_RADIUS, OutputOptions, PowderOptions, check_box
 
 BOTTOM, TOP, DISC = 0, 1, 2
 
@@ -131,7 +131,7 @@ class PistonScenario(Scenario):
     def _geometry_fits(self) -> "PistonScenario":
         c, d, m = self.cell, self.disc, self.motion
         rw = c.wall_radius
-        check_box(c.n_x, c.n_z, rw, self.powder, hamaker_reach(self.contact, self.material))
+        check_box(c.n_x, c.n_z, rw, self.powder, self.contact, self.material)
         steps = (m.settle + (m.cycles + 1) * self.period()) / self.run.dt
         if steps > MAX_RUN_STEPS:
             key = "motion.frequency" if m.drive == "prescribed" else "motion.natural_frequency"
@@ -449,8 +449,7 @@ def simulate(s: PistonScenario, progress: bool = False, empty: bool = False, ser
     if resume:
         system, out, facts = resume_from(outdir, series_file, SERIES_COLUMNS, s.material, s.contact)
     else:
-        run_checks(s.material, s.contact, s.run.dt, characteristic(s))
-        refuse(s)
+        STUDY.preflight(s)  # the time step's checks, then the study's own (refuse)
         system, pc, achieved, n_free = build_system(s, empty=empty, progress=progress)
         facts = {"solid_fraction": achieved, "n_particles": n_free}
         out = SeriesFile(series_file, SERIES_COLUMNS, {**(provenance or {}), **facts}) if series_file is not None else None

@@ -98,14 +98,14 @@ class OutputOptions(TrajectoryOptions):
 def hamaker_reach(contact, material) -> float:
     """The gap out to which the Hamaker force acts, m, as the engine takes it: its cut-off
     `contact.hamaker_range`, or 0 where there is none (Hamaker off, no Γa, or Hertz)."""
-    on = contact.hamaker != "off" and contact.normal == "jkr" and material.gamma_a > 0
+    on = contact.hamaker != "off" and contact.adhesive and material.gamma_a > 0
     return contact.hamaker_range if on else 0.0
 
 
-def check_box(n_x: int, n_z: int, wall_radius: float, powder: PowderOptions, hamaker_range: float) -> None:
+def check_box(n_x: int, n_z: int, wall_radius: float, powder: PowderOptions, contact, material) -> None:
     """A periodic box of ``n × 2 wall_radius`` must hold the neighbour cutoff twice over
-    (``2(2R + reach + skin)``, R the largest radius, the reach the larger of ``hamaker_range``
-    and 1 µm for α_f; engine) and four of the largest free particles (packing): refuse a
+    (``2(2R + reach + skin)``, R the largest radius, the reach the larger of the Hamaker cut-off
+    (:func:`hamaker_reach`) and 1 µm for α_f; engine) and four of the largest free particles (packing): refuse a
     shorter one naming ``cell.n_x`` or ``cell.n_z``. A wall of more than
     :data:`MAX_WALL_SITES` lattice sites is refused before any is made (n_x = 1e8 took
     the machine's memory building the walls before the particle count was checked)."""
@@ -116,6 +116,7 @@ def check_box(n_x: int, n_z: int, wall_radius: float, powder: PowderOptions, ham
             f"would take hours a simulated millisecond here): make `cell.n_x` or `cell.n_z` smaller",
         )
     r = max(wall_radius, powder.largest_radius()) if powder.solid_fraction > 0 else wall_radius
+    hamaker_range = hamaker_reach(contact, material)
     reach = max(hamaker_range, 1e-6)
     need = 2 * (2 * r + DEFAULT_SKIN * min(wall_radius, powder.mean_radius) + reach)
     if powder.solid_fraction > 0:

@@ -42,7 +42,7 @@ from ..series import SeriesFile
 from ..system import MECHANISMS, Domain, System, constant_velocity, dissipation, fixed
 from ..trajectory import Trajectory
 from .base import RunContext, Study, StudyResult
-from .sections import MIN_RADIUS, OutputOptions, PowderOptions, check_box, hamaker_reach
+from .sections import MIN_RADIUS, OutputOptions, PowderOptions, check_box
 
 BOTTOM, TOP = 0, 1
 
@@ -116,7 +116,7 @@ class ShearScenario(Scenario):
         if self.cell.gap < 2 * r_max:
             raise FieldProblem("cell.gap", f"= {self.cell.gap} m is narrower than the largest free particle (diameter {2 * r_max:.3g} m, "
                                            f"from {self.powder.sizes_text()}): widen the gap or make the particles smaller")
-        check_box(self.cell.n_x, self.cell.n_z, self.cell.wall_radius, self.powder, hamaker_reach(self.contact, self.material))
+        check_box(self.cell.n_x, self.cell.n_z, self.cell.wall_radius, self.powder, self.contact, self.material)
         return self
 
 
